@@ -1,0 +1,187 @@
+"""State and output equations of the SG + VSC-HVDC + OWPP system.
+
+The equations are derived from the circuit in ``docs/model.md``. They are
+written once, over a math namespace ``xp`` (``math`` for the fast scalar
+simulator, ``numpy`` for batched and complex-step evaluation), with no
+``abs``/``atan2``/``conj`` so that complex-step differentiation is exact.
+
+Phasors are in the rotor d-q frame as ``d + j q``; the infinite bus is
+``VB (sin δ + j cos δ)``.
+"""
+
+from __future__ import annotations
+
+import math
+from types import ModuleType
+from typing import Any
+
+from .params import ModelOptions, SystemParams
+
+FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
+"""Fault locations: a bolted three-phase fault at the PCC (``Vm = 0``) or at the
+infinite-bus end of the line (the line's far end at zero voltage)."""
+
+
+def network(
+    delta: Any, Eq: Any, Vdc: Any, M1: Any, M2: Any, d2: Any, Pw: Any, Qw: Any,
+    p: SystemParams, o: ModelOptions, fault: str | None = None, xp: ModuleType = math,
+) -> dict[str, Any]:
+    """Solve the algebraic network for given states and inputs.
+
+    Parameters
+    ----------
+    delta, Eq, Vdc : float or ndarray
+        Rotor angle δ (rad), transient EMF E'q (pu), DC voltage (pu).
+    M1, M2, d2 : float or ndarray
+        Rectifier and inverter modulation indices and the inverter angle (rad).
+        (The rectifier angle δ1 does not enter: the offshore grid is an
+        asynchronous island whose phase is set by the rectifier itself.)
+    Pw, Qw : float or ndarray
+        Wind-farm power at ``V1_ref`` (constant-impedance) or always
+        (constant power), pu.
+    p, o : SystemParams, ModelOptions
+    fault : {None, "pcc", "infinite_bus"}
+        Bolted three-phase fault present during this evaluation.
+    xp : module
+        ``math`` for Python floats, ``numpy`` for arrays (real or complex).
+
+    Returns
+    -------
+    dict
+        Currents and voltages in d-q components (``Id, Iq, Vtd, Vtq, Vmd, Vmq,
+        I2d, I2q``), magnitudes ``Vt, Vm, V1``, powers ``Pe, Qe, Phvdc, Qhvdc,
+        Pline, Pdc_in`` (pu). Shapes follow the broadcast of the inputs.
+    """
+    sin, cos, sqrt = xp.sin, xp.cos, xp.sqrt
+    VB = 0.0 if fault == "infinite_bus" else p.VB
+    VBd = VB * sin(delta)
+    VBq = VB * cos(delta)
+    if o.hvdc:
+        a2 = 0.5 * M2 * Vdc
+        if o.converter_frame == "machine":
+            V2d = a2 * cos(d2)
+            V2q = a2 * sin(d2)
+        else:  # network frame: V2_dq = j e^{-jδ} a2 e^{j d2}
+            V2d = -a2 * sin(d2 - delta)
+            V2q = a2 * cos(d2 - delta)
+        Xp = p.X2 * p.X3 / (p.X2 + p.X3)
+        Vthd = Xp * (V2d / p.X2 + VBd / p.X3)
+        Vthq = Xp * (V2q / p.X2 + VBq / p.X3)
+    else:
+        V2d = V2q = 0.0
+        Xp = p.X3
+        Vthd, Vthq = VBd, VBq
+    if fault == "pcc":
+        Xp = 0.0
+        Vthd = Vthq = 0.0 * delta
+    Xe = p.Xt + Xp
+    # Generator: Vtd = Xq Iq, Vtq = E'q - X'd Id; network: Vt = Vth + j Xe It.
+    Iq = Vthd / (p.Xq + Xe)
+    Id = (Eq - Vthq) / (p.Xd_prime + Xe)
+    Vtd = p.Xq * Iq
+    Vtq = Eq - p.Xd_prime * Id
+    Pe = Vtd * Id + Vtq * Iq
+    Qe = Vtq * Id - Vtd * Iq
+    # PCC: Vm = Vt - j Xt It
+    Vmd = Vtd + p.Xt * Iq
+    Vmq = Vtq - p.Xt * Id
+    out = {
+        "Id": Id, "Iq": Iq, "Vtd": Vtd, "Vtq": Vtq, "Vmd": Vmd, "Vmq": Vmq,
+        "Pe": Pe, "Qe": Qe,
+        "Vt": sqrt(Vtd * Vtd + Vtq * Vtq),
+        "Vm": sqrt(Vmd * Vmd + Vmq * Vmq),
+    }
+    if o.hvdc:
+        # Inverter branch: I2 = (V2 - Vm) / (j X2), flowing into the PCC.
+        I2d = (V2q - Vmq) / p.X2
+        I2q = -(V2d - Vmd) / p.X2
+        Phvdc = V2d * I2d + V2q * I2q
+        Qhvdc = Vmq * I2d - Vmd * I2q
+        V1, Pdc_in = offshore(M1, Vdc, Pw, Qw, p, o, xp)
+        out.update(I2d=I2d, I2q=I2q, Phvdc=Phvdc, Qhvdc=Qhvdc, V1=V1, Pdc_in=Pdc_in,
+                   Pline=Pe + Phvdc)
+    else:
+        out["Pline"] = Pe
+    return out
+
+
+def offshore(M1: Any, Vdc: Any, Pw: Any, Qw: Any, p: SystemParams, o: ModelOptions,
+             xp: ModuleType = math) -> tuple[Any, Any]:
+    """Wind-farm terminal voltage and the power entering the DC link.
+
+    The rectifier voltage ``0.5 M1 Vdc`` feeds the wind-farm bus through
+    ``jX1``; the farm injects ``Pw + jQw`` (constant power) or
+    ``(Pw + jQw)(|V1|/V1_ref)^2`` (constant impedance).
+
+    Returns
+    -------
+    V1 : float or ndarray
+        |V1|, pu (the high-voltage power-flow solution for constant power).
+    Pdc_in : float or ndarray
+        Active power entering the rectifier = the farm's injection (lossless), pu.
+    """
+    a1 = 0.5 * M1 * Vdc
+    X1 = p.X1
+    if o.wind_model == "constant_power":
+        # u = |V1|^2 solves u^2 - (2 Qw X1 + a1^2) u + X1^2 (Pw^2 + Qw^2) = 0.
+        b = 2.0 * Qw * X1 + a1 * a1
+        disc = b * b - 4.0 * X1 * X1 * (Pw * Pw + Qw * Qw)
+        u = 0.5 * (b + xp.sqrt(disc))
+        return xp.sqrt(u), Pw + 0.0 * u
+    # constant impedance: V1 = Vr / (1 - j X1 Y), Y = (Pw - jQw) / V1_ref^2
+    r = 1.0 - X1 * Qw / o.V1_ref**2
+    i = X1 * Pw / o.V1_ref**2
+    V1sq = a1 * a1 / (r * r + i * i)
+    return xp.sqrt(V1sq), Pw * V1sq / o.V1_ref**2
+
+
+def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                fault: str | None = None, xp: ModuleType = math) -> tuple:
+    """Right-hand side dx/dt of the five state equations.
+
+    Parameters
+    ----------
+    x : tuple
+        ``(delta, omega, Eq_prime, Efd, Vdc)``, each a float or an ndarray.
+    u : tuple
+        ``(M1, delta1, M2, delta2, Pw, Qw, Upss, Pm, Vref)``.
+    p, o, fault, xp
+        As in :func:`network`.
+
+    Returns
+    -------
+    tuple
+        ``(ddelta, domega, dEq_prime, dEfd, dVdc)`` in units of state per second.
+        Without the HVDC link ``dVdc`` is zero.
+    """
+    delta, omega, Eq, Efd, Vdc = x
+    M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref = u
+    n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
+    ddelta = p.omega0 * omega
+    domega = (Pm - n["Pe"] - p.D * omega) / p.M
+    dEq = (Efd - Eq - (p.Xd - p.Xd_prime) * n["Id"]) / p.Td0_prime
+    dEfd = (-Efd + p.KA * (Vref - n["Vt"] + Upss)) / p.TA
+    if o.hvdc:
+        dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"]) / (p.Cdc * Vdc)
+    else:
+        dVdc = 0.0 * omega
+    return ddelta, domega, dEq, dEfd, dVdc
+
+
+def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+            fault: str | None = None, xp: ModuleType = math) -> dict[str, Any]:
+    """All outputs named in :data:`owpp_model.params.OUTPUTS` (those present).
+
+    Returns
+    -------
+    dict
+        Output name -> value (float or ndarray), in the order of ``o.outputs()``.
+    """
+    delta, omega, Eq, _Efd, Vdc = x
+    M1, _d1, M2, d2, Pw, Qw, _Upss, _Pm, _Vref = u
+    n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
+    y = {"delta": delta + 0.0 * omega, "omega": omega + 0.0 * delta, "Pe": n["Pe"],
+         "Vt": n["Vt"], "Vm": n["Vm"]}
+    if o.hvdc:
+        y.update(V1=n["V1"], Vdc=Vdc + 0.0 * delta, Phvdc=n["Phvdc"], Qhvdc=n["Qhvdc"])
+    return y

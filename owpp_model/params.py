@@ -1,0 +1,205 @@
+"""Parameters, model options, operating conditions and the variable names.
+
+Everything is per unit on the system base, angles in radians and time in
+seconds. The defaults are the paper's Appendix B; where the paper is silent the
+choice is documented in ``docs/model.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Literal
+
+STATES: tuple[str, ...] = ("delta", "omega", "Eq_prime", "Efd", "Vdc")
+"""State names: rotor angle δ (rad, from the infinite bus), speed deviation Δω
+(pu), q-axis transient EMF E'q (pu), field voltage Efd (pu), DC-link voltage
+Vdc (pu)."""
+
+INPUTS: tuple[str, ...] = ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref")
+"""Input names. ``M1, delta1`` rectifier modulation index and angle, ``M2,
+delta2`` inverter modulation index and angle (rad), ``Pw, Qw`` wind-farm power,
+``Upss`` the exciter's supplementary (PSS) input, ``Pm`` mechanical power and
+``Vref`` the exciter's voltage reference."""
+
+CONTROL_INPUTS: tuple[str, ...] = INPUTS[:7]
+"""The paper's seven candidate control inputs (Pm and Vref are disturbances)."""
+
+OUTPUTS: tuple[str, ...] = ("delta", "omega", "Pe", "Vt", "Vm", "V1", "Vdc", "Phvdc", "Qhvdc")
+"""Output names: δ (rad), Δω (pu), SG electrical power Pe, SG terminal voltage
+magnitude Vt, PCC voltage magnitude Vm, wind-farm terminal voltage magnitude
+V1, DC voltage Vdc, and the active/reactive power Phvdc/Qhvdc the inverter
+delivers to the PCC (all pu)."""
+
+HVDC_ONLY_STATES = frozenset({"Vdc"})
+HVDC_ONLY_INPUTS = frozenset({"M1", "delta1", "M2", "delta2", "Pw", "Qw"})
+HVDC_ONLY_OUTPUTS = frozenset({"V1", "Vdc", "Phvdc", "Qhvdc"})
+
+ConverterFrame = Literal["machine", "network"]
+InverterTarget = Literal["pcc_voltage", "unity_pf"]
+WindModel = Literal["constant_power", "constant_impedance"]
+
+
+@dataclass(frozen=True)
+class SystemParams:
+    """Machine, network and converter parameters (paper Appendix B).
+
+    Attributes
+    ----------
+    Xd, Xq, Xd_prime : float
+        Synchronous d- and q-axis reactances and d-axis transient reactance, pu.
+    Td0_prime : float
+        d-axis open-circuit transient time constant T'do, s.
+    M : float
+        Inertia coefficient M = 2H, s.
+    D : float
+        Damping coefficient, pu power per pu speed deviation.
+    KA, TA : float
+        Static exciter gain (pu/pu) and time constant (s).
+    Xt : float
+        Generator transformer reactance, pu.
+    X1, X2 : float
+        Coupling reactances of the rectifier (offshore) and inverter (onshore), pu.
+    X3 : float
+        Line reactance from the PCC to the infinite bus, pu.
+    Cdc : float
+        DC-link capacitance in the paper's convention
+        ``Cdc Vdc dVdc/dt = 1.5 (P_in - P_out)`` (time in s), pu.
+    Vdc_ref : float
+        DC voltage held at the operating point, pu.
+    VB : float
+        Infinite-bus voltage magnitude, pu.
+    f0 : float
+        System frequency, Hz (the paper does not state it; 50 Hz assumed).
+    M_max : float
+        Largest admissible modulation index of either converter: 2/sqrt(3),
+        the end of the linear PWM range with third-harmonic injection. An
+        operating point needing more is infeasible.
+    """
+
+    Xd: float = 1.0
+    Xq: float = 0.6
+    Xd_prime: float = 0.3
+    Td0_prime: float = 5.0
+    M: float = 12.0
+    D: float = 0.0
+    KA: float = 140.0
+    TA: float = 0.015
+    Xt: float = 0.18
+    X1: float = 0.18
+    X2: float = 0.18
+    X3: float = 0.6
+    Cdc: float = 1.0
+    Vdc_ref: float = 2.0
+    VB: float = 1.0
+    f0: float = 50.0
+    M_max: float = 2.0 / math.sqrt(3.0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"SystemParams.{f.name} must be a finite number, got {value!r}")
+        positive = ("Xd", "Xq", "Xd_prime", "Td0_prime", "M", "TA", "Xt", "X1", "X2", "X3",
+                    "Cdc", "Vdc_ref", "VB", "f0", "M_max")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"SystemParams.{name} must be > 0, got {getattr(self, name)}")
+        if self.D < 0:
+            raise ValueError(f"SystemParams.D must be >= 0, got {self.D}")
+        if self.KA < 0:
+            raise ValueError(f"SystemParams.KA must be >= 0, got {self.KA}")
+        if self.Xd_prime > self.Xd:
+            raise ValueError(f"SystemParams.Xd_prime ({self.Xd_prime}) must not exceed Xd ({self.Xd})")
+
+    @property
+    def omega0(self) -> float:
+        """Synchronous speed ω0 = 2π f0, rad/s."""
+        return 2.0 * math.pi * self.f0
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Structural choices of the model.
+
+    Attributes
+    ----------
+    hvdc : bool
+        ``True``: the VSC-HVDC link and the wind farm are connected at the PCC.
+        ``False``: the classical single-machine infinite-bus system
+        (Heffron-Phillips), states without ``Vdc`` and only ``Upss, Pm, Vref``.
+    converter_frame : {"machine", "network"}
+        Reference of the converter angles δ1, δ2: the rotor d-q frame (the
+        paper) or the network (infinite-bus) frame, as a PLL would give.
+    inverter_target : {"pcc_voltage", "unity_pf"}
+        Steady-state target fixing M2 at the operating point: hold |Vm| at
+        ``Vm_ref`` or deliver no reactive power to the PCC.
+    wind_model : {"constant_power", "constant_impedance"}
+        Wind farm as a constant power injection (the paper) or as a
+        voltage-dependent injection ``S = (Pw + jQw) (|V1| / V1_ref)^2``.
+    Vm_ref, V1_ref : float
+        PCC and wind-farm terminal voltage targets at the operating point, pu.
+    """
+
+    hvdc: bool = True
+    converter_frame: ConverterFrame = "machine"
+    inverter_target: InverterTarget = "pcc_voltage"
+    wind_model: WindModel = "constant_power"
+    Vm_ref: float = 1.0
+    V1_ref: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.converter_frame not in ("machine", "network"):
+            raise ValueError(
+                f"converter_frame must be 'machine' or 'network', got {self.converter_frame!r}")
+        if self.inverter_target not in ("pcc_voltage", "unity_pf"):
+            raise ValueError(
+                f"inverter_target must be 'pcc_voltage' or 'unity_pf', got {self.inverter_target!r}")
+        if self.wind_model not in ("constant_power", "constant_impedance"):
+            raise ValueError(
+                f"wind_model must be 'constant_power' or 'constant_impedance', got {self.wind_model!r}")
+        for name in ("Vm_ref", "V1_ref"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.5 <= value <= 1.5):
+                raise ValueError(f"ModelOptions.{name} must lie in [0.5, 1.5] pu, got {value}")
+
+    def states(self) -> tuple[str, ...]:
+        """State names present with these options."""
+        return STATES if self.hvdc else tuple(s for s in STATES if s not in HVDC_ONLY_STATES)
+
+    def inputs(self) -> tuple[str, ...]:
+        """Input names present with these options."""
+        return INPUTS if self.hvdc else tuple(s for s in INPUTS if s not in HVDC_ONLY_INPUTS)
+
+    def outputs(self) -> tuple[str, ...]:
+        """Output names present with these options."""
+        return OUTPUTS if self.hvdc else tuple(s for s in OUTPUTS if s not in HVDC_ONLY_OUTPUTS)
+
+
+@dataclass(frozen=True)
+class OperatingConditions:
+    """What the user sets: the operating conditions to solve for.
+
+    Attributes
+    ----------
+    P : float
+        SG active power delivered at its terminal, pu.
+    Vt : float
+        SG terminal voltage magnitude, pu.
+    Pw, Qw : float
+        Wind-farm active and reactive power injected at its terminal, pu
+        (Table 1: light 0.9 + j0.1, heavy 1.2 + j0.4).
+    """
+
+    P: float = 0.4
+    Vt: float = 1.0
+    Pw: float = 0.9
+    Qw: float = 0.1
+
+
+LIGHT = OperatingConditions(P=0.4, Vt=1.0, Pw=0.9, Qw=0.1)
+"""Table 1 light condition u1. The paper does not give the SG loading; P = 0.4 pu
+is our choice (docs/model.md: with Vm held at 1 pu the inverter's modulation
+index limits P + Pw to about 1.4 pu)."""
+HEAVY = OperatingConditions(P=0.1, Vt=1.0, Pw=1.2, Qw=0.4)
+"""Table 1 heavy condition u2 with SG loading P = 0.1 pu (our choice, see LIGHT)."""
