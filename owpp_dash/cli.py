@@ -1,0 +1,129 @@
+"""``owpp-dash``: start the dashboard's web server.
+
+Usage::
+
+    owpp-dash                      # http://127.0.0.1:8080
+    owpp-dash --port 0             # any free port (printed)
+    owpp-dash --host 0.0.0.0       # reachable from other machines (no authentication!)
+
+The line ``owpp-dash serving at http://HOST:PORT`` is printed (and flushed)
+once the server accepts connections; PORT is the port actually taken (viser
+moves to the next free one when the requested port is busy). Ctrl-C or
+SIGTERM stop the server cleanly with exit code 0; bad arguments print a
+message and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+
+__all__ = ["main", "build_parser"]
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"port must be an integer, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be in 0..65535, got {value}")
+    return value
+
+
+def _host(text: str) -> str:
+    if text == "localhost":
+        return text
+    try:
+        ipaddress.ip_address(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"host must be an IP address such as 127.0.0.1 or 0.0.0.0, got {text!r}"
+        ) from None
+    return text
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of ``owpp-dash``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Parser; ``parse_args`` exits with code 2 and a message on bad input.
+    """
+    p = argparse.ArgumentParser(
+        prog="owpp-dash",
+        description="Interactive damping analysis of a synchronous generator with an "
+        "offshore wind farm behind a VSC-HVDC link (viser dashboard).",
+    )
+    p.add_argument("--host", type=_host, default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1; the server has no "
+                        "authentication, bind 0.0.0.0 only on a trusted network)")
+    p.add_argument("--port", type=_port, default=8080,
+                   help="port to serve on (default 8080; 0 picks a free one; a busy "
+                        "port makes the server take the next free one)")
+    p.add_argument("--verbose", action="store_true", help="viser's own log output")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the dashboard until Ctrl-C or SIGTERM.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code: 0 after a clean stop, 1 if the server failed to start.
+        Bad arguments exit with code 2 (argparse).
+    """
+    args = build_parser().parse_args(argv)
+    port = args.port
+    if port == 0:
+        import socket
+
+        with socket.socket() as s:
+            s.bind((args.host if args.host != "localhost" else "127.0.0.1", 0))
+            port = s.getsockname()[1]
+
+    stop = threading.Event()
+
+    def _on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+
+    t0 = time.perf_counter()
+    from owpp_dash.app import DashboardApp
+
+    try:
+        app = DashboardApp(host=args.host, port=port, verbose=args.verbose)
+    except OSError as exc:
+        print(f"owpp-dash: cannot start the server on {args.host}:{port}: {exc}",
+              file=sys.stderr)
+        return 1
+    shown_host = "127.0.0.1" if args.host in ("0.0.0.0", "localhost") else args.host
+    print(f"owpp-dash serving at http://{shown_host}:{app.port} "
+          f"(started in {time.perf_counter() - t0:.2f} s; Ctrl-C to stop)", flush=True)
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.close()
+    print("owpp-dash stopped", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
