@@ -28,3 +28,19 @@ __all__ = [
 from .selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs  # noqa: E402
 
 __all__ += ["PBHMeasures", "PairRanking", "pbh_measures", "rank_pairs"]
+from . import scenarios  # noqa: E402
+from .controllers.lead_lag import LeadLagController, design_lead_lag  # noqa: E402
+from .scenarios import Fault, Scenario, Step  # noqa: E402
+from .simulate import SimResult, simulate, simulate_linear  # noqa: E402
+
+__all__ += ["Fault", "LeadLagController", "Scenario", "SimResult", "Step", "design_lead_lag",
+            "scenarios", "simulate", "simulate_linear", "NeuralDampingController"]
+
+
+def __getattr__(name: str):
+    """Import the torch-based neural controller only when it is asked for."""
+    if name == "NeuralDampingController":
+        from .controllers.neural import NeuralDampingController
+
+        return NeuralDampingController
+    raise AttributeError(f"module 'owpp_model' has no attribute {name!r}")
