@@ -1,0 +1,386 @@
+"""Unit tests of the live 3D single-line diagram (owpp_dash.scene).
+
+They run a real viser server on a free port (no browser) and observe the
+scene through the server's handles and the messages it queues for clients.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+import viser
+
+from owpp_dash import scene as sc
+from owpp_dash.scene import Run, SceneState, SystemScene, voltage_color
+
+
+def make_state(**kw: object) -> SceneState:
+    base = dict(delta=0.6, Pe=0.5, Qe=0.1, Vt=1.0, Vm=1.0, VB=1.0, Pw=0.9, Qw=0.1, V1=1.0,
+                Vdc=2.0, Phvdc=0.9, Qhvdc=0.05, Pline=1.4)
+    base.update(kw)
+    return SceneState(**base)  # type: ignore[arg-type]
+
+
+def wait_until(cond: Callable[[], bool], timeout: float = 3.0) -> bool:
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return cond()
+
+
+def quat_angle_about(wxyz: np.ndarray, axis: tuple[float, float, float]) -> float:
+    """Signed rotation angle of a quaternion about ``axis`` (assumed to be its axis)."""
+    w = float(wxyz[0])
+    v = np.asarray(wxyz[1:], dtype=float)
+    s = float(np.dot(v, axis))
+    return 2.0 * math.atan2(s, w)
+
+
+class MessageCounter:
+    """Counts the scene messages the server queues for its clients."""
+
+    def __init__(self, server: viser.ViserServer) -> None:
+        self.count = 0
+        self.names: list[str] = []
+        self._lock = threading.Lock()
+        api = server.scene
+        original = api._queue_scene_message
+
+        def counting(message: object) -> None:
+            with self._lock:
+                self.count += 1
+                self.names.append(str(getattr(message, "name", "")))
+            original(message)  # type: ignore[arg-type]
+
+        api._queue_scene_message = counting  # type: ignore[method-assign]
+
+    def reset(self) -> None:
+        with self._lock:
+            self.count = 0
+            self.names.clear()
+
+
+@pytest.fixture
+def server() -> Iterator[viser.ViserServer]:
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture
+def scene(server: viser.ViserServer) -> Iterator[SystemScene]:
+    s = SystemScene(server, fps=30.0)
+    yield s
+    s.close()
+
+
+# ---------------------------------------------------------------- colours
+def test_voltage_color_is_monotone_and_saturates() -> None:
+    v = np.linspace(0.5, 1.5, 401)
+    rgb = np.array([voltage_color(x) for x in v], dtype=int)
+    red_minus_blue = rgb[:, 0] - rgb[:, 2]
+    assert np.all(np.diff(red_minus_blue) >= 0)
+    # Strictly increasing inside the band, constant outside it.
+    inside = (v > 0.9 + 1e-9) & (v < 1.1 - 1e-9)
+    assert red_minus_blue[inside][-1] > red_minus_blue[inside][0]
+    assert voltage_color(1.1) == voltage_color(1.3) == voltage_color(9.0) == sc.COLOR_HIGH
+    assert voltage_color(0.9) == voltage_color(0.5) == voltage_color(0.0) == sc.COLOR_LOW
+    assert voltage_color(1.0) == sc.COLOR_NOMINAL
+    assert voltage_color(1.05) != voltage_color(1.0) != voltage_color(0.95)
+    # Blue below nominal, red above.
+    lo, hi = voltage_color(0.95), voltage_color(1.05)
+    assert lo[2] > lo[0] and hi[0] > hi[2]
+    assert all(0 <= c <= 255 for c in voltage_color(float("nan")))
+    with pytest.raises(ValueError):
+        voltage_color(1.0, span=0.0)
+
+
+def test_scene_state_rejects_unknown_fault() -> None:
+    with pytest.raises(ValueError):
+        make_state(fault="generator")
+    assert make_state(fault="pcc").fault == "pcc"
+
+
+# ---------------------------------------------------------------- runs
+def test_run_interpolates_numeric_fields_and_holds_fault() -> None:
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    y = {
+        "delta": np.array([0.0, 1.0, 3.0, 3.0]),
+        "Pe": np.array([0.5, 0.5, 0.1, 0.5]),
+        "fault": [None, "infinite_bus", None, None],
+        "omega": np.zeros(4),  # extra keys are ignored
+    }
+    base = make_state(Vm=0.97)
+    run = Run(t, y, base=base)
+    s = run.at(1.25)
+    assert s.delta == pytest.approx(1.5)
+    assert s.Pe == pytest.approx(0.4)
+    assert s.Vm == pytest.approx(0.97)  # missing fields come from base
+    assert s.fault == "infinite_bus"  # held from the sample at t = 1
+    assert run.at(0.999).fault is None
+    assert run.at(2.0).fault is None
+    assert run.at(-5.0).delta == 0.0 and run.at(99.0).delta == 3.0  # clipped
+    assert run.at(2.0).delta == pytest.approx(3.0)
+    # A fault shorter than one frame is still found between two frames.
+    assert run.fault_between(0.5, 2.5) == "infinite_bus"
+    assert run.fault_between(2.1, 2.9) is None
+
+
+def test_run_from_states_and_validation() -> None:
+    states = [make_state(delta=d, fault=f) for d, f in ((0.1, None), (0.3, "pcc"))]
+    run = Run([0.0, 0.5], states)
+    assert run.at(0.25).delta == pytest.approx(0.2)
+    assert run.at(0.5).fault == "pcc"
+    with pytest.raises(ValueError):
+        Run([0.0, 1.0], {"delta": [0.0, 1.0, 2.0]})
+    with pytest.raises(ValueError):
+        Run([1.0, 0.0], {"delta": [0.0, 1.0]})
+    with pytest.raises(ValueError):
+        Run([0.0, 1.0], {"fault": ["pcc", "bus 7"]})
+    with pytest.raises(ValueError):
+        Run([], {})
+    codes = Run([0.0, 1.0, 2.0], {"fault": np.array([0, 2, 1])})
+    assert [codes.at(x).fault for x in (0.0, 1.0, 2.0)] == [None, "infinite_bus", "pcc"]
+
+
+# ---------------------------------------------------------------- the scene
+def test_nodes_exist_under_diagram(server: viser.ViserServer, scene: SystemScene) -> None:
+    names = set(server.scene._handle_from_node_name)
+    for k in range(4):
+        assert f"/diagram/hvdc/wind/t{k}/rotor" in names
+        assert {f"/diagram/hvdc/wind/t{k}/rotor/blade{b}" for b in range(3)} <= names
+    for n in ("/diagram/ac/sg/rotor/needle", "/diagram/ac/bus_pcc", "/diagram/ac/bus_inf",
+              "/diagram/hvdc/dc_cable", "/diagram/hvdc/rectifier", "/diagram/hvdc/inverter",
+              "/diagram/ac/bus_sg", "/diagram/hvdc/bus_v1", "/diagram/flow",
+              "/diagram/fault_pcc", "/diagram/fault_infinite_bus", "/diagram/ac/label_pcc"):
+        assert n in names, n
+    flow = scene.nodes["flow"]
+    assert flow.batched_positions.shape[0] >= 20
+    labels = [h for n, h in server.scene._handle_from_node_name.items()
+              if n.startswith("/diagram") and type(h).__name__ == "LabelHandle"]
+    assert len(labels) >= 8
+
+
+def test_show_state_draws_labels_colours_and_rotor(scene: SystemScene) -> None:
+    s = make_state(delta=0.7, Vm=0.95, VB=1.0, Vt=1.04, Vdc=2.1, Pw=0.8)
+    scene.show_state(s)
+    n = scene.nodes
+    assert wait_until(lambda: "Vm 0.950" in n["label_pcc"].text)
+    assert n["bus_pcc"].color == voltage_color(0.95)
+    assert n["bus_sg"].color == voltage_color(1.04)
+    assert n["dc_cable"].color == voltage_color(2.1 / 2.0)
+    assert "Vdc 2.100" in n["label_dc"].text
+    assert "Pw 0.80" in n["label_wind"].text
+    assert "40.1" in n["label_sg"].text  # 0.7 rad in degrees
+    angle = quat_angle_about(n["sg_rotor"].wxyz, (0.0, -1.0, 0.0))
+    assert angle == pytest.approx(0.7, abs=1e-6)
+    assert n["hvdc"].visible
+    scene.show_state(make_state(hvdc=False))
+    assert wait_until(lambda: not n["hvdc"].visible)
+
+
+def test_seek_maps_time_to_interpolated_sample(scene: SystemScene) -> None:
+    t = np.linspace(0.0, 2.0, 21)  # 0.1 s samples
+    delta = 0.5 + 0.3 * np.sin(2 * np.pi * t)
+    scene.load_run(t, {"delta": delta, "Pe": t.copy()})
+    tq = 0.537
+    scene.seek(tq)
+    i = 5  # t[5] = 0.5 <= tq < t[6] = 0.6
+    w = (tq - t[i]) / (t[i + 1] - t[i])
+    expected = delta[i] + w * (delta[i + 1] - delta[i])
+    assert scene.time == pytest.approx(tq)
+    assert scene.state.delta == pytest.approx(expected)
+    assert scene.state.Pe == pytest.approx(tq)
+    # The drawn needle follows on the next frame.
+    rotor = scene.nodes["sg_rotor"]
+    assert wait_until(
+        lambda: abs(quat_angle_about(rotor.wxyz, (0.0, -1.0, 0.0)) - expected) < 1e-6)
+    scene.seek(50.0)
+    assert scene.time == pytest.approx(2.0)
+    scene.seek(-1.0)
+    assert scene.time == pytest.approx(0.0)
+
+
+def test_seek_without_run_raises(scene: SystemScene) -> None:
+    with pytest.raises(RuntimeError):
+        scene.seek(1.0)
+
+
+def test_playback_advances_and_stops_at_the_end(scene: SystemScene) -> None:
+    t = np.linspace(0.0, 0.6, 61)
+    scene.load_run(t, {"delta": t * 2.0})
+    scene.set_speed(2.0)
+    scene.play()
+    assert scene.playing
+    t0 = time.perf_counter()
+    assert wait_until(lambda: not scene.playing, timeout=3.0)
+    elapsed = time.perf_counter() - t0
+    # 0.6 s of run at 2x takes about 0.3 s of wall time.
+    assert 0.15 < elapsed < 1.5
+    assert scene.time == pytest.approx(0.6)
+    assert scene.state.delta == pytest.approx(1.2)
+    scene.play()  # at the end: restarts from the beginning
+    assert scene.time == pytest.approx(0.0) or scene.time < 0.6
+    with pytest.raises(ValueError):
+        scene.set_speed(8.0)
+
+
+def test_paused_scene_sends_no_updates(server: viser.ViserServer) -> None:
+    counter = MessageCounter(server)
+    scene = SystemScene(server, fps=30.0)
+    try:
+        t = np.linspace(0.0, 10.0, 1001)
+        scene.load_run(t, {"delta": 0.5 + 0.4 * np.sin(2 * np.pi * t), "Pw": np.full_like(t, 1)})
+        scene.play()
+        time.sleep(0.3)
+        counter.reset()
+        f0 = scene.frames
+        pos0 = scene.nodes["flow"].batched_positions.copy()
+        time.sleep(0.4)
+        assert scene.frames - f0 >= 5  # ~12 frames at 30 fps
+        assert counter.count >= 5 * 4
+        assert not np.allclose(scene.nodes["flow"].batched_positions, pos0)
+        scene.pause()
+        time.sleep(0.15)  # the last, frozen frame
+        counter.reset()
+        f1 = scene.frames
+        rotor_q = scene.nodes["sg_rotor"].wxyz.copy()
+        time.sleep(0.6)
+        assert counter.count == 0, counter.names[:10]
+        assert scene.frames == f1
+        assert np.allclose(scene.nodes["sg_rotor"].wxyz, rotor_q)
+        assert scene.alive
+    finally:
+        scene.close()
+
+
+def test_idle_scene_sleeps_and_coalesces_bursts(server: viser.ViserServer) -> None:
+    scene = SystemScene(server, fps=30.0, idle_motion=False)
+    try:
+        scene.show_state(make_state())
+        assert wait_until(lambda: scene.frames >= 1)
+        time.sleep(0.1)
+        f0 = scene.frames
+        time.sleep(0.4)
+        assert scene.frames == f0  # nothing moves: no frames
+        t0 = time.perf_counter()
+        for k in range(200):  # a slider drag, much faster than fps
+            scene.show_state(make_state(Vm=0.9 + k * 0.001))
+        call_time = time.perf_counter() - t0
+        assert call_time < 0.2  # show_state returns at once
+        assert wait_until(lambda: "Vm 1.099" in scene.nodes["label_pcc"].text)
+        time.sleep(0.1)
+        assert scene.frames - f0 <= 10  # drawn at most ~fps times, latest wins
+    finally:
+        scene.close()
+
+
+def test_idle_motion_turns_rotors_while_not_paused(scene: SystemScene) -> None:
+    scene.show_state(make_state(Pw=1.0))
+    a0 = scene.rotor_angle
+    assert wait_until(lambda: abs(scene.rotor_angle - a0) > 0.05)
+    scene.pause()
+    time.sleep(0.1)
+    a1 = scene.rotor_angle
+    time.sleep(0.3)
+    assert scene.rotor_angle == a1
+    scene.play()  # no run loaded: resumes the idle motion
+    assert wait_until(lambda: scene.rotor_angle != a1)
+
+
+def test_motion_law_speed_proportional_to_power(server: viser.ViserServer) -> None:
+    scene = SystemScene(server, idle_motion=False)
+    try:
+        s = make_state(Pw=0.8, Phvdc=0.8, Pe=0.5, Pline=-0.6)
+        scene.show_state(s)
+        assert wait_until(lambda: scene.frames >= 1)
+        time.sleep(0.1)  # the loop sleeps now: nothing moves by itself
+        names = scene.path_names
+        lengths = np.array([p.length for p in scene._paths])
+        ph0 = scene.flow_phases
+        with scene._lock:
+            scene._advance_locked(0.1, time.perf_counter(), True)
+        ph1 = scene.flow_phases
+        step = np.mod(ph1 - ph0 + lengths / 2, lengths) - lengths / 2  # signed, unwrapped
+        k = sc.FLOW_UNITS_PER_S_PER_PU * 0.1
+        assert step[names.index("dc")] == pytest.approx(k * 0.8)
+        assert step[names.index("xt")] == pytest.approx(k * 0.5)
+        assert step[names.index("x3")] == pytest.approx(-k * 0.6)  # reversed flow
+        assert step[names.index("collector0")] == pytest.approx(k * 0.8 / 4)
+        assert scene.rotor_angle == pytest.approx(sc.ROTOR_RAD_PER_S_PER_PU * 0.8 * 0.1)
+    finally:
+        scene.close()
+
+
+def test_fault_flashes_at_the_faulted_bus(scene: SystemScene) -> None:
+    scene.show_state(make_state(fault="pcc"))
+    sph_pcc = scene.nodes["fault_pcc"]
+    sph_inf = scene.nodes["fault_infinite_bus"]
+    assert wait_until(lambda: sph_pcc.visible)
+    assert not sph_inf.visible
+    scales = set()
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 0.6:
+        scales.add(round(float(np.asarray(sph_pcc.scale).ravel()[0]), 3))
+        time.sleep(0.02)
+    assert len(scales) >= 3  # it pulses
+    scene.show_state(make_state(fault="infinite_bus"))
+    assert wait_until(lambda: sph_inf.visible)
+    scene.show_state(make_state(fault=None))
+    # Held for FAULT_HOLD_S after the fault clears, then hidden.
+    assert wait_until(lambda: not sph_inf.visible and not sph_pcc.visible,
+                      timeout=sc.FAULT_HOLD_S + 1.0)
+
+
+def test_close_stops_the_update_thread(server: viser.ViserServer) -> None:
+    scene = SystemScene(server)
+    scene.show_state(make_state())
+    assert scene.alive
+    scene.close()
+    assert not scene.alive
+    f = scene.frames
+    scene.show_state(make_state(Vm=0.9))
+    time.sleep(0.2)
+    assert scene.frames == f
+    scene.close()  # idempotent
+
+
+def test_playback_gui_drives_the_scene(server: viser.ViserServer, scene: SystemScene) -> None:
+    with server.gui.add_folder("Playback") as folder:
+        pass
+    controls = scene.add_playback_gui(folder)
+    t = np.linspace(0.0, 4.0, 401)
+    scene.load_run(t, {"delta": 0.1 * t})
+    assert controls.time_slider.max == pytest.approx(4.0)
+    assert not controls.time_slider.disabled
+    controls.speed_dropdown.value = "0.5x"
+    assert scene.speed == 0.5
+    controls.play_button.value = True  # a click
+    assert scene.playing
+    assert wait_until(lambda: controls.play_button.label == "Pause")
+    assert wait_until(lambda: controls.time_slider.value > 0.0)
+    controls.play_button.value = True
+    assert not scene.playing
+    assert wait_until(lambda: controls.play_button.label == "Play")
+    scene.seek(3.0)  # programmatic seeks move the scrubber
+    assert wait_until(lambda: controls.time_slider.value == pytest.approx(3.0))
+
+
+def test_frame_cost_is_small(server: viser.ViserServer) -> None:
+    scene = SystemScene(server, fps=30.0)
+    try:
+        t = np.linspace(0.0, 20.0, 20001)
+        scene.load_run(t, {"delta": 0.5 + 0.4 * np.sin(2 * np.pi * t)}, autoplay=True)
+        time.sleep(1.0)
+        assert scene.frames >= 15
+        per_frame = scene.render_seconds / scene.frames
+        assert per_frame < 0.02  # measured about 1.5 ms on the 2-core machine
+    finally:
+        scene.close()
