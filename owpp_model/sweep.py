@@ -1,0 +1,459 @@
+"""The paper's Fig. 3 algorithm: measures of the EM mode along an operating-point sweep.
+
+At every point of a sweep of the wind farm's power (Pw, optionally with Qw) or
+of the SG loading P, the operating point is solved (warm-started from the
+previous feasible point), the model is linearised, the electromechanical (EM)
+mode is found, and every measure of :func:`owpp_model.pbh_measures` is
+computed. Points without a valid steady state are kept, marked infeasible,
+with NaN measures and the solver's message; nothing is dropped silently.
+
+The operating points are solved one by one (closed form, about 35 µs each);
+everything after that is batched over the points: one complex-step
+evaluation of the model equations for all Jacobians, one stacked
+eigen-decomposition, one stacked SVD per measure family. The results equal the
+point-by-point computation (``tests/test_selection.py`` checks it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import derivatives, outputs
+from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
+from .linear import H_CS
+from .params import (
+    CONTROL_INPUTS,
+    INPUTS,
+    OUTPUTS,
+    STATES,
+    ModelOptions,
+    OperatingConditions,
+    SystemParams,
+)
+from .selection import PBHMeasures
+
+SWEEP_AXES: tuple[str, ...] = ("Pw", "Qw", "P")
+"""Quantities a sweep can step: wind-farm active power, its reactive power, SG loading."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Measures of the EM mode along a sweep of operating conditions.
+
+    ``N`` is the number of sweep points, ``n`` the number of states, ``m`` of
+    inputs and ``p`` of outputs evaluated. Rows of infeasible points hold NaN.
+
+    Attributes
+    ----------
+    axis : {"Pw", "Qw", "P"}
+        The swept quantity (the x axis of the plots).
+    x : ndarray, shape (N,)
+        Its values, pu.
+    Pw, Qw, P : ndarray, shape (N,)
+        The conditions actually solved at each point, pu.
+    feasible : ndarray of bool, shape (N,)
+    errors : tuple of str, length N
+        Why a point is infeasible (the solver's or the modal analysis' message);
+        ``""`` where feasible.
+    states, inputs, outputs : tuple of str
+    x0 : ndarray, shape (N, 5)
+        Steady-state values of all :data:`STATES`.
+    u0 : ndarray, shape (N, 9)
+        Steady-state values of all :data:`INPUTS` (M1, M2, δ2 in rad, ...).
+    eigenvalues : ndarray, complex, shape (N, n)
+        All eigenvalues of A, 1/s, sorted as in :func:`owpp_model.modal_analysis`.
+    em : ndarray, complex, shape (N,)
+        The EM eigenvalue, 1/s (the root locus over the operating point).
+    em_damping : ndarray, shape (N,)
+        Its damping ratio ζ = -Re λ / |λ|.
+    em_freq_hz : ndarray, shape (N,)
+        Its damped frequency, Hz.
+    controllability : ndarray, shape (N, m)
+        σ_min([λI - A, b_i]) (the paper's measure, units of b_i).
+    observability : ndarray, shape (N, p)
+        σ_min([λI - A; c_j]) (units of c_j).
+    ctrl_geom : ndarray, shape (N, m)
+        |w b_i| / (||w|| ||b_i||).
+    obs_geom : ndarray, shape (N, p)
+        |c_j v| / (||c_j|| ||v||).
+    residues : ndarray, complex, shape (N, p, m)
+        R[k, j, i] = (c_j v)(w b_i) with ``w v = 1``.
+    """
+
+    axis: str
+    x: np.ndarray
+    Pw: np.ndarray
+    Qw: np.ndarray
+    P: np.ndarray
+    feasible: np.ndarray
+    errors: tuple[str, ...]
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    x0: np.ndarray
+    u0: np.ndarray
+    eigenvalues: np.ndarray
+    em: np.ndarray
+    em_damping: np.ndarray
+    em_freq_hz: np.ndarray
+    controllability: np.ndarray
+    observability: np.ndarray
+    ctrl_geom: np.ndarray
+    obs_geom: np.ndarray
+    residues: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.x.size)
+
+    def point(self, k: int) -> PBHMeasures:
+        """The measures at sweep point ``k`` as a :class:`PBHMeasures`.
+
+        Raises
+        ------
+        ValueError
+            If point ``k`` is infeasible (the message says why).
+        """
+        if not self.feasible[k]:
+            raise ValueError(f"sweep point {k} ({self.axis} = {self.x[k]:.4g}) is infeasible: "
+                             f"{self.errors[k]}")
+        return PBHMeasures(complex(self.em[k]), self.inputs, self.outputs,
+                           self.controllability[k].copy(), self.observability[k].copy(),
+                           self.ctrl_geom[k].copy(), self.obs_geom[k].copy(),
+                           self.residues[k].copy())
+
+    def as_dict(self) -> dict:
+        """JSON-friendly copy: NaN becomes ``None``, complex values (re, im) or (abs, deg)."""
+        clean = _nan_to_none
+        return {
+            "axis": self.axis, "x": clean(self.x), "Pw": clean(self.Pw), "Qw": clean(self.Qw),
+            "P": clean(self.P), "feasible": self.feasible.tolist(), "errors": list(self.errors),
+            "inputs": list(self.inputs), "outputs": list(self.outputs),
+            "em_re": clean(self.em.real), "em_im": clean(self.em.imag),
+            "em_damping": clean(self.em_damping), "em_freq_hz": clean(self.em_freq_hz),
+            "M1": clean(self.u0[:, INPUTS.index("M1")]), "M2": clean(self.u0[:, INPUTS.index("M2")]),
+            "delta2": clean(self.u0[:, INPUTS.index("delta2")]),
+            "controllability": clean(self.controllability),
+            "observability": clean(self.observability),
+            "ctrl_geom": clean(self.ctrl_geom), "obs_geom": clean(self.obs_geom),
+            "residue_abs": clean(np.abs(self.residues)),
+            "residue_deg": clean(np.degrees(np.angle(self.residues))),
+        }
+
+
+def _nan_to_none(a: np.ndarray) -> list:
+    """Nested list of ``a`` with non-finite entries replaced by ``None`` (valid JSON)."""
+    a = np.asarray(a, dtype=float)
+    obj = a.astype(object)
+    obj[~np.isfinite(a)] = None
+    return obj.tolist()
+
+
+def _as_axis(name: str, values: object) -> np.ndarray:
+    """Validate one swept array: 1-D, non-empty, finite."""
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"sweep values {name} must be numbers: {e}") from None
+    if a.ndim != 1:
+        raise ValueError(f"sweep values {name} must be a 1-D array, got shape {a.shape}")
+    if a.size == 0:
+        raise ValueError(f"sweep values {name} are empty; give at least one point")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise ValueError(f"sweep values {name} contain a non-finite value ({a[bad[0]]}) "
+                         f"at index {bad[0]}")
+    return a
+
+
+def _check_increasing(name: str, a: np.ndarray) -> None:
+    """The sweep axis must step strictly upwards (Fig. 3: P = P + ΔP)."""
+    if a.size < 2:
+        return
+    d = np.diff(a)
+    if np.all(d < 0):
+        raise ValueError(f"sweep range {name} is reversed (from {a[0]:.4g} down to {a[-1]:.4g}); "
+                         "give it in increasing order")
+    if np.any(d == 0):
+        k = int(np.flatnonzero(d == 0)[0]) + 1
+        raise ValueError(f"sweep range {name} repeats the value {a[k]:.4g} at index {k}; "
+                         "the steps must be strictly increasing")
+    if np.any(d < 0):
+        k = int(np.flatnonzero(d < 0)[0]) + 1
+        raise ValueError(f"sweep range {name} is not monotone: it goes down from {a[k - 1]:.4g} "
+                         f"to {a[k]:.4g} at index {k}; the steps must be strictly increasing")
+
+
+def _check_monotone(name: str, a: np.ndarray) -> None:
+    """A companion array (Qw beside Pw) may rise, fall or stay, but must not turn back."""
+    d = np.diff(a)
+    if np.any(d > 0) and np.any(d < 0):
+        first = np.sign(d[np.flatnonzero(d)[0]])
+        k = int(np.flatnonzero(np.sign(d) == -first)[0]) + 1
+        raise ValueError(f"sweep values {name} are not monotone: they turn back at index {k} "
+                         f"({a[k - 1]:.4g} -> {a[k]:.4g})")
+
+
+def sweep_conditions(base: OperatingConditions, *, Pw: object = None, Qw: object = None,
+                     P: object = None) -> tuple[str, list[OperatingConditions]]:
+    """Validate the sweep arrays and build the operating conditions of every point.
+
+    Parameters
+    ----------
+    base : OperatingConditions
+        Values held fixed where nothing is swept.
+    Pw : array_like, shape (N,), optional
+        Wind-farm active power, pu, strictly increasing.
+    Qw : array_like, shape (N,), optional
+        Wind-farm reactive power, pu. With ``Pw``: stepped together with it
+        (same length, monotone: rising, falling or constant). Alone: the sweep
+        axis, strictly increasing.
+    P : array_like, shape (N,), optional
+        SG loading, pu, strictly increasing; swept with Pw, Qw held at ``base``.
+
+    Returns
+    -------
+    axis : str
+        ``"Pw"``, ``"Qw"`` or ``"P"``.
+    conditions : list of OperatingConditions, length N
+
+    Raises
+    ------
+    ValueError
+        Nothing to sweep, P combined with Pw/Qw, an empty, non-finite,
+        reversed, repeated or non-monotone range, or arrays of unequal length.
+        The message names the problem.
+    """
+    given = {k: v for k, v in (("Pw", Pw), ("Qw", Qw), ("P", P)) if v is not None}
+    if not given:
+        raise ValueError("nothing to sweep: give Pw (optionally with Qw), Qw, or P")
+    if "P" in given and len(given) > 1:
+        raise ValueError("sweep either the wind farm (Pw and/or Qw) or the SG loading P, not both")
+    arrays = {k: _as_axis(k, v) for k, v in given.items()}
+    axis = "P" if "P" in arrays else ("Pw" if "Pw" in arrays else "Qw")
+    _check_increasing(axis, arrays[axis])
+    if axis == "Pw" and "Qw" in arrays:
+        if arrays["Qw"].size != arrays["Pw"].size:
+            raise ValueError(f"Qw has {arrays['Qw'].size} values but Pw has {arrays['Pw'].size}; "
+                             "they are stepped together and need the same length")
+        _check_monotone("Qw", arrays["Qw"])
+    n = arrays[axis].size
+    conds = [dataclasses.replace(base, **{k: float(a[i]) for k, a in arrays.items()}) for i in range(n)]
+    return axis, conds
+
+
+def wind_ramp(conditions: OperatingConditions, n: int = 101, Pw0: float = 0.0,
+              Qw0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 3 steps: Pw from ``Pw0`` to ``conditions.Pw`` with Qw in proportion.
+
+    Parameters
+    ----------
+    conditions : OperatingConditions
+        The end point (P_total, Q_total), e.g. :data:`owpp_model.LIGHT`.
+    n : int
+        Number of points (>= 2).
+    Pw0, Qw0 : float
+        Start point P0, Q0, pu.
+
+    Returns
+    -------
+    Pw, Qw : ndarray, shape (n,)
+    """
+    if n < 2:
+        raise ValueError(f"a ramp needs n >= 2 points, got {n}")
+    if not conditions.Pw > Pw0:
+        raise ValueError(f"the ramp must rise: Pw0 = {Pw0} is not below the end Pw = {conditions.Pw}")
+    return np.linspace(Pw0, conditions.Pw, n), np.linspace(Qw0, conditions.Qw, n)
+
+
+def _batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Complex-step Jacobians at K points in one evaluation of the model equations.
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (K, 14)
+        States (``STATES``) then inputs (``INPUTS``) at each point.
+
+    Returns
+    -------
+    J : ndarray, shape (K, 5, 14)
+        d(dx/dt)/d(x, u).
+    Y : ndarray, shape (K, 9, 14)
+        d(y)/d(x, u), rows in ``OUTPUTS`` order, zero for absent outputs.
+    """
+    K, nz = z0.shape
+    Z = np.repeat(z0[:, :, None], nz, axis=2).astype(complex)     # (K, variable, perturbation)
+    Z[:, np.arange(nz), np.arange(nz)] += 1j * H_CS
+    nx = len(STATES)
+    x = tuple(Z[:, i, :] for i in range(nx))
+    u = tuple(Z[:, nx + i, :] for i in range(nz - nx))
+    f = derivatives(x, u, params, options, None, xp=np)
+    y = outputs(x, u, params, options, None, xp=np)
+    J = np.stack([np.broadcast_to(fi, (K, nz)) for fi in f], axis=1).imag / H_CS
+    Y = np.zeros((K, len(OUTPUTS), nz))
+    for j, name in enumerate(OUTPUTS):
+        if name in y:
+            Y[:, j, :] = np.broadcast_to(y[name], (K, nz)).imag / H_CS
+    return J, Y
+
+
+def sweep(params: SystemParams, base_conditions: OperatingConditions,
+          options: ModelOptions | None = None, *, Pw: object = None, Qw: object = None,
+          P: object = None, inputs: Sequence[str] | None = None,
+          outputs: Sequence[str] | None = None) -> SweepResult:
+    """Run the paper's Fig. 3 algorithm over a range of operating conditions.
+
+    Parameters
+    ----------
+    params : SystemParams
+    base_conditions : OperatingConditions
+        The conditions held fixed (e.g. :data:`owpp_model.LIGHT`).
+    options : ModelOptions, optional
+        Defaults to ``ModelOptions()``.
+    Pw, Qw, P : array_like, shape (N,), optional
+        What to sweep, pu; see :func:`sweep_conditions` for the rules
+        (Pw with optional Qw stepped together, Qw alone, or P alone).
+    inputs, outputs : sequence of str, optional
+        Subsets to evaluate; default: the model's control inputs and all its outputs.
+
+    Returns
+    -------
+    SweepResult
+        One row per point, infeasible points marked (NaN + message).
+
+    Raises
+    ------
+    ValueError
+        For a bad range (empty, non-finite, reversed, non-monotone, unequal
+        lengths) or an unknown input/output name. Infeasible operating points
+        do *not* raise; they are recorded in ``SweepResult.errors``.
+    """
+    o = options or ModelOptions()
+    axis, conds = sweep_conditions(base_conditions, Pw=Pw, Qw=Qw, P=P)
+    st_names, in_names, out_names = o.states(), o.inputs(), o.outputs()
+    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CONTROL_INPUTS)
+    outputs = tuple(outputs) if outputs else out_names
+    for name in inputs:
+        if name not in in_names:
+            raise ValueError(f"unknown input {name!r}; this model has inputs {in_names}")
+    for name in outputs:
+        if name not in out_names:
+            raise ValueError(f"unknown output {name!r}; this model has outputs {out_names}")
+    N = len(conds)
+    nx = len(st_names)
+    errors = [""] * N
+    x0 = np.full((N, len(STATES)), np.nan)
+    u0 = np.full((N, len(INPUTS)), np.nan)
+    ok = np.zeros(N, dtype=bool)
+    warm: OperatingPoint | None = None
+    for k, c in enumerate(conds):
+        try:
+            op = solve_operating_point(params, c, o, warm_start=warm)
+        except InfeasibleOperatingPointError as e:
+            errors[k] = str(e)
+            continue
+        warm = op
+        x0[k], u0[k], ok[k] = op.x0, op.u0, True
+
+    eig_all = np.full((N, nx), complex(np.nan, np.nan))
+    em = np.full(N, complex(np.nan, np.nan))
+    ctrl = np.full((N, len(inputs)), np.nan)
+    cg = np.full_like(ctrl, np.nan)
+    obs = np.full((N, len(outputs)), np.nan)
+    og = np.full_like(obs, np.nan)
+    R = np.full((N, len(outputs), len(inputs)), complex(np.nan, np.nan))
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        J, Y = _batched_jacobians(params, o, np.concatenate([x0[idx], u0[idx]], axis=1))
+        si = [STATES.index(s) for s in st_names]
+        bi = [len(STATES) + INPUTS.index(i) for i in inputs]
+        yi = [OUTPUTS.index(j) for j in outputs]
+        A = J[:, si][:, :, si]                               # (K, n, n)
+        B = J[:, si][:, :, bi]                               # (K, n, m)
+        C = Y[:, yi][:, :, si]                               # (K, p, n)
+        lam, V = np.linalg.eig(A)
+        # Same ordering and EM choice as owpp_model.modal_analysis.
+        order = np.array([np.lexsort((row.real, -row.imag)) for row in lam])
+        lam = np.take_along_axis(lam, order, axis=1)
+        V = np.take_along_axis(V, order[:, None, :], axis=2)
+        good = np.linalg.cond(V) <= 1e12
+        for k in idx[~good]:
+            errors[k] = "A is (numerically) defective: its eigenvectors are not independent"
+        ok[idx[~good]] = False
+        idx, lam, V, A, B, C = idx[good], lam[good], V[good], A[good], B[good], C[good]
+    if idx.size:
+        W = np.linalg.inv(V)
+        Ppart = np.abs(V * np.swapaxes(W, 1, 2))
+        Ppart = Ppart / Ppart.sum(axis=1, keepdims=True)
+        rows = [st_names.index(s) for s in ("delta", "omega")]
+        score = Ppart[:, rows, :].sum(axis=1)
+        score = np.where(lam.imag >= -1e-12, score, -np.inf)
+        e = np.argmax(score, axis=1)
+        K = idx.size
+        ar = np.arange(K)
+        lam_em = lam[ar, e]
+        v = V[ar, :, e]                                      # (K, n)
+        w = W[ar, e, :]                                      # (K, n)
+        L = lam_em[:, None, None] * np.eye(nx) - A           # (K, n, n)
+        m, p = len(inputs), len(outputs)
+        Mc = np.empty((K, m, nx, nx + 1), complex)
+        Mc[..., :nx] = L[:, None]
+        Mc[..., nx] = np.swapaxes(B, 1, 2)
+        Mo = np.empty((K, p, nx + 1, nx), complex)
+        Mo[:, :, :nx, :] = L[:, None]
+        Mo[:, :, nx, :] = C
+        ctrl[idx] = np.linalg.svd(Mc, compute_uv=False)[..., -1]
+        obs[idx] = np.linalg.svd(Mo, compute_uv=False)[..., -1]
+        wb = np.einsum("kn,knm->km", w, B)
+        cv = np.einsum("kpn,kn->kp", C, v)
+        nb = np.linalg.norm(B, axis=1)
+        nc = np.linalg.norm(C, axis=2)
+        nw = np.linalg.norm(w, axis=1)[:, None]
+        nv = np.linalg.norm(v, axis=1)[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cg[idx] = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
+            og[idx] = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
+        R[idx] = cv[:, :, None] * wb[:, None, :]
+        eig_all[idx] = lam
+        em[idx] = lam_em
+    mag = np.abs(em)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(mag > 0, -em.real / np.where(mag > 0, mag, 1.0), 0.0)
+    zeta[~ok] = np.nan
+    axis_vals = np.array([getattr(c, axis) for c in conds])
+    return SweepResult(
+        axis=axis, x=axis_vals,
+        Pw=np.array([c.Pw for c in conds]), Qw=np.array([c.Qw for c in conds]),
+        P=np.array([c.P for c in conds]), feasible=ok, errors=tuple(errors),
+        states=st_names, inputs=inputs, outputs=outputs, x0=x0, u0=u0,
+        eigenvalues=eig_all, em=em, em_damping=zeta, em_freq_hz=np.abs(em.imag) / (2 * np.pi),
+        controllability=ctrl, observability=obs, ctrl_geom=cg, obs_geom=og, residues=R,
+    )
+
+
+def fig3_sweep(params: SystemParams, conditions: OperatingConditions,
+               options: ModelOptions | None = None, n: int = 101, Pw0: float = 0.0,
+               Qw0: float = 0.0) -> SweepResult:
+    """The Fig. 3 algorithm as the paper states it: step Pw (and Qw) from P0 up to P_total.
+
+    Parameters
+    ----------
+    params : SystemParams
+    conditions : OperatingConditions
+        End point of the ramp and the SG loading (e.g. :data:`owpp_model.LIGHT`).
+    options : ModelOptions, optional
+    n : int
+        Number of points.
+    Pw0, Qw0 : float
+        Start of the ramp, pu.
+
+    Returns
+    -------
+    SweepResult
+    """
+    pw, qw = wind_ramp(conditions, n, Pw0, Qw0)
+    return sweep(params, conditions, options, Pw=pw, Qw=qw)
