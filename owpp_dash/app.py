@@ -43,6 +43,7 @@ import viser
 import owpp_model as om
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
+from owpp_dash import scene as sc
 from owpp_dash.worker import LatestWinsWorker
 
 __all__ = ["DashboardApp", "Session"]
@@ -59,6 +60,53 @@ TARGET_CHOICES = {"hold PCC voltage |Vm| = 1": "pcc_voltage", "unity power facto
 WIND_CHOICES = {"constant power (paper)": "constant_power",
                 "voltage-dependent (const. impedance)": "constant_impedance"}
 SWEEP_CHOICES = {"wind power Pw": "Pw", "wind reactive power Qw": "Qw", "SG loading P": "P"}
+
+SIM_MODELS = {"nonlinear (full model)": "nonlinear", "linear (small-signal)": "linear"}
+FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "no fault": "none"}
+DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
+
+SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]] = {
+    "delta": ("δ load angle (deg)", lambda y: np.degrees(y["delta"])),
+    "omega": ("Δω speed deviation (pu)", lambda y: y["omega"]),
+    "Pe": ("Pe SG electrical power (pu)", lambda y: y["Pe"]),
+    "Vdc": ("Vdc DC-link voltage (pu)", lambda y: y["Vdc"] if "Vdc" in y
+            else np.full_like(y["omega"], np.nan)),
+    "u": ("u damping signal added to the input (pu or rad)", lambda y: y["u"]),
+}
+SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "u": "pu / rad"}
+_W_COLORS = ("#2b6cb0", "#3182ce", "#63b3ed", "#90cdf4", "#c53030", "#e53e3e", "#fc8181",
+             "#feb2b2")
+LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
+    "omega": ("Δω: plant vs identifier (pu)", (
+        {"label": "plant Δω", "stroke": "#2d3748", "width": 1.5},
+        {"label": "identifier Δω̂", "stroke": "#dd6b20", "width": 1.5, "dash": (6, 3)})),
+    "e_id": ("identifier error |Δω − Δω̂| (10⁻³ pu)", (
+        {"label": "|Δω − Δω̂|", "stroke": "#c05621", "width": 1.5},)),
+    "weights": ("output-layer weights", tuple(
+        {"label": (f"identifier w{i + 1}" if i < 4 else f"controller w{i - 3}"),
+         "stroke": _W_COLORS[i], "width": 1.2} for i in range(8))),
+    "u": ("neural damping signal u", (
+        {"label": "u", "stroke": fg.CONTROLLER_COLORS["neural"], "width": 1.5},)),
+}
+
+TEACH_SIM = """\
+**Time responses of the full nonlinear model** (or its linearisation), computed
+in a worker thread and streamed here while they run. Run uses the chosen
+controller; *Compare all 3* overlays none, lead-lag and neural on the same
+disturbance. Without a controller the EM mode grows when its damping is
+negative — the rotor swings wider until it slips a pole (the run stops and says
+so). The lead-lag is designed on the linear model by residue phase compensation
+for the target ζ; the neural controller starts untrained and learns online.
+"""
+
+TEACH_NEURAL = """\
+**What the neural controller is doing.** Two tiny networks learn while the
+system runs. The *identifier* predicts the next speed deviation Δω from past
+Δω and past control outputs; its error (middle plot) falls as it learns the
+plant. The *controller* is trained through the identifier: its output is nudged
+each sample so that the identifier's predicted Δω moves towards zero. The
+weights plot shows the output layers adapting.
+"""
 
 SLIDERS = {
     # name: (label, min, max, step, hint)
@@ -144,6 +192,10 @@ class DashboardApp:
         self._sessions: dict[int, Session] = {}
         self._lock = threading.Lock()
         self._closed = False
+        # The diagram is drawn per client (Session), but the initial camera is a
+        # server setting: point it at the diagram once. SystemScene's method only
+        # reads ``.server``, so it is called on a stand-in holding the server.
+        sc.SystemScene.set_initial_camera(_ServerRef(self.server))  # type: ignore[arg-type]
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
 
@@ -183,6 +235,13 @@ class DashboardApp:
         self.server.stop()
 
 
+class _ServerRef:
+    """Holds a server under the attribute name ``SystemScene`` methods use."""
+
+    def __init__(self, server: viser.ViserServer) -> None:
+        self.server = server
+
+
 class Session:
     """One browser's dashboard: its controls, views, workers and results.
 
@@ -203,6 +262,15 @@ class Session:
         self._closed = False
         self._analysis_worker = LatestWinsWorker(
             f"analysis-{client.client_id}", on_error=self._notify_error("Analysis failed"))
+        self._sim_worker = LatestWinsWorker(
+            f"simulation-{client.client_id}", on_error=self._on_sim_error)
+        self._runs_lock = threading.Lock()
+        self.runs: dict[str, pl.RunRecord] = {}
+        self._runs_key: tuple[Any, ...] | None = None
+        self.sim_count = 0
+        self.stream_updates = 0
+        # The 3D single-line diagram in this client's own scene.
+        self.scene = sc.SystemScene(client, set_camera=False)  # type: ignore[arg-type]
         self._build_gui()
 
     # ---------------------------------------------------------------- GUI
@@ -240,6 +308,39 @@ class Session:
         with gui.add_folder("Analysis display"):
             self.measure = gui.add_dropdown("Measure", tuple(MEASURE_CHOICES))
             self.sweep_var = gui.add_dropdown("Sweep over", tuple(SWEEP_CHOICES))
+        with gui.add_folder("Damping controller"):
+            self.ctrl_kind = gui.add_dropdown("Controller", pl.CONTROLLER_KINDS,
+                                              initial_value="lead-lag")
+            self.ctrl_input = gui.add_dropdown("Input (actuator)", om.CONTROL_INPUTS,
+                                               initial_value="M2")
+            self.ctrl_output = gui.add_dropdown("Output (measured)", om.OUTPUTS,
+                                                initial_value="delta")
+            self.best_pair = gui.add_button("Best pair from the ranking",
+                                            icon=viser.Icon.TROPHY,
+                                            hint="Top-ranked input/output pair with a "
+                                                 "non-zero residue")
+            self.zeta = gui.add_number("Lead-lag target ζ", 0.15, min=0.01, max=0.9,
+                                       step=0.01)
+        with gui.add_folder("Disturbance"):
+            self.dist = gui.add_dropdown("Preset", tuple(pl.DISTURBANCES.values()))
+            self.sim_model = gui.add_dropdown("Model", tuple(SIM_MODELS))
+            self.dPm = gui.add_number("ΔPm at 0 s (pu)", 0.05, step=0.01, visible=False)
+            self.fault_loc = gui.add_dropdown("Fault location", tuple(FAULT_CHOICES),
+                                              visible=False)
+            self.fault_t = gui.add_number("Fault at (s)", 1.0, step=0.1, visible=False)
+            self.fault_cycles = gui.add_number("Fault duration (cycles)", 7.0, step=1.0,
+                                               visible=False)
+            self.t_end = gui.add_number("Simulated time (s)", 20.0, step=1.0, visible=False)
+        self.run_group = gui.add_button_group("Simulation", ("Run", "Compare all 3", "Stop"))
+        self.progress = gui.add_progress_bar(0.0, animated=False)
+        self.run_status = gui.add_markdown("_No simulation yet: choose a controller and a "
+                                           "disturbance, then Run._")
+        folder = gui.add_folder("3D diagram playback", expand_by_default=False)
+        self.playback = self.scene.add_playback_gui(gui, container=folder)
+        self.export_button = gui.add_button("Download results (zip)",
+                                            icon=viser.Icon.DOWNLOAD,
+                                            hint="CSV/JSON of the analysis and runs, plus "
+                                                 "the figures as HTML")
 
         self._build_views()
 
@@ -250,6 +351,33 @@ class Session:
         @self.preset.on_click
         def _(event: viser.GuiEvent) -> None:
             self.apply_preset(str(event.target.value))
+
+        @self.best_pair.on_click
+        def _(_event: viser.GuiEvent) -> None:
+            self.choose_best_pair()
+
+        @self.dist.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            custom = DIST_KEYS[self.dist.value] == "custom"
+            for h in (self.dPm, self.fault_loc, self.fault_t, self.fault_cycles, self.t_end):
+                h.visible = custom
+
+        @self.run_group.on_click
+        def _(event: viser.GuiEvent) -> None:
+            what = str(event.target.value)
+            if what == "Stop":
+                self.stop_simulation()
+            elif what == "Run":
+                self.request_simulation((self.ctrl_kind.value,))
+            else:
+                self.request_simulation(pl.CONTROLLER_KINDS)
+
+        @self.export_button.on_click
+        def _(_event: viser.GuiEvent) -> None:
+            self.send_export()
+
+        for h in (self.ctrl_input, self.ctrl_output):
+            h.on_update(lambda _e: self.request_analysis())
 
     def _build_views(self) -> None:
         gui = self.gui
@@ -272,6 +400,29 @@ class Session:
             gui.add_markdown(TEACH_SWEEP)
             self.fig_sweep = gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
                 fg.empty_figure("Fig. 3 sweep", "computing…")), aspect=1.0)
+        with self.views.add_tab("Simulation", viser.Icon.ACTIVITY):
+            gui.add_markdown(TEACH_SIM)
+            self.sim_plots: dict[str, viser.GuiUplotHandle] = {}
+            # No NaN here: uPlot draws nothing for a series that starts with NaN.
+            empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in pl.CONTROLLER_KINDS))
+            for key, (label, _fn) in SIM_SIGNALS.items():
+                self.sim_plots[key] = gui.add_uplot(
+                    empty, _run_series({}, set()), title=label,
+                    scales={"x": {"time": False}, "y": {"auto": True}},
+                    axes=({"label": "t (s)", "size": 36}, {"label": SIM_UNITS[key], "size": 64}),
+                    height=190)
+            gui.add_markdown("**Metrics of the finished runs**")
+            self.metrics_md = gui.add_markdown(fg.metrics_table({}, {}))
+        with self.views.add_tab("Neural learning", viser.Icon.BRAIN):
+            gui.add_markdown(TEACH_NEURAL)
+            self.learn_plots: dict[str, viser.GuiUplotHandle] = {}
+            for key, (label, series) in LEARN_PLOTS.items():
+                self.learn_plots[key] = gui.add_uplot(
+                    (np.array([0.0, 20.0]), *(np.zeros(2) for _ in series)),
+                    ({"label": "t (s)"}, *series), title=label,
+                    scales={"x": {"time": False}, "y": {"auto": True}},
+                    axes=({"label": "t (s)", "size": 36}, {"size": 64}), height=190)
+            self.learn_md = gui.add_markdown("_Run the neural controller to see it learn._")
         with self.views.add_tab("Operating point", viser.Icon.BOLT):
             gui.add_markdown(TEACH_OP)
             self.op_md = gui.add_markdown("")
@@ -287,6 +438,8 @@ class Session:
         """Stop the session's workers (the client has gone)."""
         self._closed = True
         self._analysis_worker.close()
+        self._sim_worker.close()
+        self.scene.close()
 
     def _notify_error(self, title: str) -> Callable[[BaseException], None]:
         def notify(exc: BaseException) -> None:
@@ -322,8 +475,211 @@ class Session:
             self._analysis_worker.submit(self._analysis_job)
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
-        """Block until the analysis worker has nothing left to do."""
-        return self._analysis_worker.wait_idle(timeout)
+        """Block until both workers have nothing left to do."""
+        t0 = time.monotonic()
+        ok = self._analysis_worker.wait_idle(timeout)
+        return ok and self._sim_worker.wait_idle(max(0.0, timeout - (time.monotonic() - t0)))
+
+    def read_disturbance(self) -> pl.DisturbanceSpec:
+        """Snapshot of the disturbance controls."""
+        return pl.DisturbanceSpec(
+            preset=DIST_KEYS[self.dist.value], dPm=float(self.dPm.value),
+            fault_location=FAULT_CHOICES[self.fault_loc.value],
+            fault_t=float(self.fault_t.value), fault_cycles=float(self.fault_cycles.value),
+            t_end=float(self.t_end.value), model=SIM_MODELS[self.sim_model.value])
+
+    def read_controller(self, kind: str | None = None) -> pl.ControllerSpec:
+        """Snapshot of the controller controls (``kind`` overrides the dropdown)."""
+        return pl.ControllerSpec(kind=kind or self.ctrl_kind.value,
+                                 input=self.ctrl_input.value, output=self.ctrl_output.value,
+                                 zeta=float(self.zeta.value))
+
+    def choose_best_pair(self) -> None:
+        """Set the controller's input and output to the best-ranked pair."""
+        a = self.last_result
+        if not isinstance(a, pl.Analysis):
+            self.client.add_notification("No valid analysis",
+                                         "The current setting is infeasible: there is no "
+                                         "ranking to take the best pair from.",
+                                         color="yellow", auto_close_seconds=6.0)
+            return
+        try:
+            inp, out = a.best_pair()
+        except ValueError as exc:
+            self.client.add_notification("No pair acts on the mode", str(exc), color="yellow",
+                                         auto_close_seconds=6.0)
+            return
+        self.ctrl_input.value = inp
+        self.ctrl_output.value = out
+        self.client.add_notification("Best pair", f"{out} → {inp} (ranked first with a "
+                                     "non-zero residue)", color="blue", auto_close_seconds=4.0)
+
+    # ----------------------------------------------------------- simulation
+    def request_simulation(self, kinds: tuple[str, ...]) -> None:
+        """Run (latest wins) a simulation for each controller kind in ``kinds``."""
+        if self._closed:
+            return
+        self._sim_worker.submit(lambda cancel: self._sim_job(cancel, tuple(kinds)))
+
+    def stop_simulation(self) -> None:
+        """Cancel the running simulation (the Stop button)."""
+        self._sim_worker.cancel()
+
+    def _on_sim_error(self, exc: BaseException) -> None:
+        if self._closed:
+            return
+        self.progress.animated = False
+        self.run_status.content = f"**Simulation failed:** `{type(exc).__name__}: {exc}`"
+        self._notify_error("Simulation failed")(exc)
+
+    def _sim_job(self, cancel: threading.Event, kinds: tuple[str, ...]) -> None:
+        # Make sure the analysis reflects the current controls before simulating.
+        self._analysis_worker.wait_idle(5.0)
+        a = self.last_result
+        if not isinstance(a, pl.Analysis) or a.inputs != self.read_inputs():
+            msg = (a.text() if isinstance(a, pl.Infeasible)
+                   else "the analysis of the current setting is not available yet")
+            self.run_status.content = f"**Cannot simulate:** {msg}"
+            self.client.add_notification("Cannot simulate", msg, color="yellow",
+                                         auto_close_seconds=8.0)
+            return
+        dist = self.read_disturbance()
+        try:
+            sc = pl.make_scenario(dist)
+            sc.check_faults(a.params.f0)
+        except ValueError as exc:
+            self.run_status.content = f"**Invalid disturbance:** {exc}"
+            self.client.add_notification("Invalid disturbance", str(exc), color="yellow",
+                                         auto_close_seconds=8.0)
+            return
+        key = (a.inputs, dist)
+        with self._runs_lock:
+            if key != self._runs_key:
+                self.runs = {}
+                self._runs_key = key
+        t_grid = np.linspace(0.0, sc.t_end, int(min(1501, sc.t_end / sc.dt + 1)))
+        self.sim_count += 1
+        problems: list[str] = []
+        for n_done, kind in enumerate(kinds):
+            if cancel.is_set():
+                break
+            spec = self.read_controller(kind)
+            self.run_status.content = (f"_Running **{spec.label()}** "
+                                       f"({n_done + 1}/{len(kinds)})…_")
+            self.progress.animated = True
+            try:
+                ctrl = pl.make_controller(spec, a)
+            except (ValueError, NotImplementedError) as exc:
+                problems.append(f"{spec.label()}: {exc}")
+                self.client.add_notification(f"No {kind} controller", str(exc),
+                                             color="yellow", auto_close_seconds=8.0)
+                continue
+            rec = self._run_one(a, dist, spec, ctrl, t_grid, n_done, len(kinds), cancel)
+            with self._runs_lock:
+                self.runs[kind] = rec
+            self._push_runs(t_grid)
+            if rec.status not in ("ok", "cancelled"):
+                problems.append(f"{spec.label()}: {rec.status} — {rec.message}")
+        self.progress.animated = False
+        if cancel.is_set():
+            self.run_status.content = "_Stopped._"
+            return
+        self.progress.value = 100.0
+        self._play_in_scene(a, dist, kinds)
+        done = ", ".join(self.runs)
+        text = f"**Finished** ({done}) — {a.inputs.describe()}, {pl.DISTURBANCES[dist.preset]}"
+        if problems:
+            text += "\n\n" + "\n".join(f"- {p}" for p in problems)
+        self.run_status.content = text
+
+    def _play_in_scene(self, a: pl.Analysis, dist: pl.DisturbanceSpec,
+                       kinds: tuple[str, ...]) -> None:
+        """Play the chosen controller's run (else the last one) in the 3D diagram."""
+        with self._runs_lock:
+            runs = dict(self.runs)
+        pick = self.ctrl_kind.value if self.ctrl_kind.value in runs else None
+        if pick is None:
+            done = [k for k in kinds if k in runs]
+            if not done:
+                return
+            pick = done[-1]
+        rec = runs[pick]
+        if rec.t.size < 2:
+            return
+        self.scene.load_run(rec.t, pl.scene_run_arrays(a, dist, rec), autoplay=True)
+
+    def _run_one(self, a: pl.Analysis, dist: pl.DisturbanceSpec, spec: pl.ControllerSpec,
+                 ctrl: Any, t_grid: np.ndarray, n_done: int, n_total: int,
+                 cancel: threading.Event) -> pl.RunRecord:
+        """Simulate one controller, streaming partial traces into the page."""
+        last_push = 0.0
+
+        def progress(frac: float, t: np.ndarray, y: dict[str, np.ndarray]) -> None:
+            nonlocal last_push
+            now = time.perf_counter()
+            if now - last_push < STREAM_PERIOD and frac < 1.0:
+                return
+            last_push = now
+            partial = pl.RunRecord(spec, t.copy(), {k: v.copy() for k, v in y.items()},
+                                "running", "", {}, _history(ctrl))
+            with self._runs_lock:
+                self.runs[spec.kind] = partial
+            self.progress.value = float(np.clip(100.0 * (n_done + frac) / n_total, 0, 100))
+            self.stream_updates += 1
+            self._push_runs(t_grid)
+
+        res = pl.run_simulation(a, dist, ctrl, progress=progress, cancel=cancel)
+        return pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
+                         _history(ctrl))
+
+    def _push_runs(self, t_grid: np.ndarray) -> None:
+        with self._runs_lock:
+            runs = dict(self.runs)
+        labels = {k: r.spec.label() + ("" if r.status in ("ok", "running") else f" ({r.status})")
+                  for k, r in runs.items()}
+        with self.client.atomic():
+            present = {k for k, r in runs.items() if r.t.size >= 2}
+            series = _run_series(labels, present)
+            for key, (_label, fn) in SIM_SIGNALS.items():
+                traces = {}
+                for kind in pl.CONTROLLER_KINDS:
+                    r = runs.get(kind)
+                    traces[kind] = ((r.t, fn(r.y)) if kind in present and r is not None
+                                    else (t_grid, np.zeros_like(t_grid)))
+                h = self.sim_plots[key]
+                h.data = fg.align_runs(traces, t_grid)
+                if h.series != series:
+                    h.series = series  # type: ignore[assignment]
+            finished = {r.spec.label(): {"status": r.status, **r.metrics}
+                        for r in runs.values() if r.status != "running"}
+            self.metrics_md.content = fg.metrics_table(finished, METRIC_UNITS)
+            nr = runs.get("neural")
+            if nr is not None and nr.history:
+                self._push_learning(nr)
+
+    def _push_learning(self, r: pl.RunRecord) -> None:
+        h = r.history
+        # uPlot draws nothing when a series starts with NaN (the identifier has
+        # no prediction at k = 0): show the samples from the first prediction on.
+        ok = np.flatnonzero(np.isfinite(h["omega_hat"]))
+        if ok.size < 2:
+            return
+        k0 = int(ok[0])
+        h = {k: v[k0:] for k, v in h.items()}
+        t = h["t"]
+        self.learn_plots["omega"].data = (t, h["omega"], h["omega_hat"])
+        err = np.sqrt(2.0 * np.where(np.isfinite(h["e_id"]), h["e_id"], 0.0)) * 1e3
+        self.learn_plots["e_id"].data = (t, err)
+        w = np.concatenate([h["id_w_out"], h["co_w_out"]], axis=1)
+        self.learn_plots["weights"].data = (t, *(w[:, i] for i in range(w.shape[1])))
+        self.learn_plots["u"].data = (t, h["u"])
+        e = h["e_id"][np.isfinite(h["e_id"])]
+        if e.size >= 20:
+            k = max(1, e.size // 10)
+            first, last = float(np.mean(e[:k])), float(np.mean(e[-k:]))
+            self.learn_md.content = (
+                f"Identifier error, mean of the first vs last tenth of the run: "
+                f"{first:.3g} → {last:.3g} pu² ({r.spec.label()}, status {r.status}).")
 
     # ------------------------------------------------------------ analysis
     def _analysis_job(self, cancel: threading.Event) -> None:
@@ -374,11 +730,15 @@ class Session:
                     f"{result.seconds * 1e3:.1f} ms</small>")
             if a is None:
                 return
+            if not stale:
+                self._sync_pair_options(a)
+                self.scene.show_state(sc.SceneState(**pl.scene_state_kwargs(a)))
             meta = self._meta(result.inputs if stale else a.inputs, stale)
             meta["result_inputs"] = self._meta(a.inputs, False)["inputs"]
             kind = MEASURE_CHOICES[self.measure.value]
-            ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind, pair_input="M2",
-                                                     pair_output="delta")
+            ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind,
+                                                     pair_input=self.ctrl_input.value,
+                                                     pair_output=self.ctrl_output.value)
             f1 = fg.measure_bars(ins, cv, title="Controllability of the EM mode per input",
                                  y_title=ct, kind="input", stale=stale,
                                  highlight=ins[int(np.argmax(cv))] if len(cv) else None)
@@ -404,6 +764,46 @@ class Session:
             self.op_md.content = (("**STALE** (last valid result)\n\n" if stale else "")
                                   + fg.operating_point_table(vals, units))
 
+    def _sync_pair_options(self, a: pl.Analysis) -> None:
+        """Offer only the inputs and outputs this model has."""
+        ins = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+        if tuple(self.ctrl_input.options) != ins:
+            self.ctrl_input.options = ins
+        if tuple(self.ctrl_output.options) != tuple(a.lin.outputs):
+            self.ctrl_output.options = a.lin.outputs
+
+    def current_figures(self) -> dict[str, dict[str, Any]]:
+        """Every figure of the page as plotly specs (the simulations as line charts)."""
+        specs: dict[str, dict[str, Any]] = {}
+        for name, h in (("controllability", self.fig_ctrl), ("observability", self.fig_obs),
+                        ("eigenvalues", self.fig_eig), ("sweep", self.fig_sweep)):
+            fig = h.figure
+            if isinstance(fig, fg.PrebuiltFigure):
+                specs[name] = fig.spec
+        with self._runs_lock:
+            runs = dict(self.runs)
+        if runs:
+            colors = {r.spec.label(): fg.CONTROLLER_COLORS[k] for k, r in runs.items()}
+            for key, (label, fn) in SIM_SIGNALS.items():
+                traces = {r.spec.label(): (r.t, fn(r.y)) for r in runs.values()}
+                specs[f"simulation {key}"] = fg.time_series_figure(label, label, traces, colors)
+        return specs
+
+    def send_export(self) -> None:
+        """Zip the current results and send them to this browser."""
+        from owpp_dash import export
+
+        with self._runs_lock:
+            runs = dict(self.runs)
+        try:
+            data = export.bundle(self.last_valid, self.last_sweep, runs,
+                                 self.current_figures())
+        except ValueError as exc:
+            self.client.add_notification("Nothing to export", str(exc), color="yellow",
+                                         auto_close_seconds=6.0)
+            return
+        self.client.send_file_download("owpp-dash-results.zip", data, save_immediately=True)
+
     def _show_sweep(self, a: pl.Analysis, cancel: threading.Event) -> None:
         var = SWEEP_CHOICES[self.sweep_var.value]
         lo, hi = SLIDERS[var][1], SLIDERS[var][2]
@@ -419,6 +819,33 @@ class Session:
                                x_title=SWEEP_CHOICES_REV[var], current_x=centre)
         spec["layout"]["meta"] = {**self._meta(a.inputs, False), "id": "sweep", "var": var}
         self.fig_sweep.figure = fg.PrebuiltFigure(spec)  # type: ignore[assignment]
+
+
+STREAM_PERIOD = 0.04
+"""Seconds between two streamed updates of the traces (about 25 per second)."""
+
+METRIC_UNITS = {"overshoot_pct": "%", "peak_ddelta_deg": "°", "settling_time_s": "s",
+                "itae_omega": "pu·s²", "zeta_est": "", "peak_u": "input unit", "status": ""}
+
+
+def _history(ctrl: Any) -> dict[str, np.ndarray]:
+    """The learning traces of a neural controller, ``{}`` for any other."""
+    hist = getattr(ctrl, "history", None)
+    return dict(hist) if isinstance(hist, dict) else {}
+
+
+def _run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any], ...]:
+    """uPlot series for one signal: time, then one line per controller kind.
+
+    A kind without a run is hidden (``show: False``): uPlot draws nothing at
+    all for a chart whose series starts with NaN, so absent runs are sent as
+    zeros and hidden instead.
+    """
+    out: list[dict[str, Any]] = [{"label": "t (s)"}]
+    for kind in pl.CONTROLLER_KINDS:
+        out.append({"label": labels.get(kind, kind), "stroke": fg.CONTROLLER_COLORS[kind],
+                    "width": 1.6 if kind != "none" else 1.2, "show": kind in present})
+    return tuple(out)
 
 
 SWEEP_CHOICES_REV = {v: k + (" (pu)") for k, v in SWEEP_CHOICES.items()}

@@ -35,6 +35,7 @@ __all__ = [
     "operating_point_table",
     "align_runs",
     "empty_figure",
+    "time_series_figure",
 ]
 
 FigureSpec = dict[str, Any]
@@ -663,3 +664,37 @@ def align_runs(
         yi[(tg > t[-1] + 1e-12) | (tg < t[0] - 1e-12)] = np.nan
         out.append(yi)
     return tuple(out)
+
+
+def time_series_figure(
+    title: str,
+    y_title: str,
+    traces: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    colors: Mapping[str, str] | None = None,
+) -> FigureSpec:
+    """A static line chart of several time series (for the export).
+
+    Parameters
+    ----------
+    title, y_title : str
+    traces : mapping of label to (t, y)
+        Time in s and the signal.
+    colors : mapping of label to colour, optional
+
+    Returns
+    -------
+    dict
+        Plotly figure spec with one ``scatter`` line per trace.
+    """
+    data = []
+    for label, (t, y) in traces.items():
+        tr: dict[str, Any] = {"type": "scatter", "mode": "lines", "name": label,
+                              "x": _finite_list(t), "y": _finite_list(y)}
+        if colors and label in colors:
+            tr["line"] = {"color": colors[label]}
+        data.append(tr)
+    layout = _base_layout(title)
+    layout["showlegend"] = True
+    layout["xaxis"] = {"title": {"text": "t (s)"}, "gridcolor": "#dde3ea"}
+    layout["yaxis"] = {"title": {"text": y_title}, "gridcolor": "#dde3ea"}
+    return {"data": data, "layout": layout}
