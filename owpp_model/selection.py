@@ -4,16 +4,19 @@ The paper's measure is the minimum singular value of the PBH matrices
 ``[λI - A, b_i]`` (controllability of input i) and ``[λI - A; c_j]``
 (observability of output j). It is zero exactly when the mode is uncontrollable
 (unobservable), but its size depends on how b_i and c_j are scaled (radians vs
-per unit, a gain on the actuator) and saturates at the other singular values of
-``λI - A``. The scale-aware measures beside it do not:
+per unit, a gain on the actuator), on the state coordinates, and it saturates:
+however large b_i, it never exceeds :func:`sigma_min_limit`. Beside it:
 
 - ``ctrl_geom[i] = |w b_i| / (||w|| ||b_i||)``, the cosine of the angle between
-  the left eigenvector w and b_i;
-- ``obs_geom[j] = |c_j v| / (||c_j|| ||v||)``, the same for c_j and the right
-  eigenvector v;
-- residues ``R[j, i] = (c_j v)(w b_i)`` with ``w v = 1``: the gain from input i
-  to output j through the mode, whose angle a lead-lag must compensate.
+  the left eigenvector w and b_i, and ``obs_geom[j] = |c_j v| / (||c_j|| ||v||)``:
+  independent of the units of u_i and y_j, *not* of the state coordinates;
+- residues ``R[j, i] = (c_j v)(w b_i) / (w v)``: the sensitivity dλ/dK of the
+  mode to a feedback ``u_i = K y_j``, independent of the state coordinates and
+  of the eigenvector scaling, proportional to the units of u_i and y_j; its
+  angle is what a lead-lag must compensate.
 
+:func:`rescale` re-expresses a linear model in other units or state
+coordinates, :func:`scaling_demo` shows what each change does to each measure.
 See ``docs/selection.md``.
 """
 
@@ -47,7 +50,8 @@ class PBHMeasures:
     obs_geom : ndarray, shape (p,)
         |c_j v| / (||c_j|| ||v||) in [0, 1]; 0 where c_j = 0.
     residues : ndarray, shape (p, m), complex
-        R[j, i] = (c_j v)(w b_i), ``w v = 1`` (output unit per input unit per s).
+        R[j, i] = (c_j v)(w b_i) / (w v) (output unit per input unit per s);
+        independent of how v and w are scaled.
     """
 
     mode: complex
@@ -129,7 +133,7 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     with np.errstate(invalid="ignore", divide="ignore"):
         cg = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
         og = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
-    R = np.outer(cv, wb)
+    R = np.outer(cv, wb) / (w @ v)  # (c v)(w b) / (w v): any eigenvector scaling
     return PBHMeasures(complex(mode), tuple(inputs), tuple(outputs), ctrl, obs, cg, og, R)
 
 

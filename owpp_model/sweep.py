@@ -81,7 +81,7 @@ class SweepResult:
     obs_geom : ndarray, shape (N, p)
         |c_j v| / (||c_j|| ||v||).
     residues : ndarray, complex, shape (N, p, m)
-        R[k, j, i] = (c_j v)(w b_i) with ``w v = 1``.
+        R[k, j, i] = (c_j v)(w b_i) / (w v).
     """
 
     axis: str
@@ -417,7 +417,8 @@ def sweep(params: SystemParams, base_conditions: OperatingConditions,
         with np.errstate(invalid="ignore", divide="ignore"):
             cg[idx] = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
             og[idx] = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
-        R[idx] = cv[:, :, None] * wb[:, None, :]
+        wv = np.einsum("kn,kn->k", w, v)
+        R[idx] = cv[:, :, None] * wb[:, None, :] / wv[:, None, None]
         eig_all[idx] = lam
         em[idx] = lam_em
     mag = np.abs(em)
