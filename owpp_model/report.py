@@ -130,6 +130,10 @@ class ReportContext:
                    tables: Sequence[str] = ()) -> str:
         """Write ``name.html`` with the figures (plotly) and HTML tables; returns the file name."""
         parts = []
+        if self.plotlyjs == "directory" and figures and not (self.out / "plotly.min.js").exists():
+            from plotly.offline import get_plotlyjs
+
+            (self.out / "plotly.min.js").write_text(get_plotlyjs(), encoding="utf-8")
         for k, fig in enumerate(figures):
             if self.plotlyjs == "inline":
                 js: bool | str = k == 0

@@ -164,7 +164,7 @@ def test_residues_are_the_eigenvalue_sensitivity_to_feedback():
         b, c = lin.b(inp), lin.c(out)
         h = 1e-6 * np.linalg.norm(lin.A, 2) / np.linalg.norm(np.outer(b, c), 2)
 
-        def em_with(gain: float) -> complex:
+        def em_with(gain: float, b=b, c=c) -> complex:
             lam = np.linalg.eigvals(lin.A + gain * np.outer(b, c))
             return lam[np.argmin(np.abs(lam - modes.em))]
 

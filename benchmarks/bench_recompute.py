@@ -1,0 +1,58 @@
+"""Benchmark: one interactive recompute (a slider change), budget <= 2 ms median.
+
+Operating point + linearisation + modal analysis + every PBH measure of the EM
+mode (σ_min, cosines, residues for 7 inputs x 9 outputs) + the pair ranking,
+at points that change on every call as a moving slider would.
+
+    python benchmarks/bench_recompute.py
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+import owpp_model as om
+
+BUDGET_MS = 2.0
+
+
+def recompute(p: om.SystemParams, cond: om.OperatingConditions, opts: om.ModelOptions,
+              warm: om.OperatingPoint | None) -> om.OperatingPoint:
+    op = om.solve_operating_point(p, cond, opts, warm_start=warm)
+    lin = om.linearize(p, op)
+    modes = om.modal_analysis(lin)
+    meas = om.pbh_measures(lin, modes.em, modes)
+    om.rank_pairs(meas)
+    return op
+
+
+def main() -> None:
+    p = om.SystemParams()
+    pws = np.linspace(0.3, 0.9, 50)
+    for name, opts, P in (("machine frame, constant power (default)", om.ModelOptions(), 0.4),
+                          ("network frame, constant impedance",
+                           om.ModelOptions(converter_frame="network", wind_model="constant_impedance"),
+                           0.4),
+                          ("unity-pf inverter (Newton on |Vm|, warm-started)",
+                           om.ModelOptions(inverter_target="unity_pf"), 0.3)):
+        warm = None
+        for pw in pws[:5]:                                   # warm-up
+            warm = recompute(p, om.OperatingConditions(P=P, Pw=float(pw), Qw=0.1), opts, warm)
+        ts = []
+        for _ in range(5):
+            for pw in pws:
+                cond = om.OperatingConditions(P=P, Pw=float(pw), Qw=0.1)
+                t0 = time.perf_counter()
+                warm = recompute(p, cond, opts, warm)
+                ts.append(time.perf_counter() - t0)
+        med = statistics.median(ts) * 1e3
+        p90 = float(np.percentile(ts, 90)) * 1e3
+        print(f"{med:6.2f} ms median ({p90:.2f} ms p90, {len(ts)} calls)  {name}: "
+              f"{'within' if med <= BUDGET_MS else 'OVER'} the {BUDGET_MS:g} ms budget")
+
+
+if __name__ == "__main__":
+    main()

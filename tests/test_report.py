@@ -1,0 +1,222 @@
+"""The ``owpp-report`` command (issue 3): runs, writes valid pages, numbers match the library."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import owpp_model as om
+from owpp_model import report
+from owpp_model.sweep import sweep, wind_ramp
+
+P0 = om.SystemParams()
+
+
+class _Collector(HTMLParser):
+    """Collects tags, links and script sources; raises on nothing, records structure."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tags: list[str] = []
+        self.links: list[str] = []
+        self.script_src: list[str] = []
+        self.depth = 0
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        a = dict(attrs)
+        if tag == "a" and "href" in a:
+            self.links.append(a["href"])
+        if tag == "script" and a.get("src"):
+            self.script_src.append(a["src"])
+
+
+def parse(path: Path) -> _Collector:
+    c = _Collector()
+    c.feed(path.read_text(encoding="utf-8"))
+    c.close()
+    return c
+
+
+def strict_json(path: Path):
+    def no_constants(name):
+        raise ValueError(f"non-standard JSON constant {name} in {path.name}")
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=no_constants)
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    code = report.main(["--out", str(out), "--quick"])
+    return out, code
+
+
+def test_quick_report_writes_every_page_index_and_summary(quick_report):
+    out, code = quick_report
+    assert code == 0
+    keys = [s.key for s in report.SECTIONS]
+    for name in ("index.html", "summary.json", *(f"{k}.html" for k in keys)):
+        assert (out / name).is_file(), name
+    idx = parse(out / "index.html")
+    for k in keys:
+        assert f"{k}.html" in idx.links
+    assert "summary.json" in idx.links
+    for k in keys:
+        doc = parse(out / f"{k}.html")
+        assert doc.tags[:2] == ["html", "head"]
+        assert "index.html" in doc.links
+        assert not doc.script_src, "pages must not load scripts from anywhere (offline viewing)"
+
+
+def test_plot_pages_embed_plotly_and_their_data(quick_report):
+    out, _ = quick_report
+    for k in ("fig9", "fig10", "options", "sweep_pw", "sweep_p", "root_locus"):
+        text = (out / f"{k}.html").read_text(encoding="utf-8")
+        assert "plotly.js v" in text and "cdn.plot.ly" not in text.split("plotly.js v")[0]
+        assert text.count("Plotly.newPlot") >= 1
+
+
+def test_summary_numbers_equal_a_direct_computation(quick_report):
+    out, _ = quick_report
+    s = strict_json(out / "summary.json")
+    assert s["quick"] is True and s["failed"] == []
+    n = s["n_sweep"]
+    for cname, cond in (("light", om.LIGHT), ("heavy", om.HEAVY)):
+        lin = om.linearize(P0, om.solve_operating_point(P0, cond))
+        modes = om.modal_analysis(lin)
+        meas = om.pbh_measures(lin, modes.em, modes)
+        f9 = s["sections"]["fig9"][cname]
+        f10 = s["sections"]["fig10"][cname]
+        assert f9["inputs"] == list(meas.inputs)
+        np.testing.assert_allclose(f9["controllability"], meas.controllability, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(f9["ctrl_geom"], meas.ctrl_geom, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(f10["observability"], meas.observability, rtol=1e-12)
+        np.testing.assert_allclose(f10["residue_abs"], np.abs(meas.residues), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(f9["mode"], [modes.em.real, modes.em.imag], rtol=1e-12)
+        assert f9["em_damping"] == pytest.approx(modes.damping[modes.em_index], rel=1e-12)
+        # the sweep section equals a sweep computed here
+        pw, qw = wind_ramp(cond, n)
+        sw = sweep(P0, cond, Pw=pw, Qw=qw)
+        d = s["sections"]["sweep_pw"][cname]
+        np.testing.assert_allclose(d["x"], pw, rtol=0, atol=0)
+        np.testing.assert_allclose(d["em_re"], sw.em.real, rtol=1e-12)
+        np.testing.assert_allclose(d["controllability"], sw.controllability, rtol=1e-12, atol=1e-15)
+        # the ranking section's best paper pair is the product maximiser
+        best = s["sections"]["ranking"][cname]["paper"]["pairs"][0]
+        prod = np.outer(meas.observability, meas.controllability)
+        j, i = np.unravel_index(np.argmax(prod), prod.shape)
+        assert best == [meas.inputs[i], meas.outputs[j]]
+
+
+def test_summary_marks_infeasible_sweep_points_with_reasons(quick_report):
+    out, _ = quick_report
+    s = strict_json(out / "summary.json")
+    heavy = s["sections"]["sweep_p"]["heavy"]
+    feas = heavy["feasible"]
+    assert len(feas) == s["n_sweep"] and not all(feas) and any(feas)
+    for k, ok in enumerate(feas):
+        if ok:
+            assert heavy["errors"][k] == "" and heavy["em_re"][k] is not None
+        else:
+            assert heavy["errors"][k] and heavy["em_re"][k] is None
+            assert all(v is None for v in heavy["controllability"][k])
+
+
+def test_option_section_shows_the_structural_zeros_and_their_removal(quick_report):
+    out, _ = quick_report
+    opt = strict_json(out / "summary.json")["sections"]["options"]["light"]
+    cp = opt["machine frame, constant-power wind"]
+    ci = opt["machine frame, constant-impedance wind"]
+    for d, expect_m1 in ((cp, False), (ci, True)):
+        assert ("M1" in d["ranking_inputs"]) is expect_m1
+        assert "delta1" not in d["ranking_inputs"]
+
+
+def test_only_runs_the_chosen_sections(tmp_path):
+    assert report.main(["--out", str(tmp_path), "--only", "fig10,ranking", "--points", "5"]) == 0
+    s = strict_json(tmp_path / "summary.json")
+    assert set(s["sections"]) == {"fig10", "ranking"}
+    assert not (tmp_path / "fig9.html").exists()
+
+
+def test_directory_mode_writes_plotly_once(tmp_path):
+    assert report.main(["--out", str(tmp_path), "--only", "fig9,fig10", "--plotlyjs", "directory"]) == 0
+    assert (tmp_path / "plotly.min.js").is_file()
+    assert (tmp_path / "fig9.html").stat().st_size < 500_000
+    assert parse(tmp_path / "fig9.html").script_src == ["plotly.min.js"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--quick"], "--out"),
+    (["--out", "X", "--only", "fig99"], "unknown section"),
+    (["--out", "X", "--only", ","], "unknown section"),
+    (["--out", "X", "--points", "1"], "--points"),
+    (["--out", "X", "--frame", "sideways"], "invalid choice"),
+    (["--out", "X", "--bogus"], "unrecognized"),
+])
+def test_bad_arguments_exit_with_code_2_and_a_message(argv, needle, tmp_path, capsys):
+    argv = [str(tmp_path / "r") if a == "X" else a for a in argv]
+    with pytest.raises(SystemExit) as e:
+        report.main(argv)
+    assert e.value.code == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_out_that_is_a_file_is_rejected(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    with pytest.raises(SystemExit) as e:
+        report.main(["--out", str(f)])
+    assert e.value.code == 2 and "not a directory" in capsys.readouterr().err
+
+
+def test_list_prints_the_registry(capsys):
+    assert report.main(["--list"]) == 0
+    out = capsys.readouterr().out
+    for s in report.SECTIONS:
+        assert s.key in out
+
+
+def test_a_registered_section_runs_and_a_failing_one_is_reported(tmp_path):
+    """The lead's time-domain sections plug in through the registry."""
+    calls = []
+
+    @report.register_section("t_extra", "A test section")
+    def _extra(ctx: report.ReportContext) -> report.SectionResult:
+        calls.append(ctx.n_sweep)
+        return report.SectionResult([], {"value": np.float64(1.5), "nan": float("nan")}, "extra")
+
+    @report.register_section("t_broken", "A failing section")
+    def _broken(ctx: report.ReportContext) -> report.SectionResult:
+        raise RuntimeError("boom")
+
+    try:
+        with pytest.raises(ValueError, match="already registered"):
+            report.register_section("t_extra", "again")(_extra)
+        code = report.main(["--out", str(tmp_path), "--only", "t_extra,t_broken", "--points", "3"])
+        assert code == 1 and calls == [3]
+        s = strict_json(tmp_path / "summary.json")
+        assert s["sections"]["t_extra"] == {"value": 1.5, "nan": None}
+        assert s["failed"] == ["t_broken"] and "boom" in s["errors"]["t_broken"]
+        assert "failed" in (tmp_path / "index.html").read_text(encoding="utf-8")
+    finally:
+        report.SECTIONS[:] = [s for s in report.SECTIONS if not s.key.startswith("t_")]
+
+
+def test_console_script_shows_progress(tmp_path):
+    exe = shutil.which("owpp-report", path=str(Path(sys.executable).parent))
+    cmd = [exe] if exe else [sys.executable, "-m", "owpp_model.report"]
+    r = subprocess.run([*cmd, "--out", str(tmp_path), "--only", "fig9,root_locus", "--quick"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"\[1/2\] fig9: .* done in [0-9.]+ s", r.stderr)
+    assert re.search(r"\[2/2\] root_locus: .* done", r.stderr)
+    assert "summary.json" in r.stderr
