@@ -41,7 +41,7 @@ from .equilibrium import solve_operating_point
 from .linear import LinearModel, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
-from .selection import PBHMeasures, pbh_measures, rank_pairs, scaling_demo
+from .selection import PBHMeasures, pbh_measures, rank_pairs, rescale, scaling_demo
 from .sweep import SweepResult, sweep, wind_ramp
 
 CONDITIONS: dict[str, OperatingConditions] = {"light": LIGHT, "heavy": HEAVY}
@@ -303,6 +303,15 @@ def _measure_figure(kind: str, ctx: ReportContext) -> tuple[Any, dict[str, Any]]
     return fig, summary
 
 
+_DEG = math.pi / 180.0
+
+
+def _order(names: Sequence[str], values: Sequence[float]) -> list[str]:
+    """Names sorted by descending value, structural zeros left out."""
+    v = np.asarray(values, float)
+    return [names[i] for i in np.argsort(-v, kind="stable") if v[i] >= ZERO_TOL]
+
+
 def _opts_text(o: ModelOptions) -> str:
     return (f"converter angles in the {o.converter_frame} frame, {o.wind_model.replace('_', '-')} "
             f"wind farm, inverter holds {o.inverter_target.replace('_', ' ')}")
@@ -426,29 +435,46 @@ def section_options(ctx: ReportContext) -> SectionResult:
                                  name=vname, legendgroup=vname, showlegend=r == 1,
                                  marker_color=_color(list(OPTION_VARIANTS), vname),
                                  text=[_fmt(v) for v in vals], textposition="outside"), r, 1)
-            order = [meas.inputs[i] for i in np.argsort(-vals, kind="stable") if vals[i] >= ZERO_TOL]
             k = modes.em_index
+            # The same measure with the converter angles in degrees, and with ω in rad/s:
+            # the paper does not state its units, and the ranking depends on them.
+            m_deg = pbh_measures(rescale(lin, inputs={"delta1": _DEG, "delta2": _DEG}), modes.em)
+            m_rad = pbh_measures(rescale(lin, outputs={"omega": ctx.params.omega0}), modes.em)
             summary[cname][vname] = {
                 "options": dataclasses.asdict(o), "em": [modes.em.real, modes.em.imag],
                 "em_damping": float(modes.damping[k]), "em_freq_hz": float(modes.freq_hz[k]),
                 "inputs": list(meas.inputs), "controllability": vals.tolist(),
+                "controllability_angles_deg": m_deg.controllability.tolist(),
                 "observability": meas.observability.tolist(), "outputs": list(meas.outputs),
-                "ranking_inputs": order,
+                "observability_omega_rad_s": m_rad.observability.tolist(),
+                "ranking_inputs": _order(meas.inputs, vals),
+                "ranking_inputs_angles_deg": _order(meas.inputs, m_deg.controllability),
+                "ranking_outputs": _order(meas.outputs, meas.observability),
+                "ranking_outputs_omega_rad_s": _order(meas.outputs, m_rad.observability),
                 "best_pair_paper": list(rank_pairs(meas, by="paper").pairs[0]),
+                "best_pair_paper_angles_deg": list(rank_pairs(m_deg, by="paper").pairs[0]),
                 "best_pair_residue": list(rank_pairs(meas, by="residue").pairs[0]),
             }
         fig.update_yaxes(type="log", title_text="σ_min (paper)", row=r, col=1)
     fig.update_layout(barmode="group", height=900, title="Controllability σ_min under the model "
                       "options<br><sub>constant-power wind: M1, δ1, Qw are exactly zero; "
                       "constant-impedance wind gives M1 and Qw a path through |V1|</sub>")
+    gt = " &gt; "
     rows = "".join(
         f"<tr><td>{html.escape(c)}</td><td>{html.escape(v)}</td>"
         f"<td>{d['em'][0]:.3f} {d['em'][1]:+.3f}j</td><td>{d['em_damping']:.4f}</td>"
-        f"<td>{' &gt; '.join(d['ranking_inputs'])}</td><td>{' → '.join(d['best_pair_paper'][::-1])}</td>"
+        f"<td>{gt.join(d['ranking_inputs'])}</td><td>{gt.join(d['ranking_inputs_angles_deg'])}</td>"
+        f"<td>{gt.join(d['ranking_outputs'][:3])} … {d['ranking_outputs'][-1]}</td>"
+        f"<td>{gt.join(d['ranking_outputs_omega_rad_s'][:3])} …</td>"
+        f"<td>{' → '.join(d['best_pair_paper'][::-1])}</td>"
+        f"<td>{' → '.join(d['best_pair_paper_angles_deg'][::-1])}</td>"
         f"<td>{' → '.join(d['best_pair_residue'][::-1])}</td></tr>"
         for c, dd in summary.items() for v, d in dd.items())
     table = ("<table><tr><th>condition</th><th>options</th><th>EM λ (1/s)</th><th>ζ</th>"
-             "<th>inputs by σ_min</th><th>best pair, σ_min product</th><th>best pair, |R|</th></tr>"
+             "<th>inputs by σ_min (rad)</th><th>inputs by σ_min (angles in degrees)</th>"
+             "<th>outputs by σ_min (ω in pu)</th><th>outputs by σ_min (ω in rad/s)</th>"
+             "<th>best pair, σ_min product</th><th>the same, angles in degrees</th>"
+             "<th>best pair, |R|</th></tr>"
              f"{rows}</table>")
     f = ctx.write_page("options", "Model options and the ranking", [fig], tables=[table])
     return SectionResult([f], summary, caption="How the converter-angle frame and the wind-farm "

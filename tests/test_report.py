@@ -15,6 +15,7 @@ import pytest
 
 import owpp_model as om
 from owpp_model import report
+from owpp_model.selection import rescale
 from owpp_model.sweep import sweep, wind_ramp
 
 P0 = om.SystemParams()
@@ -138,6 +139,13 @@ def test_option_section_shows_the_structural_zeros_and_their_removal(quick_repor
     for d, expect_m1 in ((cp, False), (ci, True)):
         assert ("M1" in d["ranking_inputs"]) is expect_m1
         assert "delta1" not in d["ranking_inputs"]
+    # the degrees variant is the same model with the angle inputs rescaled
+    lin = om.linearize(P0, om.solve_operating_point(P0, om.LIGHT))
+    m = om.modal_analysis(lin)
+    deg = om.pbh_measures(rescale(lin, inputs={"delta1": np.pi / 180, "delta2": np.pi / 180}), m.em)
+    np.testing.assert_allclose(cp["controllability_angles_deg"], deg.controllability, rtol=1e-10,
+                               atol=1e-12)
+    assert cp["ranking_inputs_angles_deg"][-1] == "delta2"
 
 
 def test_only_runs_the_chosen_sections(tmp_path):
