@@ -695,9 +695,6 @@ class Session:
         if cancel.is_set() or not isinstance(result, pl.Analysis):
             return
         # The slower sweep only once the quick views are on their way.
-        time.sleep(0.02)
-        if cancel.is_set():
-            return
         self._show_sweep(result, cancel)
 
     def _meta(self, inputs: pl.DashInputs, stale: bool) -> dict[str, Any]:
@@ -810,14 +807,18 @@ class Session:
         centre = float(getattr(a.inputs, var))
         span = 0.4 * (hi - lo)
         x = np.linspace(max(lo, centre - span), min(hi, centre + span), 41)
-        sw = pl.sweep(a.inputs, var, x)
+        kind = MEASURE_CHOICES[self.measure.value]
+        sw = pl.sweep(a.inputs, var, x, kind, pair_input=self.ctrl_input.value,
+                      pair_output=self.ctrl_output.value)
         if cancel.is_set():
             return
         self.last_sweep = {"var": var, **sw}
         spec = fg.sweep_figure(sw["x"], sw["controllability"], sw["observability"],
                                sw["damping"], sw["feasible"],
-                               x_title=SWEEP_CHOICES_REV[var], current_x=centre)
-        spec["layout"]["meta"] = {**self._meta(a.inputs, False), "id": "sweep", "var": var}
+                               x_title=SWEEP_CHOICES_REV[var], current_x=centre,
+                               measure_name=self.measure.value)
+        spec["layout"]["meta"] = {**self._meta(a.inputs, False), "id": "sweep", "var": var,
+                                  "kind": kind}
         self.fig_sweep.figure = fg.PrebuiltFigure(spec)  # type: ignore[assignment]
 
 

@@ -373,6 +373,7 @@ def sweep_figure(
     *,
     x_title: str,
     current_x: float | None = None,
+    measure_name: str = "PBH σ_min",
     stale: bool = False,
 ) -> FigureSpec:
     """The Fig. 3 sweep: measures and EM damping against the swept quantity.
@@ -394,6 +395,8 @@ def sweep_figure(
         Axis title of the swept quantity.
     current_x : float, optional
         The dashboard's current value; drawn as a vertical line.
+    measure_name : str
+        Name of the measure the curves show (in the title).
     stale : bool
         Mark the figure stale.
 
@@ -428,7 +431,8 @@ def sweep_figure(
                  "x": xl, "y": masked(np.asarray(damping, dtype=float) * 100.0),
                  "xaxis": "x3", "yaxis": "y3", "marker": {"size": 4},
                  "line": {"color": "#c53030"}, "showlegend": False})
-    layout = _base_layout("Fig. 3 sweep around the current point", stale=stale)
+    layout = _base_layout(f"Fig. 3 sweep around the current point — {measure_name}",
+                          stale=stale)
     layout["showlegend"] = True
     layout["legend"] = {"font": {"size": 10}, "x": 1.01, "y": 1.0, "tracegroupgap": 40}
     layout["margin"] = {"l": 58, "r": 10, "t": 40, "b": 48}

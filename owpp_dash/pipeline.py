@@ -22,6 +22,7 @@ import owpp_model as om
 from owpp_model import scenarios as oms
 from owpp_model.selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
 from owpp_model.simulate import SimResult, simulate, simulate_linear
+from owpp_model.sweep import sweep as om_sweep
 
 __all__ = [
     "DashInputs",
@@ -358,8 +359,11 @@ def operating_point_summary(a: Analysis) -> tuple[dict[str, float], dict[str, st
     return vals, units
 
 
-def sweep(inputs: DashInputs, var: str, values: np.ndarray) -> dict[str, Any]:
+def sweep(inputs: DashInputs, var: str, values: np.ndarray, kind: MeasureKind = "paper", *,
+          pair_input: str = "M2", pair_output: str = "delta") -> dict[str, Any]:
     """The Fig. 3 sweep: the EM mode and every measure along one control.
+
+    Calls ``owpp_model``'s batched sweep (warm-started, vectorised).
 
     Parameters
     ----------
@@ -368,44 +372,45 @@ def sweep(inputs: DashInputs, var: str, values: np.ndarray) -> dict[str, Any]:
     var : {"Pw", "Qw", "P"}
         The swept quantity.
     values : ndarray, shape (n,)
-        Swept values, pu.
+        Swept values, pu, increasing.
+    kind : {"paper", "geometric", "residue"}
+        Which measure the per-input and per-output curves show (as in
+        :func:`bar_values`).
+    pair_input, pair_output : str
+        The pair used by ``"residue"``.
 
     Returns
     -------
     dict
         ``x`` (n,), ``feasible`` (n,) bool, ``em`` (n,) complex (NaN where
         infeasible), ``damping`` (n,), ``controllability`` and
-        ``observability``: name -> (n,) arrays of the paper's measure,
-        ``reasons``: the infeasibility message per point ("" where feasible).
+        ``observability``: name -> (n,) arrays of the chosen measure,
+        ``reasons``: the infeasibility message per point ("" where feasible),
+        ``kind`` and ``result`` (the ``owpp_model`` sweep result).
+
+    Raises
+    ------
+    ValueError
+        For a bad range or invalid parameters.
     """
     if var not in ("Pw", "Qw", "P"):
         raise ValueError(f"cannot sweep {var!r}; use 'Pw', 'Qw' or 'P'")
     x = np.asarray(values, dtype=float).ravel()
-    if x.size == 0 or not np.all(np.isfinite(x)):
-        raise ValueError("sweep values must be a non-empty array of finite numbers")
-    warm = WarmStart()
-    n = x.size
-    feasible = np.zeros(n, dtype=bool)
-    em = np.full(n, np.nan + 0j)
-    ctrl: dict[str, np.ndarray] = {}
-    obs: dict[str, np.ndarray] = {}
-    reasons = [""] * n
-    for k, v in enumerate(x):
-        res = analyse(dataclasses.replace(inputs, **{var: float(v)}), warm)
-        if isinstance(res, Infeasible):
-            reasons[k] = res.message
-            continue
-        feasible[k] = True
-        em[k] = res.em
-        m = res.measures
-        for i, name in enumerate(m.inputs):
-            ctrl.setdefault(name, np.full(n, np.nan))[k] = m.controllability[i]
-        for j, name in enumerate(m.outputs):
-            obs.setdefault(name, np.full(n, np.nan))[k] = m.observability[j]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        damping = -em.real / np.abs(em)
-    return {"x": x, "feasible": feasible, "em": em, "damping": damping,
-            "controllability": ctrl, "observability": obs, "reasons": reasons}
+    r = om_sweep(inputs.params(), inputs.conditions(), inputs.options(), **{var: x})
+    if kind == "paper":
+        cm, omx = r.controllability, r.observability
+    elif kind == "geometric":
+        cm, omx = r.ctrl_geom, r.obs_geom
+    elif kind == "residue":
+        j = r.outputs.index(pair_output) if pair_output in r.outputs else 0
+        i = r.inputs.index(pair_input) if pair_input in r.inputs else 0
+        cm, omx = np.abs(r.residues[:, j, :]), np.abs(r.residues[:, :, i])
+    else:
+        raise ValueError(f"unknown measure kind {kind!r}")
+    return {"x": r.x, "feasible": r.feasible, "em": r.em, "damping": r.em_damping,
+            "controllability": {n: cm[:, k] for k, n in enumerate(r.inputs)},
+            "observability": {n: omx[:, k] for k, n in enumerate(r.outputs)},
+            "reasons": list(r.errors), "kind": kind, "result": r}
 
 
 # --------------------------------------------------------------------------- simulation
@@ -559,9 +564,10 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
     """
     if spec.kind == "none":
         return None
-    if spec.input not in a.lin.inputs:
-        raise ValueError(f"input {spec.input!r} does not exist in this model "
-                         f"(inputs {a.lin.inputs})")
+    actuators = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+    if spec.input not in actuators:
+        raise ValueError(f"control input {spec.input!r} does not exist in this model "
+                         f"(control inputs {actuators})")
     if spec.output not in a.lin.outputs:
         raise ValueError(f"output {spec.output!r} does not exist in this model "
                          f"(outputs {a.lin.outputs})")

@@ -1,0 +1,85 @@
+"""The ``owpp-dash`` command: arguments, start-up time, clean shutdown."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from owpp_dash.cli import build_parser, main
+
+_spec = importlib.util.spec_from_file_location(
+    "owpp_dash_browser_conftest", Path(__file__).parent / "browser" / "conftest.py")
+assert _spec is not None and _spec.loader is not None
+_conftest = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_conftest)
+DashServer = _conftest.DashServer
+
+
+@pytest.mark.parametrize("argv", [["--port", "abc"], ["--port", "70000"], ["--port", "-1"],
+                                  ["--host", "not-a-host"], ["--bogus"]])
+def test_bad_arguments_exit_2_with_a_message(argv: list[str], capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "owpp-dash" in err and "error" in err
+
+
+def test_defaults() -> None:
+    args = build_parser().parse_args([])
+    assert args.host == "127.0.0.1" and args.port == 8080
+
+
+def _get(url: str) -> int:
+    with urllib.request.urlopen(url, timeout=5) as r:
+        return int(r.status)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_serves_fast_and_stops_cleanly(sig: int) -> None:
+    srv = DashServer()
+    try:
+        assert srv.startup_seconds <= 3.0, srv.log_text()
+        assert _get(srv.url) == 200
+        srv.proc.send_signal(sig)
+        code = srv.proc.wait(10)
+    finally:
+        srv.stop()
+    assert code == 0, srv.log_text()
+    assert "owpp-dash stopped" in srv.log_text()
+    assert "Traceback" not in srv.log_text()
+
+
+def test_busy_port_prints_the_port_actually_taken() -> None:
+    first = DashServer()
+    try:
+        port = int(first.url.rsplit(":", 1)[1])
+        exe = Path(sys.executable).with_name("owpp-dash")
+        proc = subprocess.Popen([str(exe), "--port", str(port)], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        try:
+            t0 = time.time()
+            line = ""
+            assert proc.stdout is not None
+            while time.time() - t0 < 20:
+                line = proc.stdout.readline()
+                if "serving at" in line:
+                    break
+            assert "serving at" in line
+            taken = int(line.split("serving at http://")[1].split(":")[1].split()[0])
+            assert taken != port
+            assert _get(f"http://127.0.0.1:{taken}") == 200
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(10)
+    finally:
+        first.stop()

@@ -1,0 +1,201 @@
+"""The dashboard's pipeline: control values -> owpp_model results, nothing invented."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import owpp_model as om
+from owpp_dash import pipeline as pl
+from owpp_dash.scene import SceneState
+from owpp_model.selection import pbh_measures
+
+
+def test_analysis_equals_the_model_called_directly() -> None:
+    inp = pl.DashInputs(Pw=0.7, Qw=0.2, P=0.5, Vt=1.02)
+    a = pl.analyse(inp)
+    assert isinstance(a, pl.Analysis)
+    p = om.SystemParams()
+    op = om.solve_operating_point(p, om.OperatingConditions(P=0.5, Vt=1.02, Pw=0.7, Qw=0.2),
+                                  om.ModelOptions())
+    lin = om.linearize(p, op)
+    modes = om.modal_analysis(lin)
+    m = pbh_measures(lin, modes.em, modes)
+    np.testing.assert_allclose(a.lin.A, lin.A, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(a.modes.eigenvalues, modes.eigenvalues, rtol=1e-12)
+    np.testing.assert_allclose(a.measures.controllability, m.controllability, rtol=1e-10,
+                               atol=1e-16)
+    np.testing.assert_allclose(a.measures.observability, m.observability, rtol=1e-10)
+
+
+def test_parameters_and_options_reach_the_model() -> None:
+    base = pl.analyse(pl.DashInputs())
+    lowka = pl.analyse(pl.DashInputs(KA=20.0, D=2.0))
+    assert isinstance(base, pl.Analysis) and isinstance(lowka, pl.Analysis)
+    assert lowka.params.KA == 20.0 and lowka.params.D == 2.0
+    # A lower exciter gain and some damping move the EM mode to the left.
+    assert lowka.em.real < base.em.real
+    nohvdc = pl.analyse(pl.DashInputs(hvdc=False))
+    assert isinstance(nohvdc, pl.Analysis)
+    assert "Vdc" not in nohvdc.lin.states
+    assert set(nohvdc.measures.inputs) == {"Upss"}
+
+
+def test_infeasible_operating_point_names_the_limit() -> None:
+    r = pl.analyse(pl.DashInputs(Pw=1.6, P=1.5))
+    assert isinstance(r, pl.Infeasible)
+    assert r.stage == "operating point"
+    assert "limit" in r.message or "outside" in r.message
+    assert "Infeasible" in r.text()
+
+
+@pytest.mark.parametrize("field,value", [("X3", 0.0), ("X3", -1.0), ("KA", -5.0),
+                                         ("D", -1.0), ("KA", float("nan"))])
+def test_invalid_parameters_are_infeasible_not_errors(field: str, value: float) -> None:
+    r = pl.analyse(dataclasses.replace(pl.DashInputs(), **{field: value}))
+    assert isinstance(r, pl.Infeasible)
+    assert r.stage == "parameters"
+    assert field in r.message
+
+
+def test_non_finite_condition_is_infeasible() -> None:
+    r = pl.analyse(pl.DashInputs(Pw=float("nan")))
+    assert isinstance(r, pl.Infeasible)
+
+
+def test_warm_start_is_kept_only_for_feasible_points() -> None:
+    w = pl.WarmStart()
+    a = pl.analyse(pl.DashInputs(), w)
+    assert isinstance(a, pl.Analysis) and w.op is a.op
+    bad = pl.analyse(pl.DashInputs(Pw=1.6, P=1.5), w)
+    assert isinstance(bad, pl.Infeasible)
+    assert w.op is a.op
+    # unity_pf uses the warm start (a Newton iteration); results agree with a cold start.
+    uw = pl.analyse(pl.DashInputs(inverter_target="unity_pf"), w)
+    uc = pl.analyse(pl.DashInputs(inverter_target="unity_pf"))
+    assert isinstance(uw, pl.Analysis) and isinstance(uc, pl.Analysis)
+    np.testing.assert_allclose(uw.modes.eigenvalues, uc.modes.eigenvalues, rtol=1e-9)
+
+
+def test_bar_values_kinds() -> None:
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    ins, cv, outs, ov, _, _ = pl.bar_values(a, "paper", pair_input="M2", pair_output="delta")
+    np.testing.assert_array_equal(cv, a.measures.controllability)
+    np.testing.assert_array_equal(ov, a.measures.observability)
+    _, cg, _, og, _, _ = pl.bar_values(a, "geometric", pair_input="M2", pair_output="delta")
+    assert np.all((cg >= 0) & (cg <= 1 + 1e-12)) and np.all((og >= 0) & (og <= 1 + 1e-12))
+    _, rc, _, ro, t1, t2 = pl.bar_values(a, "residue", pair_input="M2", pair_output="delta")
+    j, i = outs.index("delta"), ins.index("M2")
+    np.testing.assert_allclose(rc, np.abs(a.measures.residues[j, :]))
+    np.testing.assert_allclose(ro, np.abs(a.measures.residues[:, i]))
+    assert "delta" in t1 and "M2" in t2
+    with pytest.raises(ValueError, match="unknown measure kind"):
+        pl.bar_values(a, "bogus", pair_input="M2", pair_output="delta")  # type: ignore[arg-type]
+
+
+def test_best_pair_never_picks_an_input_that_cannot_act() -> None:
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    inp, out = a.best_pair()
+    i = a.measures.inputs.index(inp)
+    j = a.measures.outputs.index(out)
+    assert abs(a.measures.residues[j, i]) > 0
+    # With a constant-power wind farm the rectifier inputs cannot move the mode.
+    assert inp not in ("M1", "delta1", "Qw")
+
+
+def test_sweep_matches_point_by_point_analysis() -> None:
+    inp = pl.DashInputs()
+    x = np.linspace(0.2, 1.5, 9)
+    sw = pl.sweep(inp, "Pw", x)
+    assert sw["x"].shape == (9,)
+    assert sw["feasible"].any() and not sw["feasible"].all()
+    for k, v in enumerate(x):
+        r = pl.analyse(dataclasses.replace(inp, Pw=float(v)))
+        assert isinstance(r, pl.Analysis) == bool(sw["feasible"][k])
+        if isinstance(r, pl.Analysis):
+            np.testing.assert_allclose(sw["em"][k], r.em, rtol=1e-8)
+            np.testing.assert_allclose(sw["controllability"]["M2"][k],
+                                       r.measures.controllability[r.measures.inputs.index("M2")],
+                                       rtol=1e-6)
+        else:
+            assert sw["reasons"][k]
+    with pytest.raises(ValueError):
+        pl.sweep(inp, "KA", x)
+
+
+def test_scenarios_from_the_disturbance_controls() -> None:
+    sc = pl.make_scenario(pl.DisturbanceSpec())
+    assert sc.name == "paper_nonlinear_heavy"
+    c = pl.make_scenario(pl.DisturbanceSpec(preset="custom", dPm=0.1, fault_location="pcc",
+                                            fault_t=2.0, fault_cycles=5, t_end=8.0))
+    assert c.t_end == 8.0 and len(c.events) == 2
+    with pytest.raises(ValueError, match="empty"):
+        pl.make_scenario(pl.DisturbanceSpec(preset="custom", dPm=0.0, fault_location="none"))
+    with pytest.raises(ValueError):
+        pl.make_scenario(pl.DisturbanceSpec(preset="custom", fault_cycles=-1))
+    with pytest.raises(ValueError, match="unknown disturbance"):
+        pl.make_scenario(pl.DisturbanceSpec(preset="nope"))
+
+
+def test_controllers_from_the_controller_controls() -> None:
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    assert pl.make_controller(pl.ControllerSpec(kind="none"), a) is None
+    ll = pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M2", output="delta"), a)
+    assert ll.input == "M2" and ll.output == "delta"
+    with pytest.raises(ValueError):
+        # The rectifier index cannot act on the mode: a clear refusal.
+        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M1", output="delta"), a)
+    with pytest.raises(ValueError, match="does not exist"):
+        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="Pm", output="delta"), a)
+    with pytest.raises(ValueError, match="unknown controller"):
+        pl.make_controller(pl.ControllerSpec(kind="fuzzy"), a)
+
+
+def test_linear_simulation_of_a_fault_is_refused_clearly() -> None:
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    with pytest.raises(ValueError, match="fault"):
+        pl.run_simulation(a, pl.DisturbanceSpec(model="linear"), None)
+
+
+def test_simulation_streams_and_reaches_the_end() -> None:
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    ctrl = pl.make_controller(pl.ControllerSpec(kind="lead-lag"), a)
+    calls: list[float] = []
+    res = pl.run_simulation(a, pl.DisturbanceSpec(), ctrl,
+                            progress=lambda f, t, y: calls.append(f))
+    assert res.status == "ok", res.message
+    assert len(calls) > 5 and calls[-1] == 1.0
+    assert res.t[-1] == pytest.approx(20.0)
+    assert "itae_omega" in res.metrics
+
+
+def test_scene_state_from_an_analysis_is_valid() -> None:
+    for hvdc in (True, False):
+        a = pl.analyse(pl.DashInputs(hvdc=hvdc))
+        assert isinstance(a, pl.Analysis)
+        s = SceneState(**pl.scene_state_kwargs(a))
+        assert s.hvdc == hvdc
+        assert s.delta == pytest.approx(a.op.x["delta"])
+
+
+def test_scene_run_arrays_name_the_faulted_bus() -> None:
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    dist = pl.DisturbanceSpec()
+    ctrl = pl.make_controller(pl.ControllerSpec(kind="lead-lag"), a)
+    res = pl.run_simulation(a, dist, ctrl)
+    rec = pl.RunRecord(pl.ControllerSpec(kind="lead-lag"), res.t, res.y, res.status,
+                       res.message, res.metrics, {})
+    arr = pl.scene_run_arrays(a, dist, rec)
+    on = res.y["fault"] > 0.5
+    assert on.any()
+    assert {arr["fault"][k] for k in np.flatnonzero(on)} == {"infinite_bus"}
+    assert all(arr["fault"][k] is None for k in np.flatnonzero(~on))
+    assert np.all(arr["VB"][on] == 0.0) and np.all(arr["VB"][~on] == a.params.VB)
