@@ -28,6 +28,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import threading
 import time
@@ -45,8 +46,11 @@ __all__ = [
     "Run",
     "SceneState",
     "SystemScene",
+    "set_initial_camera",
     "voltage_color",
 ]
+
+_log = logging.getLogger(__name__)
 
 #: Where a fault can be drawn (``SceneState.fault``), besides ``None``.
 FAULT_LOCATIONS: tuple[str, ...] = ("pcc", "infinite_bus")
@@ -465,6 +469,44 @@ _X_MIN, _X_MAX = -10.9, 7.7  # ground extent
 _Y_MIN, _Y_MAX = -2.5, 2.8
 
 
+#: Camera that shows the whole diagram: (position, look_at, vertical fov in deg).
+CAMERA_POSITION: tuple[float, float, float] = (0.5 * (_X_MIN + _X_MAX), -11.8, 12.0)
+CAMERA_LOOK_AT: tuple[float, float, float] = (0.5 * (_X_MIN + _X_MAX), -0.1, 0.8)
+CAMERA_FOV_DEG: float = 45.0
+
+
+def set_initial_camera(target: viser.ViserServer | viser.ClientHandle) -> None:
+    """Point a camera at the whole diagram.
+
+    Parameters
+    ----------
+    target : viser.ViserServer or viser.ClientHandle
+        A server: sets its initial camera (new connections and "Reset view").
+        A client: moves that client's camera (once it has reported it).
+    """
+    cam = getattr(target, "initial_camera", None)
+    if cam is None:
+        cam = target.camera  # a ClientHandle
+        if not cam.update_timestamp:
+            # The client has not reported its camera yet (e.g. inside
+            # on_client_connect) and viser cannot aim it before that: aim it
+            # on the first report instead.
+            done = threading.Event()
+
+            @cam.on_update
+            def _(_: Any) -> None:
+                if not done.is_set():
+                    done.set()
+                    set_initial_camera(target)
+
+            return
+    # Position first: a client camera keeps its orientation when moved, and
+    # look_at then turns it towards the diagram.
+    cam.fov = math.radians(CAMERA_FOV_DEG)
+    cam.position = CAMERA_POSITION
+    cam.look_at = CAMERA_LOOK_AT
+
+
 @dataclass
 class PlaybackControls:
     """GUI handles made by :meth:`SystemScene.add_playback_gui`."""
@@ -479,8 +521,9 @@ class SystemScene:
 
     Parameters
     ----------
-    server : viser.ViserServer
-        The server whose scene (shared by all clients) is drawn into.
+    server : viser.ViserServer or viser.ClientHandle
+        Where to draw: a server's scene (shared by all its clients) or one
+        client's own scene (``client.scene``; a per-browser diagram).
     fps : float, optional
         Frame rate of the update loop while something moves.
     idle_motion : bool, optional
@@ -489,7 +532,8 @@ class SystemScene:
         If False, the scene only moves during playback and otherwise sends an
         update only when :meth:`show_state` or :meth:`seek` changes it.
     set_camera : bool, optional
-        Set the server's initial camera so the whole diagram is in view.
+        Point the camera at the whole diagram (:func:`set_initial_camera`:
+        the server's initial camera, or the client's camera).
     root : str, optional
         Scene-tree name of the diagram's root frame.
 
@@ -507,7 +551,7 @@ class SystemScene:
 
     def __init__(
         self,
-        server: viser.ViserServer,
+        server: viser.ViserServer | viser.ClientHandle,
         *,
         fps: float = 30.0,
         idle_motion: bool = True,
@@ -586,10 +630,10 @@ class SystemScene:
 
         # Ground: sea under the offshore part, land under the onshore part.
         depth, yc = _Y_MAX - _Y_MIN, 0.5 * (_Y_MAX + _Y_MIN)
-        sc.add_box(f"{hv}/sea", color=(176, 208, 236), dimensions=(_COAST_X - _X_MIN, depth, 0.02),
+        sc.add_box(f"{hv}/sea", color=(110, 160, 215), dimensions=(_COAST_X - _X_MIN, depth, 0.02),
                    position=(0.5 * (_COAST_X + _X_MIN), yc, -0.02), cast_shadow=False,
                    receive_shadow=False)
-        sc.add_box(f"{r}/land", color=(222, 230, 214), dimensions=(_X_MAX - _COAST_X, depth, 0.02),
+        sc.add_box(f"{r}/land", color=(196, 208, 182), dimensions=(_X_MAX - _COAST_X, depth, 0.02),
                    position=(0.5 * (_X_MAX + _COAST_X), yc, -0.02), cast_shadow=False,
                    receive_shadow=False)
 
@@ -746,6 +790,21 @@ class SystemScene:
         self.nodes["label_inverter"] = label(f"{hv}/label_inverter", "", (_INV[0], _INV[1], 1.0))
         self.nodes["label_pcc"] = label(f"{ac}/label_pcc", "", (_X_PCC, 2.2, 0.3))
         self.nodes["label_sg"] = label(f"{ac}/label_sg", "", (_SG[0], _SG[1], 1.65))
+        # Legend on the front edge of the land: bus colours and flow markers.
+        lx, ly = _X_MIN + 1.6, _Y_MIN + 0.5
+        sc.add_label(f"{r}/legend/title", "bus |V|", position=(lx, ly, 0.05),
+                     font_screen_scale=0.8, anchor="center-right")
+        for k, (v, text) in enumerate(((0.9, "0.9"), (1.0, "1.0"), (1.1, "1.1 pu"))):
+            x = lx + 0.35 + 0.9 * k
+            sc.add_box(f"{r}/legend/v{k}", color=voltage_color(v), dimensions=(0.3, 0.3, 0.06),
+                       position=(x, ly, 0.03), cast_shadow=False, receive_shadow=False)
+            sc.add_label(f"{r}/legend/v{k}_text", text, position=(x + 0.2, ly, 0.05),
+                         font_screen_scale=0.8, anchor="center-left")
+        sc.add_icosphere(f"{r}/legend/flow", radius=0.11, color=(255, 176, 0),
+                         position=(lx + 3.4, ly, 0.1), cast_shadow=False, receive_shadow=False)
+        sc.add_label(f"{r}/legend/flow_text", "power flow (speed \u221d P)",
+                     position=(lx + 3.6, ly, 0.05), font_screen_scale=0.8, anchor="center-left")
+
         # Static names of the reactances.
         for name, pos in (("X1", (0.5 * (_X_V1 + _RECT[0] - 0.45), _Y_HVDC - 0.15, _Z)),
                           ("X2", (0.5 * (_INV[0] + 0.45 + _X_PCC), _Y_HVDC - 0.15, _Z)),
@@ -756,12 +815,8 @@ class SystemScene:
         self.nodes["label_inf"] = label(f"{ac}/label_inf", "", (_X_INF + 0.7, _Y_LINE, 1.45))
 
     def set_initial_camera(self) -> None:
-        """Point the server's initial camera (and "Reset view") at the whole diagram."""
-        cam = self.server.initial_camera
-        cam.fov = math.radians(45.0)
-        xc = 0.5 * (_X_MIN + _X_MAX)
-        cam.look_at = (xc, -0.1, 0.8)
-        cam.position = (xc, -11.8, 12.0)
+        """Point the camera at the whole diagram (see :func:`set_initial_camera`)."""
+        set_initial_camera(self.server)
 
     # -------------------------------------------------------------- public API
     @property
@@ -1081,7 +1136,12 @@ class SystemScene:
                 playing = self._playing
             if render:
                 t0 = time.perf_counter()
-                self._draw(frame)
+                try:
+                    self._draw(frame)
+                except Exception:  # e.g. the nodes were removed or the client left
+                    _log.exception("scene: drawing failed; the update loop stops")
+                    self._stop.set()
+                    break
                 self.render_seconds += time.perf_counter() - t0
                 self.frames += 1
                 last_render = t0

@@ -384,3 +384,34 @@ def test_frame_cost_is_small(server: viser.ViserServer) -> None:
         assert per_frame < 0.02  # measured about 1.5 ms on the 2-core machine
     finally:
         scene.close()
+
+
+def test_initial_camera_points_at_the_diagram(server: viser.ViserServer) -> None:
+    scene = SystemScene(server)
+    try:
+        cam = server.initial_camera
+        assert np.allclose(cam.position, sc.CAMERA_POSITION)
+        assert np.allclose(cam.look_at, sc.CAMERA_LOOK_AT)
+        # The camera looks down on the diagram from the front (-y), and the
+        # ground's corners are inside its view cone.
+        pos, look = np.asarray(sc.CAMERA_POSITION), np.asarray(sc.CAMERA_LOOK_AT)
+        axis = (look - pos) / np.linalg.norm(look - pos)
+        assert axis[1] > 0 and axis[2] < 0
+        half = 0.5 * cam.fov * 16 / 9  # generous horizontal half-angle at 16:9
+        for corner in ((sc._X_MIN, sc._Y_MIN, 0), (sc._X_MAX, sc._Y_MAX, 0),
+                       (sc._X_MIN, sc._Y_MAX, 0), (sc._X_MAX, sc._Y_MIN, 0)):
+            d = np.asarray(corner, dtype=float) - pos
+            angle = math.acos(float(np.dot(d, axis)) / np.linalg.norm(d))
+            assert angle < half
+    finally:
+        scene.close()
+
+
+def test_removed_nodes_stop_the_loop_instead_of_spinning(server: viser.ViserServer) -> None:
+    scene = SystemScene(server)
+    scene.show_state(make_state())
+    assert wait_until(lambda: scene.frames >= 1)
+    scene.nodes["root"].remove()  # removed behind the scene's back
+    scene.show_state(make_state(Vm=0.9))
+    assert wait_until(lambda: not scene.alive)
+    scene.close()

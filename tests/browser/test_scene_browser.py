@@ -1,0 +1,218 @@
+"""The 3D single-line diagram in a real browser (headless Debian chromium).
+
+Runs ``examples/scene_demo.py``'s scene in-process on a free port, opens it,
+and checks that the diagram is drawn, that it moves while playing (pixels of
+consecutive screenshots differ, node positions change on the server) and that
+it stands still when paused (identical screenshots, no scene messages).
+
+``OWPP_SAVE_SCREENSHOTS=1`` also writes the README screenshot to
+``assets/scene.png``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import os
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import viser
+
+from owpp_dash.scene import SystemScene
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[2]
+VIEWPORT = {"width": 1280, "height": 720}
+
+
+def load_demo() -> Any:
+    """Import examples/scene_demo.py as a module."""
+    spec = importlib.util.spec_from_file_location("scene_demo", ROOT / "examples" / "scene_demo.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def screenshot(page: Any) -> np.ndarray:
+    """The diagram's band of the viewport as an (H, W, 3) uint8 array.
+
+    The band leaves out the notification at the top left and the control
+    panel at the top right, which are not part of the scene.
+    """
+    from PIL import Image
+
+    png = page.screenshot(clip={"x": 0, "y": 170, "width": VIEWPORT["width"], "height": 400})
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+
+
+def changed_pixels(a: np.ndarray, b: np.ndarray) -> int:
+    """Number of pixels whose colour differs by more than a little."""
+    return int(np.count_nonzero(np.abs(a.astype(int) - b.astype(int)).max(axis=-1) > 8))
+
+
+class SceneCounter:
+    """Counts scene messages the server queues for its clients."""
+
+    def __init__(self, server: viser.ViserServer) -> None:
+        self.count = 0
+        self._lock = threading.Lock()
+        original = server.scene._queue_scene_message
+
+        def counting(message: object) -> None:
+            with self._lock:
+                self.count += 1
+            original(message)  # type: ignore[arg-type]
+
+        server.scene._queue_scene_message = counting  # type: ignore[method-assign]
+
+
+@pytest.fixture
+def demo() -> Iterator[tuple[Any, Any, SceneCounter]]:
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    counter = SceneCounter(server)
+    scene = load_demo().build(server, autoplay=False)
+    yield server, scene, counter
+    scene.close()
+    server.stop()
+
+
+def test_diagram_is_drawn_moves_when_playing_and_stops_when_paused(
+    browser: Any, demo: tuple[Any, Any, SceneCounter]
+) -> None:
+    server, scene, counter = demo
+    page = browser.new_page(viewport=VIEWPORT)
+    try:
+        page.goto(f"http://127.0.0.1:{server.get_port()}")
+        page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
+                               timeout=30_000)
+        assert _wait(lambda: len(server.get_clients()) == 1, timeout=30.0)
+        page.wait_for_selector("canvas", timeout=10_000)
+        time.sleep(1.5)  # first render of ~350 nodes in software WebGL
+
+        # Drawn: the band is not blank and shows the sea, the flow markers
+        # and the dark converter stations.
+        img = screenshot(page)
+        px = img.reshape(-1, 3).astype(int)
+        non_white = np.count_nonzero(px.min(axis=1) < 235)
+        sea = np.count_nonzero((px[:, 2] - px[:, 0] > 25) & (px[:, 2] > 200))
+        markers = np.count_nonzero((px[:, 0] > 180) & (px[:, 1] > 120) & (px[:, 2] < 110))
+        dark = np.count_nonzero(px.max(axis=1) < 90)
+        assert non_white > 0.15 * px.shape[0], non_white
+        assert sea > 5000 and markers > 30 and dark > 1000, (sea, markers, dark)
+        # The nodes the page was sent exist on the server under /diagram.
+        names = set(server.scene._handle_from_node_name)
+        assert {"/diagram/ac/sg/rotor", "/diagram/flow", "/diagram/hvdc/wind/t0/rotor"} <= names
+
+        # Play (from the page): frames differ, nodes move.
+        page.get_by_role("button", name="Play").click()
+        assert _wait(lambda: scene.playing)
+        time.sleep(0.3)
+        pos0 = scene.nodes["flow"].batched_positions.copy()
+        rot0 = scene.nodes["sg_rotor"].wxyz.copy()
+        a = screenshot(page)
+        time.sleep(0.4)
+        b = screenshot(page)
+        moving = changed_pixels(a, b)
+        assert moving > 200, moving
+        assert not np.allclose(scene.nodes["flow"].batched_positions, pos0)
+        assert _wait(lambda: not np.allclose(scene.nodes["sg_rotor"].wxyz, rot0))
+        assert scene.time > 0.2
+
+        # Pause (from the page): the picture and the server stand still.
+        page.get_by_role("button", name="Pause").click()
+        assert _wait(lambda: not scene.playing)
+        time.sleep(0.6)  # the frozen frame reaches the browser
+        t_paused = scene.time
+        n0 = counter.count
+        c = screenshot(page)
+        time.sleep(0.8)
+        d = screenshot(page)
+        still = changed_pixels(c, d)
+        assert still == 0, still
+        assert counter.count == n0
+        assert scene.time == t_paused
+
+        if os.environ.get("OWPP_SAVE_SCREENSHOTS"):
+            _save_readme_screenshot(page, scene)
+
+        # The scrubber seeks: one arrow key moves the playhead by one step.
+        t_paused = scene.time
+        slider = page.get_by_role("slider").first
+        slider.focus()
+        slider.press("ArrowRight")
+        assert _wait(lambda: abs(scene.time - (t_paused + 0.01)) < 0.006), scene.time
+        assert float(slider.get_attribute("aria-valuenow")) == pytest.approx(scene.time, abs=1e-6)
+    finally:
+        page.close()
+
+
+def _wait(cond: Any, timeout: float = 5.0) -> bool:
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return bool(cond())
+
+
+def _save_readme_screenshot(page: Any, scene: Any) -> None:
+    """assets/scene.png: the diagram during the fault's swing."""
+    close = page.locator(".mantine-Notification-closeButton")
+    if close.count():
+        close.first.click()
+    scene.seek(1.05)  # inside the 7-cycle fault of the demo run
+    time.sleep(1.5)
+    (ROOT / "assets").mkdir(exist_ok=True)
+    page.screenshot(path=str(ROOT / "assets" / "scene.png"),
+                    clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 530})
+
+
+def test_per_client_scene_moves_and_pauses(browser: Any) -> None:
+    """The dashboard's mode: one SystemScene per browser, in ``client.scene``."""
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    made: dict[str, Any] = {}
+    demo_mod = load_demo()
+
+    def on_connect(client: viser.ClientHandle) -> None:
+        made["counter"] = SceneCounter(client)  # type: ignore[arg-type]
+        scene = SystemScene(client, set_camera=True)
+        t, y = demo_mod.synthetic_run()
+        scene.load_run(t, y, autoplay=True)
+        made["scene"] = scene
+        made["client"] = client
+
+    server.on_client_connect(on_connect)
+    page = browser.new_page(viewport=VIEWPORT)
+    try:
+        page.goto(f"http://127.0.0.1:{server.get_port()}")
+        assert _wait(lambda: "scene" in made, timeout=30.0)
+        scene, client, counter = made["scene"], made["client"], made["counter"]
+        assert "/diagram/ac/sg/rotor" in client.scene._handle_from_node_name
+        assert "/diagram/ac/sg/rotor" not in server.scene._handle_from_node_name
+        time.sleep(1.5)
+        a = screenshot(page)
+        time.sleep(0.4)
+        b = screenshot(page)
+        assert changed_pixels(a, b) > 200
+        assert scene.playing and counter.count > 0
+        scene.pause()
+        time.sleep(0.6)
+        n0 = counter.count
+        c = screenshot(page)
+        time.sleep(0.6)
+        d = screenshot(page)
+        assert changed_pixels(c, d) == 0
+        assert counter.count == n0
+    finally:
+        page.close()
+        if "scene" in made:
+            made["scene"].close()
+        server.stop()
