@@ -4,17 +4,24 @@ Operating point + linearisation + modal analysis + every PBH measure of the EM
 mode (σ_min, cosines, residues for 7 inputs x 9 outputs) + the pair ranking,
 at points that change on every call as a moving slider would.
 
-    python benchmarks/bench_recompute.py
+    python benchmarks/bench_recompute.py [--blas-threads=1]
 """
 
 from __future__ import annotations
 
-import statistics
-import time
+import os
+import sys
 
-import numpy as np
+if "--blas-threads=1" in sys.argv:      # must be set before numpy loads OpenBLAS
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    os.environ["OMP_NUM_THREADS"] = "1"
 
-import owpp_model as om
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import owpp_model as om  # noqa: E402
 
 BUDGET_MS = 2.0
 

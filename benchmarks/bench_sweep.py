@@ -5,19 +5,27 @@ EM mode and computes every measure (σ_min, cosines, residues) for the 7 control
 inputs and 9 outputs. Budget: <= 100 ms median. Also shown: the same 100
 points through the one-point pipeline in a Python loop, for comparison.
 
-    python benchmarks/bench_sweep.py
+    python benchmarks/bench_sweep.py                    # BLAS threading as numpy defaults
+    python benchmarks/bench_sweep.py --blas-threads=1   # single-threaded OpenBLAS
 """
 
 from __future__ import annotations
 
-import statistics
-import time
-from collections.abc import Callable
+import os
+import sys
 
-import numpy as np
+if "--blas-threads=1" in sys.argv:      # must be set before numpy loads OpenBLAS
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    os.environ["OMP_NUM_THREADS"] = "1"
 
-import owpp_model as om
-from owpp_model.sweep import sweep, wind_ramp
+import statistics  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import owpp_model as om  # noqa: E402
+from owpp_model.sweep import sweep, wind_ramp  # noqa: E402
 
 BUDGET_MS = 100.0
 

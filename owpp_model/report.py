@@ -605,6 +605,67 @@ def section_ranking(ctx: ReportContext) -> SectionResult:
         f"{by}: {p[1]} → {p[0]}" for by, p in best["light"].items()))
 
 
+CDC_VALUES: tuple[float, ...] = (1.0, 0.3, 0.1, 0.03, 0.01)
+"""DC-link capacitances of the sensitivity section (the paper's is 1)."""
+
+
+@register_section("dc_link", "Sensitivity to the DC-link capacitance")
+def section_dc_link(ctx: ReportContext) -> SectionResult:
+    """Residues |R(ω, i)| and σ_min at the light point for smaller, more realistic Cdc.
+
+    With ``Cdc Vdc dVdc/dt = 1.5 ΔP`` the link stores ``Cdc Vdc^2 / 3`` pu·s at
+    rated voltage: 1.33 s for the paper's Cdc = 1, 13 ms for Cdc = 0.01 (the
+    order of real VSC-HVDC links).
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    rows: dict[str, Any] = {}
+    for C in CDC_VALUES:
+        p = dataclasses.replace(ctx.params, Cdc=C)
+        lin = linearize(p, solve_operating_point(p, LIGHT, ctx.options))
+        modes = modal_analysis(lin)
+        meas = pbh_measures(lin, modes.em, modes)
+        jw = meas.outputs.index("omega")
+        rows[f"{C:g}"] = {
+            "Cdc": C, "stored_energy_s": C * p.Vdc_ref ** 2 / 3.0,
+            "em": [modes.em.real, modes.em.imag], "em_damping": float(modes.damping[modes.em_index]),
+            "inputs": list(meas.inputs), "controllability": meas.controllability.tolist(),
+            "residue_omega_abs": np.abs(meas.residues[jw]).tolist(),
+            "ranking_residue": _order(meas.inputs, np.abs(meas.residues[jw])),
+        }
+    fig = make_subplots(rows=1, cols=2, subplot_titles=["|R(ω, i)| (1/s per unit input)",
+                                                        "σ_min (paper)"])
+    names = rows[f"{CDC_VALUES[0]:g}"]["inputs"]
+    for i, name in enumerate(names):
+        r = np.array([d["residue_omega_abs"][i] for d in rows.values()])
+        sgm = np.array([d["controllability"][i] for d in rows.values()])
+        if np.all(r < ZERO_TOL):
+            continue
+        for col, y in ((1, r), (2, sgm)):
+            fig.add_trace(go.Scatter(x=list(CDC_VALUES), y=y, mode="lines+markers", name=name,
+                                     legendgroup=name, showlegend=col == 1,
+                                     line={"color": _color(names, name)}), 1, col)
+    for col in (1, 2):
+        fig.update_xaxes(type="log", title_text="Cdc (paper's convention; 1 = 1.33 s of storage)",
+                         row=1, col=col)
+        fig.update_yaxes(type="log", row=1, col=col)
+    fig.update_layout(height=560, title="Light point: controllability against the DC-link "
+                      f"capacitance<br><sub>{_opts_text(ctx.options)}; M1, δ1, Qw are zero "
+                      "throughout (constant-power wind)</sub>")
+    body = "".join(
+        f"<tr><td>{d['Cdc']:g}</td><td>{1e3 * d['stored_energy_s']:.0f}</td>"
+        f"<td>{d['em'][0]:.3f} {d['em'][1]:+.3f}j</td><td>{d['em_damping']:.3f}</td>"
+        f"<td>{' &gt; '.join(d['ranking_residue'])}</td></tr>" for d in rows.values())
+    table = ("<table><tr><th>Cdc</th><th>stored energy (ms at rated power)</th><th>EM λ (1/s)</th>"
+             f"<th>ζ</th><th>inputs by |R(ω, i)|</th></tr>{body}</table>")
+    f = ctx.write_page("dc_link", "Sensitivity to the DC-link capacitance", [fig], tables=[table])
+    small = rows[f"{CDC_VALUES[-1]:g}"]["ranking_residue"]
+    return SectionResult([f], rows, caption="The paper's Cdc stores 1.33 s of rated power; at "
+                         f"Cdc = {CDC_VALUES[-1]:g} (13 ms) the residue ranking is "
+                         + " &gt; ".join(small) + ".")
+
+
 @register_section("scaling", "How units and state coordinates change each measure")
 def section_scaling(ctx: ReportContext) -> SectionResult:
     """The numeric demonstration of docs/selection.md at the light condition."""

@@ -148,6 +148,22 @@ def test_option_section_shows_the_structural_zeros_and_their_removal(quick_repor
     assert cp["ranking_inputs_angles_deg"][-1] == "delta2"
 
 
+def test_dc_link_section_matches_a_model_with_that_capacitance(quick_report):
+    import dataclasses
+
+    out, _ = quick_report
+    dc = strict_json(out / "summary.json")["sections"]["dc_link"]
+    assert set(dc) == {f"{c:g}" for c in report.CDC_VALUES}
+    for key in ("1", "0.01"):
+        p = dataclasses.replace(P0, Cdc=float(key))
+        lin = om.linearize(p, om.solve_operating_point(p, om.LIGHT))
+        m = om.modal_analysis(lin)
+        meas = om.pbh_measures(lin, m.em, m)
+        r = np.abs(meas.residues[meas.outputs.index("omega")])
+        np.testing.assert_allclose(dc[key]["residue_omega_abs"], r, rtol=1e-12, atol=1e-15)
+        assert dc[key]["stored_energy_s"] == pytest.approx(float(key) * 4 / 3)
+
+
 def test_only_runs_the_chosen_sections(tmp_path):
     assert report.main(["--out", str(tmp_path), "--only", "fig10,ranking", "--points", "5"]) == 0
     s = strict_json(tmp_path / "summary.json")
