@@ -46,6 +46,7 @@ __all__ = [
     "Run",
     "SceneState",
     "SystemScene",
+    "camera_pose",
     "set_initial_camera",
     "voltage_color",
 ]
@@ -469,10 +470,35 @@ _X_MIN, _X_MAX = -10.9, 7.7  # ground extent
 _Y_MIN, _Y_MAX = -2.5, 2.8
 
 
-#: Camera that shows the whole diagram: (position, look_at, vertical fov in deg).
+#: Camera that shows the whole diagram in a 16:9 viewport: position, look_at
+#: and vertical field of view (deg).
 CAMERA_POSITION: tuple[float, float, float] = (0.5 * (_X_MIN + _X_MAX), -11.8, 12.0)
 CAMERA_LOOK_AT: tuple[float, float, float] = (0.5 * (_X_MIN + _X_MAX), -0.1, 0.8)
 CAMERA_FOV_DEG: float = 45.0
+CAMERA_REF_ASPECT: float = 16.0 / 9.0
+
+
+def camera_pose(aspect: float = CAMERA_REF_ASPECT) -> tuple[np.ndarray, np.ndarray]:
+    """Camera position and look-at point that fit the diagram in a viewport.
+
+    The view direction is fixed; the camera backs away along it when the
+    viewport is narrower than 16:9, so that the diagram's full width stays in
+    view (the horizontal field of view shrinks in proportion to the aspect).
+
+    Parameters
+    ----------
+    aspect : float, optional
+        Viewport width / height.
+
+    Returns
+    -------
+    position, look_at : numpy.ndarray, shape (3,)
+    """
+    look = np.asarray(CAMERA_LOOK_AT, dtype=float)
+    base = np.asarray(CAMERA_POSITION, dtype=float)
+    a = float(aspect) if aspect and math.isfinite(aspect) and aspect > 0 else CAMERA_REF_ASPECT
+    scale = max(1.0, CAMERA_REF_ASPECT / a)
+    return look + scale * (base - look), look
 
 
 def set_initial_camera(target: viser.ViserServer | viser.ClientHandle) -> None:
@@ -481,10 +507,13 @@ def set_initial_camera(target: viser.ViserServer | viser.ClientHandle) -> None:
     Parameters
     ----------
     target : viser.ViserServer or viser.ClientHandle
-        A server: sets its initial camera (new connections and "Reset view").
-        A client: moves that client's camera (once it has reported it).
+        A server: sets its initial camera (new connections and "Reset view"),
+        framed for a 16:9 viewport. A client: moves that client's camera,
+        framed for its own viewport's aspect (once the browser has reported
+        its camera; until then the aiming waits for the first report).
     """
     cam = getattr(target, "initial_camera", None)
+    aspect = CAMERA_REF_ASPECT
     if cam is None:
         cam = target.camera  # a ClientHandle
         if not cam.update_timestamp:
@@ -500,11 +529,14 @@ def set_initial_camera(target: viser.ViserServer | viser.ClientHandle) -> None:
                     set_initial_camera(target)
 
             return
+        if cam.image_width > 0 and cam.image_height > 0:
+            aspect = cam.image_width / cam.image_height
+    position, look_at = camera_pose(aspect)
     # Position first: a client camera keeps its orientation when moved, and
     # look_at then turns it towards the diagram.
     cam.fov = math.radians(CAMERA_FOV_DEG)
-    cam.position = CAMERA_POSITION
-    cam.look_at = CAMERA_LOOK_AT
+    cam.position = position
+    cam.look_at = look_at
 
 
 @dataclass
@@ -815,7 +847,11 @@ class SystemScene:
         self.nodes["label_inf"] = label(f"{ac}/label_inf", "", (_X_INF + 0.7, _Y_LINE, 1.45))
 
     def set_initial_camera(self) -> None:
-        """Point the camera at the whole diagram (see :func:`set_initial_camera`)."""
+        """Point the camera at the whole diagram (see :func:`set_initial_camera`).
+
+        On a per-client scene this re-frames that browser's view for its
+        current viewport (e.g. behind a "reset diagram view" button).
+        """
         set_initial_camera(self.server)
 
     # -------------------------------------------------------------- public API

@@ -415,3 +415,26 @@ def test_removed_nodes_stop_the_loop_instead_of_spinning(server: viser.ViserServ
     scene.show_state(make_state(Vm=0.9))
     assert wait_until(lambda: not scene.alive)
     scene.close()
+
+
+def test_camera_backs_away_for_narrow_viewports() -> None:
+    look = np.asarray(sc.CAMERA_LOOK_AT)
+    wide_pos, wide_look = sc.camera_pose(16 / 9)
+    assert np.allclose(wide_pos, sc.CAMERA_POSITION) and np.allclose(wide_look, look)
+    assert np.allclose(sc.camera_pose(3.0)[0], sc.CAMERA_POSITION)  # wider: no change
+    narrow_pos, _ = sc.camera_pose(0.5)
+    d_wide = np.linalg.norm(wide_pos - look)
+    d_narrow = np.linalg.norm(narrow_pos - look)
+    assert d_narrow == pytest.approx(d_wide * (16 / 9) / 0.5)
+    # Same viewing direction.
+    assert np.allclose((narrow_pos - look) / d_narrow, (wide_pos - look) / d_wide)
+    # The ground's x-extent fits the horizontal field of view at that aspect.
+    fov = math.radians(sc.CAMERA_FOV_DEG)
+    half_h = math.atan(math.tan(fov / 2) * 0.5)
+    axis = (look - narrow_pos) / d_narrow
+    for x in (sc._X_MIN, sc._X_MAX):
+        d = np.array([x, sc._Y_MIN, 0.0]) - narrow_pos
+        horiz = abs(float(d[0]))
+        depth = float(np.dot(d, axis))
+        assert math.atan(horiz / depth) < half_h
+    assert np.allclose(sc.camera_pose(float("nan"))[0], sc.CAMERA_POSITION)

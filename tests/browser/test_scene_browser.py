@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import viser
 
-from owpp_dash.scene import SystemScene
+from owpp_dash.scene import CAMERA_LOOK_AT, SystemScene
 
 pytestmark = pytest.mark.browser
 
@@ -185,7 +185,7 @@ def test_per_client_scene_moves_and_pauses(browser: Any) -> None:
         made["counter"] = SceneCounter(client)  # type: ignore[arg-type]
         scene = SystemScene(client, set_camera=True)
         t, y = demo_mod.synthetic_run()
-        scene.load_run(t, y, autoplay=True)
+        scene.load_run(t, y)
         made["scene"] = scene
         made["client"] = client
 
@@ -193,11 +193,17 @@ def test_per_client_scene_moves_and_pauses(browser: Any) -> None:
     page = browser.new_page(viewport=VIEWPORT)
     try:
         page.goto(f"http://127.0.0.1:{server.get_port()}")
+        page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
+                               timeout=30_000)
+        page.wait_for_selector("canvas", timeout=10_000)
         assert _wait(lambda: "scene" in made, timeout=30.0)
         scene, client, counter = made["scene"], made["client"], made["counter"]
         assert "/diagram/ac/sg/rotor" in client.scene._handle_from_node_name
         assert "/diagram/ac/sg/rotor" not in server.scene._handle_from_node_name
         time.sleep(1.5)
+        made["scene"].play()
+        # The client's camera was aimed at the diagram once it reported itself.
+        assert _wait(lambda: np.allclose(client.camera.look_at, CAMERA_LOOK_AT, atol=1e-3))
         a = screenshot(page)
         time.sleep(0.4)
         b = screenshot(page)
