@@ -183,19 +183,23 @@ class DashboardApp:
         :attr:`port`).
     verbose : bool
         Let viser print its own log lines.
+    animate_idle : bool
+        Animate the 3D diagram (turbines, power flows) also while no run plays
+        back. Off by default: the diagram then draws a frame only when the
+        operating point changes or during playback, which keeps the page
+        responsive on machines that render WebGL in software.
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, *,
-                 verbose: bool = False) -> None:
+                 verbose: bool = False, animate_idle: bool = False) -> None:
+        self.animate_idle = animate_idle
         self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
                                         verbose=verbose)
         self._sessions: dict[int, Session] = {}
         self._lock = threading.Lock()
         self._closed = False
-        # The diagram is drawn per client (Session), but the initial camera is a
-        # server setting: point it at the diagram once. SystemScene's method only
-        # reads ``.server``, so it is called on a stand-in holding the server.
-        sc.SystemScene.set_initial_camera(_ServerRef(self.server))  # type: ignore[arg-type]
+        # Initial camera of new connections; each session then frames its own view.
+        sc.set_initial_camera(self.server)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
 
@@ -213,7 +217,7 @@ class DashboardApp:
     def _on_connect(self, client: viser.ClientHandle) -> None:
         if self._closed:
             return
-        session = Session(client)
+        session = Session(client, animate_idle=self.animate_idle)
         with self._lock:
             self._sessions[client.client_id] = session
         session.start()
@@ -235,13 +239,6 @@ class DashboardApp:
         self.server.stop()
 
 
-class _ServerRef:
-    """Holds a server under the attribute name ``SystemScene`` methods use."""
-
-    def __init__(self, server: viser.ViserServer) -> None:
-        self.server = server
-
-
 class Session:
     """One browser's dashboard: its controls, views, workers and results.
 
@@ -249,9 +246,12 @@ class Session:
     ----------
     client : viser.ClientHandle
         The connection; every GUI element is built on ``client.gui``.
+    animate_idle : bool
+        Keep the 3D diagram's turbines and power flows moving while no run
+        plays back (one WebGL frame per 1/30 s; costly without a GPU).
     """
 
-    def __init__(self, client: viser.ClientHandle) -> None:
+    def __init__(self, client: viser.ClientHandle, *, animate_idle: bool = False) -> None:
         self.client = client
         self.gui = client.gui
         self.warm = pl.WarmStart()
@@ -270,7 +270,10 @@ class Session:
         self.sim_count = 0
         self.stream_updates = 0
         # The 3D single-line diagram in this client's own scene.
-        self.scene = sc.SystemScene(client, set_camera=False)  # type: ignore[arg-type]
+        self.scene = sc.SystemScene(client, idle_motion=animate_idle)
+        self._scene_lock = threading.Lock()
+        self._scene_pending: sc.SceneState | None = None
+        self._scene_timer: threading.Timer | None = None
         self._build_gui()
 
     # ---------------------------------------------------------------- GUI
@@ -729,7 +732,7 @@ class Session:
                 return
             if not stale:
                 self._sync_pair_options(a)
-                self.scene.show_state(sc.SceneState(**pl.scene_state_kwargs(a)))
+                self._scene_later(sc.SceneState(**pl.scene_state_kwargs(a)))
             meta = self._meta(result.inputs if stale else a.inputs, stale)
             meta["result_inputs"] = self._meta(a.inputs, False)["inputs"]
             kind = MEASURE_CHOICES[self.measure.value]
@@ -760,6 +763,28 @@ class Session:
             vals, units = pl.operating_point_summary(a)
             self.op_md.content = (("**STALE** (last valid result)\n\n" if stale else "")
                                   + fg.operating_point_table(vals, units))
+
+    def _scene_later(self, state: sc.SceneState) -> None:
+        """Show ``state`` in the 3D diagram once the sliders pause for SCENE_DELAY.
+
+        The bars and the eigenvalue map are the views a slider move is for; the
+        diagram follows when the operating point stops changing, so that its
+        (possibly software-rendered) WebGL frame never delays the plots.
+        """
+        with self._scene_lock:
+            self._scene_pending = state
+            if self._scene_timer is not None:
+                self._scene_timer.cancel()
+            self._scene_timer = threading.Timer(SCENE_DELAY, self._scene_flush)
+            self._scene_timer.daemon = True
+            self._scene_timer.start()
+
+    def _scene_flush(self) -> None:
+        with self._scene_lock:
+            state, self._scene_pending = self._scene_pending, None
+            self._scene_timer = None
+        if state is not None and not self._closed:
+            self.scene.show_state(state)
 
     def _sync_pair_options(self, a: pl.Analysis) -> None:
         """Offer only the inputs and outputs this model has."""
@@ -821,6 +846,9 @@ class Session:
                                   "kind": kind}
         self.fig_sweep.figure = fg.PrebuiltFigure(spec)  # type: ignore[assignment]
 
+
+SCENE_DELAY = 0.3
+"""Seconds the operating point must stay put before the 3D diagram follows it."""
 
 STREAM_PERIOD = 0.04
 """Seconds between two streamed updates of the traces (about 25 per second)."""

@@ -67,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=_port, default=8080,
                    help="port to serve on (default 8080; 0 picks a free one; a busy "
                         "port makes the server take the next free one)")
+    p.add_argument("--animate-idle", action="store_true",
+                   help="keep the 3D diagram's turbines and power flows moving when no run "
+                        "plays back (smooth with a GPU; slows browsers that render WebGL "
+                        "in software)")
     p.add_argument("--verbose", action="store_true", help="viser's own log output")
     return p
 
@@ -106,7 +110,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from owpp_dash.app import DashboardApp
 
     try:
-        app = DashboardApp(host=args.host, port=port, verbose=args.verbose)
+        app = DashboardApp(host=args.host, port=port, verbose=args.verbose,
+                           animate_idle=args.animate_idle)
     except OSError as exc:
         print(f"owpp-dash: cannot start the server on {args.host}:{port}: {exc}",
               file=sys.stderr)

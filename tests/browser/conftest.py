@@ -182,3 +182,63 @@ def page(browser: Any, dash_server: DashServer) -> Iterator[Any]:
     p = open_dashboard(browser, dash_server.url)
     yield p
     p.close()
+
+
+SLIDER_LABELS_JS = """() => Array.from(document.querySelectorAll('[role=slider]')).map(s => {
+  let n = s;
+  for (let k = 0; k < 8 && n; k++) {
+    n = n.parentElement;
+    const l = n && n.querySelector('label');
+    if (l) return l.textContent;
+  }
+  return null;
+})"""
+
+
+def slider(page: Any, label: str) -> Any:
+    """The slider thumb whose row carries ``label`` (viser does not link them)."""
+    labels = page.evaluate(SLIDER_LABELS_JS)
+    if label not in labels:
+        raise AssertionError(f"no slider labelled {label!r}; sliders: {labels}")
+    return page.get_by_role("slider").nth(labels.index(label))
+
+
+def slider_value(page: Any, label: str) -> float:
+    """``aria-valuenow`` of a slider."""
+    return float(slider(page, label).get_attribute("aria-valuenow"))
+
+
+def select(page: Any, label: str, option: str) -> None:
+    """Pick ``option`` in the dropdown labelled ``label``."""
+    page.get_by_label(label, exact=True).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def open_folder(page: Any, title: str) -> None:
+    """Expand a collapsed GUI folder by clicking its title (no-op if open)."""
+    head = page.get_by_text(title, exact=True).first
+    head.click()
+
+
+def plot_meta(page: Any, plot_id: str) -> dict | None:
+    """``layout.meta`` of a plotly plot by id."""
+    d = read_plot(page, plot_id)
+    return None if d is None else d["meta"]
+
+
+def wait_plot(page: Any, plot_id: str, condition_js: str, *, timeout: float = 15.0) -> dict:
+    """Wait until ``condition_js`` (a JS expression over ``m``, the plot's
+    layout.meta, and ``y``, its first trace's y) holds; return the plot."""
+    page.wait_for_function(
+        f"""() => {{ const el = ({FIND_PLOT_JS})({plot_id!r});
+             if (!el || !el._fullData || !el._fullData.length) return false;
+             const m = el.layout.meta; const y = Array.from(el._fullData[0].y);
+             return ({condition_js}); }}""", timeout=timeout * 1000)
+    d = read_plot(page, plot_id)
+    assert d is not None
+    return d
+
+
+def page_text(page: Any) -> str:
+    """All visible text of the page."""
+    return str(page.evaluate("() => document.body.innerText"))
