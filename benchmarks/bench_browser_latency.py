@@ -1,10 +1,16 @@
 """Slider moved in the browser -> controllability bars redrawn: latency benchmark.
 
 Starts ``owpp-dash`` on a free port, opens it in headless Debian chromium and
-moves the Pw slider with the keyboard (ArrowRight / ArrowLeft, one 0.01 pu
-step each) many times. Each latency is measured inside the page on one clock:
-from the ``keydown`` event on the slider to the ``plotly_afterplot`` event of
-the controllability bars whose figure carries the new Pw (``layout.meta``).
+moves the Pw slider with the mouse, clicking on its track alternately at two
+positions (Pw about 0.85 and 0.95 pu), many times. Each latency is measured
+inside the page on one clock: from the ``pointerdown`` on the slider to the
+``plotly_afterplot`` event of the controllability bars whose figure carries
+the new Pw (``layout.meta``).
+
+The mouse, not the keyboard: viser 1.1.1's camera controls also react to the
+arrow keys while a slider has the focus (its form-element check does not
+cover ``role="slider"``), so arrow keys would rotate the 3D view and render
+WebGL frames that a person dragging the slider does not cause.
 That covers the browser -> server message, the recompute (operating point,
 linearisation, modes, all measures, ranking), the figure build, the server ->
 browser message and plotly's redraw.
@@ -40,8 +46,8 @@ INSTALL_JS = """() => {
   const find = (id) => [...document.querySelectorAll('.js-plotly-plot')]
       .find(e => e.layout && e.layout.meta && e.layout.meta.id === id);
   const el = find('ctrl_bars');
-  window.__lat = {keydown: null, done: []};
-  window.addEventListener('keydown', (e) => { window.__lat.keydown = performance.now(); },
+  window.__lat = {down: null, done: []};
+  window.addEventListener('pointerdown', (e) => { window.__lat.down = performance.now(); },
                           true);
   el.on('plotly_afterplot', () => {
     const m = el.layout.meta;
@@ -52,7 +58,7 @@ INSTALL_JS = """() => {
 
 WAIT_JS = """([pw, since]) => {
   const d = window.__lat.done.filter(x => x.t >= since && Math.abs(x.Pw - pw) < 1e-9);
-  return d.length ? d[0].t - window.__lat.keydown : null;
+  return d.length ? d[0].t - window.__lat.down : null;
 }"""
 
 
@@ -83,14 +89,21 @@ def measure(runs: int, *, settle: float = 0.15) -> dict[str, Any]:
             page = _conftest.open_dashboard(browser, srv.url)
             time.sleep(1.0)
             page.evaluate(INSTALL_JS)
-            slider = page.get_by_role("slider").nth(0)
-            slider.focus()
+            thumb = _conftest.slider(page, "Pw wind P (pu)")
+            # The track is the thumb's parent; Pw runs from 0 to 1.6 pu across it.
+            box = thumb.locator("xpath=..").bounding_box()
+            assert box is not None
+            y = box["y"] + box["height"] / 2
             for k in range(runs + 2):
-                before = float(slider.get_attribute("aria-valuenow") or "nan")
-                key = "ArrowRight" if (k // 5) % 2 == 0 else "ArrowLeft"
+                before = float(thumb.get_attribute("aria-valuenow") or "nan")
+                goal = 0.95 if before < 0.9 else 0.85
+                x = box["x"] + box["width"] * goal / 1.6
                 since = page.evaluate("() => performance.now()")
-                page.keyboard.press(key)
-                target = round(before + (0.01 if key == "ArrowRight" else -0.01), 6)
+                page.mouse.click(x, y)
+                page.wait_for_function(
+                    "(v) => Math.abs(Number(document.querySelectorAll('[role=slider]')[0]"
+                    ".getAttribute('aria-valuenow')) - v) > 1e-9", arg=before, timeout=10_000)
+                target = float(thumb.get_attribute("aria-valuenow") or "nan")
                 page.wait_for_function(
                     "([pw, since]) => window.__lat.done.some(x => x.t >= since && "
                     "Math.abs(x.Pw - pw) < 1e-9)", arg=[target, since], timeout=10_000)

@@ -271,6 +271,8 @@ class Session:
         self.stream_updates = 0
         # The 3D single-line diagram in this client's own scene.
         self.scene = sc.SystemScene(client, idle_motion=animate_idle)
+        self._notify_lock = threading.Lock()
+        self._last_notes: dict[tuple[str, str], float] = {}
         self._scene_lock = threading.Lock()
         self._scene_pending: sc.SceneState | None = None
         self._scene_timer: threading.Timer | None = None
@@ -444,12 +446,30 @@ class Session:
         self._sim_worker.close()
         self.scene.close()
 
+    def notify(self, title: str, body: str, *, color: str = "blue",
+               auto_close_seconds: float = 6.0) -> None:
+        """Show a notification in this browser, unless the same one is already up.
+
+        Repeated identical messages (e.g. Run pressed again on an infeasible
+        setting) within their display time are not stacked.
+        """
+        if self._closed:
+            return
+        now = time.monotonic()
+        key = (title, body)
+        with self._notify_lock:
+            if self._last_notes.get(key, -1e9) > now - auto_close_seconds:
+                return
+            self._last_notes[key] = now
+        self.client.add_notification(title, body, color=color,  # type: ignore[arg-type]
+                                     auto_close_seconds=auto_close_seconds)
+
     def _notify_error(self, title: str) -> Callable[[BaseException], None]:
         def notify(exc: BaseException) -> None:
             if self._closed:
                 return
-            self.client.add_notification(title, f"{type(exc).__name__}: {exc}",
-                                         color="red", auto_close_seconds=12.0)
+            self.notify(title, f"{type(exc).__name__}: {exc}",
+                        color="red", auto_close_seconds=12.0)
         return notify
 
     # ------------------------------------------------------------ controls
@@ -501,21 +521,21 @@ class Session:
         """Set the controller's input and output to the best-ranked pair."""
         a = self.last_result
         if not isinstance(a, pl.Analysis):
-            self.client.add_notification("No valid analysis",
-                                         "The current setting is infeasible: there is no "
-                                         "ranking to take the best pair from.",
-                                         color="yellow", auto_close_seconds=6.0)
+            self.notify("No valid analysis",
+                        "The current setting is infeasible: there is no "
+                        "ranking to take the best pair from.",
+                        color="yellow", auto_close_seconds=6.0)
             return
         try:
             inp, out = a.best_pair()
         except ValueError as exc:
-            self.client.add_notification("No pair acts on the mode", str(exc), color="yellow",
-                                         auto_close_seconds=6.0)
+            self.notify("No pair acts on the mode", str(exc), color="yellow",
+                        auto_close_seconds=6.0)
             return
         self.ctrl_input.value = inp
         self.ctrl_output.value = out
-        self.client.add_notification("Best pair", f"{out} → {inp} (ranked first with a "
-                                     "non-zero residue)", color="blue", auto_close_seconds=4.0)
+        self.notify("Best pair", f"{out} → {inp} (ranked first with a "
+                    "non-zero residue)", color="blue", auto_close_seconds=4.0)
 
     # ----------------------------------------------------------- simulation
     def request_simulation(self, kinds: tuple[str, ...]) -> None:
@@ -543,8 +563,8 @@ class Session:
             msg = (a.text() if isinstance(a, pl.Infeasible)
                    else "the analysis of the current setting is not available yet")
             self.run_status.content = f"**Cannot simulate:** {msg}"
-            self.client.add_notification("Cannot simulate", msg, color="yellow",
-                                         auto_close_seconds=8.0)
+            self.notify("Cannot simulate", msg, color="yellow",
+                        auto_close_seconds=8.0)
             return
         dist = self.read_disturbance()
         try:
@@ -552,8 +572,8 @@ class Session:
             sc.check_faults(a.params.f0)
         except ValueError as exc:
             self.run_status.content = f"**Invalid disturbance:** {exc}"
-            self.client.add_notification("Invalid disturbance", str(exc), color="yellow",
-                                         auto_close_seconds=8.0)
+            self.notify("Invalid disturbance", str(exc), color="yellow",
+                        auto_close_seconds=8.0)
             return
         key = (a.inputs, dist)
         with self._runs_lock:
@@ -574,8 +594,8 @@ class Session:
                 ctrl = pl.make_controller(spec, a)
             except (ValueError, NotImplementedError) as exc:
                 problems.append(f"{spec.label()}: {exc}")
-                self.client.add_notification(f"No {kind} controller", str(exc),
-                                             color="yellow", auto_close_seconds=8.0)
+                self.notify(f"No {kind} controller", str(exc),
+                            color="yellow", auto_close_seconds=8.0)
                 continue
             rec = self._run_one(a, dist, spec, ctrl, t_grid, n_done, len(kinds), cancel)
             with self._runs_lock:
@@ -821,8 +841,8 @@ class Session:
             data = export.bundle(self.last_valid, self.last_sweep, runs,
                                  self.current_figures())
         except ValueError as exc:
-            self.client.add_notification("Nothing to export", str(exc), color="yellow",
-                                         auto_close_seconds=6.0)
+            self.notify("Nothing to export", str(exc), color="yellow",
+                        auto_close_seconds=6.0)
             return
         self.client.send_file_download("owpp-dash-results.zip", data, save_immediately=True)
 
