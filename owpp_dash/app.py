@@ -271,6 +271,8 @@ class Session:
         self.stream_updates = 0
         # The 3D single-line diagram in this client's own scene.
         self.scene = sc.SystemScene(client, idle_motion=animate_idle)
+        self._framed: tuple[float, np.ndarray] | None = None
+        client.camera.on_update(self._on_camera)
         self._notify_lock = threading.Lock()
         self._last_notes: dict[tuple[str, str], float] = {}
         self._scene_lock = threading.Lock()
@@ -415,7 +417,7 @@ class Session:
                     empty, _run_series({}, set()), title=label,
                     scales={"x": {"time": False}, "y": {"auto": True}},
                     axes=({"label": "t (s)", "size": 36}, {"label": SIM_UNITS[key], "size": 64}),
-                    height=190)
+                    height=190, padding=(14, 24, 0, 0))
             gui.add_markdown("**Metrics of the finished runs**")
             self.metrics_md = gui.add_markdown(fg.metrics_table({}, {}))
         with self.views.add_tab("Neural learning", viser.Icon.BRAIN):
@@ -426,13 +428,14 @@ class Session:
                     (np.array([0.0, 20.0]), *(np.zeros(2) for _ in series)),
                     ({"label": "t (s)"}, *series), title=label,
                     scales={"x": {"time": False}, "y": {"auto": True}},
-                    axes=({"label": "t (s)", "size": 36}, {"size": 64}), height=190)
+                    axes=({"label": "t (s)", "size": 36}, {"size": 64}), height=190,
+                    padding=(14, 24, 0, 0))
             self.learn_md = gui.add_markdown("_Run the neural controller to see it learn._")
         with self.views.add_tab("Operating point", viser.Icon.BOLT):
             gui.add_markdown(TEACH_OP)
             self.op_md = gui.add_markdown("")
         self.views.dock_right()
-        self.views.set_width(800)
+        self.views.set_width(760)
 
     # ----------------------------------------------------------- lifecycle
     def start(self) -> None:
@@ -463,6 +466,23 @@ class Session:
             self._last_notes[key] = now
         self.client.add_notification(title, body, color=color,  # type: ignore[arg-type]
                                      auto_close_seconds=auto_close_seconds)
+
+    def _on_camera(self, cam: Any) -> None:
+        """Re-frame the diagram when the 3D viewport's shape changes (the
+        panels dock after the first camera report), until the user moves the
+        camera themselves."""
+        if self._closed or cam.image_height <= 0 or cam.image_width <= 0:
+            return
+        aspect = cam.image_width / cam.image_height
+        if self._framed is not None:
+            framed_aspect, framed_pos = self._framed
+            if np.linalg.norm(np.asarray(cam.position) - framed_pos) > 1e-3:
+                return          # the user navigated: leave their view alone
+            if abs(aspect / framed_aspect - 1.0) < 0.03:
+                return
+        pos, _look = sc.camera_pose(aspect)
+        self._framed = (aspect, pos)
+        sc.set_initial_camera(self.client)
 
     def _notify_error(self, title: str) -> Callable[[BaseException], None]:
         def notify(exc: BaseException) -> None:
@@ -604,6 +624,8 @@ class Session:
             if rec.status not in ("ok", "cancelled"):
                 problems.append(f"{spec.label()}: {rec.status} — {rec.message}")
         self.progress.animated = False
+        if self._closed:
+            return
         if cancel.is_set():
             self.run_status.content = "_Stopped._"
             return
@@ -656,6 +678,8 @@ class Session:
                          _history(ctrl))
 
     def _push_runs(self, t_grid: np.ndarray) -> None:
+        if self._closed:
+            return
         with self._runs_lock:
             runs = dict(self.runs)
         labels = {k: r.spec.label() + ("" if r.status in ("ok", "running") else f" ({r.status})")
@@ -727,6 +751,8 @@ class Session:
         return {"inputs": d, "stale": stale}
 
     def _show_analysis(self, result: pl.Analysis | pl.Infeasible) -> None:
+        if self._closed:
+            return
         stale = isinstance(result, pl.Infeasible)
         a = self.last_valid
         with self.client.atomic():
@@ -865,6 +891,16 @@ class Session:
         spec["layout"]["meta"] = {**self._meta(a.inputs, False), "id": "sweep", "var": var,
                                   "kind": kind}
         self.fig_sweep.figure = fg.PrebuiltFigure(spec)  # type: ignore[assignment]
+        # The EM mode's path over the sweep (a root locus over the operating point).
+        ok = sw["feasible"]
+        if ok.any() and not cancel.is_set():
+            dom = pl.dominant_labels(a.modes)
+            f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index,
+                              state_labels=dom,
+                              extra={f"EM mode over the {var} sweep": sw["em"][ok]})
+            f3["layout"]["meta"] = {**self._meta(a.inputs, False), "id": "eig_map",
+                                    "result_inputs": self._meta(a.inputs, False)["inputs"]}
+            self.fig_eig.figure = fg.PrebuiltFigure(f3)  # type: ignore[assignment]
 
 
 SCENE_DELAY = 0.3

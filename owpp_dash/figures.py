@@ -323,16 +323,22 @@ def eigen_map(
             "type": "scatter", "mode": "lines", "name": f"ζ = {z:g}",
             "x": [s, 0.0, s], "y": [w, 0.0, -w],
             "line": {"dash": "dot", "width": 1, "color": "#e53e3e" if z == 0 else "#a0aec0"},
-            "hoverinfo": "skip",
+            "hoverinfo": "skip", "showlegend": False,
         })
     for name, pts in (extra or {}).items():
         p = np.asarray(pts, dtype=complex).ravel()
         data.append({
-            "type": "scatter", "mode": "markers", "name": name,
+            "type": "scatter", "mode": "lines+markers", "name": name,
             "x": _finite_list(p.real), "y": _finite_list(p.imag),
-            "marker": {"symbol": "diamond", "size": 9, "color": "#38a169"},
+            "marker": {"symbol": "circle", "size": 4, "color": "#38a169"},
+            "line": {"width": 1, "color": "#38a169"},
+            "hovertemplate": name + ": σ=%{x:.3f}, ω=%{y:.3f}<extra></extra>",
         })
     layout = _base_layout("Eigenvalues (EM mode circled)", stale=stale)
+    if extra:
+        layout["showlegend"] = True
+        layout["legend"] = {"x": 0.01, "y": 0.92, "xanchor": "left", "yanchor": "top",
+                            "bgcolor": "rgba(255,255,255,0.85)", "font": {"size": 10}}
     zeta_em = -em.real / abs(em) if abs(em) > 0 else float("nan")
     fem = abs(em.imag) / (2 * math.pi)
     ann = layout.setdefault("annotations", [])
