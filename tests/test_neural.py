@@ -1,14 +1,10 @@
 """Tests of the adaptive neural damping controller and its pre-control phase.
 
 The closed-loop tests are written against a :class:`PretrainProblem` (a plant
-episode callable), so the real plant joins them by adding one entry to
-``PROBLEMS`` once ``om.simulate`` exists, e.g.::
-
-    pytest.param(lambda: real_problem(output="delta", input="M2", linear=True),
-                 id="linear-delta->M2")
-
-Until then they run on :class:`ToyOscillator`, a negatively damped (ζ = -0.02)
-1.5 Hz swing-equation oscillator sampled at Ts = 0.01 s.
+episode callable): each entry of ``PROBLEMS`` is a plant. Two are
+:class:`ToyOscillator`, a negatively damped (ζ = -0.02) 1.5 Hz swing-equation
+oscillator sampled at Ts = 0.01 s; one is the model linearised at the heavy
+condition with the paper's best pair δ -> M2 (``model_problem``).
 """
 
 from __future__ import annotations
@@ -35,11 +31,16 @@ from owpp_model.controllers.pretrain import (
     StaleWeightsError,
     ToyOscillator,
     cache_key,
+    default_weights_path,
     itae,
     load_controller,
     load_weights,
     main,
+    model_problem,
+    plant_problem,
     pretrain,
+    pretrain_key,
+    pretrained_controller,
     record_episode,
     save_weights,
     toy_problem,
@@ -49,6 +50,8 @@ from owpp_model.controllers.pretrain import (
 PROBLEMS = [
     pytest.param(lambda: toy_problem(output="delta"), id="toy-delta->M2"),
     pytest.param(lambda: toy_problem(output="omega"), id="toy-omega->M2"),
+    pytest.param(lambda: model_problem(output="delta", condition="heavy"),
+                 id="linear-heavy-delta->M2"),
 ]
 
 #: Episode indices never used by pretrain() with its defaults (it uses 0-8).
@@ -210,7 +213,8 @@ def test_difference_basis_is_invertible_and_differences_a_ramp():
     assert abs(np.linalg.det(T)) > 1e-6
     g = 1.0 / (2 * math.pi * 1.5 * 0.01)
     ramp = np.array([3.0, 2.0, 1.0])  # newest first
-    np.testing.assert_allclose(T @ ramp, [3.0, g, 0.0], atol=1e-12)
+    np.testing.assert_allclose(T @ ramp, [3.0, g, g], atol=1e-12)
+    np.testing.assert_allclose(T @ np.array([1.0, 0.0, 0.0]), [1.0, g, 0.0], atol=1e-12)
     np.testing.assert_array_equal(difference_basis(4, 0.01, features="raw"), np.eye(4))
     with pytest.raises(ValueError):
         difference_basis(3, 0.01, features="bogus")
@@ -235,14 +239,15 @@ def _held_out_loss(ident, recs, c):
 @pytest.mark.parametrize("make_problem", PROBLEMS)
 def test_identifier_error_on_held_out_data_falls_tenfold(make_problem):
     problem = make_problem()
-    c = NeuralDampingController(problem.input, problem.output, problem.Ts, problem.u_max)
+    c = NeuralDampingController(problem.input, problem.output, problem.Ts, problem.u_max,
+                                **problem.controller_defaults)
     train = [record_episode(problem, 0)] + [
         record_episode(problem, i, amplitude=problem.u_max, seed=i) for i in (1, 2)]
     held = [record_episode(problem, i, amplitude=problem.u_max, seed=i) for i in HELD_OUT]
     untrained = NeuralIdentifier(seed=0)
     before = _held_out_loss(untrained, held, c)
     fit = train_identifier_offline([r.omega for r in train], [r.u for r in train],
-                                   Ts=problem.Ts, u_max=problem.u_max, seed=0)
+                                   Ts=problem.Ts, u_max=problem.u_max, f_mode=c.f_mode, seed=0)
     after = _held_out_loss(fit.identifier, held, c)
     assert after <= before / 10.0, (before, after)
     # and it has learnt dynamics, not just persistence Δω(k+1) = Δω(k)
@@ -524,6 +529,68 @@ def test_main_pretrains_and_writes_a_loadable_cache(tmp_path, capsys):
         load_controller(out, "0" * 64)
 
 
-def test_main_needs_a_plant():
+def test_main_rejects_an_unknown_plant():
     with pytest.raises(SystemExit):
-        main([])
+        main(["--plant", "nonsense"])
+
+
+# --------------------------------------------------------------------------
+# the real model
+# --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def heavy():
+    import owpp_model as om
+
+    params = om.SystemParams()
+    return params, om.solve_operating_point(params, om.HEAVY)
+
+
+def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_factory):
+    import dataclasses as dc
+
+    import owpp_model as om
+    from owpp_model import scenarios as S
+
+    params, op = heavy
+    cache = tmp_path_factory.mktemp("weights")
+    c = pretrained_controller(params, op, output="delta", input="M2", cache_dir=cache)
+    files = list(cache.glob("neural_*.pt"))
+    assert len(files) == 1
+    # a second call loads the same weights from the cache instead of retraining
+    c2 = pretrained_controller(params, op, output="delta", input="M2", cache_dir=cache)
+    np.testing.assert_array_equal(c.identifier.flat_numpy(), c2.identifier.flat_numpy())
+    np.testing.assert_array_equal(c.controller.flat_numpy(), c2.controller.flat_numpy())
+    assert list(cache.glob("neural_*.pt")) == files
+    # the file is named by the key of this plant (the CLI's `--plant model` key too)
+    key, _ = pretrain_key(plant_problem(params, op, output="delta"))
+    assert key == pretrain_key(model_problem(output="delta", condition="heavy"))[0]
+    assert default_weights_path(key, cache) == files[0]
+    # a changed parameter, condition or pair changes the key: stale weights are not reused
+    other = dc.replace(params, KA=120.0)
+    op2 = om.solve_operating_point(other, om.HEAVY)
+    assert pretrain_key(plant_problem(other, op2, output="delta"))[0] != key
+    assert pretrain_key(model_problem(output="delta", condition="light"))[0] != key
+    assert pretrain_key(plant_problem(params, op, output="Vt"))[0] != key
+    assert pretrain_key(plant_problem(params, op, output="delta"), seed=1)[0] != key
+
+    lin = om.linearize(params, op)
+    for sc in (S.paper_linear(), S.step_Pm(0.05, 20.0)):
+        none = om.simulate_linear(lin, sc)
+        res = om.simulate_linear(lin, sc, c)
+        assert res.status == "ok" and c.status == "ok", c.fault_message
+        assert itae(res.y["omega"], c.Ts) < 0.5 * itae(none.y["omega"], c.Ts)
+        assert np.abs(res.u).max() <= c.u_max
+
+
+def test_neural_controller_keeps_synchronism_in_the_nonlinear_heavy_fault(heavy):
+    import owpp_model as om
+    from owpp_model import scenarios as S
+
+    params, op = heavy
+    problem = model_problem(output="delta", condition="heavy")
+    c = pretrain(problem, seed=0).controller
+    sc = S.paper_nonlinear_heavy()
+    assert om.simulate(params, op, sc).status == "pole_slip"  # what it is up against
+    res = om.simulate(params, op, sc, c)
+    assert res.status == "ok" and c.status == "ok", (res.message, c.fault_message)
+    assert np.abs(res.u).max() <= c.u_max

@@ -34,14 +34,18 @@ Normalisation (all learning happens on numbers of order one)
   0.1 rad for ``delta``, 0.01 pu for voltages);
 * control: ``u / u_max`` so that the network output lies in ``(-1, 1)``.
 
-Sample histories are fed to the networks in a *difference basis* by default
-(``features="diff"``): the samples ``s(k), s(k-1), ..., s(k-n+1)`` become
-``s(k)``, ``g ∇s(k)``, ``g² ∇²s(k)``, ... with backward differences ``∇`` and
-``g = 1 / (2π f_mode Ts)``, so that each feature is of order one for an
-oscillation at ``f_mode``. This is an invertible linear map of the same
-samples (the networks see exactly the information the paper gives them); it
-only conditions the problem so that plain gradient descent with a single
-learning rate works. ``features="raw"`` feeds the scaled samples unchanged.
+Sample histories are fed to the networks in a *difference basis* by default:
+the samples ``s(k), s(k-1), ..., s(k-n+1)`` become ``s(k)`` and the first
+differences ``g (s(k-j+1) - s(k-j))``, with ``g = 1 / (2π f_mode Ts)``, so
+that each feature is of order one for an oscillation at ``f_mode`` (set it to
+the EM mode's frequency). This is an invertible linear map of the same samples
+(the networks see exactly the information the paper gives them); it only
+conditions the problem so that plain gradient descent with a single learning
+rate works. The identifier's Δω history uses it (``features``);
+the controller's ``y`` history uses it by default only for the states
+``delta`` and ``omega`` (``y_features``): an algebraic output such as ``Vt``
+jumps with the controller's own output through the network, and amplified
+differences of those jumps make the loop chatter, so it is fed raw.
 
 Speed
 -----
@@ -77,6 +81,7 @@ from torch import nn
 
 __all__ = [
     "OUTPUT_SCALES",
+    "STATE_OUTPUTS",
     "NeuralController",
     "NeuralDampingController",
     "NeuralIdentifier",
@@ -97,6 +102,9 @@ OUTPUT_SCALES: dict[str, float] = {
     "Phvdc": 0.1,
     "Qhvdc": 0.1,
 }
+
+#: Outputs that are states (no direct feed-through from any input).
+STATE_OUTPUTS = ("delta", "omega")
 
 _DTYPE = torch.float64
 _STATUSES = ("ok", "nan", "diverged")
@@ -304,15 +312,24 @@ def difference_basis(n: int, Ts: float, f_mode: float = 1.5, features: str = "di
         Sample period in s.
     f_mode : float
         Frequency in Hz at which the difference features are of order one
-        (the EM mode, 1-2 Hz).
+        (the EM mode).
     features : {"diff", "raw"}
-        ``"diff"``: row ``j`` is the ``j``-th backward difference times
-        ``g**j``, ``g = 1 / (2π f_mode Ts)``; ``"raw"``: the identity.
+        ``"diff"``: the features are ``s(k)`` and the first differences
+        ``g (s(k-j+1) - s(k-j))``, j = 1..n-1, with ``g = 1 / (2π f_mode Ts)``
+        (for a sinusoid at ``f_mode`` a difference times ``g`` has the
+        sinusoid's amplitude); ``"raw"``: the identity.
 
     Returns
     -------
     numpy.ndarray, shape (n, n)
-        ``features = T @ samples`` (samples newest first). Invertible.
+        ``features = T @ samples`` (samples newest first). Invertible
+        (triangular with non-zero diagonal).
+
+    Notes
+    -----
+    Only first differences are used: higher ones would need ``g**j``, and a
+    kink in an algebraic output (a step of the input, the controller's own
+    output acting through a direct feed-through) would make them huge.
     """
     if features == "raw":
         return np.eye(n)
@@ -320,9 +337,10 @@ def difference_basis(n: int, Ts: float, f_mode: float = 1.5, features: str = "di
         raise ValueError(f"features must be 'diff' or 'raw', got {features!r}")
     g = 1.0 / (2.0 * math.pi * f_mode * Ts)
     T = np.zeros((n, n))
-    for j in range(n):
-        for i in range(j + 1):
-            T[j, i] = (-1) ** i * math.comb(j, i) * g**j
+    T[0, 0] = 1.0
+    for j in range(1, n):
+        T[j, j - 1] = g
+        T[j, j] = -g
     return T
 
 
@@ -490,9 +508,13 @@ class NeuralDampingController:
     y_scale : float, optional
         Normalisation of ``y`` in its unit; default ``OUTPUT_SCALES[output]``.
     features : {"diff", "raw"}
-        Basis in which sample histories are fed (see the module docstring).
+        Basis of the identifier's Δω history (see the module docstring).
+    y_features : {"diff", "raw"}, optional
+        Basis of the controller's ``y`` history; default ``"diff"`` for the
+        states ``delta`` and ``omega``, ``"raw"`` for algebraic outputs.
     f_mode : float
-        Frequency in Hz that scales the difference features (default 1.5).
+        Frequency in Hz that scales the difference features (default 1.5;
+        use the EM mode's frequency).
     weight_bound : float
         A weight with ``|w| > weight_bound`` counts as divergence.
     error_bound : float
@@ -563,6 +585,7 @@ class NeuralDampingController:
         omega_scale: float = 1e-3,
         y_scale: float | None = None,
         features: str = "diff",
+        y_features: str | None = None,
         f_mode: float = 1.5,
         weight_bound: float = 100.0,
         error_bound: float = 1000.0,
@@ -599,7 +622,13 @@ class NeuralDampingController:
         self.optimizer = optimizer
         self.omega_scale = float(omega_scale)
         self.y_scale = float(y_scale)
+        if y_features is None:
+            y_features = "diff" if output in STATE_OUTPUTS else "raw"
+        for f in (features, y_features):
+            if f not in ("diff", "raw"):
+                raise ValueError(f"features must be 'diff' or 'raw', got {f!r}")
         self.features = features
+        self.y_features = y_features
         self.f_mode = float(f_mode)
         self.weight_bound = float(weight_bound)
         self.error_bound = float(error_bound)
@@ -644,7 +673,8 @@ class NeuralDampingController:
             "residual": self.identifier.residual,
             "n_y": self.controller.n_y, "n_u": self.controller.n_u,
             "co_hidden": self.controller.hidden, "omega_scale": self.omega_scale,
-            "y_scale": self.y_scale, "features": self.features, "f_mode": self.f_mode,
+            "y_scale": self.y_scale, "features": self.features,
+            "y_features": self.y_features, "f_mode": self.f_mode,
             "seed": self.seed,
         }
 
@@ -707,7 +737,7 @@ class NeuralDampingController:
         n, m = self.identifier.n, self.identifier.m
         n_y, n_u = self.controller.n_y, self.controller.n_u
         self._Tw = difference_basis(n, self.Ts, self.f_mode, self.features)
-        self._Ty = difference_basis(n_y, self.Ts, self.f_mode, self.features)
+        self._Ty = difference_basis(n_y, self.Ts, self.f_mode, self.y_features)
         self._wh = np.zeros(n)          # normalised Δω(k), Δω(k-1), ...
         self._yh = np.zeros(n_y)        # normalised y(k), y(k-1), ...
         self._xid = np.zeros(n + m)     # identifier regressor

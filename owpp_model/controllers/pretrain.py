@@ -30,11 +30,14 @@ import argparse
 import contextlib
 import dataclasses
 import enum
+import functools
 import hashlib
 import importlib
 import json
 import math
+import os
 import sys
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -75,6 +78,8 @@ __all__ = [
 
 WEIGHTS_FORMAT = "owpp-neural-weights"
 WEIGHTS_VERSION = 1
+#: Bump when the pre-training procedure changes, so that cached weights are retrained.
+PRETRAIN_VERSION = 1
 
 
 class _Controller(Protocol):
@@ -111,6 +116,10 @@ class PretrainProblem:
     cache_params : Mapping
         Everything about the plant the weights depend on (parameters,
         operating conditions, model options, scenarios), hashed into the key.
+    controller_defaults : Mapping
+        Plant-specific :class:`NeuralDampingController` options (e.g.
+        ``f_mode``, the EM mode's frequency); explicit keyword arguments to
+        :func:`pretrain` override them.
     """
 
     episode: Episode
@@ -119,6 +128,7 @@ class PretrainProblem:
     Ts: float
     u_max: float
     cache_params: Mapping[str, Any] = field(default_factory=dict)
+    controller_defaults: Mapping[str, Any] = field(default_factory=dict)
 
 
 # --------------------------------------------------------------------------
@@ -582,9 +592,14 @@ def pretrain(
     -------
     PretrainResult
     """
+    controller_kwargs = {**problem.controller_defaults, **controller_kwargs}
     probe = NeuralDampingController(problem.input, problem.output, problem.Ts, problem.u_max,
                                     seed=seed, **controller_kwargs)
     amp = problem.u_max if record_amplitude is None else float(record_amplitude)
+    key_params = _key_params(problem, probe, {
+        "seed": seed, "n_record": n_record, "record_amplitude": amp, "n_excite": n_excite,
+        "n_cascade": n_cascade, "dither": dither, "identifier_epochs": identifier_epochs,
+        "identifier_lr": identifier_lr})
     recs = [record_episode(problem, 0)]
     recs += [record_episode(problem, 1 + i, amplitude=amp, seed=seed + i) for i in range(n_record)]
     fit = train_identifier_offline(
@@ -597,14 +612,41 @@ def pretrain(
                                     n_cascade=n_cascade, dither=dither,
                                     first_index=1 + n_record,
                                     seed=seed, **controller_kwargs)
-    key_params = {
-        "plant": dict(problem.cache_params),
-        "controller": cfit.controller.config(),
-        "pretrain": {"n_record": n_record, "record_amplitude": amp, "n_excite": n_excite,
-                     "n_cascade": n_cascade, "dither": dither, "identifier_epochs": identifier_epochs,
-                     "identifier_lr": identifier_lr, "controller_kwargs": controller_kwargs},
-    }
+    assert cfit.controller.config() == probe.config()
     return PretrainResult(cfit.controller, fit, cfit, cache_key(key_params), key_params)
+
+
+def _key_params(problem: PretrainProblem, probe: NeuralDampingController,
+                pretrain_opts: Mapping[str, Any]) -> dict[str, Any]:
+    """What pre-trained weights depend on: plant, controller config and options, procedure."""
+    return {"plant": dict(problem.cache_params), "controller": probe.config(),
+            "options": probe.options(), "pretrain": dict(pretrain_opts),
+            "pretrain_version": PRETRAIN_VERSION}
+
+
+def pretrain_key(problem: PretrainProblem, *, seed: int = 0, n_record: int = 2,
+                 record_amplitude: float | None = None, n_excite: int = 2, n_cascade: int = 4,
+                 dither: float = 0.0, identifier_epochs: int = 1500,
+                 identifier_lr: float = 0.02, **controller_kwargs: Any) -> tuple[str, dict]:
+    """The :func:`cache_key` that :func:`pretrain` with these arguments produces.
+
+    Computed without training, so a cache can be checked first.
+
+    Returns
+    -------
+    key : str
+    key_params : dict
+        What was hashed.
+    """
+    controller_kwargs = {**problem.controller_defaults, **controller_kwargs}
+    probe = NeuralDampingController(problem.input, problem.output, problem.Ts, problem.u_max,
+                                    seed=seed, **controller_kwargs)
+    amp = problem.u_max if record_amplitude is None else float(record_amplitude)
+    kp = _key_params(problem, probe, {
+        "seed": seed, "n_record": n_record, "record_amplitude": amp, "n_excite": n_excite,
+        "n_cascade": n_cascade, "dither": dither, "identifier_epochs": identifier_epochs,
+        "identifier_lr": identifier_lr})
+    return cache_key(kp), kp
 
 
 # --------------------------------------------------------------------------
@@ -698,7 +740,9 @@ def save_weights(path: str | Path, controller: NeuralDampingController, *, key: 
         "meta_json": json.dumps(meta if meta is not None else {}, default=str),
         "identifier": state["identifier"], "controller": state["controller"],
     }
-    torch.save(blob, path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)  # atomic: a concurrent reader sees the old or the new file
     return path
 
 
@@ -781,6 +825,7 @@ def _show(v: Any) -> str:
 
 def load_controller(path: str | Path, expected_key: str | None, *,
                     expected_params: Mapping[str, Any] | None = None,
+                    cls: type[NeuralDampingController] = NeuralDampingController,
                     **overrides: Any) -> NeuralDampingController:
     """Build a :class:`NeuralDampingController` from a weights file.
 
@@ -790,17 +835,28 @@ def load_controller(path: str | Path, expected_key: str | None, *,
     Raises :class:`StaleWeightsError` as :func:`load_weights` does.
     """
     state = load_weights(path, expected_key, expected_params=expected_params)
+    return controller_from_state(state, cls=cls, **overrides)
+
+
+def controller_from_state(state: Mapping[str, Any], *,
+                          cls: type[NeuralDampingController] = NeuralDampingController,
+                          **overrides: Any) -> NeuralDampingController:
+    """Build a controller from a state dict (:meth:`NeuralDampingController.state_dict`).
+
+    The stored configuration fixes sizes, scales, pair and Ts; the stored
+    options are defaults that ``overrides`` may change.
+    """
     cfg = dict(state["config"])
     fixed = {k: cfg[k] for k in ("input", "output", "Ts", "u_max", "n", "m", "n_y", "n_u",
-                                  "omega_scale", "y_scale", "features", "f_mode", "seed")}
+                                  "residual", "omega_scale", "y_scale", "features",
+                                  "y_features", "f_mode", "seed")}
     if cfg["id_hidden"] != cfg["co_hidden"]:
-        raise ValueError("differing hidden sizes are not supported by load_controller")
+        raise ValueError("differing hidden sizes are not supported by controller_from_state")
     clash = sorted(set(overrides) & set(fixed))
     if clash:
-        raise ValueError(f"{clash} are fixed by the weights file and cannot be overridden")
-    kwargs = {**state["options"], **overrides}
-    return NeuralDampingController(**fixed, hidden=cfg["id_hidden"], residual=cfg["residual"],
-                                   weights=state, **kwargs)
+        raise ValueError(f"{clash} are fixed by the weights and cannot be overridden")
+    kwargs = {**state.get("options", {}), **overrides}
+    return cls(**fixed, hidden=cfg["id_hidden"], weights=state, **kwargs)
 
 
 # --------------------------------------------------------------------------
@@ -904,18 +960,166 @@ def toy_problem(*, output: str = "delta", input: str = "M2", u_max: float = 0.1,
                          t_on=float(rng.uniform(0.1, 1.0)))
 
     return PretrainProblem(episode, input, output, plant.Ts, u_max,
-                           {**plant.params(), "t_end": t_end, "episodes": "toy_problem-v1"})
+                           {**plant.params(), "t_end": t_end, "episodes": "toy_problem-v1"},
+                           {"f_mode": plant.f_hz})
+
+
+# --------------------------------------------------------------------------
+# the real plant (owpp_model's simulator)
+# --------------------------------------------------------------------------
+#: Disturbance kinds of :func:`plant_problem`'s episodes and their nominal sizes
+#: (the paper's: ΔPm = 0.05 pu, ΔM2 = 0.01 pu, ΔPw = 0.1 pu).
+PLANT_EPISODE_STEPS: tuple[tuple[str, float], ...] = (("Pm", 0.05), ("M2", 0.01), ("Pw", 0.1))
+
+
+def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "M2",
+                  u_max: float = 0.1, Ts: float = 0.01, t_end: float = 10.0,
+                  linear: bool = True) -> PretrainProblem:
+    """A :class:`PretrainProblem` on the model of :mod:`owpp_model`.
+
+    As in the paper, the networks are pre-trained on the model linearised at
+    the operating point (``linear=True``; ``om.simulate_linear``) and then
+    used on the nonlinear one. Episode ``i`` is a step of ``Pm``, ``M2`` or
+    ``Pw`` (cycling; see :data:`PLANT_EPISODE_STEPS`) of 0.5-1.5 times the
+    nominal size, random sign, at a random time in [0, 1) s, all drawn from a
+    generator seeded by ``i``. The controller's ``f_mode`` defaults to the EM
+    mode's frequency at ``op``.
+
+    Parameters
+    ----------
+    params : SystemParams
+    op : OperatingPoint
+        Operating point (carries its conditions and model options).
+    output, input : str
+        The control pair.
+    u_max : float
+        Controller output limit, input unit.
+    Ts : float
+        Sample period, s (also the integration step of the episodes).
+    t_end : float
+        Episode length, s.
+    linear : bool
+        Linearised model (default) or the nonlinear simulator.
+
+    Returns
+    -------
+    PretrainProblem
+    """
+    from owpp_model.linear import linearize
+    from owpp_model.modal import modal_analysis
+    from owpp_model.scenarios import Scenario, Step
+    from owpp_model.simulate import simulate, simulate_linear
+
+    lin = linearize(params, op)
+    modes = modal_analysis(lin)
+    if modes.em_index is None:
+        raise ValueError("no electromechanical mode at this operating point: nothing to damp")
+    f_mode = float(modes.freq_hz[modes.em_index])
+    if not f_mode > 0.0:
+        raise ValueError(f"EM mode frequency {f_mode} Hz is not positive")
+
+    def episode(controller: _Controller, index: int) -> object:
+        rng = np.random.default_rng([index, 5])
+        kind, size = PLANT_EPISODE_STEPS[index % len(PLANT_EPISODE_STEPS)]
+        value = size * float(rng.uniform(0.5, 1.5)) * float(rng.choice([-1.0, 1.0]))
+        t0 = round(float(rng.uniform(0.0, 1.0)) / Ts) * Ts
+        sc = Scenario((Step(t0, kind, value),), t_end=t_end, dt=Ts, name=f"pretrain-{index}")
+        if linear:
+            return simulate_linear(lin, sc, controller)
+        return simulate(params, op, sc, controller, options=op.options)
+
+    cache = {"plant": "owpp_model", "params": params, "conditions": op.conditions,
+             "options": op.options, "linear": linear, "t_end": t_end, "Ts": Ts,
+             "episodes": ("plant_problem-v1", PLANT_EPISODE_STEPS)}
+    return PretrainProblem(episode, input, output, Ts, u_max, cache, {"f_mode": f_mode})
+
+
+def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input: str = "M2",
+                          u_max: float = 0.1, seed: int = 0,
+                          cls: type[NeuralDampingController] = NeuralDampingController,
+                          cache_dir: str | Path | None = None, retrain: bool = False,
+                          save: bool = True, linear: bool = True,
+                          **controller_kwargs: Any) -> NeuralDampingController:
+    """A neural damping controller pre-trained for this plant and operating point.
+
+    Looks the weights up in the cache (``default_weights_path(key, cache_dir)``)
+    by the :func:`cache_key` of everything they depend on; on a miss (or with
+    ``retrain=True``) runs :func:`pretrain` on :func:`plant_problem` and, with
+    ``save=True``, stores the result. A changed parameter, condition, option,
+    size or seed changes the key, so stale weights are never reused.
+
+    Parameters
+    ----------
+    params, op
+        ``SystemParams`` and ``OperatingPoint``.
+    output, input : str
+        The pair.
+    u_max : float
+        Output limit, input unit.
+    seed : int
+    cls : type
+        Controller class to build (a subclass of :class:`NeuralDampingController`).
+    cache_dir : str or Path, optional
+        Default ``owpp_model/data``.
+    retrain, save : bool
+    linear : bool
+        Pre-train on the linearised model (the paper) or the nonlinear one.
+    **controller_kwargs
+        :class:`NeuralDampingController` options (part of the key).
+
+    Returns
+    -------
+    NeuralDampingController
+        Reset, its reset state being the pre-trained weights.
+    """
+    problem = plant_problem(params, op, output=output, input=input, u_max=u_max, linear=linear)
+    key, key_params = pretrain_key(problem, seed=seed, **controller_kwargs)
+    path = default_weights_path(key, cache_dir)
+    if path.exists() and not retrain:
+        return load_controller(path, key, expected_params=key_params, cls=cls)
+    res = pretrain(problem, seed=seed, **controller_kwargs)
+    if res.key != key:
+        raise RuntimeError("pretrain produced a different key than pretrain_key predicted")
+    if save:
+        save_weights(path, res.controller, key=key, params=key_params,
+                     meta=_summary(res))
+    return controller_from_state(res.controller.state_dict(), cls=cls)
+
+
+def _summary(res: PretrainResult) -> dict[str, Any]:
+    fit, cfit = res.identifier_fit, res.controller_fit
+    return {"identifier_val_loss": fit.best_val_loss,
+            "identifier_untrained_val_loss": fit.untrained_val_loss,
+            "identifier_persistence_val_loss": fit.persistence_val_loss,
+            "excite_e_id": cfit.excite_e_id.tolist(), "cascade_itae": cfit.cascade_itae.tolist(),
+            "faults": list(cfit.faults)}
+
+
+def model_problem(*, input: str = "M2", output: str = "delta", u_max: float = 0.1,
+                  condition: str = "heavy", linear: bool = True) -> PretrainProblem:
+    """:func:`plant_problem` at the paper's default parameters and a Table 1 condition."""
+    from owpp_model.equilibrium import solve_operating_point
+    from owpp_model.params import HEAVY, LIGHT, SystemParams
+
+    conds = {"heavy": HEAVY, "light": LIGHT}
+    if condition not in conds:
+        raise ValueError(f"condition must be one of {sorted(conds)}, got {condition!r}")
+    params = SystemParams()
+    op = solve_operating_point(params, conds[condition])
+    return plant_problem(params, op, output=output, input=input, u_max=u_max, linear=linear)
 
 
 # --------------------------------------------------------------------------
 # command line
 # --------------------------------------------------------------------------
-def _load_factory(spec: str) -> Callable[..., PretrainProblem]:
+def _load_factory(spec: str, condition: str) -> Callable[..., PretrainProblem]:
     if spec == "toy":
         return toy_problem
+    if spec == "model":
+        return functools.partial(model_problem, condition=condition)
     mod, sep, name = spec.partition(":")
     if not sep:
-        raise SystemExit(f"--plant must be 'toy' or 'module:function', got {spec!r}")
+        raise SystemExit(f"--plant must be 'model', 'toy' or 'module:function', got {spec!r}")
     return getattr(importlib.import_module(mod), name)
 
 
@@ -929,7 +1133,10 @@ def main(argv: Sequence[str] | None = None, *,
         Command-line arguments (default ``sys.argv[1:]``).
     problem_factory : callable, optional
         ``factory(input=..., output=..., u_max=...) -> PretrainProblem``; if
-        given, ``--plant`` is not needed. The real plant is wired in this way.
+        given, ``--plant`` and ``--condition`` are ignored. Without it
+        ``--plant model`` (the default) pre-trains on ``owpp_model`` linearised
+        at the Table 1 ``--condition``, with the key and cache path
+        :func:`pretrained_controller` uses for the same plant.
 
     Returns
     -------
@@ -937,8 +1144,11 @@ def main(argv: Sequence[str] | None = None, *,
         Exit status (0 on success).
     """
     ap = argparse.ArgumentParser(prog="owpp-pretrain", description=main.__doc__.splitlines()[0])
-    ap.add_argument("--plant", default=None,
-                    help="'toy' or 'module:function' returning a PretrainProblem")
+    ap.add_argument("--plant", default="model",
+                    help="'model' (owpp_model linearised at --condition, the default), 'toy', "
+                         "or 'module:function' returning a PretrainProblem")
+    ap.add_argument("--condition", choices=("heavy", "light"), default="heavy",
+                    help="Table 1 condition for --plant model")
     ap.add_argument("--input", default="M2")
     ap.add_argument("--output", default="delta")
     ap.add_argument("--u-max", type=float, default=0.1)
@@ -950,21 +1160,14 @@ def main(argv: Sequence[str] | None = None, *,
     ap.add_argument("--out", type=Path, default=None,
                     help="weights file (default: owpp_model/data/neural_<key>.pt)")
     args = ap.parse_args(argv)
-    factory = problem_factory
-    if factory is None:
-        if args.plant is None:
-            ap.error("--plant is required (or call main(problem_factory=...))")
-        factory = _load_factory(args.plant)
+    factory = problem_factory if problem_factory is not None else _load_factory(
+        args.plant, args.condition)
     problem = factory(input=args.input, output=args.output, u_max=args.u_max)
     res = pretrain(problem, seed=args.seed, n_cascade=args.n_cascade, optimizer=args.optimizer,
                    eta_id=args.eta_id, eta_co=args.eta_co)
     fit, cfit = res.identifier_fit, res.controller_fit
     path = args.out if args.out is not None else default_weights_path(res.key)
-    meta = {"identifier_val_loss": fit.best_val_loss,
-            "identifier_untrained_val_loss": fit.untrained_val_loss,
-            "identifier_persistence_val_loss": fit.persistence_val_loss,
-            "cascade_itae": cfit.cascade_itae.tolist(), "faults": cfit.faults}
-    save_weights(path, res.controller, key=res.key, params=res.key_params, meta=meta)
+    save_weights(path, res.controller, key=res.key, params=res.key_params, meta=_summary(res))
     print(f"{problem.output} -> {problem.input}: identifier validation loss "
           f"{fit.untrained_val_loss:.3g} -> {fit.best_val_loss:.3g} "
           f"(persistence predictor {fit.persistence_val_loss:.3g})")
