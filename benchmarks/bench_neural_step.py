@@ -17,8 +17,10 @@ Compared, on the same recorded closed-loop signals (``step`` replayed):
   included).
 
 Also timed: a whole 20 s closed-loop run on the toy oscillator (plant +
-controller). Medians of several repeats, single torch thread (the default
-torch thread count is reported too).
+controller), and the 20 s nonlinear heavy fault scenario of the model with the
+pre-trained neural δ -> M2 controller learning online (the pre-training, a few
+seconds, is not timed). Medians of several repeats, single torch thread (the
+default torch thread count is reported too).
 
 Run: ``.venv/bin/python benchmarks/bench_neural_step.py [--repeats 7] [--json out.json]``
 """
@@ -188,6 +190,28 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     res["toy_20s_closed_loop_ms"] = statistics.median(runs) * 1e3
     res["toy_20s_plant_only_ms"] = statistics.median(plant_only) * 1e3
 
+    # the real thing: 20 s nonlinear heavy fault scenario, neural δ -> M2 learning online
+    import owpp_model as om
+    from owpp_model import scenarios as S
+    from owpp_model.controllers.pretrain import pretrained_controller
+
+    params = om.SystemParams()
+    op = om.solve_operating_point(params, om.HEAVY)
+    sc = S.paper_nonlinear_heavy()
+    ctrl = pretrained_controller(params, op, output="delta", input="M2", save=False)
+    nl, nl_none, statuses = [], [], set()
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        r = om.simulate(params, op, sc, ctrl)
+        nl.append(time.perf_counter() - t0)
+        statuses.add((r.status, ctrl.status))
+        t0 = time.perf_counter()
+        om.simulate(params, op, sc)
+        nl_none.append(time.perf_counter() - t0)
+    res["model_20s_nonlinear_neural_ms"] = statistics.median(nl) * 1e3
+    res["model_20s_nonlinear_none_ms"] = statistics.median(nl_none) * 1e3
+    res["model_run_status"] = sorted(statuses)
+
     print(f"one online learning step ({N_STEPS} replayed samples, median of repeats; "
           f"load avg {res['loadavg_1min']:.2f}, {os.cpu_count()} cpus):")
     for name, v in per_step.items():
@@ -198,6 +222,10 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
           f"{'met' if fast <= 300 else 'NOT met'}")
     print(f"20 s toy run with online learning: {res['toy_20s_closed_loop_ms']:.1f} ms "
           f"(plant alone {res['toy_20s_plant_only_ms']:.1f} ms)")
+    print(f"20 s nonlinear heavy fault run, neural δ->M2 learning online: "
+          f"{res['model_20s_nonlinear_neural_ms']:.0f} ms (budget 1000 ms; without a controller "
+          f"{res['model_20s_nonlinear_none_ms']:.0f} ms, which pole-slips and stops early); "
+          f"status (simulation, controller) {res['model_run_status']}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=2)

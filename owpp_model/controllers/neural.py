@@ -55,8 +55,9 @@ dominate (see ``benchmarks/bench_neural_step.py``). The default
 numpy arrays that are *views of the nn.Modules' parameter storage*: the
 modules stay the single source of the weights (``state_dict()`` always reflects
 the latest update) and nothing is copied per step. ``backend="autograd"`` runs
-the same algorithm with torch autograd and ``torch.optim``; the tests check the
-two agree to 1e-10.
+the same algorithm with torch autograd and ``torch.optim``; the tests check
+that the gradients agree with autograd's to 1e-10 and that whole runs of the
+two backends agree to round-off.
 
 Guardrails
 ----------

@@ -13,15 +13,19 @@ The paper trains the networks before they go online (its pre-control phase):
 Everything here is a pure function of recorded data or of a *plant episode
 callable*: ``episode(controller, index)`` runs the plant for one episode with
 ``controller`` (anything implementing the damping-controller protocol of
-``docs/architecture.md``) in the loop, for the ``index``-th disturbance. For the
-real system it is a thin wrapper around ``om.simulate``; :class:`ToyOscillator`
-provides one for tests, benchmarks and ``owpp-pretrain --plant toy``.
+``docs/architecture.md``) in the loop, for the ``index``-th disturbance.
+:func:`plant_problem` builds it on the model (linearised at the operating
+point, as the paper designs its controllers, or nonlinear);
+:class:`ToyOscillator` / :func:`toy_problem` provide a reference plant for
+tests and benchmarks.
 
 Weight cache: :func:`cache_key` hashes everything the weights depend on (plant
 parameters, operating conditions, options, network sizes, seed, Ts, the
 pre-training options), :func:`save_weights` stores the weights with that key
 and :func:`load_weights` refuses a file whose key differs
-(:class:`StaleWeightsError`).
+(:class:`StaleWeightsError`). :func:`pretrained_controller` is the one call
+the report and the dashboard need: cache hit, or pre-train and store.
+``owpp-pretrain`` (:func:`main`) fills the same cache from the command line.
 """
 
 from __future__ import annotations
@@ -63,12 +67,17 @@ __all__ = [
     "StaleWeightsError",
     "ToyOscillator",
     "cache_key",
+    "controller_from_state",
     "default_weights_path",
     "itae",
     "load_controller",
     "load_weights",
     "main",
+    "model_problem",
+    "plant_problem",
     "pretrain",
+    "pretrain_key",
+    "pretrained_controller",
     "record_episode",
     "save_weights",
     "toy_problem",
