@@ -65,8 +65,10 @@ def response_metrics(t: np.ndarray, delta: np.ndarray, omega: np.ndarray, u: np.
     Returns
     -------
     dict
-        ``overshoot_pct`` (δ beyond its final value, % of the final change, NaN when
-        δ returns to its start), ``peak_ddelta_deg`` (max |δ - δ(0)|, degrees),
+        ``overshoot_pct`` (δ beyond its final value, % of the final change; NaN
+        when the final change is under 10 % of the peak deviation, i.e. δ
+        returns near its start and an overshoot is not defined),
+        ``peak_ddelta_deg`` (max |δ - δ(0)|, degrees), ``peak_domega`` (max |Δω|, pu),
         ``settling_time_s`` (2 % band of the peak deviation of δ; inf if not
         settled), ``itae_omega`` (∫ t |Δω| dt, pu·s²), ``zeta_est`` (log
         decrement of Δω after the last event), ``peak_u`` (max |u|).
@@ -74,7 +76,8 @@ def response_metrics(t: np.ndarray, delta: np.ndarray, omega: np.ndarray, u: np.
     d0 = float(delta[0])
     d_final = float(np.mean(delta[t >= t[-1] - 1.0]))
     change = d_final - d0
-    if abs(change) > 1e-6:
+    peak_dev = float(np.max(np.abs(delta - d0)))
+    if abs(change) > 1e-9 and abs(change) >= 0.1 * peak_dev:
         beyond = (delta - d_final) * math.copysign(1.0, change)
         overshoot = max(0.0, float(beyond.max())) / abs(change) * 100.0
     else:
@@ -82,7 +85,8 @@ def response_metrics(t: np.ndarray, delta: np.ndarray, omega: np.ndarray, u: np.
     after = t >= t_last_event
     return {
         "overshoot_pct": overshoot,
-        "peak_ddelta_deg": float(np.degrees(np.max(np.abs(delta - d0)))),
+        "peak_ddelta_deg": float(np.degrees(peak_dev)),
+        "peak_domega": float(np.max(np.abs(omega))),
         "settling_time_s": _settling_time(t, delta, 0.02),
         "itae_omega": float(np.trapezoid(t * np.abs(omega), t)),
         "zeta_est": damping_from_peaks(t[after], omega[after]),

@@ -819,5 +819,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1 if summary["failed"] else 0
 
 
+# Time-domain sections register themselves on import (kept in their own module).
+from . import report_time  # noqa: E402,F401
+
 if __name__ == "__main__":
     sys.exit(main())
+

@@ -185,3 +185,14 @@ def test_metrics_on_a_known_signal():
                                                rel=0.02)
     # 2 % settling of the envelope: exp(-zeta wn t) = 0.02
     assert m["settling_time_s"] == pytest.approx(-math.log(0.02) / (zeta * wn), rel=0.1)
+
+
+def test_overshoot_is_undefined_when_delta_returns_to_its_start():
+    from owpp_model.metrics import response_metrics
+
+    t = np.linspace(0, 20, 2001)
+    x = np.exp(-0.2 * t) * np.sin(2.0 * t)          # a disturbance that leaves no net change
+    m = response_metrics(t, 1.0 + 0.1 * x, 1e-3 * x, np.zeros_like(t))
+    assert math.isnan(m["overshoot_pct"])
+    assert m["peak_domega"] == pytest.approx(1e-3 * np.max(np.abs(x)))
+    assert m["peak_ddelta_deg"] == pytest.approx(np.degrees(0.1 * np.max(np.abs(x))))
