@@ -1,0 +1,43 @@
+"""The report's time-domain section equals direct simulations (issues 4 and 5)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import owpp_model as om
+from owpp_model import scenarios as S
+from owpp_model.report import ReportContext, run_report
+
+
+@pytest.fixture(scope="module")
+def summary(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    ctx = ReportContext(out=out, quick=True, plotlyjs="directory", log=lambda m: None)
+    run_report(ctx, only=["time_domain"])
+    return out, json.loads((out / "summary.json").read_text())["sections"]["time_domain"]
+
+
+def test_pages_and_all_controllers_are_there(summary):
+    out, s = summary
+    for key in ("linear_study", "nonlinear_heavy"):
+        assert (out / f"time_{key}.html").is_file()
+        assert set(s[key]) == {"none", "lead-lag delta→M2", "lead-lag Vt→M2", "neural delta→M2",
+                               "neural Vt→M2"}
+
+
+def test_numbers_equal_a_direct_simulation(summary):
+    _, s = summary
+    p = om.SystemParams()
+    op = om.solve_operating_point(p, om.HEAVY)
+    lin = om.linearize(p, op)
+    direct = om.simulate(p, op, S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta"))
+    rep = s["nonlinear_heavy"]["lead-lag delta→M2"]
+    assert rep["status"] == direct.status == "ok"
+    assert rep["metrics"]["itae_omega"] == pytest.approx(direct.metrics["itae_omega"], rel=1e-12)
+    # without a controller the heavy case loses synchronism, and the report says so
+    assert s["nonlinear_heavy"]["none"]["status"] == "pole_slip"
+    lres = om.simulate_linear(om.linearize(p, om.solve_operating_point(p, om.LIGHT)), S.paper_linear())
+    assert s["linear_study"]["none"]["metrics"]["itae_omega"] == pytest.approx(
+        lres.metrics["itae_omega"], rel=1e-12)
