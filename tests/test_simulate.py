@@ -196,3 +196,18 @@ def test_overshoot_is_undefined_when_delta_returns_to_its_start():
     assert math.isnan(m["overshoot_pct"])
     assert m["peak_domega"] == pytest.approx(1e-3 * np.max(np.abs(x)))
     assert m["peak_ddelta_deg"] == pytest.approx(np.degrees(0.1 * np.max(np.abs(x))))
+
+
+@pytest.mark.parametrize("case", ["light_linear_study_none", "heavy_fault_leadlag"])
+def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
+    from owpp_model.reference import compare
+
+    if case == "light_linear_study_none":
+        op, _ = light
+        sc, ctrl = S.paper_linear(), None
+    else:
+        op, lin = heavy
+        sc, ctrl = S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta")
+    err_d, err_w, status = compare(P0, op, sc, ctrl)
+    assert status == "ok"
+    assert err_d <= 1e-4 and err_w <= 1e-4
