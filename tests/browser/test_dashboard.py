@@ -3,25 +3,32 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import io
 import time
 import zipfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from conftest import (
-    open_dashboard,
-    open_folder,
-    page_text,
-    read_plot,
-    select,
-    slider,
-    slider_value,
-    wait_plot,
-)
 
 from owpp_dash import pipeline as pl
+
+# The helpers live in this directory's conftest.py; load it under its own name so
+# that a tests/conftest.py elsewhere can never shadow it.
+_spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers",
+                                               Path(__file__).with_name("conftest.py"))
+assert _spec is not None and _spec.loader is not None
+_helpers = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_helpers)
+open_dashboard = _helpers.open_dashboard
+page_text = _helpers.page_text
+read_plot = _helpers.read_plot
+select = _helpers.select
+slider = _helpers.slider
+slider_value = _helpers.slider_value
+wait_plot = _helpers.wait_plot
 
 pytestmark = pytest.mark.browser
 
@@ -225,4 +232,3 @@ def test_best_pair_button_sets_the_controller_pair(page: Any) -> None:
         f"() => document.querySelector('input[value=\"{inp}\"]') !== null", timeout=10_000)
     assert page.get_by_label("Input (actuator)", exact=True).input_value() == inp
     assert page.get_by_label("Output (measured)", exact=True).input_value() == out
-    open_folder(page, "Advanced parameters")

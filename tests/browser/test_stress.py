@@ -4,8 +4,9 @@ The changes are sent through the real page (keyboard on the sliders, clicks on
 checkboxes, dropdowns and buttons, typed numbers) as fast as the browser and
 the server take them, in a bounded loop on loopback. Afterwards:
 
-* no exception escaped in the server (its log has no traceback) and it still
-  serves (a new page loads and computes);
+* no exception escaped in the server (nothing it printed during the test is a
+  traceback, not even one a worker caught and logged) and it still serves (a
+  new page loads and computes);
 * what the page finally shows belongs to the final inputs: the controls are
   read back from the page, the model is evaluated for them in this process,
   and the bars (or the infeasibility message) must be exactly that.
@@ -21,24 +22,32 @@ latest of those, which is correct).
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import random
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from conftest import (
-    SLIDER_LABELS_JS,
-    open_dashboard,
-    open_folder,
-    page_text,
-    read_plot,
-    wait_plot,
-)
 
 from owpp_dash import app as dash_app
 from owpp_dash import pipeline as pl
+
+# The helpers live in this directory's conftest.py; load it under its own name so
+# that a tests/conftest.py elsewhere can never shadow it.
+_spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers",
+                                               Path(__file__).with_name("conftest.py"))
+assert _spec is not None and _spec.loader is not None
+_helpers = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_helpers)
+SLIDER_LABELS_JS = _helpers.SLIDER_LABELS_JS
+open_dashboard = _helpers.open_dashboard
+open_folder = _helpers.open_folder
+page_text = _helpers.page_text
+read_plot = _helpers.read_plot
+wait_plot = _helpers.wait_plot
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -92,6 +101,7 @@ def _same(a: float, b: float) -> bool:
 
 def test_thousand_random_changes(browser: Any, dash_server: Any) -> None:
     rng = random.Random(20240613)
+    log_start = len(dash_server.output)   # other tests share the server and its log
     page = open_dashboard(browser, dash_server.url)
     open_folder(page, "Advanced parameters")
     labels = page.evaluate(SLIDER_LABELS_JS)
@@ -180,7 +190,7 @@ def test_thousand_random_changes(browser: Any, dash_server: Any) -> None:
 
     # Nothing escaped, and the server still answers: a new browser computes.
     assert dash_server.alive()
-    log = dash_server.log_text()
+    log = "\n".join(dash_server.output[log_start:])
     assert "Traceback" not in log, log[-4000:]
     fresh = open_dashboard(browser, dash_server.url)
     try:
