@@ -199,3 +199,21 @@ def test_scene_run_arrays_name_the_faulted_bus() -> None:
     assert {arr["fault"][k] for k in np.flatnonzero(on)} == {"infinite_bus"}
     assert all(arr["fault"][k] is None for k in np.flatnonzero(~on))
     assert np.all(arr["VB"][on] == 0.0) and np.all(arr["VB"][~on] == a.params.VB)
+
+
+def test_a_set_cancel_event_stops_the_simulation() -> None:
+    import threading
+
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    cancel = threading.Event()
+    seen: list[float] = []
+
+    def progress(frac: float, t: np.ndarray, y: dict) -> None:
+        seen.append(frac)
+        if frac > 0.1:
+            cancel.set()
+
+    res = pl.run_simulation(a, pl.DisturbanceSpec(), None, progress=progress, cancel=cancel)
+    assert res.status == "cancelled"
+    assert res.t[-1] < 0.5 * 20.0

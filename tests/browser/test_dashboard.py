@@ -232,3 +232,21 @@ def test_best_pair_button_sets_the_controller_pair(page: Any) -> None:
         f"() => document.querySelector('input[value=\"{inp}\"]') !== null", timeout=10_000)
     assert page.get_by_label("Input (actuator)", exact=True).input_value() == inp
     assert page.get_by_label("Output (measured)", exact=True).input_value() == out
+
+
+def test_stop_cancels_a_running_simulation(page: Any) -> None:
+    # Heavy condition with the lead-lag: a stable run, 2,000 s long (seconds of wall time).
+    page.get_by_role("button", name="heavy", exact=True).click()
+    select(page, "Preset", pl.DISTURBANCES["custom"])
+    page.get_by_label("Simulated time (s)", exact=True).fill("2000")
+    page.get_by_label("Fault at (s)", exact=True).fill("1")
+    select(page, "Controller", "lead-lag")
+    time.sleep(0.3)
+    page.get_by_role("button", name="Run", exact=True).click()
+    page.wait_for_function("() => document.body.innerText.includes('Running')", timeout=30_000)
+    t0 = time.perf_counter()
+    page.get_by_role("button", name="Stop", exact=True).click()
+    page.wait_for_function("() => document.body.innerText.includes('Stopped.')",
+                           timeout=30_000)
+    assert time.perf_counter() - t0 < 10.0
+    assert "Finished" not in page_text(page)
