@@ -235,11 +235,12 @@ def test_best_pair_button_sets_the_controller_pair(page: Any) -> None:
 
 
 def test_stop_cancels_a_running_simulation(page: Any) -> None:
-    # Heavy condition with the lead-lag: a stable run, 2,000 s long (seconds of wall time).
+    # Heavy condition, a ΔPm step and the lead-lag: a stable run, 2,000 s long
+    # (several seconds of wall time).
     page.get_by_role("button", name="heavy", exact=True).click()
     select(page, "Preset", pl.DISTURBANCES["custom"])
+    select(page, "Fault location", "no fault")
     page.get_by_label("Simulated time (s)", exact=True).fill("2000")
-    page.get_by_label("Fault at (s)", exact=True).fill("1")
     select(page, "Controller", "lead-lag")
     time.sleep(0.3)
     page.get_by_role("button", name="Run", exact=True).click()
