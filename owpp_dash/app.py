@@ -96,7 +96,10 @@ controller; *Compare all 3* overlays none, lead-lag and neural on the same
 disturbance. Without a controller the EM mode grows when its damping is
 negative — the rotor swings wider until it slips a pole (the run stops and says
 so). The lead-lag is designed on the linear model by residue phase compensation
-for the target ζ; the neural controller starts untrained and learns online.
+for the target ζ. The neural controller starts from weights pre-trained for
+this operating point (the paper's pre-control phase: shipped for Table 1's
+conditions, computed in a few seconds for any other point) and keeps learning
+online while it acts.
 """
 
 TEACH_NEURAL = """\
@@ -607,9 +610,11 @@ class Session:
             if cancel.is_set():
                 break
             spec = self.read_controller(kind)
-            self.run_status.content = (f"_Running **{spec.label()}** "
-                                       f"({n_done + 1}/{len(kinds)})…_")
             self.progress.animated = True
+            if kind == "neural":
+                self.run_status.content = ("_Preparing the neural controller (pre-training "
+                                           "for a new operating point takes a few "
+                                           "seconds)…_")
             try:
                 ctrl = pl.make_controller(spec, a)
             except (ValueError, NotImplementedError) as exc:
@@ -617,6 +622,10 @@ class Session:
                 self.notify(f"No {kind} controller", str(exc),
                             color="yellow", auto_close_seconds=8.0)
                 continue
+            if cancel.is_set():
+                break
+            self.run_status.content = (f"_Running **{spec.label()}** "
+                                       f"({n_done + 1}/{len(kinds)})…_")
             rec = self._run_one(a, dist, spec, ctrl, t_grid, n_done, len(kinds), cancel)
             with self._runs_lock:
                 self.runs[kind] = rec

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -42,6 +43,7 @@ __all__ = [
     "make_scenario",
     "make_controller",
     "run_simulation",
+    "neural_controller",
     "scene_state_kwargs",
     "scene_run_arrays",
     "DISTURBANCES",
@@ -578,11 +580,57 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
                                       "lead-lag controller cannot be designed")
         return design(a.lin, input=spec.input, output=spec.output, zeta=float(spec.zeta))
     if spec.kind == "neural":
-        from owpp_model.controllers import NeuralDampingController  # imports torch lazily
-
-        return NeuralDampingController(input=spec.input, output=spec.output,
-                                       seed=int(spec.seed))
+        return neural_controller(a, spec.input, spec.output, seed=int(spec.seed))
     raise ValueError(f"unknown controller kind {spec.kind!r}; choose one of {CONTROLLER_KINDS}")
+
+
+_NEURAL_LOCK = threading.Lock()
+_NEURAL_STATES: dict[tuple[Any, ...], dict[str, Any]] = {}
+_NEURAL_MAX = 32
+
+
+def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0) -> Any:
+    """The paper's neural controller, pre-trained for this operating point.
+
+    ``owpp_model.controllers.pretrain.pretrained_controller`` reads the weights
+    shipped for the paper's conditions (``owpp_model/data``) or, for any other
+    point, runs the pre-control phase on the linearised model (a few seconds).
+    The dashboard never writes weight files; it keeps the weights of the last
+    points in memory (process-wide, keyed by everything they depend on) so that
+    a second run at the same point starts at once. Every run starts from the
+    pre-trained weights and then learns online.
+
+    Parameters
+    ----------
+    a : Analysis
+    input, output : str
+        The pair.
+    seed : int
+
+    Returns
+    -------
+    owpp_model.NeuralDampingController
+
+    Raises
+    ------
+    ValueError
+        If the pair or the operating point does not allow it.
+    """
+    # torch is imported here, not at start-up (it takes a second or two).
+    from owpp_model.controllers.pretrain import controller_from_state, pretrained_controller
+
+    key = (a.params, a.op.conditions, a.options, input, output, seed)
+    with _NEURAL_LOCK:
+        state = _NEURAL_STATES.get(key)
+    if state is None:
+        ctrl = pretrained_controller(a.params, a.op, output=output, input=input, seed=seed,
+                                     save=False)
+        state = ctrl.state_dict()
+        with _NEURAL_LOCK:
+            if len(_NEURAL_STATES) >= _NEURAL_MAX:
+                _NEURAL_STATES.pop(next(iter(_NEURAL_STATES)))
+            _NEURAL_STATES[key] = state
+    return controller_from_state(state)
 
 
 def run_simulation(

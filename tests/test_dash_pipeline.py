@@ -217,3 +217,27 @@ def test_a_set_cancel_event_stops_the_simulation() -> None:
     res = pl.run_simulation(a, pl.DisturbanceSpec(), None, progress=progress, cancel=cancel)
     assert res.status == "cancelled"
     assert res.t[-1] < 0.5 * 20.0
+
+
+def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> None:
+    import owpp_model as om
+
+    h = om.HEAVY
+    a = pl.analyse(pl.DashInputs(Pw=h.Pw, Qw=h.Qw, P=h.P, Vt=h.Vt))
+    assert isinstance(a, pl.Analysis)
+    c1 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
+    c2 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
+    assert c1 is not c2
+    s1, s2 = c1.state_dict(), c2.state_dict()
+    for name in ("identifier", "controller"):
+        for k, v in s1[name].items():
+            np.testing.assert_array_equal(np.asarray(v), np.asarray(s2[name][k]))
+    r1 = pl.run_simulation(a, pl.DisturbanceSpec(), c1)
+    # c1 learned online during its run; a controller made afterwards must still
+    # start from the pre-trained weights (the cache is not mutated by a run).
+    c3 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
+    r3 = pl.run_simulation(a, pl.DisturbanceSpec(), c3)
+    r2 = pl.run_simulation(a, pl.DisturbanceSpec(), c2)
+    np.testing.assert_array_equal(r1.y["delta"], r3.y["delta"])
+    np.testing.assert_array_equal(r1.y["delta"], r2.y["delta"])
+    assert c1.history["t"].size > 100
