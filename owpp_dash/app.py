@@ -103,12 +103,15 @@ online while it acts.
 """
 
 TEACH_NEURAL = """\
-**What the neural controller is doing.** Two tiny networks learn while the
-system runs. The *identifier* predicts the next speed deviation Δω from past
-Δω and past control outputs; its error (middle plot) falls as it learns the
-plant. The *controller* is trained through the identifier: its output is nudged
-each sample so that the identifier's predicted Δω moves towards zero. The
-weights plot shows the output layers adapting.
+**What the neural controller is doing.** Two tiny networks keep learning while
+the system runs. The *identifier* predicts the next speed deviation Δω from
+past Δω and past control outputs (top: plant and prediction on top of each
+other once it has learnt). Its error (second plot) is small after the
+pre-control phase, jumps when a fault suddenly changes the plant, and falls
+again as it re-learns. The *controller* is trained through the identifier: each
+sample its output is nudged so that the identifier's predicted Δω moves
+towards zero. The weights plot shows both output layers adapting; the last plot
+is the damping signal it adds to the chosen input.
 """
 
 SLIDERS = {

@@ -349,11 +349,12 @@ def eigen_map(
         "yanchor": "top", "showarrow": False, "bgcolor": "rgba(255,255,255,0.85)",
         "font": {"color": "#c53030" if em.real > 0 else "#2f855a"},
     })
-    for z in damping_lines:
-        if z > 0:
-            ann.append({"text": f"ζ={z:g}", "x": -z * wmax / math.sqrt(1 - z * z),
-                        "y": wmax * 0.95, "showarrow": False,
-                        "font": {"size": 10, "color": "#718096"}})
+    for k, z in enumerate(zz for zz in damping_lines if zz > 0):
+        # Staggered heights so that the labels of close rays do not overlap.
+        yk = wmax * (0.95 - 0.08 * (k % 3))
+        ann.append({"text": f"ζ={z:g}", "x": -z * yk / math.sqrt(1 - z * z), "y": yk,
+                    "showarrow": False, "xanchor": "right",
+                    "font": {"size": 10, "color": "#718096"}})
     if far:
         ann.append({"text": f"{len(far)} faster mode(s) outside the view: zoom out",
                     "xref": "paper", "yref": "paper", "x": 0.01, "y": 0.01,
