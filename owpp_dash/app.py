@@ -552,16 +552,18 @@ class Session:
                         "ranking to take the best pair from.",
                         color="yellow", auto_close_seconds=6.0)
             return
+        zeta = float(self.zeta.value)
         try:
-            inp, out = a.best_pair()
+            inp, out, rank = a.best_pair_rank(zeta)
         except ValueError as exc:
-            self.notify("No pair acts on the mode", str(exc), color="yellow",
+            self.notify("No pair damps the mode", str(exc), color="yellow",
                         auto_close_seconds=6.0)
             return
         self.ctrl_input.value = inp
         self.ctrl_output.value = out
-        self.notify("Best pair", f"{out} → {inp} (ranked first with a "
-                    "non-zero residue)", color="blue", auto_close_seconds=4.0)
+        why = ("ranked first" if rank == 1 else
+               f"ranked {rank}: the pairs above it cannot reach ζ = {zeta:g} with a lead-lag")
+        self.notify("Best pair", f"{out} → {inp} ({why})", color="blue", auto_close_seconds=6.0)
 
     # ----------------------------------------------------------- simulation
     def request_simulation(self, kinds: tuple[str, ...]) -> None:

@@ -164,20 +164,41 @@ class Analysis:
         """The EM eigenvalue, 1/s."""
         return self.modes.em
 
-    def best_pair(self) -> tuple[str, str]:
-        """The best-ranked (input, output) pair whose residue is not zero.
+    def best_pair(self, zeta: float | None = None) -> tuple[str, str]:
+        """The best-ranked (input, output) pair that can act on the EM mode.
+
+        Parameters
+        ----------
+        zeta : float, optional
+            If given, also require that the lead-lag designed for the pair
+            reaches this EM damping ratio with every closed-loop mode stable
+            (``design["reached"]``); the ranking's measures depend on units and
+            state coordinates, a working controller does not.
 
         Raises
         ------
         ValueError
-            If every pair has a zero residue (no input can act on the mode).
+            If every pair has a zero residue (no input can act on the mode), or,
+            with ``zeta``, no pair's lead-lag reaches the target.
         """
+        return self.best_pair_rank(zeta)[:2]
+
+    def best_pair_rank(self, zeta: float | None = None) -> tuple[str, str, int]:
+        """Like :meth:`best_pair`, with the pair's 1-based place in the ranking."""
         r = self.ranking
         scale = float(np.max(r.residue_abs)) if r.residue_abs.size else 0.0
-        for pair, mag in zip(r.pairs, r.residue_abs, strict=True):
-            if mag > 1e-9 * max(scale, 1e-300):
-                return pair
-        raise ValueError("no input-output pair acts on the EM mode (all residues are zero)")
+        acting = [(k, pair) for k, (pair, mag) in enumerate(zip(r.pairs, r.residue_abs, strict=True))
+                  if mag > 1e-9 * max(scale, 1e-300)]
+        if not acting:
+            raise ValueError("no input-output pair acts on the EM mode (all residues are zero)")
+        if zeta is None:
+            k, (inp, out) = acting[0]
+            return inp, out, k + 1
+        for k, (inp, out) in acting:
+            if om.design_lead_lag(self.lin, input=inp, output=out, zeta=zeta).design["reached"]:
+                return inp, out, k + 1
+        raise ValueError(f"no input-output pair reaches the EM damping target ζ = {zeta:g} with a "
+                         "lead-lag controller at this operating point")
 
 
 @dataclass(frozen=True)

@@ -107,6 +107,22 @@ def test_best_pair_never_picks_an_input_that_cannot_act() -> None:
     assert inp not in ("M1", "delta1", "Qw")
 
 
+def test_best_pair_with_a_target_is_one_a_lead_lag_can_use() -> None:
+    import owpp_model as om
+
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    inp, out, rank = a.best_pair_rank(zeta=0.15)
+    assert om.design_lead_lag(a.lin, input=inp, output=out, zeta=0.15).design["reached"]
+    # every pair ranked above it acts on the mode but its lead-lag cannot reach the target
+    for pin, pout in a.ranking.pairs[: rank - 1]:
+        try:
+            reached = om.design_lead_lag(a.lin, input=pin, output=pout, zeta=0.15).design["reached"]
+        except ValueError:  # zero residue: cannot act at all
+            continue
+        assert not reached
+
+
 def test_sweep_matches_point_by_point_analysis() -> None:
     inp = pl.DashInputs()
     x = np.linspace(0.2, 1.5, 9)

@@ -227,7 +227,7 @@ def test_best_pair_button_sets_the_controller_pair(page: Any) -> None:
     page.get_by_role("button", name="Best pair from the ranking").click()
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
-    inp, out = a.best_pair()
+    inp, out = a.best_pair(zeta=0.15)          # the default lead-lag target in the panel
     page.wait_for_function(
         f"() => document.querySelector('input[value=\"{inp}\"]') !== null", timeout=10_000)
     assert page.get_by_label("Input (actuator)", exact=True).input_value() == inp
