@@ -8,22 +8,10 @@ linear simulation of the paper's linear study. Budget: ≤ 100 ms per nonlinear 
 
 from __future__ import annotations
 
-import statistics
-import time
+from timing import median_ms
 
 import owpp_model as om
 from owpp_model import scenarios as S
-
-
-def median_ms(fn, runs: int = 7) -> float:
-    """Median wall time of ``fn()`` in ms over ``runs`` runs (after one warm-up)."""
-    fn()
-    ts = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts) * 1e3
 
 
 def main() -> None:

@@ -18,27 +18,14 @@ if "--blas-threads=1" in sys.argv:      # must be set before numpy loads OpenBLA
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
     os.environ["OMP_NUM_THREADS"] = "1"
 
-import statistics  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
+from timing import median_ms  # noqa: E402
 
 import owpp_model as om  # noqa: E402
 from owpp_model.sweep import sweep, wind_ramp  # noqa: E402
 
 BUDGET_MS = 100.0
-
-
-def median_ms(fn: Callable[[], object], runs: int = 15) -> float:
-    """Median wall time of ``fn()`` in ms over ``runs`` runs (after one warm-up)."""
-    fn()
-    ts = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts) * 1e3
 
 
 def loop(p: om.SystemParams, cond: om.OperatingConditions, pw: np.ndarray, qw: np.ndarray) -> None:

@@ -32,6 +32,7 @@ import numpy as np
 
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
+from owpp_model.jsonsafe import json_safe
 
 __all__ = [
     "analysis_dict",
@@ -44,23 +45,6 @@ __all__ = [
     "figures_html",
     "bundle",
 ]
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: numpy to Python, NaN/inf to None, complex to [re, im]."""
-    if isinstance(obj, Mapping):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (complex, np.complexfloating)):
-        return [_clean(float(obj.real)), _clean(float(obj.imag))]
-    if isinstance(obj, np.generic):
-        return _clean(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    return obj
 
 
 def analysis_dict(a: pl.Analysis) -> dict[str, Any]:
@@ -80,7 +64,7 @@ def analysis_dict(a: pl.Analysis) -> dict[str, Any]:
 
     m = a.modes
     r = a.ranking
-    return _clean({
+    return json_safe({
         "settings": dataclasses.asdict(a.inputs),
         "operating_point": {"x": a.op.x, "u": a.op.u, "y": a.op.y, "extra": a.op.extra},
         "modes": {
@@ -186,7 +170,7 @@ def runs_json(runs: Mapping[str, pl.RunRecord]) -> str:
                             "output": r.spec.output, "status": r.status,
                             "message": r.message, "metrics": r.metrics}
            for r in runs.values()}
-    return json.dumps(_clean(out), indent=2)
+    return json.dumps(json_safe(out), indent=2)
 
 
 def figures_html(specs: Mapping[str, Mapping[str, Any]], *, title: str = "owpp-dash") -> str:

@@ -38,6 +38,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .equilibrium import solve_operating_point
+from .jsonsafe import json_safe
 from .linear import LinearModel, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
@@ -206,25 +207,6 @@ text-align:right}}th{{background:#f4f4f4}}td:first-child,th:first-child{{text-al
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _clean(x: Any) -> Any:
-    """Recursively turn numpy scalars/arrays into JSON values; NaN/inf -> None."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if isinstance(x, complex):
-        return [_clean(x.real), _clean(x.imag)]
-    return x
 
 
 def _point_summary(lin: LinearModel, modes: ModalAnalysis, meas: PBHMeasures,
@@ -557,8 +539,8 @@ def section_root_locus(ctx: ReportContext) -> SectionResult:
                         text=[f"{cname}: {sw.axis}={sw.x[k]:.2f}"], textposition=pos,
                         hoverinfo="skip", textfont={"size": 10}), 1, col)
             summary.setdefault(gname, {})[cname] = {
-                "axis": sw.axis, "x": _clean(sw.x), "em_re": _clean(sw.em.real),
-                "em_im": _clean(sw.em.imag), "feasible": sw.feasible.tolist()}
+                "axis": sw.axis, "x": json_safe(sw.x), "em_re": json_safe(sw.em.real),
+                "em_im": json_safe(sw.em.imag), "feasible": sw.feasible.tolist()}
         fig.add_vline(x=0, line_dash="dash", line_color="red", row=1, col=col)
         fig.update_xaxes(title_text="Re λ (1/s)", row=1, col=col)
     fig.update_yaxes(title_text="Im λ (rad/s)", row=1, col=1)
@@ -755,10 +737,10 @@ def run_report(ctx: ReportContext, only: Sequence[str] | None = None,
             continue
         dt = time.perf_counter() - t0
         print(f" done in {dt:.2f} s -> {', '.join(res.files) or '(no page)'}", file=stream, flush=True)
-        summary["sections"][sec.key] = _clean(res.summary)
+        summary["sections"][sec.key] = json_safe(res.summary)
         done.append((sec, res, "", dt))
     _index(ctx, done)
-    (ctx.out / "summary.json").write_text(json.dumps(_clean(summary), indent=1, allow_nan=False),
+    (ctx.out / "summary.json").write_text(json.dumps(json_safe(summary), indent=1, allow_nan=False),
                                           encoding="utf-8")
     print(f"wrote {len(chosen)} section(s), index.html and summary.json to {ctx.out} "
           f"in {time.perf_counter() - t_all:.1f} s", file=stream, flush=True)

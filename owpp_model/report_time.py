@@ -139,19 +139,26 @@ STUDIES: tuple[tuple[str, str, OperatingConditions, Callable[[], Scenario], bool
 @register_section("time_domain", "Time responses: none vs lead-lag vs neural (paper Section 5)")
 def section_time_domain(ctx: ReportContext) -> SectionResult:
     """The paper's four disturbances and its two combined studies, every controller overlaid."""
-    files, summary = [], {}
+    files, summary, tables = [], {}, {}
     for key, title, cond, make_sc, linear in STUDIES:
         if ctx.quick and key not in ("linear_study", "nonlinear_heavy"):
             continue
         cond_name = "light" if cond is LIGHT else "heavy"
         ctx.log(f"  simulating {key} ...")
         runs = _run(ctx, cond, cond_name, make_sc(), linear)
+        tables[key] = _table(runs)
         files.append(ctx.write_page(f"time_{key}", title, [_figure(runs, title)],
                                     intro="<p>Controllers designed on the linear model at this "
                                     "operating point (lead-lag: residue phase compensation, target "
                                     "ζ = 0.15; neural: pre-trained identifier and controller, "
-                                    "learning online).</p>", tables=[_table(runs)]))
+                                    "learning online).</p>", tables=[tables[key]]))
         summary[key] = _summary(runs)
+    overview = [f"<h2><a href='time_{key}.html'>{html.escape(title)}</a></h2>" + tables[key]
+                for key, title, *_ in STUDIES if key in tables]
+    files.insert(0, ctx.write_page(
+        "time_domain", "Time responses: none vs lead-lag vs neural", [],
+        intro="<p>Metrics of every study; each heading links to its overlaid traces.</p>",
+        tables=overview))
     best = {}
     for key, runs in summary.items():
         ok = {n: r["metrics"]["itae_omega"] for n, r in runs.items()

@@ -45,7 +45,7 @@ import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import torch
@@ -56,6 +56,7 @@ from owpp_model.controllers.neural import (
     difference_basis,
     identifier_regressors,
 )
+from owpp_model.simulate import DampingController
 
 __all__ = [
     "ControllerFit",
@@ -91,15 +92,7 @@ WEIGHTS_VERSION = 1
 PRETRAIN_VERSION = 1
 
 
-class _Controller(Protocol):
-    input: str
-    output: str
-    Ts: float
-    u_max: float
-
-    def reset(self) -> None: ...
-
-    def step(self, y: float, omega: float) -> float: ...
+_Controller = DampingController
 
 
 #: ``episode(controller, index)``: run the plant for one episode (the

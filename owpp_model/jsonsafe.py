@@ -1,0 +1,31 @@
+"""Turn results into plain JSON values (for summary.json and the dashboard's export)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+
+def json_safe(obj: Any) -> Any:
+    """Recursive JSON-safe copy of ``obj``.
+
+    numpy arrays and scalars become Python lists and numbers, NaN and ±inf
+    become ``None`` (JSON has neither), complex numbers become ``[re, im]``,
+    mapping keys become strings; anything else is returned unchanged.
+    """
+    if isinstance(obj, Mapping):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [json_safe(float(obj.real)), json_safe(float(obj.imag))]
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    return obj
