@@ -74,9 +74,41 @@ class LinearModel:
                           inputs=list(self.inputs), outputs=list(self.outputs))
 
 
-def jacobians(params: SystemParams, op: OperatingPoint, options: ModelOptions | None = None,
-              fault: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Full Jacobians over all 5 states and 9 inputs (complex step).
+def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Complex-step Jacobians at K points in one evaluation of the model equations.
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (K, 14)
+        States (``STATES``) then inputs (``INPUTS``) at each point.
+
+    Returns
+    -------
+    J : ndarray, shape (K, 5, 14)
+        d(dx/dt)/d(x, u).
+    Y : ndarray, shape (K, 9, 14)
+        d(y)/d(x, u), rows in ``OUTPUTS`` order, zero for absent outputs.
+    """
+    K, nz = z0.shape
+    Z = np.repeat(z0[:, :, None], nz, axis=2).astype(complex)     # (K, variable, perturbation)
+    Z[:, np.arange(nz), np.arange(nz)] += 1j * H_CS
+    nx = len(STATES)
+    x = tuple(Z[:, i, :] for i in range(nx))
+    u = tuple(Z[:, nx + i, :] for i in range(nz - nx))
+    f = derivatives(x, u, params, options, None, xp=np)
+    y = outputs(x, u, params, options, None, xp=np)
+    J = np.stack([np.broadcast_to(fi, (K, nz)) for fi in f], axis=1).imag / H_CS
+    Y = np.zeros((K, len(OUTPUTS), nz))
+    for j, name in enumerate(OUTPUTS):
+        if name in y:
+            Y[:, j, :] = np.broadcast_to(y[name], (K, nz)).imag / H_CS
+    return J, Y
+
+
+def jacobians(params: SystemParams, op: OperatingPoint, options: ModelOptions | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Full Jacobians over all 5 states and 9 inputs at one point (complex step).
 
     Returns
     -------
@@ -85,20 +117,9 @@ def jacobians(params: SystemParams, op: OperatingPoint, options: ModelOptions | 
         rows of absent outputs (no HVDC) are zero.
     """
     o = options or op.options
-    nx, nu = len(STATES), len(INPUTS)
-    z0 = np.concatenate([op.x0, op.u0])
-    Z = np.repeat(z0[:, None], nx + nu, axis=1).astype(complex)
-    Z[np.arange(nx + nu), np.arange(nx + nu)] += 1j * H_CS
-    x = tuple(Z[:nx])
-    u = tuple(Z[nx:])
-    f = derivatives(x, u, params, o, fault, xp=np)
-    y = outputs(x, u, params, o, fault, xp=np)
-    J = np.array([np.broadcast_to(fi, (nx + nu,)) for fi in f]).imag / H_CS
-    Y = np.zeros((len(OUTPUTS), nx + nu))
-    for i, name in enumerate(OUTPUTS):
-        if name in y:
-            Y[i] = np.broadcast_to(y[name], (nx + nu,)).imag / H_CS
-    return J[:, :nx], J[:, nx:], Y[:, :nx], Y[:, nx:]
+    nx = len(STATES)
+    J, Y = batched_jacobians(params, o, np.concatenate([op.x0, op.u0])[None, :])
+    return J[0, :, :nx], J[0, :, nx:], Y[0, :, :nx], Y[0, :, nx:]
 
 
 def linearize(params: SystemParams, op: OperatingPoint,

@@ -22,9 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import derivatives, outputs
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
-from .linear import H_CS
+from .linear import batched_jacobians
 from .params import (
     CONTROL_INPUTS,
     INPUTS,
@@ -269,38 +268,6 @@ def wind_ramp(conditions: OperatingConditions, n: int = 101, Pw0: float = 0.0,
     return np.linspace(Pw0, conditions.Pw, n), np.linspace(Qw0, conditions.Qw, n)
 
 
-def _batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """Complex-step Jacobians at K points in one evaluation of the model equations.
-
-    Parameters
-    ----------
-    z0 : ndarray, shape (K, 14)
-        States (``STATES``) then inputs (``INPUTS``) at each point.
-
-    Returns
-    -------
-    J : ndarray, shape (K, 5, 14)
-        d(dx/dt)/d(x, u).
-    Y : ndarray, shape (K, 9, 14)
-        d(y)/d(x, u), rows in ``OUTPUTS`` order, zero for absent outputs.
-    """
-    K, nz = z0.shape
-    Z = np.repeat(z0[:, :, None], nz, axis=2).astype(complex)     # (K, variable, perturbation)
-    Z[:, np.arange(nz), np.arange(nz)] += 1j * H_CS
-    nx = len(STATES)
-    x = tuple(Z[:, i, :] for i in range(nx))
-    u = tuple(Z[:, nx + i, :] for i in range(nz - nx))
-    f = derivatives(x, u, params, options, None, xp=np)
-    y = outputs(x, u, params, options, None, xp=np)
-    J = np.stack([np.broadcast_to(fi, (K, nz)) for fi in f], axis=1).imag / H_CS
-    Y = np.zeros((K, len(OUTPUTS), nz))
-    for j, name in enumerate(OUTPUTS):
-        if name in y:
-            Y[:, j, :] = np.broadcast_to(y[name], (K, nz)).imag / H_CS
-    return J, Y
-
-
 def sweep(params: SystemParams, base_conditions: OperatingConditions,
           options: ModelOptions | None = None, *, Pw: object = None, Qw: object = None,
           P: object = None, inputs: Sequence[str] | None = None,
@@ -368,7 +335,7 @@ def sweep(params: SystemParams, base_conditions: OperatingConditions,
     R = np.full((N, len(outputs), len(inputs)), complex(np.nan, np.nan))
     idx = np.flatnonzero(ok)
     if idx.size:
-        J, Y = _batched_jacobians(params, o, np.concatenate([x0[idx], u0[idx]], axis=1))
+        J, Y = batched_jacobians(params, o, np.concatenate([x0[idx], u0[idx]], axis=1))
         si = [STATES.index(s) for s in st_names]
         bi = [len(STATES) + INPUTS.index(i) for i in inputs]
         yi = [OUTPUTS.index(j) for j in outputs]
