@@ -1,10 +1,11 @@
-"""The ``owpp-report`` command (issue 3): runs, writes valid pages, numbers match the library."""
+"""The ``owpp-report`` command (issue 3; owpp_dash.report since issue 10): runs, writes valid
+pages under --out only, numbers match the library, figures come from owpp_dash.figures."""
 
 from __future__ import annotations
 
 import json
+import os
 import re
-import shutil
 import subprocess
 import sys
 from html.parser import HTMLParser
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import report
+from owpp_dash import report
 from owpp_model.selection import rescale
 from owpp_model.sweep import sweep, wind_ramp
 
@@ -209,37 +210,65 @@ def test_list_prints_the_registry(capsys):
         assert s.key in out
 
 
-def test_a_registered_section_runs_and_a_failing_one_is_reported(tmp_path):
-    """The lead's time-domain sections plug in through the registry."""
+def test_an_added_section_runs_and_a_failing_one_is_reported(tmp_path):
+    """Sections are an explicit sequence: a caller extends it without touching the registry."""
     calls = []
 
-    @report.register_section("t_extra", "A test section")
     def _extra(ctx: report.ReportContext) -> report.SectionResult:
         calls.append(ctx.n_sweep)
         return report.SectionResult([], {"value": np.float64(1.5), "nan": float("nan")}, "extra")
 
-    @report.register_section("t_broken", "A failing section")
     def _broken(ctx: report.ReportContext) -> report.SectionResult:
         raise RuntimeError("boom")
 
-    try:
-        with pytest.raises(ValueError, match="already registered"):
-            report.register_section("t_extra", "again")(_extra)
-        code = report.main(["--out", str(tmp_path), "--only", "t_extra,t_broken", "--points", "3"])
-        assert code == 1 and calls == [3]
-        s = strict_json(tmp_path / "summary.json")
-        assert s["sections"]["t_extra"] == {"value": 1.5, "nan": None}
-        assert s["failed"] == ["t_broken"] and "boom" in s["errors"]["t_broken"]
-        assert "failed" in (tmp_path / "index.html").read_text(encoding="utf-8")
-    finally:
-        report.SECTIONS[:] = [s for s in report.SECTIONS if not s.key.startswith("t_")]
+    registry_before = report.SECTIONS
+    extended = (*report.SECTIONS, report.Section("t_extra", "A test section", _extra),
+                report.Section("t_broken", "A failing section", _broken))
+    with pytest.raises(report.DuplicateSectionError, match="already registered"):
+        report.main(["--list"], sections=(*extended, report.Section("t_extra", "again", _extra)))
+    with pytest.raises(report.DuplicateSectionError, match="already registered"):
+        report.run_report(report.ReportContext(out=tmp_path / "dup"), sections=(*extended, extended[-1]))
+    assert not (tmp_path / "dup").exists()
+    code = report.main(["--out", str(tmp_path), "--only", "t_extra,t_broken", "--points", "3"],
+                       sections=extended)
+    assert code == 1 and calls == [3]
+    s = strict_json(tmp_path / "summary.json")
+    assert s["sections"]["t_extra"] == {"value": 1.5, "nan": None}
+    assert s["failed"] == ["t_broken"] and "boom" in s["errors"]["t_broken"]
+    assert "failed" in (tmp_path / "index.html").read_text(encoding="utf-8")
+    assert report.SECTIONS is registry_before and "t_extra" not in [x.key for x in report.SECTIONS]
+
+
+def test_the_registry_is_one_explicit_tuple_without_duplicates():
+    assert isinstance(report.SECTIONS, tuple)
+    keys = [s.key for s in report.SECTIONS]
+    assert len(set(keys)) == len(keys)
+    assert keys[:2] == ["fig9", "fig10"] and "time_domain" in keys
+    with pytest.raises(report.DuplicateSectionError):
+        from owpp_dash.report.context import check_sections
+        check_sections((report.SECTIONS[0], report.SECTIONS[0]))
+    with pytest.raises(report.UnknownSectionError, match="fig99"):
+        from owpp_dash.report.runner import select_sections
+        select_sections(report.SECTIONS, ["fig99"])
+
+
+def test_the_console_script_points_at_the_report_cli():
+    import tomllib
+    from importlib import import_module
+
+    scripts = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
+    module, func = scripts["owpp-report"].split(":")
+    assert module == "owpp_dash.report.cli"
+    assert getattr(import_module(module), func) is report.main
 
 
 def test_console_script_shows_progress(tmp_path):
-    exe = shutil.which("owpp-report", path=str(Path(sys.executable).parent))
-    cmd = [exe] if exe else [sys.executable, "-m", "owpp_model.report"]
+    # ``python -m owpp_dash.report`` runs the same main() as the console script (checked above);
+    # the installed script itself may point at an older install of the package.
+    cmd = [sys.executable, "-m", "owpp_dash.report"]
     r = subprocess.run([*cmd, "--out", str(tmp_path), "--only", "fig9,root_locus", "--quick"],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                       env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
     assert r.returncode == 0, r.stderr
     assert re.search(r"\[1/2\] fig9: .* done in [0-9.]+ s", r.stderr)
     assert re.search(r"\[2/2\] root_locus: .* done", r.stderr)

@@ -7,8 +7,8 @@ import json
 import pytest
 
 import owpp_model as om
+from owpp_dash.report import ReportContext, run_report
 from owpp_model import scenarios as S
-from owpp_model.report import ReportContext, run_report
 
 
 @pytest.fixture(scope="module")

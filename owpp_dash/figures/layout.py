@@ -37,7 +37,7 @@ def _place(obj: dict[str, Any], sfx: str) -> dict[str, Any]:
 
 def _domains(n: int, gap: float) -> list[tuple[float, float]]:
     w = (1.0 - gap * (n - 1)) / n
-    return [(k * (w + gap), k * (w + gap) + w) for k in range(n)]
+    return [(min(1.0, k * (w + gap)), min(1.0, k * (w + gap) + w)) for k in range(n)]
 
 
 def _traces(spec: FigureSpec, sfx: str, shown: set[str]) -> list[dict[str, Any]]:

@@ -40,7 +40,7 @@ def infeasible_runs(feasible: np.ndarray) -> list[tuple[int, int]]:
 def _domains(n: int, gap: float = 0.05) -> list[tuple[float, float]]:
     """Vertical domains of ``n`` stacked panels, top first."""
     h = (1.0 - gap * (n - 1)) / n
-    return [(max(0.0, 1.0 - k * (h + gap) - h), 1.0 - k * (h + gap)) for k in range(n)]
+    return [(max(0.0, 1.0 - k * (h + gap) - h), min(1.0, 1.0 - k * (h + gap))) for k in range(n)]
 
 
 def _axes(layout: dict[str, Any], titles: Sequence[str], x_title: str, log_y: Sequence[bool],
