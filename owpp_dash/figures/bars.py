@@ -62,7 +62,12 @@ def _zero_annotations(labels: list[str], zeros: dict[str | None, np.ndarray]) ->
         hit = [g for g, z in zeros.items() if z[k]]
         if not hit:
             continue
-        text = "= 0" if len(hit) == len(zeros) else " & ".join(str(g) for g in hit) + " = 0"
+        if len(hit) == len(zeros):
+            text = "= 0"
+        elif len(zeros) <= 2:
+            text = " & ".join(str(g) for g in hit) + " = 0"
+        else:                       # long group names would overlap: count them instead
+            text = f"{len(hit)} of {len(zeros)} = 0"
         ann.append({"text": text, "x": label, "xref": "x", "y": 0.04, "yref": "y domain",
                     "showarrow": False, "font": {"size": 10, "color": "#555555"}})
     return ann

@@ -153,14 +153,14 @@ _SYMBOLS = ("circle", "diamond", "square", "triangle-up", "cross")
 
 
 def _locus_traces(k: int, name: str, x: np.ndarray, em: np.ndarray, x_name: str,
-                  crange: tuple[float, float]) -> list[dict[str, Any]]:
+                  crange: tuple[float, float], cbar: str) -> list[dict[str, Any]]:
     """The path (markers coloured by the swept value) and its two end labels."""
     path = {"type": "scatter", "mode": "lines+markers", "name": name,
             "x": finite_list(em.real), "y": finite_list(em.imag),
             "text": [f"{x_name} = {v:.3f}" for v in x],
             "marker": {"color": finite_list(x), "colorscale": "Viridis", "size": 6,
                        "cmin": crange[0], "cmax": crange[1], "symbol": _SYMBOLS[k % len(_SYMBOLS)],
-                       "showscale": k == 0, "colorbar": {"title": {"text": x_name}}},
+                       "showscale": k == 0, "colorbar": {"title": {"text": cbar}}},
             "line": {"color": PALETTE[k % len(PALETTE)], "width": 1},
             "hovertemplate": "%{text}<br>λ = %{x:.4f} %{y:+.4f}j<extra>" + name + "</extra>"}
     ends = [{"type": "scatter", "mode": "text", "showlegend": False, "hoverinfo": "skip",
@@ -177,6 +177,7 @@ def em_locus(
     x_name: str,
     damping_lines: Sequence[float] = DAMPING_LINES,
     color_range: tuple[float, float] | None = None,
+    colorbar_title: str | None = None,
 ) -> FigureSpec:
     """The EM mode's path in the complex plane over a sweep (a root locus).
 
@@ -193,6 +194,8 @@ def em_locus(
         Damping ratios ζ whose rays are drawn (ζ = 0 is the stability limit).
     color_range : (float, float), optional
         Swept values at the two ends of the colour scale (default: their range).
+    colorbar_title : str, optional
+        Title of the colour bar (default ``x_name``).
 
     Returns
     -------
@@ -218,7 +221,7 @@ def em_locus(
     x_range, y_range = (re_lo - pad_re, re_hi + pad_re), (max(im_lo - pad_im, 0.0), im_hi + pad_im)
     data = _rays(damping_lines, 2.0 * math.hypot(x_range[0], y_range[1]))
     for k, (name, (x, em)) in enumerate(kept.items()):
-        data.extend(_locus_traces(k, name, x, em, x_name, crange))
+        data.extend(_locus_traces(k, name, x, em, x_name, crange, colorbar_title or x_name))
     layout = base_layout(title)
     layout["showlegend"] = True
     layout.setdefault("annotations", []).extend(_ray_labels(damping_lines, y_range[1]))

@@ -74,7 +74,7 @@ def measure_figure(kind: str, ctx: ReportContext) -> tuple[dict, dict[str, Any]]
     fig = panels(specs, shared_x=True, height=980, title=(
         f"{title}<br><sub>{opts_text(ctx.options)}<br>{em}<br>"
         "'= 0': exactly zero up to round-off (cannot be drawn on a log axis)</sub>"))
-    fig["layout"]["margin"]["t"] = 175
+    fig["layout"]["margin"]["t"] = 150
     summary = {c: point_summary(lin, m, meas, CONDITIONS[c]) for c, (lin, m, meas) in pts.items()}
     return fig, summary
 
@@ -155,7 +155,7 @@ def section_options(ctx: ReportContext) -> SectionResult:
                           {v: d["controllability"] for v, d in s.items()},
                           title=f"{c} condition", y_title="σ_min (paper)", log_y=True,
                           zero_atol=ZERO_TOL) for c, s in summary.items()]
-    fig = panels(specs, height=900, title="Controllability σ_min under the model options<br><sub>"
+    fig = panels(specs, height=900, gap=(0.08, 0.18), title="Controllability σ_min under the model options<br><sub>"
                  "constant-power wind: M1, δ1, Qw are exactly zero; constant-impedance wind gives "
                  "M1 and Qw a path through |V1|</sub>")
     fig["layout"]["margin"]["t"] = 90

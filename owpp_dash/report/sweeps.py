@@ -98,7 +98,8 @@ def section_root_locus(ctx: ReportContext) -> SectionResult:
     specs, summary = [], {}
     for gname, sws in groups.items():
         paths = {c: (sw.x, np.where(sw.feasible, sw.em, np.nan)) for c, sw in sws.items()}
-        specs.append(em_locus(paths, title=gname, x_name="Pw or P (pu)",
+        axis = next(iter(sws.values())).axis
+        specs.append(em_locus(paths, title=gname, x_name=axis, colorbar_title="Pw or P (pu)",
                               color_range=(0.0, P_SWEEP_MAX)))
         if len(specs) > 1:      # one colour bar for the figure (both panels share the scale)
             for tr in specs[-1]["data"]:

@@ -162,6 +162,7 @@ def time_figure(runs: dict[str, SimResult | str], title: str) -> dict[str, Any]:
                                 colors) for sig, t, unit, scale in _SIGNALS]
     fig = panels(specs, cols=2, shared_x=True, height=620, title=title)
     fig["layout"]["legend"] = {"orientation": "h", "y": -0.12}
+    fig["layout"]["margin"]["t"] = 70
     return fig
 
 
