@@ -119,3 +119,85 @@ def test_time_series_and_empty_figures_validate() -> None:
     fg.to_go(fg.empty_figure("x", "nothing yet"))
     fg.to_go(fg.operating_point_table and fg.empty_figure("y", "z"))
     assert "| Pe | 0.5 pu |" in fg.operating_point_table({"Pe": 0.5}, {"Pe": "pu"})
+
+
+# --------------------------------------------------------------------------- shared with the report
+
+
+def test_grouped_log_bars_leave_out_and_label_exact_zeros() -> None:
+    names = ("M1", "M2", "Pw")
+    spec = fg.measure_bars(names, {"light": [0.0, 0.05, 2e-13], "heavy": [0.0, 0.04, 0.003]},
+                           title="t", y_title="σ", log_y=True, zero_atol=1e-9,
+                           group_colors={"light": "#111111"})
+    fg.to_go(spec)
+    light, heavy = spec["data"]
+    assert light["name"] == "light" and heavy["name"] == "heavy"
+    assert light["y"] == [None, 0.05, None] and heavy["y"] == [None, 0.04, 0.003]
+    assert light["marker"]["color"] == "#111111" and heavy["marker"]["color"] != "#111111"
+    assert light["text"] == ["0", "0.05", "0"]
+    labels = {a["x"]: a["text"] for a in spec["layout"]["annotations"]}
+    assert labels == {fg.INPUT_LABELS["M1"]: "= 0", fg.INPUT_LABELS["Pw"]: "light = 0"}
+    assert spec["layout"]["barmode"] == "group" and spec["layout"]["yaxis"]["type"] == "log"
+    with pytest.raises(ValueError, match="group 'heavy'"):
+        fg.measure_bars(names, {"light": [1, 2, 3], "heavy": [1, 2]}, title="t", y_title="y")
+
+
+def test_em_locus_draws_the_feasible_path_coloured_by_the_swept_value() -> None:
+    x = np.linspace(0.0, 1.0, 4)
+    em = np.array([0.1 + 2.5j, np.nan, 0.2 + 2.4j, 0.3 + 2.3j])
+    spec = fg.em_locus({"light": (x, em)}, title="locus", x_name="Pw", color_range=(0.0, 1.2))
+    fg.to_go(spec)
+    path = next(t for t in spec["data"] if t.get("name") == "light")
+    assert path["x"] == pytest.approx([0.1, 0.2, 0.3]) and path["y"] == pytest.approx([2.5, 2.4, 2.3])
+    assert path["marker"]["color"] == pytest.approx([0.0, 2 / 3, 1.0])
+    assert path["marker"]["cmax"] == 1.2
+    lo, hi = spec["layout"]["xaxis"]["range"]
+    assert lo < 0.0 < 0.3 < hi                           # the stability limit is in view
+    with pytest.raises(ValueError, match="swept values"):
+        fg.em_locus({"a": (x, em[:2])}, title="t", x_name="Pw")
+
+
+def test_panels_move_each_spec_onto_its_own_axes() -> None:
+    a = fg.measure_bars(("M2", "Pw"), {"light": [1.0, 0.0]}, title="first", y_title="σ", log_y=True)
+    b = fg.measure_bars(("M2", "Pw"), {"light": [2.0, 3.0]}, title="second", y_title="cos")
+    spec = fg.panels([a, b], title="both", shared_x=True, height=500)
+    fg.to_go(spec)
+    t1, t2 = spec["data"]
+    assert (t1["xaxis"], t1["yaxis"], t2["xaxis"], t2["yaxis"]) == ("x", "y", "x2", "y2")
+    assert t2["y"] == [2.0, 3.0] and t2["showlegend"] is False       # one legend entry per group
+    lay = spec["layout"]
+    assert lay["yaxis"]["type"] == "log" and lay["yaxis2"]["title"]["text"] == "cos"
+    assert lay["yaxis"]["domain"][0] > lay["yaxis2"]["domain"][1]     # first panel on top
+    assert lay["xaxis2"]["matches"] == "x" and lay["height"] == 500
+    refs = {(x["text"], x["xref"], x["yref"]) for x in lay["annotations"]}
+    assert ("= 0", "x", "y domain") in refs
+    assert ("second", "x2 domain", "y2 domain") in refs
+    with pytest.raises(ValueError, match="single-panel"):
+        fg.panels([fg.sweep_figure(np.arange(3.0), {}, {}, np.zeros(3), np.ones(3, bool),
+                                   x_title="x")], title="t")
+
+
+def test_sweep_figure_with_residues_frequency_and_reasons() -> None:
+    x = np.linspace(0, 1, 5)
+    ok = np.array([True, True, False, True, True])
+    errs = ["", "", "modulation index above 1", "", ""]
+    spec = fg.sweep_figure(x, {"M2": np.array([1e-12, 1.0, 2.0, 3.0, 4.0])}, {"delta": np.ones(5)},
+                           np.full(5, 0.1), ok, x_title="Pw", residues={"M2": np.full(5, 0.5)},
+                           freq_hz=np.full(5, 0.4), errors=errs, log_y=True, zero_atol=1e-9,
+                           panel_titles=["a", "b", "c", "d"])
+    fg.to_go(spec)
+    ctrl, obs, res, zeta, freq, mark = spec["data"]
+    assert ctrl["y"] == [None, 1.0, None, 3.0, 4.0]                # exact zero and infeasible: gaps
+    assert res["yaxis"] == "y3" and zeta["yaxis"] == freq["yaxis"] == "y4"
+    assert freq["y"] == pytest.approx([0.4, 0.4, None, 0.4, 0.4])
+    assert mark["hovertext"] == ["modulation index above 1"] and mark["x"] == [0.5]
+    assert [spec["layout"][f"yaxis{k}"].get("type") for k in ("", "2", "3", "4")] == [
+        "log", "log", "log", None]
+
+
+def test_line_figure_log_axes() -> None:
+    spec = fg.line_figure("t", "Cdc", "|R|", {"M2": ([1.0, 0.1], [0.02, float("inf")])},
+                          {"M2": "#000000"}, log_x=True, log_y=True, markers=True)
+    fg.to_go(spec)
+    assert spec["data"][0]["y"] == [0.02, None] and spec["data"][0]["mode"] == "lines+markers"
+    assert spec["layout"]["xaxis"]["type"] == spec["layout"]["yaxis"]["type"] == "log"

@@ -273,3 +273,39 @@ def test_console_script_shows_progress(tmp_path):
     assert re.search(r"\[1/2\] fig9: .* done in [0-9.]+ s", r.stderr)
     assert re.search(r"\[2/2\] root_locus: .* done", r.stderr)
     assert "summary.json" in r.stderr
+
+
+def test_fig9_draws_the_computed_measures_with_the_dashboard_bar_builder(tmp_path):
+    from owpp_dash.figures import INPUT_LABELS
+    from owpp_dash.report.measures import measure_figure
+
+    fig, _ = measure_figure("ctrl", report.ReportContext(out=tmp_path))
+    lin = om.linearize(P0, om.solve_operating_point(P0, om.HEAVY))
+    modes = om.modal_analysis(lin)
+    meas = om.pbh_measures(lin, modes.em, modes)
+    heavy_sigma = next(t for t in fig["data"] if t["name"] == "heavy" and t["yaxis"] == "y")
+    assert heavy_sigma["x"] == [INPUT_LABELS[n] for n in meas.inputs]
+    expect = [None if v < report.ZERO_TOL else v for v in meas.controllability]
+    assert [v is None for v in heavy_sigma["y"]] == [v is None for v in expect]
+    np.testing.assert_allclose([v for v in heavy_sigma["y"] if v is not None],
+                               [v for v in expect if v is not None], rtol=1e-12)
+    assert {t["yaxis"] for t in fig["data"]} == {"y", "y2", "y3"}    # three panels, one builder
+
+
+def test_the_report_writes_only_under_out(tmp_path, monkeypatch):
+    """Pages, plotly.min.js, index and summary go under --out; nothing in the cwd or the package."""
+    data_dir = Path(om.__file__).parent / "data"
+    before = sorted(p.name for p in data_dir.iterdir())
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    out = tmp_path / "out"
+    assert report.main(["--out", str(out), "--only", "fig9,sweep_pw,scaling", "--points", "3",
+                        "--plotlyjs", "directory"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "fig9.html", "index.html", "plotly.min.js", "scaling.html", "summary.json", "sweep_pw.html"]
+    assert list(cwd.iterdir()) == []
+    assert sorted(p.name for p in data_dir.iterdir()) == before
+    from owpp_dash.report.html import write_text
+    with pytest.raises(ValueError, match="directly under --out"):
+        write_text(out, "../escape.html", "x")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -10,12 +11,17 @@ import owpp_model as om
 from owpp_dash.report import ReportContext, run_report
 from owpp_model import scenarios as S
 
+DATA = Path(om.__file__).parent / "data"
+
 
 @pytest.fixture(scope="module")
 def summary(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     ctx = ReportContext(out=out, quick=True, plotlyjs="directory", log=lambda m: None)
+    before = sorted(p.name for p in DATA.iterdir())
     run_report(ctx, only=["time_domain"])
+    # the neural controllers' weights are read, never written into the package
+    assert sorted(p.name for p in DATA.iterdir()) == before
     return out, json.loads((out / "summary.json").read_text())["sections"]["time_domain"]
 
 
@@ -41,3 +47,30 @@ def test_numbers_equal_a_direct_simulation(summary):
     lres = om.simulate_linear(om.linearize(p, om.solve_operating_point(p, om.LIGHT)), S.paper_linear())
     assert s["linear_study"]["none"]["metrics"]["itae_omega"] == pytest.approx(
         lres.metrics["itae_omega"], rel=1e-12)
+
+
+def test_a_controller_added_to_the_list_is_simulated_and_a_refused_one_reported(tmp_path):
+    from owpp_dash.report.time_domain import (
+        CONTROLLERS,
+        STUDIES,
+        ControllerChoice,
+        lead_lag_choice,
+        section_time_domain,
+    )
+
+    def refuse(ctx, lin, cond):
+        raise ValueError("this pair has no phase margin")
+
+    choices = (CONTROLLERS[0], lead_lag_choice("Pe", "M2"), ControllerChoice("refused", refuse))
+    ctx = ReportContext(out=tmp_path, quick=True, plotlyjs="directory", log=lambda m: None)
+    res = section_time_domain(ctx, controllers=choices, studies=STUDIES[:1])
+    s = res.summary["linear_study"]
+    assert list(s) == ["none", "lead-lag Pe→M2", "refused"]
+    assert s["refused"] == {"error": "not designed: this pair has no phase margin"}
+    p = om.SystemParams()
+    lin = om.linearize(p, om.solve_operating_point(p, om.LIGHT))
+    direct = om.simulate_linear(lin, S.paper_linear(), om.design_lead_lag(lin, "M2", "Pe"))
+    assert s["lead-lag Pe→M2"]["metrics"]["itae_omega"] == pytest.approx(
+        direct.metrics["itae_omega"], rel=1e-12)
+    assert res.files == ["time_domain.html", "time_linear_study.html"]
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted([*res.files, "plotly.min.js"])
