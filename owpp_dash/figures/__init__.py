@@ -30,12 +30,12 @@ from .base import (
     PALETTE,
     FigureSpec,
     PrebuiltFigure,
-    _json_default,
     base_layout,
     empty_figure,
     finite_list,
     to_go,
 )
+from .base import _json_default as _json_default  # used by owpp_dash.app; not public
 from .eigen import eigen_map, em_locus
 from .layout import panels
 from .sweep import infeasible_runs, sweep_figure
@@ -68,4 +68,3 @@ __all__ = [
     "time_series_figure",
 ]
 
-_json_default = _json_default  # used by owpp_dash.app (kept importable, not public)

@@ -155,9 +155,9 @@ def section_options(ctx: ReportContext) -> SectionResult:
                           {v: d["controllability"] for v, d in s.items()},
                           title=f"{c} condition", y_title="σ_min (paper)", log_y=True,
                           zero_atol=ZERO_TOL) for c, s in summary.items()]
-    fig = panels(specs, height=900, gap=(0.08, 0.18), title="Controllability σ_min under the model options<br><sub>"
-                 "constant-power wind: M1, δ1, Qw are exactly zero; constant-impedance wind gives "
-                 "M1 and Qw a path through |V1|</sub>")
+    fig = panels(specs, height=900, gap=(0.08, 0.18), title="Controllability σ_min under the model "
+                 "options<br><sub>constant-power wind: M1, δ1, Qw are exactly zero; "
+                 "constant-impedance wind gives M1 and Qw a path through |V1|</sub>")
     fig["layout"]["margin"]["t"] = 90
     f = ctx.write_page("options", "Model options and the ranking", [fig], tables=[_options_table(summary)])
     return SectionResult([f], summary, caption="How the converter-angle frame and the wind-farm "
