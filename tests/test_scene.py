@@ -16,7 +16,7 @@ import pytest
 import viser
 
 from owpp_dash import scene as sc
-from owpp_dash.scene import Run, SceneState, SystemScene, voltage_color
+from owpp_dash.scene import Run, SceneState, SystemScene, geometry, voltage_color
 
 
 def make_state(**kw: object) -> SceneState:
@@ -295,28 +295,29 @@ def test_idle_motion_turns_rotors_while_not_paused(scene: SystemScene) -> None:
     assert wait_until(lambda: scene.rotor_angle != a1)
 
 
-def test_motion_law_speed_proportional_to_power(server: viser.ViserServer) -> None:
-    scene = SystemScene(server, idle_motion=False)
-    try:
-        s = make_state(Pw=0.8, Phvdc=0.8, Pe=0.5, Pline=-0.6)
-        scene.show_state(s)
-        assert wait_until(lambda: scene.frames >= 1)
-        time.sleep(0.1)  # the loop sleeps now: nothing moves by itself
-        names = scene.path_names
-        lengths = np.array([p.length for p in scene._paths])
-        ph0 = scene.flow_phases
-        with scene._lock:
-            scene._advance_locked(0.1, time.perf_counter(), True)
-        ph1 = scene.flow_phases
-        step = np.mod(ph1 - ph0 + lengths / 2, lengths) - lengths / 2  # signed, unwrapped
-        k = sc.FLOW_UNITS_PER_S_PER_PU * 0.1
-        assert step[names.index("dc")] == pytest.approx(k * 0.8)
-        assert step[names.index("xt")] == pytest.approx(k * 0.5)
-        assert step[names.index("x3")] == pytest.approx(-k * 0.6)  # reversed flow
-        assert step[names.index("collector0")] == pytest.approx(k * 0.8 / 4)
-        assert scene.rotor_angle == pytest.approx(sc.ROTOR_RAD_PER_S_PER_PU * 0.8 * 0.1)
-    finally:
-        scene.close()
+def make_motion() -> sc.Motion:
+    paths = geometry.flow_path_points()
+    lengths = [geometry.FlowPath(pts, geometry.FLOW_SPACING).length for _, pts in paths]
+    return sc.Motion([name for name, _ in paths], lengths)
+
+
+def test_motion_law_speed_proportional_to_power() -> None:
+    motion = make_motion()
+    motion.show(make_state(Pw=0.8, Phvdc=0.8, Pe=0.5, Pline=-0.6))
+    names = motion.path_names
+    ph0 = motion.phases.copy()
+    motion.advance(0.1, time.perf_counter(), True)
+    step = np.mod(motion.phases - ph0 + motion.lengths / 2, motion.lengths) - motion.lengths / 2
+    k = sc.FLOW_UNITS_PER_S_PER_PU * 0.1
+    assert step[names.index("dc")] == pytest.approx(k * 0.8)
+    assert step[names.index("xt")] == pytest.approx(k * 0.5)
+    assert step[names.index("x3")] == pytest.approx(-k * 0.6)  # reversed flow
+    assert step[names.index("collector0")] == pytest.approx(k * 0.8 / 4)
+    assert motion.rotor_angle == pytest.approx(sc.ROTOR_RAD_PER_S_PER_PU * 0.8 * 0.1)
+    # Not moving: the step changes nothing.
+    ph1, a1 = motion.phases.copy(), motion.rotor_angle
+    motion.advance(0.1, time.perf_counter(), False)
+    assert np.array_equal(motion.phases, ph1) and motion.rotor_angle == a1
 
 
 def test_fault_flashes_at_the_faulted_bus(scene: SystemScene) -> None:
@@ -398,8 +399,8 @@ def test_initial_camera_points_at_the_diagram(server: viser.ViserServer) -> None
         axis = (look - pos) / np.linalg.norm(look - pos)
         assert axis[1] > 0 and axis[2] < 0
         half = 0.5 * cam.fov * 16 / 9  # generous horizontal half-angle at 16:9
-        for corner in ((sc._X_MIN, sc._Y_MIN, 0), (sc._X_MAX, sc._Y_MAX, 0),
-                       (sc._X_MIN, sc._Y_MAX, 0), (sc._X_MAX, sc._Y_MIN, 0)):
+        for corner in ((geometry.X_MIN, geometry.Y_MIN, 0), (geometry.X_MAX, geometry.Y_MAX, 0),
+                       (geometry.X_MIN, geometry.Y_MAX, 0), (geometry.X_MAX, geometry.Y_MIN, 0)):
             d = np.asarray(corner, dtype=float) - pos
             angle = math.acos(float(np.dot(d, axis)) / np.linalg.norm(d))
             assert angle < half
@@ -432,8 +433,8 @@ def test_camera_backs_away_for_narrow_viewports() -> None:
     fov = math.radians(sc.CAMERA_FOV_DEG)
     half_h = math.atan(math.tan(fov / 2) * 0.5)
     axis = (look - narrow_pos) / d_narrow
-    for x in (sc._X_MIN, sc._X_MAX):
-        d = np.array([x, sc._Y_MIN, 0.0]) - narrow_pos
+    for x in (geometry.X_MIN, geometry.X_MAX):
+        d = np.array([x, geometry.Y_MIN, 0.0]) - narrow_pos
         horiz = abs(float(d[0]))
         depth = float(np.dot(d, axis))
         assert math.atan(horiz / depth) < half_h

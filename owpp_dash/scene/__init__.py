@@ -1,0 +1,117 @@
+"""Live 3D single-line diagram of the system in the viser viewport.
+
+The diagram draws, left to right, the offshore wind farm (turbines whose rotors
+turn at a speed proportional to the wind power ``Pw``), its collector bus
+``V1``, the offshore rectifier, the DC cable, the onshore inverter, the PCC
+bus, the synchronous generator (SG) with its transformer ``Xt`` and a rotor
+needle at the load angle ``delta``, the line ``X3`` and the infinite bus.
+Buses are coloured by their voltage deviation (blue below nominal, red above,
+saturating at 0.1 pu), power flows are small spheres moving along the lines
+(speed proportional to the power, direction by its sign) and a fault flashes
+at the faulted bus.
+
+The package holds no physics: the dashboard hands it :class:`SceneState`
+snapshots (an operating point) or a whole run (arrays over time) and the scene
+only draws them. One daemon thread renders at about ``fps`` frames a second
+while something moves and sleeps on an event otherwise.
+
+Modules (each importable on its own; this package re-exports the public names):
+
+``state``
+    :class:`SceneState`, :class:`Run`, :func:`voltage_color` (pure data).
+``geometry``
+    Layout, meshes, quaternions, flow paths and their powers (pure).
+``camera``
+    :func:`camera_pose` (pure) and :func:`set_initial_camera`.
+``motion``
+    :class:`Motion`: playhead, rotor angle, flow phases, fault flash (pure).
+``diagram``
+    :class:`Diagram`: the viser nodes and how one frame is drawn on them.
+``controls``
+    :class:`PlaybackControls`: the Play / Time / Speed GUI handles.
+``playback``
+    :class:`SystemScene`: the public API and the update thread.
+
+Examples
+--------
+>>> server = viser.ViserServer(host="127.0.0.1", port=8080)   # doctest: +SKIP
+>>> scene = SystemScene(server)                                 # doctest: +SKIP
+>>> scene.show_state(SceneState(delta=0.8, Pe=0.5, ...))        # doctest: +SKIP
+>>> scene.load_run(res.t, {**res.y, "fault": fault_labels})     # doctest: +SKIP
+>>> scene.add_playback_gui(server.gui)                          # doctest: +SKIP
+>>> scene.play()                                                # doctest: +SKIP
+"""
+
+from owpp_dash.scene import camera, controls, diagram, geometry, motion, playback, state
+from owpp_dash.scene.camera import (
+    CAMERA_FOV_DEG,
+    CAMERA_LOOK_AT,
+    CAMERA_POSITION,
+    CAMERA_REF_ASPECT,
+    camera_pose,
+    set_initial_camera,
+)
+from owpp_dash.scene.controls import PlaybackControls
+from owpp_dash.scene.diagram import SG_DIAL_TILT_DEG, Diagram
+from owpp_dash.scene.geometry import FLOW_MIN_POWER, FLOW_SPACING
+from owpp_dash.scene.motion import (
+    FAULT_FLASH_HZ,
+    FAULT_HOLD_S,
+    FLOW_UNITS_PER_S_PER_PU,
+    ROTOR_RAD_PER_S_PER_PU,
+    Frame,
+    Motion,
+)
+from owpp_dash.scene.playback import SystemScene
+from owpp_dash.scene.state import (
+    COLOR_HIGH,
+    COLOR_LOW,
+    COLOR_NOMINAL,
+    DEFAULT_STATE,
+    FAULT_LOCATIONS,
+    NUMERIC_FIELDS,
+    VDC_NOMINAL,
+    Run,
+    SceneInputError,
+    SceneState,
+    voltage_color,
+)
+
+__all__ = [
+    "CAMERA_FOV_DEG",
+    "CAMERA_LOOK_AT",
+    "CAMERA_POSITION",
+    "CAMERA_REF_ASPECT",
+    "COLOR_HIGH",
+    "COLOR_LOW",
+    "COLOR_NOMINAL",
+    "DEFAULT_STATE",
+    "FAULT_FLASH_HZ",
+    "FAULT_HOLD_S",
+    "FAULT_LOCATIONS",
+    "FLOW_MIN_POWER",
+    "FLOW_SPACING",
+    "FLOW_UNITS_PER_S_PER_PU",
+    "NUMERIC_FIELDS",
+    "ROTOR_RAD_PER_S_PER_PU",
+    "SG_DIAL_TILT_DEG",
+    "VDC_NOMINAL",
+    "Diagram",
+    "Frame",
+    "Motion",
+    "PlaybackControls",
+    "Run",
+    "SceneInputError",
+    "SceneState",
+    "SystemScene",
+    "camera",
+    "camera_pose",
+    "controls",
+    "diagram",
+    "geometry",
+    "motion",
+    "playback",
+    "set_initial_camera",
+    "state",
+    "voltage_color",
+]
