@@ -439,3 +439,154 @@ def test_camera_backs_away_for_narrow_viewports() -> None:
         depth = float(np.dot(d, axis))
         assert math.atan(horiz / depth) < half_h
     assert np.allclose(sc.camera_pose(float("nan"))[0], sc.CAMERA_POSITION)
+
+
+# ---------------------------------------------------------------- pure parts
+def rotate(wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate a vector by a unit quaternion (w, x, y, z)."""
+    w, u = float(wxyz[0]), np.asarray(wxyz[1:], dtype=float)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def test_quaternions_rotate_as_documented() -> None:
+    q = geometry.quat_axis_angle((0.0, 0.0, 2.0), math.pi / 2)  # axis need not be unit
+    assert np.linalg.norm(q) == pytest.approx(1.0)
+    assert np.allclose(rotate(q, np.array([1.0, 0.0, 0.0])), [0.0, 1.0, 0.0])
+    rng = np.random.default_rng(3)
+    dirs = [*rng.normal(size=(20, 3)), np.array([0.0, 0.0, 5.0]), np.array([0.0, 0.0, -1.0])]
+    for d in dirs:
+        q = geometry.quat_z_to(d)
+        assert np.linalg.norm(q) == pytest.approx(1.0)
+        assert np.allclose(rotate(q, np.array([0.0, 0.0, 1.0])), d / np.linalg.norm(d))
+
+
+def test_torus_and_icosphere_meshes() -> None:
+    v, f = geometry.torus_mesh(0.7, 0.08, 48, 12)
+    assert v.shape == (48 * 12, 3) and f.shape == (4 * 48 * 12, 3)
+    assert f.min() == 0 and f.max() == len(v) - 1
+    ring = np.hypot(v[:, 0], v[:, 2])  # around the y axis
+    assert np.allclose((ring - 0.7) ** 2 + v[:, 1] ** 2, 0.08**2, atol=1e-6)
+    half = len(f) // 2
+    assert np.array_equal(f[half:], f[:half, ::-1])  # both windings
+    v, f = geometry.icosphere_mesh()
+    assert v.shape == (42, 3) and f.shape == (80, 3)
+    assert np.allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-6)
+    edges = {tuple(sorted((int(a), int(b)))) for tri in f for a, b in ((tri[0], tri[1]),
+                                                                      (tri[1], tri[2]),
+                                                                      (tri[2], tri[0]))}
+    assert len(v) - len(edges) + len(f) == 2  # a closed surface of genus 0
+
+
+def test_flow_path_spaces_markers_evenly_on_the_polyline() -> None:
+    p = geometry.FlowPath([(0.0, 0.0, 0.0), (3.0, 0.0, 0.0), (3.0, 2.0, 0.0)], spacing=0.55)
+    assert p.length == pytest.approx(5.0)
+    assert p.n == round(5.0 / 0.55) and p.spacing * p.n == pytest.approx(5.0)
+    pos = p.positions(0.0)
+    assert pos.shape == (p.n, 3) and np.allclose(pos[0], 0.0)
+    on_line = (np.isclose(pos[:, 1], 0.0) & (pos[:, 0] <= 3.0)) | np.isclose(pos[:, 0], 3.0)
+    assert on_line.all()
+    assert np.allclose(p.positions(0.3 + p.length), p.positions(0.3))  # phase wraps
+    assert geometry.FlowPath([(0, 0, 0), (0.1, 0, 0)], spacing=0.55).n == 2
+
+
+def test_flow_paths_and_their_powers() -> None:
+    paths = dict(geometry.flow_path_points())
+    names = list(paths)
+    assert names == ["collector0", "collector1", "collector2", "collector3",
+                     "x1", "dc", "x2", "xt", "x3"]
+    assert paths["x3"][0][0] == geometry.X_PCC and paths["x3"][-1][0] == geometry.X_INF
+    assert paths["xt"][-1][0] == geometry.X_PCC  # the SG's power flows into the PCC
+    s = make_state(Pw=0.8, Phvdc=0.7, Pe=0.5, Pline=-0.6)
+    p = dict(zip(names, geometry.path_powers(s, names), strict=True))
+    assert p["collector2"] == pytest.approx(0.2) and p["x1"] == pytest.approx(0.8)
+    assert p["dc"] == p["x2"] == pytest.approx(0.7)
+    assert p["xt"] == pytest.approx(0.5) and p["x3"] == pytest.approx(-0.6)
+    sg_only = geometry.path_powers(make_state(hvdc=False), names)
+    assert np.all(sg_only[:7] == 0.0) and sg_only[7] == pytest.approx(0.5)
+    assert geometry.marker_size(0.01) == 0.0 == geometry.marker_size(-0.019)
+    assert 0.06 < geometry.marker_size(0.5) < geometry.marker_size(-1.0) < geometry.marker_size(1.5)
+    assert geometry.marker_size(1.5) == geometry.marker_size(9.0)
+    assert geometry.grid_symbol_segments().shape == (15, 2, 3)
+
+
+def test_label_texts_and_colours_name_existing_nodes(scene: SystemScene) -> None:
+    s = make_state(delta=0.7, Vm=0.95, Vt=1.04, Vdc=2.1, V1=1.02, VB=0.0)
+    texts, colors = sc.diagram.label_texts(s), sc.diagram.node_colors(s)
+    assert set(texts) | set(colors) <= set(scene.nodes)
+    assert texts["label_pcc"] == "PCC  Vm 0.950"
+    assert "\u03b4 40.1\u00b0" in texts["label_sg"] and "VB 0.000" in texts["label_inf"]
+    assert colors["bus_inf"] == sc.COLOR_LOW and colors["bus_v1"] == voltage_color(1.02)
+    assert colors["dc_cable"] == voltage_color(1.05) and colors["sg_stator"] == colors["bus_sg"]
+
+
+def test_motion_commands() -> None:
+    m = make_motion()
+    with pytest.raises(RuntimeError):
+        m.seek(1.0)
+    with pytest.raises(sc.SceneInputError):
+        m.set_speed(0.1)
+    m.load(Run([0.0, 1.0, 2.0], {"delta": [0.0, 1.0, 2.0]}))
+    assert m.playhead == 0.0 and not m.playing
+    m.play()
+    m.advance(0.5, 0.0, True)
+    assert m.playhead == pytest.approx(0.5) and m.state.delta == pytest.approx(0.5)
+    m.set_speed(4.0)
+    m.advance(1.0, 1.0, True)  # 4 s of run: stops at its end
+    assert m.playhead == 2.0 and not m.playing
+    m.play()  # at the end: from the start
+    assert m.playing and m.playhead == 0.0
+    m.pause()
+    assert m.paused and not m.playing and not m.moving(0.0, idle_motion=True)
+    m.seek(9.0)
+    assert m.playhead == 2.0 and m.state.delta == 2.0
+    m.show(make_state(delta=0.3))
+    assert m.state.delta == 0.3 and m.run is not None  # the run stays loaded
+
+
+def test_motion_holds_a_skipped_fault_and_pulses_only_when_moving() -> None:
+    m = make_motion()
+    t = np.linspace(0.0, 1.0, 101)
+    fault = np.where((t > 0.5) & (t < 0.52), "pcc", None)  # shorter than one frame step
+    m.load(Run(t, {"fault": fault}, base=make_state(Pw=0.0, Phvdc=0.0, Pe=0.0, Pline=0.0)))
+    m.play()
+    m.advance(0.45, 10.0, True)
+    m.advance(0.1, 10.1, True)  # steps over the fault
+    assert m.state.fault is None and m.frame(10.1, True).fault == "pcc"
+    assert m.frame(10.1 + sc.FAULT_HOLD_S + 1e-3, True).fault is None
+    m.pause()
+    assert m.moving(10.2, idle_motion=True) is False
+    m.paused = False
+    assert m.moving(10.2, idle_motion=True)  # the held flash animates
+    assert not m.moving(10.2, idle_motion=False)
+    scales = set()
+    for _ in range(10):
+        m.advance(0.03, 10.2, True)
+        scales.add(round(m.frame(10.2, True).flash_scale, 3))
+    assert len(scales) >= 3 and all(0.55 <= x <= 1.0 for x in scales)
+    assert m.frame(10.2, False).flash_scale == 1.0
+    assert not sc.motion.is_moving(make_state(Pw=0.0, Phvdc=0.0, Pe=0.0, Pline=0.01))
+    assert sc.motion.is_moving(make_state(Pw=0.0, Phvdc=0.0, Pe=0.0, Pline=0.0, fault="pcc"))
+    assert not sc.motion.is_moving(make_state(Pw=1.0, Phvdc=1.0, Pe=0.0, Pline=0.0, hvdc=False))
+
+
+def test_configure_slider_fits_the_run() -> None:
+    class Slider:
+        min = max = step = value = 0.0
+        disabled = True
+
+    c = sc.PlaybackControls(None, Slider(), None)
+    sc.controls.configure_slider(c, Run([0.2, 0.4], {}))
+    s = c.time_slider
+    assert (s.min, s.max, s.step, s.value, s.disabled) == (0.2, 0.4, 0.001, 0.2, False)
+    sc.controls.configure_slider(c, Run([1.0], {}))  # one sample: a non-empty range
+    assert s.max == pytest.approx(1.001) and s.min == 1.0
+
+
+def test_remove_takes_the_diagram_out_of_the_scene(server: viser.ViserServer) -> None:
+    scene = SystemScene(server, root="/other/")
+    assert scene.root == "/other" and "/other/flow" in server.scene._handle_from_node_name
+    scene.remove()
+    assert not scene.alive
+    assert not any(n.startswith("/other") for n in server.scene._handle_from_node_name)
+    with pytest.raises(ValueError):
+        SystemScene(server, fps=0.0)

@@ -1,4 +1,4 @@
-"""The live diagram: :class:`SystemScene`, its update thread and playback controls.
+"""The live diagram: :class:`SystemScene`, its public API and its update thread.
 
 :class:`SystemScene` ties a :class:`~owpp_dash.scene.diagram.Diagram` (the
 viser nodes) to a :class:`~owpp_dash.scene.motion.Motion` (the animation, plain
@@ -17,19 +17,14 @@ from typing import Any
 import numpy as np
 import viser
 
+from owpp_dash.scene import controls as ctl
 from owpp_dash.scene.camera import set_initial_camera
-from owpp_dash.scene.controls import (
-    PlaybackControls,
-    configure_slider,
-    make_controls,
-    show_playing,
-    show_time,
-)
+from owpp_dash.scene.controls import PlaybackControls
 from owpp_dash.scene.diagram import Diagram
 from owpp_dash.scene.motion import SPEEDS, Frame, Motion
 from owpp_dash.scene.state import Run, SceneInputError, SceneState
 
-__all__ = ["PlaybackControls", "SystemScene"]
+__all__ = ["SystemScene"]
 
 _log = logging.getLogger(__name__)
 #: Least wall-clock time (s) between two writes of the playhead to the sliders while playing.
@@ -226,7 +221,7 @@ class SystemScene:
             self._dirty = True
             controls = list(self._controls)
         for c in controls:
-            configure_slider(c, run)
+            ctl.configure_slider(c, run)
         if autoplay:
             self.play()
         else:
@@ -321,9 +316,9 @@ class SystemScene:
         return self._make_controls(gui)
 
     def _make_controls(self, gui: Any) -> PlaybackControls:
-        controls = make_controls(gui, run=self._motion.run, speeds=self.SPEEDS, speed=self.speed,
-                                 on_play_pause=self._toggle, on_scrub=self._scrub,
-                                 on_speed=self.set_speed)
+        controls = ctl.make_controls(
+            gui, run=self._motion.run, speeds=self.SPEEDS, speed=self.speed,
+            on_play_pause=self._toggle, on_scrub=self._scrub, on_speed=self.set_speed)
         with self._lock:
             self._controls.append(controls)
         return controls
@@ -342,12 +337,12 @@ class SystemScene:
             self._seek(t, from_gui=True)
 
     def _sync_buttons(self) -> None:
-        show_playing(list(self._controls), self.playing)
+        ctl.show_playing(list(self._controls), self.playing)
 
     def _sync_slider(self, t: float) -> None:
         """Write the playhead to the time sliders (skipped by their callbacks)."""
         self._last_gui_sync = time.perf_counter()
-        show_time(list(self._controls), t)
+        ctl.show_time(list(self._controls), t)
 
     # ------------------------------------------------------------ update loop
     def _next_frame(self, dt: float, now: float) -> tuple[Frame | None, bool, bool, bool]:
