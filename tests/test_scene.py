@@ -26,6 +26,12 @@ def make_state(**kw: object) -> SceneState:
     return SceneState(**base)  # type: ignore[arg-type]
 
 
+#: An observation window (s) for checks that nothing happens: the scene has
+#: first been waited idle (``wait_idle``), so this is not a synchronisation
+#: sleep; a slow machine can only make such a check pass more easily.
+QUIET_WINDOW = 0.3
+
+
 def wait_until(cond: Callable[[], bool], timeout: float = 3.0) -> bool:
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < timeout:
@@ -239,20 +245,20 @@ def test_paused_scene_sends_no_updates(server: viser.ViserServer) -> None:
         t = np.linspace(0.0, 10.0, 1001)
         scene.load_run(t, {"delta": 0.5 + 0.4 * np.sin(2 * np.pi * t), "Pw": np.full_like(t, 1)})
         scene.play()
-        time.sleep(0.3)
+        assert wait_until(lambda: scene.frames >= 2)
         counter.reset()
         f0 = scene.frames
         pos0 = scene.nodes["flow"].batched_positions.copy()
-        time.sleep(0.4)
-        assert scene.frames - f0 >= 5  # ~12 frames at 30 fps
-        assert counter.count >= 5 * 4
+        # Each frame sends several scene messages and moves the markers.
+        assert wait_until(lambda: scene.frames - f0 >= 5 and counter.count >= 5 * 4)
         assert not np.allclose(scene.nodes["flow"].batched_positions, pos0)
+        assert not scene.wait_idle(0.1)  # playing: the thread never sleeps for good
         scene.pause()
-        time.sleep(0.15)  # the last, frozen frame
+        assert scene.wait_idle()  # the last, frozen frame is drawn
         counter.reset()
         f1 = scene.frames
         rotor_q = scene.nodes["sg_rotor"].wxyz.copy()
-        time.sleep(0.6)
+        time.sleep(2 * QUIET_WINDOW)
         assert counter.count == 0, counter.names[:10]
         assert scene.frames == f1
         assert np.allclose(scene.nodes["sg_rotor"].wxyz, rotor_q)
@@ -265,10 +271,10 @@ def test_idle_scene_sleeps_and_coalesces_bursts(server: viser.ViserServer) -> No
     scene = SystemScene(server, fps=30.0, idle_motion=False)
     try:
         scene.show_state(make_state())
-        assert wait_until(lambda: scene.frames >= 1)
-        time.sleep(0.1)
+        assert scene.wait_idle()
         f0 = scene.frames
-        time.sleep(0.4)
+        assert f0 >= 1
+        time.sleep(QUIET_WINDOW)
         assert scene.frames == f0  # nothing moves: no frames
         t0 = time.perf_counter()
         for k in range(200):  # a slider drag, much faster than fps
@@ -276,7 +282,7 @@ def test_idle_scene_sleeps_and_coalesces_bursts(server: viser.ViserServer) -> No
         call_time = time.perf_counter() - t0
         assert call_time < 0.2  # show_state returns at once
         assert wait_until(lambda: "Vm 1.099" in scene.nodes["label_pcc"].text)
-        time.sleep(0.1)
+        assert scene.wait_idle()
         assert scene.frames - f0 <= 10  # drawn at most ~fps times, latest wins
     finally:
         scene.close()
@@ -287,9 +293,9 @@ def test_idle_motion_turns_rotors_while_not_paused(scene: SystemScene) -> None:
     a0 = scene.rotor_angle
     assert wait_until(lambda: abs(scene.rotor_angle - a0) > 0.05)
     scene.pause()
-    time.sleep(0.1)
+    assert scene.wait_idle()
     a1 = scene.rotor_angle
-    time.sleep(0.3)
+    time.sleep(QUIET_WINDOW)
     assert scene.rotor_angle == a1
     scene.play()  # no run loaded: resumes the idle motion
     assert wait_until(lambda: scene.rotor_angle != a1)
@@ -326,12 +332,13 @@ def test_fault_flashes_at_the_faulted_bus(scene: SystemScene) -> None:
     sph_inf = scene.nodes["fault_infinite_bus"]
     assert wait_until(lambda: sph_pcc.visible)
     assert not sph_inf.visible
-    scales = set()
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < 0.6:
+    scales: set[float] = set()
+
+    def pulsed() -> bool:
         scales.add(round(float(np.asarray(sph_pcc.scale).ravel()[0]), 3))
-        time.sleep(0.02)
-    assert len(scales) >= 3  # it pulses
+        return len(scales) >= 3
+
+    assert wait_until(pulsed)  # it pulses
     scene.show_state(make_state(fault="infinite_bus"))
     assert wait_until(lambda: sph_inf.visible)
     scene.show_state(make_state(fault=None))
@@ -348,7 +355,7 @@ def test_close_stops_the_update_thread(server: viser.ViserServer) -> None:
     assert not scene.alive
     f = scene.frames
     scene.show_state(make_state(Vm=0.9))
-    time.sleep(0.2)
+    assert not scene.wait_idle(QUIET_WINDOW)  # no thread to draw it
     assert scene.frames == f
     scene.close()  # idempotent
 
@@ -379,8 +386,7 @@ def test_frame_cost_is_small(server: viser.ViserServer) -> None:
     try:
         t = np.linspace(0.0, 20.0, 20001)
         scene.load_run(t, {"delta": 0.5 + 0.4 * np.sin(2 * np.pi * t)}, autoplay=True)
-        time.sleep(1.0)
-        assert scene.frames >= 15
+        assert wait_until(lambda: scene.frames >= 15)
         per_frame = scene.render_seconds / scene.frames
         assert per_frame < 0.02  # measured about 1.5 ms on the 2-core machine
     finally:

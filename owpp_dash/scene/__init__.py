@@ -30,7 +30,9 @@ Modules (each importable on its own; this package re-exports the public names):
 ``controls``
     :class:`PlaybackControls`: the Play / Time / Speed GUI handles.
 ``playback``
-    :class:`SystemScene`: the public API and the update thread.
+    :class:`Playback`: the update thread (advance the motion, draw a frame).
+``system``
+    :class:`SystemScene`: the public API tying the above together.
 
 Examples
 --------
@@ -42,7 +44,7 @@ Examples
 >>> scene.play()                                                # doctest: +SKIP
 """
 
-from owpp_dash.scene import camera, controls, diagram, geometry, motion, playback, state
+from owpp_dash.scene import camera, controls, diagram, geometry, motion, playback, state, system
 from owpp_dash.scene.camera import (
     CAMERA_FOV_DEG,
     CAMERA_LOOK_AT,
@@ -62,7 +64,7 @@ from owpp_dash.scene.motion import (
     Frame,
     Motion,
 )
-from owpp_dash.scene.playback import SystemScene
+from owpp_dash.scene.playback import Playback
 from owpp_dash.scene.state import (
     COLOR_HIGH,
     COLOR_LOW,
@@ -76,6 +78,7 @@ from owpp_dash.scene.state import (
     SceneState,
     voltage_color,
 )
+from owpp_dash.scene.system import SystemScene
 
 __all__ = [
     "CAMERA_FOV_DEG",
@@ -99,6 +102,7 @@ __all__ = [
     "Diagram",
     "Frame",
     "Motion",
+    "Playback",
     "PlaybackControls",
     "Run",
     "SceneInputError",
@@ -113,5 +117,6 @@ __all__ = [
     "playback",
     "set_initial_camera",
     "state",
+    "system",
     "voltage_color",
 ]
