@@ -46,6 +46,11 @@ class Playback:
     on_playing : callable of (playing,)
         Called by the thread when playback starts or stops.
 
+    Notes
+    -----
+    The thread starts with :meth:`start`, so that the owner can finish
+    setting itself up before its callbacks run.
+
     Attributes
     ----------
     lock : threading.RLock
@@ -76,6 +81,9 @@ class Playback:
         self._dirty = True
         self._sync_pending = False
         self._thread = threading.Thread(target=self._loop, name="owpp-scene", daemon=True)
+
+    def start(self) -> None:
+        """Start the thread (once; the callbacks may be called from then on)."""
         self._thread.start()
 
     @property

@@ -87,6 +87,7 @@ class SystemScene:
                                   idle_motion=idle_motion, on_drawn=self._on_drawn,
                                   on_playing=self._on_playing)
         self._lock = self._playback.lock
+        self._playback.start()
 
     def set_initial_camera(self) -> None:
         """Point the camera at the whole diagram (see :func:`set_initial_camera`).

@@ -30,6 +30,9 @@ pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[2]
 VIEWPORT = {"width": 1280, "height": 720}
+#: Observation window (s) for "nothing changes" checks, taken only after the
+#: scene was waited idle and the page still: a slow machine cannot fail them.
+QUIET_WINDOW = 0.6
 
 
 def load_demo() -> Any:
@@ -74,6 +77,55 @@ class SceneCounter:
         server.scene._queue_scene_message = counting  # type: ignore[method-assign]
 
 
+def looks_drawn(img: np.ndarray) -> bool:
+    """Whether the band shows the diagram: sea, flow markers, dark converter stations."""
+    px = img.reshape(-1, 3).astype(int)
+    non_white = np.count_nonzero(px.min(axis=1) < 235)
+    sea = np.count_nonzero((px[:, 2] - px[:, 0] > 25) & (px[:, 2] > 200))
+    markers = np.count_nonzero((px[:, 0] > 180) & (px[:, 1] > 120) & (px[:, 2] < 110))
+    dark = np.count_nonzero(px.max(axis=1) < 90)
+    return bool(non_white > 0.15 * px.shape[0] and sea > 5000 and markers > 30 and dark > 1000)
+
+
+def wait_image(page: Any, pred: Any, timeout: float = 60.0) -> np.ndarray:
+    """Take screenshots until ``pred(image)`` holds; return that image."""
+    t0 = time.perf_counter()
+    img = screenshot(page)
+    while not pred(img):
+        assert time.perf_counter() - t0 < timeout, "the page never showed what was waited for"
+        img = screenshot(page)
+    return img
+
+
+def wait_moving(page: Any, min_pixels: int = 200, timeout: float = 30.0) -> int:
+    """Wait until the picture changes by more than ``min_pixels``; return the count."""
+    first = screenshot(page)
+    img = wait_image(page, lambda b: changed_pixels(first, b) > min_pixels, timeout)
+    return changed_pixels(first, img)
+
+
+def wait_still(page: Any, timeout: float = 30.0) -> np.ndarray:
+    """Wait until two consecutive screenshots are identical; return the second."""
+    prev = [screenshot(page)]
+
+    def same(img: np.ndarray) -> bool:
+        ok = changed_pixels(prev[0], img) == 0
+        prev[0] = img
+        return ok
+
+    return wait_image(page, same, timeout)
+
+
+def open_scene_page(browser: Any, server: viser.ViserServer) -> Any:
+    """A page on ``server``, once it is connected and has a canvas."""
+    page = browser.new_page(viewport=VIEWPORT)
+    page.goto(f"http://127.0.0.1:{server.get_port()}")
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
+                           timeout=30_000)
+    page.wait_for_selector("canvas", timeout=10_000)
+    return page
+
+
 @pytest.fixture
 def demo() -> Iterator[tuple[Any, Any, SceneCounter]]:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
@@ -88,57 +140,32 @@ def test_diagram_is_drawn_moves_when_playing_and_stops_when_paused(
     browser: Any, demo: tuple[Any, Any, SceneCounter]
 ) -> None:
     server, scene, counter = demo
-    page = browser.new_page(viewport=VIEWPORT)
+    page = open_scene_page(browser, server)
     try:
-        page.goto(f"http://127.0.0.1:{server.get_port()}")
-        page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
-                               timeout=30_000)
         assert _wait(lambda: len(server.get_clients()) == 1, timeout=30.0)
-        page.wait_for_selector("canvas", timeout=10_000)
-        time.sleep(1.5)  # first render of ~350 nodes in software WebGL
-
-        # Drawn: the band is not blank and shows the sea, the flow markers
-        # and the dark converter stations.
-        img = screenshot(page)
-        px = img.reshape(-1, 3).astype(int)
-        non_white = np.count_nonzero(px.min(axis=1) < 235)
-        sea = np.count_nonzero((px[:, 2] - px[:, 0] > 25) & (px[:, 2] > 200))
-        markers = np.count_nonzero((px[:, 0] > 180) & (px[:, 1] > 120) & (px[:, 2] < 110))
-        dark = np.count_nonzero(px.max(axis=1) < 90)
-        assert non_white > 0.15 * px.shape[0], non_white
-        assert sea > 5000 and markers > 30 and dark > 1000, (sea, markers, dark)
-        # The nodes the page was sent exist on the server under /diagram.
+        # Drawn (the first render of ~350 nodes takes a while in software WebGL).
+        wait_image(page, looks_drawn)
         names = set(server.scene._handle_from_node_name)
         assert {"/diagram/ac/sg/rotor", "/diagram/flow", "/diagram/hvdc/wind/t0/rotor"} <= names
 
-        # Play (from the page): frames differ, nodes move.
+        # Play (from the page): frames differ, nodes move. At 0.25x the 12 s
+        # run lasts 48 s, so it is still playing when Pause is clicked even on
+        # a loaded machine (a click after its end would restart it).
+        scene.set_speed(0.25)
         page.get_by_role("button", name="Play").click()
         assert _wait(lambda: scene.playing)
-        time.sleep(0.3)
         pos0 = scene.nodes["flow"].batched_positions.copy()
         rot0 = scene.nodes["sg_rotor"].wxyz.copy()
-        a = screenshot(page)
-        time.sleep(0.4)
-        b = screenshot(page)
-        moving = changed_pixels(a, b)
-        assert moving > 200, moving
-        assert not np.allclose(scene.nodes["flow"].batched_positions, pos0)
+        assert wait_moving(page) > 200
+        assert _wait(lambda: not np.allclose(scene.nodes["flow"].batched_positions, pos0))
         assert _wait(lambda: not np.allclose(scene.nodes["sg_rotor"].wxyz, rot0))
-        assert scene.time > 0.2
+        assert _wait(lambda: scene.time > 0.2)
+        assert scene.playing
 
         # Pause (from the page): the picture and the server stand still.
         page.get_by_role("button", name="Pause").click()
         assert _wait(lambda: not scene.playing)
-        time.sleep(0.6)  # the frozen frame reaches the browser
-        t_paused = scene.time
-        n0 = counter.count
-        c = screenshot(page)
-        time.sleep(0.8)
-        d = screenshot(page)
-        still = changed_pixels(c, d)
-        assert still == 0, still
-        assert counter.count == n0
-        assert scene.time == t_paused
+        _assert_stands_still(page, scene, counter)
 
         if os.environ.get("OWPP_SAVE_SCREENSHOTS"):
             _save_readme_screenshot(page, scene)
@@ -154,7 +181,19 @@ def test_diagram_is_drawn_moves_when_playing_and_stops_when_paused(
         page.close()
 
 
-def _wait(cond: Any, timeout: float = 5.0) -> bool:
+def _assert_stands_still(page: Any, scene: SystemScene, counter: SceneCounter) -> None:
+    """The paused scene sends nothing and the page's picture does not change."""
+    assert scene.wait_idle()  # the frozen frame is sent and the update thread sleeps
+    c = wait_still(page)  # ... and the browser has drawn it
+    t_paused = scene.time
+    n0 = counter.count
+    time.sleep(QUIET_WINDOW)
+    assert changed_pixels(c, screenshot(page)) == 0
+    assert counter.count == n0
+    assert scene.time == t_paused
+
+
+def _wait(cond: Any, timeout: float = 20.0) -> bool:
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < timeout:
         if cond():
@@ -169,7 +208,8 @@ def _save_readme_screenshot(page: Any, scene: Any) -> None:
     if close.count():
         close.first.click()
     scene.seek(1.05)  # inside the 7-cycle fault of the demo run
-    time.sleep(1.5)
+    assert scene.wait_idle()
+    wait_still(page)
     (ROOT / "assets").mkdir(exist_ok=True)
     page.screenshot(path=str(ROOT / "assets" / "scene.png"),
                     clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 530})
@@ -190,33 +230,21 @@ def test_per_client_scene_moves_and_pauses(browser: Any) -> None:
         made["client"] = client
 
     server.on_client_connect(on_connect)
-    page = browser.new_page(viewport=VIEWPORT)
+    page = open_scene_page(browser, server)
     try:
-        page.goto(f"http://127.0.0.1:{server.get_port()}")
-        page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
-                               timeout=30_000)
-        page.wait_for_selector("canvas", timeout=10_000)
         assert _wait(lambda: "scene" in made, timeout=30.0)
         scene, client, counter = made["scene"], made["client"], made["counter"]
         assert "/diagram/ac/sg/rotor" in client.scene._handle_from_node_name
         assert "/diagram/ac/sg/rotor" not in server.scene._handle_from_node_name
-        time.sleep(1.5)
-        made["scene"].play()
         # The client's camera was aimed at the diagram once it reported itself.
-        assert _wait(lambda: np.allclose(client.camera.look_at, CAMERA_LOOK_AT, atol=1e-3))
-        a = screenshot(page)
-        time.sleep(0.4)
-        b = screenshot(page)
-        assert changed_pixels(a, b) > 200
+        assert _wait(lambda: np.allclose(client.camera.look_at, CAMERA_LOOK_AT, atol=1e-3),
+                     timeout=30.0)
+        wait_image(page, looks_drawn)
+        scene.play()
+        assert wait_moving(page) > 200
         assert scene.playing and counter.count > 0
         scene.pause()
-        time.sleep(0.6)
-        n0 = counter.count
-        c = screenshot(page)
-        time.sleep(0.6)
-        d = screenshot(page)
-        assert changed_pixels(c, d) == 0
-        assert counter.count == n0
+        _assert_stands_still(page, scene, counter)
     finally:
         page.close()
         if "scene" in made:
