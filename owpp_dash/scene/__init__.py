@@ -34,6 +34,9 @@ Modules (each importable on its own; this package re-exports the public names):
 ``system``
     :class:`SystemScene`: the public API tying the above together.
 
+Each module imports only modules listed above it (no cycles); only
+``diagram`` writes to viser scene nodes, only ``playback`` owns a thread.
+
 Examples
 --------
 >>> server = viser.ViserServer(host="127.0.0.1", port=8080)   # doctest: +SKIP
