@@ -16,7 +16,7 @@ import pytest
 import viser
 
 from owpp_dash import scene as sc
-from owpp_dash.scene import Run, SceneState, SystemScene, voltage_color
+from owpp_dash.scene import Run, SceneState, SystemScene, geometry, voltage_color
 
 
 def make_state(**kw: object) -> SceneState:
@@ -24,6 +24,12 @@ def make_state(**kw: object) -> SceneState:
                 Vdc=2.0, Phvdc=0.9, Qhvdc=0.05, Pline=1.4)
     base.update(kw)
     return SceneState(**base)  # type: ignore[arg-type]
+
+
+#: An observation window (s) for checks that nothing happens: the scene has
+#: first been waited idle (``wait_idle``), so this is not a synchronisation
+#: sleep; a slow machine can only make such a check pass more easily.
+QUIET_WINDOW = 0.3
 
 
 def wait_until(cond: Callable[[], bool], timeout: float = 3.0) -> bool:
@@ -239,20 +245,20 @@ def test_paused_scene_sends_no_updates(server: viser.ViserServer) -> None:
         t = np.linspace(0.0, 10.0, 1001)
         scene.load_run(t, {"delta": 0.5 + 0.4 * np.sin(2 * np.pi * t), "Pw": np.full_like(t, 1)})
         scene.play()
-        time.sleep(0.3)
+        assert wait_until(lambda: scene.frames >= 2)
         counter.reset()
         f0 = scene.frames
         pos0 = scene.nodes["flow"].batched_positions.copy()
-        time.sleep(0.4)
-        assert scene.frames - f0 >= 5  # ~12 frames at 30 fps
-        assert counter.count >= 5 * 4
+        # Each frame sends several scene messages and moves the markers.
+        assert wait_until(lambda: scene.frames - f0 >= 5 and counter.count >= 5 * 4)
         assert not np.allclose(scene.nodes["flow"].batched_positions, pos0)
+        assert not scene.wait_idle(0.1)  # playing: the thread never sleeps for good
         scene.pause()
-        time.sleep(0.15)  # the last, frozen frame
+        assert scene.wait_idle()  # the last, frozen frame is drawn
         counter.reset()
         f1 = scene.frames
         rotor_q = scene.nodes["sg_rotor"].wxyz.copy()
-        time.sleep(0.6)
+        time.sleep(2 * QUIET_WINDOW)
         assert counter.count == 0, counter.names[:10]
         assert scene.frames == f1
         assert np.allclose(scene.nodes["sg_rotor"].wxyz, rotor_q)
@@ -265,10 +271,10 @@ def test_idle_scene_sleeps_and_coalesces_bursts(server: viser.ViserServer) -> No
     scene = SystemScene(server, fps=30.0, idle_motion=False)
     try:
         scene.show_state(make_state())
-        assert wait_until(lambda: scene.frames >= 1)
-        time.sleep(0.1)
+        assert scene.wait_idle()
         f0 = scene.frames
-        time.sleep(0.4)
+        assert f0 >= 1
+        time.sleep(QUIET_WINDOW)
         assert scene.frames == f0  # nothing moves: no frames
         t0 = time.perf_counter()
         for k in range(200):  # a slider drag, much faster than fps
@@ -276,7 +282,7 @@ def test_idle_scene_sleeps_and_coalesces_bursts(server: viser.ViserServer) -> No
         call_time = time.perf_counter() - t0
         assert call_time < 0.2  # show_state returns at once
         assert wait_until(lambda: "Vm 1.099" in scene.nodes["label_pcc"].text)
-        time.sleep(0.1)
+        assert scene.wait_idle()
         assert scene.frames - f0 <= 10  # drawn at most ~fps times, latest wins
     finally:
         scene.close()
@@ -287,36 +293,37 @@ def test_idle_motion_turns_rotors_while_not_paused(scene: SystemScene) -> None:
     a0 = scene.rotor_angle
     assert wait_until(lambda: abs(scene.rotor_angle - a0) > 0.05)
     scene.pause()
-    time.sleep(0.1)
+    assert scene.wait_idle()
     a1 = scene.rotor_angle
-    time.sleep(0.3)
+    time.sleep(QUIET_WINDOW)
     assert scene.rotor_angle == a1
     scene.play()  # no run loaded: resumes the idle motion
     assert wait_until(lambda: scene.rotor_angle != a1)
 
 
-def test_motion_law_speed_proportional_to_power(server: viser.ViserServer) -> None:
-    scene = SystemScene(server, idle_motion=False)
-    try:
-        s = make_state(Pw=0.8, Phvdc=0.8, Pe=0.5, Pline=-0.6)
-        scene.show_state(s)
-        assert wait_until(lambda: scene.frames >= 1)
-        time.sleep(0.1)  # the loop sleeps now: nothing moves by itself
-        names = scene.path_names
-        lengths = np.array([p.length for p in scene._paths])
-        ph0 = scene.flow_phases
-        with scene._lock:
-            scene._advance_locked(0.1, time.perf_counter(), True)
-        ph1 = scene.flow_phases
-        step = np.mod(ph1 - ph0 + lengths / 2, lengths) - lengths / 2  # signed, unwrapped
-        k = sc.FLOW_UNITS_PER_S_PER_PU * 0.1
-        assert step[names.index("dc")] == pytest.approx(k * 0.8)
-        assert step[names.index("xt")] == pytest.approx(k * 0.5)
-        assert step[names.index("x3")] == pytest.approx(-k * 0.6)  # reversed flow
-        assert step[names.index("collector0")] == pytest.approx(k * 0.8 / 4)
-        assert scene.rotor_angle == pytest.approx(sc.ROTOR_RAD_PER_S_PER_PU * 0.8 * 0.1)
-    finally:
-        scene.close()
+def make_motion() -> sc.Motion:
+    paths = geometry.flow_path_points()
+    lengths = [geometry.FlowPath(pts, geometry.FLOW_SPACING).length for _, pts in paths]
+    return sc.Motion([name for name, _ in paths], lengths)
+
+
+def test_motion_law_speed_proportional_to_power() -> None:
+    motion = make_motion()
+    motion.show(make_state(Pw=0.8, Phvdc=0.8, Pe=0.5, Pline=-0.6))
+    names = motion.path_names
+    ph0 = motion.phases.copy()
+    motion.advance(0.1, time.perf_counter(), True)
+    step = np.mod(motion.phases - ph0 + motion.lengths / 2, motion.lengths) - motion.lengths / 2
+    k = sc.FLOW_UNITS_PER_S_PER_PU * 0.1
+    assert step[names.index("dc")] == pytest.approx(k * 0.8)
+    assert step[names.index("xt")] == pytest.approx(k * 0.5)
+    assert step[names.index("x3")] == pytest.approx(-k * 0.6)  # reversed flow
+    assert step[names.index("collector0")] == pytest.approx(k * 0.8 / 4)
+    assert motion.rotor_angle == pytest.approx(sc.ROTOR_RAD_PER_S_PER_PU * 0.8 * 0.1)
+    # Not moving: the step changes nothing.
+    ph1, a1 = motion.phases.copy(), motion.rotor_angle
+    motion.advance(0.1, time.perf_counter(), False)
+    assert np.array_equal(motion.phases, ph1) and motion.rotor_angle == a1
 
 
 def test_fault_flashes_at_the_faulted_bus(scene: SystemScene) -> None:
@@ -325,12 +332,13 @@ def test_fault_flashes_at_the_faulted_bus(scene: SystemScene) -> None:
     sph_inf = scene.nodes["fault_infinite_bus"]
     assert wait_until(lambda: sph_pcc.visible)
     assert not sph_inf.visible
-    scales = set()
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < 0.6:
+    scales: set[float] = set()
+
+    def pulsed() -> bool:
         scales.add(round(float(np.asarray(sph_pcc.scale).ravel()[0]), 3))
-        time.sleep(0.02)
-    assert len(scales) >= 3  # it pulses
+        return len(scales) >= 3
+
+    assert wait_until(pulsed)  # it pulses
     scene.show_state(make_state(fault="infinite_bus"))
     assert wait_until(lambda: sph_inf.visible)
     scene.show_state(make_state(fault=None))
@@ -347,7 +355,7 @@ def test_close_stops_the_update_thread(server: viser.ViserServer) -> None:
     assert not scene.alive
     f = scene.frames
     scene.show_state(make_state(Vm=0.9))
-    time.sleep(0.2)
+    assert not scene.wait_idle(QUIET_WINDOW)  # no thread to draw it
     assert scene.frames == f
     scene.close()  # idempotent
 
@@ -378,8 +386,7 @@ def test_frame_cost_is_small(server: viser.ViserServer) -> None:
     try:
         t = np.linspace(0.0, 20.0, 20001)
         scene.load_run(t, {"delta": 0.5 + 0.4 * np.sin(2 * np.pi * t)}, autoplay=True)
-        time.sleep(1.0)
-        assert scene.frames >= 15
+        assert wait_until(lambda: scene.frames >= 15)
         per_frame = scene.render_seconds / scene.frames
         assert per_frame < 0.02  # measured about 1.5 ms on the 2-core machine
     finally:
@@ -398,8 +405,8 @@ def test_initial_camera_points_at_the_diagram(server: viser.ViserServer) -> None
         axis = (look - pos) / np.linalg.norm(look - pos)
         assert axis[1] > 0 and axis[2] < 0
         half = 0.5 * cam.fov * 16 / 9  # generous horizontal half-angle at 16:9
-        for corner in ((sc._X_MIN, sc._Y_MIN, 0), (sc._X_MAX, sc._Y_MAX, 0),
-                       (sc._X_MIN, sc._Y_MAX, 0), (sc._X_MAX, sc._Y_MIN, 0)):
+        for corner in ((geometry.X_MIN, geometry.Y_MIN, 0), (geometry.X_MAX, geometry.Y_MAX, 0),
+                       (geometry.X_MIN, geometry.Y_MAX, 0), (geometry.X_MAX, geometry.Y_MIN, 0)):
             d = np.asarray(corner, dtype=float) - pos
             angle = math.acos(float(np.dot(d, axis)) / np.linalg.norm(d))
             assert angle < half
@@ -432,9 +439,160 @@ def test_camera_backs_away_for_narrow_viewports() -> None:
     fov = math.radians(sc.CAMERA_FOV_DEG)
     half_h = math.atan(math.tan(fov / 2) * 0.5)
     axis = (look - narrow_pos) / d_narrow
-    for x in (sc._X_MIN, sc._X_MAX):
-        d = np.array([x, sc._Y_MIN, 0.0]) - narrow_pos
+    for x in (geometry.X_MIN, geometry.X_MAX):
+        d = np.array([x, geometry.Y_MIN, 0.0]) - narrow_pos
         horiz = abs(float(d[0]))
         depth = float(np.dot(d, axis))
         assert math.atan(horiz / depth) < half_h
     assert np.allclose(sc.camera_pose(float("nan"))[0], sc.CAMERA_POSITION)
+
+
+# ---------------------------------------------------------------- pure parts
+def rotate(wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate a vector by a unit quaternion (w, x, y, z)."""
+    w, u = float(wxyz[0]), np.asarray(wxyz[1:], dtype=float)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def test_quaternions_rotate_as_documented() -> None:
+    q = geometry.quat_axis_angle((0.0, 0.0, 2.0), math.pi / 2)  # axis need not be unit
+    assert np.linalg.norm(q) == pytest.approx(1.0)
+    assert np.allclose(rotate(q, np.array([1.0, 0.0, 0.0])), [0.0, 1.0, 0.0])
+    rng = np.random.default_rng(3)
+    dirs = [*rng.normal(size=(20, 3)), np.array([0.0, 0.0, 5.0]), np.array([0.0, 0.0, -1.0])]
+    for d in dirs:
+        q = geometry.quat_z_to(d)
+        assert np.linalg.norm(q) == pytest.approx(1.0)
+        assert np.allclose(rotate(q, np.array([0.0, 0.0, 1.0])), d / np.linalg.norm(d))
+
+
+def test_torus_and_icosphere_meshes() -> None:
+    v, f = geometry.torus_mesh(0.7, 0.08, 48, 12)
+    assert v.shape == (48 * 12, 3) and f.shape == (4 * 48 * 12, 3)
+    assert f.min() == 0 and f.max() == len(v) - 1
+    ring = np.hypot(v[:, 0], v[:, 2])  # around the y axis
+    assert np.allclose((ring - 0.7) ** 2 + v[:, 1] ** 2, 0.08**2, atol=1e-6)
+    half = len(f) // 2
+    assert np.array_equal(f[half:], f[:half, ::-1])  # both windings
+    v, f = geometry.icosphere_mesh()
+    assert v.shape == (42, 3) and f.shape == (80, 3)
+    assert np.allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-6)
+    edges = {tuple(sorted((int(a), int(b)))) for tri in f for a, b in ((tri[0], tri[1]),
+                                                                      (tri[1], tri[2]),
+                                                                      (tri[2], tri[0]))}
+    assert len(v) - len(edges) + len(f) == 2  # a closed surface of genus 0
+
+
+def test_flow_path_spaces_markers_evenly_on_the_polyline() -> None:
+    p = geometry.FlowPath([(0.0, 0.0, 0.0), (3.0, 0.0, 0.0), (3.0, 2.0, 0.0)], spacing=0.55)
+    assert p.length == pytest.approx(5.0)
+    assert p.n == round(5.0 / 0.55) and p.spacing * p.n == pytest.approx(5.0)
+    pos = p.positions(0.0)
+    assert pos.shape == (p.n, 3) and np.allclose(pos[0], 0.0)
+    on_line = (np.isclose(pos[:, 1], 0.0) & (pos[:, 0] <= 3.0)) | np.isclose(pos[:, 0], 3.0)
+    assert on_line.all()
+    assert np.allclose(p.positions(0.3 + p.length), p.positions(0.3))  # phase wraps
+    assert geometry.FlowPath([(0, 0, 0), (0.1, 0, 0)], spacing=0.55).n == 2
+
+
+def test_flow_paths_and_their_powers() -> None:
+    paths = dict(geometry.flow_path_points())
+    names = list(paths)
+    assert names == ["collector0", "collector1", "collector2", "collector3",
+                     "x1", "dc", "x2", "xt", "x3"]
+    assert paths["x3"][0][0] == geometry.X_PCC and paths["x3"][-1][0] == geometry.X_INF
+    assert paths["xt"][-1][0] == geometry.X_PCC  # the SG's power flows into the PCC
+    s = make_state(Pw=0.8, Phvdc=0.7, Pe=0.5, Pline=-0.6)
+    p = dict(zip(names, geometry.path_powers(s, names), strict=True))
+    assert p["collector2"] == pytest.approx(0.2) and p["x1"] == pytest.approx(0.8)
+    assert p["dc"] == p["x2"] == pytest.approx(0.7)
+    assert p["xt"] == pytest.approx(0.5) and p["x3"] == pytest.approx(-0.6)
+    sg_only = geometry.path_powers(make_state(hvdc=False), names)
+    assert np.all(sg_only[:7] == 0.0) and sg_only[7] == pytest.approx(0.5)
+    assert geometry.marker_size(0.01) == 0.0 == geometry.marker_size(-0.019)
+    assert 0.06 < geometry.marker_size(0.5) < geometry.marker_size(-1.0) < geometry.marker_size(1.5)
+    assert geometry.marker_size(1.5) == geometry.marker_size(9.0)
+    assert geometry.grid_symbol_segments().shape == (15, 2, 3)
+
+
+def test_label_texts_and_colours_name_existing_nodes(scene: SystemScene) -> None:
+    s = make_state(delta=0.7, Vm=0.95, Vt=1.04, Vdc=2.1, V1=1.02, VB=0.0)
+    texts, colors = sc.diagram.label_texts(s), sc.diagram.node_colors(s)
+    assert set(texts) | set(colors) <= set(scene.nodes)
+    assert texts["label_pcc"] == "PCC  Vm 0.950"
+    assert "\u03b4 40.1\u00b0" in texts["label_sg"] and "VB 0.000" in texts["label_inf"]
+    assert colors["bus_inf"] == sc.COLOR_LOW and colors["bus_v1"] == voltage_color(1.02)
+    assert colors["dc_cable"] == voltage_color(1.05) and colors["sg_stator"] == colors["bus_sg"]
+
+
+def test_motion_commands() -> None:
+    m = make_motion()
+    with pytest.raises(RuntimeError):
+        m.seek(1.0)
+    with pytest.raises(sc.SceneInputError):
+        m.set_speed(0.1)
+    m.load(Run([0.0, 1.0, 2.0], {"delta": [0.0, 1.0, 2.0]}))
+    assert m.playhead == 0.0 and not m.playing
+    m.play()
+    m.advance(0.5, 0.0, True)
+    assert m.playhead == pytest.approx(0.5) and m.state.delta == pytest.approx(0.5)
+    m.set_speed(4.0)
+    m.advance(1.0, 1.0, True)  # 4 s of run: stops at its end
+    assert m.playhead == 2.0 and not m.playing
+    m.play()  # at the end: from the start
+    assert m.playing and m.playhead == 0.0
+    m.pause()
+    assert m.paused and not m.playing and not m.moving(0.0, idle_motion=True)
+    m.seek(9.0)
+    assert m.playhead == 2.0 and m.state.delta == 2.0
+    m.show(make_state(delta=0.3))
+    assert m.state.delta == 0.3 and m.run is not None  # the run stays loaded
+
+
+def test_motion_holds_a_skipped_fault_and_pulses_only_when_moving() -> None:
+    m = make_motion()
+    t = np.linspace(0.0, 1.0, 101)
+    fault = np.where((t > 0.5) & (t < 0.52), "pcc", None)  # shorter than one frame step
+    m.load(Run(t, {"fault": fault}, base=make_state(Pw=0.0, Phvdc=0.0, Pe=0.0, Pline=0.0)))
+    m.play()
+    m.advance(0.45, 10.0, True)
+    m.advance(0.1, 10.1, True)  # steps over the fault
+    assert m.state.fault is None and m.frame(10.1, True).fault == "pcc"
+    assert m.frame(10.1 + sc.FAULT_HOLD_S + 1e-3, True).fault is None
+    m.pause()
+    assert m.moving(10.2, idle_motion=True) is False
+    m.paused = False
+    assert m.moving(10.2, idle_motion=True)  # the held flash animates
+    assert not m.moving(10.2, idle_motion=False)
+    scales = set()
+    for _ in range(10):
+        m.advance(0.03, 10.2, True)
+        scales.add(round(m.frame(10.2, True).flash_scale, 3))
+    assert len(scales) >= 3 and all(0.55 <= x <= 1.0 for x in scales)
+    assert m.frame(10.2, False).flash_scale == 1.0
+    assert not sc.motion.is_moving(make_state(Pw=0.0, Phvdc=0.0, Pe=0.0, Pline=0.01))
+    assert sc.motion.is_moving(make_state(Pw=0.0, Phvdc=0.0, Pe=0.0, Pline=0.0, fault="pcc"))
+    assert not sc.motion.is_moving(make_state(Pw=1.0, Phvdc=1.0, Pe=0.0, Pline=0.0, hvdc=False))
+
+
+def test_configure_slider_fits_the_run() -> None:
+    class Slider:
+        min = max = step = value = 0.0
+        disabled = True
+
+    c = sc.PlaybackControls(None, Slider(), None)
+    sc.controls.configure_slider(c, Run([0.2, 0.4], {}))
+    s = c.time_slider
+    assert (s.min, s.max, s.step, s.value, s.disabled) == (0.2, 0.4, 0.001, 0.2, False)
+    sc.controls.configure_slider(c, Run([1.0], {}))  # one sample: a non-empty range
+    assert s.max == pytest.approx(1.001) and s.min == 1.0
+
+
+def test_remove_takes_the_diagram_out_of_the_scene(server: viser.ViserServer) -> None:
+    scene = SystemScene(server, root="/other/")
+    assert scene.root == "/other" and "/other/flow" in server.scene._handle_from_node_name
+    scene.remove()
+    assert not scene.alive
+    assert not any(n.startswith("/other") for n in server.scene._handle_from_node_name)
+    with pytest.raises(ValueError):
+        SystemScene(server, fps=0.0)
