@@ -32,7 +32,8 @@ def test_small_disturbances_nonlinear_and_linear_agree(light):
     sc = S.Scenario((om.Step(0.0, "M2", 1e-4), om.Step(5.0, "Pw", 1e-3)), t_end=10.0)
     nl = om.simulate(P0, op, sc)
     li = om.simulate_linear(lin, sc)
-    assert nl.status == li.status == "ok"
+    # the open-loop EM mode is unstable at the light point (Re = +0.28 1/s): the linear run says so
+    assert nl.status == "ok" and li.status == "unstable"
     np.testing.assert_allclose(nl.t, li.t)
     for name in ("delta", "omega", "Pe", "Vt", "Vdc"):
         dn, dl = nl.y[name] - op.y[name], li.y[name] - op.y[name]
@@ -208,6 +209,8 @@ def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
     else:
         op, lin = heavy
         sc, ctrl = S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta")
+        # the reference integrator knows protocol v1 only (no applied()): compare a naive clip
+        ctrl = dataclasses.replace(ctrl, anti_windup=False)
     err_d, err_w, status = compare(P0, op, sc, ctrl)
     assert status == "ok"
     assert err_d <= 1e-4 and err_w <= 1e-4

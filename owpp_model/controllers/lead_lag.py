@@ -1,15 +1,27 @@
-"""Lead-lag damping controller designed by residue phase compensation.
+"""Lead-lag damping controller: structure, discrete implementation with anti-windup, residue design.
 
 Structure (continuous, input units per output unit)::
 
-    H(s) = K * sTw / (1 + sTw) * [(1 + sT1) / (1 + sT2)]^2,   |u| <= u_max
+    H(s) = K * sTw / (1 + sTw) * prod_i (1 + sT1_i) / (1 + sT2_i),   u_min <= u <= u_max
 
-For the feedback ``u = H(s) y`` the EM eigenvalue moves, to first order, by
-``Δλ = R H(λ)`` with the residue ``R = (c v)(w b)``. The two stages give H the
-phase that points ``R H(λ)`` straight to the left (180°), flipping the sign of
-K when that needs less than ±90° of compensation; then K is chosen by a search
-on the closed-loop eigenvalues of the linear model so that the EM mode reaches
-the target damping ratio. The controller runs in discrete time (Tustin) at Ts.
+with one to three stages (``stages``; the default is two identical stages
+T1/T2). For the feedback ``u = H(s) y`` the EM eigenvalue moves, to first
+order, by ``Δλ = R H(λ)`` with the residue ``R = (c v)(w b)``.
+:func:`design_lead_lag` gives H the phase that points ``R H(λ)`` straight to the
+left (180°), flipping the sign of K when that needs less than ±90° of
+compensation, then searches K on the closed-loop eigenvalues of the linear
+model so that the EM mode reaches the target damping ratio. When that misses
+the target it hands over to the optimiser
+(:func:`owpp_model.controllers.tuning.tune_lead_lag`), which may use lag
+stages, another number of stages and another gain.
+
+The controller runs in discrete time (Tustin) at Ts. Anti-windup
+(back-calculation on the washout state, docs/control.md): after each sample
+the simulator reports the increment that actually reached the actuator
+(:meth:`LeadLagController.applied`); the part of the command that was not
+delivered, ``e = u_cmd - u``, moves the washout state by ``(Ts/Tt) e / K``, so
+the filter's slow memory follows what the actuator can do with time constant
+``Tt`` instead of holding the command beyond the limit for ~Tw seconds.
 """
 
 from __future__ import annotations
@@ -24,9 +36,36 @@ from ..linear import LinearModel
 from ..modal import ModalAnalysis, modal_analysis
 
 
+class ControllerParameterError(ValueError):
+    """A controller parameter outside its valid range."""
+
+
+def series_ss(stages: tuple[tuple[float, float], ...], Tw: float, K: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """State space of ``K sTw/(1+sTw) prod (1+sT1)/(1+sT2)``: washout state first, then the stages.
+
+    Returns
+    -------
+    Ac (n, n), Bc (n, 1), Cc (1, n), Dc (1, 1) ndarrays, n = 1 + len(stages)
+    """
+    # washout: z' = (y - z)/Tw, w = y - z; stage: z' = (in - z)/T2, out = r in + (1 - r) z
+    A = np.array([[-1.0 / Tw]])
+    B = np.array([[1.0 / Tw]])
+    C = np.array([[-1.0]])
+    D = np.array([[1.0]])
+    for T1, T2 in stages:
+        r = T1 / T2
+        n = A.shape[0]
+        A = np.block([[A, np.zeros((n, 1))], [C / T2, np.array([[-1.0 / T2]])]])
+        B = np.vstack([B, D / T2])
+        C = np.hstack([r * C, np.array([[1.0 - r]])])
+        D = r * D
+    return A, B, K * C, K * D
+
+
 @dataclass
 class LeadLagController:
-    """A designed lead-lag controller implementing the DampingController protocol.
+    """A lead-lag controller implementing the DampingController protocol (v2).
 
     Attributes
     ----------
@@ -35,14 +74,24 @@ class LeadLagController:
     K : float
         Gain, input unit per output unit (sign included).
     Tw, T1, T2 : float
-        Washout and stage time constants, s (two identical stages T1/T2).
+        Washout and stage time constants, s (two identical stages T1/T2 unless
+        ``stages`` is given).
     u_max : float
-        Output limit, input units.
+        Upper output limit (> 0), input units.
     Ts : float
         Sample period, s.
     design : dict
-        How it was designed: mode, residue, compensated phase, target and
-        achieved EM damping, closed-loop eigenvalues of the linear model.
+        How it was designed (mode, residue, target and achieved damping,
+        closed-loop eigenvalues of the linear model, method).
+    u_min : float, optional
+        Lower output limit (< 0), input units; default ``-u_max``.
+    stages : tuple of (T1, T2), optional
+        One to three stages, s; overrides ``T1``/``T2`` when given.
+    anti_windup : bool
+        Back-calculation on the washout state (module docstring); False gives
+        a naive clip.
+    Tt : float
+        Tracking time constant of the anti-windup, s.
     """
 
     input: str
@@ -54,78 +103,102 @@ class LeadLagController:
     u_max: float = 0.1
     Ts: float = 0.01
     design: dict = field(default_factory=dict)
+    u_min: float | None = None
+    stages: tuple = ()
+    anti_windup: bool = True
+    Tt: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("Tw", "T1", "T2", "u_max", "Ts"):
+        self.stages = tuple((float(a), float(b)) for a, b in self.stages)
+        if self.u_min is None:
+            self.u_min = -self.u_max
+        self._check()
+        Ac, Bc, Cc, Dc = self.continuous_ss()
+        n = Ac.shape[0]
+        a = 0.5 * self.Ts
+        inv = np.linalg.inv(np.eye(n) - a * Ac)       # Tustin, done once
+        self._Ad_l = (inv @ (np.eye(n) + a * Ac)).tolist()
+        self._Bd_l = (inv @ Bc * self.Ts)[:, 0].tolist()
+        self._Cd_l = (Cc @ inv)[0].tolist()
+        self._Dd = float(Dc[0, 0] + (Cc @ inv @ Bc)[0, 0] * a)
+        self.reset()
+
+    def _check(self) -> None:
+        for name in ("Tw", "T1", "T2", "u_max", "Ts", "Tt"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"LeadLagController.{name} must be a finite number > 0, got {v}")
+                raise ControllerParameterError(
+                    f"{type(self).__name__}.{name} must be a finite number > 0, got {v}")
+        if not (math.isfinite(self.u_min) and self.u_min < 0):
+            raise ControllerParameterError(
+                f"{type(self).__name__}.u_min must be a finite number < 0, got {self.u_min}")
         if not math.isfinite(self.K):
-            raise ValueError(f"LeadLagController.K must be finite, got {self.K}")
-        Ac, Bc, Cc, Dc = self.continuous_ss()
-        # Tustin discretisation: exact for the bilinear map, done once.
-        n = Ac.shape[0]
-        I = np.eye(n)
-        a = 0.5 * self.Ts
-        inv = np.linalg.inv(I - a * Ac)
-        self._Ad = inv @ (I + a * Ac)
-        self._Bd = inv @ Bc * self.Ts
-        self._Cd = Cc @ inv
-        self._Dd = float(Dc[0, 0] + (Cc @ inv @ Bc)[0, 0] * a)
-        self._Ad_l = self._Ad.tolist()
-        self._Bd_l = self._Bd[:, 0].tolist()
-        self._Cd_l = self._Cd[0].tolist()
-        self.reset()
+            raise ControllerParameterError(f"{type(self).__name__}.K must be finite, got {self.K}")
+        if not 1 <= len(self.stage_list) <= 3:
+            raise ControllerParameterError(f"a lead-lag has 1 to 3 stages, got {len(self.stage_list)}")
+        if any(not (math.isfinite(t) and t > 0) for st in self.stage_list for t in st):
+            raise ControllerParameterError(f"stage time constants must be > 0 s, got {self.stage_list}")
+
+    @property
+    def stage_list(self) -> tuple[tuple[float, float], ...]:
+        """The stages (T1, T2) in use, s."""
+        return self.stages if self.stages else ((self.T1, self.T2), (self.T1, self.T2))
 
     def transfer(self, s: complex) -> complex:
         """H(s) without limits."""
-        w = s * self.Tw / (1 + s * self.Tw)
-        stage = (1 + s * self.T1) / (1 + s * self.T2)
-        return self.K * w * stage * stage
+        h = self.K * s * self.Tw / (1 + s * self.Tw)
+        for T1, T2 in self.stage_list:
+            h *= (1 + s * T1) / (1 + s * T2)
+        return h
 
     def continuous_ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """State-space (Ac, Bc, Cc, Dc) of H(s), three states (washout, two stages)."""
-        # washout: z1' = (y - z1)/Tw, w = y - z1
-        # stage:  z' = (in - z)/T2, out = (T1/T2) in + (1 - T1/T2) z
-        r = self.T1 / self.T2
-        Tw, T2 = self.Tw, self.T2
-        # w = y - z1
-        # s1_in = w, s1_out = r w + (1-r) z2
-        # s2_in = s1_out, u = K (r s1_out + (1-r) z3)
-        Ac = np.array([
-            [-1 / Tw, 0.0, 0.0],
-            [-1 / T2, -1 / T2, 0.0],
-            [-r / T2, (1 - r) / T2, -1 / T2],
-        ])
-        Bc = np.array([[1 / Tw], [1 / T2], [r / T2]])
-        Cc = self.K * np.array([[-r * r, r * (1 - r), 1 - r]])
-        Dc = np.array([[self.K * r * r]])
-        return Ac, Bc, Cc, Dc
+        """State space (Ac, Bc, Cc, Dc) of H(s): washout state, then one per stage."""
+        return series_ss(self.stage_list, self.Tw, self.K)
 
     def reset(self) -> None:
         """Zero the controller's states."""
-        self._z = (0.0, 0.0, 0.0)
+        self._z = [0.0] * len(self._Bd_l)
+        self._raw = 0.0
 
     def step(self, y: float, omega: float = 0.0) -> float:
-        """One sample: output deviation ``y`` in, limited control increment out."""
-        z1, z2, z3 = self._z
-        (a11, a12, a13), (a21, a22, a23), (a31, a32, a33) = self._Ad_l
-        b1, b2, b3 = self._Bd_l
-        c1, c2, c3 = self._Cd_l
-        u = self._Dd * y + c1 * z1 + c2 * z2 + c3 * z3
-        self._z = (a11 * z1 + a12 * z2 + a13 * z3 + b1 * y,
-                   a21 * z1 + a22 * z2 + a23 * z3 + b2 * y,
-                   a31 * z1 + a32 * z2 + a33 * z3 + b3 * y)
-        return min(max(u, -self.u_max), self.u_max)
+        """One sample: output deviation ``y`` in, commanded increment (within own limits) out."""
+        z = self._z
+        if len(z) == 3:   # the default structure, unrolled (the simulator's inner loop)
+            z1, z2, z3 = z
+            (a11, a12, a13), (a21, a22, a23), (a31, a32, a33) = self._Ad_l
+            b1, b2, b3 = self._Bd_l
+            c1, c2, c3 = self._Cd_l
+            raw = self._Dd * y + c1 * z1 + c2 * z2 + c3 * z3
+            self._z = [a11 * z1 + a12 * z2 + a13 * z3 + b1 * y,
+                       a21 * z1 + a22 * z2 + a23 * z3 + b2 * y,
+                       a31 * z1 + a32 * z2 + a33 * z3 + b3 * y]
+        else:
+            raw = self._Dd * y + sum(c * zi for c, zi in zip(self._Cd_l, z, strict=True))
+            self._z = [sum(a * zi for a, zi in zip(row, z, strict=True)) + b * y
+                       for row, b in zip(self._Ad_l, self._Bd_l, strict=True)]
+        self._raw = raw
+        return min(max(raw, self.u_min), self.u_max)
+
+    def applied(self, u: float) -> None:
+        """The increment that reached the actuator: back-calculation on the washout state."""
+        e = self._raw - u
+        if self.anti_windup and e != 0.0 and self.K != 0.0:
+            self._z[0] += min(self.Ts / self.Tt, 1.0) * e / self.K
 
 
 def closed_loop_A(lin: LinearModel, ctrl: LeadLagController) -> np.ndarray:
     """State matrix of the plant with the (continuous, unlimited) controller in the loop.
 
+    Parameters
+    ----------
+    lin : LinearModel
+    ctrl : object with ``input``, ``output`` and ``continuous_ss()``
+        A lead-lag or a PSS.
+
     Returns
     -------
-    ndarray, shape (n + 3, n + 3)
-        Plant states first, then the controller's three states.
+    ndarray, shape (n + n_c, n + n_c)
+        Plant states first, then the controller's n_c states.
     """
     i, j = lin.input_index(ctrl.input), lin.output_index(ctrl.output)
     A, b, c, d = lin.A, lin.B[:, [i]], lin.C[[j], :], lin.D[j, i]

@@ -1,0 +1,12 @@
+"""Time-domain simulation: nonlinear (RK4) and linear (exact ZOH), one result shape.
+
+``result`` holds the controller protocol, the result object and the actuation
+step shared by ``nonlinear`` and ``linear``.
+"""
+
+from .linear import simulate_linear
+from .nonlinear import OperatingPointMismatchError, simulate
+from .result import Cancelled, DampingController, SimResult
+
+__all__ = ["Cancelled", "DampingController", "OperatingPointMismatchError", "SimResult",
+           "simulate", "simulate_linear"]

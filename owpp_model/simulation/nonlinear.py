@@ -1,0 +1,261 @@
+"""Nonlinear time-domain simulation.
+
+Fixed-step classical Runge-Kutta (RK4) on the state equations, the network
+re-solved at every stage (so through a fault), steps split exactly at event
+times, and the damping controller sampled every ``Ts`` with a zero-order hold
+through its actuator (:class:`~owpp_model.simulation.result.Actuation`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..actuators import actuator_range
+from ..dynamics import derivatives, outputs
+from ..equilibrium import OperatingPoint
+from ..linear import linearize
+from ..params import INPUTS, ModelOptions, SystemParams
+from ..scenarios import Fault, Scenario, Step
+from .result import (
+    BLOWUP,
+    POLE_SLIP_RAD,
+    Actuation,
+    Cancelled,
+    ControllerFault,
+    DampingController,
+    ProgressFn,
+    SimResult,
+    check_controller,
+    controller_name,
+    run_metrics,
+)
+
+
+class OperatingPointMismatchError(ValueError):
+    """The legacy call's params/options differ from the ones the operating point carries."""
+
+
+def event_times(sc: Scenario, f0: float) -> list[tuple[float, int, Any]]:
+    """(time, order, action) sorted; a fault gives an 'on' and an 'off' action."""
+    acts: list[tuple[float, int, Any]] = []
+    for ev in sc.events:
+        if isinstance(ev, Step):
+            acts.append((ev.t, 1, ev))
+        elif isinstance(ev, Fault):
+            acts.append((ev.t, 0, ("on", ev.location)))
+            acts.append((ev.t + ev.duration(f0), 0, ("off", ev.location)))
+    return sorted(acts, key=lambda a: (a[0], a[1]))
+
+
+def rk4(x: tuple, u: tuple, hh: float, p: SystemParams, o: ModelOptions, fault: str | None) -> tuple:
+    """One classical RK4 step of length ``hh`` (s) with inputs ``u`` held."""
+    f = derivatives
+    d, w, e, fd, v = x
+    a1, b1, c1, d1, e1 = f(x, u, p, o, fault)
+    q = 0.5 * hh
+    a2, b2, c2, d2, e2 = f((d + q * a1, w + q * b1, e + q * c1, fd + q * d1, v + q * e1), u, p, o, fault)
+    a3, b3, c3, d3, e3 = f((d + q * a2, w + q * b2, e + q * c2, fd + q * d2, v + q * e2), u, p, o, fault)
+    a4, b4, c4, d4, e4 = f((d + hh * a3, w + hh * b3, e + hh * c3, fd + hh * d3, v + hh * e3),
+                           u, p, o, fault)
+    r = hh / 6.0
+    return (d + r * (a1 + 2 * (a2 + a3) + a4), w + r * (b1 + 2 * (b2 + b3) + b4),
+            e + r * (c1 + 2 * (c2 + c3) + c4), fd + r * (d1 + 2 * (d2 + d3) + d4),
+            v + r * (e1 + 2 * (e2 + e3) + e4))
+
+
+class _Run:
+    """The state of one nonlinear run (buffers, inputs, events, controller)."""
+
+    def __init__(self, op: OperatingPoint, sc: Scenario, controller: DampingController | None) -> None:
+        self.p, self.o, self.op, self.sc = op.params, op.options, op, sc
+        self.n_per_sample = check_controller(controller, sc.dt, self.o.inputs(), self.o.outputs())
+        self.ctrl = controller
+        self.act = Actuation(controller, op) if controller else None
+        self.k_ctrl = INPUTS.index(controller.input) if controller else -1
+        self.y_ref = op.y[controller.output] if controller else 0.0
+        self.events = event_times(sc, self.p.f0)
+        self.n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
+        cap = self.n_steps + 2 * len(self.events) + 2
+        self.names = [*self.o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault"]
+        self.buf = {k: np.empty(cap) for k in self.names}
+        self.tbuf = np.empty(cap)
+        self.base = list(op.u0)
+        self.x = tuple(float(v) for v in op.x0)
+        self.fault: str | None = None
+        self.n_rec = 0
+        self.ie = 0
+        self.t = 0.0
+        self.m_range = (actuator_range(op, "M1"), actuator_range(op, "M2"))
+        if controller:
+            controller.reset()
+        self.u = self.inputs_now()
+
+    def inputs_now(self) -> tuple:
+        """Inputs: base plus the applied increment, M1/M2 inside their range (HVDC)."""
+        u = list(self.base)
+        if self.act is not None:
+            u[self.k_ctrl] += self.act.u
+        if self.o.hvdc:   # the modulation indices' range (owpp_model.actuators), even without a controller
+            (a, b), (c, d) = self.m_range
+            u[0] = min(max(u[0], a), b)
+            u[2] = min(max(u[2], c), d)
+        return tuple(u)
+
+    def record(self) -> None:
+        yv = outputs(self.x, self.u, self.p, self.o, self.fault)
+        i, b = self.n_rec, self.buf
+        self.tbuf[i] = self.t
+        for k, v in yv.items():
+            b[k][i] = v
+        b["Eq_prime"][i] = self.x[2]
+        b["Efd"][i] = self.x[3]
+        b["u"][i] = self.act.u if self.act else 0.0
+        b["u_cmd"][i] = self.act.u_cmd if self.act else 0.0
+        b["fault"][i] = 1.0 if self.fault else 0.0
+        self.n_rec += 1
+
+    def apply_events(self) -> None:
+        """Apply every event due at the present time."""
+        ev = self.events
+        if not (self.ie < len(ev) and ev[self.ie][0] <= self.t + 1e-12):
+            return
+        while self.ie < len(ev) and ev[self.ie][0] <= self.t + 1e-12:
+            act = ev[self.ie][2]
+            if isinstance(act, Step):
+                self.base[INPUTS.index(act.input)] += act.value
+            else:
+                self.fault = act[1] if act[0] == "on" else None
+            self.ie += 1
+        self.u = self.inputs_now()
+
+    def control(self) -> None:
+        yv = outputs(self.x, self.u, self.p, self.o, self.fault)
+        c = self.ctrl
+        self.act.sample(yv[c.output] - self.y_ref, self.x[1], self.base[self.k_ctrl])
+        self.u = self.inputs_now()
+
+    def advance(self, k: int) -> None:
+        """Integrate from t to the next grid point, splitting at events inside the step."""
+        t_next = min((k + 1) * self.sc.dt, self.sc.t_end)
+        ev = self.events
+        while self.ie < len(ev) and ev[self.ie][0] < t_next - 1e-12:
+            te = ev[self.ie][0]
+            if te > self.t + 1e-12:
+                self.x = rk4(self.x, self.u, te - self.t, self.p, self.o, self.fault)
+                self.t = te
+            self.apply_events()
+            self.record()
+        self.x = rk4(self.x, self.u, t_next - self.t, self.p, self.o, self.fault)
+        self.t = t_next
+        self.apply_events()
+
+    def check(self) -> tuple[str, str] | None:
+        """(status, message) when the state is invalid or out of step, else None."""
+        d, w, e, fd, v = self.x
+        B = BLOWUP
+        if not (-B < d < B and -B < w < B and -B < e < B and -B < fd < B and -B < v < B):
+            return "diverged", f"the state became non-finite or > {B:g} at t = {self.t:.3f} s"
+        if d > POLE_SLIP_RAD or d < -POLE_SLIP_RAD:
+            self.record()
+            return "pole_slip", f"loss of synchronism: |delta| passed 180 deg at t = {self.t:.3f} s"
+        return None
+
+    def views(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        n = self.n_rec
+        return self.tbuf[:n], {k: v[:n] for k, v in self.buf.items()}
+
+    def loop(self, progress: ProgressFn | None, cancel: Any, every: float) -> tuple[str, str]:
+        """Run all steps; returns (status, message)."""
+        next_progress = every
+        self.apply_events()
+        for k in range(self.n_steps):
+            if self.act is not None and k % self.n_per_sample == 0:
+                try:
+                    self.control()
+                except ControllerFault as exc:
+                    return "controller_fault", f"{exc} at t = {self.t:.3f} s"
+            self.record()
+            self.advance(k)
+            bad = self.check()
+            if bad is not None:
+                return bad
+            if self.t >= next_progress - 1e-12:
+                next_progress += every
+                if cancel is not None and cancel.is_set():
+                    return "cancelled", f"cancelled at t = {self.t:.3f} s"
+                if progress is not None:
+                    progress(self.t / self.sc.t_end, *self.views())
+        self.record()
+        return "ok", "completed"
+
+
+def _resolve(args: tuple, options: ModelOptions | None) -> tuple[OperatingPoint, Scenario, Any]:
+    """Accept ``(op, scenario[, controller])`` or the legacy ``(params, op, scenario[, controller])``."""
+    if args and isinstance(args[0], SystemParams):
+        params, op, sc, *rest = args
+        if params != op.params:
+            raise OperatingPointMismatchError(
+                "simulate(params, op, ...): params differ from the ones the operating point was "
+                "solved with (op.params); call simulate(op, scenario, ...)")
+        if options is not None and options != op.options:
+            raise OperatingPointMismatchError(
+                "simulate(..., options=...): options differ from op.options; the operating "
+                "point carries its options, call simulate(op, scenario, ...)")
+        return op, sc, rest[0] if rest else None
+    if options is not None and options != args[0].options:
+        raise OperatingPointMismatchError("options differ from op.options; leave options out")
+    op, sc, *rest = args
+    return op, sc, rest[0] if rest else None
+
+
+def simulate(*args: Any, controller: DampingController | None = None,
+             options: ModelOptions | None = None, progress: ProgressFn | None = None,
+             cancel: Any = None, progress_every: float = 0.25) -> SimResult:
+    """Simulate the nonlinear model from an operating point: ``simulate(op, scenario, controller)``.
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        Initial steady state (also the reference of the controller's signals);
+        it carries the params and options. The legacy call
+        ``simulate(params, op, scenario, controller, options=...)`` still works
+        and raises :class:`OperatingPointMismatchError` (a ValueError) when
+        ``params``/``options`` differ from ``op.params``/``op.options``.
+    scenario : Scenario
+    controller : DampingController, optional
+        Sampled every ``controller.Ts`` with the deviation of its output from
+        ``op.y`` and Δω; its command is clipped to its limits and the
+        actuator's headroom, held, and added to its input.
+    progress : callable, optional
+        ``progress(fraction, t, y)`` every ``progress_every`` simulated seconds
+        with views of everything computed so far (for streaming).
+    cancel : object with ``is_set()``, optional
+        Checked at each progress interval; a set flag ends the run with status
+        ``"cancelled"``.
+
+    Returns
+    -------
+    SimResult
+    """
+    op, sc, pos_ctrl = _resolve(args, options)
+    controller = controller if controller is not None else pos_ctrl
+    sc.check_faults(op.params.f0)
+    run = _Run(op, sc, controller)
+    try:
+        status, message = run.loop(progress, cancel, progress_every)
+    except Cancelled:
+        status, message = "cancelled", f"cancelled at t = {run.t:.3f} s"
+    tt, yy = run.views()
+    tt, yy = tt.copy(), {k: v.copy() for k, v in yy.items()}
+    res = SimResult(tt, yy, status, message, scenario=sc.name, controller=controller_name(controller))
+    if progress is not None and status != "cancelled":
+        progress(1.0 if status == "ok" else run.t / sc.t_end, tt, yy)
+    if status == "ok":
+        res.metrics = run_metrics(res, sc, linearize(op.params, op), controller)
+    return res
+
+
+__all__ = ["OperatingPointMismatchError", "event_times", "rk4", "simulate"]

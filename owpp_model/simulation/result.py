@@ -1,0 +1,217 @@
+"""What every simulator shares: the controller protocol, the result, the actuation step.
+
+The DampingController protocol (v2, docs/control.md)::
+
+    input: str; output: str; Ts: float
+    u_min: float   # controller's own lower output limit (< 0), input units
+    u_max: float   # controller's own upper output limit (> 0), input units
+    def reset(self) -> None
+    def step(self, y: float, omega: float) -> float   # the COMMANDED increment
+    def applied(self, u: float) -> None               # the increment that reached the actuator
+
+The simulator clips the command to ``[max(u_min, -down), min(u_max, up)]``
+(:func:`owpp_model.actuators.increment_range`), records both (``y["u_cmd"]``,
+``y["u"]``) and calls ``applied(u)`` right after ``step``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..actuators import increment_range
+from ..controllers.lead_lag import _em_of, _zeta, closed_loop_A
+from ..equilibrium import OperatingPoint
+from ..linear import LinearModel
+from ..metrics import response_metrics
+from ..scenarios import Fault, Scenario
+
+POLE_SLIP_RAD = math.pi
+"""|δ| beyond π (180° from the infinite bus) is loss of synchronism."""
+BLOWUP = 1e3
+
+ProgressFn = Callable[[float, np.ndarray, dict[str, np.ndarray]], Any]
+
+
+class DampingController(Protocol):
+    """What the simulator needs of a damping controller (protocol v2, module docstring)."""
+
+    input: str
+    output: str
+    Ts: float
+    u_min: float
+    u_max: float
+
+    def reset(self) -> None: ...
+
+    def step(self, y: float, omega: float) -> float: ...
+
+    def applied(self, u: float) -> None: ...
+
+
+class Cancelled(Exception):
+    """Raised inside the loop when the cancel flag is set (the project's one cancellation exception)."""
+
+
+class ControllerFault(Exception):
+    """A controller returned a non-finite command (ends the run with status ``controller_fault``)."""
+
+
+@dataclass
+class SimResult:
+    """A simulated trajectory.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time, s.
+    y : dict[str, ndarray]
+        Outputs (``delta, omega, Pe, Vt, ...``), the states ``Eq_prime, Efd``,
+        ``u`` (the increment that reached the actuator, 0 without a
+        controller), ``u_cmd`` (the controller's command before the
+        actuator's clip) and ``fault`` (1 while a fault is on), each shape (n,).
+    status : str
+        ``"ok"``, ``"pole_slip"``, ``"diverged"`` (NaN/inf or |x| > 1e3),
+        ``"unstable"`` (a linear run still growing at its end),
+        ``"controller_fault"`` or ``"cancelled"``. Only valid samples are kept:
+        the trajectory stops before the first invalid one.
+    message : str
+    metrics : dict[str, float]
+        :func:`owpp_model.metrics.response_metrics` of a finished run.
+    scenario, controller : str
+    """
+
+    t: np.ndarray
+    y: dict[str, np.ndarray]
+    status: str
+    message: str
+    metrics: dict[str, float] = field(default_factory=dict)
+    scenario: str = ""
+    controller: str = "none"
+
+    @property
+    def u(self) -> np.ndarray:
+        """Applied control increment, shape (n,)."""
+        return self.y["u"]
+
+    @property
+    def u_cmd(self) -> np.ndarray:
+        """Commanded control increment, shape (n,)."""
+        return self.y["u_cmd"]
+
+
+class Actuation:
+    """One controller acting through one actuator: step, clip to limits and headroom, report back.
+
+    Parameters
+    ----------
+    controller : DampingController
+    op : OperatingPoint
+        Gives the actuator's range (:mod:`owpp_model.actuators`).
+
+    Notes
+    -----
+    Legacy (protocol v1) controllers without ``u_min`` get ``-u_max``; without
+    ``applied`` they are simply not told the applied value (``hasattr``
+    check). Both are accepted only so that v1 controllers keep running until
+    they implement v2.
+    """
+
+    def __init__(self, controller: DampingController, op: OperatingPoint) -> None:
+        self.c = controller
+        self.op = op
+        self.name = controller.input
+        self.u_max = float(controller.u_max)
+        self.u_min = float(getattr(controller, "u_min", -self.u_max))   # legacy v1: symmetric
+        self._applied = controller.applied if hasattr(controller, "applied") else None  # legacy v1
+        self.u_cmd = 0.0
+        self.u = 0.0
+        self._base = math.nan
+        self._range = (-math.inf, math.inf)
+
+    def sample(self, y: float, omega: float, base: float) -> float:
+        """Step the controller and return the applied increment (also kept in ``self.u``).
+
+        ``base`` is the input's present value without the controller (op value
+        plus scenario steps), which sets the headroom. Raises ControllerFault
+        for a non-finite command.
+        """
+        cmd = float(self.c.step(y, omega))
+        if not math.isfinite(cmd):
+            raise ControllerFault(f"controller returned {cmd}")
+        if base != self._base:   # the range changes only with the base (scenario steps)
+            self._base = base
+            self._range = increment_range(self.op, self.name, self.u_min, self.u_max, base)
+        lo, hi = self._range
+        u = min(max(cmd, lo), hi)
+        if self._applied is not None:
+            self._applied(u)
+        self.u_cmd, self.u = cmd, u
+        return u
+
+
+def check_controller(controller: DampingController | None, dt: float, names_in, names_out) -> int:
+    """Samples of ``dt`` per controller period (0 without a controller); ValueError for bad names/Ts."""
+    if controller is None:
+        return 0
+    if controller.input not in names_in:
+        raise ValueError(f"controller input {controller.input!r} is not an input of this model "
+                         f"{tuple(names_in)}")
+    if controller.output not in names_out:
+        raise ValueError(f"controller output {controller.output!r} is not an output of this model "
+                         f"{tuple(names_out)}")
+    ratio = controller.Ts / dt
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-9:
+        raise ValueError(f"controller sample period Ts = {controller.Ts} s must be a multiple of "
+                         f"dt = {dt} s")
+    return n
+
+
+def controller_name(controller: DampingController | None) -> str:
+    """``"none"`` or ``"Type(output->input)"``."""
+    if controller is None:
+        return "none"
+    return f"{type(controller).__name__}({controller.output}->{controller.input})"
+
+
+def eigen_damping(lin: LinearModel, controller: DampingController | None) -> dict[str, float]:
+    """Closed-loop damping from eigenvalues: ``zeta_em_cl`` (EM mode) and ``zeta_min_cl`` (all modes).
+
+    The loop is the linear model with the controller's continuous, unlimited
+    transfer function (any controller with ``continuous_ss()``: lead-lag,
+    PSS); without a controller the open loop. NaN for a controller that is not
+    linear time-invariant (the neural one).
+    """
+    if controller is None:
+        A = lin.A
+    elif hasattr(controller, "continuous_ss"):
+        A = closed_loop_A(lin, controller)
+    else:
+        return {"zeta_em_cl": math.nan, "zeta_min_cl": math.nan}
+    em, ev = _em_of(A, lin.A.shape[0], lin.states.index("delta"), lin.states.index("omega"))
+    return {"zeta_em_cl": _zeta(em), "zeta_min_cl": float(min(_zeta(complex(x)) for x in ev))}
+
+
+def last_event_time(sc: Scenario, f0: float) -> float:
+    """End of the last disturbance (a fault's clearing time), s."""
+    ends = [e.t + e.duration(f0) if isinstance(e, Fault) else e.t for e in sc.events]
+    return max(ends, default=0.0)
+
+
+def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
+                controller: DampingController | None) -> dict[str, float]:
+    """Metrics of a finished run (:func:`owpp_model.metrics.response_metrics`) plus eigenvalue damping."""
+    m = response_metrics(res.t, res.y["delta"], res.y["omega"], res.y["u"],
+                         last_event_time(sc, lin.op.params.f0), u_cmd=res.y["u_cmd"])
+    m.update(eigen_damping(lin, controller))
+    return m
+
+
+__all__ = ["BLOWUP", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
+           "DampingController", "ProgressFn", "SimResult", "check_controller", "controller_name",
+           "eigen_damping", "last_event_time", "run_metrics"]

@@ -1,0 +1,154 @@
+"""Control engineering (issue 11): actuators, anti-windup, optimised lead-lag, PSS, metrics."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import owpp_model as om
+from owpp_model import actuators as act
+from owpp_model import scenarios as S
+
+P0 = om.SystemParams()
+
+
+@pytest.fixture(scope="module")
+def light():
+    op = om.solve_operating_point(P0, om.LIGHT)
+    return op, om.linearize(P0, op)
+
+
+@pytest.fixture(scope="module")
+def heavy():
+    op = om.solve_operating_point(P0, om.HEAVY)
+    return op, om.linearize(P0, op)
+
+
+class Recorder:
+    """A protocol-v2 controller with a fixed command sequence that records what it is told."""
+
+    def __init__(self, input: str, output: str, cmd: float, u_min: float = -0.1, u_max: float = 0.1):
+        self.input, self.output, self.Ts = input, output, 0.01
+        self.u_min, self.u_max, self.cmd = u_min, u_max, cmd
+        self.told: list[float] = []
+
+    def reset(self) -> None:
+        self.told = []
+
+    def step(self, y: float, omega: float) -> float:
+        return self.cmd
+
+    def applied(self, u: float) -> None:
+        self.told.append(u)
+
+
+# ---------------------------------------------------------------- actuators
+
+def test_headroom_of_each_actuator_at_the_heavy_point(heavy):
+    op, _ = heavy
+    down, up = act.headroom(op, "M2")
+    assert up == pytest.approx(P0.M_max - op.u["M2"]) and 0 < up < 0.03
+    assert down == pytest.approx(op.u["M2"] - act.M_MIN)
+    assert act.headroom(op, "Pw") == (pytest.approx(op.u["Pw"]), 0.0)   # curtailment only
+    assert act.headroom(op, "Upss") == (pytest.approx(-act.UPSS_MIN), pytest.approx(act.UPSS_MAX))
+    d, u = act.headroom(op, "delta2")
+    assert d == pytest.approx(u) and d == pytest.approx(act.I_MARGIN * P0.X2 / (0.5 * op.u["M2"] * 2.0))
+    lo, hi = act.actuator_range(op, "Qw")
+    assert hi == pytest.approx(math.sqrt(act.S_WIND**2 - op.u["Pw"] ** 2)) and lo == -hi
+    with pytest.raises(ValueError, match="unknown input"):
+        act.headroom(op, "Xd")
+
+
+def test_headroom_warning_names_the_limit_only_where_there_is_none(heavy):
+    op, _ = heavy
+    msg = act.headroom_warning(op, "M2")
+    assert msg is not None and "M2" in msg and "up by only" in msg and "down" not in msg.split(":")[0]
+    assert "up by only 0" in act.headroom_warning(op, "Pw")
+    assert act.headroom_warning(op, "Upss", act.UPSS_MIN, act.UPSS_MAX) is None
+    assert act.headroom_warning(op, "delta2", -0.04, 0.04) is None
+    assert "down by only" in act.headroom_warning(op, "delta2", -0.1, 0.1)   # ±0.048 rad of room
+
+
+def test_simulator_clips_to_the_headroom_and_tells_the_controller(heavy):
+    op, lin = heavy
+    rec = Recorder("M2", "delta", cmd=0.08)          # asks for more than the 0.021 of room above
+    for res in (om.simulate(op, S.step_Pm(0.01, t_end=2.0), rec),
+                om.simulate_linear(lin, S.step_Pm(0.01, t_end=2.0), rec)):
+        up = P0.M_max - op.u["M2"]
+        assert np.all(res.u_cmd == 0.08)
+        np.testing.assert_allclose(res.u, up, rtol=1e-12)
+        np.testing.assert_allclose(rec.told, up, rtol=1e-12)
+        assert res.metrics["time_at_limit_pct"] == pytest.approx(100.0)
+    rec = Recorder("Pw", "omega", cmd=0.05)          # a wind farm cannot produce more than it has
+    res = om.simulate(op, S.step_Pm(0.01, t_end=1.0), rec)
+    assert np.all(res.u == 0.0) and rec.told and max(rec.told) == 0.0
+    rec = Recorder("Pw", "omega", cmd=-5.0, u_min=-10.0)   # nor curtail below zero
+    res = om.simulate(op, S.step_Pm(0.01, t_end=1.0), rec)
+    np.testing.assert_allclose(res.u, -op.u["Pw"])
+
+
+def test_applied_input_never_leaves_its_range_with_a_lead_lag(heavy):
+    op, lin = heavy
+    ll = om.design_lead_lag(lin, "M2", "delta")
+    res = om.simulate(op, S.paper_nonlinear_heavy(), ll)
+    assert res.status == "ok"
+    m2 = op.u["M2"] + res.u
+    assert np.all(m2 <= P0.M_max + 1e-12) and np.all(m2 >= act.M_MIN)
+    assert np.all(res.u >= ll.u_min) and np.all(res.u <= ll.u_max)
+    assert np.max(res.u_cmd) > P0.M_max - op.u["M2"] + 0.01     # the clip did act
+    assert 5.0 < res.metrics["time_at_limit_pct"] < 50.0
+    assert res.metrics["peak_u"] <= P0.M_max - op.u["M2"] + 1e-12 or res.metrics["peak_u"] <= 0.1
+
+
+def test_lead_lag_asymmetric_limits(light):
+    op, lin = light
+    ll = dataclasses.replace(om.design_lead_lag(lin, "M2", "delta"), u_min=-0.004, u_max=0.002)
+    res = om.simulate_linear(lin, S.step_Pm(0.02, t_end=10.0), ll)
+    assert np.min(res.u) == pytest.approx(-0.004) and np.max(res.u) == pytest.approx(0.002)
+    with pytest.raises(ValueError, match="u_min"):
+        dataclasses.replace(ll, u_min=0.01)
+
+
+def test_anti_windup_leaves_the_limit_sooner_than_a_naive_clip(heavy):
+    op, lin = heavy
+    ll = om.design_lead_lag(lin, "M2", "delta")
+    runs = {aw: om.simulate(op, S.paper_nonlinear_heavy(), dataclasses.replace(ll, anti_windup=aw))
+            for aw in (True, False)}
+    assert all(r.status == "ok" for r in runs.values())
+
+    def last_at_limit(r):
+        return r.t[np.abs(r.u_cmd - r.u) > 1e-12][-1]
+
+    assert last_at_limit(runs[True]) < last_at_limit(runs[False]) - 1.0
+    assert runs[True].metrics["time_at_limit_s"] < 0.8 * runs[False].metrics["time_at_limit_s"]
+    assert runs[True].metrics["itae_omega"] < runs[False].metrics["itae_omega"]
+
+
+def test_legacy_controller_without_applied_still_runs(light):
+    op, _ = light
+
+    class V1:
+        input, output, Ts, u_max = "M2", "delta", 0.01, 0.001
+
+        def reset(self):
+            pass
+
+        def step(self, y, omega):
+            return -1.0
+
+    res = om.simulate(op, S.step_Pm(0.01, t_end=1.0), V1())
+    np.testing.assert_allclose(res.u, -0.001)        # symmetric limit from u_max
+
+
+def test_new_and_legacy_calls_agree_and_mismatch_is_refused(light):
+    op, _ = light
+    sc = S.step_Pm(0.01, t_end=1.0)
+    a, b = om.simulate(op, sc), om.simulate(P0, op, sc)
+    np.testing.assert_array_equal(a.y["delta"], b.y["delta"])
+    with pytest.raises(ValueError, match="params differ"):
+        om.simulate(dataclasses.replace(P0, M=10.0), op, sc)
+    with pytest.raises(ValueError, match="options differ"):
+        om.simulate(P0, op, sc, options=om.ModelOptions(converter_frame="network"))
