@@ -152,3 +152,77 @@ def test_new_and_legacy_calls_agree_and_mismatch_is_refused(light):
         om.simulate(dataclasses.replace(P0, M=10.0), op, sc)
     with pytest.raises(ValueError, match="options differ"):
         om.simulate(P0, op, sc, options=om.ModelOptions(converter_frame="network"))
+
+
+# ---------------------------------------------------------------- optimised lead-lag
+
+def _zmin_of(lin, ctrl):
+    from owpp_model.controllers.lead_lag import closed_loop_A
+
+    ev = np.linalg.eigvals(closed_loop_A(lin, ctrl))
+    return float(np.min(-ev.real / np.abs(ev))), ev
+
+
+def test_closed_loop_evaluation_reproduces_the_issue_check(light, heavy):
+    """K=+20, T1=0.1, T2=0.316 (a lag), Tw=10 on Vt->M2: ζ_min 0.257 light (issue 11).
+
+    The issue quotes 0.170 at heavy; this model's HEAVY point gives 0.137 (both
+    computed independently here with python-control's feedback)."""
+    import control
+
+    ll = om.LeadLagController("M2", "Vt", 20.0, 10.0, 0.1, 0.316)
+    for (_, lin), expect in ((light, 0.257), (heavy, 0.137)):
+        z, _ = _zmin_of(lin, ll)
+        assert z == pytest.approx(expect, abs=5e-4)
+        i, j = lin.input_index("M2"), lin.output_index("Vt")
+        P = control.ss(lin.A, lin.B[:, [i]], lin.C[[j], :], lin.D[[j]][:, [i]])
+        s = control.tf("s")
+        H = 20 * 10 * s / (1 + 10 * s) * ((1 + 0.1 * s) / (1 + 0.316 * s)) ** 2
+        p = control.feedback(P, H, sign=+1).poles()
+        assert float(np.min(-p.real / np.abs(p))) == pytest.approx(z, abs=1e-6)
+
+
+@pytest.mark.parametrize("point", ["light", "heavy"])
+def test_optimiser_damps_vt_m2_and_reports_the_eigenvalues_zeta(point, request):
+    import time
+
+    from owpp_model.controllers.tuning import tune_lead_lag
+
+    _, lin = request.getfixturevalue(point)
+    t0 = time.perf_counter()
+    c = tune_lead_lag(lin, "M2", "Vt", zeta=0.15)
+    assert time.perf_counter() - t0 < 1.5           # budget 0.3 s; slack for a loaded machine
+    z, ev = _zmin_of(lin, c)
+    assert c.design["reached"] and z >= 0.15
+    assert c.design["zeta_min"] == pytest.approx(z, abs=1e-12)
+    np.testing.assert_allclose(np.sort_complex(c.design["closed_loop_eigenvalues"]),
+                               np.sort_complex(ev), atol=1e-9)
+    assert c.design["peak_gain"] <= c.design["gain_max"] * (1 + 1e-9)
+    assert 1 <= len(c.stage_list) <= 3
+    # design_lead_lag hands over to the optimiser when the residue design misses
+    d = om.design_lead_lag(lin, "M2", "Vt", zeta=0.15)
+    assert d.design["method"] == "optimised" and d.design["reached"]
+
+
+def test_robust_design_covers_both_points(light, heavy):
+    from owpp_model.controllers.tuning import tune_lead_lag
+
+    c = tune_lead_lag([light[1], heavy[1]], "M2", "Vt", zeta=0.15)
+    per = c.design["zeta_min_per_point"]
+    for (_, lin), z in zip((light, heavy), per, strict=True):
+        assert _zmin_of(lin, c)[0] == pytest.approx(z, abs=1e-12)
+    assert c.design["zeta_min"] == min(per) >= 0.15
+
+
+def test_gain_bound_is_respected_and_binds(light):
+    from owpp_model.controllers.tuning import tune_lead_lag
+
+    _, lin = light
+    loose = tune_lead_lag(lin, "M2", "Vt", gain_max=25.0)
+    tight = tune_lead_lag(lin, "M2", "Vt", gain_max=2.0)
+    assert tight.design["peak_gain"] <= 2.0 * (1 + 1e-9)
+    assert tight.design["zeta_min"] < loose.design["zeta_min"]
+    with pytest.raises(ValueError, match="residue is zero"):
+        tune_lead_lag(lin, "Qw", "delta")
+    with pytest.raises(ValueError, match="at least one"):
+        tune_lead_lag([], "M2", "Vt")

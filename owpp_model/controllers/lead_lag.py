@@ -49,18 +49,19 @@ def series_ss(stages: tuple[tuple[float, float], ...], Tw: float, K: float
     Ac (n, n), Bc (n, 1), Cc (1, n), Dc (1, 1) ndarrays, n = 1 + len(stages)
     """
     # washout: z' = (y - z)/Tw, w = y - z; stage: z' = (in - z)/T2, out = r in + (1 - r) z
-    A = np.array([[-1.0 / Tw]])
-    B = np.array([[1.0 / Tw]])
-    C = np.array([[-1.0]])
-    D = np.array([[1.0]])
-    for T1, T2 in stages:
+    n = 1 + len(stages)
+    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    A[0, 0], B[0, 0], C[0, 0] = -1.0 / Tw, 1.0 / Tw, -1.0
+    D = 1.0
+    for k, (T1, T2) in enumerate(stages, start=1):
         r = T1 / T2
-        n = A.shape[0]
-        A = np.block([[A, np.zeros((n, 1))], [C / T2, np.array([[-1.0 / T2]])]])
-        B = np.vstack([B, D / T2])
-        C = np.hstack([r * C, np.array([[1.0 - r]])])
-        D = r * D
-    return A, B, K * C, K * D
+        A[k, :k] = C[0, :k] / T2
+        A[k, k] = -1.0 / T2
+        B[k, 0] = D / T2
+        C[0, :k] *= r
+        C[0, k] = 1.0 - r
+        D *= r
+    return A, B, K * C, np.array([[K * D]])
 
 
 @dataclass
@@ -186,7 +187,34 @@ class LeadLagController:
             self._z[0] += min(self.Ts / self.Tt, 1.0) * e / self.K
 
 
-def closed_loop_A(lin: LinearModel, ctrl: LeadLagController) -> np.ndarray:
+def loop_matrix(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, Ac: np.ndarray,
+                Bc: np.ndarray, Cc: np.ndarray, Dc: np.ndarray) -> np.ndarray:
+    """State matrix of plant (A, b, c, d) with controller (Ac, Bc, Cc, Dc) in positive feedback.
+
+    ``u = H(s) y`` added to the plant input; ``b`` shape (n, 1), ``c`` shape (1, n).
+    Raises ValueError for an algebraic loop with ``1 - Dc d = 0``.
+    """
+    dc = Dc[0, 0]
+    if abs(1 - dc * d) < 1e-12:
+        raise ValueError("the loop has an algebraic singularity (1 - Dc D = 0)")
+    g = 1.0 / (1 - dc * d)
+    n, m = A.shape[0], Ac.shape[0]
+    out = np.empty((n + m, n + m))
+    out[:n, :n] = A + g * dc * (b @ c)
+    out[:n, n:] = g * (b @ Cc)
+    out[n:, :n] = (1 + d * g * dc) * (Bc @ c)
+    out[n:, n:] = Ac + d * g * (Bc @ Cc)
+    return out
+
+
+def pair_matrices(lin: LinearModel, input: str, output: str
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(A, b (n, 1), c (1, n), d) of one input-output pair of a linear model."""
+    i, j = lin.input_index(input), lin.output_index(output)
+    return lin.A, lin.B[:, [i]], lin.C[[j], :], float(lin.D[j, i])
+
+
+def closed_loop_A(lin: LinearModel, ctrl) -> np.ndarray:
     """State matrix of the plant with the (continuous, unlimited) controller in the loop.
 
     Parameters
@@ -200,16 +228,7 @@ def closed_loop_A(lin: LinearModel, ctrl: LeadLagController) -> np.ndarray:
     ndarray, shape (n + n_c, n + n_c)
         Plant states first, then the controller's n_c states.
     """
-    i, j = lin.input_index(ctrl.input), lin.output_index(ctrl.output)
-    A, b, c, d = lin.A, lin.B[:, [i]], lin.C[[j], :], lin.D[j, i]
-    Ac, Bc, Cc, Dc = ctrl.continuous_ss()
-    dc = Dc[0, 0]
-    if abs(1 - dc * d) < 1e-12:
-        raise ValueError("the loop has an algebraic singularity (1 - Dc D = 0)")
-    g = 1.0 / (1 - dc * d)
-    top = np.hstack([A + g * dc * (b @ c), g * (b @ Cc)])
-    bot = np.hstack([(1 + d * g * dc) * (Bc @ c), Ac + d * g * (Bc @ Cc)])
-    return np.vstack([top, bot])
+    return loop_matrix(*pair_matrices(lin, ctrl.input, ctrl.output), *ctrl.continuous_ss())
 
 
 def _em_of(A_cl: np.ndarray, n_plant: int, k_delta: int, k_omega: int) -> tuple[complex, np.ndarray]:
@@ -225,44 +244,9 @@ def _zeta(lam: complex) -> float:
     return -lam.real / abs(lam) if abs(lam) > 0 else 1.0
 
 
-def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", zeta: float = 0.15,
-                    Tw: float = 10.0, u_max: float = 0.1, Ts: float = 0.01,
-                    modes: ModalAnalysis | None = None) -> LeadLagController:
-    """Design a lead-lag damping controller for one input-output pair.
-
-    Parameters
-    ----------
-    lin : LinearModel
-    input, output : str
-        Actuator (a column of B) and measured signal (a row of C).
-    zeta : float
-        Target damping ratio of the EM mode, in (0, 1).
-    Tw : float
-        Washout time constant, s.
-    u_max : float
-        Output limit, input units.
-    Ts : float
-        Sample period of the discrete implementation, s.
-    modes : ModalAnalysis, optional
-
-    Returns
-    -------
-    LeadLagController
-        ``design["achieved_zeta"]`` is the closed-loop EM damping of the linear
-        model. A gain counts as reaching the target only if every closed-loop
-        mode stays stable; when none does, the gain maximising the smallest
-        damping (of the EM mode and all others) is used and
-        ``design["reached"]`` is False.
-
-    Raises
-    ------
-    ValueError
-        Unknown names, a target outside (0, 1), or a pair whose residue at the
-        EM mode is zero (the input cannot move the mode or the output cannot
-        see it).
-    """
-    if not 0 < zeta < 1:
-        raise ValueError(f"target damping ratio must lie in (0, 1), got {zeta}")
+def em_residue(lin: LinearModel, input: str, output: str, modes: ModalAnalysis | None = None
+               ) -> tuple[complex, complex]:
+    """(EM eigenvalue, residue R = (c v)(w b)) of a pair; ValueError when the residue is zero."""
     i, j = lin.input_index(input), lin.output_index(output)
     modes = modes or modal_analysis(lin)
     lam = modes.em
@@ -274,6 +258,18 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
         raise ValueError(
             f"{output} -> {input} cannot damp the EM mode: its residue is zero "
             f"(|R| = {abs(R):.2e}; the input does not move the mode or the output does not see it)")
+    return lam, R
+
+
+def compensation(lam: complex, R: complex, Tw: float, n: int = 2) -> tuple[float, float, float, float]:
+    """Residue phase compensation with ``n`` identical stages.
+
+    Returns
+    -------
+    (sign, T1, T2, phi)
+        Gain sign, stage time constants (s) and the compensated phase (rad)
+        that turns ``R H(λ)`` to 180°.
+    """
     wash = lam * Tw / (1 + lam * Tw)
     phi = math.pi - cmath.phase(R) - cmath.phase(wash)
     phi = (phi + math.pi) % (2 * math.pi) - math.pi
@@ -282,60 +278,125 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
         sign = -1.0
         phi -= math.copysign(math.pi, phi)
     wc = abs(lam)
-    phs = phi / 2
+    phs = phi / n
     T1 = T2 = 1.0 / wc
-    for _ in range(30):  # refine so that the two stages give exactly phi at s = lambda
-        s = math.sin(max(-1.4, min(1.4, phs)))
-        alpha = (1 + s) / (1 - s)
+    for _ in range(30):  # refine so that the stages give exactly phi at s = lambda
+        sn = math.sin(max(-1.4, min(1.4, phs)))
+        alpha = (1 + sn) / (1 - sn)
         T2 = 1.0 / (wc * math.sqrt(alpha))
         T1 = alpha * T2
-        got = 2 * cmath.phase((1 + lam * T1) / (1 + lam * T2))
-        err = phi - got
+        err = phi - n * cmath.phase((1 + lam * T1) / (1 + lam * T2))
         if abs(err) < 1e-10:
             break
-        phs += err / 2
-    n = lin.A.shape[0]
-    kd, kw = lin.states.index("delta"), lin.states.index("omega")
-    unit = LeadLagController(input, output, sign, Tw, T1, T2, u_max, Ts)
-    H1 = unit.transfer(lam)
-    # first-order estimate of the gain moving sigma to the target, then a search
-    sigma_t = -zeta * abs(lam.imag) / math.sqrt(1 - zeta**2)
-    K0 = max(abs(sigma_t - lam.real) / abs(R * H1), 1e-12)
+        phs += err / n
+    return sign, T1, T2, phi
 
-    def evaluate(K: float) -> tuple[float, float, complex, np.ndarray]:
-        """(EM damping, smallest damping of all closed-loop modes, EM eigenvalue, all)."""
-        ctrl = LeadLagController(input, output, sign * K, Tw, T1, T2, u_max, Ts)
-        em, ev = _em_of(closed_loop_A(lin, ctrl), n, kd, kw)
-        return _zeta(em), min(_zeta(x) for x in ev), em, ev
+
+def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float, bool]:
+    """Smallest gain reaching EM damping ``zeta`` with all modes stable, else the best (K, False)."""
+    kd, kw = lin.states.index("delta"), lin.states.index("omega")
+    n = lin.A.shape[0]
+
+    def evaluate(K: float) -> tuple[float, float]:
+        em, ev = _em_of(closed_loop_A(lin, make(K)), n, kd, kw)
+        return _zeta(em), min(_zeta(x) for x in ev)
 
     def good(K: float) -> bool:
-        z_em, z_min, _, _ = evaluate(K)
+        z_em, z_min = evaluate(K)
         return z_em >= zeta and z_min > 0
 
     grid = K0 * np.logspace(-3, 3, 61)
     ok = [good(K) for K in grid]
-    if any(ok):
-        k = ok.index(True)
-        lo, hi = (grid[k - 1], grid[k]) if k > 0 else (0.0, grid[0])
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if good(mid):
-                hi = mid
-            else:
-                lo = mid
-        K = hi
-        reached = True
-    else:  # best achievable: maximise the smallest damping of the EM mode and all others
-        scores = [min(evaluate(K)[:2]) for K in grid]
-        K = float(grid[int(np.argmax(scores))])
-        reached = False
-    z_ach, _, em_cl, ev = evaluate(K)
-    return LeadLagController(
-        input, output, sign * K, Tw, T1, T2, u_max, Ts,
-        design={
-            "mode": lam, "residue": R, "phase_compensation_deg": math.degrees(phi),
-            "sign": sign, "target_zeta": zeta, "achieved_zeta": z_ach, "reached": reached,
-            "em_closed_loop": em_cl, "closed_loop_eigenvalues": ev,
-            "max_closed_loop_real": float(np.max(ev.real)),
-        },
-    )
+    if not any(ok):  # best achievable: maximise the smallest damping of the EM mode and all others
+        scores = [min(evaluate(K)) for K in grid]
+        return float(grid[int(np.argmax(scores))]), False
+    k = ok.index(True)
+    lo, hi = (grid[k - 1], grid[k]) if k > 0 else (0.0, grid[0])
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if good(mid):
+            hi = mid
+        else:
+            lo = mid
+    return float(hi), True
+
+
+def describe_loop(lin: LinearModel, ctrl) -> dict:
+    """Closed-loop eigenvalues of a controller on the linear model and their damping."""
+    kd, kw = lin.states.index("delta"), lin.states.index("omega")
+    em, ev = _em_of(closed_loop_A(lin, ctrl), lin.A.shape[0], kd, kw)
+    return {"em_closed_loop": em, "closed_loop_eigenvalues": ev, "achieved_zeta": _zeta(em),
+            "zeta_min": float(min(_zeta(x) for x in ev)), "max_closed_loop_real": float(np.max(ev.real))}
+
+
+def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", zeta: float = 0.15,
+                    Tw: float = 10.0, u_max: float = 0.1, Ts: float = 0.01,
+                    modes: ModalAnalysis | None = None, *, u_min: float | None = None,
+                    optimise: bool = True, gain_max: float | None = None) -> LeadLagController:
+    """Design a lead-lag damping controller for one input-output pair.
+
+    First by residue phase compensation (two identical stages) and a gain
+    search; when that misses the target and ``optimise`` is True, by the
+    optimiser (:func:`owpp_model.controllers.tuning.tune_lead_lag`, one to three
+    lead or lag stages) started from it, keeping whichever has the larger
+    smallest damping.
+
+    Parameters
+    ----------
+    lin : LinearModel
+    input, output : str
+        Actuator (a column of B) and measured signal (a row of C).
+    zeta : float
+        Target damping ratio, in (0, 1).
+    Tw : float
+        Washout time constant, s.
+    u_max, u_min : float
+        Output limits, input units (``u_min`` defaults to ``-u_max``).
+    Ts : float
+        Sample period of the discrete implementation, s.
+    modes : ModalAnalysis, optional
+    optimise : bool
+        Hand over to the optimiser when the residue design misses the target.
+    gain_max : float, optional
+        The optimiser's bound on the peak gain |H(jω)| (default
+        :func:`owpp_model.controllers.tuning.default_gain_max`).
+
+    Returns
+    -------
+    LeadLagController
+        ``design["achieved_zeta"]`` is the closed-loop EM damping of the linear
+        model, ``design["zeta_min"]`` the smallest of all modes,
+        ``design["method"]`` ``"residue"`` or ``"optimised"``. The residue
+        design counts as reaching the target when the EM mode has ``zeta`` and
+        every mode is stable; the optimised one when every mode has ``zeta``.
+
+    Raises
+    ------
+    ValueError
+        Unknown names, a target outside (0, 1), or a pair whose residue at the
+        EM mode is zero (the input cannot move the mode or the output cannot
+        see it).
+    """
+    if not 0 < zeta < 1:
+        raise ValueError(f"target damping ratio must lie in (0, 1), got {zeta}")
+    lam, R = em_residue(lin, input, output, modes)
+    sign, T1, T2, phi = compensation(lam, R, Tw)
+    u_min = -u_max if u_min is None else u_min
+
+    def make(K: float) -> LeadLagController:
+        return LeadLagController(input, output, sign * K, Tw, T1, T2, u_max, Ts, u_min=u_min)
+
+    sigma_t = -zeta * abs(lam.imag) / math.sqrt(1 - zeta**2)
+    K0 = max(abs(sigma_t - lam.real) / abs(R * make(1.0).transfer(lam)), 1e-12)
+    K, reached = _gain_search(lin, make, K0, zeta)
+    ctrl = make(K)
+    ctrl.design = {"mode": lam, "residue": R, "phase_compensation_deg": math.degrees(phi),
+                   "sign": sign, "target_zeta": zeta, "reached": reached, "method": "residue",
+                   **describe_loop(lin, ctrl)}
+    if reached or not optimise:
+        return ctrl
+    from .tuning import tune_lead_lag
+
+    tuned = tune_lead_lag([lin], input, output, zeta=zeta, Tw=Tw, u_min=u_min, u_max=u_max, Ts=Ts,
+                          gain_max=gain_max, start=ctrl)
+    return tuned if tuned.design["zeta_min"] > ctrl.design["zeta_min"] else ctrl

@@ -1,0 +1,230 @@
+"""Lead-lag tuning by optimisation: maximise the smallest closed-loop damping of all modes.
+
+The controller is ``K sTw/(1+sTw) prod_i (1+sT1_i)/(1+sT2_i)`` with one to
+three stages, each a lead (T1 > T2) or a lag (T1 < T2). Each stage is
+parametrised by its ratio ``alpha = T1/T2`` and centre frequency
+``wc = 1/sqrt(T1 T2)``, both on a log scale; the gain by ``log |K|`` with its
+sign fixed per start. Nelder-Mead (scipy.optimize) maximises
+
+    min over operating points and over all closed-loop modes of  zeta = -Re λ / |λ|
+
+with the continuous, unlimited controller in the loop of each linear model
+(one point: a local design; several: a robust one), subject to
+
+* an effort bound: the peak gain ``max_ω |H(jω)|`` on 0.05–200 rad/s at most
+  ``gain_max`` (default :func:`default_gain_max`), as a penalty;
+* time constants inside [T_MIN, T_MAX] (the parameters are clipped there).
+
+Starts: the residue design (or the given controller) with 1, 2 and 3 stages
+sharing its phase, and the same with the opposite gain sign; the best result
+wins, fewer stages on a tie (within 1e-3). docs/control.md has the reasoning.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..linear import LinearModel
+from .lead_lag import (
+    LeadLagController,
+    _zeta,
+    describe_loop,
+    em_residue,
+    loop_matrix,
+    pair_matrices,
+    series_ss,
+)
+
+T_MIN, T_MAX = 0.01, 5.0
+"""Range of the stage time constants, s (faster than 10 ms is beyond Ts; slower than
+5 s acts on the washout's band rather than on the 0.3–0.8 Hz EM mode)."""
+ALPHA_MAX = 20.0
+"""Largest lead or lag ratio of one stage (T1/T2 or T2/T1): about ±65° per stage."""
+Y_REF: dict[str, float] = {"delta": 0.01, "omega": 1e-4, "Pe": 0.01, "Vt": 0.004, "Vm": 0.004,
+                           "V1": 0.004, "Vdc": 0.004, "Phvdc": 0.01, "Qhvdc": 0.01}
+"""Output deviation that may drive a controller to its limit (rad or pu): a small
+disturbance's size (δ 0.6°, Δω 0.005 Hz at 50 Hz, 0.4 % voltage, 1 % power)."""
+SCREEN_ALPHAS = {1: (0.1, 0.3, 1.0, 3.0, 10.0), 2: (0.3, 1.0, 3.0), 3: (0.5, 2.0)}
+"""Stage ratios T1/T2 of the coarse screen for 1, 2 and 3 identical stages (lags and leads)."""
+W_GRID = np.logspace(math.log10(0.05), math.log10(200.0), 60)
+
+
+class TuningError(ValueError):
+    """Bad arguments to the optimiser (no operating points, a target outside (0, 1), ...)."""
+
+
+def default_gain_max(output: str, u_min: float, u_max: float) -> float:
+    """Peak-gain bound: ``min(|u_min|, u_max) / Y_REF[output]`` (input unit per output unit)."""
+    return min(-u_min, u_max) / Y_REF.get(output, 0.01)
+
+
+def _unpack(p: np.ndarray, sign: float, n: int) -> tuple[float, tuple[tuple[float, float], ...]]:
+    K = sign * math.exp(p[0])
+    st = []
+    la = math.log(ALPHA_MAX)
+    for i in range(n):
+        a = math.exp(min(max(p[1 + 2 * i], -la), la))
+        wc = math.exp(p[2 + 2 * i])
+        T2 = min(max(1.0 / (wc * math.sqrt(a)), T_MIN), T_MAX)
+        T1 = min(max(a * T2, T_MIN), T_MAX)
+        st.append((T1, T2))
+    return K, tuple(st)
+
+
+def peak_gain(K: float, stages: tuple[tuple[float, float], ...], Tw: float) -> float:
+    """max |H(jω)| over :data:`W_GRID` (input unit per output unit)."""
+    s = 1j * W_GRID
+    h = K * s * Tw / (1 + s * Tw)
+    for T1, T2 in stages:
+        h = h * (1 + s * T1) / (1 + s * T2)
+    return float(np.max(np.abs(h)))
+
+
+class _Problem:
+    """The objective over a set of linear models for one pair."""
+
+    def __init__(self, lins: list[LinearModel], input: str, output: str, Tw: float, gain_max: float):
+        self.pairs = [pair_matrices(lin, input, output) for lin in lins]
+        self.Tw, self.gain_max = Tw, gain_max
+        self.n_eval = 0
+
+    def zeta_min(self, K: float, stages: tuple) -> float:
+        """Smallest damping ratio over all points and all closed-loop modes."""
+        ss = series_ss(stages, self.Tw, K)
+        z = math.inf
+        for A, b, c, d in self.pairs:
+            try:
+                ev = np.linalg.eigvals(loop_matrix(A, b, c, d, *ss))
+            except (ValueError, np.linalg.LinAlgError):
+                return -1.0
+            z = min(z, min(_zeta(complex(x)) for x in ev))
+        return z
+
+    def cost(self, p: np.ndarray, sign: float, n: int) -> float:
+        self.n_eval += 1
+        K, st = _unpack(p, sign, n)
+        g = peak_gain(K, st, self.Tw)
+        pen = 0.0 if g <= self.gain_max else 1.0 + 10.0 * math.log(g / self.gain_max)
+        return -self.zeta_min(K, st) + pen
+
+
+def _stage_phase(lam: complex, R: complex, Tw: float, sign: float, n: int) -> tuple[float, float]:
+    """(alpha, wc) of n identical stages giving ``sign R H(λ)`` the phase 180° (clipped to ALPHA_MAX)."""
+    wash = lam * Tw / (1 + lam * Tw)
+    phi = math.pi - cmath.phase(R) - cmath.phase(wash) - (0.0 if sign > 0 else math.pi)
+    phi = (phi + math.pi) % (2 * math.pi) - math.pi
+    smax = (ALPHA_MAX - 1) / (ALPHA_MAX + 1)
+    sn = max(-smax, min(smax, math.sin(max(-1.5, min(1.5, phi / n)))))
+    return (1 + sn) / (1 - sn), abs(lam)
+
+
+def _starts(prob: _Problem, lam: complex, R: complex, start: LeadLagController | None,
+            n_best: int = 3) -> list[tuple[float, int, np.ndarray]]:
+    """The ``n_best`` best (sign, n, p0) of a coarse screen.
+
+    Screened: both gain signs x 1..3 identical stages x (the residue phase for
+    that sign and the ratios of :data:`SCREEN_ALPHAS` at 0.5, 1 and 2 |λ|) x six
+    gains from gain_max/1000 to 0.9 gain_max; plus ``start``.
+    """
+    cands = []
+    gains = prob.gain_max * np.logspace(-3, -0.05, 6)
+    for sg in (1.0, -1.0):
+        for n in (1, 2, 3):
+            shapes = {_stage_phase(lam, R, prob.Tw, sg, n)}
+            shapes |= {(a, f * abs(lam)) for a in SCREEN_ALPHAS[n] for f in (0.5, 1.0, 2.0)}
+            for a, wc in shapes:
+                for K in gains:
+                    p = np.array([math.log(K)] + [math.log(a), math.log(wc)] * n)
+                    cands.append((prob.cost(p, sg, n), sg, n, p))
+    if start is not None and start.K != 0:
+        st = start.stage_list
+        p = np.array([math.log(abs(start.K))]
+                     + [v for T1, T2 in st for v in (math.log(T1 / T2), -0.5 * math.log(T1 * T2))])
+        sg = math.copysign(1.0, start.K)
+        cands.append((prob.cost(p, sg, len(st)), sg, len(st), p))
+    cands.sort(key=lambda c: c[0])
+    return [(sg, n, p) for _, sg, n, p in cands[:n_best]]
+
+
+def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str, *,
+                  zeta: float = 0.15, Tw: float = 10.0, u_min: float | None = None,
+                  u_max: float = 0.1, Ts: float = 0.01, gain_max: float | None = None,
+                  start: LeadLagController | None = None, max_evals: int = 400
+                  ) -> LeadLagController:
+    """Optimise a lead-lag for one pair at one or several operating points.
+
+    Parameters
+    ----------
+    lins : LinearModel or list of LinearModel
+        One point (local design) or several (robust design: the worst point counts).
+    input, output : str
+    zeta : float
+        Target of the smallest damping ratio (for ``design["reached"]``), in (0, 1).
+    Tw : float
+        Washout time constant, s (fixed).
+    u_min, u_max : float
+        Output limits, input units (``u_min`` default ``-u_max``).
+    Ts : float
+        Sample period, s.
+    gain_max : float, optional
+        Bound on ``max |H(jω)|``; default :func:`default_gain_max`.
+    start : LeadLagController, optional
+        Start (its gain and sign); the residue design of the first point otherwise.
+    max_evals : int
+        Objective evaluations per start.
+
+    Returns
+    -------
+    LeadLagController
+        ``design`` holds ``method="optimised"``, ``zeta_min`` (worst over the
+        points, equal to the closed-loop eigenvalues' at those points),
+        ``zeta_min_per_point``, ``target_zeta``, ``reached`` (``zeta_min >=
+        zeta``), ``peak_gain``, ``gain_max``, ``stages``, ``evaluations``,
+        ``seconds`` and, for the first point, the closed-loop eigenvalues.
+
+    Raises
+    ------
+    TuningError
+        No operating points or a target outside (0, 1).
+    ValueError
+        A pair whose residue at the EM mode is zero (it cannot act).
+    """
+    lins = [lins] if isinstance(lins, LinearModel) else list(lins)
+    if not lins:
+        raise TuningError("tune_lead_lag needs at least one linear model (operating point)")
+    if not 0 < zeta < 1:
+        raise TuningError(f"target damping ratio must lie in (0, 1), got {zeta}")
+    t0 = time.perf_counter()
+    u_min = -u_max if u_min is None else u_min
+    lam, R = em_residue(lins[0], input, output)
+    gmax = default_gain_max(output, u_min, u_max) if gain_max is None else float(gain_max)
+    prob = _Problem(lins, input, output, Tw, gmax)
+    best = None
+    for sg, n, p0 in _starts(prob, lam, R, start):
+        r = minimize(prob.cost, p0, args=(sg, n), method="Nelder-Mead",
+                     options={"maxfev": max_evals, "xatol": 1e-3, "fatol": 1e-5})
+        if best is None or r.fun < best[0] - 1e-3:
+            best = (float(r.fun), sg, n, r.x)
+    _, sg, n, x = best
+    K, st = _unpack(x, sg, n)
+    ctrl = LeadLagController(input, output, K, Tw, st[0][0], st[0][1], u_max, Ts, u_min=u_min,
+                             stages=st)
+    per_point = [_Problem([lin], input, output, Tw, gmax).zeta_min(K, st) for lin in lins]
+    ctrl.design = {"method": "optimised", "mode": lam, "residue": R, "target_zeta": zeta,
+                   "zeta_min": min(per_point), "zeta_min_per_point": per_point,
+                   "reached": min(per_point) >= zeta, "peak_gain": peak_gain(K, st, Tw),
+                   "gain_max": gmax, "stages": st, "evaluations": prob.n_eval,
+                   "seconds": time.perf_counter() - t0}
+    loop = describe_loop(lins[0], ctrl)
+    loop.pop("zeta_min")      # the worst over all points is the design's figure
+    ctrl.design.update(loop)
+    return ctrl
+
+
+__all__ = ["ALPHA_MAX", "T_MAX", "T_MIN", "TuningError", "Y_REF", "default_gain_max", "peak_gain",
+           "tune_lead_lag"]
