@@ -226,3 +226,31 @@ def test_gain_bound_is_respected_and_binds(light):
         tune_lead_lag(lin, "Qw", "delta")
     with pytest.raises(ValueError, match="at least one"):
         tune_lead_lag([], "M2", "Vt")
+
+
+# ---------------------------------------------------------------- PSS
+
+@pytest.mark.parametrize("signal", ["omega", "Pe"])
+def test_pss_damps_the_heavy_paper_run_within_exciter_limits(heavy, signal):
+    from owpp_model.controllers import PSSController, design_pss
+
+    op, lin = heavy
+    pss = design_pss(lin, signal)
+    assert isinstance(pss, PSSController) and pss.input == "Upss" and pss.design["kind"] == "PSS"
+    assert (pss.u_min, pss.u_max) == (act.UPSS_MIN, act.UPSS_MAX)
+    assert pss.design["reached"] and _zmin_of(lin, pss)[0] >= 0.15 - 1e-9
+    none = om.simulate(op, S.paper_nonlinear_heavy())
+    res = om.simulate(op, S.paper_nonlinear_heavy(), pss)
+    assert none.status == "pole_slip" and res.status == "ok"
+    assert np.all(res.u >= act.UPSS_MIN - 1e-15) and np.all(res.u <= act.UPSS_MAX + 1e-15)
+    assert res.metrics["zeta_em_cl"] == pytest.approx(pss.design["achieved_zeta"], abs=1e-9)
+
+
+def test_pss_refuses_what_is_not_a_pss(light):
+    from owpp_model.controllers import PSSController, design_pss
+
+    _, lin = light
+    with pytest.raises(ValueError, match="acts on Upss"):
+        PSSController("M2", "omega", 1.0, 10.0, 0.1, 0.1)
+    with pytest.raises(ValueError, match="measures one of"):
+        design_pss(lin, "Vt")

@@ -1,14 +1,18 @@
-"""Damping controllers implementing the protocol in ``docs/architecture.md``.
+"""Damping controllers implementing the DampingController protocol (v2, docs/control.md).
 
-The lead-lag needs only numpy; the neural controller needs torch and is
-imported on first use so that ``import owpp_model`` stays fast.
+The lead-lag, the PSS and the tuning need only numpy/scipy; the neural
+controller needs torch and is imported on first use so that ``import
+owpp_model`` stays fast.
 """
 
 from owpp_model.controllers.lead_lag import LeadLagController, closed_loop_A, design_lead_lag
+from owpp_model.controllers.pss import PSSController, design_pss
+from owpp_model.controllers.tuning import tune_lead_lag
 
 _NEURAL = ("NeuralController", "NeuralDampingController", "NeuralIdentifier")
 
-__all__ = ["LeadLagController", "closed_loop_A", "design_lead_lag", *_NEURAL]
+__all__ = ["LeadLagController", "PSSController", "closed_loop_A", "design_lead_lag", "design_pss",
+           "tune_lead_lag", *_NEURAL]
 
 
 def __getattr__(name: str):

@@ -162,7 +162,12 @@ class LeadLagController:
         self._raw = 0.0
 
     def step(self, y: float, omega: float = 0.0) -> float:
-        """One sample: output deviation ``y`` in, commanded increment (within own limits) out."""
+        """One sample: output deviation ``y`` in, the commanded increment out.
+
+        The command is the filter's unlimited output: the simulator clips it to
+        ``[u_min, u_max]`` and the actuator's headroom and reports what was
+        applied (:meth:`applied`); a caller without a simulator clips it itself.
+        """
         z = self._z
         if len(z) == 3:   # the default structure, unrolled (the simulator's inner loop)
             z1, z2, z3 = z
@@ -178,7 +183,7 @@ class LeadLagController:
             self._z = [sum(a * zi for a, zi in zip(row, z, strict=True)) + b * y
                        for row, b in zip(self._Ad_l, self._Bd_l, strict=True)]
         self._raw = raw
-        return min(max(raw, self.u_min), self.u_max)
+        return raw
 
     def applied(self, u: float) -> None:
         """The increment that reached the actuator: back-calculation on the washout state."""
