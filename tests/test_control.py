@@ -254,3 +254,48 @@ def test_pss_refuses_what_is_not_a_pss(light):
         PSSController("M2", "omega", 1.0, 10.0, 0.1, 0.1)
     with pytest.raises(ValueError, match="measures one of"):
         design_pss(lin, "Vt")
+
+
+# ---------------------------------------------------------------- metrics a person can read
+
+def test_settling_time_is_finite_for_a_run_that_plainly_settles():
+    from owpp_model.metrics import metric_notes, response_metrics, settling_time
+
+    t = np.linspace(0, 20, 2001)
+    zeta, wn = 0.05, 2.4                      # decays to 9 % of its start by the end, not to 2 %
+    x = np.exp(-zeta * wn * t) * np.sin(wn * math.sqrt(1 - zeta**2) * t)
+    ts, note = settling_time(t, 1.0 + 0.1 * x)
+    assert math.isfinite(ts) and "extrapolated" in note
+    # the envelope of the peaks, not of the signal's start, fixes the estimate: within 10 %
+    assert ts == pytest.approx(-math.log(0.02 * 0.96) / (zeta * wn), rel=0.1)
+    grow = np.exp(+0.05 * t) * np.sin(2.4 * t)
+    assert math.isinf(settling_time(t, 1.0 + 0.1 * grow)[0])
+    m = response_metrics(t, 1.0 + 0.1 * x, 1e-3 * x, None)
+    notes = metric_notes(t, 1.0 + 0.1 * x, m)
+    assert math.isnan(m["overshoot_pct"]) and "no net change" in notes["overshoot_pct"]
+
+
+def test_growing_linear_run_is_unstable_and_damped_one_ok(light):
+    _, lin = light
+    sc = S.step_Pm(0.01, t_end=20.0)
+    assert om.simulate_linear(lin, sc).status == "unstable"   # open-loop EM mode Re = +0.28 1/s
+    ll = om.design_lead_lag(lin, "M2", "delta")
+    res = om.simulate_linear(lin, sc, ll)
+    assert res.status == "ok"
+    m = res.metrics
+    assert m["zeta_em_cl"] == pytest.approx(0.15, abs=1e-6)
+    assert m["zeta_est"] == pytest.approx(m["zeta_em_cl"], abs=0.03)   # response beside eigenvalues
+    assert math.isfinite(m["settling_time_s"])
+
+
+def test_metric_labels_cover_every_metric_and_mark_the_best(light):
+    from owpp_model.metrics import METRIC_LABELS, best_runs
+
+    op, lin = light
+    sc = S.paper_linear()
+    runs = {"none": om.simulate(op, sc), "lead-lag": om.simulate(op, sc, om.design_lead_lag(lin))}
+    assert set(runs["lead-lag"].metrics) == set(METRIC_LABELS)
+    assert all(better in ("lower", "higher") and unit for _, unit, better in METRIC_LABELS.values())
+    best = best_runs({k: r.metrics for k, r in runs.items()})
+    assert best["itae_omega"] == "lead-lag" and best["zeta_em_cl"] == "lead-lag"
+    assert best["peak_u"] == "none"                            # no controller, no effort
