@@ -123,6 +123,38 @@ def _stage_phase(lam: complex, R: complex, Tw: float, sign: float, n: int) -> tu
     return (1 + sn) / (1 - sn), abs(lam)
 
 
+def _screen(prob: _Problem, lam: complex, R: complex, stage_counts=(1, 2, 3), alphas=None,
+            n_gains: int = 6) -> list[tuple[float, float, int, np.ndarray]]:
+    """(cost, sign, n, p) of the coarse grid (see :func:`_starts`)."""
+    alphas = SCREEN_ALPHAS if alphas is None else alphas
+    cands = []
+    gains = prob.gain_max * np.logspace(-3, -0.05, n_gains)
+    for sg in (1.0, -1.0):
+        for n in stage_counts:
+            shapes = {_stage_phase(lam, R, prob.Tw, sg, n)}
+            shapes |= {(a, f * abs(lam)) for a in alphas.get(n, ()) for f in (0.5, 1.0, 2.0)}
+            for a, wc in shapes:
+                for K in gains:
+                    p = np.array([math.log(K)] + [math.log(a), math.log(wc)] * n)
+                    cands.append((prob.cost(p, sg, n), sg, n, p))
+    return cands
+
+
+def screen_lead_lag(lin: LinearModel, input: str, output: str, *, Tw: float = 10.0,
+                    u_min: float = -0.1, u_max: float = 0.1, gain_max: float | None = None) -> float:
+    """A quick estimate of the smallest closed-loop damping a lead-lag can reach on this pair.
+
+    The best of a small grid (both signs, one or two stages with the residue
+    phase, six gains up to the bound): 24 closed-loop eigenvalue
+    evaluations, a few ms. A lower bound of what :func:`tune_lead_lag` finds.
+    ValueError for a zero-residue pair.
+    """
+    lam, R = em_residue(lin, input, output)
+    gmax = default_gain_max(output, u_min, u_max) if gain_max is None else float(gain_max)
+    prob = _Problem([lin], input, output, Tw, gmax)
+    return -min(c[0] for c in _screen(prob, lam, R, (1, 2), {}))
+
+
 def _starts(prob: _Problem, lam: complex, R: complex, start: LeadLagController | None,
             n_best: int = 3) -> list[tuple[float, int, np.ndarray]]:
     """The ``n_best`` best (sign, n, p0) of a coarse screen.
@@ -131,16 +163,7 @@ def _starts(prob: _Problem, lam: complex, R: complex, start: LeadLagController |
     that sign and the ratios of :data:`SCREEN_ALPHAS` at 0.5, 1 and 2 |λ|) x six
     gains from gain_max/1000 to 0.9 gain_max; plus ``start``.
     """
-    cands = []
-    gains = prob.gain_max * np.logspace(-3, -0.05, 6)
-    for sg in (1.0, -1.0):
-        for n in (1, 2, 3):
-            shapes = {_stage_phase(lam, R, prob.Tw, sg, n)}
-            shapes |= {(a, f * abs(lam)) for a in SCREEN_ALPHAS[n] for f in (0.5, 1.0, 2.0)}
-            for a, wc in shapes:
-                for K in gains:
-                    p = np.array([math.log(K)] + [math.log(a), math.log(wc)] * n)
-                    cands.append((prob.cost(p, sg, n), sg, n, p))
+    cands = _screen(prob, lam, R)
     if start is not None and start.K != 0:
         st = start.stage_list
         p = np.array([math.log(abs(start.K))]
@@ -227,4 +250,4 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
 
 
 __all__ = ["ALPHA_MAX", "T_MAX", "T_MIN", "TuningError", "Y_REF", "default_gain_max", "peak_gain",
-           "tune_lead_lag"]
+           "screen_lead_lag", "tune_lead_lag"]

@@ -1,0 +1,67 @@
+"""Best pair by what a controller achieves (issue 11, item 4)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+import owpp_model as om
+from owpp_model import scenarios as S
+from owpp_model.best_pair import NoActingPairError, best_pair
+
+P0 = om.SystemParams()
+
+
+@pytest.fixture(scope="module")
+def heavy_run():
+    op = om.solve_operating_point(P0, om.HEAVY)
+    t0 = time.perf_counter()
+    r = best_pair(op, S.paper_nonlinear_heavy())
+    return op, r, time.perf_counter() - t0
+
+
+def test_pick_keeps_synchronism_in_its_own_run(heavy_run):
+    op, r, _ = heavy_run
+    pick = r.pick
+    assert pick.stage == "simulated" and pick.status == "ok"
+    again = om.simulate(op, S.paper_nonlinear_heavy(), pick.controller)   # independent re-run
+    assert again.status == "ok"
+    assert again.metrics["itae_omega"] == pytest.approx(pick.itae, rel=1e-12)
+    assert "keeps synchronism" in r.reason and pick.output in r.reason
+
+
+def test_a_pair_that_loses_synchronism_never_ranks_above_one_that_keeps_it(heavy_run):
+    _, r, _ = heavy_run
+    sim = [p for p in r.ranking if p.stage == "simulated"]
+    lost = [p for p in sim if p.status != "ok"]
+    kept = [p for p in sim if p.status == "ok"]
+    assert lost, "the heavy paper run should make at least one screened-in pair slip"
+    assert max(p.place for p in kept) < min(p.place for p in lost)
+    for p in lost:
+        assert "loses synchronism" in p.reason
+    # the screening put a slipping pair first: the verdict is not the screening's order
+    top_screen = max((p for p in r.ranking if p.stage != "cannot act"), key=lambda p: p.screen_zeta)
+    assert top_screen.status != "ok"
+
+
+def test_ranking_is_complete_ordered_and_explained(heavy_run):
+    op, r, seconds = heavy_run
+    lin = om.linearize(P0, op)
+    n_pairs = len([i for i in om.CONTROL_INPUTS if i in lin.inputs]) * len(lin.outputs)
+    assert len(r.ranking) == n_pairs and [p.place for p in r.ranking] == list(range(1, n_pairs + 1))
+    stages = [p.stage for p in r.ranking]
+    order = {"simulated": 0, "designed": 1, "screened": 2, "cannot act": 3}
+    assert [order[s] for s in stages] == sorted(order[s] for s in stages)
+    dead = [p for p in r.ranking if p.stage == "cannot act"]
+    assert {p.input for p in dead} == {"M1", "delta1", "Qw"}       # zero residue (docs/model.md)
+    assert all(p.reason.endswith(".") and len(p.reason) > 30 for p in r.ranking)
+    ok = [p for p in r.ranking if p.status == "ok"]
+    assert [p.cost for p in ok] == sorted(p.cost for p in ok)
+    assert seconds < 10.0                       # a few seconds here (docs/control.md), slack for load
+
+
+def test_no_acting_pair_is_a_named_error():
+    op = om.solve_operating_point(P0, om.LIGHT)
+    with pytest.raises(NoActingPairError, match="every residue is zero"):
+        best_pair(op, S.step_Pm(0.01), inputs=("M1", "delta1", "Qw"))
