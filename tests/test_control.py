@@ -299,3 +299,18 @@ def test_metric_labels_cover_every_metric_and_mark_the_best(light):
     best = best_runs({k: r.metrics for k, r in runs.items()})
     assert best["itae_omega"] == "lead-lag" and best["zeta_em_cl"] == "lead-lag"
     assert best["peak_u"] == "none"                            # no controller, no effort
+
+
+@pytest.mark.parametrize("out", ["delta", "Vt"])
+def test_every_acting_pair_gets_its_best_achievable_damping(light, out):
+    """The optimiser never reports less than its own screen, nor other than the eigenvalues say."""
+    from owpp_model.controllers.tuning import screen_lead_lag, tune_lead_lag
+
+    _, lin = light
+    for inp in ("M2", "delta2", "Pw", "Upss"):
+        lo, hi = (act.UPSS_MIN, act.UPSS_MAX) if inp == "Upss" else (-0.1, 0.1)
+        c = tune_lead_lag(lin, inp, out, u_min=lo, u_max=hi)
+        z, _ = _zmin_of(lin, c)
+        assert c.design["zeta_min"] == pytest.approx(z, abs=1e-12)
+        assert z >= screen_lead_lag(lin, inp, out, u_min=lo, u_max=hi) - 1e-12
+        assert (c.u_min, c.u_max) == (lo, hi)
