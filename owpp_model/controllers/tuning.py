@@ -64,12 +64,12 @@ def default_gain_max(output: str, u_min: float, u_max: float) -> float:
 
 
 def _unpack(p: np.ndarray, sign: float, n: int) -> tuple[float, tuple[tuple[float, float], ...]]:
-    K = sign * math.exp(p[0])
+    K = sign * math.exp(min(p[0], 30.0))
     st = []
     la = math.log(ALPHA_MAX)
     for i in range(n):
         a = math.exp(min(max(p[1 + 2 * i], -la), la))
-        wc = math.exp(p[2 + 2 * i])
+        wc = math.exp(min(max(p[2 + 2 * i], -5.0), 7.0))   # 0.007 ... 1100 rad/s
         T2 = min(max(1.0 / (wc * math.sqrt(a)), T_MIN), T_MAX)
         T1 = min(max(a * T2, T_MIN), T_MAX)
         st.append((T1, T2))
@@ -105,6 +105,23 @@ class _Problem:
             z = min(z, min(_zeta(complex(x)) for x in ev))
         return z
 
+    def cost_gains(self, stages: tuple, gains: np.ndarray) -> list[float]:
+        """:meth:`cost` of one stage shape at several signed gains (one batched eigvals per point)."""
+        self.n_eval += len(gains)
+        Ac, Bc, Cc, Dc = series_ss(stages, self.Tw, 1.0)
+        g1 = peak_gain(1.0, stages, self.Tw)
+        z = np.full(len(gains), np.inf)
+        for A, b, c, d in self.pairs:
+            try:
+                M = np.stack([loop_matrix(A, b, c, d, Ac, Bc, K * Cc, K * Dc) for K in gains])
+                ev = np.linalg.eigvals(M)
+            except (ValueError, np.linalg.LinAlgError):
+                return [1.0] * len(gains)
+            z = np.minimum(z, [min(_zeta(complex(x)) for x in row) for row in ev])
+        pens = [0.0 if g1 * abs(K) <= self.gain_max else 1.0 + 10.0 * math.log(g1 * abs(K) / self.gain_max)
+                for K in gains]
+        return [-float(zi) + pen for zi, pen in zip(z, pens, strict=True)]
+
     def cost(self, p: np.ndarray, sign: float, n: int) -> float:
         self.n_eval += 1
         K, st = _unpack(p, sign, n)
@@ -134,9 +151,12 @@ def _screen(prob: _Problem, lam: complex, R: complex, stage_counts=(1, 2, 3), al
             shapes = {_stage_phase(lam, R, prob.Tw, sg, n)}
             shapes |= {(a, f * abs(lam)) for a in alphas.get(n, ()) for f in (0.5, 1.0, 2.0)}
             for a, wc in shapes:
-                for K in gains:
-                    p = np.array([math.log(K)] + [math.log(a), math.log(wc)] * n)
-                    cands.append((prob.cost(p, sg, n), sg, n, p))
+                p = np.array([0.0] + [math.log(a), math.log(wc)] * n)
+                _, st = _unpack(p, sg, n)
+                for K, cost in zip(gains, prob.cost_gains(st, sg * gains), strict=True):
+                    pk = p.copy()
+                    pk[0] = math.log(K)
+                    cands.append((cost, sg, n, pk))
     return cands
 
 
