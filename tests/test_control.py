@@ -152,6 +152,12 @@ def test_new_and_legacy_calls_agree_and_mismatch_is_refused(light):
         om.simulate(dataclasses.replace(P0, M=10.0), op, sc)
     with pytest.raises(ValueError, match="options differ"):
         om.simulate(P0, op, sc, options=om.ModelOptions(converter_frame="network"))
+    with pytest.raises(ValueError, match="options differ"):       # positional, as the old signature
+        om.simulate(P0, op, sc, None, om.ModelOptions(converter_frame="network"))
+    c = om.simulate(P0, op, sc, None, op.options)
+    np.testing.assert_array_equal(a.y["delta"], c.y["delta"])
+    with pytest.raises(TypeError, match="positional"):
+        om.simulate(op, sc, None, op.options)
 
 
 # ---------------------------------------------------------------- optimised lead-lag

@@ -193,21 +193,28 @@ class _Run:
 
 
 def _resolve(args: tuple, options: ModelOptions | None) -> tuple[OperatingPoint, Scenario, Any]:
-    """Accept ``(op, scenario[, controller])`` or the legacy ``(params, op, scenario[, controller])``."""
-    if args and isinstance(args[0], SystemParams):
+    """``(op, scenario[, controller])`` or legacy ``(params, op, scenario[, controller[, options]])``."""
+    legacy = bool(args) and isinstance(args[0], SystemParams)
+    lo, hi = (3, 5) if legacy else (2, 3)
+    if not lo <= len(args) <= hi:
+        raise TypeError("simulate(op, scenario, controller=None, *, progress=None, cancel=None, "
+                        f"progress_every=0.25) takes 2 or 3 positional arguments, got {len(args)}")
+    if legacy:
         params, op, sc, *rest = args
+        if len(rest) == 2:
+            if options is not None:
+                raise TypeError("simulate() got options both positionally and by keyword")
+            options = rest[1]
         if params != op.params:
             raise OperatingPointMismatchError(
                 "simulate(params, op, ...): params differ from the ones the operating point was "
                 "solved with (op.params); call simulate(op, scenario, ...)")
-        if options is not None and options != op.options:
-            raise OperatingPointMismatchError(
-                "simulate(..., options=...): options differ from op.options; the operating "
-                "point carries its options, call simulate(op, scenario, ...)")
-        return op, sc, rest[0] if rest else None
-    if options is not None and options != args[0].options:
-        raise OperatingPointMismatchError("options differ from op.options; leave options out")
-    op, sc, *rest = args
+    else:
+        op, sc, *rest = args
+    if options is not None and options != op.options:
+        raise OperatingPointMismatchError(
+            "simulate(..., options=...): options differ from op.options; the operating point "
+            "carries its options, call simulate(op, scenario, ...)")
     return op, sc, rest[0] if rest else None
 
 
