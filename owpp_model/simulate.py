@@ -11,8 +11,15 @@ from .dynamics import network
 from .params import STATES
 from .simulation.linear import simulate_linear
 from .simulation.nonlinear import OperatingPointMismatchError, simulate
-from .simulation.result import BLOWUP, POLE_SLIP_RAD, Cancelled, DampingController, SimResult
+from .simulation.result import (
+    BLOWUP,
+    POLE_SLIP_RAD,
+    Cancelled,
+    DampingController,
+    SimResult,
+    drive,
+)
 
 __all__ = ["BLOWUP", "POLE_SLIP_RAD", "Cancelled", "DampingController",
-           "OperatingPointMismatchError", "STATES", "SimResult", "network", "simulate",
+           "OperatingPointMismatchError", "STATES", "SimResult", "drive", "network", "simulate",
            "simulate_linear"]

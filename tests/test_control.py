@@ -320,3 +320,19 @@ def test_every_acting_pair_gets_its_best_achievable_damping(light, out):
         assert c.design["zeta_min"] == pytest.approx(z, abs=1e-12)
         assert z >= screen_lead_lag(lin, inp, out, u_min=lo, u_max=hi) - 1e-12
         assert (c.u_min, c.u_max) == (lo, hi)
+
+
+def test_drive_runs_one_v2_sample_outside_the_simulator(light):
+    from owpp_model.simulate import drive
+
+    _, lin = light
+    ll = om.design_lead_lag(lin, "M2", "delta")
+    naive = dataclasses.replace(ll, anti_windup=False)
+    for c in (ll, naive):
+        c.reset()
+    cmd, u = drive(ll, 5.0, 0.0, hi=0.02)
+    cmd_n, u_n = drive(naive, 5.0, 0.0, hi=0.02)
+    assert cmd == cmd_n and abs(cmd) > 0.1
+    assert u == u_n == (0.02 if cmd > 0 else ll.u_min)
+    # the anti-windup moved the washout state; the naive one did not
+    assert drive(ll, 5.0, 0.0)[0] != drive(naive, 5.0, 0.0)[0]

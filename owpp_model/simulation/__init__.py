@@ -6,7 +6,7 @@ step shared by ``nonlinear`` and ``linear``.
 
 from .linear import simulate_linear
 from .nonlinear import OperatingPointMismatchError, simulate
-from .result import Cancelled, DampingController, SimResult
+from .result import Cancelled, DampingController, SimResult, drive
 
 __all__ = ["Cancelled", "DampingController", "OperatingPointMismatchError", "SimResult",
-           "simulate", "simulate_linear"]
+           "drive", "simulate", "simulate_linear"]

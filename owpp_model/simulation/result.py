@@ -140,18 +140,41 @@ class Actuation:
         plus scenario steps), which sets the headroom. Raises ControllerFault
         for a non-finite command.
         """
-        cmd = float(self.c.step(y, omega))
-        if not math.isfinite(cmd):
-            raise ControllerFault(f"controller returned {cmd}")
         if base != self._base:   # the range changes only with the base (scenario steps)
             self._base = base
             self._range = increment_range(self.op, self.name, self.u_min, self.u_max, base)
         lo, hi = self._range
+        cmd = float(self.c.step(y, omega))
+        if not math.isfinite(cmd):
+            raise ControllerFault(f"controller returned {cmd}")
         u = min(max(cmd, lo), hi)
         if self._applied is not None:
             self._applied(u)
         self.u_cmd, self.u = cmd, u
         return u
+
+
+def drive(controller: DampingController, y: float, omega: float, lo: float = -math.inf,
+          hi: float = math.inf) -> tuple[float, float]:
+    """One protocol-v2 sample outside the simulators (a toy plant, a reference integrator).
+
+    Steps the controller, clips its command to its own limits and to ``[lo,
+    hi]`` (the actuator's increment range, e.g. from
+    :func:`owpp_model.actuators.increment_range`), reports the applied value
+    with ``applied(u)``.
+
+    Returns
+    -------
+    (u_cmd, u) : (float, float)
+        Commanded and applied increment.
+    """
+    cmd = float(controller.step(y, omega))
+    u_max = float(controller.u_max)
+    u_min = float(getattr(controller, "u_min", -u_max))
+    u = min(max(cmd, max(u_min, lo)), min(u_max, hi))
+    if hasattr(controller, "applied"):
+        controller.applied(u)
+    return cmd, u
 
 
 def check_controller(controller: DampingController | None, dt: float, names_in, names_out) -> int:
@@ -213,5 +236,5 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
 
 
 __all__ = ["BLOWUP", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
-           "DampingController", "ProgressFn", "SimResult", "check_controller", "controller_name",
+           "DampingController", "ProgressFn", "SimResult", "check_controller", "controller_name", "drive",
            "eigen_damping", "last_event_time", "run_metrics"]
