@@ -343,8 +343,8 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
     First by residue phase compensation (two identical stages) and a gain
     search; when that misses the target and ``optimise`` is True, by the
     optimiser (:func:`owpp_model.controllers.tuning.tune_lead_lag`, one to three
-    lead or lag stages) started from it, keeping whichever has the larger
-    smallest damping.
+    lead or lag stages, ``zeta_cap=zeta``: the target with the least gain)
+    started from it, keeping whichever has the larger smallest damping.
 
     Parameters
     ----------
@@ -403,5 +403,5 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
     from .tuning import tune_lead_lag
 
     tuned = tune_lead_lag([lin], input, output, zeta=zeta, Tw=Tw, u_min=u_min, u_max=u_max, Ts=Ts,
-                          gain_max=gain_max, start=ctrl)
+                          gain_max=gain_max, start=ctrl, zeta_cap=zeta)
     return tuned if tuned.design["zeta_min"] > ctrl.design["zeta_min"] else ctrl

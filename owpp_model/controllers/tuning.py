@@ -51,6 +51,11 @@ Y_REF: dict[str, float] = {"delta": 0.01, "omega": 1e-4, "Pe": 0.01, "Vt": 0.004
 disturbance's size (δ 0.6°, Δω 0.005 Hz at 50 Hz, 0.4 % voltage, 1 % power)."""
 SCREEN_ALPHAS = {1: (0.1, 0.3, 1.0, 3.0, 10.0), 2: (0.3, 1.0, 3.0), 3: (0.5, 2.0)}
 """Stage ratios T1/T2 of the coarse screen for 1, 2 and 3 identical stages (lags and leads)."""
+EFFORT_WEIGHT = 1e-3
+"""With a damping cap: cost per unit of peak gain / gain_max (prefers less gain; small, so that
+a unit of damping below the cap is worth a thousand times more)."""
+CAP_MARGIN = 0.005
+"""The optimiser aims at ``zeta_cap + CAP_MARGIN`` so that its result reaches ``zeta_cap``."""
 W_GRID = np.logspace(math.log10(0.05), math.log10(200.0), 60)
 
 
@@ -88,9 +93,10 @@ def peak_gain(K: float, stages: tuple[tuple[float, float], ...], Tw: float) -> f
 class _Problem:
     """The objective over a set of linear models for one pair."""
 
-    def __init__(self, lins: list[LinearModel], input: str, output: str, Tw: float, gain_max: float):
+    def __init__(self, lins: list[LinearModel], input: str, output: str, Tw: float, gain_max: float,
+                 cap: float = math.inf):
         self.pairs = [pair_matrices(lin, input, output) for lin in lins]
-        self.Tw, self.gain_max = Tw, gain_max
+        self.Tw, self.gain_max, self.cap = Tw, gain_max, cap
         self.n_eval = 0
 
     def zeta_min(self, K: float, stages: tuple) -> float:
@@ -118,16 +124,19 @@ class _Problem:
             except (ValueError, np.linalg.LinAlgError):
                 return [1.0] * len(gains)
             z = np.minimum(z, [min(_zeta(complex(x)) for x in row) for row in ev])
-        pens = [0.0 if g1 * abs(K) <= self.gain_max else 1.0 + 10.0 * math.log(g1 * abs(K) / self.gain_max)
-                for K in gains]
-        return [-float(zi) + pen for zi, pen in zip(z, pens, strict=True)]
+        return [self._score(float(zi), g1 * abs(K)) for zi, K in zip(z, gains, strict=True)]
+
+    def _score(self, z: float, g: float) -> float:
+        """Cost of smallest damping ``z`` at peak gain ``g``: -min(z, cap), effort penalties."""
+        pen = 0.0 if g <= self.gain_max else 1.0 + 10.0 * math.log(g / self.gain_max)
+        if math.isinf(self.cap):
+            return -z + pen
+        return -min(z, self.cap) + EFFORT_WEIGHT * g / self.gain_max + pen
 
     def cost(self, p: np.ndarray, sign: float, n: int) -> float:
         self.n_eval += 1
         K, st = _unpack(p, sign, n)
-        g = peak_gain(K, st, self.Tw)
-        pen = 0.0 if g <= self.gain_max else 1.0 + 10.0 * math.log(g / self.gain_max)
-        return -self.zeta_min(K, st) + pen
+        return self._score(self.zeta_min(K, st), peak_gain(K, st, self.Tw))
 
 
 def _stage_phase(lam: complex, R: complex, Tw: float, sign: float, n: int) -> tuple[float, float]:
@@ -197,8 +206,8 @@ def _starts(prob: _Problem, lam: complex, R: complex, start: LeadLagController |
 def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str, *,
                   zeta: float = 0.15, Tw: float = 10.0, u_min: float | None = None,
                   u_max: float = 0.1, Ts: float = 0.01, gain_max: float | None = None,
-                  start: LeadLagController | None = None, max_evals: int = 400
-                  ) -> LeadLagController:
+                  start: LeadLagController | None = None, max_evals: int = 400,
+                  zeta_cap: float | None = None) -> LeadLagController:
     """Optimise a lead-lag for one pair at one or several operating points.
 
     Parameters
@@ -220,6 +229,12 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
         Start (its gain and sign); the residue design of the first point otherwise.
     max_evals : int
         Objective evaluations per start.
+    zeta_cap : float, optional
+        Damping beyond which more is not wanted: the optimiser maximises
+        ``min(zeta_min, zeta_cap + CAP_MARGIN)`` minus ``EFFORT_WEIGHT`` x peak
+        gain / gain_max, i.e. it reaches the cap with the least gain
+        (``design_lead_lag`` uses the target). None (default): maximise
+        ``zeta_min`` itself.
 
     Returns
     -------
@@ -246,7 +261,8 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
     u_min = -u_max if u_min is None else u_min
     lam, R = em_residue(lins[0], input, output)
     gmax = default_gain_max(output, u_min, u_max) if gain_max is None else float(gain_max)
-    prob = _Problem(lins, input, output, Tw, gmax)
+    cap = math.inf if zeta_cap is None else float(zeta_cap) + CAP_MARGIN
+    prob = _Problem(lins, input, output, Tw, gmax, cap)
     best = None
     for sg, n, p0 in _starts(prob, lam, R, start):
         r = minimize(prob.cost, p0, args=(sg, n), method="Nelder-Mead",
@@ -270,4 +286,4 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
 
 
 __all__ = ["ALPHA_MAX", "T_MAX", "T_MIN", "TuningError", "Y_REF", "default_gain_max", "peak_gain",
-           "screen_lead_lag", "tune_lead_lag"]
+           "screen_lead_lag", "tune_lead_lag", "CAP_MARGIN", "EFFORT_WEIGHT"]
