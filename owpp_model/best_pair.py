@@ -13,9 +13,10 @@ mode) gets a controller and is judged by what it does:
    to the optimiser when the residue design misses) and evaluate the
    closed-loop damping at the point and at neighbouring operating points
    (P ± 0.05 pu, Pw ± 0.1 pu, the feasible ones): robustness;
-3. **simulate** the best ``n_simulate`` designs (by their worst damping) on the
-   given disturbance with the nonlinear model and the real actuator limits,
-   more if none of them keeps synchronism (up to all designed ones).
+3. **simulate** the best ``n_simulate`` designs (by their worst damping; by
+   default all six) on the given disturbance with the nonlinear model and the
+   real actuator limits, more if none of them keeps synchronism (up to all
+   designed ones).
 
 Ranking: the pairs whose controller keeps synchronism first, by the cost
 
@@ -25,7 +26,7 @@ Ranking: the pairs whose controller keeps synchronism first, by the cost
 robustness); then the pairs that lost synchronism (the later the better); then
 those not simulated (by screening damping); then those that cannot act. So
 the pick never loses synchronism in the run when another simulated pair keeps
-it. Run time at the dashboard's defaults: about 1–3 s (docs/control.md).
+it. Run time at the defaults: about 1–2 s unloaded (docs/control.md).
 """
 
 from __future__ import annotations
@@ -208,7 +209,7 @@ def _order(cands: list[dict]) -> list[dict]:
 def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None = None,
               zeta: float = 0.15, inputs: tuple[str, ...] | None = None,
               outputs: tuple[str, ...] | None = None, u_max: float = 0.1, n_design: int = 6,
-              n_simulate: int = 3) -> BestPair:
+              n_simulate: int = 6) -> BestPair:
     """Rank the input-output pairs by what their controller achieves (module docstring).
 
     Parameters

@@ -33,18 +33,18 @@ def test_pick_keeps_synchronism_in_its_own_run(heavy_run):
 
 def test_a_pair_that_loses_synchronism_never_ranks_above_one_that_keeps_it(heavy_run):
     op, r, _ = heavy_run
-    full = best_pair(op, S.paper_nonlinear_heavy(), n_simulate=6)     # simulate every designed pair
-    for res in (r, full):
+    few = best_pair(op, S.paper_nonlinear_heavy(), n_simulate=2)     # simulate fewer designed pairs
+    for res in (r, few):
         sim = [p for p in res.ranking if p.stage == "simulated"]
         lost = [p for p in sim if p.status != "ok"]
         kept = [p for p in sim if p.status == "ok"]
-        assert lost, "the heavy paper run makes at least one screened-in pair slip"
-        assert max(p.place for p in kept) < min(p.place for p in lost)
+        assert kept and max(p.place for p in kept) < min((p.place for p in lost), default=10**6)
         assert all("loses synchronism" in p.reason for p in lost)
         assert [p.t_end for p in lost] == sorted((p.t_end for p in lost), reverse=True)
-    assert full.pick.status == "ok"
+    assert any(p.status == "pole_slip" for p in r.ranking), "the heavy paper run makes a pair slip"
+    assert few.pick.status == "ok"
     # simulating more candidates can only find a pick at least as good (lower cost)
-    assert full.pick.cost <= r.pick.cost + 1e-12
+    assert r.pick.cost <= few.pick.cost + 1e-12
 
 
 def test_ranking_is_complete_ordered_and_explained(heavy_run):
