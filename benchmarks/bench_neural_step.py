@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from owpp_model.controllers.neural import NeuralDampingController, difference_basis
-from owpp_model.controllers.pretrain import ToyOscillator
+from owpp_model.testing.toy_plant import ToyOscillator
 
 N_STEPS = 2000
 

@@ -234,6 +234,8 @@ def simulate(params: SystemParams, op: OperatingPoint, scenario: Scenario,
                     status, message = "controller_fault", f"controller returned {u_ctrl} at t = {t:.3f} s"
                     break
                 u = inputs_now()
+                if hasattr(controller, "applied"):  # protocol v2: what reached the actuator
+                    controller.applied(u[k_ctrl] - base[k_ctrl])
             record(t, x, u)
             t_next = min((k + 1) * h, sc.t_end)
             # split the step at events strictly inside it

@@ -19,17 +19,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from owpp_model.controllers import NeuralController, NeuralDampingController, NeuralIdentifier
-from owpp_model.controllers.neural import (
-    _FastAdam,
-    _FastNet,
-    difference_basis,
-    identifier_regressors,
-)
+from owpp_model.controllers.neural import difference_basis, identifier_regressors
+from owpp_model.controllers.neural.fastpath import FastAdam, FastNet
 from owpp_model.controllers.pretrain import (
     PretrainProblem,
     RecordingController,
     StaleWeightsError,
-    ToyOscillator,
     cache_key,
     default_weights_path,
     itae,
@@ -43,9 +38,9 @@ from owpp_model.controllers.pretrain import (
     pretrained_controller,
     record_episode,
     save_weights,
-    toy_problem,
     train_identifier_offline,
 )
+from owpp_model.testing.toy_plant import ToyOscillator, toy_problem
 
 PROBLEMS = [
     pytest.param(lambda: toy_problem(output="delta"), id="toy-delta->M2"),
@@ -79,7 +74,7 @@ def test_fast_identifier_gradient_equals_autograd(sizes, residual):
             ident.b2.fill_(0.3)
         x = rng.normal(size=n + m) * 2.0
         target = float(rng.normal())
-        fast = _FastNet(ident)
+        fast = FastNet(ident)
         z, h = fast.forward(x)
         yhat = z + x[0] if residual else z
         fast.backward(x, h, yhat - target)
@@ -106,7 +101,7 @@ def test_fast_controller_gradient_through_identifier_equals_autograd(effort):
             ctrl.W2.mul_(3.0)
         xco = rng.normal(size=n_y + n_u)
         xid = rng.normal(size=n + m)
-        fid, fco = _FastNet(ident), _FastNet(ctrl)
+        fid, fco = FastNet(ident), FastNet(ctrl)
         zc, hc = fco.forward(xco)
         v = math.tanh(zc)
         xid[n] = v
@@ -139,8 +134,8 @@ def test_fast_controller_gradient_through_identifier_equals_autograd(effort):
 def test_fast_adam_equals_torch_adam():
     ident = NeuralIdentifier(seed=4)
     ref = NeuralIdentifier(seed=4)
-    fast = _FastNet(ident)
-    opt_f = _FastAdam(fast, lr=0.01)
+    fast = FastNet(ident)
+    opt_f = FastAdam(fast, lr=0.01)
     opt_t = torch.optim.Adam(ref.parameters(), lr=0.01)
     rng = np.random.default_rng(2)
     for _ in range(50):

@@ -1,0 +1,157 @@
+"""The update rules of one online sample: the numpy fast path and the torch-autograd reference.
+
+Every sample (the post-control phase of the paper) a rule
+
+1. updates the identifier from ``e_id = ½ (Δω(k) − Δω̂(k))²``, where ``Δω̂(k)``
+   is the prediction the identifier made at the previous sample (with the
+   input that was *applied* then, see
+   :meth:`~owpp_model.controllers.neural.adaptive.NeuralDampingController.applied`);
+2. updates the controller by back-propagating
+   ``e_co = ½ (ω_ref − Δω̂(k+1))² + ½ ρ (u/u_scale)²``, ``ω_ref = 0``, through the
+   identifier (whose weights are frozen in that backward pass) into the
+   controller, straight through the output limit;
+3. recomputes the controller output with the new weights.
+
+Learning is plain gradient descent (the paper's delta rule) or Adam. The
+gradient is truncated at the recurrent inputs: the controller's past outputs
+are treated as given inputs, as in the paper's delta rule (no
+back-propagation through time). :class:`NumpyRule` and :class:`AutogradRule`
+compute the same thing; the tests check that whole runs agree to round-off.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import torch
+
+from owpp_model.controllers.neural.fastpath import FastAdam, FastSGD
+from owpp_model.controllers.neural.guardrails import within
+
+if TYPE_CHECKING:
+    from owpp_model.controllers.neural.adaptive import NeuralDampingController
+
+__all__ = ["AutogradRule", "NumpyRule", "StepResult"]
+
+#: ``(a, err, yhat², gain)``: normalised output, normalised identifier error,
+#: normalised squared prediction, ∂ŷ/∂a (NaN if not computed).
+StepResult = tuple[float, float, float, float]
+
+
+class NumpyRule:
+    """The hand-written gradients on the modules' storage (``backend="numpy"``)."""
+
+    def __init__(self, c: NeuralDampingController) -> None:
+        self.c = c
+        make = FastSGD if c.optimizer == "sgd" else FastAdam
+        self.opt_id = make(c._fid, c.eta_id)
+        self.opt_co = make(c._fco, c.eta_co)
+
+    def learn(self, k: int, w: float, yn: float) -> StepResult:
+        """One sample: identifier update, controller update, output (normalised)."""
+        c = self.c
+        fid, fco = c._fid, c._fco
+        # 1. identifier, from the prediction made at k-1 (weights unchanged since)
+        err = c._yhat - w if k >= 1 else 0.0
+        R = c.learn_range
+        if k >= 1 and c.adapt_identifier and abs(w) <= R and within(c._xid, R):
+            fid.backward(c._xid, c._hid, err)
+            self.opt_id.step()
+        c._shift_in(k, w, yn)
+        c._inrange = within(c._xid, R) and within(c._xco, R)
+        xi = c._excite(k)
+        n = c.identifier.n
+        on = k >= c.warmup
+        acting = c.act and on
+        v = 0.0
+        gain = math.nan
+        if on and (c.act or c.adapt_controller):
+            zc, hc = fco.forward(c._xco)
+            v = math.tanh(zc)
+            if c.adapt_controller and c._inrange:
+                # 2. controller through the frozen identifier; straight-through
+                # gradient at the output limit
+                slot = min(c._hi, max(c._lo, v + xi)) if acting else v
+                c._xid[n] = slot
+                z, h = fid.forward(c._xid)
+                if c.identifier.residual:
+                    z += c._xid[0]
+                gain = fid.dz_dx(h, n)
+                fco.backward(c._xco, hc, (z * gain + c.effort * v) * (1.0 - v * v))
+                self.opt_co.step()
+                zc, _ = fco.forward(c._xco)
+                v = math.tanh(zc)
+        a = c._finish(v, xi, acting)
+        if not math.isfinite(gain):
+            gain = fid.dz_dx(c._hid, n)
+        return a, err, c._yhat * c._yhat, gain
+
+
+class AutogradRule:
+    """The same algorithm with torch autograd and ``torch.optim`` (``backend="autograd"``)."""
+
+    def __init__(self, c: NeuralDampingController) -> None:
+        self.c = c
+        make = torch.optim.SGD if c.optimizer == "sgd" else torch.optim.Adam
+        self.opt_id = make(c.identifier.parameters(), lr=c.eta_id)
+        self.opt_co = make(c.controller.parameters(), lr=c.eta_co)
+
+    def _identifier(self, k: int, w: float) -> float:
+        """Step 1; returns the normalised identifier error."""
+        c = self.c
+        if k < 1:
+            return 0.0
+        R = c.learn_range
+        if not (c.adapt_identifier and abs(w) <= R and within(c._xid, R)):
+            return c._yhat - w
+        yhat = c.identifier(torch.from_numpy(c._xid.copy()))
+        err = yhat.item() - w
+        loss = 0.5 * (yhat - w) ** 2
+        self.opt_id.zero_grad()
+        loss.backward(inputs=list(c.identifier.parameters()))
+        self.opt_id.step()
+        return err
+
+    def _controller(self, xco: torch.Tensor, xi: float, acting: bool) -> float:
+        """Step 2; returns the identifier's sensitivity ∂ŷ/∂a (NaN if ŷ = 0)."""
+        c = self.c
+        n = c.identifier.n
+        vt = c.controller(xco)
+        if acting:
+            slot = vt + (torch.clamp(vt + xi, c._lo, c._hi) - vt).detach()
+        else:
+            slot = vt
+        xid = torch.from_numpy(c._xid.copy())
+        x = torch.cat([xid[:n], slot.reshape(1), xid[n + 1:]])
+        x.retain_grad()
+        z = c.identifier(x)
+        loss = 0.5 * z**2 + 0.5 * c.effort * vt**2
+        self.opt_co.zero_grad()
+        loss.backward(inputs=[*c.controller.parameters(), x])
+        self.opt_co.step()
+        zf = z.item()
+        return x.grad[n].item() / zf if zf != 0.0 else math.nan
+
+    def learn(self, k: int, w: float, yn: float) -> StepResult:
+        """One sample: identifier update, controller update, output (normalised)."""
+        c = self.c
+        err = self._identifier(k, w)
+        c._shift_in(k, w, yn)
+        R = c.learn_range
+        c._inrange = within(c._xid, R) and within(c._xco, R)
+        xi = c._excite(k)
+        on = k >= c.warmup
+        acting = c.act and on
+        v = 0.0
+        gain = math.nan
+        if on and (c.act or c.adapt_controller):
+            xco = torch.from_numpy(c._xco.copy())
+            if c.adapt_controller and c._inrange:
+                gain = self._controller(xco, xi, acting)
+            with torch.no_grad():
+                v = float(c.controller(xco))
+        a = c._finish(v, xi, acting)
+        if not math.isfinite(gain):
+            gain = c._fid.dz_dx(c._hid, c.identifier.n)
+        return a, err, c._yhat * c._yhat, gain
