@@ -42,6 +42,13 @@ from owpp_model.controllers.pretrain import (
 )
 from owpp_model.testing.toy_plant import ToyOscillator, toy_problem
 
+
+@pytest.fixture(autouse=True)
+def _cache_in_tmp(tmp_path, monkeypatch):
+    """Weights written by a test go to its tmp_path, never the user's home."""
+    monkeypatch.setenv("OWPP_CACHE_DIR", str(tmp_path / "cache"))
+
+
 PROBLEMS = [
     pytest.param(lambda: toy_problem(output="delta"), id="toy-delta->M2"),
     pytest.param(lambda: toy_problem(output="omega"), id="toy-omega->M2"),
@@ -213,6 +220,104 @@ def test_difference_basis_is_invertible_and_differences_a_ramp():
     np.testing.assert_array_equal(difference_basis(4, 0.01, features="raw"), np.eye(4))
     with pytest.raises(ValueError):
         difference_basis(3, 0.01, features="bogus")
+
+
+# --------------------------------------------------------------------------
+# protocol v2: the identifier learns from the applied input; asymmetric limits
+# --------------------------------------------------------------------------
+class _V1:
+    """The controller seen through protocol v1 (no ``applied``)."""
+
+    def __init__(self, c):
+        self.c, self.input, self.output, self.Ts = c, c.input, c.output, c.Ts
+
+    def reset(self):
+        self.c.reset()
+
+    def step(self, y, w):
+        return self.c.step(y, w)
+
+
+def test_identifier_regressor_holds_the_applied_not_the_commanded_input():
+    ident = NeuralIdentifier(seed=5)
+    c = NeuralDampingController(identifier=ident, adapt_identifier=False,
+                                adapt_controller=False, act=False, excitation=0.08, seed=5)
+    plant = ToyOscillator(u_limits=(-0.03, 0.02))  # the actuator follows only part of it
+    r = plant.run(c, t_end=4.0, pulse=0.3)
+    h = c.history
+    clipped = r["u"] != r["u_cmd"]
+    assert clipped.mean() > 0.3  # the limit really binds
+    np.testing.assert_array_equal(h["u"], r["u_cmd"])
+    np.testing.assert_array_equal(h["u_applied"], r["u"])
+    basis = difference_basis(3, c.Ts, c.f_mode)
+
+    def offline(u):
+        X, _ = identifier_regressors(r["omega"], u, n=3, m=3, omega_scale=c.omega_scale,
+                                     u_max=c.u_scale, basis=basis)
+        with torch.no_grad():
+            return ident(torch.from_numpy(X)).numpy() * c.omega_scale
+
+    np.testing.assert_allclose(h["omega_hat"][1:], offline(r["u"]), rtol=1e-12, atol=1e-15)
+    assert np.abs(h["omega_hat"][1:] - offline(r["u_cmd"])).max() > 1e-6
+
+
+def test_applied_as_commanded_is_the_protocol_v1_run_bit_for_bit():
+    kw = dict(seed=3, eta_id=0.05, excitation=0.02, optimizer="adam")
+    a, b = NeuralDampingController(**kw), NeuralDampingController(**kw)
+    _run_toy(a, 400)            # the toy plant calls applied(u) every sample
+    _run_toy(_V1(b), 400)       # never called
+    for key, va in a.history.items():
+        np.testing.assert_array_equal(va, b.history[key])
+
+
+@pytest.mark.parametrize("optimizer", ["sgd", "adam"])
+def test_backends_agree_when_the_actuator_clips(optimizer):
+    kw = dict(optimizer=optimizer, eta_id=0.05, eta_co=0.05, excitation=0.03, seed=3)
+    a = NeuralDampingController(backend="numpy", **kw)
+    b = NeuralDampingController(backend="autograd", **kw)
+    plant = ToyOscillator(u_limits=(-0.01, 0.015))
+    ra, rb = plant.run(a, t_end=3.0), plant.run(b, t_end=3.0)
+    assert np.mean(ra["u"] != ra["u_cmd"]) > 0.1
+    tol = 1e-10 if optimizer == "sgd" else 1e-6
+    np.testing.assert_allclose(ra["u_cmd"], rb["u_cmd"], rtol=0, atol=tol)
+    np.testing.assert_allclose(a.history["omega_hat"], b.history["omega_hat"], rtol=0,
+                               atol=tol * 10, equal_nan=True)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.005, 0.5), st.floats(0.005, 0.5), st.floats(0.0, 1.0),
+       st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1.0, 1.0)), min_size=1, max_size=40))
+def test_asymmetric_limits_bound_every_command(lo, hi, excitation, samples):
+    c = NeuralDampingController(seed=2, u_min=-lo, u_max=hi, excitation=excitation,
+                                eta_co=5.0)
+    assert c.u_scale == max(lo, hi)
+    for y, w in samples:
+        u = c.step(y, w)
+        assert math.isfinite(u) and -lo <= u <= hi
+        c.applied(u)
+
+
+def test_asymmetric_limits_are_reached_and_stored_with_the_weights(tmp_path):
+    c = NeuralDampingController(seed=0, u_min=-0.02, u_max=0.1, excitation=0.5)
+    r = _run_toy(c, 300)
+    assert r["u"].min() == pytest.approx(-0.02) and r["u"].max() == pytest.approx(0.1)
+    path = save_weights(tmp_path / "w.pt", c, key="a" * 64)
+    loaded = load_controller(path, "a" * 64)
+    assert (loaded.u_min, loaded.u_max) == (-0.02, 0.1)
+    with pytest.raises(ValueError, match="u_min"):
+        NeuralDampingController(seed=0).load_state_dict(c.state_dict())
+    with pytest.raises(ValueError, match="u_min < 0 < u_max"):
+        NeuralDampingController(u_min=0.01)
+
+
+def test_applied_misuse_and_non_finite_applied_value():
+    c = NeuralDampingController(seed=0)
+    with pytest.raises(RuntimeError, match="before the first step"):
+        c.applied(0.0)
+    c.step(0.01, 1e-4)
+    c.applied(float("nan"))
+    assert c.status == "nan" and "applied" in c.fault_message and c.fault_step == 0
+    assert c.step(0.01, 1e-4) == 0.0
 
 
 # --------------------------------------------------------------------------
@@ -497,6 +602,8 @@ def test_recording_controller_records_what_it_applies():
     r = rec.recording()
     assert r.u.shape == (20,) and np.all(r.u[0:4] == r.u[0])
     np.testing.assert_allclose(r.y, 0.1 * np.arange(20))
+    rec.applied(0.0125)  # protocol v2: the record holds what reached the actuator
+    assert rec.recording().u[-1] == 0.0125 and rec.recording().u.shape == (20,)
 
 
 def test_invalid_arguments():
@@ -548,11 +655,12 @@ def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_fac
 
     params, op = heavy
     cache = tmp_path_factory.mktemp("weights")
-    c = pretrained_controller(params, op, output="delta", input="M2", cache_dir=cache)
+    kw = dict(output="delta", input="M2", cache_dir=cache, shipped=False)
+    c = pretrained_controller(params, op, **kw)
     files = list(cache.glob("neural_*.pt"))
     assert len(files) == 1
     # a second call loads the same weights from the cache instead of retraining
-    c2 = pretrained_controller(params, op, output="delta", input="M2", cache_dir=cache)
+    c2 = pretrained_controller(params, op, **kw)
     np.testing.assert_array_equal(c.identifier.flat_numpy(), c2.identifier.flat_numpy())
     np.testing.assert_array_equal(c.controller.flat_numpy(), c2.controller.flat_numpy())
     assert list(cache.glob("neural_*.pt")) == files
@@ -589,3 +697,8 @@ def test_neural_controller_keeps_synchronism_in_the_nonlinear_heavy_fault(heavy)
     res = om.simulate(params, op, sc, c)
     assert res.status == "ok" and c.status == "ok", (res.message, c.fault_message)
     assert np.abs(res.u).max() <= c.u_max
+    # the simulator reports what reached the converter (M2 <= M_max clips from above),
+    # and the identifier learnt from that
+    h = c.history
+    assert np.all(h["u_applied"] <= h["u"] + 1e-12)
+    assert np.mean(h["u_applied"] < h["u"] - 1e-6) > 0.05
