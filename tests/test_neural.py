@@ -702,3 +702,17 @@ def test_neural_controller_keeps_synchronism_in_the_nonlinear_heavy_fault(heavy)
     h = c.history
     assert np.all(h["u_applied"] <= h["u"] + 1e-12)
     assert np.mean(h["u_applied"] < h["u"] - 1e-6) > 0.05
+
+
+def test_pretraining_with_asymmetric_limits_keys_and_respects_them():
+    problem = toy_problem(output="delta")
+    kw = dict(seed=0, n_cascade=1, identifier_epochs=200)
+    res = pretrain(problem, u_min=-0.03, **kw)
+    assert (res.controller.u_min, res.controller.u_max, res.controller.u_scale) == (-0.03, 0.1, 0.1)
+    assert res.key == pretrain_key(problem, u_min=-0.03, **kw)[0]
+    assert res.key != pretrain_key(problem, **kw)[0]
+    assert res.key_params["controller"]["u_min"] == -0.03
+    res.controller.reset()
+    problem.episode(res.controller, HELD_OUT[0])
+    u = res.controller.history["u"]
+    assert u.min() >= -0.03 and u.max() <= 0.1

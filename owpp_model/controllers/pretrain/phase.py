@@ -121,7 +121,7 @@ def pretrain(
     recs = [record_episode(problem, 0)]
     recs += [record_episode(problem, 1 + i, amplitude=amp, seed=seed + i) for i in range(n_record)]
     fit = train_identifier_offline(
-        [r.omega for r in recs], [r.u for r in recs], Ts=problem.Ts, u_max=problem.u_max,
+        [r.omega for r in recs], [r.u for r in recs], Ts=problem.Ts, u_max=probe.u_scale,
         n=probe.n, m=probe.m, hidden=probe.identifier.hidden,
         residual=probe.identifier.residual, omega_scale=probe.omega_scale,
         features=probe.features, f_mode=probe.f_mode, epochs=identifier_epochs,
