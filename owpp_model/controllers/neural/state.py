@@ -6,7 +6,7 @@ expects the attributes that ``NeuralDampingController.__init__`` sets.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -27,8 +27,7 @@ class ConfigState:
     identifier: NeuralIdentifier
     controller: NeuralController
     _baseline: tuple[np.ndarray, np.ndarray]
-
-    # reset() is the controller's (load_state_dict calls it)
+    reset: Callable[[], None]  # the controller's; load_state_dict calls it
 
     @property
     def n(self) -> int:
