@@ -217,3 +217,40 @@ def test_pretrained_controller_writes_to_the_user_cache_and_replaces_a_corrupt_f
     assert files[0].read_bytes() == b"junk"
     assert sorted(p.name for p in files[0].parent.iterdir()) == [files[0].name]
     assert _package_data_digest() == before
+
+
+_WRITER = """
+import sys
+from owpp_model.controllers import NeuralDampingController
+from owpp_model.controllers.pretrain import save_weights
+c = NeuralDampingController(seed=int(sys.argv[2]))
+print("ready", flush=True)
+sys.stdin.readline()
+for _ in range(40):
+    save_weights(sys.argv[1], c, key="f" * 64)
+"""
+
+
+def test_two_processes_writing_one_key_never_corrupt_it(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "neural_ffffffffffffffff.pt"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER, str(path), str(s)], env=env,
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+             for s in (1, 2)]
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready"
+    for p in procs:  # start both together
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    expected = [NeuralDampingController(seed=s).identifier.flat_numpy() for s in (1, 2)]
+    loads = 0
+    while any(p.poll() is None for p in procs):
+        if path.exists():
+            got = load_controller(path, "f" * 64).identifier.flat_numpy()
+            assert any(np.array_equal(got, e) for e in expected)
+            loads += 1
+    assert [p.wait() for p in procs] == [0, 0]
+    assert loads > 0 and list(tmp_path.iterdir()) == [path]
