@@ -46,7 +46,9 @@ __all__ = [
 ]
 
 #: Bump when the pre-training procedure changes, so that cached weights are retrained.
-PRETRAIN_VERSION = 1
+PRETRAIN_VERSION = 2
+"""2: the simulators clip the controller's command to the actuator's headroom
+(protocol v2), so the recorded pre-training data and the weights changed."""
 
 _log = logging.getLogger(__name__)
 
