@@ -1,4 +1,8 @@
-"""Modal analysis: eigenvalues, damping, frequency, participation, EM mode."""
+"""Modal analysis of a linear model: eigenvalues, damping, frequency, participation, EM mode.
+
+A thin wrapper of the kernel :mod:`owpp_model.eigen` (where the maths and the
+conventions live) that carries the state names.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .eigen import damping_ratio, eigen, em_index, frequency_hz
 from .linear import LinearModel
+
+__all__ = ["ModalAnalysis", "modal_analysis"]
 
 
 @dataclass(frozen=True)
@@ -19,7 +26,7 @@ class ModalAnalysis:
         Sorted by descending imaginary part, then real part.
     damping : ndarray, shape (n,)
         Damping ratio ζ = -Re λ / |λ| (1 for a real negative λ, -1 for a real
-        positive one).
+        positive one, 0 at λ = 0); see :func:`owpp_model.eigen.damping_ratio`.
     freq_hz : ndarray, shape (n,)
         Damped frequency |Im λ| / 2π, Hz.
     right : ndarray, shape (n, n), complex
@@ -67,27 +74,12 @@ def modal_analysis(lin: LinearModel) -> ModalAnalysis:
 
     Raises
     ------
-    ValueError
-        If A contains non-finite entries or its eigenvectors are defective
-        (numerically singular), so that left eigenvectors do not exist.
+    owpp_model.eigen.ModalAnalysisError
+        (a ValueError) If A contains non-finite entries or its eigenvectors are
+        defective (numerically singular), so that left eigenvectors do not exist.
     """
-    A = lin.A
-    if not np.all(np.isfinite(A)):
-        raise ValueError("A contains NaN or inf; no modal analysis is possible")
-    lam, V = np.linalg.eig(A)
-    order = np.lexsort((lam.real, -lam.imag))
-    lam, V = lam[order], V[:, order]
-    if np.linalg.cond(V) > 1e12:
-        raise ValueError("A is (numerically) defective: its eigenvectors are not independent")
-    W = np.linalg.inv(V)
-    P = np.abs(V * W.T)
-    P = P / P.sum(axis=0, keepdims=True)
-    mag = np.abs(lam)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        zeta = np.where(mag > 0, -lam.real / np.where(mag > 0, mag, 1.0), 0.0)
-    freq = np.abs(lam.imag) / (2 * np.pi)
-    idx = [lin.states.index(s) for s in ("delta", "omega")]
-    score = P[idx].sum(axis=0)
-    score = np.where(lam.imag >= -1e-12, score, -np.inf)
-    em = int(np.argmax(score))
-    return ModalAnalysis(lam, zeta, freq, V, W, P, em, lin.states)
+    m = eigen(lin.A, strict=True)
+    lam = m.eigenvalues
+    em = int(em_index(lam, m.participation, lin.states.index("delta"), lin.states.index("omega")))
+    return ModalAnalysis(lam, damping_ratio(lam), frequency_hz(lam), m.right, m.left,
+                         m.participation, em, lin.states)

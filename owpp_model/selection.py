@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .eigen import mode_measures
 from .linear import LinearModel
 from .modal import ModalAnalysis, modal_analysis
 from .params import CONTROL_INPUTS
@@ -111,30 +112,9 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     outputs = outputs or lin.outputs
     ii = [lin.input_index(i) for i in inputs]
     jj = [lin.output_index(j) for j in outputs]
-    n = lin.A.shape[0]
-    L = mode * np.eye(n) - lin.A
-    B = lin.B[:, ii]
-    C = lin.C[jj, :]
-    mi, mo = len(ii), len(jj)
-    Mc = np.empty((mi, n, n + 1), complex)
-    Mc[:, :, :n] = L
-    Mc[:, :, n] = B.T
-    Mo = np.empty((mo, n + 1, n), complex)
-    Mo[:, :n, :] = L
-    Mo[:, n, :] = C
-    ctrl = np.linalg.svd(Mc, compute_uv=False)[:, -1]
-    obs = np.linalg.svd(Mo, compute_uv=False)[:, -1]
     v, w = _mode_vectors(lin, mode, modes)
-    wb = w @ B                      # (m,)
-    cv = C @ v                      # (p,)
-    nb = np.linalg.norm(B, axis=0)
-    nc = np.linalg.norm(C, axis=1)
-    nw, nv = np.linalg.norm(w), np.linalg.norm(v)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cg = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
-        og = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
-    R = np.outer(cv, wb) / (w @ v)  # (c v)(w b) / (w v): any eigenvector scaling
-    return PBHMeasures(complex(mode), tuple(inputs), tuple(outputs), ctrl, obs, cg, og, R)
+    m = mode_measures(complex(mode), v, w, lin.A, lin.B[:, ii], lin.C[jj, :])
+    return PBHMeasures(complex(mode), tuple(inputs), tuple(outputs), *m)
 
 
 RANK_BY: tuple[str, ...] = ("geometric", "paper", "residue")

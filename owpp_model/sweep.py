@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .eigen import DEFECTIVE_MESSAGE, damping_ratio, eigen, em_index, frequency_hz, mode_measures
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
 from .linear import batched_jacobians
 from .params import (
@@ -268,6 +269,105 @@ def wind_ramp(conditions: OperatingConditions, n: int = 101, Pw0: float = 0.0,
     return np.linspace(Pw0, conditions.Pw, n), np.linspace(Qw0, conditions.Qw, n)
 
 
+def _evaluated_names(o: ModelOptions, inputs: Sequence[str] | None,
+                     outputs: Sequence[str] | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The inputs and outputs to evaluate (default: control inputs, all outputs), checked."""
+    in_names, out_names = o.inputs(), o.outputs()
+    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CONTROL_INPUTS)
+    outputs = tuple(outputs) if outputs else out_names
+    for name in inputs:
+        if name not in in_names:
+            raise ValueError(f"unknown input {name!r}; this model has inputs {in_names}")
+    for name in outputs:
+        if name not in out_names:
+            raise ValueError(f"unknown output {name!r}; this model has outputs {out_names}")
+    return inputs, outputs
+
+
+def _solve_points(params: SystemParams, conds: list[OperatingConditions], o: ModelOptions
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Operating points one by one, each warm-started from the last feasible one.
+
+    Returns
+    -------
+    x0 : ndarray, shape (N, 5)
+    u0 : ndarray, shape (N, 9)
+        NaN rows where infeasible.
+    ok : ndarray of bool, shape (N,)
+    errors : list of str, length N
+        The solver's message where infeasible, ``""`` elsewhere.
+    """
+    N = len(conds)
+    errors = [""] * N
+    x0 = np.full((N, len(STATES)), np.nan)
+    u0 = np.full((N, len(INPUTS)), np.nan)
+    ok = np.zeros(N, dtype=bool)
+    warm: OperatingPoint | None = None
+    for k, c in enumerate(conds):
+        try:
+            op = solve_operating_point(params, c, o, warm_start=warm)
+        except InfeasibleOperatingPointError as e:
+            errors[k] = str(e)
+            continue
+        warm = op
+        x0[k], u0[k], ok[k] = op.x0, op.u0, True
+    return x0, u0, ok, errors
+
+
+def _state_space(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.ndarray,
+                 inputs: tuple[str, ...], outputs: tuple[str, ...]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (K, n, n), B (K, n, m), C (K, p, n) at K points in one complex-step evaluation."""
+    J, Y = batched_jacobians(params, o, np.concatenate([x0, u0], axis=1))
+    si = [STATES.index(s) for s in o.states()]
+    bi = [len(STATES) + INPUTS.index(i) for i in inputs]
+    yi = [OUTPUTS.index(j) for j in outputs]
+    return J[:, si][:, :, si], J[:, si][:, :, bi], Y[:, yi][:, :, si]
+
+
+def _nan_measures(N: int, n: int, m: int, p: int) -> dict[str, np.ndarray]:
+    """Result arrays of a sweep, all NaN (filled in at the feasible points)."""
+    cnan = complex(np.nan, np.nan)
+    return {"eigenvalues": np.full((N, n), cnan), "em": np.full(N, cnan),
+            "controllability": np.full((N, m), np.nan), "observability": np.full((N, p), np.nan),
+            "ctrl_geom": np.full((N, m), np.nan), "obs_geom": np.full((N, p), np.nan),
+            "residues": np.full((N, p, m), cnan)}
+
+
+def _em_measures(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.ndarray,
+                 ok: np.ndarray, errors: list[str], inputs: tuple[str, ...],
+                 outputs: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Eigenvalues, EM mode and its measures at the feasible points (batched).
+
+    Points whose A is defective are marked infeasible in ``ok`` and ``errors``
+    (both updated in place).
+    """
+    states = o.states()
+    out = _nan_measures(len(ok), len(states), len(inputs), len(outputs))
+    idx = np.flatnonzero(ok)
+    if not idx.size:
+        return out
+    A, B, C = _state_space(params, o, x0[idx], u0[idx], inputs, outputs)
+    modes = eigen(A)
+    for k in idx[modes.defective]:
+        errors[k] = DEFECTIVE_MESSAGE
+    ok[idx[modes.defective]] = False
+    good = ~modes.defective
+    idx, A, B, C = idx[good], A[good], B[good], C[good]
+    if not idx.size:
+        return out
+    lam, V, W = modes.eigenvalues[good], modes.right[good], modes.left[good]
+    e = em_index(lam, modes.participation[good], states.index("delta"), states.index("omega"))
+    ar = np.arange(idx.size)
+    lam_em = lam[ar, e]
+    meas = mode_measures(lam_em, V[ar, :, e], W[ar, e, :], A, B, C)
+    out["eigenvalues"][idx] = lam
+    out["em"][idx] = lam_em
+    for name, value in meas._asdict().items():
+        out[name][idx] = value
+    return out
+
+
 def sweep(params: SystemParams, base_conditions: OperatingConditions,
           options: ModelOptions | None = None, *, Pw: object = None, Qw: object = None,
           P: object = None, inputs: Sequence[str] | None = None,
@@ -301,105 +401,16 @@ def sweep(params: SystemParams, base_conditions: OperatingConditions,
     """
     o = options or ModelOptions()
     axis, conds = sweep_conditions(base_conditions, Pw=Pw, Qw=Qw, P=P)
-    st_names, in_names, out_names = o.states(), o.inputs(), o.outputs()
-    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CONTROL_INPUTS)
-    outputs = tuple(outputs) if outputs else out_names
-    for name in inputs:
-        if name not in in_names:
-            raise ValueError(f"unknown input {name!r}; this model has inputs {in_names}")
-    for name in outputs:
-        if name not in out_names:
-            raise ValueError(f"unknown output {name!r}; this model has outputs {out_names}")
-    N = len(conds)
-    nx = len(st_names)
-    errors = [""] * N
-    x0 = np.full((N, len(STATES)), np.nan)
-    u0 = np.full((N, len(INPUTS)), np.nan)
-    ok = np.zeros(N, dtype=bool)
-    warm: OperatingPoint | None = None
-    for k, c in enumerate(conds):
-        try:
-            op = solve_operating_point(params, c, o, warm_start=warm)
-        except InfeasibleOperatingPointError as e:
-            errors[k] = str(e)
-            continue
-        warm = op
-        x0[k], u0[k], ok[k] = op.x0, op.u0, True
-
-    eig_all = np.full((N, nx), complex(np.nan, np.nan))
-    em = np.full(N, complex(np.nan, np.nan))
-    ctrl = np.full((N, len(inputs)), np.nan)
-    cg = np.full_like(ctrl, np.nan)
-    obs = np.full((N, len(outputs)), np.nan)
-    og = np.full_like(obs, np.nan)
-    R = np.full((N, len(outputs), len(inputs)), complex(np.nan, np.nan))
-    idx = np.flatnonzero(ok)
-    if idx.size:
-        J, Y = batched_jacobians(params, o, np.concatenate([x0[idx], u0[idx]], axis=1))
-        si = [STATES.index(s) for s in st_names]
-        bi = [len(STATES) + INPUTS.index(i) for i in inputs]
-        yi = [OUTPUTS.index(j) for j in outputs]
-        A = J[:, si][:, :, si]                               # (K, n, n)
-        B = J[:, si][:, :, bi]                               # (K, n, m)
-        C = Y[:, yi][:, :, si]                               # (K, p, n)
-        lam, V = np.linalg.eig(A)
-        # Same ordering and EM choice as owpp_model.modal_analysis.
-        order = np.array([np.lexsort((row.real, -row.imag)) for row in lam])
-        lam = np.take_along_axis(lam, order, axis=1)
-        V = np.take_along_axis(V, order[:, None, :], axis=2)
-        good = np.linalg.cond(V) <= 1e12
-        for k in idx[~good]:
-            errors[k] = "A is (numerically) defective: its eigenvectors are not independent"
-        ok[idx[~good]] = False
-        idx, lam, V, A, B, C = idx[good], lam[good], V[good], A[good], B[good], C[good]
-    if idx.size:
-        W = np.linalg.inv(V)
-        Ppart = np.abs(V * np.swapaxes(W, 1, 2))
-        Ppart = Ppart / Ppart.sum(axis=1, keepdims=True)
-        rows = [st_names.index(s) for s in ("delta", "omega")]
-        score = Ppart[:, rows, :].sum(axis=1)
-        score = np.where(lam.imag >= -1e-12, score, -np.inf)
-        e = np.argmax(score, axis=1)
-        K = idx.size
-        ar = np.arange(K)
-        lam_em = lam[ar, e]
-        v = V[ar, :, e]                                      # (K, n)
-        w = W[ar, e, :]                                      # (K, n)
-        L = lam_em[:, None, None] * np.eye(nx) - A           # (K, n, n)
-        m, p = len(inputs), len(outputs)
-        Mc = np.empty((K, m, nx, nx + 1), complex)
-        Mc[..., :nx] = L[:, None]
-        Mc[..., nx] = np.swapaxes(B, 1, 2)
-        Mo = np.empty((K, p, nx + 1, nx), complex)
-        Mo[:, :, :nx, :] = L[:, None]
-        Mo[:, :, nx, :] = C
-        ctrl[idx] = np.linalg.svd(Mc, compute_uv=False)[..., -1]
-        obs[idx] = np.linalg.svd(Mo, compute_uv=False)[..., -1]
-        wb = np.einsum("kn,knm->km", w, B)
-        cv = np.einsum("kpn,kn->kp", C, v)
-        nb = np.linalg.norm(B, axis=1)
-        nc = np.linalg.norm(C, axis=2)
-        nw = np.linalg.norm(w, axis=1)[:, None]
-        nv = np.linalg.norm(v, axis=1)[:, None]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cg[idx] = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
-            og[idx] = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
-        wv = np.einsum("kn,kn->k", w, v)
-        R[idx] = cv[:, :, None] * wb[:, None, :] / wv[:, None, None]
-        eig_all[idx] = lam
-        em[idx] = lam_em
-    mag = np.abs(em)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        zeta = np.where(mag > 0, -em.real / np.where(mag > 0, mag, 1.0), 0.0)
-    zeta[~ok] = np.nan
-    axis_vals = np.array([getattr(c, axis) for c in conds])
+    inputs, outputs = _evaluated_names(o, inputs, outputs)
+    x0, u0, ok, errors = _solve_points(params, conds, o)
+    meas = _em_measures(params, o, x0, u0, ok, errors, inputs, outputs)
+    em = meas["em"]                     # NaN at infeasible points, so are ζ and f
     return SweepResult(
-        axis=axis, x=axis_vals,
+        axis=axis, x=np.array([getattr(c, axis) for c in conds]),
         Pw=np.array([c.Pw for c in conds]), Qw=np.array([c.Qw for c in conds]),
         P=np.array([c.P for c in conds]), feasible=ok, errors=tuple(errors),
-        states=st_names, inputs=inputs, outputs=outputs, x0=x0, u0=u0,
-        eigenvalues=eig_all, em=em, em_damping=zeta, em_freq_hz=np.abs(em.imag) / (2 * np.pi),
-        controllability=ctrl, observability=obs, ctrl_geom=cg, obs_geom=og, residues=R,
+        states=o.states(), inputs=inputs, outputs=outputs, x0=x0, u0=u0,
+        em_damping=damping_ratio(em), em_freq_hz=frequency_hz(em), **meas,
     )
 
 
