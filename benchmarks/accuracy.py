@@ -12,7 +12,7 @@ from __future__ import annotations
 import owpp_model as om
 from owpp_model import scenarios as S
 from owpp_model.controllers.lead_lag import design_lead_lag
-from owpp_model.reference import compare
+from owpp_model.testing.reference import compare
 
 
 def main() -> None:

@@ -1,11 +1,33 @@
 """owpp_model: SG + VSC-HVDC + offshore wind farm damping analysis (no GUI).
 
 Per unit and radians everywhere; see ``docs/model.md`` for the derivation.
+
+The public names are listed in ``__all__``. Building blocks that are not part
+of it stay importable from their modules: the network solution
+(``owpp_model.dynamics.network``), the raw Jacobians
+(``owpp_model.linear.jacobians``), the eigen kernel (``owpp_model.eigen``),
+the named state/input positions (``owpp_model.params.I_DELTA`` ...), and the
+test oracles (``owpp_model.testing``).
+
+``owpp_model.sweep`` and ``owpp_model.simulate`` are the functions (they
+shadow their modules as attributes): import the modules' other names with
+``from owpp_model.sweep import SweepResult, wind_ramp``.
+
+The torch-based names (``NeuralDampingController``, ``pretrained_controller``)
+are imported on first use, so ``import owpp_model`` does not load torch.
 """
 
-from .dynamics import FAULTS, derivatives, network, outputs
-from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
-from .linear import LinearModel, jacobians, linearize
+from . import scenarios
+from .controllers.lead_lag import LeadLagController, design_lead_lag
+from .dynamics import FAULTS, derivatives, outputs
+from .eigen import ModalAnalysisError, damping_ratio
+from .equilibrium import (
+    InfeasibleOperatingPointError,
+    OperatingPoint,
+    OperatingPointMismatchError,
+    solve_operating_point,
+)
+from .linear import LinearModel, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import (
     CONTROL_INPUTS,
@@ -18,29 +40,41 @@ from .params import (
     OperatingConditions,
     SystemParams,
 )
+from .scenarios import Fault, Scenario, Step
+from .selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
+from .simulate import SimResult, simulate, simulate_linear
+from .sweep import SweepResult, fig3_sweep, sweep
 
 __all__ = [
+    # names and parameters
     "CONTROL_INPUTS", "FAULTS", "HEAVY", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
-    "InfeasibleOperatingPointError", "LinearModel", "ModalAnalysis", "ModelOptions",
-    "OperatingConditions", "OperatingPoint", "SystemParams", "derivatives", "jacobians",
-    "linearize", "modal_analysis", "network", "outputs", "solve_operating_point",
+    "ModelOptions", "OperatingConditions", "SystemParams",
+    # steady state, model equations, linearisation
+    "InfeasibleOperatingPointError", "OperatingPoint", "OperatingPointMismatchError",
+    "solve_operating_point", "derivatives", "outputs", "LinearModel", "linearize",
+    # modes and input-output selection
+    "ModalAnalysis", "ModalAnalysisError", "damping_ratio", "modal_analysis",
+    "PBHMeasures", "PairRanking", "pbh_measures", "rank_pairs",
+    "SweepResult", "fig3_sweep", "sweep",
+    # time domain and controllers
+    "Fault", "Scenario", "SimResult", "Step", "scenarios", "simulate", "simulate_linear",
+    "LeadLagController", "design_lead_lag", "NeuralDampingController", "pretrained_controller",
 ]
-from .selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs  # noqa: E402
 
-__all__ += ["PBHMeasures", "PairRanking", "pbh_measures", "rank_pairs"]
-from . import scenarios  # noqa: E402
-from .controllers.lead_lag import LeadLagController, design_lead_lag  # noqa: E402
-from .scenarios import Fault, Scenario, Step  # noqa: E402
-from .simulate import SimResult, simulate, simulate_linear  # noqa: E402
-
-__all__ += ["Fault", "LeadLagController", "Scenario", "SimResult", "Step", "design_lead_lag",
-            "scenarios", "simulate", "simulate_linear", "NeuralDampingController"]
+_LAZY = {
+    "NeuralDampingController": "owpp_model.controllers.neural",
+    "pretrained_controller": "owpp_model.controllers.pretrain",
+}
 
 
 def __getattr__(name: str):
-    """Import the torch-based neural controller only when it is asked for."""
-    if name == "NeuralDampingController":
-        from .controllers.neural import NeuralDampingController
+    """Import the torch-based names only when they are asked for."""
+    if name in _LAZY:
+        import importlib
 
-        return NeuralDampingController
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'owpp_model' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -12,10 +12,14 @@ Phasors are in the rotor d-q frame as ``d + j q``; the infinite bus is
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
 
-from .params import ModelOptions, SystemParams
+from .params import I_M1, I_M2, ModelOptions, SystemParams
+
+__all__ = ["FAULTS", "derivatives", "derivatives_and_outputs", "network", "offshore", "outputs",
+           "saturate_modulation"]
 
 FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
 """Fault locations: a bolted three-phase fault at the PCC (``Vm = 0``) or at the
@@ -135,6 +139,29 @@ def offshore(M1: Any, Vdc: Any, Pw: Any, Qw: Any, p: SystemParams, o: ModelOptio
     return xp.sqrt(V1sq), Pw * V1sq / o.V1_ref**2
 
 
+def _rates(omega: Any, Eq: Any, Efd: Any, Vdc: Any, Upss: Any, Pm: Any, Vref: Any,
+           n: dict[str, Any], p: SystemParams, o: ModelOptions) -> tuple:
+    """dx/dt of the five states given the network solution ``n`` (see :func:`derivatives`)."""
+    ddelta = p.omega0 * omega
+    domega = (Pm - n["Pe"] - p.D * omega) / p.M
+    dEq = (Efd - Eq - (p.Xd - p.Xd_prime) * n["Id"]) / p.Td0_prime
+    dEfd = (-Efd + p.KA * (Vref - n["Vt"] + Upss)) / p.TA
+    if o.hvdc:
+        dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"]) / (p.Cdc * Vdc)
+    else:
+        dVdc = 0.0 * omega
+    return ddelta, domega, dEq, dEfd, dVdc
+
+
+def _outputs(delta: Any, omega: Any, Vdc: Any, n: dict[str, Any], o: ModelOptions) -> dict[str, Any]:
+    """The outputs given the network solution ``n`` (see :func:`outputs`)."""
+    y = {"delta": delta + 0.0 * omega, "omega": omega + 0.0 * delta, "Pe": n["Pe"],
+         "Vt": n["Vt"], "Vm": n["Vm"]}
+    if o.hvdc:
+        y.update(V1=n["V1"], Vdc=Vdc + 0.0 * delta, Phvdc=n["Phvdc"], Qhvdc=n["Qhvdc"])
+    return y
+
+
 def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
                 fault: str | None = None, xp: ModuleType = math) -> tuple:
     """Right-hand side dx/dt of the five state equations.
@@ -157,15 +184,7 @@ def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     delta, omega, Eq, Efd, Vdc = x
     M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
-    ddelta = p.omega0 * omega
-    domega = (Pm - n["Pe"] - p.D * omega) / p.M
-    dEq = (Efd - Eq - (p.Xd - p.Xd_prime) * n["Id"]) / p.Td0_prime
-    dEfd = (-Efd + p.KA * (Vref - n["Vt"] + Upss)) / p.TA
-    if o.hvdc:
-        dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"]) / (p.Cdc * Vdc)
-    else:
-        dVdc = 0.0 * omega
-    return ddelta, domega, dEq, dEfd, dVdc
+    return _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, n, p, o)
 
 
 def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
@@ -180,8 +199,23 @@ def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     delta, omega, Eq, _Efd, Vdc = x
     M1, _d1, M2, d2, Pw, Qw, _Upss, _Pm, _Vref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
-    y = {"delta": delta + 0.0 * omega, "omega": omega + 0.0 * delta, "Pe": n["Pe"],
-         "Vt": n["Vt"], "Vm": n["Vm"]}
-    if o.hvdc:
-        y.update(V1=n["V1"], Vdc=Vdc + 0.0 * delta, Phvdc=n["Phvdc"], Qhvdc=n["Qhvdc"])
-    return y
+    return _outputs(delta, omega, Vdc, n, o)
+
+
+def derivatives_and_outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                            fault: str | None = None, xp: ModuleType = math
+                            ) -> tuple[tuple, dict[str, Any]]:
+    """:func:`derivatives` and :func:`outputs` from one solution of the network (half the work)."""
+    delta, omega, Eq, Efd, Vdc = x
+    M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref = u
+    n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
+    return _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, n, p, o), _outputs(delta, omega, Vdc, n, o)
+
+
+def saturate_modulation(u: Sequence[float], M_max: float) -> list[float]:
+    """Inputs (in :data:`~owpp_model.params.INPUTS` order) with the modulation indices
+    M1 and M2 saturated to [0, M_max], as the converters do."""
+    u = list(u)
+    u[I_M1] = min(max(u[I_M1], 0.0), M_max)
+    u[I_M2] = min(max(u[I_M2], 0.0), M_max)
+    return u

@@ -131,7 +131,7 @@ def eigen(A: np.ndarray, *, strict: bool = False) -> Modes:
     elif strict:
         raise ModalAnalysisError(DEFECTIVE_MESSAGE)
     else:
-        W = np.full_like(V, complex(np.nan, np.nan))
+        W = np.full(V.shape, np.nan, dtype=V.dtype)
         good = ~defective
         W[good] = np.linalg.inv(V[good])
     return Modes(lam, V, W, participation_factors(V, W), defective)

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import cmath
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from .dynamics import derivatives, network, outputs
 from .params import INPUTS, STATES, ModelOptions, OperatingConditions, SystemParams
+
+__all__ = ["RESIDUAL_TOL", "InfeasibleOperatingPointError", "OperatingPoint",
+           "OperatingPointMismatchError", "solve_operating_point"]
 
 RESIDUAL_TOL = 1e-10
 
@@ -23,6 +26,11 @@ RESIDUAL_TOL = 1e-10
 class InfeasibleOperatingPointError(ValueError):
     """The operating conditions have no valid steady state; the message names
     the cause and the limit."""
+
+
+class OperatingPointMismatchError(ValueError):
+    """Parameters or options passed beside an operating point differ from the
+    ones it was solved with (the old call forms of ``linearize``/``simulate``)."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +69,29 @@ class OperatingPoint:
     def u0(self) -> np.ndarray:
         """Inputs as an array in :data:`INPUTS` order, shape (9,)."""
         return np.array([self.u[s] for s in INPUTS])
+
+    def check_solved_with(self, params: SystemParams, options: ModelOptions | None = None,
+                          caller: str = "this function") -> None:
+        """Raise if ``params`` (or ``options``, when given) differ from the ones of this point.
+
+        For the old call forms ``f(params, op, ..., options)``, which repeat
+        what the operating point carries.
+
+        Raises
+        ------
+        OperatingPointMismatchError
+            Naming the fields that differ.
+        """
+        for what, given, own in (("params", params, self.params), ("options", options, self.options)):
+            if given is None or given == own:
+                continue
+            if not isinstance(given, type(own)):
+                raise OperatingPointMismatchError(
+                    f"{caller}: {what} must be a {type(own).__name__}, got {type(given).__name__}")
+            diff = [f.name for f in fields(own) if getattr(given, f.name) != getattr(own, f.name)]
+            raise OperatingPointMismatchError(
+                f"{caller}: the {what} given differ from the ones the operating point was solved "
+                f"with (in {', '.join(diff)}); solve a new point with them, or call {caller}(op)")
 
     def residual(self) -> float:
         """Largest |dx/dt| of the present states at this point."""
@@ -145,6 +176,62 @@ def _unity_pf_Vm(p: SystemParams, cond: OperatingConditions, Vm0: float) -> floa
         f"(Newton on |Vm| did not converge from {Vm0:.3g} pu)")
 
 
+def _hvdc_settings(p: SystemParams, c: OperatingConditions, o: ModelOptions,
+                   warm_start: OperatingPoint | None) -> tuple[dict, dict, dict]:
+    """Generator side, converter settings and display angles with the HVDC link.
+
+    Returns
+    -------
+    g : dict
+        From :func:`_generator_side` (δ, E'q, Efd, ...), extended by the PCC side.
+    u : dict
+        ``M1, delta1, M2, delta2, Pw, Qw``.
+    extra : dict
+        ``theta_m, theta_t``: PCC and SG terminal angles in the network frame, rad.
+    """
+    if c.Pw < 0:
+        raise InfeasibleOperatingPointError(
+            f"wind power Pw = {c.Pw:.3g} pu is negative; the wind farm only generates (Pw >= 0)")
+    if o.inverter_target == "pcc_voltage":
+        Vm = o.Vm_ref
+    else:
+        Vm0 = warm_start.y["Vm"] if warm_start is not None and "Vm" in warm_start.y else 1.0
+        Vm = _unity_pf_Vm(p, c, Vm0)
+    g = _inverter_side(p, c, Vm)
+    M2 = 2.0 * abs(g["V2"]) / p.Vdc_ref
+    d2 = cmath.phase(g["V2"] * g["rot"]) if o.converter_frame == "machine" else cmath.phase(g["V2"])
+    # Rectifier: hold |V1| = V1_ref with the offshore phase set by the rectifier (δ1 = 0).
+    V1 = o.V1_ref
+    Vr = V1 - 1j * p.X1 * complex(c.Pw, -c.Qw) / V1
+    M1 = 2.0 * abs(Vr) / p.Vdc_ref
+    for name, m, what in (("M2", M2, "inverter"), ("M1", M1, "rectifier")):
+        if not 0.0 < m <= p.M_max:
+            raise InfeasibleOperatingPointError(
+                f"{what} modulation index {name} = {m:.3f} is outside (0, M_max = {p.M_max:g}] "
+                f"(it needs an AC voltage of {0.5 * m * p.Vdc_ref:.3f} pu from "
+                f"Vdc = {p.Vdc_ref:g} pu)")
+    u = {"M1": M1, "delta1": 0.0, "M2": M2, "delta2": d2, "Pw": c.Pw, "Qw": c.Qw}
+    extra = {"theta_m": cmath.phase(g["Vm_c"]), "theta_t": cmath.phase(g["Vt_c"])}
+    return g, u, extra
+
+
+def _smib_settings(p: SystemParams, c: OperatingConditions) -> tuple[dict, dict, dict]:
+    """As :func:`_hvdc_settings` for the single-machine infinite-bus system (converters at 0)."""
+    Xe = p.Xt + p.X3
+    s = c.P * Xe / (c.Vt * p.VB)
+    th = _asin_checked(
+        s, f"SG power P = {c.P:.3g} pu exceeds what Xt + X3 can carry",
+        f"the static limit is Vt*VB/(Xt+X3) = {c.Vt * p.VB / Xe:.3g} pu")
+    # Find the midpoint (PCC) voltage on the line for the generator side.
+    Vt_c = cmath.rect(c.Vt, th)
+    It = (Vt_c - p.VB) / (1j * Xe)
+    Vm_c = Vt_c - 1j * p.Xt * It
+    g = _generator_side(p, c, Vm_c)
+    u = {"M1": 0.0, "delta1": 0.0, "M2": 0.0, "delta2": 0.0, "Pw": 0.0, "Qw": 0.0}
+    extra = {"theta_m": cmath.phase(Vm_c), "theta_t": cmath.phase(g["Vt_c"])}
+    return g, u, extra
+
+
 def solve_operating_point(
     params: SystemParams, conditions: OperatingConditions, options: ModelOptions | None = None,
     warm_start: OperatingPoint | None = None,
@@ -171,66 +258,24 @@ def solve_operating_point(
     InfeasibleOperatingPointError
         If the conditions have no valid steady state (line or transformer
         power limit, non-positive E'q, modulation index outside (0, M_max],
-        no convergence). The message names the cause and the limit.
+        no convergence, KA = 0). The message names the cause and the limit.
     """
     o = options or ModelOptions()
-    p = params
-    c = conditions
+    p, c = params, conditions
     _check_finite(c)
-    if o.hvdc:
-        if c.Pw < 0:
-            raise InfeasibleOperatingPointError(
-                f"wind power Pw = {c.Pw:.3g} pu is negative; the wind farm only generates (Pw >= 0)")
-        if o.inverter_target == "pcc_voltage":
-            Vm = o.Vm_ref
-        else:
-            Vm0 = warm_start.y["Vm"] if warm_start is not None and "Vm" in warm_start.y else 1.0
-            Vm = _unity_pf_Vm(p, c, Vm0)
-        g = _inverter_side(p, c, Vm)
-        a2 = abs(g["V2"])
-        M2 = 2.0 * a2 / p.Vdc_ref
-        if o.converter_frame == "machine":
-            d2 = cmath.phase(g["V2"] * g["rot"])
-        else:
-            d2 = cmath.phase(g["V2"])
-        # Rectifier: hold |V1| = V1_ref with the offshore phase set by the rectifier (δ1 = 0).
-        V1 = o.V1_ref
-        Vr = V1 - 1j * p.X1 * complex(c.Pw, -c.Qw) / V1
-        M1 = 2.0 * abs(Vr) / p.Vdc_ref
-        for name, m, what in (("M2", M2, "inverter"), ("M1", M1, "rectifier")):
-            if not 0.0 < m <= p.M_max:
-                raise InfeasibleOperatingPointError(
-                    f"{what} modulation index {name} = {m:.3f} is outside (0, M_max = {p.M_max:g}] "
-                    f"(it needs an AC voltage of {0.5 * m * p.Vdc_ref:.3f} pu from "
-                    f"Vdc = {p.Vdc_ref:g} pu)")
-        u = {"M1": M1, "delta1": 0.0, "M2": M2, "delta2": d2, "Pw": c.Pw, "Qw": c.Qw}
-        extra = {"theta_m": cmath.phase(g["Vm_c"]), "theta_t": cmath.phase(g["Vt_c"])}
-    else:
-        Xe = p.Xt + p.X3
-        s = c.P * Xe / (c.Vt * p.VB)
-        th = _asin_checked(
-            s, f"SG power P = {c.P:.3g} pu exceeds what Xt + X3 can carry",
-            f"the static limit is Vt*VB/(Xt+X3) = {c.Vt * p.VB / Xe:.3g} pu")
-        # Find the midpoint (PCC) voltage on the line for the generator side.
-        Vt_c = cmath.rect(c.Vt, th)
-        It = (Vt_c - p.VB) / (1j * Xe)
-        Vm_c = Vt_c - 1j * p.Xt * It
-        g = _generator_side(p, c, Vm_c)
-        u = {"M1": 0.0, "delta1": 0.0, "M2": 0.0, "delta2": 0.0, "Pw": 0.0, "Qw": 0.0}
-        extra = {"theta_m": cmath.phase(Vm_c), "theta_t": cmath.phase(g["Vt_c"])}
-    u.update(Upss=0.0, Pm=c.P, Vref=c.Vt + g["Efd"] / p.KA if p.KA > 0 else 0.0)
+    if p.KA == 0:
+        raise InfeasibleOperatingPointError("KA = 0 leaves Efd undetermined; use KA > 0")
+    g, u, extra = _hvdc_settings(p, c, o, warm_start) if o.hvdc else _smib_settings(p, c)
+    u.update(Upss=0.0, Pm=c.P, Vref=c.Vt + g["Efd"] / p.KA)
     x = {"delta": g["delta"], "omega": 0.0, "Eq_prime": g["Eq"], "Efd": g["Efd"],
          "Vdc": p.Vdc_ref}
-    xt = tuple(x[s] for s in STATES)
-    ut = tuple(u[s] for s in INPUTS)
-    y = outputs(xt, ut, p, o)
-    n = network(*(xt[0], xt[2], xt[4]), ut[0], ut[2], ut[3], ut[4], ut[5], p, o)
+    y = outputs(tuple(x[s] for s in STATES), tuple(u[s] for s in INPUTS), p, o)
+    n = network(x["delta"], x["Eq_prime"], x["Vdc"], u["M1"], u["M2"], u["delta2"], u["Pw"],
+                u["Qw"], p, o)
     extra.update(Qe=n["Qe"], Pline=n["Pline"])
     op = OperatingPoint(p, c, o, x, u, y, extra)
     res = op.residual()
     if not res <= RESIDUAL_TOL:
         raise InfeasibleOperatingPointError(
             f"internal check failed: the solved point leaves |dx/dt| = {res:.3g} > {RESIDUAL_TOL:g}")
-    if p.KA == 0:
-        raise InfeasibleOperatingPointError("KA = 0 leaves Efd undetermined; use KA > 0")
     return op

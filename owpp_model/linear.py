@@ -14,11 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import derivatives, outputs
+from .dynamics import derivatives_and_outputs
 from .equilibrium import OperatingPoint
 from .params import INPUTS, OUTPUTS, STATES, ModelOptions, SystemParams
 
+__all__ = ["H_CS", "LinearModel", "batched_jacobians", "jacobians", "linearize"]
+
 H_CS = 1e-100
+"""Complex-step size."""
 
 
 @dataclass(frozen=True)
@@ -75,11 +78,13 @@ class LinearModel:
 
 
 def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray]:
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Complex-step Jacobians at K points in one evaluation of the model equations.
 
     Parameters
     ----------
+    params : SystemParams
+    options : ModelOptions
     z0 : ndarray, shape (K, 14)
         States (``STATES``) then inputs (``INPUTS``) at each point.
 
@@ -91,24 +96,42 @@ def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarra
         d(y)/d(x, u), rows in ``OUTPUTS`` order, zero for absent outputs.
     """
     K, nz = z0.shape
-    Z = np.repeat(z0[:, :, None], nz, axis=2).astype(complex)     # (K, variable, perturbation)
-    Z[:, np.arange(nz), np.arange(nz)] += 1j * H_CS
     nx = len(STATES)
-    x = tuple(Z[:, i, :] for i in range(nx))
-    u = tuple(Z[:, nx + i, :] for i in range(nz - nx))
-    f = derivatives(x, u, params, options, None, xp=np)
-    y = outputs(x, u, params, options, None, xp=np)
-    J = np.stack([np.broadcast_to(fi, (K, nz)) for fi in f], axis=1).imag / H_CS
+    Z = z0[:, :, None] + (1j * H_CS) * np.eye(nz)                  # (K, variable, perturbation)
+    f, y = derivatives_and_outputs(tuple(Z[:, :nx].transpose(1, 0, 2)),
+                                   tuple(Z[:, nx:].transpose(1, 0, 2)), params, options, None, xp=np)
+    J = np.empty((K, nx, nz))
+    for i, fi in enumerate(f):
+        J[:, i] = np.imag(fi)
     Y = np.zeros((K, len(OUTPUTS), nz))
     for j, name in enumerate(OUTPUTS):
         if name in y:
-            Y[:, j, :] = np.broadcast_to(y[name], (K, nz)).imag / H_CS
-    return J, Y
+            Y[:, j] = np.imag(y[name])
+    return J / H_CS, Y / H_CS
 
 
-def jacobians(params: SystemParams, op: OperatingPoint, options: ModelOptions | None = None
+def _operating_point(first: OperatingPoint | SystemParams, op: OperatingPoint | None,
+                     options: ModelOptions | None, caller: str) -> OperatingPoint:
+    """The point of the new call ``f(op)`` or of the old ``f(params, op, options)``, checked."""
+    if op is None:
+        if not isinstance(first, OperatingPoint):
+            raise TypeError(f"{caller}(op) needs an OperatingPoint (from solve_operating_point), "
+                            f"got {type(first).__name__}")
+        if options is not None:
+            first.check_solved_with(first.params, options, caller)
+        return first
+    op.check_solved_with(first, options, caller)
+    return op
+
+
+def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
+              options: ModelOptions | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Full Jacobians over all 5 states and 9 inputs at one point (complex step).
+
+    Call as ``jacobians(op)``; the old form ``jacobians(params, op, options=None)``
+    still works and raises :class:`OperatingPointMismatchError` when ``params`` or
+    ``options`` differ from the point's.
 
     Returns
     -------
@@ -116,36 +139,47 @@ def jacobians(params: SystemParams, op: OperatingPoint, options: ModelOptions | 
         Rows/columns in :data:`STATES`, :data:`INPUTS`, :data:`OUTPUTS` order;
         rows of absent outputs (no HVDC) are zero.
     """
-    o = options or op.options
+    op = _operating_point(op, legacy_op, options, "jacobians")
     nx = len(STATES)
-    J, Y = batched_jacobians(params, o, np.concatenate([op.x0, op.u0])[None, :])
-    return J[0, :, :nx], J[0, :, nx:], Y[0, :, :nx], Y[0, :, nx:]
+    J, Y = batched_jacobians(op.params, op.options, np.concatenate([op.x0, op.u0])[None, :])
+    return tuple(np.ascontiguousarray(M) for M in (J[0, :, :nx], J[0, :, nx:], Y[0, :, :nx], Y[0, :, nx:]))
 
 
-def linearize(params: SystemParams, op: OperatingPoint,
+def linearize(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
               options: ModelOptions | None = None) -> LinearModel:
     """Linearise the model at an operating point.
 
     Parameters
     ----------
-    params : SystemParams
     op : OperatingPoint
-        From :func:`owpp_model.solve_operating_point`.
-    options : ModelOptions, optional
-        Defaults to the options the point was solved with.
+        From :func:`owpp_model.solve_operating_point`; it carries the
+        parameters and options used.
+    legacy_op, options
+        Only for the old call form ``linearize(params, op, options=None)``, in
+        which the first argument is the ``SystemParams``: it still works, and
+        raises if ``params`` or ``options`` differ from the point's.
 
     Returns
     -------
     LinearModel
-        Only the states, inputs and outputs present with ``options`` (without
-        HVDC: 4 states, inputs ``Upss, Pm, Vref``, outputs ``delta, omega, Pe,
-        Vt, Vm``).
+        Only the states, inputs and outputs present with the point's options
+        (without HVDC: 4 states, inputs ``Upss, Pm, Vref``, outputs ``delta,
+        omega, Pe, Vt, Vm``).
+
+    Raises
+    ------
+    OperatingPointMismatchError
+        (a ValueError) Old form with params/options other than the point's.
+    TypeError
+        ``linearize(x)`` with something that is not an OperatingPoint.
     """
-    o = options or op.options
-    A, B, C, D = jacobians(params, op, o)
+    op = _operating_point(op, legacy_op, options, "linearize")
+    A, B, C, D = jacobians(op)
+    o = op.options
     s, i, y = o.states(), o.inputs(), o.outputs()
-    si = [STATES.index(k) for k in s]
-    ii = [INPUTS.index(k) for k in i]
-    yi = [OUTPUTS.index(k) for k in y]
-    return LinearModel(A[np.ix_(si, si)], B[np.ix_(si, ii)], C[np.ix_(yi, si)],
-                       D[np.ix_(yi, ii)], s, i, y, op)
+    if (s, i, y) != (STATES, INPUTS, OUTPUTS):
+        si = [STATES.index(k) for k in s]
+        ii = [INPUTS.index(k) for k in i]
+        yi = [OUTPUTS.index(k) for k in y]
+        A, B, C, D = A[np.ix_(si, si)], B[np.ix_(si, ii)], C[np.ix_(yi, si)], D[np.ix_(yi, ii)]
+    return LinearModel(A, B, C, D, s, i, y, op)

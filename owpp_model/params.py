@@ -1,5 +1,10 @@
 """Parameters, model options, operating conditions and the variable names.
 
+Named positions: ``I_DELTA, I_OMEGA, I_EQ, I_EFD, I_VDC`` index the state
+vector in :data:`STATES` order, ``I_M1, ..., I_VREF`` the input vector in
+:data:`INPUTS` order (plain ints, so they cost nothing in the simulator's
+inner loop); use them instead of bare numbers such as ``x[1]``.
+
 Everything is per unit on the system base, angles in radians and time in
 seconds. The defaults are the paper's Appendix B; where the paper is silent the
 choice is documented in ``docs/model.md``.
@@ -10,6 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from typing import Literal
+
+__all__ = [
+    "CONTROL_INPUTS", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
+    "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EQ", "I_M1", "I_M2", "I_OMEGA", "I_PM", "I_PW",
+    "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES", "ConverterFrame",
+    "InverterTarget", "ModelOptions", "OperatingConditions", "SystemParams", "WindModel",
+]
 
 STATES: tuple[str, ...] = ("delta", "omega", "Eq_prime", "Efd", "Vdc")
 """State names: rotor angle δ (rad, from the infinite bus), speed deviation Δω
@@ -30,6 +42,18 @@ OUTPUTS: tuple[str, ...] = ("delta", "omega", "Pe", "Vt", "Vm", "V1", "Vdc", "Ph
 magnitude Vt, PCC voltage magnitude Vm, wind-farm terminal voltage magnitude
 V1, DC voltage Vdc, and the active/reactive power Phvdc/Qhvdc the inverter
 delivers to the PCC (all pu)."""
+
+I_DELTA, I_OMEGA, I_EQ, I_EFD, I_VDC = (
+    STATES.index(s) for s in ("delta", "omega", "Eq_prime", "Efd", "Vdc"))
+"""Positions of the states in :data:`STATES` (and in ``OperatingPoint.x0``, the
+simulator's state vector, the rows of the full Jacobians). The 4-state model
+without HVDC keeps the first four at the same positions."""
+
+I_M1, I_DELTA1, I_M2, I_DELTA2, I_PW, I_QW, I_UPSS, I_PM, I_VREF = (
+    INPUTS.index(s) for s in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref"))
+"""Positions of the inputs in :data:`INPUTS` (and in ``OperatingPoint.u0``). A
+:class:`~owpp_model.LinearModel` without HVDC has fewer inputs: index its
+columns by name (``lin.input_index``), not with these."""
 
 HVDC_ONLY_STATES = frozenset({"Vdc"})
 HVDC_ONLY_INPUTS = frozenset({"M1", "delta1", "M2", "delta2", "Pw", "Qw"})

@@ -19,6 +19,8 @@ from scipy.linalg import expm
 
 import owpp_model as om
 from owpp_model.dynamics import derivatives, network, outputs
+from owpp_model.linear import jacobians
+from owpp_model.params import I_DELTA, I_EFD, I_EQ, I_M1, I_M2, I_OMEGA, I_VDC, I_VREF
 
 P0 = om.SystemParams()
 OPTION_SETS = [
@@ -140,14 +142,14 @@ def _fd_jacobians(op, opts, h=1e-6):
 def test_jacobians_match_finite_differences(opts):
     cond = unity_cond(om.LIGHT) if opts.inverter_target == "unity_pf" else om.LIGHT
     op = om.solve_operating_point(P0, cond, opts)
-    for exact, fd in zip(om.jacobians(P0, op, opts), _fd_jacobians(op, opts), strict=True):
+    for exact, fd in zip(jacobians(op), _fd_jacobians(op, opts), strict=True):
         scale = np.maximum(np.abs(exact), 1.0)
         assert np.max(np.abs(exact - fd) / scale) < 1e-6
 
 
 def test_statespace_carries_names():
     op = om.solve_operating_point(P0, om.LIGHT)
-    lin = om.linearize(P0, op)
+    lin = om.linearize(op)
     ss = lin.to_statespace()
     assert list(ss.state_labels) == list(om.STATES)
     assert list(ss.input_labels) == list(om.INPUTS)
@@ -182,7 +184,7 @@ def test_without_hvdc_the_model_is_the_heffron_phillips_smib(P, D):
     p = dataclasses.replace(P0, D=D)
     opts = om.ModelOptions(hvdc=False)
     op = om.solve_operating_point(p, om.OperatingConditions(P=P, Vt=1.0), opts)
-    lin = om.linearize(p, op)
+    lin = om.linearize(op)
     K = heffron_phillips(p, op)
     w0 = p.omega0
     A_hp = np.array([
@@ -204,7 +206,7 @@ def test_without_exciter_dynamics_the_swing_frequency_is_the_textbook_one():
     p = dataclasses.replace(P0, Td0_prime=1e9, KA=1e-9)
     opts = om.ModelOptions(hvdc=False)
     op = om.solve_operating_point(p, om.OperatingConditions(P=0.6), opts)
-    m = om.modal_analysis(om.linearize(p, op))
+    m = om.modal_analysis(om.linearize(op))
     K1 = heffron_phillips(p, op)["K1"]
     assert m.em.imag == pytest.approx(math.sqrt(K1 * p.omega0 / p.M), rel=1e-6)
     assert m.freq_hz[m.em_index] == pytest.approx(m.em.imag / (2 * math.pi))
@@ -214,7 +216,7 @@ def test_without_exciter_dynamics_the_swing_frequency_is_the_textbook_one():
 def test_small_disturbance_nonlinear_follows_linear(opts):
     cond = unity_cond(om.LIGHT) if opts.inverter_target == "unity_pf" else om.LIGHT
     op = om.solve_operating_point(P0, cond, opts)
-    lin = om.linearize(P0, op)
+    lin = om.linearize(op)
     du = np.zeros(len(om.INPUTS))
     du[om.INPUTS.index("Pm")] = 1e-4
     u = tuple(op.u0 + du)
@@ -231,7 +233,7 @@ def test_small_disturbance_nonlinear_follows_linear(opts):
 
 def test_modal_quantities_are_consistent():
     op = om.solve_operating_point(P0, om.LIGHT)
-    lin = om.linearize(P0, op)
+    lin = om.linearize(op)
     m = om.modal_analysis(lin)
     np.testing.assert_allclose(m.participation.sum(axis=0), 1.0)
     np.testing.assert_allclose(m.left @ m.right, np.eye(len(m.eigenvalues)), atol=1e-10)
@@ -249,9 +251,54 @@ def test_em_mode_is_found_by_participation_not_by_largest_imaginary_part():
     """A fast, lightly damped non-EM oscillation (a detuned exciter) must not be chosen."""
     p = dataclasses.replace(P0, KA=400.0, TA=0.2)
     op = om.solve_operating_point(p, om.LIGHT, om.ModelOptions(hvdc=False))
-    m = om.modal_analysis(om.linearize(p, op))
+    m = om.modal_analysis(om.linearize(op))
     upper = m.eigenvalues.imag > 0
     assert upper.sum() >= 2, "this parameter set should give two oscillatory modes"
     k_maxim = int(np.argmax(np.where(upper, m.eigenvalues.imag, -np.inf)))
     assert m.em_index != k_maxim
     assert set(m.dominant_states(m.em_index)) == {"delta", "omega"}
+
+
+def test_linearize_takes_params_and_options_from_the_point_and_checks_the_old_form():
+    opts = om.ModelOptions(converter_frame="network")
+    op = om.solve_operating_point(P0, om.LIGHT, opts)
+    new = om.linearize(op)
+    for old in (om.linearize(P0, op), om.linearize(P0, op, opts), om.linearize(op, options=opts)):
+        for name in ("A", "B", "C", "D"):
+            np.testing.assert_array_equal(getattr(old, name), getattr(new, name))
+    other = dataclasses.replace(P0, M=10.0)
+    with pytest.raises(om.OperatingPointMismatchError, match=r"params .* \(in M\)"):
+        om.linearize(other, op)
+    with pytest.raises(ValueError, match=r"options .* \(in converter_frame\)"):
+        om.linearize(P0, op, om.ModelOptions())
+    with pytest.raises(ValueError, match="options"):
+        om.linearize(op, options=om.ModelOptions(hvdc=False))
+    with pytest.raises(om.OperatingPointMismatchError, match="must be a SystemParams"):
+        om.linearize(opts, op)
+    with pytest.raises(TypeError, match="OperatingPoint"):
+        om.linearize(P0)
+    with pytest.raises(ValueError, match="jacobians"):
+        jacobians(other, op)
+
+
+def test_named_indices_match_the_names():
+    assert [om.STATES[i] for i in (I_DELTA, I_OMEGA, I_EQ, I_EFD, I_VDC)] == list(om.STATES)
+    assert (om.INPUTS[I_M1], om.INPUTS[I_M2], om.INPUTS[I_VREF]) == ("M1", "M2", "Vref")
+    op = om.solve_operating_point(P0, om.LIGHT)
+    assert op.x0[I_OMEGA] == 0.0 and op.x0[I_VDC] == P0.Vdc_ref
+    assert op.u0[I_M2] == op.u["M2"]
+
+
+def test_ka_zero_is_rejected_with_its_reason():
+    with pytest.raises(om.InfeasibleOperatingPointError, match="KA = 0"):
+        om.solve_operating_point(dataclasses.replace(P0, KA=0.0), om.LIGHT)
+
+
+def test_public_names_exist_and_internals_stay_in_their_modules():
+    for name in om.__all__:
+        assert hasattr(om, name), name
+    assert "network" not in om.__all__ and "jacobians" not in om.__all__
+    assert callable(om.sweep) and callable(om.fig3_sweep)
+    from owpp_model.controllers.pretrain import pretrained_controller
+
+    assert om.pretrained_controller is pretrained_controller

@@ -200,7 +200,7 @@ def test_overshoot_is_undefined_when_delta_returns_to_its_start():
 
 @pytest.mark.parametrize("case", ["light_linear_study_none", "heavy_fault_leadlag"])
 def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
-    from owpp_model.reference import compare
+    from owpp_model.testing.reference import compare
 
     if case == "light_linear_study_none":
         op, _ = light
