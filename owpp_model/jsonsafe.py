@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["json_safe"]
+
 
 def json_safe(obj: Any) -> Any:
     """Recursive JSON-safe copy of ``obj``.
@@ -21,6 +23,10 @@ def json_safe(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
     if isinstance(obj, np.ndarray):
+        if obj.dtype.kind == "f":            # fast path: no Python recursion over the elements
+            out = obj.astype(object)
+            out[~np.isfinite(obj)] = None
+            return out.tolist()
         return json_safe(obj.tolist())
     if isinstance(obj, (complex, np.complexfloating)):
         return [json_safe(float(obj.real)), json_safe(float(obj.imag))]

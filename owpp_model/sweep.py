@@ -24,9 +24,13 @@ import numpy as np
 
 from .eigen import DEFECTIVE_MESSAGE, damping_ratio, eigen, em_index, frequency_hz, mode_measures
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
+from .jsonsafe import json_safe
 from .linear import batched_jacobians
 from .params import (
     CONTROL_INPUTS,
+    I_DELTA2,
+    I_M1,
+    I_M2,
     INPUTS,
     OUTPUTS,
     STATES,
@@ -127,29 +131,21 @@ class SweepResult:
 
     def as_dict(self) -> dict:
         """JSON-friendly copy: NaN becomes ``None``, complex values (re, im) or (abs, deg)."""
-        clean = _nan_to_none
+        clean = json_safe
+        u0 = self.u0
         return {
             "axis": self.axis, "x": clean(self.x), "Pw": clean(self.Pw), "Qw": clean(self.Qw),
             "P": clean(self.P), "feasible": self.feasible.tolist(), "errors": list(self.errors),
             "inputs": list(self.inputs), "outputs": list(self.outputs),
             "em_re": clean(self.em.real), "em_im": clean(self.em.imag),
             "em_damping": clean(self.em_damping), "em_freq_hz": clean(self.em_freq_hz),
-            "M1": clean(self.u0[:, INPUTS.index("M1")]), "M2": clean(self.u0[:, INPUTS.index("M2")]),
-            "delta2": clean(self.u0[:, INPUTS.index("delta2")]),
+            "M1": clean(u0[:, I_M1]), "M2": clean(u0[:, I_M2]), "delta2": clean(u0[:, I_DELTA2]),
             "controllability": clean(self.controllability),
             "observability": clean(self.observability),
             "ctrl_geom": clean(self.ctrl_geom), "obs_geom": clean(self.obs_geom),
             "residue_abs": clean(np.abs(self.residues)),
             "residue_deg": clean(np.degrees(np.angle(self.residues))),
         }
-
-
-def _nan_to_none(a: np.ndarray) -> list:
-    """Nested list of ``a`` with non-finite entries replaced by ``None`` (valid JSON)."""
-    a = np.asarray(a, dtype=float)
-    obj = a.astype(object)
-    obj[~np.isfinite(a)] = None
-    return obj.tolist()
 
 
 def _as_axis(name: str, values: object) -> np.ndarray:
