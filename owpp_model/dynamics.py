@@ -18,7 +18,7 @@ from typing import Any
 
 from .params import I_M1, I_M2, ModelOptions, SystemParams
 
-__all__ = ["FAULTS", "derivatives", "derivatives_and_outputs", "network", "offshore", "outputs",
+__all__ = ["FAULTS", "derivatives", "evaluate_model", "network", "offshore", "outputs",
            "saturate_modulation"]
 
 FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
@@ -202,14 +202,24 @@ def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     return _outputs(delta, omega, Vdc, n, o)
 
 
-def derivatives_and_outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
-                            fault: str | None = None, xp: ModuleType = math
-                            ) -> tuple[tuple, dict[str, Any]]:
-    """:func:`derivatives` and :func:`outputs` from one solution of the network (half the work)."""
+def evaluate_model(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                   fault: str | None = None, xp: ModuleType = math
+                   ) -> tuple[dict[str, Any], tuple, dict[str, Any]]:
+    """The network solution, :func:`derivatives` and :func:`outputs` from one network solve.
+
+    Returns
+    -------
+    network : dict
+        As :func:`network`.
+    rates : tuple
+        As :func:`derivatives`.
+    outputs : dict
+        As :func:`outputs`.
+    """
     delta, omega, Eq, Efd, Vdc = x
     M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
-    return _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, n, p, o), _outputs(delta, omega, Vdc, n, o)
+    return n, _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, n, p, o), _outputs(delta, omega, Vdc, n, o)
 
 
 def saturate_modulation(u: Sequence[float], M_max: float) -> list[float]:

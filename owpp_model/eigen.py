@@ -122,8 +122,11 @@ def eigen(A: np.ndarray, *, strict: bool = False) -> Modes:
         raise ModalAnalysisError("A contains NaN or inf; no modal analysis is possible")
     lam, V = np.linalg.eig(A)
     order = np.lexsort((lam.real, -lam.imag), axis=-1)
-    lam = np.take_along_axis(lam, order, axis=-1)
-    V = np.take_along_axis(V, order[..., None, :], axis=-1)
+    if lam.ndim == 1:                       # one matrix: plain indexing is the cheaper same thing
+        lam, V = lam[order], V[:, order]
+    else:
+        lam = np.take_along_axis(lam, order, axis=-1)
+        V = np.take_along_axis(V, order[..., None, :], axis=-1)
     s = np.linalg.svd(V, compute_uv=False)
     defective = ~(s[..., 0] <= DEFECTIVE_COND * s[..., -1])     # cond(V) > limit, NaN included
     if not defective.any():

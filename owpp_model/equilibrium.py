@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .dynamics import derivatives, network, outputs
+from .dynamics import derivatives, evaluate_model
 from .params import INPUTS, STATES, ModelOptions, OperatingConditions, SystemParams
 
 __all__ = ["RESIDUAL_TOL", "InfeasibleOperatingPointError", "OperatingPoint",
@@ -96,8 +96,13 @@ class OperatingPoint:
     def residual(self) -> float:
         """Largest |dx/dt| of the present states at this point."""
         f = derivatives(tuple(self.x0), tuple(self.u0), self.params, self.options)
-        present = self.options.states()
-        return max(abs(v) for s, v in zip(STATES, f, strict=True) if s in present)
+        return _largest_rate(f, self.options)
+
+
+def _largest_rate(f: tuple, o: ModelOptions) -> float:
+    """max |dx/dt| over the states present with options ``o``."""
+    present = o.states()
+    return max(abs(v) for s, v in zip(STATES, f, strict=True) if s in present)
 
 
 def _check_finite(cond: OperatingConditions) -> None:
@@ -269,13 +274,10 @@ def solve_operating_point(
     u.update(Upss=0.0, Pm=c.P, Vref=c.Vt + g["Efd"] / p.KA)
     x = {"delta": g["delta"], "omega": 0.0, "Eq_prime": g["Eq"], "Efd": g["Efd"],
          "Vdc": p.Vdc_ref}
-    y = outputs(tuple(x[s] for s in STATES), tuple(u[s] for s in INPUTS), p, o)
-    n = network(x["delta"], x["Eq_prime"], x["Vdc"], u["M1"], u["M2"], u["delta2"], u["Pw"],
-                u["Qw"], p, o)
+    n, f, y = evaluate_model(tuple(x[s] for s in STATES), tuple(u[s] for s in INPUTS), p, o)
     extra.update(Qe=n["Qe"], Pline=n["Pline"])
-    op = OperatingPoint(p, c, o, x, u, y, extra)
-    res = op.residual()
+    res = _largest_rate(f, o)                   # = OperatingPoint.residual()
     if not res <= RESIDUAL_TOL:
         raise InfeasibleOperatingPointError(
             f"internal check failed: the solved point leaves |dx/dt| = {res:.3g} > {RESIDUAL_TOL:g}")
-    return op
+    return OperatingPoint(p, c, o, x, u, y, extra)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import derivatives_and_outputs
+from .dynamics import evaluate_model
 from .equilibrium import OperatingPoint
 from .params import INPUTS, OUTPUTS, STATES, ModelOptions, SystemParams
 
@@ -98,16 +98,13 @@ def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarra
     K, nz = z0.shape
     nx = len(STATES)
     Z = z0[:, :, None] + (1j * H_CS) * np.eye(nz)                  # (K, variable, perturbation)
-    f, y = derivatives_and_outputs(tuple(Z[:, :nx].transpose(1, 0, 2)),
-                                   tuple(Z[:, nx:].transpose(1, 0, 2)), params, options, None, xp=np)
-    J = np.empty((K, nx, nz))
-    for i, fi in enumerate(f):
-        J[:, i] = np.imag(fi)
-    Y = np.zeros((K, len(OUTPUTS), nz))
-    for j, name in enumerate(OUTPUTS):
-        if name in y:
-            Y[:, j] = np.imag(y[name])
-    return J / H_CS, Y / H_CS
+    _, f, y = evaluate_model(tuple(Z[:, :nx].transpose(1, 0, 2)),
+                             tuple(Z[:, nx:].transpose(1, 0, 2)), params, options, None, xp=np)
+    J = np.array(f).imag                                             # (5, K, nz)
+    present = [j for j, name in enumerate(OUTPUTS) if name in y]
+    Y = np.zeros((len(OUTPUTS), K, nz))
+    Y[present] = np.array([y[OUTPUTS[j]] for j in present]).imag
+    return J.transpose(1, 0, 2) / H_CS, Y.transpose(1, 0, 2) / H_CS
 
 
 def _operating_point(first: OperatingPoint | SystemParams, op: OperatingPoint | None,

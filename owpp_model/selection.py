@@ -167,17 +167,16 @@ def rank_pairs(meas: PBHMeasures, by: str = "geometric") -> PairRanking:
     """
     if by not in RANK_BY:
         raise ValueError(f"unknown ranking criterion by={by!r}; use one of {RANK_BY}")
-    J = np.outer(meas.obs_geom, meas.ctrl_geom)           # (p, m)
-    Ppap = np.outer(meas.observability, meas.controllability)
-    Rabs = np.abs(meas.residues)
-    key = {"geometric": J, "paper": Ppap, "residue": Rabs}[by]
-    jj, ii = np.unravel_index(np.argsort(-key, axis=None, kind="stable"), J.shape)
+    J = np.outer(meas.obs_geom, meas.ctrl_geom).ravel()   # (p, m) flattened, outputs-major
+    Ppap = np.outer(meas.observability, meas.controllability).ravel()
+    R = meas.residues.ravel()
+    Rabs = np.abs(R)
+    order = np.argsort(-{"geometric": J, "paper": Ppap, "residue": Rabs}[by], kind="stable")
+    m = len(meas.inputs)
     return PairRanking(
-        pairs=[(meas.inputs[i], meas.outputs[j]) for j, i in zip(jj, ii, strict=True)],
-        joint=J[jj, ii], paper=Ppap[jj, ii],
-        residue_abs=Rabs[jj, ii],
-        residue_deg=np.degrees(np.angle(meas.residues[jj, ii])),
-        by=by,
+        pairs=[(meas.inputs[k % m], meas.outputs[k // m]) for k in order.tolist()],
+        joint=J[order], paper=Ppap[order], residue_abs=Rabs[order],
+        residue_deg=np.degrees(np.angle(R[order])), by=by,
     )
 
 
