@@ -32,6 +32,10 @@ def network(
 ) -> dict[str, Any]:
     """Solve the algebraic network for given states and inputs.
 
+    One function on purpose, though longer than the rest: it is the
+    simulator's inner loop (four calls per RK4 step), where every extra call
+    level costs; the steps inside are commented.
+
     Parameters
     ----------
     delta, Eq, Vdc : float or ndarray

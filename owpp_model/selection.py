@@ -32,6 +32,9 @@ from .linear import LinearModel
 from .modal import ModalAnalysis, modal_analysis
 from .params import CONTROL_INPUTS
 
+__all__ = ["RANK_BY", "PBHMeasures", "PairRanking", "ScalingRow", "pbh_measures", "rank_pairs",
+           "rescale", "scaling_demo", "sigma_min_limit"]
+
 
 @dataclass(frozen=True)
 class PBHMeasures:
