@@ -25,7 +25,7 @@ def main() -> None:
                              ("nonlinear heavy (fault)", heavy, S.paper_nonlinear_heavy())):
             sc = S.Scenario(sc.events, sc.t_end, dt, sc.name)
             for out in (None, "delta", "Vt"):
-                ctrl = None if out is None else design_lead_lag(om.linearize(p, op), "M2", out)
+                ctrl = None if out is None else design_lead_lag(om.linearize(op), "M2", out)
                 ed, ew, status = compare(p, op, sc, ctrl)
                 cases.append((dt, name, out or "none", ed, ew, status))
                 print(f"dt={dt:.3f}  {name:26s} ctrl={out or 'none':5s}  max|err delta|={ed:.2e} rad  "

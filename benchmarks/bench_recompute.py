@@ -1,8 +1,10 @@
-"""Benchmark: one interactive recompute (a slider change), budget <= 2 ms median.
+"""Benchmark: one interactive recompute (a slider change); design budget 0.25 ms median.
 
 Operating point + linearisation + modal analysis + every PBH measure of the EM
 mode (σ_min, cosines, residues for 7 inputs x 9 outputs) + the pair ranking,
-at points that change on every call as a moving slider would.
+at points that change on every call as a moving slider would. Besides the
+median of all calls it prints the smallest median of the five passes, which
+is what a quiet machine gives when other processes share the cores.
 
     python benchmarks/bench_recompute.py [--blas-threads=1]
 """
@@ -23,13 +25,14 @@ import numpy as np  # noqa: E402
 
 import owpp_model as om  # noqa: E402
 
-BUDGET_MS = 2.0
+BUDGET_MS = 0.25
+"""Design budget of one recompute, ms (the dashboard's frame budget allows 2 ms)."""
 
 
 def recompute(p: om.SystemParams, cond: om.OperatingConditions, opts: om.ModelOptions,
               warm: om.OperatingPoint | None) -> om.OperatingPoint:
     op = om.solve_operating_point(p, cond, opts, warm_start=warm)
-    lin = om.linearize(p, op)
+    lin = om.linearize(op)
     modes = om.modal_analysis(lin)
     meas = om.pbh_measures(lin, modes.em, modes)
     om.rank_pairs(meas)
@@ -48,17 +51,20 @@ def main() -> None:
         warm = None
         for pw in pws[:5]:                                   # warm-up
             warm = recompute(p, om.OperatingConditions(P=P, Pw=float(pw), Qw=0.1), opts, warm)
-        ts = []
+        ts, passes = [], []
         for _ in range(5):
+            one = []
             for pw in pws:
                 cond = om.OperatingConditions(P=P, Pw=float(pw), Qw=0.1)
                 t0 = time.perf_counter()
                 warm = recompute(p, cond, opts, warm)
-                ts.append(time.perf_counter() - t0)
+                one.append(time.perf_counter() - t0)
+            ts += one
+            passes.append(statistics.median(one))
         med = statistics.median(ts) * 1e3
         p90 = float(np.percentile(ts, 90)) * 1e3
-        print(f"{med:6.2f} ms median ({p90:.2f} ms p90, {len(ts)} calls)  {name}: "
-              f"{'within' if med <= BUDGET_MS else 'OVER'} the {BUDGET_MS:g} ms budget")
+        print(f"{med:6.3f} ms median ({min(passes) * 1e3:.3f} best pass, {p90:.3f} p90, {len(ts)} calls)"
+              f"  {name}: {'within' if med <= BUDGET_MS else 'OVER'} the {BUDGET_MS:g} ms budget")
 
 
 if __name__ == "__main__":

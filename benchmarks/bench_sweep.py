@@ -35,7 +35,7 @@ def loop(p: om.SystemParams, cond: om.OperatingConditions, pw: np.ndarray, qw: n
         c = om.OperatingConditions(P=cond.P, Vt=cond.Vt, Pw=float(a), Qw=float(b))
         op = om.solve_operating_point(p, c, warm_start=warm)
         warm = op
-        lin = om.linearize(p, op)
+        lin = om.linearize(op)
         m = om.modal_analysis(lin)
         om.pbh_measures(lin, m.em, m)
 

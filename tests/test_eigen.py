@@ -160,3 +160,28 @@ def test_residues_do_not_depend_on_the_eigenvector_scaling():
     scaled = E.mode_measures(modes.eigenvalues[k], (2 - 3j) * v, 1e3j * w, A[0], B[0], C[0])
     for name in base._fields:
         np.testing.assert_allclose(getattr(scaled, name), getattr(base, name), rtol=1e-12, atol=1e-14)
+
+
+def test_a_sweep_marks_a_defective_point_and_keeps_the_others(monkeypatch):
+    import importlib
+
+    sweep_module = importlib.import_module("owpp_model.sweep")   # om.sweep is the function
+
+    pw = np.linspace(0.2, 0.8, 4)
+    ref = om.sweep(P0, om.LIGHT, Pw=pw)
+    real = sweep_module._state_space
+
+    def with_a_jordan_block(*args):
+        A, B, C = real(*args)
+        A = A.copy()
+        A[1] = -np.eye(5) + np.eye(5, k=1)             # one eigenvalue -1 of multiplicity 5
+        return A, B, C
+
+    monkeypatch.setattr(sweep_module, "_state_space", with_a_jordan_block)
+    res = om.sweep(P0, om.LIGHT, Pw=pw)
+    assert res.feasible.tolist() == [True, False, True, True]
+    assert res.errors[1] == E.DEFECTIVE_MESSAGE
+    assert np.isnan(res.em[1]) and np.isnan(res.em_damping[1]) and np.all(np.isnan(res.residues[1]))
+    for k in (0, 2, 3):
+        assert res.em[k] == ref.em[k]
+        np.testing.assert_array_equal(res.residues[k], ref.residues[k])
