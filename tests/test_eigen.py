@@ -12,6 +12,7 @@ import pytest
 
 import owpp_model as om
 from owpp_model import eigen as E
+from owpp_model.params import I_DELTA, I_OMEGA
 
 P0 = om.SystemParams()
 TOL = 1e-12
@@ -95,7 +96,7 @@ def test_one_matrix_and_a_stack_give_the_same_numbers():
 @pytest.mark.parametrize("cond", [om.LIGHT, om.HEAVY], ids=["light", "heavy"])
 def test_kernel_on_the_model_matches_the_reference_and_modal_analysis(cond):
     lin = om.linearize(om.solve_operating_point(P0, cond))
-    ref = reference_modes(lin.A, 0, 1)
+    ref = reference_modes(lin.A, I_DELTA, I_OMEGA)
     m = om.modal_analysis(lin)
     assert m.em_index == ref["em"]
     np.testing.assert_allclose(m.eigenvalues, ref["lam"], rtol=TOL, atol=TOL)
@@ -113,7 +114,7 @@ def test_kernel_on_the_model_matches_the_reference_and_modal_analysis(cond):
 def test_em_mode_agrees_with_modal_analysis_and_sees_through_extra_states():
     lin = om.linearize(om.solve_operating_point(P0, om.LIGHT))
     m = om.modal_analysis(lin)
-    em, ev = E.em_mode(lin.A, 0, 1)
+    em, ev = E.em_mode(lin.A, I_DELTA, I_OMEGA)
     assert em == m.em
     np.testing.assert_array_equal(ev, m.eigenvalues)
     # A fast, lightly damped extra oscillator driven by the plant (like a controller's
@@ -122,8 +123,8 @@ def test_em_mode_agrees_with_modal_analysis_and_sees_through_extra_states():
     A = np.zeros((n + 2, n + 2))
     A[:n, :n] = lin.A
     A[n:, n:] = [[-0.1, 40.0], [-40.0, -0.1]]
-    A[n, 0] = 1.0
-    em2, ev2 = E.em_mode(A, 0, 1)
+    A[n, I_DELTA] = 1.0
+    em2, ev2 = E.em_mode(A, I_DELTA, I_OMEGA)
     assert em2 == pytest.approx(m.em, rel=1e-12)
     assert len(ev2) == n + 2 and ev2[0].imag == pytest.approx(40.0, rel=1e-3)
 

@@ -227,8 +227,8 @@ def test_small_disturbance_nonlinear_follows_linear(opts):
     Aug = np.zeros((n + 1, n + 1))
     Aug[:n, :n], Aug[:n, n] = lin.A, lin.B @ du
     dx_lin = np.array([expm(Aug * t)[:n, n] for t in sol.t]).T
-    err = np.max(np.abs(dx_nl[0] - dx_lin[0]))
-    assert err < 1e-2 * np.max(np.abs(dx_lin[0]))
+    err = np.max(np.abs(dx_nl[I_DELTA] - dx_lin[I_DELTA]))
+    assert err < 1e-2 * np.max(np.abs(dx_lin[I_DELTA]))
 
 
 def test_modal_quantities_are_consistent():
@@ -243,7 +243,7 @@ def test_modal_quantities_are_consistent():
     assert m.eigenvalues[k].imag > 0
     assert set(m.dominant_states(k)) == {"delta", "omega"}
     # no other oscillatory mode has more delta+omega participation
-    score = m.participation[0] + m.participation[1]
+    score = m.participation[I_DELTA] + m.participation[I_OMEGA]
     assert score[k] == max(score[m.eigenvalues.imag >= 0])
 
 
