@@ -216,17 +216,24 @@ def _nan_measures(N: int, n: int, m: int, p: int) -> dict[str, np.ndarray]:
 
 def _em_measures(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.ndarray,
                  ok: np.ndarray, errors: list[str], inputs: tuple[str, ...],
-                 outputs: tuple[str, ...]) -> dict[str, np.ndarray]:
+                 outputs: tuple[str, ...]) -> tuple[dict[str, np.ndarray], np.ndarray, list[str]]:
     """Eigenvalues, EM mode and its measures at the feasible points (batched).
 
-    Points whose A is defective are marked infeasible in ``ok`` and ``errors``
-    (both updated in place).
+    Returns
+    -------
+    measures : dict of ndarray
+        The :class:`SweepResult` fields from ``eigenvalues`` to ``residues``
+        (NaN rows where infeasible).
+    ok, errors
+        Copies of the inputs in which points whose A is defective are marked
+        infeasible, with :data:`~owpp_model.eigen.DEFECTIVE_MESSAGE`.
     """
+    ok, errors = ok.copy(), list(errors)
     states = o.states()
     out = _nan_measures(len(ok), len(states), len(inputs), len(outputs))
     idx = np.flatnonzero(ok)
     if not idx.size:
-        return out
+        return out, ok, errors
     A, B, C = _state_space(params, o, x0[idx], u0[idx], inputs, outputs)
     modes = eigen(A)
     for k in idx[modes.defective]:
@@ -235,7 +242,7 @@ def _em_measures(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.n
     good = ~modes.defective
     idx, A, B, C = idx[good], A[good], B[good], C[good]
     if not idx.size:
-        return out
+        return out, ok, errors
     lam, V, W = modes.eigenvalues[good], modes.right[good], modes.left[good]
     e = em_index(lam, modes.participation[good], states.index("delta"), states.index("omega"))
     ar = np.arange(idx.size)
@@ -245,7 +252,7 @@ def _em_measures(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.n
     out["em"][idx] = lam_em
     for name, value in meas._asdict().items():
         out[name][idx] = value
-    return out
+    return out, ok, errors
 
 
 def sweep(params: SystemParams, base_conditions: OperatingConditions,
@@ -283,7 +290,7 @@ def sweep(params: SystemParams, base_conditions: OperatingConditions,
     axis, conds = sweep_conditions(base_conditions, Pw=Pw, Qw=Qw, P=P)
     inputs, outputs = _evaluated_names(o, inputs, outputs)
     x0, u0, ok, errors = _solve_points(params, conds, o)
-    meas = _em_measures(params, o, x0, u0, ok, errors, inputs, outputs)
+    meas, ok, errors = _em_measures(params, o, x0, u0, ok, errors, inputs, outputs)
     em = meas["em"]                     # NaN at infeasible points, so are ζ and f
     return SweepResult(
         axis=axis, x=np.array([getattr(c, axis) for c in conds]),
