@@ -27,9 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .eigen import mode_measures
 from .linear import LinearModel
 from .modal import ModalAnalysis, modal_analysis
 from .params import CONTROL_INPUTS
+
+__all__ = ["RANK_BY", "PBHMeasures", "PairRanking", "ScalingRow", "pbh_measures", "rank_pairs",
+           "rescale", "scaling_demo", "sigma_min_limit"]
 
 
 @dataclass(frozen=True)
@@ -111,30 +115,9 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     outputs = outputs or lin.outputs
     ii = [lin.input_index(i) for i in inputs]
     jj = [lin.output_index(j) for j in outputs]
-    n = lin.A.shape[0]
-    L = mode * np.eye(n) - lin.A
-    B = lin.B[:, ii]
-    C = lin.C[jj, :]
-    mi, mo = len(ii), len(jj)
-    Mc = np.empty((mi, n, n + 1), complex)
-    Mc[:, :, :n] = L
-    Mc[:, :, n] = B.T
-    Mo = np.empty((mo, n + 1, n), complex)
-    Mo[:, :n, :] = L
-    Mo[:, n, :] = C
-    ctrl = np.linalg.svd(Mc, compute_uv=False)[:, -1]
-    obs = np.linalg.svd(Mo, compute_uv=False)[:, -1]
     v, w = _mode_vectors(lin, mode, modes)
-    wb = w @ B                      # (m,)
-    cv = C @ v                      # (p,)
-    nb = np.linalg.norm(B, axis=0)
-    nc = np.linalg.norm(C, axis=1)
-    nw, nv = np.linalg.norm(w), np.linalg.norm(v)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cg = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
-        og = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
-    R = np.outer(cv, wb) / (w @ v)  # (c v)(w b) / (w v): any eigenvector scaling
-    return PBHMeasures(complex(mode), tuple(inputs), tuple(outputs), ctrl, obs, cg, og, R)
+    m = mode_measures(complex(mode), v, w, lin.A, lin.B[:, ii], lin.C[jj, :])
+    return PBHMeasures(complex(mode), tuple(inputs), tuple(outputs), *m)
 
 
 RANK_BY: tuple[str, ...] = ("geometric", "paper", "residue")
@@ -187,17 +170,16 @@ def rank_pairs(meas: PBHMeasures, by: str = "geometric") -> PairRanking:
     """
     if by not in RANK_BY:
         raise ValueError(f"unknown ranking criterion by={by!r}; use one of {RANK_BY}")
-    J = np.outer(meas.obs_geom, meas.ctrl_geom)           # (p, m)
-    Ppap = np.outer(meas.observability, meas.controllability)
-    Rabs = np.abs(meas.residues)
-    key = {"geometric": J, "paper": Ppap, "residue": Rabs}[by]
-    jj, ii = np.unravel_index(np.argsort(-key, axis=None, kind="stable"), J.shape)
+    J = np.outer(meas.obs_geom, meas.ctrl_geom).ravel()   # (p, m) flattened, outputs-major
+    Ppap = np.outer(meas.observability, meas.controllability).ravel()
+    R = meas.residues.ravel()
+    Rabs = np.abs(R)
+    order = np.argsort(-{"geometric": J, "paper": Ppap, "residue": Rabs}[by], kind="stable")
+    m = len(meas.inputs)
     return PairRanking(
-        pairs=[(meas.inputs[i], meas.outputs[j]) for j, i in zip(jj, ii, strict=True)],
-        joint=J[jj, ii], paper=Ppap[jj, ii],
-        residue_abs=Rabs[jj, ii],
-        residue_deg=np.degrees(np.angle(meas.residues[jj, ii])),
-        by=by,
+        pairs=[(meas.inputs[k % m], meas.outputs[k // m]) for k in order.tolist()],
+        joint=J[order], paper=Ppap[order], residue_abs=Rabs[order],
+        residue_deg=np.degrees(np.angle(R[order])), by=by,
     )
 
 

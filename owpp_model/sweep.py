@@ -7,25 +7,31 @@ mode is found, and every measure of :func:`owpp_model.pbh_measures` is
 computed. Points without a valid steady state are kept, marked infeasible,
 with NaN measures and the solver's message; nothing is dropped silently.
 
-The operating points are solved one by one (closed form, about 35 µs each);
+The operating points are solved one by one (closed form, about 20 µs each);
 everything after that is batched over the points: one complex-step
-evaluation of the model equations for all Jacobians, one stacked
-eigen-decomposition, one stacked SVD per measure family. The results equal the
-point-by-point computation (``tests/test_selection.py`` checks it).
+evaluation of the model equations for all Jacobians, then the eigen kernel
+(:mod:`owpp_model.eigen`, the same functions the one-point pipeline calls) on
+the stack: one eigen-decomposition, one SVD per measure family. The results
+equal the point-by-point computation (``tests/test_selection.py`` checks it).
+The range rules live in :mod:`owpp_model.sweep_ranges`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from .eigen import DEFECTIVE_MESSAGE, damping_ratio, eigen, em_index, frequency_hz, mode_measures
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
+from .jsonsafe import json_safe
 from .linear import batched_jacobians
 from .params import (
     CONTROL_INPUTS,
+    I_DELTA2,
+    I_M1,
+    I_M2,
     INPUTS,
     OUTPUTS,
     STATES,
@@ -34,9 +40,9 @@ from .params import (
     SystemParams,
 )
 from .selection import PBHMeasures
+from .sweep_ranges import SWEEP_AXES, sweep_conditions, wind_ramp
 
-SWEEP_AXES: tuple[str, ...] = ("Pw", "Qw", "P")
-"""Quantities a sweep can step: wind-farm active power, its reactive power, SG loading."""
+__all__ = ["SWEEP_AXES", "SweepResult", "fig3_sweep", "sweep", "sweep_conditions", "wind_ramp"]
 
 
 @dataclass(frozen=True)
@@ -126,15 +132,15 @@ class SweepResult:
 
     def as_dict(self) -> dict:
         """JSON-friendly copy: NaN becomes ``None``, complex values (re, im) or (abs, deg)."""
-        clean = _nan_to_none
+        clean = json_safe
+        u0 = self.u0
         return {
             "axis": self.axis, "x": clean(self.x), "Pw": clean(self.Pw), "Qw": clean(self.Qw),
             "P": clean(self.P), "feasible": self.feasible.tolist(), "errors": list(self.errors),
             "inputs": list(self.inputs), "outputs": list(self.outputs),
             "em_re": clean(self.em.real), "em_im": clean(self.em.imag),
             "em_damping": clean(self.em_damping), "em_freq_hz": clean(self.em_freq_hz),
-            "M1": clean(self.u0[:, INPUTS.index("M1")]), "M2": clean(self.u0[:, INPUTS.index("M2")]),
-            "delta2": clean(self.u0[:, INPUTS.index("delta2")]),
+            "M1": clean(u0[:, I_M1]), "M2": clean(u0[:, I_M2]), "delta2": clean(u0[:, I_DELTA2]),
             "controllability": clean(self.controllability),
             "observability": clean(self.observability),
             "ctrl_geom": clean(self.ctrl_geom), "obs_geom": clean(self.obs_geom),
@@ -143,129 +149,110 @@ class SweepResult:
         }
 
 
-def _nan_to_none(a: np.ndarray) -> list:
-    """Nested list of ``a`` with non-finite entries replaced by ``None`` (valid JSON)."""
-    a = np.asarray(a, dtype=float)
-    obj = a.astype(object)
-    obj[~np.isfinite(a)] = None
-    return obj.tolist()
+def _evaluated_names(o: ModelOptions, inputs: Sequence[str] | None,
+                     outputs: Sequence[str] | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The inputs and outputs to evaluate (default: control inputs, all outputs), checked."""
+    in_names, out_names = o.inputs(), o.outputs()
+    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CONTROL_INPUTS)
+    outputs = tuple(outputs) if outputs else out_names
+    for name in inputs:
+        if name not in in_names:
+            raise ValueError(f"unknown input {name!r}; this model has inputs {in_names}")
+    for name in outputs:
+        if name not in out_names:
+            raise ValueError(f"unknown output {name!r}; this model has outputs {out_names}")
+    return inputs, outputs
 
 
-def _as_axis(name: str, values: object) -> np.ndarray:
-    """Validate one swept array: 1-D, non-empty, finite."""
-    try:
-        a = np.asarray(values, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"sweep values {name} must be numbers: {e}") from None
-    if a.ndim != 1:
-        raise ValueError(f"sweep values {name} must be a 1-D array, got shape {a.shape}")
-    if a.size == 0:
-        raise ValueError(f"sweep values {name} are empty; give at least one point")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        raise ValueError(f"sweep values {name} contain a non-finite value ({a[bad[0]]}) "
-                         f"at index {bad[0]}")
-    return a
-
-
-def _check_increasing(name: str, a: np.ndarray) -> None:
-    """The sweep axis must step strictly upwards (Fig. 3: P = P + ΔP)."""
-    if a.size < 2:
-        return
-    d = np.diff(a)
-    if np.all(d < 0):
-        raise ValueError(f"sweep range {name} is reversed (from {a[0]:.4g} down to {a[-1]:.4g}); "
-                         "give it in increasing order")
-    if np.any(d == 0):
-        k = int(np.flatnonzero(d == 0)[0]) + 1
-        raise ValueError(f"sweep range {name} repeats the value {a[k]:.4g} at index {k}; "
-                         "the steps must be strictly increasing")
-    if np.any(d < 0):
-        k = int(np.flatnonzero(d < 0)[0]) + 1
-        raise ValueError(f"sweep range {name} is not monotone: it goes down from {a[k - 1]:.4g} "
-                         f"to {a[k]:.4g} at index {k}; the steps must be strictly increasing")
-
-
-def _check_monotone(name: str, a: np.ndarray) -> None:
-    """A companion array (Qw beside Pw) may rise, fall or stay, but must not turn back."""
-    d = np.diff(a)
-    if np.any(d > 0) and np.any(d < 0):
-        first = np.sign(d[np.flatnonzero(d)[0]])
-        k = int(np.flatnonzero(np.sign(d) == -first)[0]) + 1
-        raise ValueError(f"sweep values {name} are not monotone: they turn back at index {k} "
-                         f"({a[k - 1]:.4g} -> {a[k]:.4g})")
-
-
-def sweep_conditions(base: OperatingConditions, *, Pw: object = None, Qw: object = None,
-                     P: object = None) -> tuple[str, list[OperatingConditions]]:
-    """Validate the sweep arrays and build the operating conditions of every point.
-
-    Parameters
-    ----------
-    base : OperatingConditions
-        Values held fixed where nothing is swept.
-    Pw : array_like, shape (N,), optional
-        Wind-farm active power, pu, strictly increasing.
-    Qw : array_like, shape (N,), optional
-        Wind-farm reactive power, pu. With ``Pw``: stepped together with it
-        (same length, monotone: rising, falling or constant). Alone: the sweep
-        axis, strictly increasing.
-    P : array_like, shape (N,), optional
-        SG loading, pu, strictly increasing; swept with Pw, Qw held at ``base``.
+def _solve_points(params: SystemParams, conds: list[OperatingConditions], o: ModelOptions
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Operating points one by one, each warm-started from the last feasible one.
 
     Returns
     -------
-    axis : str
-        ``"Pw"``, ``"Qw"`` or ``"P"``.
-    conditions : list of OperatingConditions, length N
-
-    Raises
-    ------
-    ValueError
-        Nothing to sweep, P combined with Pw/Qw, an empty, non-finite,
-        reversed, repeated or non-monotone range, or arrays of unequal length.
-        The message names the problem.
+    x0 : ndarray, shape (N, 5)
+    u0 : ndarray, shape (N, 9)
+        NaN rows where infeasible.
+    ok : ndarray of bool, shape (N,)
+    errors : list of str, length N
+        The solver's message where infeasible, ``""`` elsewhere.
     """
-    given = {k: v for k, v in (("Pw", Pw), ("Qw", Qw), ("P", P)) if v is not None}
-    if not given:
-        raise ValueError("nothing to sweep: give Pw (optionally with Qw), Qw, or P")
-    if "P" in given and len(given) > 1:
-        raise ValueError("sweep either the wind farm (Pw and/or Qw) or the SG loading P, not both")
-    arrays = {k: _as_axis(k, v) for k, v in given.items()}
-    axis = "P" if "P" in arrays else ("Pw" if "Pw" in arrays else "Qw")
-    _check_increasing(axis, arrays[axis])
-    if axis == "Pw" and "Qw" in arrays:
-        if arrays["Qw"].size != arrays["Pw"].size:
-            raise ValueError(f"Qw has {arrays['Qw'].size} values but Pw has {arrays['Pw'].size}; "
-                             "they are stepped together and need the same length")
-        _check_monotone("Qw", arrays["Qw"])
-    n = arrays[axis].size
-    conds = [dataclasses.replace(base, **{k: float(a[i]) for k, a in arrays.items()}) for i in range(n)]
-    return axis, conds
+    N = len(conds)
+    errors = [""] * N
+    x0 = np.full((N, len(STATES)), np.nan)
+    u0 = np.full((N, len(INPUTS)), np.nan)
+    ok = np.zeros(N, dtype=bool)
+    warm: OperatingPoint | None = None
+    for k, c in enumerate(conds):
+        try:
+            op = solve_operating_point(params, c, o, warm_start=warm)
+        except InfeasibleOperatingPointError as e:
+            errors[k] = str(e)
+            continue
+        warm = op
+        x0[k], u0[k], ok[k] = op.x0, op.u0, True
+    return x0, u0, ok, errors
 
 
-def wind_ramp(conditions: OperatingConditions, n: int = 101, Pw0: float = 0.0,
-              Qw0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Fig. 3 steps: Pw from ``Pw0`` to ``conditions.Pw`` with Qw in proportion.
+def _state_space(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.ndarray,
+                 inputs: tuple[str, ...], outputs: tuple[str, ...]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (K, n, n), B (K, n, m), C (K, p, n) at K points in one complex-step evaluation."""
+    J, Y = batched_jacobians(params, o, np.concatenate([x0, u0], axis=1))
+    si = [STATES.index(s) for s in o.states()]
+    bi = [len(STATES) + INPUTS.index(i) for i in inputs]
+    yi = [OUTPUTS.index(j) for j in outputs]
+    return J[:, si][:, :, si], J[:, si][:, :, bi], Y[:, yi][:, :, si]
 
-    Parameters
-    ----------
-    conditions : OperatingConditions
-        The end point (P_total, Q_total), e.g. :data:`owpp_model.LIGHT`.
-    n : int
-        Number of points (>= 2).
-    Pw0, Qw0 : float
-        Start point P0, Q0, pu.
+
+def _nan_measures(N: int, n: int, m: int, p: int) -> dict[str, np.ndarray]:
+    """Result arrays of a sweep, all NaN (filled in at the feasible points)."""
+    cnan = complex(np.nan, np.nan)
+    return {"eigenvalues": np.full((N, n), cnan), "em": np.full(N, cnan),
+            "controllability": np.full((N, m), np.nan), "observability": np.full((N, p), np.nan),
+            "ctrl_geom": np.full((N, m), np.nan), "obs_geom": np.full((N, p), np.nan),
+            "residues": np.full((N, p, m), cnan)}
+
+
+def _em_measures(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.ndarray,
+                 ok: np.ndarray, errors: list[str], inputs: tuple[str, ...],
+                 outputs: tuple[str, ...]) -> tuple[dict[str, np.ndarray], np.ndarray, list[str]]:
+    """Eigenvalues, EM mode and its measures at the feasible points (batched).
 
     Returns
     -------
-    Pw, Qw : ndarray, shape (n,)
+    measures : dict of ndarray
+        The :class:`SweepResult` fields from ``eigenvalues`` to ``residues``
+        (NaN rows where infeasible).
+    ok, errors
+        Copies of the inputs in which points whose A is defective are marked
+        infeasible, with :data:`~owpp_model.eigen.DEFECTIVE_MESSAGE`.
     """
-    if n < 2:
-        raise ValueError(f"a ramp needs n >= 2 points, got {n}")
-    if not conditions.Pw > Pw0:
-        raise ValueError(f"the ramp must rise: Pw0 = {Pw0} is not below the end Pw = {conditions.Pw}")
-    return np.linspace(Pw0, conditions.Pw, n), np.linspace(Qw0, conditions.Qw, n)
+    ok, errors = ok.copy(), list(errors)
+    states = o.states()
+    out = _nan_measures(len(ok), len(states), len(inputs), len(outputs))
+    idx = np.flatnonzero(ok)
+    if not idx.size:
+        return out, ok, errors
+    A, B, C = _state_space(params, o, x0[idx], u0[idx], inputs, outputs)
+    modes = eigen(A)
+    for k in idx[modes.defective]:
+        errors[k] = DEFECTIVE_MESSAGE
+    ok[idx[modes.defective]] = False
+    good = ~modes.defective
+    idx, A, B, C = idx[good], A[good], B[good], C[good]
+    if not idx.size:
+        return out, ok, errors
+    lam, V, W = modes.eigenvalues[good], modes.right[good], modes.left[good]
+    e = em_index(lam, modes.participation[good], states.index("delta"), states.index("omega"))
+    ar = np.arange(idx.size)
+    lam_em = lam[ar, e]
+    meas = mode_measures(lam_em, V[ar, :, e], W[ar, e, :], A, B, C)
+    out["eigenvalues"][idx] = lam
+    out["em"][idx] = lam_em
+    for name, value in meas._asdict().items():
+        out[name][idx] = value
+    return out, ok, errors
 
 
 def sweep(params: SystemParams, base_conditions: OperatingConditions,
@@ -301,105 +288,16 @@ def sweep(params: SystemParams, base_conditions: OperatingConditions,
     """
     o = options or ModelOptions()
     axis, conds = sweep_conditions(base_conditions, Pw=Pw, Qw=Qw, P=P)
-    st_names, in_names, out_names = o.states(), o.inputs(), o.outputs()
-    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CONTROL_INPUTS)
-    outputs = tuple(outputs) if outputs else out_names
-    for name in inputs:
-        if name not in in_names:
-            raise ValueError(f"unknown input {name!r}; this model has inputs {in_names}")
-    for name in outputs:
-        if name not in out_names:
-            raise ValueError(f"unknown output {name!r}; this model has outputs {out_names}")
-    N = len(conds)
-    nx = len(st_names)
-    errors = [""] * N
-    x0 = np.full((N, len(STATES)), np.nan)
-    u0 = np.full((N, len(INPUTS)), np.nan)
-    ok = np.zeros(N, dtype=bool)
-    warm: OperatingPoint | None = None
-    for k, c in enumerate(conds):
-        try:
-            op = solve_operating_point(params, c, o, warm_start=warm)
-        except InfeasibleOperatingPointError as e:
-            errors[k] = str(e)
-            continue
-        warm = op
-        x0[k], u0[k], ok[k] = op.x0, op.u0, True
-
-    eig_all = np.full((N, nx), complex(np.nan, np.nan))
-    em = np.full(N, complex(np.nan, np.nan))
-    ctrl = np.full((N, len(inputs)), np.nan)
-    cg = np.full_like(ctrl, np.nan)
-    obs = np.full((N, len(outputs)), np.nan)
-    og = np.full_like(obs, np.nan)
-    R = np.full((N, len(outputs), len(inputs)), complex(np.nan, np.nan))
-    idx = np.flatnonzero(ok)
-    if idx.size:
-        J, Y = batched_jacobians(params, o, np.concatenate([x0[idx], u0[idx]], axis=1))
-        si = [STATES.index(s) for s in st_names]
-        bi = [len(STATES) + INPUTS.index(i) for i in inputs]
-        yi = [OUTPUTS.index(j) for j in outputs]
-        A = J[:, si][:, :, si]                               # (K, n, n)
-        B = J[:, si][:, :, bi]                               # (K, n, m)
-        C = Y[:, yi][:, :, si]                               # (K, p, n)
-        lam, V = np.linalg.eig(A)
-        # Same ordering and EM choice as owpp_model.modal_analysis.
-        order = np.array([np.lexsort((row.real, -row.imag)) for row in lam])
-        lam = np.take_along_axis(lam, order, axis=1)
-        V = np.take_along_axis(V, order[:, None, :], axis=2)
-        good = np.linalg.cond(V) <= 1e12
-        for k in idx[~good]:
-            errors[k] = "A is (numerically) defective: its eigenvectors are not independent"
-        ok[idx[~good]] = False
-        idx, lam, V, A, B, C = idx[good], lam[good], V[good], A[good], B[good], C[good]
-    if idx.size:
-        W = np.linalg.inv(V)
-        Ppart = np.abs(V * np.swapaxes(W, 1, 2))
-        Ppart = Ppart / Ppart.sum(axis=1, keepdims=True)
-        rows = [st_names.index(s) for s in ("delta", "omega")]
-        score = Ppart[:, rows, :].sum(axis=1)
-        score = np.where(lam.imag >= -1e-12, score, -np.inf)
-        e = np.argmax(score, axis=1)
-        K = idx.size
-        ar = np.arange(K)
-        lam_em = lam[ar, e]
-        v = V[ar, :, e]                                      # (K, n)
-        w = W[ar, e, :]                                      # (K, n)
-        L = lam_em[:, None, None] * np.eye(nx) - A           # (K, n, n)
-        m, p = len(inputs), len(outputs)
-        Mc = np.empty((K, m, nx, nx + 1), complex)
-        Mc[..., :nx] = L[:, None]
-        Mc[..., nx] = np.swapaxes(B, 1, 2)
-        Mo = np.empty((K, p, nx + 1, nx), complex)
-        Mo[:, :, :nx, :] = L[:, None]
-        Mo[:, :, nx, :] = C
-        ctrl[idx] = np.linalg.svd(Mc, compute_uv=False)[..., -1]
-        obs[idx] = np.linalg.svd(Mo, compute_uv=False)[..., -1]
-        wb = np.einsum("kn,knm->km", w, B)
-        cv = np.einsum("kpn,kn->kp", C, v)
-        nb = np.linalg.norm(B, axis=1)
-        nc = np.linalg.norm(C, axis=2)
-        nw = np.linalg.norm(w, axis=1)[:, None]
-        nv = np.linalg.norm(v, axis=1)[:, None]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cg[idx] = np.where(nb > 0, np.abs(wb) / (nw * np.where(nb > 0, nb, 1.0)), 0.0)
-            og[idx] = np.where(nc > 0, np.abs(cv) / (nv * np.where(nc > 0, nc, 1.0)), 0.0)
-        wv = np.einsum("kn,kn->k", w, v)
-        R[idx] = cv[:, :, None] * wb[:, None, :] / wv[:, None, None]
-        eig_all[idx] = lam
-        em[idx] = lam_em
-    mag = np.abs(em)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        zeta = np.where(mag > 0, -em.real / np.where(mag > 0, mag, 1.0), 0.0)
-    zeta[~ok] = np.nan
-    axis_vals = np.array([getattr(c, axis) for c in conds])
+    inputs, outputs = _evaluated_names(o, inputs, outputs)
+    x0, u0, ok, errors = _solve_points(params, conds, o)
+    meas, ok, errors = _em_measures(params, o, x0, u0, ok, errors, inputs, outputs)
+    em = meas["em"]                     # NaN at infeasible points, so are ζ and f
     return SweepResult(
-        axis=axis, x=axis_vals,
+        axis=axis, x=np.array([getattr(c, axis) for c in conds]),
         Pw=np.array([c.Pw for c in conds]), Qw=np.array([c.Qw for c in conds]),
         P=np.array([c.P for c in conds]), feasible=ok, errors=tuple(errors),
-        states=st_names, inputs=inputs, outputs=outputs, x0=x0, u0=u0,
-        eigenvalues=eig_all, em=em, em_damping=zeta, em_freq_hz=np.abs(em.imag) / (2 * np.pi),
-        controllability=ctrl, observability=obs, ctrl_geom=cg, obs_geom=og, residues=R,
+        states=o.states(), inputs=inputs, outputs=outputs, x0=x0, u0=u0,
+        em_damping=damping_ratio(em), em_freq_hz=frequency_hz(em), **meas,
     )
 
 

@@ -215,7 +215,7 @@ class _SelfClipping:
 
 @pytest.mark.parametrize("case", ["light_linear_study_none", "heavy_fault_leadlag"])
 def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
-    from owpp_model.reference import compare
+    from owpp_model.testing.reference import compare
 
     if case == "light_linear_study_none":
         op, _ = light
