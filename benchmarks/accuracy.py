@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import owpp_model as om
 from owpp_model import scenarios as S
-from owpp_model.controllers.lead_lag import design_lead_lag
+from owpp_model.controllers.design import design_lead_lag
 from owpp_model.testing.reference import compare
 
 

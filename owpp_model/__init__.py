@@ -9,7 +9,7 @@ of it stay importable from their modules: the network solution
 the named state/input positions (``owpp_model.params.I_DELTA`` ...), and the
 test oracles (``owpp_model.testing``).
 
-``owpp_model.sweep`` and ``owpp_model.simulate`` are the functions (they
+``owpp_model.sweep``, ``owpp_model.simulate`` and ``owpp_model.best_pair`` are the functions (they
 shadow their modules as attributes): import the modules' other names with
 ``from owpp_model.sweep import SweepResult, wind_ramp``.
 
@@ -17,8 +17,13 @@ The torch-based names (``NeuralDampingController``, ``pretrained_controller``)
 are imported on first use, so ``import owpp_model`` does not load torch.
 """
 
-from . import scenarios
-from .controllers.lead_lag import LeadLagController, design_lead_lag
+from . import actuators, scenarios
+from .actuators import actuator_range, headroom, headroom_warning
+from .best_pair import BestPair, best_pair
+from .controllers.design import design_lead_lag
+from .controllers.lead_lag import LeadLagController
+from .controllers.pss import PSSController, design_pss
+from .controllers.tuning import tune_lead_lag
 from .dynamics import FAULTS, derivatives, outputs
 from .eigen import ModalAnalysisError, damping_ratio
 from .equilibrium import (
@@ -31,6 +36,7 @@ from .linear import LinearModel, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import (
     CONTROL_INPUTS,
+    DC_LINK_PRESETS,
     HEAVY,
     INPUTS,
     LIGHT,
@@ -47,7 +53,7 @@ from .sweep import SweepResult, fig3_sweep, sweep
 
 __all__ = [
     # names and parameters
-    "CONTROL_INPUTS", "FAULTS", "HEAVY", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
+    "CONTROL_INPUTS", "DC_LINK_PRESETS", "FAULTS", "HEAVY", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
     "ModelOptions", "OperatingConditions", "SystemParams",
     # steady state, model equations, linearisation
     "InfeasibleOperatingPointError", "OperatingPoint", "OperatingPointMismatchError",
@@ -58,7 +64,10 @@ __all__ = [
     "SweepResult", "fig3_sweep", "sweep",
     # time domain and controllers
     "Fault", "Scenario", "SimResult", "Step", "scenarios", "simulate", "simulate_linear",
-    "LeadLagController", "design_lead_lag", "NeuralDampingController", "pretrained_controller",
+    "LeadLagController", "design_lead_lag", "tune_lead_lag", "PSSController", "design_pss",
+    "NeuralDampingController", "pretrained_controller",
+    # actuators and the choice of a pair
+    "actuators", "actuator_range", "headroom", "headroom_warning", "BestPair", "best_pair",
 ]
 
 _LAZY = {

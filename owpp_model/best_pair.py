@@ -9,7 +9,7 @@ mode) gets a controller and is judged by what it does:
    (:func:`~owpp_model.controllers.tuning.screen_lead_lag`);
 2. **design** the best ``n_design`` of them as the dashboard would
    (:func:`~owpp_model.controllers.pss.design_pss` on Upss from Δω/Pe, else
-   :func:`~owpp_model.controllers.lead_lag.design_lead_lag`, which hands over
+   :func:`~owpp_model.controllers.design.design_lead_lag`, which hands over
    to the optimiser when the residue design misses) and evaluate the
    closed-loop damping at the point and at neighbouring operating points
    (P ± 0.05 pu, Pw ± 0.1 pu, the feasible ones): robustness;
@@ -38,7 +38,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from .actuators import UPSS_MAX, UPSS_MIN
-from .controllers.lead_lag import describe_loop, design_lead_lag
+from .controllers.design import design_lead_lag
+from .controllers.lead_lag import describe_loop
 from .controllers.pss import PSS_SIGNALS, design_pss
 from .controllers.tuning import screen_lead_lag
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields
 from typing import Literal
 
 __all__ = [
-    "CONTROL_INPUTS", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
+    "CONTROL_INPUTS", "DC_LINK_PRESETS", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
     "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EQ", "I_M1", "I_M2", "I_OMEGA", "I_PM", "I_PW",
     "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES", "ConverterFrame",
     "InverterTarget", "ModelOptions", "OperatingConditions", "SystemParams", "WindModel",
@@ -227,3 +227,18 @@ is our choice (docs/model.md: with Vm held at 1 pu the inverter's modulation
 index limits P + Pw to about 1.4 pu)."""
 HEAVY = OperatingConditions(P=0.1, Vt=1.0, Pw=1.2, Qw=0.4)
 """Table 1 heavy condition u2 with SG loading P = 0.1 pu (our choice, see LIGHT)."""
+
+
+DC_LINK_PRESETS: dict[str, float] = {
+    "paper": 1.0,
+    "base admittance": 1.0 / (2.0 * math.pi * 50.0),
+}
+"""Two readings of the paper's "Cdc = 1 pu" (docs/model.md, section 3), the value of
+:attr:`SystemParams.Cdc` in s (the DC equation has time in seconds):
+
+- ``"paper"``: 1 pu with time in seconds, the project's default (stored energy
+  ½ (Cdc/1.5) Vdc² = 1.33 s of rated power: a very slow link);
+- ``"base admittance"``: 1 pu of the base admittance at f0 = 50 Hz,
+  Cdc = 1/ω0 = 3.18 ms (stored energy ½ Cdc Vdc² = 6.4 ms of rated power, the
+  order of a real VSC-HVDC link). For another f0 use ``1 / params.omega0``.
+"""

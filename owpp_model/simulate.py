@@ -7,10 +7,10 @@ actuator's range (:mod:`owpp_model.actuators`). Linear: the linearised plant
 discretised exactly (ZOH) at the integration step, with the same controller loop.
 """
 
-from .dynamics import network
+from .equilibrium import OperatingPointMismatchError
 from .params import STATES
 from .simulation.linear import simulate_linear
-from .simulation.nonlinear import OperatingPointMismatchError, simulate
+from .simulation.nonlinear import simulate
 from .simulation.result import (
     BLOWUP,
     POLE_SLIP_RAD,
@@ -21,5 +21,5 @@ from .simulation.result import (
 )
 
 __all__ = ["BLOWUP", "POLE_SLIP_RAD", "Cancelled", "DampingController",
-           "OperatingPointMismatchError", "STATES", "SimResult", "drive", "network", "simulate",
+           "OperatingPointMismatchError", "STATES", "SimResult", "drive", "simulate",
            "simulate_linear"]

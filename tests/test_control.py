@@ -148,11 +148,11 @@ def test_new_and_legacy_calls_agree_and_mismatch_is_refused(light):
     sc = S.step_Pm(0.01, t_end=1.0)
     a, b = om.simulate(op, sc), om.simulate(P0, op, sc)
     np.testing.assert_array_equal(a.y["delta"], b.y["delta"])
-    with pytest.raises(ValueError, match="params differ"):
+    with pytest.raises(ValueError, match=r"the params given differ .*\(in M\)"):
         om.simulate(dataclasses.replace(P0, M=10.0), op, sc)
-    with pytest.raises(ValueError, match="options differ"):
+    with pytest.raises(ValueError, match="the options given differ"):
         om.simulate(P0, op, sc, options=om.ModelOptions(converter_frame="network"))
-    with pytest.raises(ValueError, match="options differ"):       # positional, as the old signature
+    with pytest.raises(ValueError, match="the options given differ"):       # positional, as the old signature
         om.simulate(P0, op, sc, None, om.ModelOptions(converter_frame="network"))
     c = om.simulate(P0, op, sc, None, op.options)
     np.testing.assert_array_equal(a.y["delta"], c.y["delta"])

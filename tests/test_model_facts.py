@@ -16,7 +16,7 @@ def em_zeta(params: om.SystemParams, cond: om.OperatingConditions,
             options: om.ModelOptions | None = None) -> float:
     """Damping ratio of the EM mode at one operating point."""
     op = om.solve_operating_point(params, cond, options or om.ModelOptions())
-    lam = om.modal_analysis(om.linearize(op.params, op, op.options)).em
+    lam = om.modal_analysis(om.linearize(op)).em
     return -lam.real / abs(lam)
 
 
@@ -79,7 +79,7 @@ def test_cdc_acts_non_monotonically() -> None:
 
 def _ranking(params: om.SystemParams, cond: om.OperatingConditions) -> tuple[dict, dict]:
     op = om.solve_operating_point(params, cond)
-    lin = om.linearize(op.params, op, op.options)
+    lin = om.linearize(op)
     modes = om.modal_analysis(lin)
     meas = om.pbh_measures(lin, modes.em, modes)
     return (dict(zip(meas.inputs, meas.controllability, strict=True)),
@@ -87,7 +87,7 @@ def _ranking(params: om.SystemParams, cond: om.OperatingConditions) -> tuple[dic
 
 
 def test_fast_dc_link_changes_the_ranking() -> None:
-    fast = dc.replace(P0, Cdc=1.0 / (2 * math.pi * P0.f0))
+    fast = dc.replace(P0, Cdc=om.DC_LINK_PRESETS["base admittance"])
     c_slow, _ = _ranking(P0, om.LIGHT)
     c_fast, _ = _ranking(fast, om.LIGHT)
     assert c_slow["M2"] == pytest.approx(0.0094, abs=1e-4)

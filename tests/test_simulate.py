@@ -199,20 +199,6 @@ def test_overshoot_is_undefined_when_delta_returns_to_its_start():
     assert m["peak_ddelta_deg"] == pytest.approx(np.degrees(0.1 * np.max(np.abs(x))))
 
 
-class _SelfClipping:
-    """A protocol-v1 view of a lead-lag: the command clipped to its own limits, no applied()."""
-
-    def __init__(self, c):
-        self.c, self.input, self.output, self.Ts = c, c.input, c.output, c.Ts
-        self.u_min, self.u_max = c.u_min, c.u_max
-
-    def reset(self):
-        self.c.reset()
-
-    def step(self, y, omega):
-        return min(max(self.c.step(y, omega), self.u_min), self.u_max)
-
-
 @pytest.mark.parametrize("case", ["light_linear_study_none", "heavy_fault_leadlag"])
 def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
     from owpp_model.testing.reference import compare
@@ -222,10 +208,8 @@ def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
         sc, ctrl = S.paper_linear(), None
     else:
         op, lin = heavy
+        # protocol v2 on both sides: actuator headroom clip, anti-windup told the applied value
         sc, ctrl = S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta")
-        # the reference integrator knows protocol v1 only (no applied(), the controller clips
-        # itself): compare a naive clip
-        ctrl = _SelfClipping(dataclasses.replace(ctrl, anti_windup=False))
     err_d, err_w, status = compare(P0, op, sc, ctrl)
     assert status == "ok"
     assert err_d <= 1e-4 and err_w <= 1e-4

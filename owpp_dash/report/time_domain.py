@@ -23,7 +23,7 @@ import numpy as np
 
 from owpp_dash.figures import PALETTE, panels, time_series_figure
 from owpp_model import scenarios as S
-from owpp_model.controllers.lead_lag import design_lead_lag
+from owpp_model.controllers.design import design_lead_lag
 from owpp_model.equilibrium import solve_operating_point
 from owpp_model.linear import LinearModel, linearize
 from owpp_model.params import HEAVY, LIGHT, OperatingConditions

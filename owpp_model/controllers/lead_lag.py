@@ -7,11 +7,12 @@ Structure (continuous, input units per output unit)::
 with one to three stages (``stages``; the default is two identical stages
 T1/T2). For the feedback ``u = H(s) y`` the EM eigenvalue moves, to first
 order, by ``Δλ = R H(λ)`` with the residue ``R = (c v)(w b)``.
-:func:`design_lead_lag` gives H the phase that points ``R H(λ)`` straight to the
-left (180°), flipping the sign of K when that needs less than ±90° of
+:func:`residue_lead_lag` gives H the phase that points ``R H(λ)`` straight to
+the left (180°), flipping the sign of K when that needs less than ±90° of
 compensation, then searches K on the closed-loop eigenvalues of the linear
-model so that the EM mode reaches the target damping ratio. When that misses
-the target it hands over to the optimiser
+model so that the EM mode reaches the target damping ratio.
+:func:`owpp_model.controllers.design.design_lead_lag` starts from it and, when
+it misses the target, hands over to the optimiser
 (:func:`owpp_model.controllers.tuning.tune_lead_lag`), which may use lag
 stages, another number of stages and another gain.
 
@@ -32,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..eigen import damping_ratio, em_mode, mode_measures
 from ..linear import LinearModel
 from ..modal import ModalAnalysis, modal_analysis
 
@@ -236,19 +238,6 @@ def closed_loop_A(lin: LinearModel, ctrl) -> np.ndarray:
     return loop_matrix(*pair_matrices(lin, ctrl.input, ctrl.output), *ctrl.continuous_ss())
 
 
-def _em_of(A_cl: np.ndarray, n_plant: int, k_delta: int, k_omega: int) -> tuple[complex, np.ndarray]:
-    lam, V = np.linalg.eig(A_cl)
-    W = np.linalg.inv(V)
-    P = np.abs(V * W.T)
-    P = P / P.sum(axis=0, keepdims=True)
-    score = np.where(lam.imag >= -1e-12, P[k_delta] + P[k_omega], -np.inf)
-    return complex(lam[int(np.argmax(score))]), lam
-
-
-def _zeta(lam: complex) -> float:
-    return -lam.real / abs(lam) if abs(lam) > 0 else 1.0
-
-
 def em_residue(lin: LinearModel, input: str, output: str, modes: ModalAnalysis | None = None
                ) -> tuple[complex, complex]:
     """(EM eigenvalue, residue R = (c v)(w b)) of a pair; ValueError when the residue is zero."""
@@ -256,9 +245,9 @@ def em_residue(lin: LinearModel, input: str, output: str, modes: ModalAnalysis |
     modes = modes or modal_analysis(lin)
     lam = modes.em
     v, w = modes.right[:, modes.em_index], modes.left[modes.em_index, :]
-    b, c = lin.B[:, i], lin.C[j, :]
-    R = complex((c @ v) * (w @ b))
-    scale = np.linalg.norm(b) * np.linalg.norm(c) * np.linalg.norm(v) * np.linalg.norm(w)
+    b, c = lin.B[:, [i]], lin.C[[j], :]
+    R = complex(mode_measures(lam, v, w, lin.A, b, c).residues[0, 0])
+    scale = np.linalg.norm(b) * np.linalg.norm(c) * np.linalg.norm(v) * np.linalg.norm(w) / abs(w @ v)
     if scale == 0 or abs(R) <= 1e-9 * scale:
         raise ValueError(
             f"{output} -> {input} cannot damp the EM mode: its residue is zero "
@@ -300,11 +289,10 @@ def compensation(lam: complex, R: complex, Tw: float, n: int = 2) -> tuple[float
 def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float, bool]:
     """Smallest gain reaching EM damping ``zeta`` with all modes stable, else the best (K, False)."""
     kd, kw = lin.states.index("delta"), lin.states.index("omega")
-    n = lin.A.shape[0]
 
     def evaluate(K: float) -> tuple[float, float]:
-        em, ev = _em_of(closed_loop_A(lin, make(K)), n, kd, kw)
-        return _zeta(em), min(_zeta(x) for x in ev)
+        em, ev = em_mode(closed_loop_A(lin, make(K)), kd, kw)
+        return float(damping_ratio(em)), float(damping_ratio(ev).min())
 
     def good(K: float) -> bool:
         z_em, z_min = evaluate(K)
@@ -329,22 +317,19 @@ def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float,
 def describe_loop(lin: LinearModel, ctrl) -> dict:
     """Closed-loop eigenvalues of a controller on the linear model and their damping."""
     kd, kw = lin.states.index("delta"), lin.states.index("omega")
-    em, ev = _em_of(closed_loop_A(lin, ctrl), lin.A.shape[0], kd, kw)
-    return {"em_closed_loop": em, "closed_loop_eigenvalues": ev, "achieved_zeta": _zeta(em),
-            "zeta_min": float(min(_zeta(x) for x in ev)), "max_closed_loop_real": float(np.max(ev.real))}
+    em, ev = em_mode(closed_loop_A(lin, ctrl), kd, kw)
+    return {"em_closed_loop": em, "closed_loop_eigenvalues": ev, "achieved_zeta": float(damping_ratio(em)),
+            "zeta_min": float(damping_ratio(ev).min()), "max_closed_loop_real": float(np.max(ev.real))}
 
 
-def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", zeta: float = 0.15,
-                    Tw: float = 10.0, u_max: float = 0.1, Ts: float = 0.01,
-                    modes: ModalAnalysis | None = None, *, u_min: float | None = None,
-                    optimise: bool = True, gain_max: float | None = None) -> LeadLagController:
-    """Design a lead-lag damping controller for one input-output pair.
+def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", zeta: float = 0.15,
+                     Tw: float = 10.0, u_max: float = 0.1, Ts: float = 0.01,
+                     modes: ModalAnalysis | None = None, *, u_min: float | None = None
+                     ) -> LeadLagController:
+    """Lead-lag by residue phase compensation (two identical stages) and a gain search.
 
-    First by residue phase compensation (two identical stages) and a gain
-    search; when that misses the target and ``optimise`` is True, by the
-    optimiser (:func:`owpp_model.controllers.tuning.tune_lead_lag`, one to three
-    lead or lag stages, ``zeta_cap=zeta``: the target with the least gain)
-    started from it, keeping whichever has the larger smallest damping.
+    The classical design; :func:`owpp_model.controllers.design.design_lead_lag`
+    starts from it and hands over to the optimiser when it misses the target.
 
     Parameters
     ----------
@@ -360,20 +345,14 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
     Ts : float
         Sample period of the discrete implementation, s.
     modes : ModalAnalysis, optional
-    optimise : bool
-        Hand over to the optimiser when the residue design misses the target.
-    gain_max : float, optional
-        The optimiser's bound on the peak gain |H(jω)| (default
-        :func:`owpp_model.controllers.tuning.default_gain_max`).
 
     Returns
     -------
     LeadLagController
         ``design["achieved_zeta"]`` is the closed-loop EM damping of the linear
         model, ``design["zeta_min"]`` the smallest of all modes,
-        ``design["method"]`` ``"residue"`` or ``"optimised"``. The residue
-        design counts as reaching the target when the EM mode has ``zeta`` and
-        every mode is stable; the optimised one when every mode has ``zeta``.
+        ``design["method"]`` ``"residue"``; ``design["reached"]``: the EM mode
+        has ``zeta`` and every mode is stable.
 
     Raises
     ------
@@ -398,10 +377,4 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
     ctrl.design = {"mode": lam, "residue": R, "phase_compensation_deg": math.degrees(phi),
                    "sign": sign, "target_zeta": zeta, "reached": reached, "method": "residue",
                    **describe_loop(lin, ctrl)}
-    if reached or not optimise:
-        return ctrl
-    from .tuning import tune_lead_lag
-
-    tuned = tune_lead_lag([lin], input, output, zeta=zeta, Tw=Tw, u_min=u_min, u_max=u_max, Ts=Ts,
-                          gain_max=gain_max, start=ctrl, zeta_cap=zeta)
-    return tuned if tuned.design["zeta_min"] > ctrl.design["zeta_min"] else ctrl
+    return ctrl

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 from ..actuators import UPSS_MAX, UPSS_MIN
 from ..linear import LinearModel
-from .lead_lag import ControllerParameterError, LeadLagController, design_lead_lag
+from .design import design_lead_lag
+from .lead_lag import ControllerParameterError, LeadLagController
 
 PSS_SIGNALS = ("omega", "Pe")
 """Measured signals a conventional PSS uses."""

@@ -29,10 +29,10 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
+from ..eigen import damping_ratio
 from ..linear import LinearModel
 from .lead_lag import (
     LeadLagController,
-    _zeta,
     describe_loop,
     em_residue,
     loop_matrix,
@@ -108,7 +108,7 @@ class _Problem:
                 ev = np.linalg.eigvals(loop_matrix(A, b, c, d, *ss))
             except (ValueError, np.linalg.LinAlgError):
                 return -1.0
-            z = min(z, min(_zeta(complex(x)) for x in ev))
+            z = min(z, float(damping_ratio(ev).min()))
         return z
 
     def cost_gains(self, stages: tuple, gains: np.ndarray) -> list[float]:
@@ -123,7 +123,7 @@ class _Problem:
                 ev = np.linalg.eigvals(M)
             except (ValueError, np.linalg.LinAlgError):
                 return [1.0] * len(gains)
-            z = np.minimum(z, [min(_zeta(complex(x)) for x in row) for row in ev])
+            z = np.minimum(z, damping_ratio(ev).min(axis=-1))
         return [self._score(float(zi), g1 * abs(K)) for zi, K in zip(z, gains, strict=True)]
 
     def _score(self, z: float, g: float) -> float:

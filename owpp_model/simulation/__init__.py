@@ -4,8 +4,9 @@
 step shared by ``nonlinear`` and ``linear``.
 """
 
+from ..equilibrium import OperatingPointMismatchError
 from .linear import simulate_linear
-from .nonlinear import OperatingPointMismatchError, simulate
+from .nonlinear import simulate
 from .result import Cancelled, DampingController, SimResult, drive
 
 __all__ = ["Cancelled", "DampingController", "OperatingPointMismatchError", "SimResult",

@@ -34,10 +34,6 @@ from .result import (
 )
 
 
-class OperatingPointMismatchError(ValueError):
-    """The legacy call's params/options differ from the ones the operating point carries."""
-
-
 def event_times(sc: Scenario, f0: float) -> list[tuple[float, int, Any]]:
     """(time, order, action) sorted; a fault gives an 'on' and an 'off' action."""
     acts: list[tuple[float, int, Any]] = []
@@ -205,16 +201,11 @@ def _resolve(args: tuple, options: ModelOptions | None) -> tuple[OperatingPoint,
             if options is not None:
                 raise TypeError("simulate() got options both positionally and by keyword")
             options = rest[1]
-        if params != op.params:
-            raise OperatingPointMismatchError(
-                "simulate(params, op, ...): params differ from the ones the operating point was "
-                "solved with (op.params); call simulate(op, scenario, ...)")
+        op.check_solved_with(params, options, "simulate")
     else:
         op, sc, *rest = args
-    if options is not None and options != op.options:
-        raise OperatingPointMismatchError(
-            "simulate(..., options=...): options differ from op.options; the operating point "
-            "carries its options, call simulate(op, scenario, ...)")
+        if options is not None:
+            op.check_solved_with(op.params, options, "simulate")
     return op, sc, rest[0] if rest else None
 
 
@@ -265,4 +256,4 @@ def simulate(*args: Any, controller: DampingController | None = None,
     return res
 
 
-__all__ = ["OperatingPointMismatchError", "event_times", "rk4", "simulate"]
+__all__ = ["event_times", "rk4", "simulate"]

@@ -24,7 +24,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..actuators import increment_range
-from ..controllers.lead_lag import _em_of, _zeta, closed_loop_A
+from ..controllers.lead_lag import closed_loop_A
+from ..eigen import damping_ratio, em_mode
 from ..equilibrium import OperatingPoint
 from ..linear import LinearModel
 from ..metrics import response_metrics
@@ -216,8 +217,8 @@ def eigen_damping(lin: LinearModel, controller: DampingController | None) -> dic
         A = closed_loop_A(lin, controller)
     else:
         return {"zeta_em_cl": math.nan, "zeta_min_cl": math.nan}
-    em, ev = _em_of(A, lin.A.shape[0], lin.states.index("delta"), lin.states.index("omega"))
-    return {"zeta_em_cl": _zeta(em), "zeta_min_cl": float(min(_zeta(complex(x)) for x in ev))}
+    em, ev = em_mode(A, lin.states.index("delta"), lin.states.index("omega"))
+    return {"zeta_em_cl": float(damping_ratio(em)), "zeta_min_cl": float(damping_ratio(ev).min())}
 
 
 def last_event_time(sc: Scenario, f0: float) -> float:

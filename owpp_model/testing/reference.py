@@ -1,10 +1,12 @@
 """Reference integration of the nonlinear model with scipy's solve_ivp (a test oracle).
 
 Used to check the fixed-step simulator (``tests/test_simulate.py``,
-``benchmarks/accuracy.py``): the same equations, events, saturation and
-zero-order-hold controller, integrated with DOP853 at rtol 1e-11 segment by
-segment between every controller sample and event, so no discontinuity lies
-inside a segment. Slow (about a second for 20 s); not for interactive use.
+``benchmarks/accuracy.py``): the same equations, events, actuator limits
+(:mod:`owpp_model.actuators`, protocol v2 through
+:func:`owpp_model.simulation.result.drive`) and zero-order-hold controller,
+integrated with DOP853 at rtol 1e-11 segment by segment between every
+controller sample and event, so no discontinuity lies inside a segment. Slow
+(about a second for 20 s); not for interactive use.
 """
 
 from __future__ import annotations
@@ -15,10 +17,12 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..actuators import increment_range
 from ..dynamics import derivatives, outputs, saturate_modulation
 from ..equilibrium import OperatingPoint
 from ..params import I_DELTA, I_OMEGA, INPUTS, SystemParams
 from ..scenarios import Scenario, Step
+from ..simulation.result import drive
 
 __all__ = ["compare", "reference"]
 
@@ -84,7 +88,10 @@ def reference(params: SystemParams, op: OperatingPoint, sc: Scenario, controller
         if controller and abs(t0 / controller.Ts - round(t0 / controller.Ts)) < 1e-9:
             u_now = saturate_modulation(_with_ctrl(base, ki, u_ctrl), p.M_max)
             y = outputs(tuple(x), tuple(u_now), p, o, fault)
-            u_ctrl = controller.step(y[controller.output] - op.y[controller.output], x[I_OMEGA])
+            k = INPUTS.index(ki)
+            lo, hi = increment_range(op, ki, -math.inf, math.inf, base[k])
+            _, u_ctrl = drive(controller, y[controller.output] - op.y[controller.output], x[I_OMEGA],
+                              lo, hi)
         ut = tuple(saturate_modulation(_with_ctrl(base, ki, u_ctrl) if controller else base, p.M_max))
         if _on_grid(t0, h, grid_end):
             out.append((t0, x[I_DELTA], x[I_OMEGA]))

@@ -305,7 +305,7 @@ class NeuralDampingController(ConfigState):
             return self._fault(k, y, omega, *bad)
         s = self.omega_scale
         e_id = 0.5 * (s * err) ** 2 if k >= 1 else math.nan
-        u = self.u_scale * a
+        u = min(max(self.u_scale * a, self.u_min), self.u_max)   # exact limits (no rounding past them)
         self._u_cmd = u
         omega_hat = s * self._prev_yhat if k >= 1 else math.nan
         self._record(k, y, omega, u, omega_hat, e_id, 0.5 * (s * s) * e_co_n,

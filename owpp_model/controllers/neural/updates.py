@@ -22,15 +22,12 @@ compute the same thing; the tests check that whole runs agree to round-off.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import torch
 
 from owpp_model.controllers.neural.fastpath import FastAdam, FastSGD
 from owpp_model.controllers.neural.guardrails import within
-
-if TYPE_CHECKING:
-    from owpp_model.controllers.neural.adaptive import NeuralDampingController
 
 __all__ = ["AutogradRule", "NumpyRule", "StepResult"]
 
@@ -42,7 +39,7 @@ StepResult = tuple[float, float, float, float]
 class NumpyRule:
     """The hand-written gradients on the modules' storage (``backend="numpy"``)."""
 
-    def __init__(self, c: NeuralDampingController) -> None:
+    def __init__(self, c: Any) -> None:  # c: the NeuralDampingController (adaptive.py) it updates
         self.c = c
         make = FastSGD if c.optimizer == "sgd" else FastAdam
         self.opt_id = make(c._fid, c.eta_id)
@@ -91,7 +88,7 @@ class NumpyRule:
 class AutogradRule:
     """The same algorithm with torch autograd and ``torch.optim`` (``backend="autograd"``)."""
 
-    def __init__(self, c: NeuralDampingController) -> None:
+    def __init__(self, c: Any) -> None:  # c: the NeuralDampingController (adaptive.py) it updates
         self.c = c
         make = torch.optim.SGD if c.optimizer == "sgd" else torch.optim.Adam
         self.opt_id = make(c.identifier.parameters(), lr=c.eta_id)
