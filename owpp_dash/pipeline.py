@@ -21,6 +21,7 @@ import numpy as np
 
 import owpp_model as om
 from owpp_model import scenarios as oms
+from owpp_model.pair_choice import best_pair as om_best_pair
 from owpp_model.selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
 from owpp_model.simulate import SimResult, simulate, simulate_linear
 from owpp_model.sweep import sweep as om_sweep
@@ -31,6 +32,7 @@ __all__ = [
     "Infeasible",
     "WarmStart",
     "analyse",
+    "choose_pair",
     "PRESETS",
     "MeasureKind",
     "bar_values",
@@ -167,38 +169,14 @@ class Analysis:
     def best_pair(self, zeta: float | None = None) -> tuple[str, str]:
         """The best-ranked (input, output) pair that can act on the EM mode.
 
-        Parameters
-        ----------
-        zeta : float, optional
-            If given, also require that the lead-lag designed for the pair
-            reaches this EM damping ratio with every closed-loop mode stable
-            (``design["reached"]``); the ranking's measures depend on units and
-            state coordinates, a working controller does not.
-
-        Raises
-        ------
-        ValueError
-            If every pair has a zero residue (no input can act on the mode), or,
-            with ``zeta``, no pair's lead-lag reaches the target.
+        See :func:`choose_pair` (``zeta``: target EM damping ratio the pair's
+        lead-lag must reach; raises ``ValueError`` if no pair qualifies).
         """
         return self.best_pair_rank(zeta)[:2]
 
     def best_pair_rank(self, zeta: float | None = None) -> tuple[str, str, int]:
         """Like :meth:`best_pair`, with the pair's 1-based place in the ranking."""
-        r = self.ranking
-        scale = float(np.max(r.residue_abs)) if r.residue_abs.size else 0.0
-        acting = [(k, pair) for k, (pair, mag) in enumerate(zip(r.pairs, r.residue_abs, strict=True))
-                  if mag > 1e-9 * max(scale, 1e-300)]
-        if not acting:
-            raise ValueError("no input-output pair acts on the EM mode (all residues are zero)")
-        if zeta is None:
-            k, (inp, out) = acting[0]
-            return inp, out, k + 1
-        for k, (inp, out) in acting:
-            if om.design_lead_lag(self.lin, input=inp, output=out, zeta=zeta).design["reached"]:
-                return inp, out, k + 1
-        raise ValueError(f"no input-output pair reaches the EM damping target ζ = {zeta:g} with a "
-                         "lead-lag controller at this operating point")
+        return choose_pair(self, zeta)
 
 
 @dataclass(frozen=True)
@@ -221,6 +199,26 @@ class Infeasible:
     def text(self) -> str:
         """Human-readable one-line explanation."""
         return f"Infeasible ({self.stage}): {self.message}"
+
+
+def choose_pair(a: Analysis, zeta: float | None = None) -> tuple[str, str, int]:
+    """The one place the dashboard picks a controller pair (input, output, rank).
+
+    Delegates to ``owpp_model``; swapping the physics of the choice is a
+    change of this one call.
+
+    Parameters
+    ----------
+    a : Analysis
+    zeta : float, optional
+        Target EM damping ratio the pair's lead-lag must reach.
+
+    Raises
+    ------
+    owpp_model.pair_choice.NoSuitablePairError
+        A ``ValueError``: no pair acts on the mode (or reaches ``zeta``).
+    """
+    return tuple(om_best_pair(a.lin, a.ranking, zeta))  # type: ignore[return-value]
 
 
 @dataclass
@@ -595,11 +593,7 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
         raise ValueError(f"output {spec.output!r} does not exist in this model "
                          f"(outputs {a.lin.outputs})")
     if spec.kind == "lead-lag":
-        design = getattr(om, "design_lead_lag", None)
-        if design is None:
-            raise NotImplementedError("owpp_model.design_lead_lag does not exist yet: the "
-                                      "lead-lag controller cannot be designed")
-        return design(a.lin, input=spec.input, output=spec.output, zeta=float(spec.zeta))
+        return om.design_lead_lag(a.lin, input=spec.input, output=spec.output, zeta=float(spec.zeta))
     if spec.kind == "neural":
         return neural_controller(a, spec.input, spec.output, seed=int(spec.seed))
     raise ValueError(f"unknown controller kind {spec.kind!r}; choose one of {CONTROLLER_KINDS}")

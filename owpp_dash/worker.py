@@ -22,15 +22,13 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-__all__ = ["Job", "LatestWinsWorker", "JobCancelledError"]
+from owpp_model.simulate import Cancelled
+
+__all__ = ["Job", "LatestWinsWorker", "Cancelled"]
 
 log = logging.getLogger(__name__)
 
 Job = Callable[[threading.Event], None]
-
-
-class JobCancelledError(Exception):
-    """Raised inside a job to unwind early after its cancel event was set."""
 
 
 @dataclass
@@ -49,7 +47,9 @@ class LatestWinsWorker:
         Thread name (shows in stack dumps and logs).
     on_error : callable, optional
         ``on_error(exc)`` is called (on the worker thread) with any exception a
-        job raises other than :class:`JobCancelledError`. Exceptions raised by
+        job raises other than :class:`owpp_model.simulate.Cancelled` (which a
+        job raises to unwind early once its cancel event is set). Exceptions
+        raised by
         ``on_error`` itself are logged and swallowed so that the worker lives.
 
     Notes
@@ -171,7 +171,7 @@ class LatestWinsWorker:
                 self._running = slot
             try:
                 slot.job(slot.cancel)
-            except JobCancelledError:
+            except Cancelled:
                 pass
             except BaseException as exc:  # noqa: BLE001 - the worker must survive
                 log.exception("job on worker %s failed", self._name)

@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-from owpp_dash.worker import JobCancelledError, LatestWinsWorker
+from owpp_dash.worker import LatestWinsWorker
+from owpp_model.simulate import Cancelled
 
 
 def test_latest_wins_drops_waiting_jobs_and_cancels_the_running_one() -> None:
@@ -81,7 +82,7 @@ def test_cancel_stops_a_cooperative_job_and_drops_the_pending_one() -> None:
         for _ in range(500):
             if cancel.is_set():
                 stopped_early.set()
-                raise JobCancelledError
+                raise Cancelled
             time.sleep(0.01)
 
     w.submit(long_job)

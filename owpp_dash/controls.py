@@ -1,0 +1,243 @@
+"""The dashboard's control panel: a dataclass of handles, one builder, plain reads.
+
+:func:`build_controls` makes every input element of one browser's side panel
+and returns them as :class:`Controls`. The ``read_*`` functions turn the
+handles into plain, immutable values (:class:`~owpp_dash.pipeline.DashInputs`,
+:class:`Display`, :class:`~owpp_dash.pipeline.DisturbanceSpec`,
+:class:`~owpp_dash.pipeline.ControllerSpec`); nothing outside the session's
+callbacks reads a handle, and the workers only ever see these values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import viser
+
+import owpp_model as om
+from owpp_dash import pipeline as pl
+
+__all__ = [
+    "Controls", "Display", "build_controls", "read_inputs", "read_display",
+    "read_disturbance", "read_controller", "analysis_handles",
+    "SLIDERS", "MEASURE_CHOICES", "FRAME_CHOICES", "TARGET_CHOICES", "WIND_CHOICES",
+    "SWEEP_CHOICES", "SWEEP_TITLES", "SIM_MODELS", "FAULT_CHOICES", "DIST_KEYS",
+]
+
+MEASURE_CHOICES: dict[str, pl.MeasureKind] = {
+    "PBH σ_min (paper)": "paper",
+    "Scale-aware (eigenvector angle)": "geometric",
+    "Residue |R| with the chosen pair": "residue",
+}
+FRAME_CHOICES = {"rotor d-q frame (paper)": "machine", "network frame (PLL)": "network"}
+TARGET_CHOICES = {"hold PCC voltage |Vm| = 1": "pcc_voltage", "unity power factor": "unity_pf"}
+WIND_CHOICES = {"constant power (paper)": "constant_power",
+                "voltage-dependent (const. impedance)": "constant_impedance"}
+SWEEP_CHOICES = {"wind power Pw": "Pw", "wind reactive power Qw": "Qw", "SG loading P": "P"}
+SWEEP_TITLES = {v: k + " (pu)" for k, v in SWEEP_CHOICES.items()}
+"""Axis title of each swept variable."""
+SIM_MODELS = {"nonlinear (full model)": "nonlinear", "linear (small-signal)": "linear"}
+FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "no fault": "none"}
+DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
+
+SLIDERS = {
+    # name: (label, min, max, step, hint)
+    "Pw": ("Pw wind P (pu)", 0.0, 1.6, 0.01, "Active power of the offshore wind farm"),
+    "Qw": ("Qw wind Q (pu)", -0.6, 0.8, 0.01, "Reactive power of the offshore wind farm"),
+    "P": ("P SG loading (pu)", 0.0, 1.5, 0.01, "Active power of the synchronous generator"),
+    "Vt": ("Vt SG voltage (pu)", 0.9, 1.1, 0.005, "Terminal voltage of the generator"),
+}
+
+
+@dataclass
+class Controls:
+    """Every input element of one browser's control panel (viser handles)."""
+
+    status: viser.GuiMarkdownHandle
+    preset: viser.GuiButtonGroupHandle
+    sliders: dict[str, viser.GuiSliderHandle[float]]
+    hvdc: viser.GuiCheckboxHandle
+    frame: viser.GuiDropdownHandle[str]
+    target: viser.GuiDropdownHandle[str]
+    wind: viser.GuiDropdownHandle[str]
+    KA: viser.GuiNumberHandle[float]
+    D: viser.GuiNumberHandle[float]
+    X3: viser.GuiNumberHandle[float]
+    measure: viser.GuiDropdownHandle[str]
+    sweep_var: viser.GuiDropdownHandle[str]
+    ctrl_kind: viser.GuiDropdownHandle[str]
+    ctrl_input: viser.GuiDropdownHandle[str]
+    ctrl_output: viser.GuiDropdownHandle[str]
+    best_pair: viser.GuiButtonHandle
+    zeta: viser.GuiNumberHandle[float]
+    dist: viser.GuiDropdownHandle[str]
+    sim_model: viser.GuiDropdownHandle[str]
+    dPm: viser.GuiNumberHandle[float]
+    fault_loc: viser.GuiDropdownHandle[str]
+    fault_t: viser.GuiNumberHandle[float]
+    fault_cycles: viser.GuiNumberHandle[float]
+    t_end: viser.GuiNumberHandle[float]
+    run_group: viser.GuiButtonGroupHandle
+    progress: viser.GuiProgressBarHandle
+    run_status: viser.GuiMarkdownHandle
+    playback: Any
+    export_button: viser.GuiButtonHandle
+
+    @property
+    def custom_disturbance(self) -> tuple[Any, ...]:
+        """The handles shown only for the custom disturbance."""
+        return (self.dPm, self.fault_loc, self.fault_t, self.fault_cycles, self.t_end)
+
+
+@dataclass(frozen=True)
+class Display:
+    """How the analysis is shown (plain values read from the controls).
+
+    Attributes
+    ----------
+    measure_label : str
+        The chosen entry of :data:`MEASURE_CHOICES`.
+    kind : {"paper", "geometric", "residue"}
+    sweep_var : {"Pw", "Qw", "P"}
+    pair_input, pair_output : str
+        The controller's pair (used by the residue measure).
+    """
+
+    measure_label: str = next(iter(MEASURE_CHOICES))
+    kind: pl.MeasureKind = "paper"
+    sweep_var: str = "Pw"
+    pair_input: str = "M2"
+    pair_output: str = "delta"
+
+
+def _theme(gui: viser.GuiApi) -> None:
+    gui.configure_theme(show_share_button=False, show_logo=False, control_width="large",
+                        brand_color=(43, 108, 176))
+    gui.set_panel_label("OWPP damping lab")
+    gui.main_panel.dock_left()
+    gui.main_panel.set_width(360)
+
+
+def _system(gui: viser.GuiApi) -> dict[str, Any]:
+    h: dict[str, Any] = {}
+    with gui.add_folder("Operating point"):
+        h["preset"] = gui.add_button_group("Table 1 preset", ("light", "heavy"),
+                                           hint="Paper Table 1: light Pw=0.9, Qw=0.1; "
+                                                "heavy Pw=1.2, Qw=0.4")
+        d = pl.DashInputs()
+        h["sliders"] = {name: gui.add_slider(label, lo, hi, step, float(getattr(d, name)),
+                                             hint=hint)
+                        for name, (label, lo, hi, step, hint) in SLIDERS.items()}
+    with gui.add_folder("Model options"):
+        h["hvdc"] = gui.add_checkbox("HVDC link + wind farm", True,
+                                     hint="Off: the classical single machine on an infinite bus")
+        h["frame"] = gui.add_dropdown("Converter angles", tuple(FRAME_CHOICES),
+                                      hint="Frame in which δ1, δ2 are held constant")
+        h["target"] = gui.add_dropdown("Inverter target", tuple(TARGET_CHOICES))
+        h["wind"] = gui.add_dropdown("Wind farm model", tuple(WIND_CHOICES))
+    with gui.add_folder("Advanced parameters", expand_by_default=False):
+        p0 = om.SystemParams()
+        h["KA"] = gui.add_number("KA exciter gain (pu)", p0.KA, step=1.0)
+        h["D"] = gui.add_number("D damping (pu)", p0.D, step=0.5)
+        h["X3"] = gui.add_number("X3 line reactance (pu)", p0.X3, step=0.01)
+    with gui.add_folder("Analysis display"):
+        h["measure"] = gui.add_dropdown("Measure", tuple(MEASURE_CHOICES))
+        h["sweep_var"] = gui.add_dropdown("Sweep over", tuple(SWEEP_CHOICES))
+    return h
+
+
+def _controller(gui: viser.GuiApi) -> dict[str, Any]:
+    h: dict[str, Any] = {}
+    with gui.add_folder("Damping controller"):
+        h["ctrl_kind"] = gui.add_dropdown("Controller", pl.CONTROLLER_KINDS,
+                                          initial_value="lead-lag")
+        h["ctrl_input"] = gui.add_dropdown("Input (actuator)", om.CONTROL_INPUTS,
+                                           initial_value="M2")
+        h["ctrl_output"] = gui.add_dropdown("Output (measured)", om.OUTPUTS,
+                                            initial_value="delta")
+        h["best_pair"] = gui.add_button("Best pair from the ranking", icon=viser.Icon.TROPHY,
+                                        hint="Top-ranked input/output pair with a non-zero "
+                                             "residue")
+        h["zeta"] = gui.add_number("Lead-lag target ζ", 0.15, min=0.01, max=0.9, step=0.01)
+    with gui.add_folder("Disturbance"):
+        h["dist"] = gui.add_dropdown("Preset", tuple(pl.DISTURBANCES.values()))
+        h["sim_model"] = gui.add_dropdown("Model", tuple(SIM_MODELS))
+        h["dPm"] = gui.add_number("ΔPm at 0 s (pu)", 0.05, step=0.01, visible=False)
+        h["fault_loc"] = gui.add_dropdown("Fault location", tuple(FAULT_CHOICES),
+                                          visible=False)
+        h["fault_t"] = gui.add_number("Fault at (s)", 1.0, step=0.1, visible=False)
+        h["fault_cycles"] = gui.add_number("Fault duration (cycles)", 7.0, step=1.0,
+                                           visible=False)
+        h["t_end"] = gui.add_number("Simulated time (s)", 20.0, step=1.0, visible=False)
+    return h
+
+
+def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
+    """Build one browser's control panel (left dock).
+
+    Parameters
+    ----------
+    gui : viser.GuiApi
+        ``client.gui`` of the connection.
+    add_playback : callable
+        ``add_playback(gui, container)`` adds the 3D diagram's playback
+        controls into a folder and returns their handle(s).
+
+    Returns
+    -------
+    Controls
+    """
+    _theme(gui)
+    status = gui.add_markdown("_Computing…_")
+    h = {**_system(gui), **_controller(gui)}
+    h["run_group"] = gui.add_button_group("Simulation", ("Run", "Compare all 3", "Stop"))
+    h["progress"] = gui.add_progress_bar(0.0, animated=False)
+    h["run_status"] = gui.add_markdown("_No simulation yet: choose a controller and a "
+                                       "disturbance, then Run._")
+    folder = gui.add_folder("3D diagram playback", expand_by_default=False)
+    h["playback"] = add_playback(gui, folder)
+    h["export_button"] = gui.add_button("Download results (zip)", icon=viser.Icon.DOWNLOAD,
+                                        hint="CSV/JSON of the analysis and runs, plus the "
+                                             "figures as HTML")
+    return Controls(status=status, **h)
+
+
+def analysis_handles(c: Controls) -> tuple[Any, ...]:
+    """The handles whose change means a new analysis."""
+    return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, c.KA, c.D, c.X3,
+            c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output)
+
+
+def read_inputs(c: Controls) -> pl.DashInputs:
+    """Snapshot of the controls that affect the analysis."""
+    s = c.sliders
+    return pl.DashInputs(
+        Pw=float(s["Pw"].value), Qw=float(s["Qw"].value), P=float(s["P"].value),
+        Vt=float(s["Vt"].value), hvdc=bool(c.hvdc.value),
+        converter_frame=FRAME_CHOICES[c.frame.value],
+        inverter_target=TARGET_CHOICES[c.target.value],
+        wind_model=WIND_CHOICES[c.wind.value],
+        KA=float(c.KA.value), D=float(c.D.value), X3=float(c.X3.value))
+
+
+def read_display(c: Controls) -> Display:
+    """Snapshot of how the analysis is shown."""
+    return Display(measure_label=c.measure.value, kind=MEASURE_CHOICES[c.measure.value],
+                   sweep_var=SWEEP_CHOICES[c.sweep_var.value],
+                   pair_input=c.ctrl_input.value, pair_output=c.ctrl_output.value)
+
+
+def read_disturbance(c: Controls) -> pl.DisturbanceSpec:
+    """Snapshot of the disturbance controls."""
+    return pl.DisturbanceSpec(
+        preset=DIST_KEYS[c.dist.value], dPm=float(c.dPm.value),
+        fault_location=FAULT_CHOICES[c.fault_loc.value],
+        fault_t=float(c.fault_t.value), fault_cycles=float(c.fault_cycles.value),
+        t_end=float(c.t_end.value), model=SIM_MODELS[c.sim_model.value])
+
+
+def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
+    """Snapshot of the controller controls (``kind`` overrides the dropdown)."""
+    return pl.ControllerSpec(kind=kind or c.ctrl_kind.value, input=c.ctrl_input.value,
+                             output=c.ctrl_output.value, zeta=float(c.zeta.value))

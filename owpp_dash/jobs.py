@@ -1,0 +1,222 @@
+"""The session's two jobs: analysis and simulation, each on a latest-wins worker.
+
+A job gets plain values (an :class:`~owpp_dash.session.AnalysisRequest` or a
+:class:`~owpp_dash.session.SimRequest` read from the controls when the user
+acted), computes with :mod:`owpp_dash.pipeline`, stores results in the
+:class:`~owpp_dash.session.SessionModel` and hands them to the
+:class:`~owpp_dash.render.Renderer`. Jobs never read a GUI handle.
+
+Threads: :class:`Jobs` owns one :class:`~owpp_dash.worker.LatestWinsWorker`
+per kind of job. A newer analysis request drops a waiting one and cancels the
+running one; so does a newer Run; Stop cancels the running simulation. The
+warm start (``model.warm``) is used only by the analysis worker's thread.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from owpp_dash import pipeline as pl
+from owpp_dash.render import Renderer, sweep_grid
+from owpp_dash.session import AnalysisRequest, SessionModel, SimRequest
+from owpp_dash.worker import LatestWinsWorker
+
+__all__ = ["Jobs", "Notify", "analysis_job", "simulation_job", "STREAM_PERIOD"]
+
+STREAM_PERIOD = 0.04
+"""Seconds between two streamed updates of the traces (about 25 per second)."""
+
+Notify = Callable[..., None]
+"""``notify(title, body, color=..., auto_close_seconds=...)``."""
+
+
+def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
+                 cancel: threading.Event) -> None:
+    """Analyse ``req.inputs``, show it, then compute and show the sweep."""
+    result = pl.analyse(req.inputs, model.warm)
+    valid = model.record_result(result)
+    if cancel.is_set():
+        return
+    render.show_analysis(result, valid, req.display)
+    if cancel.is_set() or not isinstance(result, pl.Analysis):
+        return
+    # The slower sweep only once the quick views are on their way.
+    d = req.display
+    sw = pl.sweep(result.inputs, d.sweep_var, sweep_grid(result, d.sweep_var), d.kind,
+                  pair_input=d.pair_input, pair_output=d.pair_output)
+    if cancel.is_set():
+        return
+    model.record_sweep({"var": d.sweep_var, **sw})
+    render.show_sweep(result, sw, d)
+
+
+def _history(ctrl: Any) -> dict[str, np.ndarray]:
+    """The learning traces of a neural controller, ``{}`` for any other."""
+    hist = getattr(ctrl, "history", None)
+    return dict(hist) if isinstance(hist, dict) else {}
+
+
+def _check(req: SimRequest, a: pl.Analysis | pl.Infeasible | None, render: Renderer,
+           notify: Notify) -> Any:
+    """The scenario of ``req`` if it can run on ``a``, else None (after saying why)."""
+    if not isinstance(a, pl.Analysis) or a.inputs != req.inputs:
+        msg = (a.text() if isinstance(a, pl.Infeasible)
+               else "the analysis of the current setting is not available yet")
+        render.sim_status(f"**Cannot simulate:** {msg}")
+        notify("Cannot simulate", msg, color="yellow", auto_close_seconds=8.0)
+        return None
+    try:
+        scenario = pl.make_scenario(req.disturbance)
+        scenario.check_faults(a.params.f0)
+    except ValueError as exc:
+        render.sim_status(f"**Invalid disturbance:** {exc}")
+        notify("Invalid disturbance", str(exc), color="yellow", auto_close_seconds=8.0)
+        return None
+    return scenario
+
+
+def _run_one(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequest,
+             spec: pl.ControllerSpec, ctrl: Any, t_grid: np.ndarray, n_done: int,
+             cancel: threading.Event) -> pl.RunRecord:
+    """Simulate one controller, streaming partial traces into the page."""
+    last_push = 0.0
+    n_total = len(req.kinds)
+
+    def progress(frac: float, t: np.ndarray, y: dict[str, np.ndarray]) -> None:
+        nonlocal last_push
+        now = time.perf_counter()
+        if now - last_push < STREAM_PERIOD and frac < 1.0:
+            return
+        last_push = now
+        partial = pl.RunRecord(spec, t.copy(), {k: v.copy() for k, v in y.items()},
+                               "running", "", {}, _history(ctrl))
+        model.put_run(spec.kind, partial, streaming=True)
+        render.sim_status(progress=100.0 * (n_done + frac) / n_total)
+        render.show_runs(model.runs_copy(), t_grid)
+
+    res = pl.run_simulation(a, req.disturbance, ctrl, progress=progress, cancel=cancel)
+    return pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
+                        _history(ctrl))
+
+
+def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
+                   cancel: threading.Event, notify: Notify) -> None:
+    """Run each controller kind of ``req`` on the analysed operating point."""
+    a = model.snapshot().result
+    scenario = _check(req, a, render, notify)
+    if scenario is None:
+        return
+    assert isinstance(a, pl.Analysis)
+    model.start_runs((a.inputs, req.disturbance))
+    t_grid = np.linspace(0.0, scenario.t_end, int(min(1501, scenario.t_end / scenario.dt + 1)))
+    problems: list[str] = []
+    for n_done, kind in enumerate(req.kinds):
+        if cancel.is_set():
+            break
+        spec = req.controllers[kind]
+        render.sim_status(animated=True)
+        if kind == "neural":
+            render.sim_status("_Preparing the neural controller (pre-training for a new "
+                              "operating point takes a few seconds)…_")
+        try:
+            ctrl = pl.make_controller(spec, a)
+        except ValueError as exc:
+            problems.append(f"{spec.label()}: {exc}")
+            notify(f"No {kind} controller", str(exc), color="yellow", auto_close_seconds=8.0)
+            continue
+        if cancel.is_set():
+            break
+        render.sim_status(f"_Running **{spec.label()}** ({n_done + 1}/{len(req.kinds)})…_")
+        rec = _run_one(model, render, a, req, spec, ctrl, t_grid, n_done, cancel)
+        model.put_run(kind, rec)
+        render.show_runs(model.runs_copy(), t_grid)
+        if rec.status not in ("ok", "cancelled"):
+            problems.append(f"{spec.label()}: {rec.status} — {rec.message}")
+    render.sim_status(animated=False)
+    if cancel.is_set():
+        render.sim_status("_Stopped._")
+        return
+    _finish(model, render, a, req, problems)
+
+
+def _finish(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequest,
+            problems: list[str]) -> None:
+    """Progress 100 %, the chosen run in the 3D diagram, the summary line."""
+    render.sim_status(progress=100.0)
+    runs = model.runs_copy()
+    done = [k for k in req.kinds if k in runs]
+    pick = req.show_kind if req.show_kind in runs else (done[-1] if done else None)
+    if pick is not None and runs[pick].t.size >= 2:
+        rec = runs[pick]
+        render.play(rec.t, pl.scene_run_arrays(a, req.disturbance, rec))
+    text = (f"**Finished** ({', '.join(runs)}) — {a.inputs.describe()}, "
+            f"{pl.DISTURBANCES[req.disturbance.preset]}")
+    if problems:
+        text += "\n\n" + "\n".join(f"- {p}" for p in problems)
+    render.sim_status(text)
+
+
+class Jobs:
+    """The analysis and simulation workers of one session.
+
+    Parameters
+    ----------
+    name : str
+        Suffix of the worker threads' names (the client id).
+    model : SessionModel
+    render : Renderer
+    notify : callable
+        Shows a notification in the session's browser.
+    """
+
+    def __init__(self, name: str, model: SessionModel, render: Renderer,
+                 notify: Notify) -> None:
+        self.model = model
+        self.render = render
+        self.notify = notify
+        self.analysis = LatestWinsWorker(f"analysis-{name}",
+                                         on_error=self._error("Analysis failed"))
+        self.simulation = LatestWinsWorker(f"simulation-{name}", on_error=self._sim_error)
+
+    def _error(self, title: str) -> Callable[[BaseException], None]:
+        def report(exc: BaseException) -> None:
+            self.notify(title, f"{type(exc).__name__}: {exc}", color="red",
+                        auto_close_seconds=12.0)
+        return report
+
+    def _sim_error(self, exc: BaseException) -> None:
+        self.render.sim_status(f"**Simulation failed:** `{type(exc).__name__}: {exc}`",
+                               animated=False)
+        self._error("Simulation failed")(exc)
+
+    def analyse(self, req: AnalysisRequest) -> None:
+        """Queue an analysis (latest wins)."""
+        self.analysis.submit(lambda cancel: analysis_job(self.model, self.render, req, cancel))
+
+    def simulate(self, req: SimRequest) -> None:
+        """Queue a simulation (latest wins); it starts after the pending analysis."""
+        def job(cancel: threading.Event) -> None:
+            # The analysis of the inputs at the press must be there first.
+            self.analysis.wait_idle(5.0)
+            simulation_job(self.model, self.render, req, cancel, self.notify)
+        self.simulation.submit(job)
+
+    def stop(self) -> None:
+        """Cancel the running simulation (the Stop button)."""
+        self.simulation.cancel()
+
+    def wait_idle(self, timeout: float = 10.0) -> bool:
+        """Block until both workers have nothing left to do."""
+        t0 = time.monotonic()
+        ok = self.analysis.wait_idle(timeout)
+        return ok and self.simulation.wait_idle(max(0.0, timeout - (time.monotonic() - t0)))
+
+    def close(self) -> None:
+        """Cancel everything and stop both threads."""
+        self.analysis.close()
+        self.simulation.close()

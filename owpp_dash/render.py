@@ -1,0 +1,443 @@
+"""Results -> what one browser shows: the view handles and their updates.
+
+:func:`build_views` makes the right-hand panel (tabs with figures and tables)
+and returns :class:`Views`. The figure and text builders (:func:`status_text`,
+:func:`analysis_figures`, :func:`sweep_figures`, :func:`run_traces`) are pure
+functions of results; :class:`Renderer` writes their output into the handles.
+A renderer only *writes* handles (the pair dropdowns' options included); it
+never reads a control's value, so the workers that call it never see the GUI.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import viser
+
+import owpp_model as om
+from owpp_dash import figures as fg
+from owpp_dash import pipeline as pl
+from owpp_dash import scene as sc
+from owpp_dash import texts
+from owpp_dash.controls import SLIDERS, SWEEP_TITLES, Display
+
+__all__ = [
+    "Views", "build_views", "Renderer", "status_text", "analysis_figures", "sweep_grid",
+    "sweep_figures", "run_series", "learning_data", "SIM_SIGNALS", "LEARN_PLOTS",
+    "METRIC_UNITS", "SCENE_DELAY",
+]
+
+SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]] = {
+    "delta": ("δ load angle (deg)", lambda y: np.degrees(y["delta"])),
+    "omega": ("Δω speed deviation (pu)", lambda y: y["omega"]),
+    "Pe": ("Pe SG electrical power (pu)", lambda y: y["Pe"]),
+    "Vdc": ("Vdc DC-link voltage (pu)", lambda y: y["Vdc"] if "Vdc" in y
+            else np.full_like(y["omega"], np.nan)),
+    "u": ("u damping signal added to the input (pu or rad)", lambda y: y["u"]),
+}
+SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "u": "pu / rad"}
+_W_COLORS = ("#2b6cb0", "#3182ce", "#63b3ed", "#90cdf4", "#c53030", "#e53e3e", "#fc8181",
+             "#feb2b2")
+LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
+    "omega": ("Δω: plant vs identifier (pu)", (
+        {"label": "plant Δω", "stroke": "#2d3748", "width": 1.5},
+        {"label": "identifier Δω̂", "stroke": "#dd6b20", "width": 1.5, "dash": (6, 3)})),
+    "e_id": ("identifier error |Δω − Δω̂| (10⁻³ pu)", (
+        {"label": "|Δω − Δω̂|", "stroke": "#c05621", "width": 1.5},)),
+    "weights": ("output-layer weights", tuple(
+        {"label": (f"identifier w{i + 1}" if i < 4 else f"controller w{i - 3}"),
+         "stroke": _W_COLORS[i], "width": 1.2} for i in range(8))),
+    "u": ("neural damping signal u", (
+        {"label": "u", "stroke": fg.CONTROLLER_COLORS["neural"], "width": 1.5},)),
+}
+METRIC_UNITS = {"overshoot_pct": "%", "peak_ddelta_deg": "°", "settling_time_s": "s",
+                "itae_omega": "pu·s²", "zeta_est": "", "peak_u": "input unit", "status": ""}
+SCENE_DELAY = 0.3
+"""Seconds the operating point must stay put before the 3D diagram follows it."""
+_UPLOT = {"scales": {"x": {"time": False}, "y": {"auto": True}}, "height": 190,
+          "padding": (14, 24, 0, 0)}
+
+
+@dataclass
+class Views:
+    """The output elements of one browser's view panel (viser handles)."""
+
+    panel: Any
+    fig_ctrl: viser.GuiPlotlyHandle
+    fig_obs: viser.GuiPlotlyHandle
+    fig_eig: viser.GuiPlotlyHandle
+    modes_md: viser.GuiMarkdownHandle
+    ranking_md: viser.GuiMarkdownHandle
+    fig_sweep: viser.GuiPlotlyHandle
+    sim_plots: dict[str, viser.GuiUplotHandle]
+    metrics_md: viser.GuiMarkdownHandle
+    learn_plots: dict[str, viser.GuiUplotHandle]
+    learn_md: viser.GuiMarkdownHandle
+    op_md: viser.GuiMarkdownHandle
+
+    def figures(self) -> dict[str, dict[str, Any]]:
+        """The plotly specs the analysis figures show now, by export name."""
+        out = {}
+        for name, h in (("controllability", self.fig_ctrl), ("observability", self.fig_obs),
+                        ("eigenvalues", self.fig_eig), ("sweep", self.fig_sweep)):
+            if isinstance(h.figure, fg.PrebuiltFigure):
+                out[name] = h.figure.spec
+        return out
+
+
+def _plotly(gui: viser.GuiApi, title: str, aspect: float) -> viser.GuiPlotlyHandle:
+    return gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
+        fg.empty_figure(title, "computing…")), aspect=aspect)
+
+
+def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
+    with panel.add_tab("Simulation", viser.Icon.ACTIVITY):
+        gui.add_markdown(texts.TEACH_SIM)
+        # No NaN here: uPlot draws nothing for a series that starts with NaN.
+        empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in pl.CONTROLLER_KINDS))
+        plots = {key: gui.add_uplot(empty, run_series({}, set()), title=label,
+                                    axes=({"label": "t (s)", "size": 36},
+                                          {"label": SIM_UNITS[key], "size": 64}), **_UPLOT)
+                 for key, (label, _fn) in SIM_SIGNALS.items()}
+        gui.add_markdown("**Metrics of the finished runs**")
+        metrics = gui.add_markdown(fg.metrics_table({}, {}))
+    return {"sim_plots": plots, "metrics_md": metrics}
+
+
+def _learn_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
+    with panel.add_tab("Neural learning", viser.Icon.BRAIN):
+        gui.add_markdown(texts.TEACH_NEURAL)
+        plots = {key: gui.add_uplot((np.array([0.0, 20.0]), *(np.zeros(2) for _ in series)),
+                                    ({"label": "t (s)"}, *series), title=label,
+                                    axes=({"label": "t (s)", "size": 36}, {"size": 64}),
+                                    **_UPLOT)
+                 for key, (label, series) in LEARN_PLOTS.items()}
+        md = gui.add_markdown("_Run the neural controller to see it learn._")
+    return {"learn_plots": plots, "learn_md": md}
+
+
+def build_views(gui: viser.GuiApi) -> Views:
+    """Build the tabbed view panel (right dock) of one browser."""
+    panel = gui.add_panel()
+    h: dict[str, Any] = {"panel": panel}
+    with panel.add_tab("Selection", viser.Icon.CHART_BAR):
+        gui.add_markdown(texts.TEACH_SELECTION)
+        h["fig_ctrl"] = _plotly(gui, "Controllability of the EM mode", 0.55)
+        h["fig_obs"] = _plotly(gui, "Observability of the EM mode", 0.55)
+    with panel.add_tab("Modes", viser.Icon.CHART_DOTS):
+        gui.add_markdown(texts.TEACH_MODES)
+        h["fig_eig"] = _plotly(gui, "Eigenvalues", 0.75)
+        h["modes_md"] = gui.add_markdown("")
+    with panel.add_tab("Ranking", viser.Icon.LIST_NUMBERS):
+        gui.add_markdown(texts.TEACH_RANKING)
+        h["ranking_md"] = gui.add_markdown("")
+    with panel.add_tab("Sweep", viser.Icon.CHART_LINE):
+        gui.add_markdown(texts.TEACH_SWEEP)
+        h["fig_sweep"] = _plotly(gui, "Fig. 3 sweep", 1.0)
+    h.update(_sim_tab(gui, panel))
+    h.update(_learn_tab(gui, panel))
+    with panel.add_tab("Operating point", viser.Icon.BOLT):
+        gui.add_markdown(texts.TEACH_OP)
+        h["op_md"] = gui.add_markdown("")
+    panel.dock_right()
+    panel.set_width(760)
+    return Views(**h)
+
+
+# ------------------------------------------------------------------ pure builders
+def status_text(result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None) -> str:
+    """The status line above the controls (markdown)."""
+    if isinstance(result, pl.Infeasible):
+        return ("### ⚠ Infeasible setting\n"
+                f"**{result.stage}:** {result.message}\n\n"
+                f"_Views show the last valid result"
+                f"{' (' + valid.inputs.describe() + ')' if valid else ''}, marked **STALE**._")
+    em = result.em
+    zeta = float(result.modes.damping[result.modes.em_index])
+    verdict = "grows (unstable)" if em.real > 0 else "decays"
+    return (f"**EM mode** {em.real:+.3f} ± j{abs(em.imag):.3f} 1/s — "
+            f"f = {abs(em.imag) / (2 * math.pi):.3f} Hz, ζ = {zeta * 100:.2f} % "
+            f"({verdict})  \n"
+            f"<small>{result.inputs.describe()} · computed in "
+            f"{result.seconds * 1e3:.1f} ms</small>")
+
+
+_META_KEYS = ("Pw", "Qw", "P", "Vt", "hvdc", "KA", "D", "X3", "converter_frame",
+              "inverter_target", "wind_model")
+
+
+def _meta(inputs: pl.DashInputs, stale: bool) -> dict[str, Any]:
+    return {"inputs": {k: getattr(inputs, k) for k in _META_KEYS}, "stale": stale}
+
+
+def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
+                     display: Display) -> dict[str, Any]:
+    """Bars, eigenvalue map and tables of the last valid analysis ``a``.
+
+    ``layout.meta`` of each figure names the inputs of the request
+    (``inputs``), those of the shown result (``result_inputs``), ``stale``
+    (``result`` is infeasible), the figure ``id`` and the measure ``kind``.
+
+    Returns
+    -------
+    dict
+        ``ctrl_bars, obs_bars, eig_map`` (plotly specs) and ``modes_md,
+        ranking_md, op_md`` (markdown).
+    """
+    stale = isinstance(result, pl.Infeasible)
+    meta = _meta(result.inputs if stale else a.inputs, stale)
+    meta["result_inputs"] = _meta(a.inputs, False)["inputs"]
+    kind = display.kind
+    ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind, pair_input=display.pair_input,
+                                             pair_output=display.pair_output)
+    f1 = fg.measure_bars(ins, cv, title="Controllability of the EM mode per input",
+                         y_title=ct, kind="input", stale=stale,
+                         highlight=ins[int(np.argmax(cv))] if len(cv) else None)
+    f1["layout"]["meta"] = {**meta, "id": "ctrl_bars", "kind": kind}
+    f2 = fg.measure_bars(outs, ov, title="Observability of the EM mode per output",
+                         y_title=ot, kind="output", stale=stale,
+                         highlight=outs[int(np.argmax(ov))] if len(ov) else None)
+    f2["layout"]["meta"] = {**meta, "id": "obs_bars", "kind": kind}
+    dom = pl.dominant_labels(a.modes)
+    f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index, state_labels=dom,
+                      stale=stale)
+    f3["layout"]["meta"] = {**meta, "id": "eig_map"}
+    r = a.ranking
+    vals, units = pl.operating_point_summary(a)
+    return {
+        "ctrl_bars": f1, "obs_bars": f2, "eig_map": f3,
+        "modes_md": fg.modes_table(a.modes.eigenvalues, a.modes.damping, a.modes.freq_hz, dom,
+                                   em_index=a.modes.em_index, stale=stale),
+        "ranking_md": fg.ranking_table(r.pairs, r.joint, r.residue_abs, r.residue_deg,
+                                       stale=stale),
+        "op_md": (("**STALE** (last valid result)\n\n" if stale else "")
+                  + fg.operating_point_table(vals, units)),
+    }
+
+
+def sweep_grid(a: pl.Analysis, var: str, n: int = 41) -> np.ndarray:
+    """The swept values around the current point: ±40 % of the slider range, clipped."""
+    lo, hi = SLIDERS[var][1], SLIDERS[var][2]
+    centre = float(getattr(a.inputs, var))
+    span = 0.4 * (hi - lo)
+    return np.linspace(max(lo, centre - span), min(hi, centre + span), n)
+
+
+def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[str, Any]:
+    """The Fig. 3 sweep figure and the eigenvalue map with the EM mode's path."""
+    var = display.sweep_var
+    meta = _meta(a.inputs, False)
+    spec = fg.sweep_figure(sw["x"], sw["controllability"], sw["observability"],
+                           sw["damping"], sw["feasible"], x_title=SWEEP_TITLES[var],
+                           current_x=float(getattr(a.inputs, var)),
+                           measure_name=display.measure_label)
+    spec["layout"]["meta"] = {**meta, "id": "sweep", "var": var, "kind": display.kind}
+    out: dict[str, Any] = {"sweep": spec}
+    ok = sw["feasible"]
+    if ok.any():
+        f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index,
+                          state_labels=pl.dominant_labels(a.modes),
+                          extra={f"EM mode over the {var} sweep": sw["em"][ok]})
+        f3["layout"]["meta"] = {**meta, "id": "eig_map", "result_inputs": meta["inputs"]}
+        out["eig_map"] = f3
+    return out
+
+
+def run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any], ...]:
+    """uPlot series for one signal: time, then one line per controller kind.
+
+    A kind without a run is hidden (``show: False``): uPlot draws nothing at
+    all for a chart whose series starts with NaN, so absent runs are sent as
+    zeros and hidden instead.
+    """
+    out: list[dict[str, Any]] = [{"label": "t (s)"}]
+    for kind in pl.CONTROLLER_KINDS:
+        out.append({"label": labels.get(kind, kind), "stroke": fg.CONTROLLER_COLORS[kind],
+                    "width": 1.6 if kind != "none" else 1.2, "show": kind in present})
+    return tuple(out)
+
+
+def learning_data(r: pl.RunRecord) -> dict[str, Any] | None:
+    """The neural learning plots' data and summary of one run (None: too short).
+
+    uPlot draws nothing when a series starts with NaN (the identifier has no
+    prediction at k = 0): the samples from the first prediction on are shown.
+    The identifier error is the recorded difference ``|Δω − Δω̂|`` (0 where
+    the controller recorded no cost, e.g. after a fault).
+    """
+    h = r.history
+    ok = np.flatnonzero(np.isfinite(h["omega_hat"]))
+    if ok.size < 2:
+        return None
+    k0 = int(ok[0])
+    h = {k: v[k0:] for k, v in h.items()}
+    t = h["t"]
+    err = np.where(np.isfinite(h["e_id"]), np.abs(h["omega"] - h["omega_hat"]), 0.0) * 1e3
+    w = np.concatenate([h["id_w_out"], h["co_w_out"]], axis=1)
+    out: dict[str, Any] = {"omega": (t, h["omega"], h["omega_hat"]), "e_id": (t, err),
+                           "weights": (t, *(w[:, i] for i in range(w.shape[1]))),
+                           "u": (t, h["u"]), "text": None}
+    e = h["e_id"][np.isfinite(h["e_id"])]
+    if e.size >= 20:
+        k = max(1, e.size // 10)
+        first, last = float(np.mean(e[:k])), float(np.mean(e[-k:]))
+        out["text"] = (f"Identifier error, mean of the first vs last tenth of the run: "
+                       f"{first:.3g} → {last:.3g} pu² ({r.spec.label()}, status {r.status}).")
+    return out
+
+
+# ------------------------------------------------------------------ the renderer
+class Renderer:
+    """Writes results into one browser's handles.
+
+    Parameters
+    ----------
+    client : viser.ClientHandle
+        For ``atomic()`` groups of updates.
+    views : Views
+    status, run_status : viser.GuiMarkdownHandle
+        The status lines of the control panel.
+    progress : viser.GuiProgressBarHandle
+    pair : tuple of two dropdown handles
+        The controller's input and output; their *options* follow the model.
+    scene : owpp_dash.scene.SystemScene
+    """
+
+    def __init__(self, client: viser.ClientHandle, views: Views, *, status: Any,
+                 run_status: Any, progress: Any, pair: tuple[Any, Any],
+                 scene: sc.SystemScene) -> None:
+        self.client = client
+        self.views = views
+        self.status = status
+        self.run_status = run_status
+        self.progress = progress
+        self.pair = pair
+        self.scene = scene
+        self.closed = False
+        self._options: tuple[tuple[str, ...], tuple[str, ...]] | None = None
+        self._scene_lock = threading.Lock()
+        self._scene_pending: sc.SceneState | None = None
+        self._scene_timer: threading.Timer | None = None
+
+    def show_analysis(self, result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None,
+                      display: Display) -> None:
+        """Status line, bars, eigenvalue map and tables (STALE if infeasible)."""
+        if self.closed:
+            return
+        with self.client.atomic():
+            self.status.content = status_text(result, valid)
+            if valid is None:
+                return
+            if isinstance(result, pl.Analysis):
+                self._pair_options(result)
+                self.scene_later(sc.SceneState(**pl.scene_state_kwargs(result)))
+            f = analysis_figures(result, valid, display)
+            v = self.views
+            v.fig_ctrl.figure = fg.PrebuiltFigure(f["ctrl_bars"])  # type: ignore[assignment]
+            v.fig_obs.figure = fg.PrebuiltFigure(f["obs_bars"])  # type: ignore[assignment]
+            v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
+            v.modes_md.content = f["modes_md"]
+            v.ranking_md.content = f["ranking_md"]
+            v.op_md.content = f["op_md"]
+
+    def show_sweep(self, a: pl.Analysis, sw: dict[str, Any], display: Display) -> None:
+        """The sweep figure and the EM mode's path on the eigenvalue map."""
+        if self.closed:
+            return
+        f = sweep_figures(a, sw, display)
+        self.views.fig_sweep.figure = fg.PrebuiltFigure(f["sweep"])  # type: ignore[assignment]
+        if "eig_map" in f:
+            self.views.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
+
+    def _pair_options(self, a: pl.Analysis) -> None:
+        """Offer only the inputs and outputs this model has."""
+        ins = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+        outs = tuple(a.lin.outputs)
+        if self._options != (ins, outs):
+            self._options = (ins, outs)
+            self.pair[0].options = ins
+            self.pair[1].options = outs
+
+    def scene_later(self, state: sc.SceneState) -> None:
+        """Show ``state`` in the 3D diagram once it stays put for SCENE_DELAY.
+
+        The bars and the eigenvalue map are the views a slider move is for;
+        the diagram follows when the operating point stops changing, so that
+        its (possibly software-rendered) WebGL frame never delays the plots.
+        """
+        with self._scene_lock:
+            self._scene_pending = state
+            if self._scene_timer is not None:
+                self._scene_timer.cancel()
+            self._scene_timer = threading.Timer(SCENE_DELAY, self._scene_flush)
+            self._scene_timer.daemon = True
+            self._scene_timer.start()
+
+    def _scene_flush(self) -> None:
+        with self._scene_lock:
+            state, self._scene_pending = self._scene_pending, None
+            self._scene_timer = None
+        if state is not None and not self.closed:
+            self.scene.show_state(state)
+
+    def show_runs(self, runs: dict[str, pl.RunRecord], t_grid: np.ndarray) -> None:
+        """Every run's traces on the common grid, the metrics and the learning plots."""
+        if self.closed:
+            return
+        labels = {k: r.spec.label() + ("" if r.status in ("ok", "running") else f" ({r.status})")
+                  for k, r in runs.items()}
+        present = {k for k, r in runs.items() if r.t.size >= 2}
+        series = run_series(labels, present)
+        with self.client.atomic():
+            for key, (_label, fn) in SIM_SIGNALS.items():
+                traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
+                                 else (t_grid, np.zeros_like(t_grid)))
+                          for kind in pl.CONTROLLER_KINDS}
+                h = self.views.sim_plots[key]
+                h.data = fg.align_runs(traces, t_grid)
+                if h.series != series:
+                    h.series = series  # type: ignore[assignment]
+            finished = {r.spec.label(): {"status": r.status, **r.metrics}
+                        for r in runs.values() if r.status != "running"}
+            self.views.metrics_md.content = fg.metrics_table(finished, METRIC_UNITS)
+            nr = runs.get("neural")
+            if nr is not None and nr.history:
+                self._show_learning(nr)
+
+    def _show_learning(self, r: pl.RunRecord) -> None:
+        d = learning_data(r)
+        if d is None:
+            return
+        for key in LEARN_PLOTS:
+            self.views.learn_plots[key].data = d[key]
+        if d["text"] is not None:
+            self.views.learn_md.content = d["text"]
+
+    def sim_status(self, text: str | None = None, *, progress: float | None = None,
+                   animated: bool | None = None) -> None:
+        """Update the run status line and the progress bar (0-100)."""
+        if self.closed:
+            return
+        if text is not None:
+            self.run_status.content = text
+        if progress is not None:
+            self.progress.value = float(np.clip(progress, 0.0, 100.0))
+        if animated is not None:
+            self.progress.animated = animated
+
+    def play(self, t: np.ndarray, arrays: dict[str, Any]) -> None:
+        """Play a run back in the 3D diagram."""
+        if not self.closed:
+            self.scene.load_run(t, arrays, autoplay=True)
+
+    def close(self) -> None:
+        """Stop updating (the client has gone)."""
+        self.closed = True
+        with self._scene_lock:
+            if self._scene_timer is not None:
+                self._scene_timer.cancel()

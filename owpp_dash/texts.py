@@ -1,0 +1,87 @@
+"""The teaching texts of the dashboard's views (markdown, no code)."""
+
+from __future__ import annotations
+
+__all__ = [
+    "TEACH_SIM", "TEACH_NEURAL", "TEACH_SELECTION", "TEACH_MODES", "TEACH_RANKING",
+    "TEACH_SWEEP", "TEACH_OP",
+]
+
+TEACH_SIM = """\
+**Time responses of the full nonlinear model** (or its linearisation), computed
+in a worker thread and streamed here while they run. Run uses the chosen
+controller; *Compare all 3* overlays none, lead-lag and neural on the same
+disturbance. Without a controller the EM mode grows when its damping is
+negative — the rotor swings wider until it slips a pole (the run stops and says
+so). The lead-lag is designed on the linear model by residue phase compensation
+for the target ζ. The neural controller starts from weights pre-trained for
+this operating point (the paper's pre-control phase: shipped for Table 1's
+conditions, computed in a few seconds for any other point) and keeps learning
+online while it acts.
+"""
+
+TEACH_NEURAL = """\
+**What the neural controller is doing.** Two tiny networks keep learning while
+the system runs. The *identifier* predicts the next speed deviation Δω from
+past Δω and past control outputs (top: plant and prediction on top of each
+other once it has learnt). Its error (second plot) is small after the
+pre-control phase, jumps when a fault suddenly changes the plant, and falls
+again as it re-learns. The *controller* is trained through the identifier: each
+sample its output is nudged so that the identifier's predicted Δω moves
+towards zero. The weights plot shows both output layers adapting; the last plot
+is the damping signal it adds to the chosen input.
+"""
+
+TEACH_SELECTION = """\
+**What the bars mean.** For the electromechanical (EM) mode λ — the rotor
+swinging against the grid — each bar on the left says how strongly an input can
+*move* the mode (controllability), each bar on the right how strongly the mode
+*shows* in a measured signal (observability). The paper's measure is the
+smallest singular value of the PBH matrix `[λI − A, b_i]` (`[λI − A; c_j]`):
+**zero means the input cannot touch the mode at all.**
+
+**Why some inputs show 0.** With lossless converters and a constant-power wind
+farm, the power entering the DC link is exactly Pw whatever M1, δ1 or Qw do: the
+rectifier side cannot reach the generator. Choose the voltage-dependent wind
+model under *Model options* and they come alive.
+
+**Units matter.** σ_min carries the units of `b_i` and `c_j` (radians vs per
+unit), so compare inputs with the scale-aware measure (*Analysis display*)
+before concluding which is "best".
+"""
+
+TEACH_MODES = """\
+**The eigenvalue map.** Each cross is an eigenvalue of `A`; left of the axis
+decays, right of it grows. Dotted rays are constant damping ratio ζ. The circled
+pair is the EM mode (largest participation of δ and Δω).
+
+**Why the mode grows without a controller.** The fast static exciter
+(KA = 140, TA = 15 ms) holds the terminal voltage tightly and in doing so adds a
+*negative* damping torque at the EM frequency, while D = 0 adds none: the
+classical Heffron–Phillips result. Lower KA or raise D under *Advanced
+parameters* and watch the circle move left. A damping controller exists to do
+this without giving up voltage control.
+"""
+
+TEACH_RANKING = """\
+**Ranking the pairs.** The joint measure is
+`|w b_i| |c_j v| / (‖w‖‖b_i‖‖c_j‖‖v‖)`: the product of the scale-aware
+controllability and observability, unchanged if a signal is rescaled. The
+residue `R_ij = (c_j v)(w b_i)` is the gain from input *i* to output *j* through
+the mode; its angle is what a lead-lag controller must compensate. **Best
+pair** (control panel) takes the top pair with a non-zero residue.
+"""
+
+TEACH_SWEEP = """\
+**The paper's Fig. 3 algorithm.** Step the wind farm's P (or Q, or the SG
+loading) around the current point; at each step solve the load flow, linearise,
+find the EM mode and compute every measure. The dashed line is where you are.
+Red shading: no operating point exists there (a line, transformer or converter
+limit) — those points are not dropped silently.
+"""
+
+TEACH_OP = """\
+**The operating point** solved from your sliders: the generator's load angle,
+its internal voltages, the converters' modulation indices and the voltages at
+each bus. Everything else on this page is linearised around it.
+"""
