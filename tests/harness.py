@@ -74,6 +74,8 @@ class Client:
         self.notifications: list[tuple[str, str]] = []
         self.downloads: dict[str, bytes] = {}
         self._transfers: dict[str, dict[str, Any]] = {}
+        self._sent: dict[str, Any] = {}
+        self._fence = 0
         self._closed = False
         self._reader = threading.Thread(target=self._read, name="harness-client", daemon=True)
         self._reader.start()
@@ -122,7 +124,24 @@ class Client:
         """
         msg = {"type": "GuiUpdateMessage", "uuid": handle._impl.uuid,
                "updates": {"value": value}}
+        self._sent[handle._impl.uuid] = value
         self._ws.send(msgspec.msgpack.encode(msg))
+
+    def sync(self, *, timeout: float = 30.0) -> None:
+        """Wait until the server has applied every message sent so far.
+
+        The server handles one connection's messages in order; so once a
+        unique value sent last has arrived, so has everything before it. The
+        fence is the simulated time ``t_end`` (its change runs no callback):
+        set to a unique value, then back to the value it had.
+        """
+        h = self.controls.t_end
+        original = self._sent.get(h._impl.uuid, h.value)
+        self._fence += 1
+        for v in (1e6 + self._fence, original):
+            self.send(h, float(v))
+            self.wait_for(lambda v=v: h.value == float(v), timeout=timeout,
+                          what="the server to apply the messages sent")
 
     def set(self, handle: Any, value: Any, *, timeout: float = 10.0) -> None:
         """:meth:`send`, then wait until the server holds the value."""
@@ -155,14 +174,21 @@ class Client:
             with self._cond:
                 self._cond.wait(0.005)
 
-    def settle(self, *, timeout: float = 60.0) -> pl.Analysis | pl.Infeasible:
+    def settle(self, *, simulation: bool = True, timeout: float = 60.0) -> pl.Analysis | pl.Infeasible:
         """Wait until the shown analysis is the one of the controls' current values.
 
-        The condition: the session's latest request carries exactly what the
-        controls hold now, its result has been stored for those inputs, and
-        both workers are idle (so the renderer has written every handle).
+        First :meth:`sync`; then the condition: viser's callback pool has no
+        queued callback, the session's latest request carries exactly what the
+        controls hold now, its result is stored for those inputs, and the
+        analysis worker is idle (so the renderer has written every handle);
+        with ``simulation=True`` also the simulation worker.
         """
+        self.sync()
+        pool = self.session.client.gui._thread_executor
+
         def done() -> Any:
+            if not pool._work_queue.empty():  # type: ignore[attr-defined]
+                return None
             inputs = ctl.read_inputs(self.controls)
             display = ctl.read_display(self.controls)
             snap = self.session.model.snapshot()
@@ -171,7 +197,10 @@ class Client:
                 return None
             if snap.result is None or snap.result.inputs != inputs:
                 return None
-            if not self.session.jobs.wait_idle(0.0):
+            jobs = self.session.jobs
+            if not jobs.analysis.wait_idle(0.0):
+                return None
+            if simulation and not jobs.simulation.wait_idle(0.0):
                 return None
             return snap.result
         return self.wait_for(done, timeout=timeout, what="the analysis of the current controls")

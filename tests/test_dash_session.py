@@ -1,0 +1,297 @@
+"""Dashboard sessions driven in-process: a real viser server, a websocket client, no browser.
+
+Every control change goes through the server exactly as a browser's would (a
+``GuiUpdateMessage`` handled on viser's thread pool); every wait is on a
+condition; what is checked is what the handles show, compared with
+``owpp_model`` evaluated here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import io
+import json
+import logging
+import random
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from owpp_dash import controls as ctl
+from owpp_dash import pipeline as pl
+from owpp_model.pair_choice import best_pair
+
+_spec = importlib.util.spec_from_file_location("owpp_dash_harness",
+                                               Path(__file__).with_name("harness.py"))
+assert _spec is not None and _spec.loader is not None
+_harness = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_harness)
+Harness = _harness.Harness
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[Any]:
+    h = Harness()
+    yield h
+    h.close()
+
+
+@pytest.fixture
+def client(server: Any) -> Iterator[Any]:
+    c = server.connect()
+    c.settle()
+    yield c
+    c.close()
+
+
+def _analysis(**changes: Any) -> pl.Analysis:
+    a = pl.analyse(dataclasses.replace(pl.DashInputs(), **changes))
+    assert isinstance(a, pl.Analysis)
+    return a
+
+
+def _assert_bars_of(c: Any, a: pl.Analysis, display: ctl.Display) -> None:
+    _, cv, _, ov, _, _ = pl.bar_values(a, display.kind, pair_input=display.pair_input,
+                                       pair_output=display.pair_output)
+    _, y1, m1 = c.bars("fig_ctrl")
+    _, y2, _ = c.bars("fig_obs")
+    np.testing.assert_allclose(y1, cv, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(y2, ov, rtol=1e-9, atol=1e-15)
+    assert m1["kind"] == display.kind
+
+
+def test_first_page_shows_the_analysis_of_the_defaults(client: Any) -> None:
+    a = _analysis()
+    _assert_bars_of(client, a, ctl.Display())
+    _, _, meta = client.bars()
+    assert meta["stale"] is False and meta["inputs"]["Pw"] == pytest.approx(0.9)
+    status = client.controls.status.content
+    zeta = a.modes.damping[a.modes.em_index]           # owpp_model's ζ, not recomputed
+    assert "EM mode" in status and f"ζ = {zeta * 100:.2f} %" in status
+    sweep = client.figure("fig_sweep")
+    assert sweep["layout"]["meta"]["var"] == "Pw"
+    assert client.views.ranking_md.content and client.views.op_md.content
+
+
+def test_a_slider_change_redraws_the_bars_for_the_new_inputs(client: Any) -> None:
+    client.set(client.controls.sliders["Pw"], 0.8)
+    r = client.settle()
+    assert isinstance(r, pl.Analysis) and r.inputs.Pw == pytest.approx(0.8)
+    _assert_bars_of(client, _analysis(Pw=0.8), ctl.Display())
+    assert client.bars()[2]["inputs"]["Pw"] == pytest.approx(0.8)
+
+
+def _random_change(c: Any, rng: random.Random) -> None:
+    """One random user action: a slider, dropdown, number, checkbox or button."""
+    k = c.controls
+    kind = rng.choices(["slider", "dropdown", "number", "checkbox", "preset", "run", "stop"],
+                       weights=[55, 14, 16, 4, 5, 3, 3])[0]
+    if kind == "slider":
+        name, (_l, lo, hi, step, _h) = rng.choice(list(ctl.SLIDERS.items()))
+        v = rng.choice([lo, hi, round(lo + step * rng.randrange(int((hi - lo) / step) + 1), 6)])
+        c.send(k.sliders[name], float(v))
+    elif kind == "dropdown":
+        h = rng.choice([k.frame, k.target, k.wind, k.measure, k.sweep_var, k.ctrl_kind,
+                        k.ctrl_input, k.ctrl_output])
+        c.send(h, rng.choice(h.options))
+    elif kind == "number":
+        h, values = rng.choice([(k.KA, [-5, 0, 1, 140, 5000, 1e6, 1e-6, 60]),
+                                (k.D, [-1, 0, 2, 50, 1e5, 0.5]),
+                                (k.X3, [-0.6, 0, 1e-6, 0.3, 0.6, 5, 1000])])
+        c.send(h, float(rng.choice(values)))
+    elif kind == "checkbox":
+        c.send(k.hvdc, not k.hvdc.value)
+    elif kind == "preset":
+        c.click(k.preset, rng.choice(["light", "heavy"]))
+    elif kind == "run":
+        c.click(k.run_group, "Run")
+    else:
+        c.click(k.run_group, "Stop")
+
+
+def test_thousand_random_changes_end_with_the_final_inputs(
+        server: Any, caplog: pytest.LogCaptureFixture) -> None:
+    rng = random.Random(20240613)
+    c = server.connect()
+    try:
+        c.settle()
+        c.send(c.controls.ctrl_kind, "lead-lag")     # keep Run cheap (no neural pre-training)
+        with caplog.at_level(logging.ERROR):
+            for _ in range(1000):
+                _random_change(c, rng)
+            c.click(c.controls.run_group, "Stop")
+            result = c.settle(timeout=120)
+            assert c.session.jobs.wait_idle(120)
+        inputs = ctl.read_inputs(c.controls)
+        display = ctl.read_display(c.controls)
+        expected = pl.analyse(inputs)
+        shown = c.bars()[2]
+        for key in ("Pw", "Qw", "P", "Vt", "KA", "D", "X3", "hvdc", "converter_frame",
+                    "inverter_target", "wind_model"):
+            assert shown["inputs"][key] == getattr(inputs, key), key
+        assert type(result) is type(expected)
+        if isinstance(expected, pl.Infeasible):
+            assert shown["stale"] is True
+            assert "Infeasible setting" in c.controls.status.content
+            assert expected.message in c.controls.status.content
+        else:
+            assert shown["stale"] is False
+            _assert_bars_of(c, expected, display)
+        errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+        assert not errors, [r.getMessage() for r in errors]
+        assert not [n for n in c.session.notes if n.color == "red"]
+        assert c.session.model.analysis_count > 1
+    finally:
+        c.close()
+
+
+def test_infeasible_setting_keeps_the_last_valid_views_marked_stale(client: Any) -> None:
+    _, before, _ = client.bars()
+    client.set(client.controls.sliders["P"], 1.5)
+    r = client.settle()
+    assert isinstance(r, pl.Infeasible) and r.stage == "operating point"
+    _, after, meta = client.bars()
+    assert meta["stale"] is True
+    assert "STALE" in client.figure("fig_ctrl")["layout"]["title"]["text"]
+    np.testing.assert_allclose(after, before)
+    assert meta["inputs"]["P"] == pytest.approx(1.5)
+    assert meta["result_inputs"]["P"] == pytest.approx(pl.DashInputs().P)
+    status = client.controls.status.content
+    assert "Infeasible setting" in status and r.message in status
+    # Run on an infeasible setting says why, once.
+    client.click(client.controls.run_group, "Run")
+    client.wait_sim("Cannot simulate")
+    client.set(client.controls.sliders["P"], 0.0)
+    back = client.settle()
+    assert isinstance(back, pl.Analysis)
+    assert client.bars()[2]["stale"] is False
+    _assert_bars_of(client, _analysis(P=0.0), ctl.Display())
+    assert "Infeasible" not in client.controls.status.content
+
+
+def test_stop_cancels_a_running_simulation(client: Any) -> None:
+    k = client.controls
+    client.click(k.preset, "heavy")
+    client.set(k.dist, pl.DISTURBANCES["custom"])
+    client.set(k.fault_loc, "no fault")
+    client.set(k.t_end, 2000.0)
+    client.set(k.ctrl_kind, "lead-lag")
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_for(lambda: "Running" in k.run_status.content, what="the run to start")
+    client.click(k.run_group, "Stop")
+    client.wait_sim("_Stopped._", timeout=10)
+    rec = client.session.model.runs_copy()["lead-lag"]
+    assert rec.status == "cancelled" and rec.t[-1] < 2000.0
+    assert "Finished" not in k.run_status.content
+
+
+def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> None:
+    k = client.controls
+    client.set(k.dist, pl.DISTURBANCES["custom"])
+    client.set(k.t_end, 120.0)
+    client.set(k.fault_t, 2.0)
+    client.set(k.ctrl_kind, "lead-lag")
+    client.settle()
+    before = client.session.model.stream_updates
+    client.click(k.run_group, "Run")
+    text = client.wait_sim("Finished")
+    assert "lead-lag delta→M2" in text or "lead-lag" in text
+    assert client.session.model.stream_updates - before >= 2
+    data = client.views.sim_plots["delta"].data
+    assert data[0][-1] == pytest.approx(120.0)
+    rec = client.session.model.runs_copy()["lead-lag"]
+    np.testing.assert_allclose(data[2][-1], np.degrees(rec.y["delta"][-1]), rtol=1e-6)
+    md = client.views.metrics_md.content
+    assert "itae_omega" in md and "settling_time_s" in md
+
+
+def test_best_pair_button_sets_the_pair_owpp_model_chooses(client: Any) -> None:
+    k = client.controls
+    client.set(k.ctrl_input, "Upss")
+    client.set(k.ctrl_output, "Vm")
+    client.settle()
+    a = _analysis()
+    inp, out, rank = best_pair(a.lin, a.ranking, 0.15)   # the panel's default target ζ
+    client.click(k.best_pair)
+    client.wait_for(lambda: k.ctrl_input.value == inp and k.ctrl_output.value == out,
+                    what="the best pair in the dropdowns")
+    client.wait_for(lambda: any(t == "Best pair" for t, _ in client.notifications),
+                    what="the Best pair notification in the client")
+    body = next(b for t, b in client.notifications if t == "Best pair")
+    assert f"{out} → {inp}" in body and (rank == 1) == ("ranked first" in body)
+
+
+def test_export_sends_a_zip_of_what_is_shown(client: Any) -> None:
+    k = client.controls
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    client.click(k.export_button)
+    data = client.wait_for(lambda: client.downloads.get("owpp-dash-results.zip"),
+                           what="the zip download")
+    z = zipfile.ZipFile(io.BytesIO(data))
+    assert {"analysis.json", "runs.csv", "runs.json", "figures.html", "ranking.csv",
+            "sweep.csv"} <= set(z.namelist())
+    settings = json.loads(z.read("analysis.json"))["settings"]
+    assert settings == dataclasses.asdict(pl.DashInputs())
+    runs = json.loads(z.read("runs.json"))
+    assert runs["lead-lag delta→M2"]["status"] == "ok"
+
+
+def test_sessions_are_independent(server: Any) -> None:
+    a, b = server.connect(), server.connect()
+    try:
+        a.settle()
+        b.settle()
+        a.set(a.controls.sliders["Pw"], 0.85)
+        b.set(b.controls.sliders["Qw"], 0.13)
+        a.click(a.controls.run_group, "Run")
+        ra, rb = a.settle(), b.settle()
+        assert isinstance(ra, pl.Analysis) and isinstance(rb, pl.Analysis)
+        assert ra.inputs == pl.DashInputs(Pw=0.85) and rb.inputs == pl.DashInputs(Qw=0.13)
+        _assert_bars_of(a, _analysis(Pw=0.85), ctl.Display())
+        _assert_bars_of(b, _analysis(Qw=0.13), ctl.Display())
+        a.wait_sim("Finished")
+        assert "No simulation yet" in b.controls.run_status.content
+        assert not b.session.model.runs
+    finally:
+        a.close()
+        b.close()
+
+
+def test_a_worker_error_is_a_notification_and_the_session_keeps_serving(client: Any) -> None:
+    k = client.controls
+    client.set(k.sim_model, "linear (small-signal)")        # cannot simulate a fault
+    client.click(k.run_group, "Run")
+    client.wait_sim("Simulation failed")
+    assert "not a small disturbance" in k.run_status.content
+    client.wait_for(lambda: any(t == "Simulation failed" for t, _ in client.notifications),
+                    what="the error notification in the client")
+    client.set(k.sliders["Pw"], 0.91)
+    assert client.settle().inputs.Pw == pytest.approx(0.91)
+    client.set(k.dist, pl.DISTURBANCES["paper_linear"])
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+
+
+def test_the_neural_run_shows_what_the_controller_recorded(client: Any) -> None:
+    k = client.controls
+    client.click(k.preset, "heavy")                # Table 1: shipped pre-trained weights
+    client.set(k.ctrl_kind, "neural")
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished", timeout=120)
+    h = client.session.model.runs_copy()["neural"].history
+    t, err = client.views.learn_plots["e_id"].data
+    k0 = int(np.flatnonzero(np.isfinite(h["omega_hat"]))[0])
+    e = h["e_id"][k0:]
+    ok = np.isfinite(e)
+    # The plotted |Δω − Δω̂| is the error whose cost the controller recorded (½ err²).
+    np.testing.assert_allclose(0.5 * (err[ok] * 1e-3) ** 2, e[ok], rtol=1e-6, atol=1e-18)
+    np.testing.assert_allclose(t, h["t"][k0:])
+    assert "Identifier error" in client.views.learn_md.content
