@@ -124,6 +124,10 @@ def _learn_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
 def build_views(gui: viser.GuiApi) -> Views:
     """Build the tabbed view panel (right dock) of one browser."""
     panel = gui.add_panel()
+    # Dock before adding content: docking later re-mounts the plots, and plotly
+    # then throws on a pending auto-margin redraw of the purged plot.
+    panel.dock_right()
+    panel.set_width(760)
     h: dict[str, Any] = {"panel": panel}
     with panel.add_tab("Selection", viser.Icon.CHART_BAR):
         gui.add_markdown(texts.TEACH_SELECTION)
@@ -144,8 +148,6 @@ def build_views(gui: viser.GuiApi) -> Views:
     with panel.add_tab("Operating point", viser.Icon.BOLT):
         gui.add_markdown(texts.TEACH_OP)
         h["op_md"] = gui.add_markdown("")
-    panel.dock_right()
-    panel.set_width(760)
     return Views(**h)
 
 

@@ -144,8 +144,12 @@ def open_dashboard(browser: Any, url: str, *, width: int = 1680, height: int = 1
     Returns
     -------
     playwright Page
+        With ``page_errors``: every uncaught JavaScript error of the page.
     """
     page = browser.new_page(viewport={"width": width, "height": height})
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.page_errors = errors          # read by assert_no_page_errors
     page.goto(url)
     page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
                            timeout=timeout * 1000)
@@ -176,12 +180,20 @@ def read_plot(page: Any, plot_id: str) -> dict | None:
     return page.evaluate(BARS_JS, plot_id)
 
 
+def assert_no_page_errors(page: Any) -> None:
+    """Fail if the page raised an uncaught JavaScript error (``pageerror``)."""
+    errors = getattr(page, "page_errors", [])
+    assert not errors, f"JavaScript errors in the page: {errors}"
+
+
 @pytest.fixture
 def page(browser: Any, dash_server: DashServer) -> Iterator[Any]:
-    """A fresh dashboard page (a new client, hence a new session)."""
+    """A fresh dashboard page (a new client, hence a new session); fails on page errors."""
     p = open_dashboard(browser, dash_server.url)
     yield p
+    errors = list(p.page_errors)
     p.close()
+    assert not errors, f"JavaScript errors in the page: {errors}"
 
 
 SLIDER_LABELS_JS = """() => Array.from(document.querySelectorAll('[role=slider]')).map(s => {
@@ -242,3 +254,51 @@ def wait_plot(page: Any, plot_id: str, condition_js: str, *, timeout: float = 15
 def page_text(page: Any) -> str:
     """All visible text of the page."""
     return str(page.evaluate("() => document.body.innerText"))
+
+
+RECORD_SENT_JS = """() => {
+  const m = window.__viserMutable;
+  if (!m || m.__recording) return !!m;
+  const orig = m.sendMessage;
+  window.__sent = [];
+  m.sendMessage = (msg) => { window.__sent.push(msg); return orig(msg); };
+  m.__recording = true;
+  return true;
+}"""
+
+
+def record_sent(page: Any) -> None:
+    """Record every message the page sends to the server in ``window.__sent``.
+
+    viser's client sends GUI updates through one throttled slot (50 ms) shared
+    by all controls: a change made while another is still waiting replaces
+    it. A test that changes several controls therefore waits, after each
+    change, until the page has *sent* it (:func:`wait_sent`); the websocket
+    keeps the order, so the server then sees every change.
+    """
+    page.wait_for_function(RECORD_SENT_JS, timeout=30_000)
+
+
+def wait_sent(page: Any, value: Any, *, timeout: float = 15.0) -> None:
+    """Wait until the page has sent a GUI update whose value is ``value``."""
+    import json
+
+    page.wait_for_function(
+        f"""() => (window.__sent || []).some(m => m.type === 'GuiUpdateMessage'
+              && m.updates && JSON.stringify(m.updates.value) === {json.dumps(json.dumps(value, ensure_ascii=False))})""",
+        timeout=timeout * 1000)
+
+
+def click_tab(page: Any, name: str) -> None:
+    """Select a tab of the view panel: a raw mouse click on it (no scroll or
+    actionability wait, which software WebGL makes slow), then wait until the
+    tab is selected. viser's dock tabs react to pointer events, not to a DOM
+    ``click()``."""
+    tab = page.locator(f"[role=tab][title={name!r}]")
+    box = tab.bounding_box()
+    assert box is not None, f"no tab {name!r}"
+    page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.wait_for_function(
+        f"""() => {{ const t = document.querySelector("[role=tab][title={name!r}]");
+             return t !== null && t.getAttribute('aria-selected') === 'true'; }}""",
+        timeout=30_000)
