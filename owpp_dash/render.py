@@ -1,19 +1,17 @@
-"""Results -> what one browser shows: the view handles and their updates.
+"""Results -> what one browser shows: pure builders and the handle updates.
 
-:func:`build_views` makes the right-hand panel (tabs with figures and tables)
-and returns :class:`Views`. The figure and text builders (:func:`status_text`,
-:func:`analysis_figures`, :func:`sweep_figures`, :func:`run_traces`) are pure
-functions of results; :class:`Renderer` writes their output into the handles.
-A renderer only *writes* handles (the pair dropdowns' options included); it
-never reads a control's value, so the workers that call it never see the GUI.
+The figure and text builders (:func:`status_text`, :func:`analysis_figures`,
+:func:`sweep_figures`, :func:`learning_data`) are pure functions of results;
+:class:`Renderer` writes their output into the handles that
+:func:`owpp_dash.views.build_views` made (re-exported here). A renderer only
+*writes* handles (the pair dropdowns' options included); it never reads a
+control's value, so the workers that call it never see the GUI.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,8 +21,8 @@ import owpp_model as om
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
-from owpp_dash import texts
 from owpp_dash.controls import SLIDERS, SWEEP_TITLES, Display
+from owpp_dash.views import LEARN_PLOTS, SIM_SIGNALS, Views, build_views, run_series
 
 __all__ = [
     "Views", "build_views", "Renderer", "status_text", "analysis_figures", "sweep_grid",
@@ -32,123 +30,10 @@ __all__ = [
     "METRIC_UNITS", "SCENE_DELAY",
 ]
 
-SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]] = {
-    "delta": ("δ load angle (deg)", lambda y: np.degrees(y["delta"])),
-    "omega": ("Δω speed deviation (pu)", lambda y: y["omega"]),
-    "Pe": ("Pe SG electrical power (pu)", lambda y: y["Pe"]),
-    "Vdc": ("Vdc DC-link voltage (pu)", lambda y: y["Vdc"] if "Vdc" in y
-            else np.full_like(y["omega"], np.nan)),
-    "u": ("u damping signal added to the input (pu or rad)", lambda y: y["u"]),
-}
-SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "u": "pu / rad"}
-_W_COLORS = ("#2b6cb0", "#3182ce", "#63b3ed", "#90cdf4", "#c53030", "#e53e3e", "#fc8181",
-             "#feb2b2")
-LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
-    "omega": ("Δω: plant vs identifier (pu)", (
-        {"label": "plant Δω", "stroke": "#2d3748", "width": 1.5},
-        {"label": "identifier Δω̂", "stroke": "#dd6b20", "width": 1.5, "dash": (6, 3)})),
-    "e_id": ("identifier error |Δω − Δω̂| (10⁻³ pu)", (
-        {"label": "|Δω − Δω̂|", "stroke": "#c05621", "width": 1.5},)),
-    "weights": ("output-layer weights", tuple(
-        {"label": (f"identifier w{i + 1}" if i < 4 else f"controller w{i - 3}"),
-         "stroke": _W_COLORS[i], "width": 1.2} for i in range(8))),
-    "u": ("neural damping signal u", (
-        {"label": "u", "stroke": fg.CONTROLLER_COLORS["neural"], "width": 1.5},)),
-}
 METRIC_UNITS = {"overshoot_pct": "%", "peak_ddelta_deg": "°", "settling_time_s": "s",
                 "itae_omega": "pu·s²", "zeta_est": "", "peak_u": "input unit", "status": ""}
 SCENE_DELAY = 0.3
 """Seconds the operating point must stay put before the 3D diagram follows it."""
-_UPLOT = {"scales": {"x": {"time": False}, "y": {"auto": True}}, "height": 190,
-          "padding": (14, 24, 0, 0)}
-
-
-@dataclass
-class Views:
-    """The output elements of one browser's view panel (viser handles)."""
-
-    panel: Any
-    fig_ctrl: viser.GuiPlotlyHandle
-    fig_obs: viser.GuiPlotlyHandle
-    fig_eig: viser.GuiPlotlyHandle
-    modes_md: viser.GuiMarkdownHandle
-    ranking_md: viser.GuiMarkdownHandle
-    fig_sweep: viser.GuiPlotlyHandle
-    sim_plots: dict[str, viser.GuiUplotHandle]
-    metrics_md: viser.GuiMarkdownHandle
-    learn_plots: dict[str, viser.GuiUplotHandle]
-    learn_md: viser.GuiMarkdownHandle
-    op_md: viser.GuiMarkdownHandle
-
-    def figures(self) -> dict[str, dict[str, Any]]:
-        """The plotly specs the analysis figures show now, by export name."""
-        out = {}
-        for name, h in (("controllability", self.fig_ctrl), ("observability", self.fig_obs),
-                        ("eigenvalues", self.fig_eig), ("sweep", self.fig_sweep)):
-            if isinstance(h.figure, fg.PrebuiltFigure):
-                out[name] = h.figure.spec
-        return out
-
-
-def _plotly(gui: viser.GuiApi, title: str, aspect: float) -> viser.GuiPlotlyHandle:
-    return gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
-        fg.empty_figure(title, "computing…")), aspect=aspect)
-
-
-def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
-    with panel.add_tab("Simulation", viser.Icon.ACTIVITY):
-        gui.add_markdown(texts.TEACH_SIM)
-        # No NaN here: uPlot draws nothing for a series that starts with NaN.
-        empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in pl.CONTROLLER_KINDS))
-        plots = {key: gui.add_uplot(empty, run_series({}, set()), title=label,
-                                    axes=({"label": "t (s)", "size": 36},
-                                          {"label": SIM_UNITS[key], "size": 64}), **_UPLOT)
-                 for key, (label, _fn) in SIM_SIGNALS.items()}
-        gui.add_markdown("**Metrics of the finished runs**")
-        metrics = gui.add_markdown(fg.metrics_table({}, {}))
-    return {"sim_plots": plots, "metrics_md": metrics}
-
-
-def _learn_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
-    with panel.add_tab("Neural learning", viser.Icon.BRAIN):
-        gui.add_markdown(texts.TEACH_NEURAL)
-        plots = {key: gui.add_uplot((np.array([0.0, 20.0]), *(np.zeros(2) for _ in series)),
-                                    ({"label": "t (s)"}, *series), title=label,
-                                    axes=({"label": "t (s)", "size": 36}, {"size": 64}),
-                                    **_UPLOT)
-                 for key, (label, series) in LEARN_PLOTS.items()}
-        md = gui.add_markdown("_Run the neural controller to see it learn._")
-    return {"learn_plots": plots, "learn_md": md}
-
-
-def build_views(gui: viser.GuiApi) -> Views:
-    """Build the tabbed view panel (right dock) of one browser."""
-    panel = gui.add_panel()
-    # Dock before adding content: docking later re-mounts the plots, and plotly
-    # then throws on a pending auto-margin redraw of the purged plot.
-    panel.dock_right()
-    panel.set_width(760)
-    h: dict[str, Any] = {"panel": panel}
-    with panel.add_tab("Selection", viser.Icon.CHART_BAR):
-        gui.add_markdown(texts.TEACH_SELECTION)
-        h["fig_ctrl"] = _plotly(gui, "Controllability of the EM mode", 0.55)
-        h["fig_obs"] = _plotly(gui, "Observability of the EM mode", 0.55)
-    with panel.add_tab("Modes", viser.Icon.CHART_DOTS):
-        gui.add_markdown(texts.TEACH_MODES)
-        h["fig_eig"] = _plotly(gui, "Eigenvalues", 0.75)
-        h["modes_md"] = gui.add_markdown("")
-    with panel.add_tab("Ranking", viser.Icon.LIST_NUMBERS):
-        gui.add_markdown(texts.TEACH_RANKING)
-        h["ranking_md"] = gui.add_markdown("")
-    with panel.add_tab("Sweep", viser.Icon.CHART_LINE):
-        gui.add_markdown(texts.TEACH_SWEEP)
-        h["fig_sweep"] = _plotly(gui, "Fig. 3 sweep", 1.0)
-    h.update(_sim_tab(gui, panel))
-    h.update(_learn_tab(gui, panel))
-    with panel.add_tab("Operating point", viser.Icon.BOLT):
-        gui.add_markdown(texts.TEACH_OP)
-        h["op_md"] = gui.add_markdown("")
-    return Views(**h)
 
 
 # ------------------------------------------------------------------ pure builders
@@ -248,20 +133,6 @@ def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[
         f3["layout"]["meta"] = {**meta, "id": "eig_map", "result_inputs": meta["inputs"]}
         out["eig_map"] = f3
     return out
-
-
-def run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any], ...]:
-    """uPlot series for one signal: time, then one line per controller kind.
-
-    A kind without a run is hidden (``show: False``): uPlot draws nothing at
-    all for a chart whose series starts with NaN, so absent runs are sent as
-    zeros and hidden instead.
-    """
-    out: list[dict[str, Any]] = [{"label": "t (s)"}]
-    for kind in pl.CONTROLLER_KINDS:
-        out.append({"label": labels.get(kind, kind), "stroke": fg.CONTROLLER_COLORS[kind],
-                    "width": 1.6 if kind != "none" else 1.2, "show": kind in present})
-    return tuple(out)
 
 
 def learning_data(r: pl.RunRecord) -> dict[str, Any] | None:

@@ -257,3 +257,20 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
     np.testing.assert_array_equal(r1.y["delta"], r3.y["delta"])
     np.testing.assert_array_equal(r1.y["delta"], r2.y["delta"])
     assert c1.history["t"].size > 100
+
+
+def test_the_dashboard_picks_its_pair_with_the_one_owpp_model_function() -> None:
+    from owpp_model.pair_choice import NoSuitablePairError, PairChoice, best_pair
+    from owpp_model.selection import PairRanking
+
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    for zeta in (None, 0.15):
+        want = best_pair(a.lin, a.ranking, zeta)
+        assert isinstance(want, PairChoice)
+        assert pl.choose_pair(a, zeta) == tuple(want)
+        assert a.best_pair_rank(zeta) == tuple(want)
+    dead = PairRanking(pairs=[("M1", "delta")], joint=np.zeros(1), paper=np.zeros(1),
+                       residue_abs=np.zeros(1), residue_deg=np.zeros(1))
+    with pytest.raises(NoSuitablePairError, match="all residues are zero"):
+        best_pair(a.lin, dead)

@@ -283,9 +283,10 @@ def wait_sent(page: Any, value: Any, *, timeout: float = 15.0) -> None:
     """Wait until the page has sent a GUI update whose value is ``value``."""
     import json
 
+    want = json.dumps(json.dumps(value, ensure_ascii=False))
     page.wait_for_function(
         f"""() => (window.__sent || []).some(m => m.type === 'GuiUpdateMessage'
-              && m.updates && JSON.stringify(m.updates.value) === {json.dumps(json.dumps(value, ensure_ascii=False))})""",
+              && m.updates && JSON.stringify(m.updates.value) === {want})""",
         timeout=timeout * 1000)
 
 

@@ -1,0 +1,344 @@
+"""From the dashboard's disturbance and controller controls to simulation runs.
+
+Nothing here knows about viser or threads: specs of the disturbance and the
+controller, the record of a run, and the calls into ``owpp_model`` that build
+scenarios and controllers and simulate them, plus the conversion of a run to
+what the 3D diagram plays back.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+import owpp_model as om
+from owpp_dash.analysis import Analysis
+from owpp_model import scenarios as oms
+from owpp_model.simulate import SimResult, simulate, simulate_linear
+
+__all__ = [
+    "RunRecord", "DisturbanceSpec", "ControllerSpec", "make_scenario", "make_controller",
+    "run_simulation", "neural_controller", "scene_state_kwargs", "scene_run_arrays",
+    "DISTURBANCES", "CONTROLLER_KINDS",
+]
+
+DISTURBANCES: dict[str, str] = {
+    "paper_nonlinear_heavy": "Paper nonlinear: ΔPm 0.05 @ 0 s + 7-cycle fault @ 10 s",
+    "paper_linear": "Paper linear: ΔM2 0.01 @ 0 s, ΔPw 0.1 @ 5 s",
+    "fault": "Fault at the infinite bus, 7 cycles @ 1 s",
+    "step_Pm": "ΔPm = 0.05 pu step @ 0 s",
+    "custom": "Custom (ΔPm, fault, duration below)",
+}
+"""Disturbance presets offered by the dashboard (key -> label)."""
+
+CONTROLLER_KINDS: tuple[str, ...] = ("none", "lead-lag", "neural")
+
+
+@dataclass(frozen=True)
+class DisturbanceSpec:
+    """The disturbance controls of the dashboard.
+
+    Attributes
+    ----------
+    preset : str
+        A key of :data:`DISTURBANCES`.
+    dPm : float
+        Custom: step of the mechanical power at t = 0, pu (0 for none).
+    fault_location : {"none", "infinite_bus", "pcc"}
+        Custom: where the three-phase fault is.
+    fault_t : float
+        Custom: fault inception, s.
+    fault_cycles : float
+        Custom: fault duration in cycles of f0.
+    t_end : float
+        Simulated time, s (custom; the presets have their own).
+    model : {"nonlinear", "linear"}
+        Simulate the full model or its linearisation.
+    """
+
+    preset: str = "paper_nonlinear_heavy"
+    dPm: float = 0.05
+    fault_location: str = "infinite_bus"
+    fault_t: float = 1.0
+    fault_cycles: float = 7.0
+    t_end: float = 20.0
+    model: str = "nonlinear"
+
+
+def make_scenario(spec: DisturbanceSpec) -> oms.Scenario:
+    """Build the ``owpp_model`` scenario of a disturbance spec.
+
+    Raises
+    ------
+    ValueError
+        For an unknown preset or an invalid custom disturbance (the scenario's
+        own message, e.g. a fault that does not clear before the end).
+    """
+    sc = oms
+    if spec.preset == "custom":
+        events: list[Any] = []
+        if spec.dPm != 0.0:
+            events.append(sc.Step(0.0, "Pm", float(spec.dPm)))
+        if spec.fault_location != "none":
+            events.append(sc.Fault(float(spec.fault_t), spec.fault_location,
+                                   float(spec.fault_cycles)))
+        if not events:
+            raise ValueError("the custom disturbance is empty: set ΔPm ≠ 0 or choose a fault "
+                             "location")
+        return sc.Scenario(tuple(events), t_end=float(spec.t_end), name="custom")
+    if spec.preset not in sc.PRESETS or spec.preset not in DISTURBANCES:
+        raise ValueError(f"unknown disturbance preset {spec.preset!r}; choose one of "
+                         f"{tuple(DISTURBANCES)}")
+    return sc.PRESETS[spec.preset]()
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The damping-controller controls.
+
+    Attributes
+    ----------
+    kind : {"none", "lead-lag", "neural"}
+    input : str
+        Actuator, one of ``owpp_model.CONTROL_INPUTS`` present in the model.
+    output : str
+        Measured signal, one of the model's outputs.
+    zeta : float
+        Lead-lag design target damping ratio of the EM mode.
+    seed : int
+        Neural controller seed.
+    """
+
+    kind: str = "none"
+    input: str = "M2"
+    output: str = "delta"
+    zeta: float = 0.15
+    seed: int = 0
+
+    def label(self) -> str:
+        """``"none"`` or e.g. ``"lead-lag δ→M2"``."""
+        if self.kind == "none":
+            return "none"
+        return f"{self.kind} {self.output}→{self.input}"
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One simulation run as the dashboard keeps it.
+
+    Attributes
+    ----------
+    spec : ControllerSpec
+    t : ndarray
+        Time, s.
+    y : dict of ndarray
+        Outputs and the control signal ``u`` (owpp_model's ``SimResult.y``).
+    status, message : str
+        ``"running"`` while streaming, then the simulator's status.
+    metrics : dict of float
+    history : dict of ndarray
+        The neural controller's learning traces (empty for the others).
+    """
+
+    spec: ControllerSpec
+    t: np.ndarray
+    y: dict[str, np.ndarray]
+    status: str
+    message: str
+    metrics: dict[str, float]
+    history: dict[str, np.ndarray]
+
+
+def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
+    """Build the controller of a spec for the analysed operating point.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    a : Analysis
+        The lead-lag is designed on ``a.lin``.
+
+    Returns
+    -------
+    object or None
+        ``None`` for ``"none"``, otherwise an object implementing the
+        damping-controller protocol.
+
+    Raises
+    ------
+    ValueError
+        For a pair the model does not have or that cannot act on the mode.
+    """
+    if spec.kind == "none":
+        return None
+    actuators = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+    if spec.input not in actuators:
+        raise ValueError(f"control input {spec.input!r} does not exist in this model "
+                         f"(control inputs {actuators})")
+    if spec.output not in a.lin.outputs:
+        raise ValueError(f"output {spec.output!r} does not exist in this model "
+                         f"(outputs {a.lin.outputs})")
+    if spec.kind == "lead-lag":
+        return om.design_lead_lag(a.lin, input=spec.input, output=spec.output, zeta=float(spec.zeta))
+    if spec.kind == "neural":
+        return neural_controller(a, spec.input, spec.output, seed=int(spec.seed))
+    raise ValueError(f"unknown controller kind {spec.kind!r}; choose one of {CONTROLLER_KINDS}")
+
+
+_NEURAL_LOCK = threading.Lock()
+_NEURAL_STATES: dict[tuple[Any, ...], dict[str, Any]] = {}
+_NEURAL_MAX = 32
+
+
+def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0) -> Any:
+    """The paper's neural controller, pre-trained for this operating point.
+
+    ``owpp_model.controllers.pretrain.pretrained_controller`` reads the weights
+    shipped for the paper's conditions (``owpp_model/data``) or, for any other
+    point, runs the pre-control phase on the linearised model (a few seconds).
+    The dashboard never writes weight files; it keeps the weights of the last
+    points in memory (process-wide, keyed by everything they depend on) so that
+    a second run at the same point starts at once. Every run starts from the
+    pre-trained weights and then learns online.
+
+    Parameters
+    ----------
+    a : Analysis
+    input, output : str
+        The pair.
+    seed : int
+
+    Returns
+    -------
+    owpp_model.NeuralDampingController
+
+    Raises
+    ------
+    ValueError
+        If the pair or the operating point does not allow it.
+    """
+    # torch is imported here, not at start-up (it takes a second or two).
+    from owpp_model.controllers.pretrain import controller_from_state, pretrained_controller
+
+    key = (a.params, a.op.conditions, a.options, input, output, seed)
+    with _NEURAL_LOCK:
+        state = _NEURAL_STATES.get(key)
+    if state is None:
+        ctrl = pretrained_controller(a.params, a.op, output=output, input=input, seed=seed,
+                                     save=False)
+        state = ctrl.state_dict()
+        with _NEURAL_LOCK:
+            if len(_NEURAL_STATES) >= _NEURAL_MAX:
+                _NEURAL_STATES.pop(next(iter(_NEURAL_STATES)))
+            _NEURAL_STATES[key] = state
+    return controller_from_state(state)
+
+
+def run_simulation(
+    a: Analysis,
+    dist: DisturbanceSpec,
+    controller: Any,
+    *,
+    progress: Any = None,
+    cancel: Any = None,
+) -> SimResult:
+    """Simulate a disturbance from the analysed operating point.
+
+    Parameters
+    ----------
+    a : Analysis
+        Operating point, parameters and linear model.
+    dist : DisturbanceSpec
+    controller : object or None
+        From :func:`make_controller`.
+    progress : callable, optional
+        ``progress(fraction, t, y)`` while the nonlinear model runs.
+    cancel : threading.Event, optional
+        Set it to stop the run (status ``"cancelled"``).
+
+    Returns
+    -------
+    owpp_model.simulate.SimResult
+
+    Raises
+    ------
+    ValueError
+        For an invalid scenario (e.g. a fault on the linear model).
+    """
+    sc = make_scenario(dist)
+    if dist.model == "linear":
+        res = simulate_linear(a.lin, sc, controller=controller)
+        if progress is not None:
+            progress(1.0, res.t, res.y)
+        return res
+    if dist.model != "nonlinear":
+        raise ValueError(f"unknown model {dist.model!r}; use 'nonlinear' or 'linear'")
+    return simulate(a.params, a.op, sc, controller=controller, options=a.options,
+                       progress=progress, cancel=cancel)
+
+
+def scene_state_kwargs(a: Analysis) -> dict[str, Any]:
+    """The operating point as the fields of ``owpp_dash.scene.SceneState``.
+
+    Parameters
+    ----------
+    a : Analysis
+
+    Returns
+    -------
+    dict
+        ``delta, Pe, Qe, Vt, Vm, VB, Pw, Qw, V1, Vdc, Phvdc, Qhvdc, Pline, fault,
+        hvdc``; quantities the model does not have without the HVDC link are
+        omitted (the scene uses its defaults).
+    """
+    op = a.op
+    d: dict[str, Any] = {
+        "delta": op.x["delta"], "Pe": op.y["Pe"], "Qe": op.extra["Qe"], "Vt": op.y["Vt"],
+        "Vm": op.y["Vm"], "VB": a.params.VB, "Pline": op.extra["Pline"], "fault": None,
+        "hvdc": a.options.hvdc,
+    }
+    if a.options.hvdc:
+        d.update(Pw=op.u["Pw"], Qw=op.u["Qw"], V1=op.y["V1"], Vdc=op.y["Vdc"],
+                 Phvdc=op.y["Phvdc"], Qhvdc=op.y["Qhvdc"])
+    else:
+        d.update(Pw=0.0, Qw=0.0, V1=1.0, Vdc=a.params.Vdc_ref, Phvdc=0.0, Qhvdc=0.0)
+    return d
+
+
+def scene_run_arrays(a: Analysis, dist: DisturbanceSpec, rec: RunRecord) -> dict[str, Any]:
+    """A run's traces keyed as the scene's ``Run`` expects.
+
+    The simulator records ``fault`` as 1 while a fault is on; the scene needs
+    the faulted bus, which the disturbance names. The infinite-bus voltage is
+    0 while it is faulted.
+
+    Parameters
+    ----------
+    a : Analysis
+    dist : DisturbanceSpec
+    rec : RunRecord
+
+    Returns
+    -------
+    dict
+        The run's outputs plus ``fault`` (bus name or None per sample) and
+        ``VB`` (pu per sample).
+    """
+    location = None
+    sc = make_scenario(dist)
+    faults = [e for e in sc.events if isinstance(e, oms.Fault)]
+    if faults:
+        location = faults[0].location
+    # TODO(lead): move to owpp_model.simulate: the "VB = 0 while the infinite bus is
+    # faulted" rule (and the faulted bus per sample) belong to the simulator's
+    # result, e.g. res.y["VB"] and the fault location, not to the GUI.
+    on = np.asarray(rec.y.get("fault", np.zeros_like(rec.t)), dtype=float) > 0.5
+    out: dict[str, Any] = {k: v for k, v in rec.y.items() if k != "fault"}
+    out["fault"] = [location if f else None for f in on]
+    out["VB"] = np.where(on & (location == "infinite_bus"), 0.0, a.params.VB)
+    if a.options.hvdc:
+        out.setdefault("Pw", np.full(rec.t.shape, a.op.u["Pw"]))
+    return out
