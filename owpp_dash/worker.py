@@ -49,8 +49,8 @@ class LatestWinsWorker:
         ``on_error(exc)`` is called (on the worker thread) with any exception a
         job raises other than :class:`owpp_model.simulate.Cancelled` (which a
         job raises to unwind early once its cancel event is set). Exceptions
-        raised by
-        ``on_error`` itself are logged and swallowed so that the worker lives.
+        raised by ``on_error`` itself are logged and swallowed so that the
+        worker lives.
 
     Notes
     -----
