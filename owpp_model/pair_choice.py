@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from owpp_model.controllers.lead_lag import design_lead_lag
+from owpp_model.controllers.design import design_lead_lag
 from owpp_model.linear import LinearModel
 from owpp_model.selection import PairRanking
 
