@@ -89,7 +89,8 @@ def _loop(lin: LinearModel, sc: Scenario, act: Actuation | None, n_per: int):
 
 
 def simulate_linear(lin: LinearModel, scenario: Scenario,
-                    controller: DampingController | None = None) -> SimResult:
+                    controller: DampingController | None = None, *,
+                    actuator_limits: bool = True) -> SimResult:
     """Simulate the linearised model (absolute values y0 + Δy, like :func:`simulate`).
 
     Parameters
@@ -99,6 +100,9 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
         Steps only: a fault is not a small disturbance (ValueError).
     controller : DampingController, optional
         Clipped to its limits and the actuator's headroom as in the nonlinear run.
+    actuator_limits : bool
+        False drops the actuator's headroom clip (the controller's own limits
+        stay), as in :func:`owpp_model.simulation.nonlinear.simulate`.
 
     Returns
     -------
@@ -112,7 +116,7 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
     act = None
     if controller is not None:
         controller.reset()
-        act = Actuation(controller, lin.op)
+        act = Actuation(controller, lin.op, actuator_limits)
     Y, X, U, Uc, n, status, message = _loop(lin, sc, act, n_per)
     op = lin.op
     n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))

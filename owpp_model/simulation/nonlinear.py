@@ -69,11 +69,13 @@ def rk4(x: tuple, u: tuple, hh: float, p: SystemParams, o: ModelOptions, fault: 
 class _Run:
     """The state of one nonlinear run (buffers, inputs, events, controller)."""
 
-    def __init__(self, op: OperatingPoint, sc: Scenario, controller: DampingController | None) -> None:
+    def __init__(self, op: OperatingPoint, sc: Scenario, controller: DampingController | None,
+                 actuator_limits: bool = True) -> None:
         self.p, self.o, self.op, self.sc = op.params, op.options, op, sc
         self.n_per_sample = check_controller(controller, sc.dt, self.o.inputs(), self.o.outputs())
         self.ctrl = controller
-        self.act = Actuation(controller, op) if controller else None
+        self.act = Actuation(controller, op, actuator_limits) if controller else None
+        self.actuator_limits = bool(actuator_limits)
         self.k_ctrl = INPUTS.index(controller.input) if controller else -1
         self.y_ref = op.y[controller.output] if controller else 0.0
         self.events = event_times(sc, self.p.f0)
@@ -94,11 +96,11 @@ class _Run:
         self.u = self.inputs_now()
 
     def inputs_now(self) -> tuple:
-        """Inputs: base plus the applied increment, M1/M2 inside their range (HVDC)."""
+        """Inputs: base plus the applied increment, M1/M2 inside their range (HVDC, actuator limits on)."""
         u = list(self.base)
         if self.act is not None:
             u[self.k_ctrl] += self.act.u
-        if self.o.hvdc:   # the modulation indices' range (owpp_model.actuators), even without a controller
+        if self.o.hvdc and self.actuator_limits:   # the modulation indices' range (owpp_model.actuators), even without a controller
             (a, b), (c, d) = self.m_range
             u[0] = min(max(u[0], a), b)
             u[2] = min(max(u[2], c), d)
@@ -220,7 +222,8 @@ def _resolve(args: tuple, options: ModelOptions | None) -> tuple[OperatingPoint,
 
 def simulate(*args: Any, controller: DampingController | None = None,
              options: ModelOptions | None = None, progress: ProgressFn | None = None,
-             cancel: Any = None, progress_every: float = 0.25) -> SimResult:
+             cancel: Any = None, progress_every: float = 0.25,
+             actuator_limits: bool = True) -> SimResult:
     """Simulate the nonlinear model from an operating point: ``simulate(op, scenario, controller)``.
 
     Parameters
@@ -242,6 +245,12 @@ def simulate(*args: Any, controller: DampingController | None = None,
     cancel : object with ``is_set()``, optional
         Checked at each progress interval; a set flag ends the run with status
         ``"cancelled"``.
+    actuator_limits : bool
+        True (default): the actuators as they are, the command clipped to the
+        headroom of :mod:`owpp_model.actuators` and M1/M2 kept in
+        ``[M_MIN, M_max]`` even without a controller. False: a study option
+        that removes every actuator range (the controller's own ``[u_min,
+        u_max]`` stays), e.g. to measure what the modulation limit costs.
 
     Returns
     -------
@@ -250,7 +259,7 @@ def simulate(*args: Any, controller: DampingController | None = None,
     op, sc, pos_ctrl = _resolve(args, options)
     controller = controller if controller is not None else pos_ctrl
     sc.check_faults(op.params.f0)
-    run = _Run(op, sc, controller)
+    run = _Run(op, sc, controller, actuator_limits)
     try:
         status, message = run.loop(progress, cancel, progress_every)
     except Cancelled:

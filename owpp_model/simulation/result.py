@@ -112,6 +112,10 @@ class Actuation:
     controller : DampingController
     op : OperatingPoint
         Gives the actuator's range (:mod:`owpp_model.actuators`).
+    actuator_limits : bool
+        Clip to the actuator's headroom as well as to the controller's own
+        limits (default). False keeps only ``[u_min, u_max]``: the
+        "no modulation limit" study (``simulate(..., actuator_limits=False)``).
 
     Notes
     -----
@@ -121,8 +125,10 @@ class Actuation:
     they implement v2.
     """
 
-    def __init__(self, controller: DampingController, op: OperatingPoint) -> None:
+    def __init__(self, controller: DampingController, op: OperatingPoint,
+                 actuator_limits: bool = True) -> None:
         self.c = controller
+        self.actuator_limits = bool(actuator_limits)
         self.op = op
         self.name = controller.input
         self.u_max = float(controller.u_max)
@@ -142,7 +148,8 @@ class Actuation:
         """
         if base != self._base:   # the range changes only with the base (scenario steps)
             self._base = base
-            self._range = increment_range(self.op, self.name, self.u_min, self.u_max, base)
+            self._range = (increment_range(self.op, self.name, self.u_min, self.u_max, base)
+                           if self.actuator_limits else (self.u_min, self.u_max))
         lo, hi = self._range
         cmd = float(self.c.step(y, omega))
         if not math.isfinite(cmd):
