@@ -280,7 +280,7 @@ def _zeta_part(study: Claim3Study, pts, designs, rows, *, zetas, outputs) -> Non
 
 def _off_design_part(study: Claim3Study, pts, designs, rows, **_: Any) -> None:
     for e in (pts[0.0], pts[1.0]):
-        for f, pt in pts.items():
+        for pt in pts.values():
             if pt is e:
                 continue
             for k, y in rows:
@@ -350,7 +350,9 @@ def _neural_table(runs: list[Run]) -> Table:
 
 
 def _cell(r: Run) -> str:
-    return _num(r.itae) if r.status == "ok" else f"slip {r.t_end:.1f} s"
+    """ITAE or the pole slip's time, then the linear ζ_min at the run point where defined."""
+    v = _num(r.itae) if r.status == "ok" else f"slip {r.t_end:.1f} s"
+    return v if math.isnan(r.zeta_cl) else f"{v} (ζ {_num(r.zeta_cl, 2)})"
 
 
 def _off_table(main: list[Run], off: list[Run], points: Sequence[str]) -> Table:

@@ -100,7 +100,8 @@ class _Run:
         u = list(self.base)
         if self.act is not None:
             u[self.k_ctrl] += self.act.u
-        if self.o.hvdc and self.actuator_limits:   # the modulation indices' range (owpp_model.actuators), even without a controller
+        # the modulation indices' range (owpp_model.actuators), even without a controller
+        if self.o.hvdc and self.actuator_limits:
             (a, b), (c, d) = self.m_range
             u[0] = min(max(u[0], a), b)
             u[2] = min(max(u[2], c), d)
