@@ -1,0 +1,251 @@
+"""Claim 3 redone (issue 11 item 5): the study recomputed, compared with docs/reproduction.md.
+
+The whole study runs once per session (about half a minute): every table of
+the doc is compared cell by cell with the model, every number of the claim-3
+prose must be a computed one (or a stated definition), and each verdict
+sentence has its own assertion on the computed runs.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import owpp_model as om
+from owpp_model import comparison as C
+from owpp_model.actuators import headroom
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
+NUM = re.compile(r"(?<![\w.])[-−]?\d+(?:\.\d+)?(?:e-?\d+)?")
+
+
+@pytest.fixture(scope="module")
+def study():
+    return C.run_study()
+
+
+@pytest.fixture(scope="module")
+def tabs(study):
+    return C.tables(study)
+
+
+def _claim3_text() -> str:
+    text = DOC.read_text()
+    return text[text.index("## Claim 3"):]
+
+
+def _doc_table(key: str) -> tuple[list[str], list[list[str]]]:
+    """(columns, rows) of the markdown table after ``<!-- claim3:key -->`` in the doc."""
+    lines = _claim3_text().split(f"<!-- claim3:{key} -->", 1)[1].splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
+    table = []
+    for ln in lines[start:]:
+        if not ln.startswith("|"):
+            break
+        table.append([c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln.strip())[1:-1]])
+    return table[0], table[2:]
+
+
+def _nums(s: str) -> list[float]:
+    return [float(x.replace("−", "-")) for x in NUM.findall(s)]
+
+
+def _same_cell(doc: str, model: str) -> bool:
+    a, b = _nums(doc), _nums(model)
+    if re.sub(NUM, "#", doc) != re.sub(NUM, "#", model) or len(a) != len(b):
+        return False
+    # the doc's digits: equal to rounding (0.6 of the last printed digit, 0.5 % relative slack)
+    return all(abs(x - y) <= max(0.005 * abs(y), 1e-12) + 0.6 * 10 ** -_decimals(t)
+               for x, y, t in zip(a, b, NUM.findall(doc), strict=True))
+
+
+def _decimals(tok: str) -> int:
+    if "e" in tok:
+        mant, ex = tok.split("e")
+        return (len(mant.split(".")[1]) if "." in mant else 0) - int(ex)
+    return len(tok.split(".")[1]) if "." in tok else 0
+
+
+@pytest.mark.parametrize("key", ["headroom", "a", "b", "c", "d", "e"])
+def test_doc_tables_equal_the_model(tabs, key):
+    cols, rows = tabs[key]
+    dcols, drows = _doc_table(key)
+    assert tuple(dcols) == cols
+    assert len(drows) == len(rows), f"table {key}: {len(drows)} rows in the doc, {len(rows)} computed"
+    for dr, mr in zip(drows, rows, strict=True):
+        bad = [(d, m) for d, m in zip(dr, mr, strict=True) if not _same_cell(d, m)]
+        assert not bad, f"table {key}, row {mr[:2]}: doc vs model {bad}"
+
+
+DEFINITIONS = {0.05, 7, 10, 20, 0.1, 0.15, 0.2, 0.3, 2, 3, 1, 4}
+"""Numbers of the claim-3 prose that are inputs, not results: the scenario (ΔPm 0.05 pu at
+0 s, 7 cycles at 10 s, 20 s), the controller limits (0.1, −0.05 … is 0.05), the ζ targets,
+'claim 3', 'Table 1', a ratio of 1, the 2 % band and the "within 2 % / 4 %" tolerances
+(asserted in test_verdict_heavy)."""
+
+
+def test_every_number_of_the_prose_is_computed(tabs):
+    text = _claim3_text()
+    prose = text[:text.index("<!-- claim3:")]
+    computed = {round(v, 12) for _, rows in tabs.values() for r in rows for c in r for v in _nums(c)}
+    computed |= {round(om.SystemParams().M_max, 4), 128, 1e-17, 0.192}   # tested below
+    missing = [v for v in _nums(prose) if round(v, 12) not in computed and v not in DEFINITIONS
+               and -v not in DEFINITIONS]
+    assert not missing, f"numbers of the claim-3 prose that the study does not compute: {missing}"
+
+
+def _run(runs, point, kind, output="delta", designed_at=None):
+    out = "–" if kind in C.PAIR_FREE else output
+    hits = [r for r in runs if r.point == point and r.kind == kind and r.output == out
+            and (designed_at is None or r.designed_at == designed_at)]
+    assert len(hits) == 1, (point, kind, output, designed_at)
+    return hits[0]
+
+
+def test_run_count_and_headroom(study):
+    assert len(study.main) + len(study.zeta) + len(study.off_design) + len(study.no_limits) == 128
+    for name in ("light", "heavy"):
+        m2, _, up = study.headroom[name]
+        assert up < 0.3 * 0.1 and m2 + up == pytest.approx(om.SystemParams().M_max)
+
+
+def test_verdict_heavy_and_light(study):
+    ok = lambda pt: {(r.kind, r.output): r.itae for r in study.main if r.point == pt and r.status == "ok"}  # noqa: E731
+    heavy = sorted(ok("heavy").items(), key=lambda kv: kv[1])
+    assert {heavy[0][0], heavy[1][0]} == {("PSS", "–"), ("lead-lag optimised", "delta")}
+    assert heavy[1][1] / heavy[0][1] < 1.02                                    # "equal within 2 %"
+    res, nn = ok("heavy")["lead-lag residue", "delta"], ok("heavy")["neural online", "delta"]
+    assert res < nn < 1.04 * res and heavy[2][1] == res and heavy[3][1] == nn  # "within 4 %"
+    light = sorted(ok("light").items(), key=lambda kv: kv[1])
+    assert [k for k, _ in light[:3]] == [("lead-lag optimised", "delta"), ("PSS", "–"),
+                                         ("lead-lag residue", "delta")]
+    assert max(ok("light").values()) == ok("light")["neural online", "Vt"]
+    for pt in ("light", "heavy"):     # the neural controller wins nowhere
+        assert min(v for (k, _), v in ok(pt).items() if k.startswith("neural")) > min(ok(pt).values())
+        for k in ("lead-lag residue", "lead-lag optimised"):
+            assert _run(study.main, pt, k, "Vt").status == "ok"
+        assert _run(study.main, pt, "none").status == "pole_slip"
+    for k in ("neural online", "neural frozen"):
+        assert _run(study.main, "light", k, "delta").status == "pole_slip"
+        assert _run(study.main, "heavy", k, "Vt").status == "pole_slip"
+    ll = [r.limit_pct for r in study.main if r.kind.startswith("lead-lag")]
+    assert min(ll) == pytest.approx(8.15, abs=0.01) and max(ll) == pytest.approx(49.2, abs=0.05)
+    for pt in ("light", "heavy"):
+        assert _run(study.main, pt, "PSS").limit_pct < min(
+            r.limit_pct for r in study.main if r.point == pt and r.kind.startswith("lead-lag"))
+
+
+def test_verdict_zeta_target(study):
+    for pt in ("light", "heavy"):
+        d = [r.itae for r in study.zeta if r.point == pt and r.output == "delta"]
+        assert d == sorted(d, reverse=True)          # a higher target, a lower ITAE on δ → M2
+    z02 = [r for r in study.zeta if r.point == "heavy" and r.output == "delta" and r.zeta_target == 0.2]
+    assert z02[0].itae < _run(study.main, "heavy", "neural online").itae
+    vt = [r for r in study.zeta if r.point == "light" and r.output == "Vt"]
+    assert [r.itae for r in vt] == sorted(r.itae for r in vt)
+    assert [r.limit_pct for r in vt] == sorted(r.limit_pct for r in vt)
+
+
+def test_verdict_adaptation(study):
+    on = lambda pt, y: _run(study.main, pt, "neural online", y)   # noqa: E731
+    fr = lambda pt, y: _run(study.main, pt, "neural frozen", y)   # noqa: E731
+    assert on("heavy", "delta").itae < fr("heavy", "delta").itae
+    assert on("light", "Vt").itae > fr("light", "Vt").itae
+    for pt in ("light", "heavy"):
+        for y in C.OUTPUTS:
+            assert not (on(pt, y).status == "ok" and fr(pt, y).status != "ok")
+    od = study.off_design
+    assert _run(od, "0.25", "neural online", "Vt", "heavy").status == "ok"
+    assert _run(od, "0.25", "neural frozen", "Vt", "heavy").status == "pole_slip"
+
+
+def test_verdict_off_design(study):
+    runs = study.main + study.off_design
+    points = ("light", "0.25", "0.5", "0.75", "heavy")
+    for r in runs:
+        if r.kind.startswith("lead-lag"):
+            assert r.status == "ok", r
+    for pt in points:
+        ok = [r for r in runs if r.point == pt and r.status == "ok"]
+        best = min(ok, key=lambda r: r.itae)
+        assert (best.kind, best.designed_at) == ("PSS", "heavy"), pt
+        on = _run(runs, pt, "neural online", "delta", "heavy")
+        assert on.status == "ok" and on.itae < _run(runs, pt, "neural frozen", "delta", "heavy").itae
+    pss = _run(study.off_design, "heavy", "PSS", designed_at="light")
+    assert pss.status == "pole_slip" and pss.zeta_cl < 0
+    vt = _run(study.off_design, "light", "lead-lag residue", "Vt", "heavy")
+    assert vt.zeta_cl < 0 and vt.status == "ok"
+    for k in ("neural online", "neural frozen"):
+        for y in C.OUTPUTS:
+            assert _run(study.off_design, "heavy", k, y, "light").status == "pole_slip"
+
+
+def test_verdict_without_the_modulation_limit(study):
+    for f in study.no_limits:
+        w = _run(study.main, f.point, f.kind, f.output)
+        if f.kind.startswith("lead-lag"):
+            assert 0.4 < f.itae / w.itae < 0.8
+        elif f.kind == "PSS":
+            assert f.itae == w.itae          # Upss's range is the PSS's own limits
+        if w.status != "ok":
+            assert f.status == w.status      # pole slips stay pole slips
+    nl = {(r.point, r.kind, r.output): r for r in study.no_limits}
+    assert nl["heavy", "lead-lag optimised", "delta"].itae < nl["heavy", "PSS", "–"].itae
+
+
+def test_the_optimiser_is_sensitive_to_a_rounding_error():
+    """The doc's caution: P of the heavy point moved by one rounding error changes the Vt design."""
+    p = om.SystemParams()
+    cond = om.OperatingConditions(P=0.4 + (0.1 - 0.4), Vt=1.0, Pw=1.2, Qw=0.4)
+    assert cond.P != om.HEAVY.P and abs(cond.P - om.HEAVY.P) < 1e-16
+    pt = C.Point(1.0, (op := om.solve_operating_point(p, cond)), om.linearize(p, op))
+    r = C.run_one(C.design("lead-lag residue", "Vt", pt), "lead-lag residue", "Vt", pt, "heavy")
+    assert r.status == "ok" and r.itae == pytest.approx(0.192, abs=6e-4)
+
+
+def test_actuator_limits_option_drops_only_the_headroom_clip():
+    p = om.SystemParams()
+    op = om.solve_operating_point(p, om.HEAVY)
+    lin = om.linearize(p, op)
+    ll = om.design_lead_lag(lin, "M2", "delta")
+    sc = om.scenarios.paper_nonlinear_heavy(t_end=12.0)
+    down, up = headroom(op, "M2")
+    real = om.simulate(op, sc, ll)
+    free = om.simulate(op, sc, ll, actuator_limits=False)
+    assert real.u.max() <= up + 1e-12 and np.isclose(real.u.max(), up)
+    assert free.u.max() > 1.5 * up                      # the converter got more than M2's room
+    assert free.u.max() <= ll.u_max and free.u.min() >= ll.u_min   # the controller's own limits stay
+    m2 = op.u["M2"] + free.u
+    assert m2.max() > p.M_max                           # the modulation index beyond M_max
+    lres = om.simulate_linear(lin, om.scenarios.step_Pm(0.05), ll, actuator_limits=False)
+    assert lres.u.max() > up and lres.u.max() <= ll.u_max
+
+
+def test_bad_study_input_is_named():
+    with pytest.raises(C.StudyInputError, match=r"\[0, 1\]"):
+        C.conditions_at(1.5)
+    assert C.conditions_at(0.0) is om.LIGHT and C.conditions_at(1.0) is om.HEAVY
+    mid = C.conditions_at(0.5)
+    assert mid.P == pytest.approx(0.25) and mid.Pw == pytest.approx(1.05) and mid.Qw == pytest.approx(0.25)
+    pt = C.Point.at(0.0)
+    with pytest.raises(C.StudyInputError, match="kind"):
+        C.design("fuzzy", "delta", pt)
+    with pytest.raises(C.StudyInputError, match="output"):
+        C.design("PSS", "Pe", pt)
+
+
+def test_frozen_neural_weights_do_not_move():
+    pt = C.Point.at(1.0)
+    nn = C.design("neural frozen", "delta", pt)
+    before = {k: v.clone() for k, v in nn.controller.state_dict().items()}
+    om.simulate(pt.op, om.Scenario((om.Step(0.0, "Pm", 0.05),), t_end=3.0), nn)
+    after = nn.controller.state_dict()
+    assert all(bool((before[k] == after[k]).all()) for k in before)
+    online = C.design("neural online", "delta", pt)
+    om.simulate(pt.op, om.Scenario((om.Step(0.0, "Pm", 0.05),), t_end=3.0), online)
+    assert not all(bool((before[k] == online.controller.state_dict()[k]).all()) for k in before)
+    assert math.isnan(C.run_one(nn, "neural frozen", "delta", pt, "heavy").zeta_cl)
