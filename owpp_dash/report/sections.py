@@ -8,6 +8,7 @@ or :func:`owpp_dash.report.cli.main`.
 
 from __future__ import annotations
 
+from .claim3 import section_claim3
 from .context import Section, check_sections
 from .measures import section_fig9, section_fig10, section_options
 from .pairs import section_dc_link, section_ranking, section_scaling
@@ -26,8 +27,10 @@ SECTIONS: tuple[Section, ...] = (
     Section("ranking", "Input-output pairs ranked three ways", section_ranking),
     Section("dc_link", "Sensitivity to the DC-link capacitance", section_dc_link),
     Section("scaling", "How units and state coordinates change each measure", section_scaling),
-    Section("time_domain", "Time responses: none vs lead-lag vs neural (paper Section 5)",
+    Section("time_domain", "Time responses: none vs PSS vs lead-lag vs neural (paper Section 5)",
             section_time_domain),
+    Section("claim3", "Claim 3 redone: controllers compared with real limits, off design, "
+            "with and without the modulation limit", section_claim3),
 )
 """Every section of ``owpp-report``, in the order they run and appear in the index."""
 

@@ -23,7 +23,10 @@ import numpy as np
 
 from owpp_dash.figures import PALETTE, panels, time_series_figure
 from owpp_model import scenarios as S
+from owpp_model.actuators import headroom, headroom_warning
 from owpp_model.controllers.lead_lag import design_lead_lag
+from owpp_model.controllers.pss import design_pss
+from owpp_model.controllers.tuning import tune_lead_lag
 from owpp_model.equilibrium import solve_operating_point
 from owpp_model.linear import LinearModel, linearize
 from owpp_model.params import HEAVY, LIGHT, OperatingConditions
@@ -32,7 +35,8 @@ from owpp_model.simulate import SimResult, simulate, simulate_linear
 
 from .context import ReportContext, SectionResult
 
-__all__ = ["PAIRS", "ControllerChoice", "CONTROLLERS", "lead_lag_choice", "neural_choice", "Study",
+__all__ = ["PAIRS", "ControllerChoice", "CONTROLLERS", "lead_lag_choice", "neural_choice",
+           "optimised_choice", "pss_choice", "headroom_html", "Study",
            "STUDIES", "QUICK_STUDIES", "METRIC_COLUMNS", "run_study", "section_time_domain"]
 
 PAIRS: tuple[tuple[str, str], ...] = (("delta", "M2"), ("Vt", "M2"))
@@ -41,7 +45,8 @@ PAIRS: tuple[tuple[str, str], ...] = (("delta", "M2"), ("Vt", "M2"))
 METRIC_COLUMNS = (("overshoot_pct", "overshoot %"), ("peak_ddelta_deg", "peak |Δδ| °"),
                   ("peak_domega", "peak |Δω| pu"),
                   ("settling_time_s", "2 % settling s"), ("itae_omega", "ITAE Δω"),
-                  ("zeta_est", "ζ from response"), ("peak_u", "peak |u|"))
+                  ("zeta_est", "ζ from response"), ("peak_u", "peak |u| applied"),
+                  ("peak_u_cmd", "peak |u| commanded"), ("time_at_limit_pct", "time at limit %"))
 
 
 @dataclass(frozen=True)
@@ -64,8 +69,19 @@ class ControllerChoice:
 
 def lead_lag_choice(output: str, input: str) -> ControllerChoice:
     """The residue-phase lead-lag of ``owpp_model`` on one pair."""
-    return ControllerChoice(f"lead-lag {output}→{input}",
+    return ControllerChoice(f"lead-lag residue {output}→{input}",
                             lambda ctx, lin, cond: design_lead_lag(lin, input, output))
+
+
+def optimised_choice(output: str, input: str) -> ControllerChoice:
+    """The optimised lead-lag (``tune_lead_lag``: largest smallest closed-loop damping) on one pair."""
+    return ControllerChoice(f"lead-lag optimised {output}→{input}",
+                            lambda ctx, lin, cond: tune_lead_lag([lin], input, output))
+
+
+def pss_choice(signal: str = "omega") -> ControllerChoice:
+    """The conventional PSS on Upss (``design_pss``, ζ target 0.15)."""
+    return ControllerChoice(f"PSS {signal}→Upss", lambda ctx, lin, cond: design_pss(lin, signal))
 
 
 def neural_choice(output: str, input: str) -> ControllerChoice:
@@ -87,7 +103,9 @@ def neural_choice(output: str, input: str) -> ControllerChoice:
 
 CONTROLLERS: tuple[ControllerChoice, ...] = (
     ControllerChoice("none", lambda ctx, lin, cond: None),
+    pss_choice("omega"),
     *(lead_lag_choice(y, u) for y, u in PAIRS),
+    *(optimised_choice(y, u) for y, u in PAIRS),
     *(neural_choice(y, u) for y, u in PAIRS),
 )
 """The controllers overlaid on every page, in legend order (the one place to add one)."""
@@ -145,8 +163,21 @@ def run_study(ctx: ReportContext, study: Study, controllers: Sequence[Controller
 
 
 _SIGNALS = (("delta", "rotor angle δ", "deg", 180 / math.pi), ("omega", "speed deviation Δω", "pu", 1.0),
-            ("Pe", "SG power Pe", "pu", 1.0), ("u", "control signal u (applied)", "input unit", 1.0))
+            ("Pe", "SG power Pe", "pu", 1.0),
+            ("u", "control signal u: applied (solid), commanded (dotted)", "input unit", 1.0))
 """(signal, panel title, unit, scale from the simulator's unit) of the time figure."""
+
+
+def headroom_html(op: Any, inputs: Sequence[str] = ("M2", "Upss")) -> str:
+    """The actuators' value and headroom (down, up) at the point, with the warning sentence."""
+    rows = []
+    for name in inputs:
+        down, up = headroom(op, name)
+        warn = headroom_warning(op, name, *((-0.05, 0.1) if name == "Upss" else (-0.1, 0.1)))
+        rows.append(f"<tr><td>{name}</td><td>{op.u[name]:.4g}</td><td>{down:.3g}</td>"
+                    f"<td>{up:.3g}</td><td>{html.escape(warn or 'enough room both ways')}</td></tr>")
+    return ("<table><tr><th>actuator</th><th>value</th><th>down-headroom</th><th>up-headroom</th>"
+            f"<th>note</th></tr>{''.join(rows)}</table>")
 
 
 def _label(name: str, r: SimResult) -> str:
@@ -160,6 +191,13 @@ def time_figure(runs: dict[str, SimResult | str], title: str) -> dict[str, Any]:
               if not isinstance(r, str)}
     specs = [time_series_figure(t, unit, {_label(n, r): (r.t, r.y[sig] * scale) for n, r in sims.items()},
                                 colors) for sig, t, unit, scale in _SIGNALS]
+    cmd = time_series_figure("", "", {_label(n, r) + " commanded": (r.t, r.y["u_cmd"])
+                                      for n, r in sims.items()},
+                             {k + " commanded": c for k, c in colors.items()})
+    for tr in cmd["data"]:
+        tr["line"] = {**tr.get("line", {}), "dash": "dot"}
+        tr["showlegend"] = False
+    specs[-1]["data"] = [*specs[-1]["data"], *cmd["data"]]
     fig = panels(specs, cols=2, shared_x=True, height=620, title=title)
     fig["layout"]["legend"] = {"orientation": "h", "y": -0.12}
     fig["layout"]["margin"]["t"] = 70
@@ -207,9 +245,13 @@ def _lowest_itae(summary: dict[str, dict[str, Any]]) -> dict[str, str | None]:
     return best
 
 
-_INTRO = ("<p>Controllers designed on the linear model at this operating point (lead-lag: residue "
-          "phase compensation, target ζ = 0.15; neural: pre-trained identifier and controller, "
-          "learning online).</p>")
+_INTRO = ("<p>Controllers designed on the linear model at this operating point (PSS on Δω and "
+          "lead-lag residue: <code>design_pss</code> / <code>design_lead_lag</code>, target ζ = 0.15, "
+          "the optimiser at the target where the residue design misses; lead-lag optimised: "
+          "<code>tune_lead_lag</code>; neural: pre-trained identifier and controller, learning "
+          "online). The control signal is drawn twice: what reached the actuator (applied, "
+          "solid) and what the controller asked for (commanded, dotted); they differ where the "
+          "actuator's headroom or the controller's limit clips.</p>")
 
 
 def section_time_domain(ctx: ReportContext, controllers: Sequence[ControllerChoice] = CONTROLLERS,
@@ -222,8 +264,10 @@ def section_time_domain(ctx: ReportContext, controllers: Sequence[ControllerChoi
         ctx.log(f"  simulating {st.key} ...")
         runs = run_study(ctx, st, controllers)
         tables[st.key] = metrics_html(runs)
+        op = solve_operating_point(ctx.params, _CONDITIONS[st.cond_name], ctx.options)
+        intro = _INTRO + f"<h3>Actuator headroom at the {st.cond_name} point</h3>" + headroom_html(op)
         files.append(ctx.write_page(f"time_{st.key}", st.title, [time_figure(runs, st.title)],
-                                    intro=_INTRO, tables=[tables[st.key]]))
+                                    intro=intro, tables=[tables[st.key]]))
         summary[st.key] = _summary(runs)
     overview = [f"<h2><a href='time_{st.key}.html'>{html.escape(st.title)}</a></h2>" + tables[st.key]
                 for st in studies if st.key in tables]
