@@ -314,6 +314,8 @@ def _status(r: Run) -> str:
 
 
 def _name(r: Run) -> str:
+    if r.kind == "PSS":
+        return "PSS Δω→Upss"
     return r.kind if r.kind in PAIR_FREE else f"{r.kind} {_PAIR_NAME[r.output]}"
 
 

@@ -114,7 +114,7 @@ def test_claim3_page_tables_equal_a_direct_simulation(tmp_path):
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.HEAVY)
     direct = om.simulate(op, S.paper_nonlinear_heavy(), design_pss(om.linearize(p, op)))
-    row = next(r for r in t["a"]["rows"] if r[:2] == ["heavy", "PSS"])
+    row = next(r for r in t["a"]["rows"] if r[:2] == ["heavy", "PSS Δω→Upss"])
     assert row[2] == "ok" and float(row[3]) == pytest.approx(direct.metrics["itae_omega"], rel=5e-3)
     assert res.summary["lowest_itae"]["heavy"] == "PSS"
     assert "(a) Heavy paper scenario" in (tmp_path / "claim3.html").read_text()
