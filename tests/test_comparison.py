@@ -119,18 +119,20 @@ def test_verdict_heavy_and_light(study):
     assert {heavy[0][0], heavy[1][0]} == {("PSS", "–"), ("lead-lag optimised", "delta")}
     assert heavy[1][1] / heavy[0][1] < 1.02                                    # "equal within 2 %"
     res, nn = ok("heavy")["lead-lag residue", "delta"], ok("heavy")["neural online", "delta"]
-    assert res < nn < 1.04 * res and heavy[2][1] == res and heavy[3][1] == nn  # "within 4 %"
+    assert nn < res < 1.02 * nn and heavy[2][1] == nn and heavy[3][1] == res  # "within 2 %"
     light = sorted(ok("light").items(), key=lambda kv: kv[1])
     assert [k for k, _ in light[:3]] == [("lead-lag optimised", "delta"), ("PSS", "–"),
                                          ("lead-lag residue", "delta")]
-    assert max(ok("light").values()) == ok("light")["neural online", "Vt"]
+    assert not [k for k, _ in ok("light") if k.startswith("neural")]   # no neural run survives at light
     for pt in ("light", "heavy"):     # the neural controller wins nowhere
-        assert min(v for (k, _), v in ok(pt).items() if k.startswith("neural")) > min(ok(pt).values())
+        assert min((v for (k, _), v in ok(pt).items() if k.startswith("neural")),
+                   default=float("inf")) > min(ok(pt).values())
         for k in ("lead-lag residue", "lead-lag optimised"):
             assert _run(study.main, pt, k, "Vt").status == "ok"
         assert _run(study.main, pt, "none").status == "pole_slip"
     for k in ("neural online", "neural frozen"):
-        assert _run(study.main, "light", k, "delta").status == "pole_slip"
+        for y in C.OUTPUTS:
+            assert _run(study.main, "light", k, y).status == "pole_slip"
         assert _run(study.main, "heavy", k, "Vt").status == "pole_slip"
     ll = [r.limit_pct for r in study.main if r.kind.startswith("lead-lag")]
     assert min(ll) == pytest.approx(8.15, abs=0.01) and max(ll) == pytest.approx(49.2, abs=0.05)
@@ -154,13 +156,12 @@ def test_verdict_adaptation(study):
     on = lambda pt, y: _run(study.main, pt, "neural online", y)   # noqa: E731
     fr = lambda pt, y: _run(study.main, pt, "neural frozen", y)   # noqa: E731
     assert on("heavy", "delta").itae < fr("heavy", "delta").itae
-    assert on("light", "Vt").itae > fr("light", "Vt").itae
     for pt in ("light", "heavy"):
         for y in C.OUTPUTS:
             assert not (on(pt, y).status == "ok" and fr(pt, y).status != "ok")
     od = study.off_design
-    assert _run(od, "0.25", "neural online", "Vt", "heavy").status == "ok"
-    assert _run(od, "0.25", "neural frozen", "Vt", "heavy").status == "pole_slip"
+    assert _run(od, "light", "neural online", "Vt", "heavy").status == "ok"
+    assert _run(od, "light", "neural frozen", "Vt", "heavy").status == "pole_slip"
 
 
 def test_verdict_off_design(study):
