@@ -519,7 +519,7 @@ def test_label_texts_and_colours_name_existing_nodes(scene: SystemScene) -> None
     s = make_state(delta=0.7, Vm=0.95, Vt=1.04, Vdc=2.1, V1=1.02, VB=0.0)
     texts, colors = sc.diagram.label_texts(s), sc.diagram.node_colors(s)
     assert set(texts) | set(colors) <= set(scene.nodes)
-    assert texts["label_pcc"] == "PCC  Vm 0.950"
+    assert texts["label_pcc"] == "PCC\nVm 0.950"
     assert "\u03b4 40.1\u00b0" in texts["label_sg"] and "VB 0.000" in texts["label_inf"]
     assert colors["bus_inf"] == sc.COLOR_LOW and colors["bus_v1"] == voltage_color(1.02)
     assert colors["dc_cable"] == voltage_color(1.05) and colors["sg_stator"] == colors["bus_sg"]
@@ -596,3 +596,148 @@ def test_remove_takes_the_diagram_out_of_the_scene(server: viser.ViserServer) ->
     assert not any(n.startswith("/other") for n in server.scene._handle_from_node_name)
     with pytest.raises(ValueError):
         SystemScene(server, fps=0.0)
+
+
+# ------------------------------------------------------- issue 12: legible diagram
+def test_label_layout_does_not_overlap_and_fits_at_the_target_viewports() -> None:
+    """The estimated on-screen boxes (camera framed per viewport, viser's
+    constant-pixel labels) are pairwise apart and inside the canvas."""
+    from itertools import combinations
+
+    from owpp_dash.scene import labels as lb
+
+    texts = {**sc.diagram.label_texts(make_state(delta=-1.2, Pe=-1.25, Qe=-0.45, Pline=-1.35,
+                                                 Phvdc=-0.95, Qhvdc=-0.55, Pw=1.5, Qw=-0.6))}
+    for w, h in ((1600, 1000), (1280, 720), (1024, 768)):
+        for t in (None, texts):  # the samples, and long (negative) values
+            boxes = lb.label_boxes(w, h, t)
+            assert set(boxes) == set(lb.LABELS)
+            for a, b in combinations(boxes, 2):
+                assert not lb.boxes_overlap(boxes[a], boxes[b], margin=2.0), (w, h, a, b)
+            for name, (left, top, right, bottom) in boxes.items():
+                assert 0 <= left and right <= w and 0 <= top and bottom <= h, (w, h, name)
+
+
+def test_label_boxes_follow_anchor_and_projection() -> None:
+    """The estimate itself: the look-at point projects to the canvas centre, a
+    bottom-anchored block sits above its anchor, a right-anchored one left of it."""
+    from owpp_dash.scene import labels as lb
+
+    centre = lb.project(np.array([sc.CAMERA_LOOK_AT]), 1280, 720)[0]
+    assert centre == pytest.approx((640.0, 360.0), abs=1e-6)
+    far_left = lb.project(np.array([[geometry.X_MIN, 0.0, 0.0], [geometry.X_MAX, 0.0, 0.0]]),
+                          1024, 768)
+    assert 0 < far_left[0, 0] < far_left[1, 0] < 1024
+    boxes = lb.label_boxes(1280, 720)
+    for name, spec in lb.LABELS.items():
+        ax, ay = lb.project(np.array([spec.position]), 1280, 720)[0]
+        left, top, right, bottom = boxes[name]
+        if spec.anchor.startswith("bottom"):
+            assert bottom == pytest.approx(ay)
+        if spec.anchor.endswith("right"):
+            assert right == pytest.approx(ax)
+        n_lines = spec.sample.count("\n") + 1
+        assert bottom - top == pytest.approx(1.2 * 1.17 * 12 * spec.scale * n_lines, rel=0.2)
+
+
+def test_every_label_is_at_least_the_legible_size(scene: SystemScene) -> None:
+    from owpp_dash.scene import labels as lb
+
+    for name, spec in lb.LABELS.items():
+        assert spec.scale >= sc.LABEL_MIN_SCALE, name
+        if name in scene.nodes:
+            assert scene.nodes[name].font_screen_scale == pytest.approx(spec.scale)
+    assert sc.LABEL_MIN_SCALE * lb.EM_PX_PER_SCALE >= 13.0  # em in CSS px
+
+
+def test_run_draws_the_line_power_series_and_says_when_it_is_missing(
+    scene: SystemScene,
+) -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    pline = 1.3 + 0.2 * t
+    for key in ("Pline", "P_line", "P3"):
+        run = Run(t, {"delta": 0.1 * t, "P3" if key == "P3" else key: pline},
+                  base=make_state(Pline=9.0))
+        assert run.at(0.5).Pline == pytest.approx(1.4)
+    scene.load_run(t, {"delta": 0.1 * t, "P3": pline})
+    scene.seek(1.0)
+    assert wait_until(lambda: "P 1.50" in scene.nodes["label_inf"].text)
+    scene.seek(0.0)
+    assert wait_until(lambda: "P 1.30" in scene.nodes["label_inf"].text)
+    # No line-power series: the label says so, it does not freeze the
+    # operating point's value; no flow markers move on X3.
+    scene.show_state(make_state(Pline=1.3))
+    run = scene.load_run(t, {"delta": 0.1 * t, "Pe": 0.5 + t})
+    assert math.isnan(run.at(0.5).Pline) and math.isnan(run.at(0.5).Qe)
+    assert wait_until(lambda: "P \u2014" in scene.nodes["label_inf"].text)
+    assert "Qe \u2014" in scene.nodes["label_sg"].text
+    assert "1.30" not in scene.nodes["label_inf"].text
+    names = list(scene.path_names)
+    powers = geometry.path_powers(run.at(0.5), names)
+    assert powers[names.index("x3")] == 0.0 and np.all(np.isfinite(powers))
+    assert sc.voltage_color(float("nan")) == sc.COLOR_NOMINAL
+
+
+class FakeCamera:
+    """The parts of a viser client camera that reset_view touches."""
+
+    def __init__(self, width: int, height: int) -> None:
+        self.update_timestamp = 1.0
+        self.image_width, self.image_height = width, height
+        self.position = np.array([50.0, 3.0, -2.0])
+        self.look_at = np.array([9.0, 9.0, 9.0])
+        self.up_direction = np.array([1.0, 0.0, 0.0])
+        self.fov = 1.0
+
+
+class FakeClient:
+    def __init__(self, width: int, height: int) -> None:
+        self.camera = FakeCamera(width, height)
+
+
+def test_reset_view_reframes_the_client_camera_for_its_viewport() -> None:
+    client = FakeClient(1024, 768)
+    sc.reset_view(client)  # type: ignore[arg-type]
+    pos, look = sc.camera_pose(1024 / 768)
+    cam = client.camera
+    assert np.allclose(cam.position, pos) and np.allclose(cam.look_at, look)
+    assert np.allclose(cam.up_direction, (0.0, 0.0, 1.0))
+    assert cam.fov == pytest.approx(math.radians(sc.CAMERA_FOV_DEG))
+    # Narrower than 16:9: the camera backs away from the diagram.
+    assert np.linalg.norm(pos - look) > np.linalg.norm(sc.camera_pose(16 / 9)[0] - look) * 1.2
+
+
+def test_reset_view_button_reframes_the_clicking_client(scene: SystemScene) -> None:
+    controls = scene.add_playback_gui(scene.server.gui)
+    button = controls.reset_view_button
+    assert button is not None and button.label == "Reset view"
+    client = FakeClient(1600, 1000)
+    calls = []
+    scene.reset_view = lambda c=None: calls.append(c)  # type: ignore[method-assign]
+    for cb in button._impl.update_cb:
+        cb(viser.GuiEvent(client=client, client_id=0, target=button))  # type: ignore[arg-type]
+    assert calls == [client]
+
+
+def test_widget_key_guard_is_sent_to_the_browser(server: viser.ViserServer) -> None:
+    """The guard script goes out on the GUI connection (unless switched off)."""
+    sent: list[str] = []
+    ws = server.gui._websock_interface  # type: ignore[attr-defined]
+    original = ws.queue_message
+
+    def record(message: object) -> None:
+        sent.append(getattr(message, "source", ""))
+        original(message)
+
+    ws.queue_message = record
+    try:
+        with SystemScene(server, guard_keys=False):
+            pass
+        assert not any("__owppWidgetKeyGuard" in s for s in sent)
+        with SystemScene(server, root="/d2"):
+            pass
+        assert sum("__owppWidgetKeyGuard" in s for s in sent) == 1
+    finally:
+        ws.queue_message = original
+    js = sc.camera.WIDGET_KEY_GUARD_JS
+    assert "stopPropagation" in js and "ArrowRight" in js and "documentElement" in js

@@ -22,7 +22,10 @@ Modules (each importable on its own; this package re-exports the public names):
 ``geometry``
     Layout, meshes, quaternions, flow paths and their powers (pure).
 ``camera``
-    :func:`camera_pose` (pure) and :func:`set_initial_camera`.
+    :func:`camera_pose` (pure), :func:`set_initial_camera`, :func:`reset_view`
+    and :func:`guard_widget_keys` (widget keys do not turn the camera).
+``labels``
+    Where each label sits and how large it is; its estimated box on screen (pure).
 ``motion``
     :class:`Motion`: playhead, rotor angle, flow phases, fault flash (pure).
 ``diagram``
@@ -47,18 +50,31 @@ Examples
 >>> scene.play()                                                # doctest: +SKIP
 """
 
-from owpp_dash.scene import camera, controls, diagram, geometry, motion, playback, state, system
+from owpp_dash.scene import (
+    camera,
+    controls,
+    diagram,
+    geometry,
+    labels,
+    motion,
+    playback,
+    state,
+    system,
+)
 from owpp_dash.scene.camera import (
     CAMERA_FOV_DEG,
     CAMERA_LOOK_AT,
     CAMERA_POSITION,
     CAMERA_REF_ASPECT,
     camera_pose,
+    guard_widget_keys,
+    reset_view,
     set_initial_camera,
 )
 from owpp_dash.scene.controls import PlaybackControls
-from owpp_dash.scene.diagram import SG_DIAL_TILT_DEG, Diagram
+from owpp_dash.scene.diagram import MISSING, SG_DIAL_TILT_DEG, Diagram
 from owpp_dash.scene.geometry import FLOW_MIN_POWER, FLOW_SPACING
+from owpp_dash.scene.labels import LABEL_MIN_SCALE, LABELS, label_boxes
 from owpp_dash.scene.motion import (
     FAULT_FLASH_HZ,
     FAULT_HOLD_S,
@@ -74,7 +90,9 @@ from owpp_dash.scene.state import (
     COLOR_NOMINAL,
     DEFAULT_STATE,
     FAULT_LOCATIONS,
+    FIELD_ALIASES,
     NUMERIC_FIELDS,
+    RUN_SERIES_FIELDS,
     VDC_NOMINAL,
     Run,
     SceneInputError,
@@ -95,11 +113,16 @@ __all__ = [
     "FAULT_FLASH_HZ",
     "FAULT_HOLD_S",
     "FAULT_LOCATIONS",
+    "FIELD_ALIASES",
     "FLOW_MIN_POWER",
     "FLOW_SPACING",
     "FLOW_UNITS_PER_S_PER_PU",
+    "LABELS",
+    "LABEL_MIN_SCALE",
+    "MISSING",
     "NUMERIC_FIELDS",
     "ROTOR_RAD_PER_S_PER_PU",
+    "RUN_SERIES_FIELDS",
     "SG_DIAL_TILT_DEG",
     "VDC_NOMINAL",
     "Diagram",
@@ -116,8 +139,12 @@ __all__ = [
     "controls",
     "diagram",
     "geometry",
+    "guard_widget_keys",
+    "label_boxes",
+    "labels",
     "motion",
     "playback",
+    "reset_view",
     "set_initial_camera",
     "state",
     "system",

@@ -1,7 +1,9 @@
 """Camera framing of the diagram: a fixed view that backs away for narrow viewports.
 
 :func:`camera_pose` is pure; :func:`set_initial_camera` applies it to a viser
-server's initial camera or to one client's camera.
+server's initial camera or to one client's camera, :func:`reset_view` to every
+camera a target has. :func:`guard_widget_keys` keeps the arrow keys of a
+focused slider (and other GUI widgets) from also turning the camera.
 """
 
 from __future__ import annotations
@@ -22,7 +24,10 @@ __all__ = [
     "CAMERA_LOOK_AT",
     "CAMERA_POSITION",
     "CAMERA_REF_ASPECT",
+    "WIDGET_KEY_GUARD_JS",
     "camera_pose",
+    "guard_widget_keys",
+    "reset_view",
     "set_initial_camera",
 ]
 
@@ -94,3 +99,63 @@ def set_initial_camera(target: viser.ViserServer | viser.ClientHandle) -> None:
     cam.fov = math.radians(CAMERA_FOV_DEG)
     cam.position = position
     cam.look_at = look_at
+
+
+def reset_view(target: viser.ViserServer | viser.ClientHandle) -> None:
+    """Reframe the diagram: the pose of :func:`camera_pose` for each viewport, z up.
+
+    Parameters
+    ----------
+    target : viser.ViserServer or viser.ClientHandle
+        A client: its camera. A server: its initial camera and the camera of
+        every connected client.
+    """
+    clients = [target] if getattr(target, "initial_camera", None) is None else [
+        target, *target.get_clients().values()]  # type: ignore[union-attr]
+    for c in clients:
+        cam = getattr(c, "camera", None)
+        if cam is not None and cam.update_timestamp:
+            cam.up_direction = (0.0, 0.0, 1.0)
+        set_initial_camera(c)
+
+
+#: Client script for :func:`guard_widget_keys` (idempotent: installs one listener).
+#:
+#: viser 1.1.1's camera controls (``client/src/CameraControls.tsx``) listen for
+#: keydown on ``document`` and turn or move the camera on the arrow keys and
+#: W/A/S/D/Q/E, skipping only events from INPUT, TEXTAREA, SELECT and
+#: contentEditable targets (``utils/isFormElement.ts``). A Mantine slider thumb
+#: is a ``div role="slider"``, so its arrow keys moved the slider *and* the
+#: camera, and there is no server option to turn keyboard camera control off.
+#: This listener sits on ``<html>``, which a keydown passes after React's root
+#: (the slider has handled it) and before ``document`` (the camera): for the
+#: camera's keys from any element other than the page body or the canvas it
+#: stops the propagation, so only the focused widget sees them.
+WIDGET_KEY_GUARD_JS: str = """
+if (!window.__owppWidgetKeyGuard) {
+  window.__owppWidgetKeyGuard = true;
+  const keys = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight",
+                        "KeyW", "KeyA", "KeyS", "KeyD", "KeyQ", "KeyE"]);
+  document.documentElement.addEventListener("keydown", (e) => {
+    const t = e.target;
+    if (!keys.has(e.code) || !(t instanceof Element)) return;
+    if (t === document.body || t === document.documentElement) return;
+    if (t.tagName === "CANVAS") return;
+    e.stopPropagation();
+  });
+}
+"""
+
+
+def guard_widget_keys(target: viser.ViserServer | viser.ClientHandle) -> None:
+    """Keep the keys of focused GUI widgets from moving the 3D camera (see
+    :data:`WIDGET_KEY_GUARD_JS`); the canvas keeps its keyboard navigation.
+
+    Sends the script with viser's ``RunJavascriptMessage`` (the message viser
+    itself uses to load plotly.js) on the target's GUI connection: a server's
+    goes to every client, present and future; a client's to that browser.
+    """
+    from viser import _messages
+
+    target.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
+        _messages.RunJavascriptMessage(source=WIDGET_KEY_GUARD_JS))

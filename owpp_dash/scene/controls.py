@@ -1,4 +1,4 @@
-"""The playback GUI: a Play/Pause button, a time scrubber and a speed dropdown.
+"""The playback GUI: a Play/Pause button, a time scrubber, a speed dropdown and "Reset view".
 
 The handles are built by :func:`make_controls` and wired to callbacks, so this
 module knows nothing of the scene; :func:`show_playing` and :func:`show_time`
@@ -25,6 +25,7 @@ class PlaybackControls:
     play_button: Any
     time_slider: Any
     speed_dropdown: Any
+    reset_view_button: Any = None
 
 
 def make_controls(
@@ -36,6 +37,7 @@ def make_controls(
     on_play_pause: Callable[[], None],
     on_scrub: Callable[[float], None],
     on_speed: Callable[[float], None],
+    on_reset_view: Callable[[Any], None] | None = None,
 ) -> PlaybackControls:
     """Add the three controls to ``gui`` (in its current container).
 
@@ -55,6 +57,9 @@ def make_controls(
         the playback writes it).
     on_speed : callable of (factor,)
         Called with the chosen speed factor.
+    on_reset_view : callable of (client,), optional
+        Called with the clicking client (a ``viser.ClientHandle``) on a click
+        of "Reset view"; without it there is no such button.
 
     Returns
     -------
@@ -68,6 +73,15 @@ def make_controls(
                             step=0.01, initial_value=t_start, disabled=run is None)
     dropdown = gui.add_dropdown("Speed", options=tuple(f"{s:g}x" for s in speeds),
                                 initial_value=f"{speed:g}x")
+
+    reset = None
+    if on_reset_view is not None:
+        reset = gui.add_button("Reset view", icon=viser.Icon.HOME,
+                               hint="Frame the whole diagram again (after turning or zooming it)")
+
+        @reset.on_click
+        def _(event: Any) -> None:
+            on_reset_view(event.client)
 
     @button.on_click
     def _(_: Any) -> None:
@@ -83,7 +97,7 @@ def make_controls(
     def _(_: Any) -> None:
         on_speed(float(str(dropdown.value).rstrip("x")))
 
-    return PlaybackControls(button, slider, dropdown)
+    return PlaybackControls(button, slider, dropdown, reset)
 
 
 def configure_slider(c: PlaybackControls, run: Run) -> None:

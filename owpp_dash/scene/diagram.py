@@ -18,31 +18,45 @@ import numpy as np
 
 from owpp_dash.scene import geometry as g
 from owpp_dash.scene.geometry import FlowPath, quat_axis_angle, quat_z_to
+from owpp_dash.scene.labels import LABELS, LEGEND_FLOW_XY, LEGEND_SWATCH_X, LEGEND_Y
 from owpp_dash.scene.motion import Frame
 from owpp_dash.scene.state import COLOR_NOMINAL, VDC_NOMINAL, SceneState, voltage_color
 
-__all__ = ["SG_DIAL_TILT_DEG", "Diagram", "label_texts", "node_colors"]
+__all__ = ["MISSING", "SG_DIAL_TILT_DEG", "Diagram", "label_texts", "node_colors"]
 
 #: Tilt (deg) of the generator's dial towards the camera.
 SG_DIAL_TILT_DEG: float = 35.0
 _LINE_COLOR = (70, 74, 84)
 _MARKER_COLOR = (255, 176, 0)
 _FLAT = {"cast_shadow": False, "receive_shadow": False}
-_FAULT_SPOTS = (("pcc", (g.X_PCC, -2.2, 0.3)), ("infinite_bus", (g.X_INF, g.Y_LINE - 1.15, 0.3)))
+_FAULT_SPOTS = (("pcc", (g.X_PCC, -2.2, 0.3)), ("infinite_bus", (g.X_INF, g.Y_LINE, 0.3)))
+#: Labels whose text :func:`label_texts` writes on every frame.
+_LIVE_LABELS = ("label_wind", "label_dc", "label_inverter", "label_pcc", "label_sg", "label_inf")
+#: Shown instead of a number a run does not record (see ``Run``).
+MISSING = "\u2014"
+
+
+def _num(v: float, digits: int) -> str:
+    """``v`` with ``digits`` decimals, or :data:`MISSING` when it is not known (NaN)."""
+    return MISSING if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
 def label_texts(s: SceneState) -> dict[str, str]:
-    """Text of each live label (keyed by node name) for the state ``s``."""
+    """Text of each live label (keyed by node name) for the state ``s``.
+
+    A quantity that is NaN (a run that does not record it) reads
+    :data:`MISSING` rather than a number.
+    """
     return {
-        "label_wind": f"Wind farm\nPw {s.Pw:.2f}  Qw {s.Qw:.2f}\nV1 {s.V1:.3f}",
-        "label_dc": f"DC cable  Vdc {s.Vdc:.3f}",
-        "label_inverter": f"Inverter\nP {s.Phvdc:.2f}  Q {s.Qhvdc:.2f}",
-        "label_pcc": f"PCC  Vm {s.Vm:.3f}",
+        "label_wind": f"Wind farm\nPw {_num(s.Pw, 2)}  Qw {_num(s.Qw, 2)}\nV1 {_num(s.V1, 3)}",
+        "label_dc": f"DC cable\nVdc {_num(s.Vdc, 3)}",
+        "label_inverter": f"Inverter\nP {_num(s.Phvdc, 2)}  Q {_num(s.Qhvdc, 2)}",
+        "label_pcc": f"PCC\nVm {_num(s.Vm, 3)}",
         "label_sg": (
-            f"Generator  \u03b4 {math.degrees(s.delta):.1f}\u00b0\n"
-            f"Pe {s.Pe:.2f}  Qe {s.Qe:.2f}\nVt {s.Vt:.3f}"
+            f"Generator  \u03b4 {_num(math.degrees(s.delta), 1)}\u00b0\n"
+            f"Pe {_num(s.Pe, 2)}  Qe {_num(s.Qe, 2)}\nVt {_num(s.Vt, 3)}"
         ),
-        "label_inf": f"Infinite bus\nVB {s.VB:.3f}\nP {s.Pline:.2f}",
+        "label_inf": f"Infinite bus\nVB {_num(s.VB, 3)}\nP {_num(s.Pline, 2)}",
     }
 
 
@@ -88,10 +102,6 @@ class _Builder:
         return self.api.add_box(name, color=COLOR_NOMINAL, dimensions=(w, y1 - y0, 0.16),
                                 position=(x, 0.5 * (y0 + y1), g.Z_LINE), **_FLAT)
 
-    def label(self, name: str, text: str, pos: Sequence[float], scale: float = 1.1,
-              anchor: str = "bottom-center") -> Any:
-        return self.api.add_label(name, text, position=tuple(pos), font_screen_scale=scale,
-                                  anchor=anchor)  # type: ignore[arg-type]
 
 
 def _add_ground(b: _Builder) -> None:
@@ -141,8 +151,6 @@ def _add_hvdc_link(b: _Builder) -> None:
             points=np.array([[[x - 0.42, y - 0.46, 0.03], [x + 0.42, y - 0.46, 0.87]]]),
             colors=(240, 240, 240), thickness=0.035,
         )
-    b.keep("label_rectifier", b.label(f"{hv}/label_rectifier", "Rectifier",
-                                      (g.RECT[0], g.RECT[1], 1.0)))
     b.keep("dc_cable", b.cyl(f"{hv}/dc_cable", (g.RECT[0] + 0.45, g.Y_HVDC, 0.3),
                              (g.INV[0] - 0.45, g.Y_HVDC, 0.3), 0.075, COLOR_NOMINAL))
     b.cyl(f"{hv}/x2", (g.INV[0] + 0.45, g.Y_HVDC, g.Z_LINE), (g.X_PCC, g.Y_HVDC, g.Z_LINE))
@@ -202,47 +210,34 @@ def _add_grid(b: _Builder) -> None:
                             colors=(90, 90, 100), thickness=0.03)
 
 
-def _add_faults(b: _Builder) -> dict[str, tuple[Any, Any]]:
-    """A hidden burst sphere and "FAULT" label at each fault location."""
+def _add_faults(b: _Builder) -> dict[str, Any]:
+    """A hidden burst sphere at each fault location (its "FAULT" label is in LABELS)."""
     out = {}
     for loc, pos in _FAULT_SPOTS:
-        sph = b.api.add_icosphere(f"{b.r}/fault_{loc}", radius=0.4, color=(255, 150, 0),
-                                  opacity=0.75, position=pos, visible=False, **_FLAT)
-        lab = b.api.add_label(f"{b.r}/fault_{loc}_label", "FAULT",
-                              position=(pos[0], pos[1], pos[2] + 0.5), font_screen_scale=1.2,
-                              anchor="bottom-center", visible=False)
-        out[loc] = (sph, lab)
-        b.nodes[f"fault_{loc}"] = sph
+        out[loc] = b.keep(f"fault_{loc}", b.api.add_icosphere(
+            f"{b.r}/fault_{loc}", radius=0.4, color=(255, 150, 0), opacity=0.75, position=pos,
+            visible=False, **_FLAT))
     return out
 
 
 def _add_labels(b: _Builder) -> None:
-    """The live labels (empty until the first draw), the legend and the reactances' names."""
-    hv, ac, r = b.hv, b.ac, b.r
-    x_wind = 0.5 * (g.TURBINES[0][0] + g.TURBINES[1][0])
-    b.keep("label_wind", b.label(f"{hv}/label_wind", "", (x_wind, 1.6, g.TOWER_H + 0.75)))
-    b.keep("label_dc", b.label(f"{hv}/label_dc", "", (0.5 * (g.RECT[0] + g.INV[0]), g.Y_HVDC, 0.45)))
-    b.keep("label_inverter", b.label(f"{hv}/label_inverter", "", (g.INV[0], g.INV[1], 1.0)))
-    b.keep("label_pcc", b.label(f"{ac}/label_pcc", "", (g.X_PCC, 2.2, 0.3)))
-    b.keep("label_sg", b.label(f"{ac}/label_sg", "", (g.SG[0], g.SG[1], 1.65)))
-    # Legend on the front edge of the land: bus colours and flow markers.
-    lx, ly = g.X_MIN + 1.6, g.Y_MIN + 0.5
-    b.label(f"{r}/legend/title", "bus |V|", (lx, ly, 0.05), 0.8, "center-right")
-    for k, (v, text) in enumerate(((0.9, "0.9"), (1.0, "1.0"), (1.1, "1.1 pu"))):
-        x = lx + 0.35 + 0.9 * k
-        b.api.add_box(f"{r}/legend/v{k}", color=voltage_color(v), dimensions=(0.3, 0.3, 0.06),
-                      position=(x, ly, 0.03), **_FLAT)
-        b.label(f"{r}/legend/v{k}_text", text, (x + 0.2, ly, 0.05), 0.8, "center-left")
-    b.api.add_icosphere(f"{r}/legend/flow", radius=0.11, color=_MARKER_COLOR,
-                        position=(lx + 3.4, ly, 0.1), **_FLAT)
-    b.label(f"{r}/legend/flow_text", "power flow (speed \u221d P)", (lx + 3.6, ly, 0.05), 0.8,
-            "center-left")
-    for name, pos in (("X1", (0.5 * (g.X_V1 + g.RECT[0] - 0.45), g.Y_HVDC - 0.15, g.Z_LINE)),
-                      ("X2", (0.5 * (g.INV[0] + 0.45 + g.X_PCC), g.Y_HVDC - 0.15, g.Z_LINE)),
-                      ("Xt", (g.XT[0], g.Y_SG - 0.2, 0.0)),
-                      ("X3", (0.5 * (g.X_PCC + g.X_INF), g.Y_LINE - 0.15, g.Z_LINE))):
-        b.label(f"{r}/name_{name}", name, pos, 0.8, "top-center")
-    b.keep("label_inf", b.label(f"{ac}/label_inf", "", (g.X_INF + 0.7, g.Y_LINE, 1.45)))
+    """Every label of :data:`~owpp_dash.scene.labels.LABELS` (live ones empty until the
+    first draw), and the legend's swatches and flow marker."""
+    groups = {"root": b.r, "ac": b.ac, "hvdc": b.hv}
+    for name, spec in LABELS.items():
+        live = name in _LIVE_LABELS
+        fault = name.startswith("fault_")
+        handle = b.api.add_label(
+            f"{groups[spec.group]}/{name}", "" if live else spec.sample, position=spec.position,
+            font_screen_scale=spec.scale, anchor=spec.anchor,  # type: ignore[arg-type]
+            visible=not fault)
+        if live or fault or name.startswith("name_") or name == "label_rectifier":
+            b.keep(name, handle)
+    for k, (v, x) in enumerate(zip((0.9, 1.0, 1.1), LEGEND_SWATCH_X, strict=True)):
+        b.api.add_box(f"{b.r}/legend/v{k}", color=voltage_color(v), dimensions=(0.3, 0.3, 0.06),
+                      position=(x, LEGEND_Y, 0.03), **_FLAT)
+    b.api.add_icosphere(f"{b.r}/legend/flow", radius=0.11, color=_MARKER_COLOR,
+                        position=(*LEGEND_FLOW_XY, 0.1), **_FLAT)
 
 
 class Diagram:
@@ -323,9 +318,9 @@ class Diagram:
                 n[name].color = rgb
             for name, text in label_texts(s).items():
                 n[name].text = text
-            for loc, (sph, lab) in self.fault_nodes.items():
+            for loc, sph in self.fault_nodes.items():
                 on = f.fault == loc
                 sph.visible = on
-                lab.visible = on
+                n[f"fault_{loc}_label"].visible = on
                 if on:
                     sph.scale = f.flash_scale

@@ -244,13 +244,13 @@ def path_powers(s: SceneState, names: Sequence[str]) -> np.ndarray:
     numpy.ndarray, shape (len(names),)
         ``Pw`` split evenly over the collectors, ``Pw`` on ``x1``, ``Phvdc``
         on ``dc`` and ``x2`` (all 0 without HVDC), ``Pe`` on ``xt`` and
-        ``Pline`` on ``x3``.
+        ``Pline`` on ``x3``; an unknown (NaN) power is 0 (no markers move).
     """
     hv = 1.0 if s.hvdc else 0.0
     by_name = {"x1": hv * s.Pw, "dc": hv * s.Phvdc, "x2": hv * s.Phvdc, "xt": s.Pe, "x3": s.Pline}
     per_turbine = hv * s.Pw / len(TURBINES)
     out = [per_turbine if n.startswith("collector") else by_name[n] for n in names]
-    return np.array(out, dtype=float)
+    return np.nan_to_num(np.array(out, dtype=float), nan=0.0)
 
 
 def marker_size(p: float) -> float:

@@ -21,7 +21,9 @@ __all__ = [
     "COLOR_NOMINAL",
     "DEFAULT_STATE",
     "FAULT_LOCATIONS",
+    "FIELD_ALIASES",
     "NUMERIC_FIELDS",
+    "RUN_SERIES_FIELDS",
     "VDC_NOMINAL",
     "Run",
     "SceneInputError",
@@ -43,6 +45,15 @@ COLOR_HIGH: tuple[int, int, int] = (226, 36, 36)
 
 #: Nominal DC voltage (pu) used to colour the cable.
 VDC_NOMINAL: float = 2.0
+
+#: Quantities that change during any run and that a simulator may not record:
+#: a run mapping without them draws them as unknown (NaN, "—" in the labels)
+#: instead of freezing the operating point's value.
+RUN_SERIES_FIELDS: tuple[str, ...] = ("Pline", "Qe")
+
+#: Other keys a run mapping may use for a field (field -> accepted keys, in order).
+#: ``P3`` / ``P_line`` are the active power over X3 into the infinite bus.
+FIELD_ALIASES: dict[str, tuple[str, ...]] = {"Pline": ("Pline", "P_line", "P3")}
 
 
 @dataclass(frozen=True)
@@ -142,6 +153,8 @@ def voltage_color(
     if span <= 0:
         raise SceneInputError("span must be positive")
     x = (float(v) - nominal) / span
+    if math.isnan(x):  # not known (a run that does not record it): nominal grey
+        return COLOR_NOMINAL
     if not math.isfinite(x):
         x = -1.0 if x < 0 or math.isnan(x) else 1.0
     x = min(1.0, max(-1.0, x))
@@ -179,11 +192,14 @@ def _columns_from_mapping(
     """(values (n, F), fault codes (n,), hvdc (n,)) from arrays keyed by field name."""
     values = np.empty((n, len(NUMERIC_FIELDS)), dtype=float)
     for j, name in enumerate(NUMERIC_FIELDS):
-        if name in states:
-            col = np.asarray(states[name], dtype=float).reshape(-1)
+        key = next((k for k in FIELD_ALIASES.get(name, (name,)) if k in states), None)
+        if key is not None:
+            col = np.asarray(states[key], dtype=float).reshape(-1)
             if col.size != n:
-                raise SceneInputError(f"{name!r} has {col.size} samples, t has {n}")
+                raise SceneInputError(f"{key!r} has {col.size} samples, t has {n}")
             values[:, j] = col
+        elif name in RUN_SERIES_FIELDS:
+            values[:, j] = np.nan
         else:
             values[:, j] = getattr(base, name)
     fault_in = states.get("fault", None)
@@ -228,7 +244,10 @@ class Run:
         Either one state per sample, or arrays of shape (n,) keyed by the
         field names of :class:`SceneState`. A mapping may hold other keys
         (they are ignored, so a simulator's output dict can be passed
-        directly) and may lack fields, which are then taken from ``base``.
+        directly) and may lack fields, which are then taken from ``base``,
+        except those of :data:`RUN_SERIES_FIELDS` (``Pline``, ``Qe``), which
+        change in any run and are then NaN (drawn as unknown, "—"). The line
+        power ``Pline`` may also be given as ``"P_line"`` or ``"P3"``.
         ``"fault"`` holds per-sample bus names (``None``/``""`` for no fault,
         ``"pcc"``, ``"infinite_bus"``) or codes 0/1/2; ``"hvdc"`` may be a
         scalar or per-sample booleans.

@@ -16,7 +16,7 @@ import numpy as np
 import viser
 
 from owpp_dash.scene import controls as ctl
-from owpp_dash.scene.camera import set_initial_camera
+from owpp_dash.scene.camera import guard_widget_keys, reset_view, set_initial_camera
 from owpp_dash.scene.controls import PlaybackControls
 from owpp_dash.scene.diagram import Diagram
 from owpp_dash.scene.motion import SPEEDS, Frame, Motion
@@ -47,6 +47,9 @@ class SystemScene:
     set_camera : bool, optional
         Point the camera at the whole diagram (:func:`set_initial_camera`:
         the server's initial camera, or the client's camera).
+    guard_keys : bool, optional
+        Keep the arrow keys of focused GUI widgets from turning the camera
+        (:func:`~owpp_dash.scene.camera.guard_widget_keys`).
     root : str, optional
         Scene-tree name of the diagram's root frame.
 
@@ -69,6 +72,7 @@ class SystemScene:
         fps: float = 30.0,
         idle_motion: bool = True,
         set_camera: bool = True,
+        guard_keys: bool = True,
         root: str = "/diagram",
     ) -> None:
         if not fps > 0:
@@ -83,6 +87,8 @@ class SystemScene:
         self._last_gui_sync = 0.0
         if set_camera:
             self.set_initial_camera()
+        if guard_keys:
+            guard_widget_keys(server)
         self._playback = Playback(self._diagram, server.atomic, self._motion, fps=fps,
                                   idle_motion=idle_motion, on_drawn=self._on_drawn,
                                   on_playing=self._on_playing)
@@ -96,6 +102,17 @@ class SystemScene:
         current viewport (e.g. behind a "reset diagram view" button).
         """
         set_initial_camera(self.server)
+
+    def reset_view(self, client: viser.ClientHandle | None = None) -> None:
+        """Reframe the whole diagram (:func:`~owpp_dash.scene.camera.reset_view`).
+
+        Parameters
+        ----------
+        client : viser.ClientHandle, optional
+            Whose camera; default: this scene's client, or (a server's scene)
+            every connected client's.
+        """
+        reset_view(self.server if client is None else client)
 
     # -------------------------------------------------------------- state read
     @property
@@ -319,10 +336,15 @@ class SystemScene:
     def _make_controls(self, gui: Any) -> PlaybackControls:
         controls = ctl.make_controls(
             gui, run=self._motion.run, speeds=self.SPEEDS, speed=self.speed,
-            on_play_pause=self._toggle, on_scrub=self._scrub, on_speed=self.set_speed)
+            on_play_pause=self._toggle, on_scrub=self._scrub, on_speed=self.set_speed,
+            on_reset_view=self._reset_from_gui)
         with self._lock:
             self._controls.append(controls)
         return controls
+
+    def _reset_from_gui(self, client: viser.ClientHandle | None) -> None:
+        """The "Reset view" button: the clicking browser's view (this scene's, if per client)."""
+        self.reset_view(None if isinstance(self.server, viser.ClientHandle) else client)
 
     def _toggle(self) -> None:
         """The Play/Pause button: pause if playing, else play."""
