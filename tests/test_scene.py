@@ -637,17 +637,28 @@ def test_label_boxes_follow_anchor_and_projection() -> None:
         if spec.anchor.endswith("right"):
             assert right == pytest.approx(ax)
         n_lines = spec.sample.count("\n") + 1
-        assert bottom - top == pytest.approx(1.2 * 1.17 * 12 * spec.scale * n_lines, rel=0.2)
+        k = lb.project(np.array([spec.position]), 1280, 720, with_scale=True)[1][0]
+        assert bottom - top == pytest.approx(1.2 * 1.17 * spec.height * k * n_lines, rel=0.2)
+    # Sized in the scene: halving the canvas halves every box (to perspective).
+    small = lb.label_boxes(640, 360)
+    for name in boxes:
+        big_w = boxes[name][2] - boxes[name][0]
+        assert small[name][2] - small[name][0] == pytest.approx(0.5 * big_w, rel=0.02)
 
 
 def test_every_label_is_at_least_the_legible_size(scene: SystemScene) -> None:
+    """Rule: em >= 13 CSS px for every label in a 1280 x 720 canvas, framed."""
     from owpp_dash.scene import labels as lb
 
-    for name, spec in lb.LABELS.items():
-        assert spec.scale >= sc.LABEL_MIN_SCALE, name
+    names = list(lb.LABELS)
+    _, k = lb.project(np.array([lb.LABELS[n].position for n in names]), 1280, 720,
+                      with_scale=True)
+    for name, px_per_unit in zip(names, k, strict=True):
+        spec = lb.LABELS[name]
+        assert spec.height * px_per_unit >= sc.LEGIBLE_EM_PX >= 13.0, name
         if name in scene.nodes:
-            assert scene.nodes[name].font_screen_scale == pytest.approx(spec.scale)
-    assert sc.LABEL_MIN_SCALE * lb.EM_PX_PER_SCALE >= 13.0  # em in CSS px
+            assert scene.nodes[name].font_size_mode == "scene"
+            assert scene.nodes[name].font_scene_height == pytest.approx(spec.height)
 
 
 def test_run_draws_the_line_power_series_and_says_when_it_is_missing(

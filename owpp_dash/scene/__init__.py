@@ -74,7 +74,7 @@ from owpp_dash.scene.camera import (
 from owpp_dash.scene.controls import PlaybackControls
 from owpp_dash.scene.diagram import MISSING, SG_DIAL_TILT_DEG, Diagram
 from owpp_dash.scene.geometry import FLOW_MIN_POWER, FLOW_SPACING
-from owpp_dash.scene.labels import LABEL_MIN_SCALE, LABELS, label_boxes
+from owpp_dash.scene.labels import LABEL_HEIGHT, LABELS, LEGIBLE_EM_PX, label_boxes
 from owpp_dash.scene.motion import (
     FAULT_FLASH_HZ,
     FAULT_HOLD_S,
@@ -118,7 +118,8 @@ __all__ = [
     "FLOW_SPACING",
     "FLOW_UNITS_PER_S_PER_PU",
     "LABELS",
-    "LABEL_MIN_SCALE",
+    "LABEL_HEIGHT",
+    "LEGIBLE_EM_PX",
     "MISSING",
     "NUMERIC_FIELDS",
     "ROTOR_RAD_PER_S_PER_PU",

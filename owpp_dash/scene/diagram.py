@@ -229,7 +229,8 @@ def _add_labels(b: _Builder) -> None:
         fault = name.startswith("fault_")
         handle = b.api.add_label(
             f"{groups[spec.group]}/{name}", "" if live else spec.sample, position=spec.position,
-            font_screen_scale=spec.scale, anchor=spec.anchor,  # type: ignore[arg-type]
+            font_size_mode="scene", font_scene_height=spec.height,
+            anchor=spec.anchor,  # type: ignore[arg-type]
             visible=not fault)
         if live or fault or name.startswith("name_") or name == "label_rectifier":
             b.keep(name, handle)

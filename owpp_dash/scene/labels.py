@@ -1,18 +1,24 @@
 """Where the diagram's text labels sit, how large they are, and their boxes on screen (pure).
 
 Every label is a :class:`LabelSpec`: a 3D anchor point, which corner of the
-text block sits on it, and a font scale. viser draws a "screen" label with a
-constant em of ``12 * scale`` CSS px whatever the viewport (viser's
-``label/LabelRenderer.tsx``), while the diagram itself shrinks with the
-viewport, so the layout has to hold at the smallest viewport the dashboard
-targets (1024 x 768). :func:`label_boxes` projects each anchor with the
-diagram's own camera (:func:`~owpp_dash.scene.camera.camera_pose`) and
-estimates the text block from its longest line and its number of lines, so
-that a unit test can check the layout without a browser; the browser test
-checks what is actually drawn.
+text block sits on it, and a font size in scene units. The labels are sized in
+the scene (viser's ``font_size_mode="scene"``), not on the screen: viser's
+"screen" labels keep a constant em of ``12 * scale`` CSS px
+(``label/LabelRenderer.tsx``) while the diagram shrinks with its canvas, so
+they collide in any canvas smaller than the one they were laid out for. Sized
+in the scene, text and diagram scale together: labels apart in one framing
+are apart in all, and zooming in (or a larger canvas) enlarges them.
 
-Legibility rule: every label has ``scale >= LABEL_MIN_SCALE`` (an em of at
-least 13.2 CSS px, a line of about 15 px), the size of the page's own GUI text.
+:func:`label_boxes` projects each anchor with the diagram's own camera
+(:func:`~owpp_dash.scene.camera.camera_pose`) and estimates the text block
+from its longest line and its number of lines, so that a unit test can check
+the layout without a browser; the browser test checks what is actually drawn.
+
+Legibility rule: in a 1280 x 720 canvas with the diagram framed, every
+label's em is at least :data:`LEGIBLE_EM_PX` (13 CSS px, the size of the
+page's own GUI text; a line about 15 px). Smaller canvases shrink the text in
+proportion (about 11 px at 1024 x 768): the dashboard should give the diagram
+a canvas of at least 1024 px width, or let it be enlarged.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -27,22 +34,23 @@ from owpp_dash.scene import geometry as g
 from owpp_dash.scene.camera import CAMERA_FOV_DEG, camera_pose
 
 __all__ = [
-    "EM_PX_PER_SCALE",
     "LABELS",
-    "LABEL_MIN_SCALE",
+    "LABEL_HEIGHT",
     "LEGEND_FLOW_XY",
     "LEGEND_SWATCH_X",
     "LEGEND_Y",
+    "LEGIBLE_EM_PX",
     "LabelSpec",
     "boxes_overlap",
     "label_boxes",
     "project",
 ]
 
-#: CSS px of a label's em per unit of ``font_screen_scale`` (viser's SCREEN_EM_CSS_PX).
-EM_PX_PER_SCALE: float = 12.0
-#: Least font scale of any label (legibility rule: em >= 13.2 px at any viewport).
-LABEL_MIN_SCALE: float = 1.1
+#: Font size (em) of every label, scene units (viser's ``font_scene_height``).
+LABEL_HEIGHT: float = 0.28
+#: Legibility rule: in a 1280 x 720 canvas with the diagram framed, every
+#: label's em is at least this many CSS px (a line about 1.17 em tall).
+LEGIBLE_EM_PX: float = 13.0
 #: Conservative text metrics for the estimate, in em: advance of an average
 #: character (DejaVu Sans, the widest of viser's font stack here), line
 #: height, and viser's background padding (0.2 line height in total).
@@ -63,8 +71,10 @@ class LabelSpec:
         Anchor point, scene units.
     anchor : str
         viser anchor: which point of the text block sits on ``position``.
-    scale : float
-        viser ``font_screen_scale``.
+    height : float
+        Font size (em), scene units: viser's ``font_scene_height``. The text
+        scales with the diagram, so labels apart in one framing stay apart in
+        every framing, and grow when the diagram is zoomed or enlarged.
     sample : str
         The widest text the label shows (live labels: typical values), for
         the layout estimate.
@@ -73,13 +83,13 @@ class LabelSpec:
     group: str
     position: tuple[float, float, float]
     anchor: str
-    scale: float
+    height: float
     sample: str
 
 
 _X_WIND = 0.5 * (g.TURBINES[0][0] + g.TURBINES[1][0])
 _LX, _LY = g.X_MIN + 1.3, g.Y_MIN + 0.45
-_S = LABEL_MIN_SCALE
+_S = LABEL_HEIGHT
 
 #: Every label, by node name (the live ones carry the names
 #: :func:`~owpp_dash.scene.diagram.label_texts` fills).
@@ -124,7 +134,8 @@ LEGEND_FLOW_XY: tuple[float, float] = (_LX + 0.35, _LY - 0.6)
 LEGEND_Y: float = _LY
 
 
-def project(points: np.ndarray, width: float, height: float) -> np.ndarray:
+def project(points: np.ndarray, width: float, height: float, *,
+            with_scale: bool = False) -> Any:
     """Screen position (CSS px, origin top left) of scene points seen by the diagram's camera.
 
     Parameters
@@ -135,9 +146,14 @@ def project(points: np.ndarray, width: float, height: float) -> np.ndarray:
         Viewport size, CSS px; the camera is :func:`camera_pose` for their aspect,
         z up, vertical field of view :data:`CAMERA_FOV_DEG`.
 
+    with_scale : bool, optional
+        Also return the CSS px per scene unit at each point's depth (the size
+        on screen of a billboard one unit high there).
+
     Returns
     -------
     numpy.ndarray, shape (n, 2)
+        Or ``(positions, px_per_unit)``, the latter of shape (n,).
     """
     pos, look = camera_pose(width / height)
     f = look - pos
@@ -150,12 +166,14 @@ def project(points: np.ndarray, width: float, height: float) -> np.ndarray:
     zc = d @ f
     x_ndc = (d @ r) / (zc * t * width / height)
     y_ndc = (d @ u) / (zc * t)
-    return np.stack([(x_ndc + 1.0) * 0.5 * width, (1.0 - y_ndc) * 0.5 * height], axis=-1)
+    xy = np.stack([(x_ndc + 1.0) * 0.5 * width, (1.0 - y_ndc) * 0.5 * height], axis=-1)
+    if with_scale:
+        return xy, height / (2.0 * zc * t)
+    return xy
 
 
-def _block(text: str, scale: float) -> tuple[float, float, float]:
-    """(width, height, padding) of a label's text block, CSS px (estimate)."""
-    em = EM_PX_PER_SCALE * scale
+def _block(text: str, em: float) -> tuple[float, float, float]:
+    """(width, height, padding) of a label's text block, CSS px, for an em of ``em`` px (estimate)."""
     lines = text.split("\n")
     line = _LINE_EM * em
     return _CHAR_EM * em * max(len(s) for s in lines), line * len(lines), _PAD_LINES * line
@@ -180,11 +198,12 @@ def label_boxes(
     """
     out = {}
     names = list(LABELS)
-    anchors = project(np.array([LABELS[n].position for n in names]), width, height)
-    for name, (ax, ay) in zip(names, anchors, strict=True):
+    anchors, px_per_unit = project(np.array([LABELS[n].position for n in names]), width, height,
+                                   with_scale=True)
+    for name, (ax, ay), k in zip(names, anchors, px_per_unit, strict=True):
         spec = LABELS[name]
         text = spec.sample if texts is None or name not in texts else texts[name]
-        w, h, pad = _block(text, spec.scale)
+        w, h, pad = _block(text, spec.height * k)
         vertical, _, horizontal = spec.anchor.partition("-")
         # viser anchors the padded block (labelLayout.ts).
         if horizontal == "left":
