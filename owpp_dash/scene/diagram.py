@@ -232,8 +232,7 @@ def _add_labels(b: _Builder) -> None:
             font_size_mode="scene", font_scene_height=spec.height,
             anchor=spec.anchor,  # type: ignore[arg-type]
             visible=not fault)
-        if live or fault or name.startswith("name_") or name == "label_rectifier":
-            b.keep(name, handle)
+        b.keep(name, handle)
     for k, (v, x) in enumerate(zip((0.9, 1.0, 1.1), LEGEND_SWATCH_X, strict=True)):
         b.api.add_box(f"{b.r}/legend/v{k}", color=voltage_color(v), dimensions=(0.3, 0.3, 0.06),
                       position=(x, LEGEND_Y, 0.03), **_FLAT)
