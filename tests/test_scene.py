@@ -752,3 +752,20 @@ def test_widget_key_guard_is_sent_to_the_browser(server: viser.ViserServer) -> N
         ws.queue_message = original
     js = sc.camera.WIDGET_KEY_GUARD_JS
     assert "stopPropagation" in js and "ArrowRight" in js and "documentElement" in js
+
+
+def test_the_infinite_bus_label_is_clear_of_the_generator_dial() -> None:
+    """Its box keeps >= 80 px (1280x720) from the dial's projected extent (the
+    old label, above the grid symbol, was 45 px from it, beside it)."""
+    from owpp_dash.scene import labels as lb
+
+    x, y = geometry.SG
+    r = 0.78  # the stator ring's outer radius, scene units
+    ring = np.array([(x - r, y, 0.95), (x + r, y, 0.95), (x, y, 0.95 + r), (x, y, 0.95 - r)])
+    for w, h in ((1280, 720), (1024, 768)):
+        p = lb.project(ring, w, h)
+        dial = (p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max())
+        box = lb.label_boxes(w, h)["label_inf"]
+        dx = max(dial[0] - box[2], box[0] - dial[2], 0.0)
+        dy = max(dial[1] - box[3], box[1] - dial[3], 0.0)
+        assert math.hypot(dx, dy) >= 80.0 * w / 1280, (w, h, dx, dy)
