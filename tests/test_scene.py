@@ -769,3 +769,11 @@ def test_the_infinite_bus_label_is_clear_of_the_generator_dial() -> None:
         dx = max(dial[0] - box[2], box[0] - dial[2], 0.0)
         dy = max(dial[1] - box[3], box[1] - dial[3], 0.0)
         assert math.hypot(dx, dy) >= 80.0 * w / 1280, (w, h, dx, dy)
+
+
+def test_the_diagram_can_be_hidden_and_shown(scene: SystemScene) -> None:
+    assert scene.visible
+    scene.visible = False
+    assert not scene.nodes["root"].visible and not scene.visible
+    scene.visible = True
+    assert scene.nodes["root"].visible

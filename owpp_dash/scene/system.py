@@ -114,6 +114,15 @@ class SystemScene:
         """
         reset_view(self.server if client is None else client)
 
+    @property
+    def visible(self) -> bool:
+        """Whether the diagram is shown (e.g. hidden by a layout that needs the space)."""
+        return bool(self.nodes["root"].visible)
+
+    @visible.setter
+    def visible(self, on: bool) -> None:
+        self.nodes["root"].visible = bool(on)
+
     # -------------------------------------------------------------- state read
     @property
     def state(self) -> SceneState:
