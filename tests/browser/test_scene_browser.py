@@ -207,12 +207,15 @@ def _save_readme_screenshot(page: Any, scene: Any) -> None:
     close = page.locator(".mantine-Notification-closeButton")
     if close.count():
         close.first.click()
+    scene.server.gui.main_panel.minimize()  # it would hide the generator's label
     scene.seek(1.05)  # inside the 7-cycle fault of the demo run
     assert scene.wait_idle()
     wait_still(page)
     (ROOT / "assets").mkdir(exist_ok=True)
     page.screenshot(path=str(ROOT / "assets" / "scene.png"),
-                    clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 530})
+                    clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 560})
+    scene.server.gui.main_panel.expand()
+    page.get_by_role("slider").first.wait_for(timeout=30_000)
 
 
 def test_per_client_scene_moves_and_pauses(browser: Any) -> None:
