@@ -5,7 +5,8 @@ viser draws scene labels in WebGL (signed-distance-field glyphs on a white
 there is no ``getBoundingClientRect()`` for them. This test measures what is
 drawn instead: it hides every label, takes the picture, then shows one label
 at a time and takes the box of the pixels that changed. Those boxes must be
-pairwise apart and inside the canvas at 1600x1000, 1280x720 and 1024x768, and
+pairwise apart and inside the canvas at 1280x720 (all three sizes 1600x1000,
+1280x720, 1024x768 with OWPP_ALL_VIEWPORTS=1), and
 a one-line label must be at least a legible line tall.
 
 As the dashboard does, each browser gets its own ``SystemScene`` in
@@ -31,7 +32,10 @@ from owpp_dash.scene import CAMERA_LOOK_AT, LABELS, LEGIBLE_EM_PX, SceneState, S
 
 pytestmark = pytest.mark.browser
 
-VIEWPORTS = ((1600, 1000), (1280, 720), (1024, 768))
+ALL_VIEWPORTS = ((1600, 1000), (1280, 720), (1024, 768))
+#: CI measures the projector size only (each size costs ~80 s of software WebGL here); the
+#: pure layout estimate (tests/test_scene.py) covers all three. OWPP_ALL_VIEWPORTS=1 measures all.
+VIEWPORTS = ALL_VIEWPORTS if os.environ.get("OWPP_ALL_VIEWPORTS") == "1" else ((1280, 720),)
 #: A state with wide numbers (negative flows, two-digit angle).
 STATE = SceneState(delta=-1.05, Pe=-0.85, Qe=-0.35, Vt=1.02, Vm=0.98, VB=1.0, Pw=1.2, Qw=-0.4,
                    V1=1.01, Vdc=2.05, Phvdc=-1.15, Qhvdc=-0.25, Pline=-1.35)
