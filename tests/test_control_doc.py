@@ -343,6 +343,31 @@ def test_anti_windup_prose(st):
         assert c.Tt == 0.5 and c.Tw == 10.0 and max(max(s) for s in c.stage_list) <= 1.0
 
 
+def test_stated_choices_are_the_code_s(st):
+    """Choices and definitions the doc states (not model results): the doc and the code agree."""
+    import inspect
+
+    from owpp_model.best_pair import neighbours
+    from owpp_model.controllers import tuning as T
+    from owpp_model.metrics import SETTLING_BAND
+
+    assert (act.M_MIN, act.I_MARGIN, act.S_WIND, act.NEAR_ZERO) == (0.5, 0.3, 1.5, 0.5)
+    assert (act.UPSS_MIN, act.UPSS_MAX) == (-0.05, 0.1)
+    assert (T.T_MIN, T.T_MAX, T.CAP_MARGIN, T.EFFORT_WEIGHT) == (0.01, 5.0, 0.005, 1e-3)
+    assert (T.W_GRID[0], T.W_GRID[-1]) == (pytest.approx(0.05), pytest.approx(200.0))
+    assert {k: T.Y_REF[k] for k in ("delta", "omega", "Pe", "Vt")} == {
+        "delta": 0.01, "omega": 1e-4, "Pe": 0.01, "Vt": 0.004}
+    assert inspect.signature(tune_lead_lag).parameters["max_evals"].default == 400
+    assert inspect.signature(tune_lead_lag).parameters["Tw"].default == 10.0
+    assert SETTLING_BAND == 0.02
+    sig = inspect.signature(best_pair).parameters
+    assert (sig["n_design"].default, sig["n_simulate"].default, sig["zeta"].default) == (6, 6, 0.15)
+    nb = inspect.signature(neighbours).parameters
+    assert (nb["dP"].default, nb["dPw"].default) == (0.05, 0.1)
+    pss = st.design("heavy", "pss", "Upss", "omega")
+    assert (pss.u_min, pss.u_max, pss.Tw) == (-0.05, 0.1, 10.0)
+
+
 # ---------------------------------------------------------------- section 2: the optimiser
 
 def test_optimiser_definitions_and_screen_size(st):
@@ -435,6 +460,9 @@ def test_reading_of_the_runs(st):
     _prose("matches the PSS at heavy (0.078) and beats it at light (0.045)")
     assert _close("0.078", m["heavy", 4]["itae_omega"]) and _close("0.045", m["light", 4]["itae_omega"])
     assert m["light", 4]["itae_omega"] < m["light", 1]["itae_omega"]
+    for p in st.op:                                   # overdamping with more gain
+        assert m[p, 4]["zeta_em_cl"] > 0.6 and abs(st.design(p, "optimised", "M2", "delta").K) > abs(
+            st.design(p, "residue", "M2", "delta").K)
     _prose("at the price of 14–29 % of the run at the limit")
     assert [round(m[p, 4]["time_at_limit_pct"]) for p in ("light", "heavy")] == [14, 29]
     _prose("damps the linear model (ζ 0.29–0.30) and rides through the fault, but its command is "
@@ -462,6 +490,8 @@ def test_best_pair_prose(st, monkeypatch):
     _prose("(with `n_simulate=3` the heavy pick is Δω→δ2, cost 0.079; with all six it is Vm→δ2, cost 0.075)")
     for r, pair, cost in ((st.best3, ("omega", "delta2"), "0.079"), (st.best, ("Vm", "delta2"), "0.075")):
         assert (r.pick.output, r.pick.input) == pair and _close(cost, r.pick.cost)
+    assert st.best3.pick.cost > st.best.pick.cost                  # fewer simulated missed the best
+    _prose("against 396 in the screen of `tune_lead_lag` alone")
     for p in st.best.ranking:                                       # the cost formula, recomputed
         if p.stage == "simulated" and p.status == "ok":
             short = max(0.0, 0.15 - min(p.zeta_design, p.zeta_neighbours)) / 0.15
