@@ -388,6 +388,7 @@ def test_optimiser_definitions_and_screen_size(st):
 def test_the_issue_check(st):
     _prose("gives ζ_min **0.257 at light**")
     _prose("and **0.137 at heavy**")
+    _prose("this model's `om.HEAVY` gives 0.137 with two independent computations")
     ll = om.LeadLagController("M2", "Vt", 20.0, 10.0, 0.1, 0.316)
     assert ll.T1 < ll.T2                                                          # lag stages
     assert _close("0.257", _zmin(st.lin["light"], ll)[0])
@@ -500,6 +501,35 @@ def test_best_pair_prose(st, monkeypatch):
     monkeypatch.setattr(act, "I_MARGIN", 0.1)
     tight = best_pair(st.op["heavy"], S.paper_nonlinear_heavy(), lin=st.lin["heavy"])
     assert (tight.pick.output, tight.pick.input) == ("omega", "Upss")
+
+
+# ---------------------------------------------------------------- nothing left unchecked
+
+DEFINITIONS = {11, 1, 4, 6, 0, 2, 3, 5, 10, 20, 200, 400, 12.5, 421.5, 0.1, 0.5, 0.9, 0.01, 0.05,
+               1e-4, 0.005, 0.004, 0.001, 0.316, 0.170, 0.15}
+"""Numbers of the prose that are not model results: issue 11 items 1-4 and 6, 'Table 1', section
+numbers, Kundur §12.5 and IEEE 421.5, the controller limits ±0.1 and the PSS's −0.05/+0.1, Tw = 10 s,
+NEAR_ZERO = 0.5, the time-constant clip [0.01, 5] s, the 0.05–200 rad/s grid, the Y_REF values
+(0.01, 1e-4 = 0.005 Hz, 0.004), the screen's 1–3 stages, ratios 0.1…10 at 0.5/1/2·|λ| and 0.9·gain_max,
+400 Nelder-Mead evaluations, the cap's 0.005 and 0.001, the issue's K = 20, T1 = 0.1, T2 = 0.316 and
+its quoted 0.170, the target 0.15, the neighbours P ± 0.05 / Pw ± 0.1, the cost formula's 1 and 0,
+and the run times marked as measured on a 2-core machine (1–2 s). Each is checked in
+:func:`test_stated_choices_are_the_code_s` where it is a setting of the code."""
+
+
+def test_every_number_of_the_doc_is_checked():
+    """Outside the tables, every number of the doc is inside a sentence this file checks, or a definition."""
+    import ast
+
+    src = Path(__file__).read_text()
+    checked = [n.value for n in ast.walk(ast.parse(src))
+               if isinstance(n, ast.Constant) and isinstance(n.value, str) and len(n.value) > 12]
+    text = " ".join(ln for ln in _text().splitlines() if not ln.startswith("|"))
+    text = " ".join(text.split())
+    for frag in sorted(checked, key=len, reverse=True):
+        text = text.replace(frag, " ")
+    left = [v for v in _nums(text) if abs(v) not in DEFINITIONS]
+    assert not left, f"numbers of docs/control.md that no test computes: {left}"
 
 
 if __name__ == "__main__":
