@@ -341,6 +341,11 @@ def test_anti_windup_prose(st):
     for point in st.op:
         c = st.design(point, "residue", "M2", "delta")
         assert c.Tt == 0.5 and c.Tw == 10.0 and max(max(s) for s in c.stage_list) <= 1.0
+    _prose("with a naive clip the command stays beyond the limit for seconds")
+    for point in st.op:                             # longer, and later, at the limit without it
+        naive, aw = (st.run(point, ("residue", "M2", "delta"), a) for a in (False, True))
+        assert naive.metrics["time_at_limit_s"] > aw.metrics["time_at_limit_s"] + 0.5
+        assert _last_at_limit(naive) > _last_at_limit(aw) and _last_at_limit(naive) > 10.0
 
 
 def test_stated_choices_are_the_code_s(st):
@@ -461,7 +466,9 @@ def test_reading_of_the_runs(st):
     _prose("matches the PSS at heavy (0.078) and beats it at light (0.045)")
     assert _close("0.078", m["heavy", 4]["itae_omega"]) and _close("0.045", m["light", 4]["itae_omega"])
     assert m["light", 4]["itae_omega"] < m["light", 1]["itae_omega"]
-    for p in st.op:                                   # overdamping with more gain
+    _prose("that costs actuator range in the nonlinear run (section 5)")
+    for p in st.op:                                   # overdamping with more gain, more time at limit
+        assert m[p, 4]["time_at_limit_pct"] > m[p, 3]["time_at_limit_pct"]
         assert m[p, 4]["zeta_em_cl"] > 0.6 and abs(st.design(p, "optimised", "M2", "delta").K) > abs(
             st.design(p, "residue", "M2", "delta").K)
     _prose("at the price of 14–29 % of the run at the limit")
