@@ -19,12 +19,11 @@ from typing import Any, Literal
 import numpy as np
 
 import owpp_model as om
-from owpp_model.pair_choice import best_pair as om_best_pair
 from owpp_model.selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
 from owpp_model.sweep import sweep as om_sweep
 
 __all__ = [
-    "DashInputs", "Analysis", "Infeasible", "WarmStart", "analyse", "choose_pair", "PRESETS",
+    "DashInputs", "Analysis", "Infeasible", "WarmStart", "analyse", "PRESETS",
     "MeasureKind", "bar_values", "dominant_labels", "operating_point_summary", "sweep",
 ]
 
@@ -142,18 +141,6 @@ class Analysis:
         """The EM eigenvalue, 1/s."""
         return self.modes.em
 
-    def best_pair(self, zeta: float | None = None) -> tuple[str, str]:
-        """The best-ranked (input, output) pair that can act on the EM mode.
-
-        See :func:`choose_pair` (``zeta``: target EM damping ratio the pair's
-        lead-lag must reach; raises ``ValueError`` if no pair qualifies).
-        """
-        return self.best_pair_rank(zeta)[:2]
-
-    def best_pair_rank(self, zeta: float | None = None) -> tuple[str, str, int]:
-        """Like :meth:`best_pair`, with the pair's 1-based place in the ranking."""
-        return choose_pair(self, zeta)
-
 
 @dataclass(frozen=True)
 class Infeasible:
@@ -175,26 +162,6 @@ class Infeasible:
     def text(self) -> str:
         """Human-readable one-line explanation."""
         return f"Infeasible ({self.stage}): {self.message}"
-
-
-def choose_pair(a: Analysis, zeta: float | None = None) -> tuple[str, str, int]:
-    """The one place the dashboard picks a controller pair (input, output, rank).
-
-    Delegates to ``owpp_model``; swapping the physics of the choice is a
-    change of this one call.
-
-    Parameters
-    ----------
-    a : Analysis
-    zeta : float, optional
-        Target EM damping ratio the pair's lead-lag must reach.
-
-    Raises
-    ------
-    owpp_model.pair_choice.NoSuitablePairError
-        A ``ValueError``: no pair acts on the mode (or reaches ``zeta``).
-    """
-    return tuple(om_best_pair(a.lin, a.ranking, zeta))  # type: ignore[return-value]
 
 
 @dataclass

@@ -68,7 +68,8 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
 )
 from owpp_dash.jobs import Jobs
 from owpp_dash.render import SIM_SIGNALS, Renderer, Views, build_views
-from owpp_dash.session import SessionModel, SimRequest
+from owpp_dash.session import PairRequest, SessionModel, SimRequest
+from owpp_dash.views import KIND_COLORS, U_CMD
 
 __all__ = ["DashboardApp", "Session", "Note"]
 
@@ -199,7 +200,10 @@ class Session:
         c = self.controls
         self.render = Renderer(client, self.views, status=c.status, run_status=c.run_status,
                                progress=c.progress, pair=(c.ctrl_input, c.ctrl_output),
-                               scene=self.scene)
+                               scene=self.scene,
+                               choice={"kind": c.ctrl_kind, "pss_signal": c.pss_signal,
+                                       "ll_design": c.ll_design, "ctrl_md": c.ctrl_md,
+                                       "pair_md": c.pair_md})
         self.jobs = Jobs(str(client.client_id), self.model, self.render, self.notify)
         client.camera.on_update(self._on_camera)
         self._bind()
@@ -308,23 +312,19 @@ class Session:
         self.request_analysis()
 
     def choose_best_pair(self) -> None:
-        """Set the controller's input and output to the best pair (owpp_model decides)."""
-        a = self.model.snapshot().result
-        if not isinstance(a, pl.Analysis):
-            self.notify("No valid analysis", "The current setting is infeasible: there is no "
-                        "ranking to take the best pair from.", color="yellow")
+        """Rank the pairs by what their controller achieves (``owpp_model.best_pair``) in a job.
+
+        The job runs on the simulation worker with the disturbance and design
+        target read now; Stop, a Run or a newer press cancels it. It sets the
+        controller to the pick and explains the pick in one sentence.
+        """
+        if self._closed:
             return
-        zeta = float(self.controls.zeta.value)
-        try:
-            inp, out, rank = pl.choose_pair(a, zeta)
-        except ValueError as exc:
-            self.notify("No pair damps the mode", str(exc), color="yellow")
-            return
-        self.controls.ctrl_input.value = inp
-        self.controls.ctrl_output.value = out
-        why = ("ranked first" if rank == 1 else
-               f"ranked {rank}: the pairs above it cannot reach ζ = {zeta:g} with a lead-lag")
-        self.notify("Best pair", f"{out} → {inp} ({why})", color="blue")
+        c = self.controls
+        with self.model.lock:
+            inputs = read_inputs(c)
+        self.jobs.best_pair(PairRequest(inputs=inputs, disturbance=read_disturbance(c),
+                                        zeta=float(c.zeta.value)))
 
     def request_simulation(self, kinds: tuple[str, ...]) -> None:
         """Run (latest wins) a simulation for each controller kind in ``kinds``."""
@@ -348,8 +348,8 @@ class Session:
         specs = self.views.figures()
         runs = self.model.runs_copy()
         if runs:
-            colors = {r.spec.label(): fg.CONTROLLER_COLORS[k] for k, r in runs.items()}
-            for key, (label, fn) in SIM_SIGNALS.items():
+            colors = {r.spec.label(): KIND_COLORS[k] for k, r in runs.items()}
+            for key, (label, fn) in {**SIM_SIGNALS, "u_cmd": U_CMD}.items():
                 traces = {r.spec.label(): (r.t, fn(r.y)) for r in runs.values()}
                 specs[f"simulation {key}"] = fg.time_series_figure(label, label, traces, colors)
         return specs

@@ -22,7 +22,8 @@ __all__ = [
     "Controls", "Display", "build_controls", "read_inputs", "read_display",
     "read_disturbance", "read_controller", "analysis_handles",
     "SLIDERS", "MEASURE_CHOICES", "FRAME_CHOICES", "TARGET_CHOICES", "WIND_CHOICES",
-    "SWEEP_CHOICES", "SWEEP_TITLES", "SIM_MODELS", "FAULT_CHOICES", "DIST_KEYS",
+    "SWEEP_CHOICES", "SWEEP_TITLES", "SIM_MODELS", "FAULT_CHOICES", "DIST_KEYS", "PSS_CHOICES",
+    "DESIGN_CHOICES", "RUN_BUTTONS",
 ]
 
 MEASURE_CHOICES: dict[str, pl.MeasureKind] = {
@@ -40,6 +41,10 @@ SWEEP_TITLES = {v: k + " (pu)" for k, v in SWEEP_CHOICES.items()}
 SIM_MODELS = {"nonlinear (full model)": "nonlinear", "linear (small-signal)": "linear"}
 FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "no fault": "none"}
 DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
+PSS_CHOICES = {label: key for key, label in pl.PSS_SIGNALS.items()}
+DESIGN_CHOICES = {label: key for key, label in pl.LEAD_LAG_DESIGNS.items()}
+RUN_BUTTONS = ("Run", "Compare all", "Stop")
+"""Run the chosen controller; run none / PSS / lead-lag / neural; stop."""
 
 SLIDERS = {
     # name: (label, min, max, step, hint)
@@ -69,8 +74,12 @@ class Controls:
     ctrl_kind: viser.GuiDropdownHandle[str]
     ctrl_input: viser.GuiDropdownHandle[str]
     ctrl_output: viser.GuiDropdownHandle[str]
+    pss_signal: viser.GuiDropdownHandle[str]
+    ll_design: viser.GuiDropdownHandle[str]
     best_pair: viser.GuiButtonHandle
+    pair_md: viser.GuiMarkdownHandle
     zeta: viser.GuiNumberHandle[float]
+    ctrl_md: viser.GuiMarkdownHandle
     dist: viser.GuiDropdownHandle[str]
     sim_model: viser.GuiDropdownHandle[str]
     dPm: viser.GuiNumberHandle[float]
@@ -102,6 +111,8 @@ class Display:
     sweep_var : {"Pw", "Qw", "P"}
     pair_input, pair_output : str
         The controller's pair (used by the residue measure).
+    controller : ControllerSpec
+        The chosen controller (its design and the actuator's headroom are shown).
     """
 
     measure_label: str = next(iter(MEASURE_CHOICES))
@@ -109,6 +120,11 @@ class Display:
     sweep_var: str = "Pw"
     pair_input: str = "M2"
     pair_output: str = "delta"
+    controller: pl.ControllerSpec = pl.ControllerSpec()
+
+    def sweep_key(self) -> tuple[str, str, str, str]:
+        """What the sweep depends on besides the inputs."""
+        return (self.sweep_var, self.kind, self.pair_input, self.pair_output)
 
 
 def _theme(gui: viser.GuiApi) -> None:
@@ -151,15 +167,25 @@ def _controller(gui: viser.GuiApi) -> dict[str, Any]:
     h: dict[str, Any] = {}
     with gui.add_folder("Damping controller"):
         h["ctrl_kind"] = gui.add_dropdown("Controller", pl.CONTROLLER_KINDS,
-                                          initial_value="lead-lag")
+                                          initial_value="lead-lag",
+                                          hint="none, a conventional PSS on Upss, a lead-lag or "
+                                               "the neural controller on the pair below")
+        h["pss_signal"] = gui.add_dropdown("PSS input", tuple(PSS_CHOICES),
+                                           hint="The PSS acts on Upss from speed or power")
+        h["ll_design"] = gui.add_dropdown("Lead-lag design", tuple(DESIGN_CHOICES))
         h["ctrl_input"] = gui.add_dropdown("Input (actuator)", om.CONTROL_INPUTS,
                                            initial_value="M2")
         h["ctrl_output"] = gui.add_dropdown("Output (measured)", om.OUTPUTS,
                                             initial_value="delta")
-        h["best_pair"] = gui.add_button("Best pair from the ranking", icon=viser.Icon.TROPHY,
-                                        hint="Top-ranked input/output pair with a non-zero "
-                                             "residue")
-        h["zeta"] = gui.add_number("Lead-lag target ζ", 0.15, min=0.01, max=0.9, step=0.01)
+        h["best_pair"] = gui.add_button("Best pair (design, simulate, rank)",
+                                        icon=viser.Icon.TROPHY,
+                                        hint="Designs a controller for each pair that can act, "
+                                             "runs it on the chosen disturbance and picks the "
+                                             "one that does best (1-2 s)")
+        h["pair_md"] = gui.add_markdown("")
+        h["zeta"] = gui.add_number("Design target ζ", 0.15, min=0.01, max=0.9, step=0.01,
+                                   hint="Target damping ratio of the lead-lag and PSS designs")
+        h["ctrl_md"] = gui.add_markdown("")
     with gui.add_folder("Disturbance"):
         h["dist"] = gui.add_dropdown("Preset", tuple(pl.DISTURBANCES.values()))
         h["sim_model"] = gui.add_dropdown("Model", tuple(SIM_MODELS))
@@ -191,7 +217,7 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
     _theme(gui)
     status = gui.add_markdown("_Computing…_")
     h = {**_system(gui), **_controller(gui)}
-    h["run_group"] = gui.add_button_group("Simulation", ("Run", "Compare all 3", "Stop"))
+    h["run_group"] = gui.add_button_group("Simulation", RUN_BUTTONS)
     h["progress"] = gui.add_progress_bar(0.0, animated=False)
     h["run_status"] = gui.add_markdown("_No simulation yet: choose a controller and a "
                                        "disturbance, then Run._")
@@ -206,7 +232,8 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
 def analysis_handles(c: Controls) -> tuple[Any, ...]:
     """The handles whose change means a new analysis."""
     return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, c.KA, c.D, c.X3,
-            c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output)
+            c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind, c.pss_signal,
+            c.ll_design, c.zeta)
 
 
 def read_inputs(c: Controls) -> pl.DashInputs:
@@ -225,7 +252,8 @@ def read_display(c: Controls) -> Display:
     """Snapshot of how the analysis is shown."""
     return Display(measure_label=c.measure.value, kind=MEASURE_CHOICES[c.measure.value],
                    sweep_var=SWEEP_CHOICES[c.sweep_var.value],
-                   pair_input=c.ctrl_input.value, pair_output=c.ctrl_output.value)
+                   pair_input=c.ctrl_input.value, pair_output=c.ctrl_output.value,
+                   controller=read_controller(c))
 
 
 def read_disturbance(c: Controls) -> pl.DisturbanceSpec:
@@ -238,6 +266,14 @@ def read_disturbance(c: Controls) -> pl.DisturbanceSpec:
 
 
 def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
-    """Snapshot of the controller controls (``kind`` overrides the dropdown)."""
-    return pl.ControllerSpec(kind=kind or c.ctrl_kind.value, input=c.ctrl_input.value,
-                             output=c.ctrl_output.value, zeta=float(c.zeta.value))
+    """Snapshot of the controller controls (``kind`` overrides the dropdown).
+
+    A PSS acts on Upss from the chosen PSS input; the lead-lag and the neural
+    controller on the chosen pair.
+    """
+    kind = kind or c.ctrl_kind.value
+    inp, out = c.ctrl_input.value, c.ctrl_output.value
+    if kind == "PSS":
+        inp, out = "Upss", PSS_CHOICES[c.pss_signal.value]
+    return pl.ControllerSpec(kind=kind, input=inp, output=out, zeta=float(c.zeta.value),
+                             design=DESIGN_CHOICES[c.ll_design.value])

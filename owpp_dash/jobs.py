@@ -21,12 +21,16 @@ from typing import Any
 
 import numpy as np
 
+import owpp_model as om
+from owpp_dash import control_view as cv
 from owpp_dash import pipeline as pl
 from owpp_dash.render import Renderer, sweep_grid
-from owpp_dash.session import AnalysisRequest, SessionModel, SimRequest
+from owpp_dash.session import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.worker import LatestWinsWorker
+from owpp_model.best_pair import NoActingPairError
 
-__all__ = ["Jobs", "Notify", "analysis_job", "simulation_job", "STREAM_PERIOD"]
+__all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", "STREAM_PERIOD",
+           "BEST_PAIR_SECONDS"]
 
 STREAM_PERIOD = 0.04
 """Seconds between two streamed updates of the traces (about 25 per second)."""
@@ -35,9 +39,17 @@ Notify = Callable[..., None]
 """``notify(title, body, color=..., auto_close_seconds=...)``."""
 
 
+BEST_PAIR_SECONDS = 2.0
+"""Typical wall time of ``owpp_model.best_pair`` (the progress bar's scale; docs/control.md)."""
+
+
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
                  cancel: threading.Event) -> None:
-    """Analyse ``req.inputs``, show it, then compute and show the sweep."""
+    """Analyse ``req.inputs``, show it and the chosen controller's design, then the sweep.
+
+    The sweep is recomputed only when what it depends on changed (not for a
+    change of the controller alone).
+    """
     result = pl.analyse(req.inputs, model.warm)
     valid = model.record_result(result)
     if cancel.is_set():
@@ -45,14 +57,107 @@ def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
     render.show_analysis(result, valid, req.display)
     if cancel.is_set() or not isinstance(result, pl.Analysis):
         return
-    # The slower sweep only once the quick views are on their way.
     d = req.display
+    render.show_controller(cv.headroom_text(result, d.controller),
+                           cv.controller_summary(result, d.controller))
+    if cancel.is_set():
+        return
+    key = (result.inputs, *d.sweep_key())
+    if model.has_sweep(key):
+        sw = model.snapshot().sweep
+        assert sw is not None
+        render.show_sweep(result, sw, d)     # the eigenvalue map again with the EM path
+        return
+    # The slower sweep only once the quick views are on their way.
     sw = pl.sweep(result.inputs, d.sweep_var, sweep_grid(result, d.sweep_var), d.kind,
                   pair_input=d.pair_input, pair_output=d.pair_output)
     if cancel.is_set():
         return
-    model.record_sweep({"var": d.sweep_var, **sw})
+    model.record_sweep({"var": d.sweep_var, **sw}, key)
     render.show_sweep(result, sw, d)
+
+
+def _pair_analysis(model: SessionModel, req: PairRequest) -> tuple[pl.Analysis | None, str]:
+    """The analysis and scenario check of a Best pair press: (analysis, "") or (None, why)."""
+    a = model.snapshot().result
+    if not isinstance(a, pl.Analysis) or a.inputs != req.inputs:
+        return None, (a.text() if isinstance(a, pl.Infeasible)
+                      else "the analysis of the current setting is not available yet")
+    try:
+        pl.make_scenario(req.disturbance).check_faults(a.params.f0)
+    except ValueError as exc:
+        return None, f"invalid disturbance: {exc}"
+    return a, ""
+
+
+def _rank(a: pl.Analysis, req: PairRequest, render: Renderer, cancel: threading.Event,
+          busy: threading.Lock) -> om.BestPair | None:
+    """``owpp_model.best_pair`` on a helper thread; None when cancelled.
+
+    ``best_pair`` has no cancel argument: on Stop (or a newer request) this
+    job returns at once and the helper's result, when it comes, is dropped.
+    The helper holds ``busy`` while it computes and a new ranking waits for
+    it, so a burst of presses leaves at most one abandoned ranking running.
+    """
+    box: dict[str, Any] = {}
+    scenario = pl.make_scenario(req.disturbance)
+    while not busy.acquire(timeout=0.05):
+        if cancel.is_set():
+            return None
+
+    def work() -> None:
+        try:
+            box["bp"] = om.best_pair(a.op, scenario, lin=a.lin, zeta=req.zeta)
+        except BaseException as exc:  # noqa: BLE001 - handed to the job's thread
+            box["err"] = exc
+        finally:
+            busy.release()
+
+    th = threading.Thread(target=work, name="best-pair", daemon=True)
+    t0 = time.monotonic()
+    th.start()
+    while th.is_alive():
+        th.join(0.05)
+        if cancel.is_set():
+            return None
+        render.sim_status(progress=min(95.0, 100.0 * (time.monotonic() - t0) / BEST_PAIR_SECONDS))
+    if "err" in box:
+        raise box["err"]
+    return box["bp"]
+
+
+def best_pair_job(model: SessionModel, render: Renderer, req: PairRequest,
+                  cancel: threading.Event, notify: Notify,
+                  busy: threading.Lock | None = None) -> None:
+    """Rank the pairs by what their controller achieves on the chosen disturbance; set the pick."""
+    a, why = _pair_analysis(model, req)
+    if a is None:
+        render.pair_text(f"_Best pair: cannot choose — {why}._")
+        notify("No best pair", why, color="yellow", auto_close_seconds=8.0)
+        return
+    render.pair_text(f"_Choosing the best pair: a controller for each pair that can act, run on "
+                     f"“{pl.DISTURBANCES[req.disturbance.preset]}”…_")
+    render.sim_status(progress=0.0, animated=True)
+    try:
+        bp = _rank(a, req, render, cancel, busy or threading.Lock())
+    except NoActingPairError as exc:
+        render.pair_text(f"_Best pair: {exc}._")
+        return
+    finally:
+        render.sim_status(animated=False)
+    if bp is None:
+        render.pair_text("_Best pair stopped._")
+        return
+    now = model.snapshot().result
+    if now is None or now.inputs != req.inputs:
+        render.pair_text("_The operating point changed while the pairs were ranked: press Best "
+                         "pair again._")
+        return
+    model.record_best_pair(bp)
+    render.sim_status(progress=100.0)
+    render.show_best_pair(bp)
+    if bp.pick.status != "ok":
+        notify("No pair keeps synchronism", bp.reason, color="yellow", auto_close_seconds=10.0)
 
 
 def _history(ctrl: Any) -> dict[str, np.ndarray]:
@@ -182,6 +287,7 @@ class Jobs:
         self.analysis = LatestWinsWorker(f"analysis-{name}",
                                          on_error=self._error("Analysis failed"))
         self.simulation = LatestWinsWorker(f"simulation-{name}", on_error=self._sim_error)
+        self._ranking = threading.Lock()       # held by a running best_pair (jobs._rank)
 
     def _error(self, title: str) -> Callable[[BaseException], None]:
         def report(exc: BaseException) -> None:
@@ -204,6 +310,13 @@ class Jobs:
             # The analysis of the inputs at the press must be there first.
             self.analysis.wait_idle(5.0)
             simulation_job(self.model, self.render, req, cancel, self.notify)
+        self.simulation.submit(job)
+
+    def best_pair(self, req: PairRequest) -> None:
+        """Queue a Best pair ranking on the simulation worker (a Run, Stop or newer press cancels it)."""
+        def job(cancel: threading.Event) -> None:
+            self.analysis.wait_idle(5.0)
+            best_pair_job(self.model, self.render, req, cancel, self.notify, self._ranking)
         self.simulation.submit(job)
 
     def stop(self) -> None:

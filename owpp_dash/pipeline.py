@@ -16,7 +16,6 @@ from owpp_dash.analysis import (
     WarmStart,
     analyse,
     bar_values,
-    choose_pair,
     dominant_labels,
     operating_point_summary,
     sweep,
@@ -24,9 +23,12 @@ from owpp_dash.analysis import (
 from owpp_dash.runs import (
     CONTROLLER_KINDS,
     DISTURBANCES,
+    LEAD_LAG_DESIGNS,
+    PSS_SIGNALS,
     ControllerSpec,
     DisturbanceSpec,
     RunRecord,
+    actuator_limits,
     make_controller,
     make_scenario,
     neural_controller,
@@ -36,9 +38,9 @@ from owpp_dash.runs import (
 )
 
 __all__ = [
-    "DashInputs", "Analysis", "Infeasible", "WarmStart", "analyse", "choose_pair", "PRESETS",
+    "DashInputs", "Analysis", "Infeasible", "WarmStart", "analyse", "PRESETS",
     "MeasureKind", "bar_values", "dominant_labels", "operating_point_summary", "sweep",
     "RunRecord", "DisturbanceSpec", "ControllerSpec", "make_scenario", "make_controller",
     "run_simulation", "neural_controller", "scene_state_kwargs", "scene_run_arrays",
-    "DISTURBANCES", "CONTROLLER_KINDS",
+    "DISTURBANCES", "CONTROLLER_KINDS", "LEAD_LAG_DESIGNS", "PSS_SIGNALS", "actuator_limits",
 ]

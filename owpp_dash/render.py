@@ -18,20 +18,30 @@ import numpy as np
 import viser
 
 import owpp_model as om
+from owpp_dash import control_view as cv
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
-from owpp_dash.controls import SLIDERS, SWEEP_TITLES, Display
-from owpp_dash.views import LEARN_PLOTS, SIM_SIGNALS, Views, build_views, run_series
+from owpp_dash.controls import DESIGN_CHOICES, PSS_CHOICES, SLIDERS, SWEEP_TITLES, Display
+from owpp_dash.views import (
+    LEARN_PLOTS,
+    SIM_SIGNALS,
+    U_CMD,
+    Views,
+    build_views,
+    run_series,
+    u_series,
+)
+from owpp_model.metrics import METRIC_LABELS
 
 __all__ = [
     "Views", "build_views", "Renderer", "status_text", "analysis_figures", "sweep_grid",
     "sweep_figures", "run_series", "learning_data", "SIM_SIGNALS", "LEARN_PLOTS",
-    "METRIC_UNITS", "SCENE_DELAY",
+    "METRIC_UNITS", "SCENE_DELAY", "u_traces", "best_pair_table",
 ]
 
-METRIC_UNITS = {"overshoot_pct": "%", "peak_ddelta_deg": "°", "settling_time_s": "s",
-                "itae_omega": "pu·s²", "zeta_est": "", "peak_u": "input unit", "status": ""}
+METRIC_UNITS = {k: unit for k, (_name, unit, _better) in METRIC_LABELS.items()}
+"""Metric key -> unit (from ``owpp_model.metrics.METRIC_LABELS``)."""
 SCENE_DELAY = 0.3
 """Seconds the operating point must stay put before the 3D diagram follows it."""
 
@@ -164,6 +174,41 @@ def learning_data(r: pl.RunRecord) -> dict[str, Any] | None:
     return out
 
 
+def u_traces(runs: dict[str, pl.RunRecord], present: set[str],
+             t_grid: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The ``u`` chart's traces in :func:`~owpp_dash.views.u_series` order: applied, commanded."""
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    zero = (t_grid, np.zeros_like(t_grid))
+    for kind in pl.CONTROLLER_KINDS[1:]:
+        r = runs.get(kind)
+        ok = r is not None and kind in present
+        out[f"{kind} applied"] = (r.t, SIM_SIGNALS["u"][1](r.y)) if ok else zero  # type: ignore[union-attr]
+        out[f"{kind} commanded"] = (r.t, U_CMD[1](r.y)) if ok else zero  # type: ignore[union-attr]
+    return out
+
+
+def _num(v: float, fmt: str = ".3g") -> str:
+    return "–" if not math.isfinite(v) else format(v, fmt)
+
+
+def best_pair_table(bp: om.BestPair, n: int = 8) -> str:
+    """The first ``n`` places of a Best pair ranking (markdown), the pick's reason above it."""
+    lines = [f"**Pick: {bp.pick.output} → {bp.pick.input}.** {bp.reason}", "",
+             f"_Ranked in {bp.seconds:.1f} s on '{bp.scenario}', design target ζ = "
+             f"{bp.target_zeta:g}; lower cost is better._", "",
+             "| # | output → input | run | cost | ITAE Δω | at limit % | ζ here / worst nbr |",
+             "|---|---|---|---|---|---|---|"]
+    for p in bp.ranking[:n]:
+        run = p.status if p.stage == "simulated" else p.stage
+        lines.append(f"| {p.place} | {p.output} → {p.input} | {run} | {_num(p.cost)} | "
+                     f"{_num(p.itae)} | {_num(p.time_at_limit_pct, '.0f')} | "
+                     f"{_num(p.zeta_design, '.2f')} / {_num(p.zeta_neighbours, '.2f')} |")
+    dead = sum(p.stage == "cannot act" for p in bp.ranking)
+    lines.append(f"\n_{len(bp.ranking) - min(n, len(bp.ranking))} more places; {dead} pairs "
+                 "cannot act (zero residue)._")
+    return "\n".join(lines)
+
+
 # ------------------------------------------------------------------ the renderer
 class Renderer:
     """Writes results into one browser's handles.
@@ -179,12 +224,16 @@ class Renderer:
     pair : tuple of two dropdown handles
         The controller's input and output; their *options* follow the model.
     scene : owpp_dash.scene.SystemScene
+    choice : dict of str to handle, optional
+        ``kind``, ``pss_signal``, ``ll_design`` dropdowns and the ``ctrl_md``
+        (headroom, design) and ``pair_md`` (Best pair sentence) markdowns.
     """
 
     def __init__(self, client: viser.ClientHandle, views: Views, *, status: Any,
                  run_status: Any, progress: Any, pair: tuple[Any, Any],
-                 scene: sc.SystemScene) -> None:
+                 scene: sc.SystemScene, choice: dict[str, Any] | None = None) -> None:
         self.client = client
+        self.choice = choice or {}
         self.views = views
         self.status = status
         self.run_status = run_status
@@ -227,6 +276,35 @@ class Renderer:
         if "eig_map" in f:
             self.views.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
 
+    def show_controller(self, headroom_md: str, summary_md: str) -> None:
+        """The chosen actuator's headroom (and warning) and the controller's design table."""
+        if self.closed or "ctrl_md" not in self.choice:
+            return
+        self.choice["ctrl_md"].content = "\n\n".join(t for t in (headroom_md, summary_md) if t)
+
+    def pair_text(self, text: str) -> None:
+        """The line under the Best pair button."""
+        if not self.closed and "pair_md" in self.choice:
+            self.choice["pair_md"].content = text
+
+    def show_best_pair(self, bp: om.BestPair) -> None:
+        """Set the controller to the pick, say why in one sentence, show the ranking."""
+        if self.closed:
+            return
+        p = bp.pick
+        h = self.choice
+        if p.input == "Upss" and p.output in PSS_CHOICES.values():
+            h["pss_signal"].value = next(k for k, v in PSS_CHOICES.items() if v == p.output)
+            h["kind"].value = "PSS"
+        else:
+            # best_pair designs with design_lead_lag (residue, optimiser if it misses).
+            h["ll_design"].value = next(k for k, v in DESIGN_CHOICES.items() if v == "residue")
+            h["kind"].value = "lead-lag"
+            self.pair[0].value = p.input
+            self.pair[1].value = p.output
+        self.pair_text(f"**Best pair: {p.output} → {p.input}.** {bp.reason}")
+        self.views.best_md.content = best_pair_table(bp)
+
     def _pair_options(self, a: pl.Analysis) -> None:
         """Offer only the inputs and outputs this model has."""
         ins = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
@@ -268,16 +346,18 @@ class Renderer:
         series = run_series(labels, present)
         with self.client.atomic():
             for key, (_label, fn) in SIM_SIGNALS.items():
-                traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
-                                 else (t_grid, np.zeros_like(t_grid)))
-                          for kind in pl.CONTROLLER_KINDS}
+                if key == "u":
+                    traces, ser = u_traces(runs, present, t_grid), u_series(labels, present)
+                else:
+                    traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
+                                     else (t_grid, np.zeros_like(t_grid)))
+                              for kind in pl.CONTROLLER_KINDS}
+                    ser = series
                 h = self.views.sim_plots[key]
                 h.data = fg.align_runs(traces, t_grid)
-                if h.series != series:
-                    h.series = series  # type: ignore[assignment]
-            finished = {r.spec.label(): {"status": r.status, **r.metrics}
-                        for r in runs.values() if r.status != "running"}
-            self.views.metrics_md.content = fg.metrics_table(finished, METRIC_UNITS)
+                if h.series != ser:
+                    h.series = ser  # type: ignore[assignment]
+            self.views.metrics_md.content = cv.metrics_table(runs)
             nr = runs.get("neural")
             if nr is not None and nr.history:
                 self._show_learning(nr)

@@ -22,7 +22,7 @@ from owpp_model.simulate import SimResult, simulate, simulate_linear
 __all__ = [
     "RunRecord", "DisturbanceSpec", "ControllerSpec", "make_scenario", "make_controller",
     "run_simulation", "neural_controller", "scene_state_kwargs", "scene_run_arrays",
-    "DISTURBANCES", "CONTROLLER_KINDS",
+    "DISTURBANCES", "CONTROLLER_KINDS", "LEAD_LAG_DESIGNS", "PSS_SIGNALS", "actuator_limits",
 ]
 
 DISTURBANCES: dict[str, str] = {
@@ -34,7 +34,18 @@ DISTURBANCES: dict[str, str] = {
 }
 """Disturbance presets offered by the dashboard (key -> label)."""
 
-CONTROLLER_KINDS: tuple[str, ...] = ("none", "lead-lag", "neural")
+CONTROLLER_KINDS: tuple[str, ...] = ("none", "PSS", "lead-lag", "neural")
+"""Controllers offered wherever one is chosen, and run in this order by *Compare all*."""
+LEAD_LAG_DESIGNS: dict[str, str] = {
+    "residue": "residue compensation (optimiser if it misses)",
+    "optimised": "optimised (largest ζ_min in the gain bound)",
+}
+"""Lead-lag design methods (key -> label): :func:`owpp_model.design_lead_lag` or
+:func:`owpp_model.tune_lead_lag`."""
+PSS_SIGNALS: dict[str, str] = {"omega": "speed Δω", "Pe": "electrical power Pe"}
+"""Input signals of the conventional PSS on Upss (key -> label)."""
+U_MAX = 0.1
+"""Own output limit of the HVDC-side controllers (lead-lag, neural), input units."""
 
 
 @dataclass(frozen=True)
@@ -101,15 +112,19 @@ class ControllerSpec:
 
     Attributes
     ----------
-    kind : {"none", "lead-lag", "neural"}
+    kind : {"none", "PSS", "lead-lag", "neural"}
     input : str
-        Actuator, one of ``owpp_model.CONTROL_INPUTS`` present in the model.
+        Actuator, one of ``owpp_model.CONTROL_INPUTS`` present in the model
+        (``"Upss"`` for a PSS).
     output : str
-        Measured signal, one of the model's outputs.
+        Measured signal, one of the model's outputs (``"omega"`` or ``"Pe"``
+        for a PSS).
     zeta : float
-        Lead-lag design target damping ratio of the EM mode.
+        Design target damping ratio (lead-lag and PSS).
     seed : int
         Neural controller seed.
+    design : {"residue", "optimised"}
+        Lead-lag design method (:data:`LEAD_LAG_DESIGNS`).
     """
 
     kind: str = "none"
@@ -117,12 +132,25 @@ class ControllerSpec:
     output: str = "delta"
     zeta: float = 0.15
     seed: int = 0
+    design: str = "residue"
 
     def label(self) -> str:
-        """``"none"`` or e.g. ``"lead-lag δ→M2"``."""
+        """``"none"``, e.g. ``"lead-lag delta→M2"``, ``"lead-lag opt. delta→M2"``, ``"PSS omega→Upss"``."""
         if self.kind == "none":
             return "none"
-        return f"{self.kind} {self.output}→{self.input}"
+        opt = " opt." if self.kind == "lead-lag" and self.design == "optimised" else ""
+        return f"{self.kind}{opt} {self.output}→{self.input}"
+
+
+def actuator_limits(spec: ControllerSpec) -> tuple[float, float]:
+    """The controller's own output limits ``(u_min, u_max)``, input units.
+
+    The PSS has the exciter-side limits of :mod:`owpp_model.actuators`; the
+    HVDC-side controllers ±:data:`U_MAX`.
+    """
+    if spec.kind == "PSS" or spec.input == "Upss":
+        return om.actuators.UPSS_MIN, om.actuators.UPSS_MAX
+    return -U_MAX, U_MAX
 
 
 @dataclass(frozen=True)
@@ -181,8 +209,27 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
     if spec.output not in a.lin.outputs:
         raise ValueError(f"output {spec.output!r} does not exist in this model "
                          f"(outputs {a.lin.outputs})")
+    return _design(spec, a)
+
+
+def _design(spec: ControllerSpec, a: Analysis) -> Any:
+    """The controller of ``spec`` (its pair already checked) on ``a.lin``."""
+    lo, hi = actuator_limits(spec)
+    zeta = float(spec.zeta)
+    if spec.kind == "PSS":
+        if spec.input != "Upss" or spec.output not in PSS_SIGNALS:
+            raise ValueError(f"a PSS acts on Upss from one of {tuple(PSS_SIGNALS)}, not "
+                             f"{spec.output}→{spec.input}")
+        return om.design_pss(a.lin, spec.output, zeta)
     if spec.kind == "lead-lag":
-        return om.design_lead_lag(a.lin, input=spec.input, output=spec.output, zeta=float(spec.zeta))
+        if spec.design == "optimised":
+            return om.tune_lead_lag([a.lin], spec.input, spec.output, zeta=zeta, u_min=lo,
+                                    u_max=hi)
+        if spec.design != "residue":
+            raise ValueError(f"unknown lead-lag design {spec.design!r}; choose one of "
+                             f"{tuple(LEAD_LAG_DESIGNS)}")
+        return om.design_lead_lag(a.lin, input=spec.input, output=spec.output, zeta=zeta,
+                                  u_min=lo, u_max=hi)
     if spec.kind == "neural":
         return neural_controller(a, spec.input, spec.output, seed=int(spec.seed))
     raise ValueError(f"unknown controller kind {spec.kind!r}; choose one of {CONTROLLER_KINDS}")
@@ -276,8 +323,7 @@ def run_simulation(
         return res
     if dist.model != "nonlinear":
         raise ValueError(f"unknown model {dist.model!r}; use 'nonlinear' or 'linear'")
-    return simulate(a.params, a.op, sc, controller=controller, options=a.options,
-                       progress=progress, cancel=cancel)
+    return simulate(a.op, sc, controller, progress=progress, cancel=cancel)
 
 
 def scene_state_kwargs(a: Analysis) -> dict[str, Any]:

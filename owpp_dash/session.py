@@ -24,7 +24,7 @@ from typing import Any
 from owpp_dash import pipeline as pl
 from owpp_dash.controls import Display
 
-__all__ = ["AnalysisRequest", "SimRequest", "SessionModel", "Snapshot"]
+__all__ = ["AnalysisRequest", "PairRequest", "SimRequest", "SessionModel", "Snapshot"]
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,25 @@ class SimRequest:
 
 
 @dataclass(frozen=True)
+class PairRequest:
+    """One Best pair press, as plain values read when it was pressed.
+
+    Attributes
+    ----------
+    inputs : DashInputs
+        The analysis inputs at the press (the pick is for their operating point).
+    disturbance : DisturbanceSpec
+        The disturbance the candidates are simulated on.
+    zeta : float
+        The design target damping ratio.
+    """
+
+    inputs: pl.DashInputs
+    disturbance: pl.DisturbanceSpec
+    zeta: float
+
+
+@dataclass(frozen=True)
 class Snapshot:
     """A consistent copy of the analysis side of the model."""
 
@@ -94,12 +113,16 @@ class SessionModel:
         is infeasible).
     sweep : dict or None
         The last sweep (``owpp_dash.pipeline.sweep`` plus ``var``).
+    sweep_key : tuple or None
+        What the last sweep was computed for (inputs and display's sweep key).
     warm : WarmStart
         The last valid operating point (solver start).
     runs : dict of str to RunRecord
         The runs of the current (inputs, disturbance), by controller kind.
     runs_key : tuple or None
         What ``runs`` were computed for.
+    best_pair : owpp_model.BestPair or None
+        The last Best pair ranking.
     analysis_count, sim_count, stream_updates : int
         Counters (for tests and the log).
     """
@@ -109,9 +132,11 @@ class SessionModel:
     result: pl.Analysis | pl.Infeasible | None = None
     valid: pl.Analysis | None = None
     sweep: dict[str, Any] | None = None
+    sweep_key: tuple[Any, ...] | None = None
     warm: pl.WarmStart = field(default_factory=pl.WarmStart)
     runs: dict[str, pl.RunRecord] = field(default_factory=dict)
     runs_key: tuple[Any, ...] | None = None
+    best_pair: Any = None
     analysis_count: int = 0
     sim_count: int = 0
     stream_updates: int = 0
@@ -133,10 +158,21 @@ class SessionModel:
             self.analysis_count += 1
             return self.valid
 
-    def record_sweep(self, sweep: dict[str, Any]) -> None:
-        """Store the sweep of the last valid analysis."""
+    def record_sweep(self, sweep: dict[str, Any], key: tuple[Any, ...] | None = None) -> None:
+        """Store the sweep of the last valid analysis (and what it was computed for)."""
         with self.lock:
             self.sweep = sweep
+            self.sweep_key = key
+
+    def has_sweep(self, key: tuple[Any, ...]) -> bool:
+        """True when the stored sweep was computed for ``key``."""
+        with self.lock:
+            return self.sweep is not None and self.sweep_key == key
+
+    def record_best_pair(self, bp: Any) -> None:
+        """Store the last Best pair ranking."""
+        with self.lock:
+            self.best_pair = bp
 
     def snapshot(self) -> Snapshot:
         """A consistent copy of request, result, valid and sweep."""

@@ -4,20 +4,24 @@ from __future__ import annotations
 
 __all__ = [
     "TEACH_SIM", "TEACH_NEURAL", "TEACH_SELECTION", "TEACH_MODES", "TEACH_RANKING",
-    "TEACH_SWEEP", "TEACH_OP",
+    "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY",
 ]
 
 TEACH_SIM = """\
 **Time responses of the full nonlinear model** (or its linearisation), computed
 in a worker thread and streamed here while they run. Run uses the chosen
-controller; *Compare all 3* overlays none, lead-lag and neural on the same
+controller; *Compare all* overlays none, PSS, lead-lag and neural on the same
 disturbance. Without a controller the EM mode grows when its damping is
 negative — the rotor swings wider until it slips a pole (the run stops and says
-so). The lead-lag is designed on the linear model by residue phase compensation
-for the target ζ. The neural controller starts from weights pre-trained for
+so). The PSS acts on the exciter (Upss) from speed or power; the lead-lag acts on
+the chosen pair. Both are designed on the linear model for the target ζ: by
+residue phase compensation, handed over to an optimiser when that misses, or
+optimised outright. The neural controller starts from weights pre-trained for
 this operating point (the paper's pre-control phase: shipped for Table 1's
 conditions, computed in a few seconds for any other point) and keeps learning
-online while it acts.
+online while it acts. What reaches the plant is clipped to the controller's
+limits and the actuator's headroom: the u chart shows the applied signal solid
+and the commanded one dashed.
 """
 
 TEACH_NEURAL = """\
@@ -50,26 +54,44 @@ unit), so compare inputs with the scale-aware measure (*Analysis display*)
 before concluding which is "best".
 """
 
+MODES_WHY = """\
+**Why the mode grows without a controller.** With D = 0 nothing damps the rotor
+mechanically, and in the paper's model the inverter's angle is locked to the
+rotor: at the Table 1 points the EM mode has ζ = −0.113 (light) and −0.082
+(heavy). Raise D under *Advanced parameters* and the circle moves left (ζ = 0 at
+D ≈ 7.2 light, 4.5 heavy). Lowering KA does *not* help here: at the light point
+KA = 20 gives ζ = −0.161 (worse); only a very low gain (KA ≈ 2) is positively
+damped, and raising KA to 400 helps a little (ζ = −0.091). Switch the converter
+angle frame to *network* and the EM mode is lightly but positively damped
+whatever KA. A damping controller exists to add damping without giving up
+voltage control.
+"""
+"""The Modes tab's paragraph of facts about the model (checked by tests/test_teaching_texts.py)."""
+
 TEACH_MODES = """\
 **The eigenvalue map.** Each cross is an eigenvalue of `A`; left of the axis
 decays, right of it grows. Dotted rays are constant damping ratio ζ. The circled
 pair is the EM mode (largest participation of δ and Δω).
 
-**Why the mode grows without a controller.** The fast static exciter
-(KA = 140, TA = 15 ms) holds the terminal voltage tightly and in doing so adds a
-*negative* damping torque at the EM frequency, while D = 0 adds none: the
-classical Heffron–Phillips result. Lower KA or raise D under *Advanced
-parameters* and watch the circle move left. A damping controller exists to do
-this without giving up voltage control.
-"""
+""" + MODES_WHY
 
 TEACH_RANKING = """\
 **Ranking the pairs.** The joint measure is
 `|w b_i| |c_j v| / (‖w‖‖b_i‖‖c_j‖‖v‖)`: the product of the scale-aware
 controllability and observability, unchanged if a signal is rescaled. The
 residue `R_ij = (c_j v)(w b_i)` is the gain from input *i* to output *j* through
-the mode; its angle is what a lead-lag controller must compensate. **Best
-pair** (control panel) takes the top pair with a non-zero residue.
+the mode; its angle is what a lead-lag controller must compensate. These measures are
+*screening*: they say which pairs can act, not which one damps best.
+"""
+
+TEACH_BEST_PAIR = """\
+**Best pair by what a controller achieves** (the *Best pair* button). Every
+pair that can act gets a controller (a PSS on Upss from Δω or Pe, else a
+lead-lag), designed for the target ζ and checked at neighbouring operating
+points; the best candidates are run on the chosen disturbance with the
+nonlinear model and the real actuator limits. Pairs that keep synchronism come
+first, ranked by ITAE of Δω × (1 + time at the limit) × (1 + shortfall of the
+worst-case ζ below the target).
 """
 
 TEACH_SWEEP = """\

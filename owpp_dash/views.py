@@ -17,7 +17,11 @@ from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import texts
 
-__all__ = ["Views", "build_views", "run_series", "SIM_SIGNALS", "SIM_UNITS", "LEARN_PLOTS"]
+__all__ = ["Views", "build_views", "run_series", "u_series", "SIM_SIGNALS", "SIM_UNITS",
+           "LEARN_PLOTS", "KIND_COLORS", "U_CMD"]
+
+KIND_COLORS: dict[str, str] = {**fg.CONTROLLER_COLORS, "PSS": "#2f855a"}
+"""Line colour of each controller kind (the figures' colours plus the PSS)."""
 
 SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]] = {
     "delta": ("δ load angle (deg)", lambda y: np.degrees(y["delta"])),
@@ -25,8 +29,12 @@ SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]
     "Pe": ("Pe SG electrical power (pu)", lambda y: y["Pe"]),
     "Vdc": ("Vdc DC-link voltage (pu)", lambda y: y["Vdc"] if "Vdc" in y
             else np.full_like(y["omega"], np.nan)),
-    "u": ("u damping signal added to the input (pu or rad)", lambda y: y["u"]),
+    "u": ("u damping signal: applied (solid) and commanded (dashed), pu or rad",
+          lambda y: y["u"]),
 }
+U_CMD: tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = (
+    "u commanded by the controller (pu or rad)", lambda y: y.get("u_cmd", y["u"]))
+"""The controller's command before the limits; the ``u`` chart shows it dashed beside the applied u."""
 SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "u": "pu / rad"}
 _W_COLORS = ("#2b6cb0", "#3182ce", "#63b3ed", "#90cdf4", "#c53030", "#e53e3e", "#fc8181",
              "#feb2b2")
@@ -56,6 +64,7 @@ class Views:
     fig_eig: viser.GuiPlotlyHandle
     modes_md: viser.GuiMarkdownHandle
     ranking_md: viser.GuiMarkdownHandle
+    best_md: viser.GuiMarkdownHandle
     fig_sweep: viser.GuiPlotlyHandle
     sim_plots: dict[str, viser.GuiUplotHandle]
     metrics_md: viser.GuiMarkdownHandle
@@ -82,12 +91,14 @@ def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
     with panel.add_tab("Simulation", viser.Icon.ACTIVITY):
         gui.add_markdown(texts.TEACH_SIM)
         # No NaN here: uPlot draws nothing for a series that starts with NaN.
-        empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in pl.CONTROLLER_KINDS))
-        plots = {key: gui.add_uplot(empty, run_series({}, set()), title=label,
-                                    axes=({"label": "t (s)", "size": 36},
-                                          {"label": SIM_UNITS[key], "size": 64}), **_UPLOT)
-                 for key, (label, _fn) in SIM_SIGNALS.items()}
-        gui.add_markdown("**Metrics of the finished runs**")
+        plots = {}
+        for key, (label, _fn) in SIM_SIGNALS.items():
+            series = u_series({}, set()) if key == "u" else run_series({}, set())
+            empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in series[1:]))
+            plots[key] = gui.add_uplot(empty, series, title=label,
+                                       axes=({"label": "t (s)", "size": 36},
+                                             {"label": SIM_UNITS[key], "size": 64}), **_UPLOT)
+        gui.add_markdown("**Metrics of the finished runs** (★ the best of each row)")
         metrics = gui.add_markdown(fg.metrics_table({}, {}))
     return {"sim_plots": plots, "metrics_md": metrics}
 
@@ -123,6 +134,8 @@ def build_views(gui: viser.GuiApi) -> Views:
     with panel.add_tab("Ranking", viser.Icon.LIST_NUMBERS):
         gui.add_markdown(texts.TEACH_RANKING)
         h["ranking_md"] = gui.add_markdown("")
+        gui.add_markdown(texts.TEACH_BEST_PAIR)
+        h["best_md"] = gui.add_markdown("_Press **Best pair** in the control panel._")
     with panel.add_tab("Sweep", viser.Icon.CHART_LINE):
         gui.add_markdown(texts.TEACH_SWEEP)
         h["fig_sweep"] = _plotly(gui, "Fig. 3 sweep", 1.0)
@@ -143,6 +156,19 @@ def run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any
     """
     out: list[dict[str, Any]] = [{"label": "t (s)"}]
     for kind in pl.CONTROLLER_KINDS:
-        out.append({"label": labels.get(kind, kind), "stroke": fg.CONTROLLER_COLORS[kind],
+        out.append({"label": labels.get(kind, kind), "stroke": KIND_COLORS[kind],
                     "width": 1.6 if kind != "none" else 1.2, "show": kind in present})
+    return tuple(out)
+
+
+def u_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any], ...]:
+    """uPlot series of the control signal: time, then per controller kind (without
+    "none") the applied u (solid) and the commanded u (dashed)."""
+    out: list[dict[str, Any]] = [{"label": "t (s)"}]
+    for kind in pl.CONTROLLER_KINDS[1:]:
+        lab = labels.get(kind, kind)
+        out.append({"label": f"{lab} applied", "stroke": KIND_COLORS[kind], "width": 1.6,
+                    "show": kind in present})
+        out.append({"label": f"{lab} commanded", "stroke": KIND_COLORS[kind], "width": 1.0,
+                    "dash": (5, 4), "show": kind in present})
     return tuple(out)

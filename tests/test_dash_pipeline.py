@@ -96,31 +96,28 @@ def test_bar_values_kinds() -> None:
         pl.bar_values(a, "bogus", pair_input="M2", pair_output="delta")  # type: ignore[arg-type]
 
 
-def test_best_pair_never_picks_an_input_that_cannot_act() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    inp, out = a.best_pair()
-    i = a.measures.inputs.index(inp)
-    j = a.measures.outputs.index(out)
-    assert abs(a.measures.residues[j, i]) > 0
-    # With a constant-power wind farm the rectifier inputs cannot move the mode.
-    assert inp not in ("M1", "delta1", "Qw")
-
-
-def test_best_pair_with_a_target_is_one_a_lead_lag_can_use() -> None:
+def test_every_controller_kind_is_built_by_owpp_model_for_its_pair() -> None:
     import owpp_model as om
 
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
-    inp, out, rank = a.best_pair_rank(zeta=0.15)
-    assert om.design_lead_lag(a.lin, input=inp, output=out, zeta=0.15).design["reached"]
-    # every pair ranked above it acts on the mode but its lead-lag cannot reach the target
-    for pin, pout in a.ranking.pairs[: rank - 1]:
-        try:
-            reached = om.design_lead_lag(a.lin, input=pin, output=pout, zeta=0.15).design["reached"]
-        except ValueError:  # zero residue: cannot act at all
-            continue
-        assert not reached
+    assert pl.CONTROLLER_KINDS == ("none", "PSS", "lead-lag", "neural")
+    pss = pl.make_controller(pl.ControllerSpec(kind="PSS", input="Upss", output="Pe"), a)
+    want = om.design_pss(a.lin, "Pe", 0.15)
+    assert isinstance(pss, om.PSSController) and pss.K == want.K
+    assert (pss.u_min, pss.u_max) == (om.actuators.UPSS_MIN, om.actuators.UPSS_MAX)
+    res = pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M2", output="Vt"), a)
+    assert res.K == om.design_lead_lag(a.lin, "M2", "Vt", 0.15).K
+    opt = pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M2", output="Vt",
+                                               design="optimised"), a)
+    tuned = om.tune_lead_lag([a.lin], "M2", "Vt", zeta=0.15)
+    assert opt.K == tuned.K and opt.stage_list == tuned.stage_list
+    assert pl.ControllerSpec(kind="lead-lag", design="optimised").label() == "lead-lag opt. delta→M2"
+    assert pl.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS omega→Upss"
+    with pytest.raises(ValueError, match="a PSS acts on Upss"):
+        pl.make_controller(pl.ControllerSpec(kind="PSS", input="M2", output="delta"), a)
+    with pytest.raises(ValueError, match="unknown lead-lag design"):
+        pl.make_controller(pl.ControllerSpec(kind="lead-lag", design="bogus"), a)
 
 
 def test_sweep_matches_point_by_point_analysis() -> None:
@@ -257,20 +254,3 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
     np.testing.assert_array_equal(r1.y["delta"], r3.y["delta"])
     np.testing.assert_array_equal(r1.y["delta"], r2.y["delta"])
     assert c1.history["t"].size > 100
-
-
-def test_the_dashboard_picks_its_pair_with_the_one_owpp_model_function() -> None:
-    from owpp_model.pair_choice import NoSuitablePairError, PairChoice, best_pair
-    from owpp_model.selection import PairRanking
-
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    for zeta in (None, 0.15):
-        want = best_pair(a.lin, a.ranking, zeta)
-        assert isinstance(want, PairChoice)
-        assert pl.choose_pair(a, zeta) == tuple(want)
-        assert a.best_pair_rank(zeta) == tuple(want)
-    dead = PairRanking(pairs=[("M1", "delta")], joint=np.zeros(1), paper=np.zeros(1),
-                       residue_abs=np.zeros(1), residue_deg=np.zeros(1))
-    with pytest.raises(NoSuitablePairError, match="all residues are zero"):
-        best_pair(a.lin, dead)

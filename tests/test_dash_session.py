@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+import owpp_model as om
 from owpp_dash import controls as ctl
 from owpp_dash import pipeline as pl
-from owpp_model.pair_choice import best_pair
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness",
                                                Path(__file__).with_name("harness.py"))
@@ -89,15 +89,15 @@ def test_a_slider_change_redraws_the_bars_for_the_new_inputs(client: Any) -> Non
 def _random_change(c: Any, rng: random.Random) -> None:
     """One random user action: a slider, dropdown, number, checkbox or button."""
     k = c.controls
-    kind = rng.choices(["slider", "dropdown", "number", "checkbox", "preset", "run", "stop"],
-                       weights=[55, 14, 16, 4, 5, 3, 3])[0]
+    kind = rng.choices(["slider", "dropdown", "number", "checkbox", "preset", "run", "stop",
+                        "best"], weights=[55, 14, 16, 4, 5, 3, 3, 1])[0]
     if kind == "slider":
         name, (_l, lo, hi, step, _h) = rng.choice(list(ctl.SLIDERS.items()))
         v = rng.choice([lo, hi, round(lo + step * rng.randrange(int((hi - lo) / step) + 1), 6)])
         c.send(k.sliders[name], float(v))
     elif kind == "dropdown":
         h = rng.choice([k.frame, k.target, k.wind, k.measure, k.sweep_var, k.ctrl_kind,
-                        k.ctrl_input, k.ctrl_output])
+                        k.ctrl_input, k.ctrl_output, k.pss_signal, k.ll_design])
         c.send(h, rng.choice(h.options))
     elif kind == "number":
         h, values = rng.choice([(k.KA, [-5, 0, 1, 140, 5000, 1e6, 1e-6, 60]),
@@ -110,6 +110,8 @@ def _random_change(c: Any, rng: random.Random) -> None:
         c.click(k.preset, rng.choice(["light", "heavy"]))
     elif kind == "run":
         c.click(k.run_group, "Run")
+    elif kind == "best":
+        c.click(k.best_pair)
     else:
         c.click(k.run_group, "Stop")
 
@@ -206,25 +208,94 @@ def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> Non
     data = client.views.sim_plots["delta"].data
     assert data[0][-1] == pytest.approx(120.0)
     rec = client.session.model.runs_copy()["lead-lag"]
-    np.testing.assert_allclose(data[2][-1], np.degrees(rec.y["delta"][-1]), rtol=1e-6)
+    col = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
+    np.testing.assert_allclose(data[col][-1], np.degrees(rec.y["delta"][-1]), rtol=1e-6)
     md = client.views.metrics_md.content
-    assert "itae_omega" in md and "settling_time_s" in md
+    for key in ("itae_omega", "settling_time_s", "zeta_est", "zeta_em_cl", "time_at_limit_pct"):
+        assert om.metrics.METRIC_LABELS[key][0] in md, key
+    assert "s; lower is better" in md and "| status | ok |" in md
 
 
-def test_best_pair_button_sets_the_pair_owpp_model_chooses(client: Any) -> None:
+def test_best_pair_is_owpp_models_pick_explained_in_one_sentence_and_survives_its_run(
+        client: Any) -> None:
     k = client.controls
     client.set(k.ctrl_input, "Upss")
     client.set(k.ctrl_output, "Vm")
-    client.settle()
-    a = _analysis()
-    inp, out, rank = best_pair(a.lin, a.ranking, 0.15)   # the panel's default target ζ
+    client.set(k.ctrl_kind, "none")
+    a = client.settle()
+    assert isinstance(a, pl.Analysis)
     client.click(k.best_pair)
-    client.wait_for(lambda: k.ctrl_input.value == inp and k.ctrl_output.value == out,
-                    what="the best pair in the dropdowns")
-    client.wait_for(lambda: any(t == "Best pair" for t, _ in client.notifications),
-                    what="the Best pair notification in the client")
-    body = next(b for t, b in client.notifications if t == "Best pair")
-    assert f"{out} → {inp}" in body and (rank == 1) == ("ranked first" in body)
+    client.wait_for(lambda: "Best pair:" in k.pair_md.content, what="the pick's sentence")
+    client.settle()
+    bp = client.session.model.best_pair
+    want = om.best_pair(a.op, pl.make_scenario(ctl.read_disturbance(k)), lin=a.lin, zeta=0.15)
+    assert (bp.pick.input, bp.pick.output) == (want.pick.input, want.pick.output)
+    assert bp.reason == want.reason and bp.reason in k.pair_md.content
+    assert bp.reason.count(". ") == 0 and bp.reason.endswith(".")      # one sentence
+    spec = ctl.read_controller(k)
+    assert (spec.input, spec.output) == (bp.pick.input, bp.pick.output)
+    assert spec.kind == ("PSS" if bp.pick.input == "Upss" and bp.pick.output in pl.PSS_SIGNALS
+                         else "lead-lag")
+    assert f"{bp.pick.output} → {bp.pick.input}" in client.views.best_md.content
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    rec = client.session.model.runs_copy()[spec.kind]
+    assert rec.spec == spec and rec.status == "ok"
+
+
+def test_stop_cancels_a_best_pair_ranking(client: Any) -> None:
+    k = client.controls
+    before = (k.ctrl_kind.value, k.ctrl_input.value, k.ctrl_output.value)
+    client.click(k.best_pair)
+    client.wait_for(lambda: "Choosing the best pair" in k.pair_md.content, what="the ranking")
+    client.click(k.run_group, "Stop")
+    client.wait_for(lambda: "Best pair stopped" in k.pair_md.content, timeout=5,
+                    what="the ranking to stop")
+    client.settle()
+    assert (k.ctrl_kind.value, k.ctrl_input.value, k.ctrl_output.value) == before
+    assert client.session.model.best_pair is None
+
+
+def test_the_controller_panel_shows_the_design_and_the_headroom_before_a_run(client: Any) -> None:
+    k = client.controls
+    a = client.settle()
+    assert isinstance(a, pl.Analysis)
+    md = k.ctrl_md.content
+    down, up = om.headroom(a.op, "M2")
+    assert f"down {down:.3g} pu, up {up:.3g} pu" in md
+    assert om.headroom_warning(a.op, "M2", -0.1, 0.1) in md        # M2 sits near M_max
+    ll = om.design_lead_lag(a.lin, "M2", "delta", 0.15)
+    assert f"{ll.K:.4g} pu/rad" in md and "target 0.15 reached" in md
+    client.set(k.ctrl_kind, "PSS")
+    client.set(k.pss_signal, "electrical power Pe")
+    client.settle()
+    md = k.ctrl_md.content
+    pss = om.design_pss(a.lin, "Pe", 0.15)
+    assert "PSS Pe→Upss" in md and f"{pss.K:.4g} pu/pu" in md
+    for t1, t2 in pss.stage_list:
+        assert f"{t1:.3g} s / {t2:.3g} s" in md
+    assert f"{pss.design['zeta_min']:.3f}" in md
+    down, up = om.headroom(a.op, "Upss")
+    assert f"down {down:.3g} pu, up {up:.3g} pu" in md and "⚠" not in md
+    client.set(k.ctrl_kind, "lead-lag")
+    client.set(k.ll_design, pl.LEAD_LAG_DESIGNS["optimised"])
+    client.set(k.ctrl_output, "Vt")
+    client.settle()
+    opt = om.tune_lead_lag([a.lin], "M2", "Vt", zeta=0.15)
+    md = k.ctrl_md.content
+    assert f"{opt.K:.4g} pu/pu" in md and f"{opt.design['zeta_min']:.3f}" in md
+
+
+def test_a_growing_linear_run_says_unstable_in_words(client: Any) -> None:
+    k = client.controls
+    client.set(k.ctrl_kind, "none")
+    client.set(k.sim_model, "linear (small-signal)")
+    client.set(k.dist, pl.DISTURBANCES["paper_linear"])
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    assert client.session.model.runs_copy()["none"].status == "unstable"
+    assert "unstable: the oscillation still grows" in client.views.metrics_md.content
 
 
 def test_export_sends_a_zip_of_what_is_shown(client: Any) -> None:
@@ -279,14 +350,36 @@ def test_a_worker_error_is_a_notification_and_the_session_keeps_serving(client: 
     client.wait_sim("Finished")
 
 
-def test_the_neural_run_shows_what_the_controller_recorded(client: Any) -> None:
+def test_compare_all_runs_pss_lead_lag_and_neural_and_shows_applied_and_commanded_u(
+        client: Any) -> None:
     k = client.controls
     client.click(k.preset, "heavy")                # Table 1: shipped pre-trained weights
-    client.set(k.ctrl_kind, "neural")
     client.settle()
-    client.click(k.run_group, "Run")
+    client.click(k.run_group, "Compare all")
     client.wait_sim("Finished", timeout=120)
-    h = client.session.model.runs_copy()["neural"].history
+    runs = client.session.model.runs_copy()
+    assert tuple(runs) == pl.CONTROLLER_KINDS
+    assert runs["none"].status == "pole_slip" and runs["PSS"].spec.input == "Upss"
+    md = client.views.metrics_md.content
+    assert f"pole slip at t = {runs['none'].t[-1]:.1f} s" in md
+    assert md.count("★") >= len(om.metrics.METRIC_LABELS) - 4
+    # the u chart: applied (solid) and commanded (dashed) per controller, clearly named
+    u = client.views.sim_plots["u"]
+    names = [s_["label"] for s_ in u.series[1:]]
+    ll = runs["lead-lag"]
+    i = names.index(f"{ll.spec.label()} applied")
+    assert names[i + 1] == f"{ll.spec.label()} commanded" and "dash" in u.series[i + 2]
+    t = u.data[0]
+    np.testing.assert_allclose(u.data[i + 1], np.interp(t, ll.t, ll.y["u"]), atol=1e-12)
+    np.testing.assert_allclose(u.data[i + 2], np.interp(t, ll.t, ll.y["u_cmd"]), atol=1e-12)
+    assert ll.metrics["time_at_limit_pct"] > 0          # M2 hits M_max at the heavy point
+    assert np.max(np.abs(ll.y["u_cmd"] - ll.y["u"])) > 1e-3
+    assert np.max(ll.y["u"]) <= om.headroom(client.session.model.valid.op, "M2")[1] + 1e-12
+    _check_the_neural_learning_plots(client, runs["neural"])
+
+
+def _check_the_neural_learning_plots(client: Any, run: pl.RunRecord) -> None:
+    h = run.history
     t, err = client.views.learn_plots["e_id"].data
     k0 = int(np.flatnonzero(np.isfinite(h["omega_hat"]))[0])
     e = h["e_id"][k0:]

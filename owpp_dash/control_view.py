@@ -1,0 +1,191 @@
+"""What the dashboard says about a controller, its actuator and its runs (pure markdown builders).
+
+* :func:`headroom_text`: how far the chosen actuator can move at the current
+  operating point (both ways, with units) and ``owpp_model``'s warning when it
+  can (almost) not move, shown before any run;
+* :func:`controller_summary`: the designed controller's parameters, its
+  closed-loop eigenvalues and whether the target was reached;
+* :func:`metrics_table`: the runs' metrics with ``owpp_model.metrics``'
+  labels and units, the best value of each row marked, the status in words.
+
+Nothing here knows about viser or threads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+import owpp_model as om
+from owpp_dash.analysis import Analysis
+from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator_limits, make_controller
+from owpp_model.metrics import METRIC_LABELS, best_runs
+
+__all__ = ["ANGLE_SIGNALS", "METRIC_ROWS", "controller_summary", "headroom_text", "metrics_table",
+           "status_words", "unit_of"]
+
+ANGLE_SIGNALS = ("delta", "delta1", "delta2")
+"""Signals measured in rad (every other input and output is in pu)."""
+METRIC_ROWS = ("itae_omega", "peak_domega", "peak_ddelta_deg", "overshoot_pct", "settling_time_s",
+               "zeta_est", "zeta_em_cl", "zeta_min_cl", "peak_u", "peak_u_cmd", "time_at_limit_pct")
+"""The metrics the table shows, in order (keys of :data:`owpp_model.metrics.METRIC_LABELS`);
+the response's damping estimate sits beside the closed-loop eigenvalues' one."""
+N_MODES = 3
+"""Least damped closed-loop modes listed in the controller summary."""
+
+
+def unit_of(name: str) -> str:
+    """Unit of an input or output: ``"rad"`` for the angles, else ``"pu"``."""
+    return "rad" if name in ANGLE_SIGNALS else "pu"
+
+
+def headroom_text(a: Analysis, spec: ControllerSpec) -> str:
+    """The chosen actuator's headroom at ``a``'s operating point and, if small, the warning.
+
+    Returns
+    -------
+    str
+        Markdown; ``""`` for ``kind == "none"`` or an actuator the model lacks.
+    """
+    name = spec.input
+    if spec.kind == "none" or name not in a.op.u:
+        return ""
+    u = unit_of(name)
+    try:
+        down, up = om.headroom(a.op, name)
+        lo, hi = om.actuator_range(a.op, name)
+    except ArithmeticError:
+        # owpp_model.actuators divides by the converter's modulation index (0 here)
+        return (f"**Headroom of {name}**: undefined at this point ({name} = "
+                f"{a.op.u[name]:.4g} {u}; the converter's modulation index is 0).")
+    c_lo, c_hi = actuator_limits(spec)
+    text = (f"**Headroom of {name}** at this point ({name} = {a.op.u[name]:.4g} {u}, range "
+            f"{lo:.4g} … {hi:.4g}): **down {down:.3g} {u}, up {up:.3g} {u}**; the controller may "
+            f"ask for {c_lo:+.3g} … {c_hi:+.3g} {u}.")
+    warn = om.headroom_warning(a.op, name, c_lo, c_hi)
+    if warn:
+        text += f"\n\n⚠ {warn}"
+    return text
+
+
+def _fmt_eig(lam: complex) -> str:
+    z = -lam.real / abs(lam) if lam != 0 else 1.0
+    return f"{lam.real:+.3f} ± j{abs(lam.imag):.3f} (ζ {z:.3f})"
+
+
+def _least_damped(ev: np.ndarray, n: int = N_MODES) -> list[complex]:
+    """The ``n`` least damped eigenvalues, one of each complex pair."""
+    ev = np.asarray(ev)
+    ev = ev[ev.imag >= -1e-12]
+    z = -ev.real / np.maximum(np.abs(ev), 1e-300)
+    return [complex(v) for v in ev[np.argsort(z)][:n]]
+
+
+def _rows(ctrl: Any, spec: ControllerSpec) -> list[tuple[str, str]]:
+    d = ctrl.design
+    ku = f"{unit_of(spec.input)}/{unit_of(spec.output)}"
+    method = d.get("method", "residue")
+    rows = [("design", f"{method}" + (" (the residue design missed the target)"
+                                      if method == "optimised" and spec.design == "residue" else "")),
+            ("gain K", f"{ctrl.K:.4g} {ku}"), ("washout Tw", f"{ctrl.Tw:g} s")]
+    for i, (t1, t2) in enumerate(ctrl.stage_list, 1):
+        kind = "lead" if t1 > t2 else "lag"
+        rows.append((f"stage {i} T1 / T2", f"{t1:.3g} s / {t2:.3g} s ({kind})"))
+    u = unit_of(spec.input)
+    rows.append(("output limits", f"{ctrl.u_min:+.3g} … {ctrl.u_max:+.3g} {u}"))
+    target, zmin = float(d.get("target_zeta", spec.zeta)), float(d["zeta_min"])
+    reached = zmin >= target - 1e-9
+    rows.append(("ζ_min, all closed-loop modes",
+                 f"{zmin:.3f} — target {target:g} {'reached' if reached else '**not reached**'}"))
+    rows.append(("EM mode, closed loop", _fmt_eig(complex(d["em_closed_loop"]))))
+    for k, lam in enumerate(_least_damped(d["closed_loop_eigenvalues"]), 1):
+        rows.append((f"least damped mode {k}", _fmt_eig(lam)))
+    return rows
+
+
+def controller_summary(a: Analysis, spec: ControllerSpec) -> str:
+    """The chosen controller designed at ``a`` as a small markdown table.
+
+    Lead-lag and PSS: K, the stage time constants, washout, limits, the
+    smallest closed-loop damping and whether the target was reached, the EM
+    and the least damped closed-loop eigenvalues (linear model, continuous
+    unlimited controller). The neural controller is not designed here (it is
+    pre-trained when it runs) and has no closed-loop eigenvalues.
+    """
+    if spec.kind == "none":
+        zeta = float(a.modes.damping[a.modes.em_index])
+        return f"_No controller: the open loop's EM mode has ζ = {zeta:.3f}._"
+    if spec.kind == "neural":
+        lo, hi = actuator_limits(spec)
+        return (f"**neural {spec.output}→{spec.input}**: pre-trained for this point when it runs, "
+                f"then learning online; output limits {lo:+.3g} … {hi:+.3g} "
+                f"{unit_of(spec.input)}. Not linear time-invariant: no closed-loop eigenvalues.")
+    try:
+        ctrl = make_controller(spec, a)
+    except ValueError as exc:
+        return f"**{spec.label()}** cannot be designed here: {exc}"
+    title = spec.label() + (f" — {LEAD_LAG_DESIGNS[spec.design]}" if spec.kind == "lead-lag" else "")
+    lines = [f"| **{title}** | |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in _rows(ctrl, spec)]
+    return "\n".join(lines)
+
+
+def status_words(rec: RunRecord) -> str:
+    """A run's status for a person: ``"pole slip at t = 8.8 s"``, ``"unstable (…)"``, ..."""
+    t_end = float(rec.t[-1]) if rec.t.size else 0.0
+    words = {
+        "ok": "ok",
+        "running": f"running (t = {t_end:.1f} s)",
+        "pole_slip": f"pole slip at t = {t_end:.1f} s",
+        "unstable": "unstable: the oscillation still grows at the end",
+        "cancelled": f"stopped at t = {t_end:.1f} s",
+        "diverged": f"diverged at t = {t_end:.1f} s",
+        "controller_fault": f"controller fault at t = {t_end:.1f} s",
+    }
+    return words.get(rec.status, f"{rec.status}: {rec.message}")
+
+
+def _cell(v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    if isinstance(v, float) and math.isinf(v):
+        return "∞"
+    return f"{v:.3g}"
+
+
+def metrics_table(runs: Mapping[str, RunRecord]) -> str:
+    """Markdown: one column per finished run, one row per metric (label and unit).
+
+    The best value of each row among the runs that finished ``"ok"`` is bold
+    with a ★ (:func:`owpp_model.metrics.best_runs`, which knows whether lower
+    or higher is better); runs that lost synchronism or were stopped show
+    their status and no metrics.
+    """
+    done = {r.spec.label(): r for r in runs.values() if r.status != "running"}
+    if not done:
+        return "_No finished run yet._"
+    ok = {lab: r.metrics for lab, r in done.items() if r.status == "ok" and r.metrics}
+    best = best_runs(ok)
+    labels = list(done)
+    lines = ["| metric | " + " | ".join(_esc(x) for x in labels) + " |", "|---" * (len(labels) + 1) + "|",
+             "| status | " + " | ".join(status_words(done[lab]) for lab in labels) + " |"]
+    for key in METRIC_ROWS:
+        name, unit, better = METRIC_LABELS[key]
+        top = _cell(ok[best[key]][key]) if key in best and len(ok) > 1 else None
+        cells = []
+        for lab in labels:
+            m = done[lab].metrics if done[lab].status in ("ok", "unstable") else {}
+            c = _cell(m.get(key))
+            # ties (equal as shown) are all marked
+            cells.append(f"**{c} ★**" if top is not None and lab in ok and c == top else c)
+        what = f"{unit}; {better} is better" if unit not in ("", "–") else f"{better} is better"
+        lines.append(f"| {_esc(name)} ({what}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _esc(text: str) -> str:
+    """Escape ``|`` for a markdown table cell."""
+    return text.replace("|", "\\|")
