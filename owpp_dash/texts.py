@@ -47,7 +47,8 @@ smallest singular value of the PBH matrix `[λI − A, b_i]` (`[λI − A; c_j]`
 **Why some inputs show 0.** With lossless converters and a constant-power wind
 farm, the power entering the DC link is exactly Pw whatever M1, δ1 or Qw do: the
 rectifier side cannot reach the generator. Choose the voltage-dependent wind
-model under *Model options* and they come alive.
+model under *Model options* and M1 and Qw come alive; δ1 stays at zero, since it
+only turns the whole island's angle and the farm's power depends on |V1| alone.
 
 **Units matter.** σ_min carries the units of `b_i` and `c_j` (radians vs per
 unit), so compare inputs with the scale-aware measure (*Analysis display*)
