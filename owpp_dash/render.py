@@ -30,6 +30,7 @@ from owpp_dash.views import (
     Views,
     build_views,
     run_series,
+    sim_scales,
     u_series,
 )
 from owpp_model.metrics import METRIC_LABELS
@@ -354,6 +355,9 @@ class Renderer:
                               for kind in pl.CONTROLLER_KINDS}
                     ser = series
                 h = self.views.sim_plots[key]
+                scales = sim_scales(float(t_grid[-1]))
+                if h.scales != scales:
+                    h.scales = scales  # type: ignore[assignment]
                 h.data = fg.align_runs(traces, t_grid)
                 if h.series != ser:
                     h.series = ser  # type: ignore[assignment]

@@ -18,7 +18,7 @@ from owpp_dash import pipeline as pl
 from owpp_dash import texts
 
 __all__ = ["Views", "build_views", "run_series", "u_series", "SIM_SIGNALS", "SIM_UNITS",
-           "LEARN_PLOTS", "KIND_COLORS", "U_CMD"]
+           "LEARN_PLOTS", "KIND_COLORS", "U_CMD", "sim_scales"]
 
 KIND_COLORS: dict[str, str] = {**fg.CONTROLLER_COLORS, "PSS": "#2f855a"}
 """Line colour of each controller kind (the figures' colours plus the PSS)."""
@@ -52,6 +52,17 @@ LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
 }
 _UPLOT = {"scales": {"x": {"time": False}, "y": {"auto": True}}, "height": 190,
           "padding": (14, 24, 0, 0)}
+
+
+def sim_scales(t_end: float) -> dict[str, Any]:
+    """uPlot scales of a simulation chart: x fixed to [0, t_end] s, y automatic.
+
+    A static x range, not viser's automatic one: viser keeps the x bounds
+    *relative* to the data across updates, and when a chart is rebuilt (its
+    series change, e.g. a run's label gains "(pole_slip)") it can read unset
+    bounds as [0, 1] and show only the first second of a 20 s run.
+    """
+    return {"x": {"time": False, "range": (0.0, float(t_end))}, "y": {"auto": True}}
 
 
 @dataclass
@@ -97,7 +108,8 @@ def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
             empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in series[1:]))
             plots[key] = gui.add_uplot(empty, series, title=label,
                                        axes=({"label": "t (s)", "size": 36},
-                                             {"label": SIM_UNITS[key], "size": 64}), **_UPLOT)
+                                             {"label": SIM_UNITS[key], "size": 64}),
+                                       **{**_UPLOT, "scales": sim_scales(20.0)})
         gui.add_markdown("**Metrics of the finished runs** (★ the best of each row)")
         metrics = gui.add_markdown(fg.metrics_table({}, {}))
     return {"sim_plots": plots, "metrics_md": metrics}

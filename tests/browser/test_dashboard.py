@@ -93,6 +93,10 @@ def test_dragging_the_pw_slider_redraws_the_bars(page: Any) -> None:
     np.testing.assert_allclose(after["y"], _expected_bars(Pw=pw), rtol=1e-9, atol=1e-15)
 
 
+_LL = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
+"""Column of the lead-lag run in the simulation charts (after time and the kinds before it)."""
+
+
 def _uplot_js(title: str) -> str:
     return f"""() => {{
       const reg = (window.__viserTestpoints || {{}}).uplots || {{}};
@@ -117,8 +121,8 @@ def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None
       const find = {_uplot_js("δ load angle (deg)")};
       function tick() {{
         const c = find();
-        if (c && c.series[2] && c.series[2].show) {{
-          const y = c.data[2];
+        if (c && c.series[{_LL}] && c.series[{_LL}].show) {{
+          const y = c.data[{_LL}];
           let n = 0; for (let i = 0; i < y.length; i++) if (Number.isFinite(y[i])) n++;
           const last = window.__stream[window.__stream.length - 1];
           if (!last || last.n !== n) window.__stream.push({{n, xmax: c.scales.x.max}});
@@ -138,9 +142,9 @@ def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None
     assert counts == sorted(counts)
     drawn = page.evaluate(f"""() => {{ const c = ({_uplot_js('δ load angle (deg)')})();
         return {{min: c.scales.x.min, max: c.scales.x.max, t_end: c.data[0][c.data[0].length - 1],
-                 ymin: c.scales.y.min, ymax: c.scales.y.max, show: c.series[2].show}}; }}""")
+                 ymin: c.scales.y.min, ymax: c.scales.y.max, show: c.series[{_LL}].show}}; }}""")
     assert drawn["min"] == pytest.approx(0.0) and drawn["max"] == pytest.approx(120.0)
     assert drawn["t_end"] == pytest.approx(120.0) and drawn["show"] is True
     assert drawn["ymax"] > drawn["ymin"]
     text = page_text(page)
-    assert "lead-lag delta→M2" in text and "itae_omega" in text
+    assert "lead-lag delta→M2" in text and "ITAE of Δω" in text
