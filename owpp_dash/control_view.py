@@ -100,9 +100,13 @@ def _rows(ctrl: Any, spec: ControllerSpec) -> list[tuple[str, str]]:
     reached = zmin >= target - 1e-9
     rows.append(("ζ_min, all closed-loop modes",
                  f"{zmin:.3f} — target {target:g} {'reached' if reached else '**not reached**'}"))
-    rows.append(("EM mode, closed loop", _fmt_eig(complex(d["em_closed_loop"]))))
-    for k, lam in enumerate(_least_damped(d["closed_loop_eigenvalues"]), 1):
-        rows.append((f"least damped mode {k}", _fmt_eig(lam)))
+    em = complex(d["em_closed_loop"])
+    rows.append(("EM mode, closed loop", _fmt_eig(em)))
+    tol = 1e-9 * max(1.0, abs(em))
+    others = [lam for lam in _least_damped(d["closed_loop_eigenvalues"], N_MODES + 1)
+              if min(abs(lam - em), abs(lam - em.conjugate())) > tol]
+    for k, lam in enumerate(others[:N_MODES - 1], 1):
+        rows.append((f"least damped other mode {k}", _fmt_eig(lam)))
     return rows
 
 

@@ -167,7 +167,8 @@ def runs_csv(runs: Mapping[str, pl.RunRecord]) -> str:
 def runs_json(runs: Mapping[str, pl.RunRecord]) -> str:
     """Status, message, metrics and controller of every run (no traces)."""
     out = {r.spec.label(): {"controller": r.spec.kind, "input": r.spec.input,
-                            "output": r.spec.output, "status": r.status,
+                            "output": r.spec.output, "design": r.spec.design,
+                            "target_zeta": r.spec.zeta, "status": r.status,
                             "message": r.message, "metrics": r.metrics}
            for r in runs.values()}
     return json.dumps(json_safe(out), indent=2)
