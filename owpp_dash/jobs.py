@@ -241,7 +241,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
         model.put_run(kind, rec)
         render.show_runs(model.runs_copy(), t_grid)
         if rec.status not in ("ok", "cancelled"):
-            problems.append(f"{spec.label()}: {rec.status} — {rec.message}")
+            problems.append(f"{spec.label()}: {cv.status_words(rec)} — {rec.message}")
     render.sim_status(animated=False)
     if cancel.is_set():
         render.sim_status("_Stopped._")
