@@ -130,3 +130,23 @@ def test_best_pair_text_states_the_ranking_rule() -> None:
     for p in ok:
         short = max(0.0, bp.target_zeta - min(p.zeta_design, p.zeta_neighbours)) / bp.target_zeta
         assert p.cost == pytest.approx(p.itae * (1 + p.time_at_limit_pct / 100) * (1 + short))
+
+
+def test_neural_identifier_error_is_small_jumps_at_the_fault_and_falls_again() -> None:
+    text = _plain(texts.TEACH_NEURAL)
+    assert "jumps when a fault suddenly changes the plant, and falls again" in text
+    h = om.HEAVY                                   # shipped pre-trained weights
+    a = pl.analyse(pl.DashInputs(Pw=h.Pw, Qw=h.Qw, P=h.P, Vt=h.Vt))
+    assert isinstance(a, pl.Analysis)
+    ctrl = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
+    res = pl.run_simulation(a, pl.DisturbanceSpec(), ctrl)        # fault at 10 s
+    assert res.status == "ok"
+    t, hist = ctrl.history["t"], ctrl.history
+    err = np.abs(hist["omega"] - hist["omega_hat"])
+
+    def mean(t0: float, t1: float) -> float:
+        k = (t >= t0) & (t < t1) & np.isfinite(err)
+        return float(np.mean(err[k]))
+
+    before, at, after = mean(5.0, 10.0), mean(10.0, 11.0), mean(15.0, 20.0)
+    assert at > 100 * before and after < at / 10
