@@ -48,10 +48,11 @@ def headroom_text(a: Analysis, spec: ControllerSpec) -> str:
     Returns
     -------
     str
-        Markdown; ``""`` for ``kind == "none"`` or an actuator the model lacks.
+        Markdown; ``""`` for ``kind == "none"`` or an actuator the model lacks (not an
+        input of ``a.lin``, e.g. the HVDC inputs without the HVDC link).
     """
     name = spec.input
-    if spec.kind == "none" or name not in a.op.u:
+    if spec.kind == "none" or name not in a.lin.inputs:
         return ""
     u = unit_of(name)
     try:

@@ -254,3 +254,13 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
     np.testing.assert_array_equal(r1.y["delta"], r3.y["delta"])
     np.testing.assert_array_equal(r1.y["delta"], r2.y["delta"])
     assert c1.history["t"].size > 100
+
+
+def test_headroom_text_is_empty_for_an_actuator_the_model_does_not_have() -> None:
+    from owpp_dash import control_view as cv
+
+    a = pl.analyse(pl.DashInputs(hvdc=False))
+    assert isinstance(a, pl.Analysis) and "delta2" not in a.lin.inputs
+    assert cv.headroom_text(a, pl.ControllerSpec(kind="lead-lag", input="delta2")) == ""
+    assert "Headroom of Upss" in cv.headroom_text(a, pl.ControllerSpec(kind="PSS", input="Upss",
+                                                                        output="omega"))
