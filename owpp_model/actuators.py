@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 from .equilibrium import OperatingPoint
+from .params import HVDC_ONLY_INPUTS
 
 M_MIN = 0.5
 """Floor of a modulation index (pu). Below it the converter's AC voltage is
@@ -58,6 +59,9 @@ class UnknownActuatorError(ValueError):
 def _check(op: OperatingPoint, name: str) -> None:
     if name not in op.u:
         raise UnknownActuatorError(f"unknown input {name!r}; the model's inputs are {tuple(op.u)}")
+    if not op.options.hvdc and name in HVDC_ONLY_INPUTS:
+        raise UnknownActuatorError(f"{name} is a converter input and the HVDC link is off in this "
+                                   "model: it is not an actuator here")
 
 
 def actuator_range(op: OperatingPoint, name: str, base: float | None = None) -> tuple[float, float]:

@@ -336,3 +336,19 @@ def test_drive_runs_one_v2_sample_outside_the_simulator(light):
     assert u == u_n == (0.02 if cmd > 0 else ll.u_min)
     # the anti-windup moved the washout state; the naive one did not
     assert drive(ll, 5.0, 0.0)[0] != drive(naive, 5.0, 0.0)[0]
+
+
+def test_converter_inputs_are_not_actuators_without_the_hvdc_link():
+    from owpp_model.actuators import UnknownActuatorError, headroom
+
+    op = om.solve_operating_point(P0, om.LIGHT, om.ModelOptions(hvdc=False))
+    for name in ("M2", "delta2", "Pw"):
+        with pytest.raises(UnknownActuatorError, match="HVDC link is off"):
+            headroom(op, name)
+    assert headroom(op, "Upss") == (pytest.approx(0.05), pytest.approx(0.1))
+
+
+def test_the_smib_without_the_hvdc_link_simulates_with_a_pss():
+    op = om.solve_operating_point(P0, om.LIGHT, om.ModelOptions(hvdc=False))
+    res = om.simulate(op, S.step_Pm(0.01, t_end=2.0), om.design_pss(om.linearize(op), "omega"))
+    assert res.status == "ok" and np.all(np.isfinite(res.y["delta"]))

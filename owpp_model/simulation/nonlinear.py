@@ -86,7 +86,8 @@ class _Run:
         self.n_rec = 0
         self.ie = 0
         self.t = 0.0
-        self.m_range = (actuator_range(op, "M1"), actuator_range(op, "M2"))
+        self.m_range = ((actuator_range(op, "M1"), actuator_range(op, "M2")) if self.o.hvdc
+                        else None)
         if controller:
             controller.reset()
         self.u = self.inputs_now()
