@@ -358,8 +358,8 @@ def scene_run_arrays(a: Analysis, dist: DisturbanceSpec, rec: RunRecord) -> dict
     """A run's traces keyed as the scene's ``Run`` expects.
 
     The simulator records ``fault`` as 1 while a fault is on; the scene needs
-    the faulted bus, which the disturbance names. The infinite-bus voltage is
-    0 while it is faulted.
+    the faulted bus, which the disturbance names. The infinite-bus voltage
+    ``VB`` and the line power ``Pline`` come recorded by the simulator.
 
     Parameters
     ----------
@@ -370,21 +370,17 @@ def scene_run_arrays(a: Analysis, dist: DisturbanceSpec, rec: RunRecord) -> dict
     Returns
     -------
     dict
-        The run's outputs plus ``fault`` (bus name or None per sample) and
-        ``VB`` (pu per sample).
+        The run's traces (``VB`` and ``Pline`` included) with ``fault`` as the
+        bus name or None per sample.
     """
     location = None
     sc = make_scenario(dist)
     faults = [e for e in sc.events if isinstance(e, oms.Fault)]
     if faults:
         location = faults[0].location
-    # TODO(lead): move to owpp_model.simulate: the "VB = 0 while the infinite bus is
-    # faulted" rule (and the faulted bus per sample) belong to the simulator's
-    # result, e.g. res.y["VB"] and the fault location, not to the GUI.
     on = np.asarray(rec.y.get("fault", np.zeros_like(rec.t)), dtype=float) > 0.5
     out: dict[str, Any] = {k: v for k, v in rec.y.items() if k != "fault"}
     out["fault"] = [location if f else None for f in on]
-    out["VB"] = np.where(on & (location == "infinite_bus"), 0.0, a.params.VB)
     if a.options.hvdc:
         out.setdefault("Pw", np.full(rec.t.shape, a.op.u["Pw"]))
     return out

@@ -61,7 +61,7 @@ def network(
         Pline, Pdc_in`` (pu). Shapes follow the broadcast of the inputs.
     """
     sin, cos, sqrt = xp.sin, xp.cos, xp.sqrt
-    VB = 0.0 if fault == "infinite_bus" else p.VB
+    VB = infinite_bus_voltage(p, fault)
     VBd = VB * sin(delta)
     VBq = VB * cos(delta)
     if o.hvdc:
@@ -107,10 +107,24 @@ def network(
         Qhvdc = Vmq * I2d - Vmd * I2q
         V1, Pdc_in = offshore(M1, Vdc, Pw, Qw, p, o, xp)
         out.update(I2d=I2d, I2q=I2q, Phvdc=Phvdc, Qhvdc=Qhvdc, V1=V1, Pdc_in=Pdc_in,
-                   Pline=Pe + Phvdc)
+                   Pline=line_power(Pe, Phvdc))
     else:
-        out["Pline"] = Pe
+        out["Pline"] = line_power(Pe, 0.0)
     return out
+
+
+def infinite_bus_voltage(p: SystemParams, fault: str | None) -> float:
+    """|VB| in pu: 0 while a three-phase fault is on the infinite bus, else ``p.VB``."""
+    return 0.0 if fault == "infinite_bus" else p.VB
+
+
+def line_power(Pe: Any, Phvdc: Any) -> Any:
+    """Active power over X3 from the PCC into the infinite bus, pu.
+
+    The network is lossless, so it is what the SG and the inverter deliver to
+    the PCC: ``Pe + Phvdc`` (``Phvdc = 0`` without the HVDC link).
+    """
+    return Pe + Phvdc
 
 
 def offshore(M1: Any, Vdc: Any, Pw: Any, Qw: Any, p: SystemParams, o: ModelOptions,

@@ -213,3 +213,19 @@ def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
     err_d, err_w, status = compare(P0, op, sc, ctrl)
     assert status == "ok"
     assert err_d <= 1e-4 and err_w <= 1e-4
+
+
+def test_the_result_records_the_infinite_bus_voltage_and_the_line_power(heavy):
+    from owpp_model.dynamics import network
+
+    op, _ = heavy
+    res = om.simulate(op, S.fault("infinite_bus", 7.0, t=1.0, t_end=3.0))
+    on = res.y["fault"] > 0.5
+    assert on.any() and np.all(res.y["VB"][on] == 0.0) and np.all(res.y["VB"][~on] == op.params.VB)
+    k = int(np.argmax(~on & (res.t > 1.0)))
+    x = tuple(float(res.y[s][k]) for s in ("delta", "omega", "Eq_prime", "Efd", "Vdc"))
+    u = list(op.u0)
+    u[2] += float(res.y["u"][k])
+    net = network(x[0], x[2], x[4], u[0], u[2], u[3], u[4], u[5], op.params, op.options, None)
+    assert res.y["Pline"][k] == pytest.approx(float(net["Pline"]), rel=1e-9)
+    assert res.y["Pline"][k] == pytest.approx(res.y["Pe"][k] + res.y["Phvdc"][k], rel=1e-12)

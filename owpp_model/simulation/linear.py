@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..dynamics import line_power
 from ..linear import LinearModel
 from ..metrics import growing
 from ..scenarios import Fault, Scenario
@@ -127,6 +128,8 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
     for s in ("Eq_prime", "Efd"):
         y[s] = op.x[s] + X[:n, lin.states.index(s)]
     y["u"], y["u_cmd"], y["fault"] = U[:n].copy(), Uc[:n].copy(), np.zeros(n)
+    y["VB"] = np.full(n, lin.op.params.VB)                   # steps only: the bus is never faulted
+    y["Pline"] = line_power(y["Pe"], y.get("Phvdc", 0.0))
     res = SimResult(T[:n].copy(), y, status, message, scenario=sc.name,
                     controller=controller_name(controller))
     if status == "ok":

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..actuators import actuator_range
-from ..dynamics import derivatives, outputs
+from ..dynamics import derivatives, infinite_bus_voltage, line_power, outputs
 from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import INPUTS, ModelOptions, SystemParams
@@ -77,7 +77,7 @@ class _Run:
         self.events = event_times(sc, self.p.f0)
         self.n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
         cap = self.n_steps + 2 * len(self.events) + 2
-        self.names = [*self.o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault"]
+        self.names = [*self.o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
         self.buf = {k: np.empty(cap) for k in self.names}
         self.tbuf = np.empty(cap)
         self.base = list(op.u0)
@@ -115,6 +115,8 @@ class _Run:
         b["u"][i] = self.act.u if self.act else 0.0
         b["u_cmd"][i] = self.act.u_cmd if self.act else 0.0
         b["fault"][i] = 1.0 if self.fault else 0.0
+        b["VB"][i] = infinite_bus_voltage(self.p, self.fault)
+        b["Pline"][i] = line_power(yv["Pe"], yv.get("Phvdc", 0.0))
         self.n_rec += 1
 
     def apply_events(self) -> None:

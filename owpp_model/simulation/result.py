@@ -74,7 +74,9 @@ class SimResult:
         Outputs (``delta, omega, Pe, Vt, ...``), the states ``Eq_prime, Efd``,
         ``u`` (the increment that reached the actuator, 0 without a
         controller), ``u_cmd`` (the controller's command before the
-        actuator's clip) and ``fault`` (1 while a fault is on), each shape (n,).
+        actuator's clip), ``fault`` (1 while a fault is on), ``VB`` (the
+        infinite-bus voltage, 0 while it is faulted) and ``Pline`` (the active
+        power over X3 into the infinite bus), each shape (n,).
     status : str
         ``"ok"``, ``"pole_slip"``, ``"diverged"`` (NaN/inf or |x| > 1e3),
         ``"unstable"`` (a linear run still growing at its end),
