@@ -63,6 +63,8 @@ class DashInputs:
         SG damping coefficient, pu.
     X3 : float
         Line reactance PCC -> infinite bus, pu.
+    dc_link : str
+        A key of ``owpp_model.DC_LINK_PRESETS`` (the DC-link capacitance Cdc).
     """
 
     Pw: float = om.LIGHT.Pw
@@ -76,17 +78,21 @@ class DashInputs:
     KA: float = om.SystemParams().KA
     D: float = om.SystemParams().D
     X3: float = om.SystemParams().X3
+    dc_link: str = "paper"
 
     def params(self) -> om.SystemParams:
-        """The system parameters (paper defaults with KA, D, X3 replaced).
+        """The system parameters (paper defaults with KA, D, X3 and Cdc replaced).
 
         Raises
         ------
         ValueError
             If a parameter is out of its range (message names it).
         """
+        if self.dc_link not in om.DC_LINK_PRESETS:
+            raise ValueError(f"unknown DC-link preset {self.dc_link!r}; choose one of "
+                             f"{tuple(om.DC_LINK_PRESETS)}")
         return dataclasses.replace(om.SystemParams(), KA=float(self.KA), D=float(self.D),
-                                   X3=float(self.X3))
+                                   X3=float(self.X3), Cdc=om.DC_LINK_PRESETS[self.dc_link])
 
     def options(self) -> om.ModelOptions:
         """The model options (raises ``ValueError`` for an unknown choice)."""

@@ -35,6 +35,9 @@ FRAME_CHOICES = {"rotor d-q frame (paper)": "machine", "network frame (PLL)": "n
 TARGET_CHOICES = {"hold PCC voltage |Vm| = 1": "pcc_voltage", "unity power factor": "unity_pf"}
 WIND_CHOICES = {"constant power (paper)": "constant_power",
                 "voltage-dependent (const. impedance)": "constant_impedance"}
+DC_LINK_CHOICES = {"Cdc = 1 s (paper, slow)": "paper",
+                   "Cdc = 1/ω0 = 3.2 ms (base admittance)": "base admittance"}
+"""The two readings of the paper's Cdc = 1 pu (owpp_model.DC_LINK_PRESETS, docs/model.md)."""
 SWEEP_CHOICES = {"wind power Pw": "Pw", "wind reactive power Qw": "Qw", "SG loading P": "P"}
 SWEEP_TITLES = {v: k + " (pu)" for k, v in SWEEP_CHOICES.items()}
 """Axis title of each swept variable."""
@@ -69,6 +72,7 @@ class Controls:
     KA: viser.GuiNumberHandle[float]
     D: viser.GuiNumberHandle[float]
     X3: viser.GuiNumberHandle[float]
+    dc_link: viser.GuiDropdownHandle[str]
     measure: viser.GuiDropdownHandle[str]
     sweep_var: viser.GuiDropdownHandle[str]
     ctrl_kind: viser.GuiDropdownHandle[str]
@@ -157,6 +161,8 @@ def _system(gui: viser.GuiApi) -> dict[str, Any]:
         h["KA"] = gui.add_number("KA exciter gain (pu)", p0.KA, step=1.0)
         h["D"] = gui.add_number("D damping (pu)", p0.D, step=0.5)
         h["X3"] = gui.add_number("X3 line reactance (pu)", p0.X3, step=0.01)
+        h["dc_link"] = gui.add_dropdown("DC-link capacitance", tuple(DC_LINK_CHOICES),
+                                        hint="Two readings of the paper's Cdc = 1 pu (docs/model.md)")
     with gui.add_folder("Analysis display"):
         h["measure"] = gui.add_dropdown("Measure", tuple(MEASURE_CHOICES))
         h["sweep_var"] = gui.add_dropdown("Sweep over", tuple(SWEEP_CHOICES))
@@ -231,7 +237,7 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
 
 def analysis_handles(c: Controls) -> tuple[Any, ...]:
     """The handles whose change means a new analysis."""
-    return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, c.KA, c.D, c.X3,
+    return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, c.KA, c.D, c.X3, c.dc_link,
             c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind, c.pss_signal,
             c.ll_design, c.zeta)
 
@@ -245,7 +251,8 @@ def read_inputs(c: Controls) -> pl.DashInputs:
         converter_frame=FRAME_CHOICES[c.frame.value],
         inverter_target=TARGET_CHOICES[c.target.value],
         wind_model=WIND_CHOICES[c.wind.value],
-        KA=float(c.KA.value), D=float(c.D.value), X3=float(c.X3.value))
+        KA=float(c.KA.value), D=float(c.D.value), X3=float(c.X3.value),
+        dc_link=DC_LINK_CHOICES[c.dc_link.value])
 
 
 def read_display(c: Controls) -> Display:

@@ -65,7 +65,7 @@ def status_text(result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None) 
             f"{result.seconds * 1e3:.1f} ms</small>")
 
 
-_META_KEYS = ("Pw", "Qw", "P", "Vt", "hvdc", "KA", "D", "X3", "converter_frame",
+_META_KEYS = ("Pw", "Qw", "P", "Vt", "hvdc", "KA", "D", "X3", "dc_link", "converter_frame",
               "inverter_target", "wind_model")
 
 

@@ -13,6 +13,7 @@ import importlib.util
 import io
 import json
 import logging
+import math
 import random
 import zipfile
 from collections.abc import Iterator
@@ -86,6 +87,15 @@ def test_a_slider_change_redraws_the_bars_for_the_new_inputs(client: Any) -> Non
     assert client.bars()[2]["inputs"]["Pw"] == pytest.approx(0.8)
 
 
+def test_the_dc_link_preset_changes_the_analysis_to_the_fast_link(client: Any) -> None:
+    client.set(client.controls.dc_link, "Cdc = 1/ω0 = 3.2 ms (base admittance)")
+    r = client.settle()
+    assert isinstance(r, pl.Analysis) and r.op.params.Cdc == pytest.approx(1 / (2 * math.pi * 50))
+    fast = dataclasses.replace(om.SystemParams(), Cdc=om.DC_LINK_PRESETS["base admittance"])
+    lam = om.modal_analysis(om.linearize(om.solve_operating_point(fast, om.LIGHT))).em
+    assert r.em == pytest.approx(lam, rel=1e-9)
+
+
 def _random_change(c: Any, rng: random.Random) -> None:
     """One random user action: a slider, dropdown, number, checkbox or button."""
     k = c.controls
@@ -96,7 +106,7 @@ def _random_change(c: Any, rng: random.Random) -> None:
         v = rng.choice([lo, hi, round(lo + step * rng.randrange(int((hi - lo) / step) + 1), 6)])
         c.send(k.sliders[name], float(v))
     elif kind == "dropdown":
-        h = rng.choice([k.frame, k.target, k.wind, k.measure, k.sweep_var, k.ctrl_kind,
+        h = rng.choice([k.frame, k.target, k.wind, k.dc_link, k.measure, k.sweep_var, k.ctrl_kind,
                         k.ctrl_input, k.ctrl_output, k.pss_signal, k.ll_design])
         c.send(h, rng.choice(h.options))
     elif kind == "number":
