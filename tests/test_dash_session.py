@@ -324,6 +324,25 @@ def test_export_sends_a_zip_of_what_is_shown(client: Any) -> None:
     assert runs["lead-lag delta→M2"]["status"] == "ok"
 
 
+def test_each_session_has_its_own_3d_diagram_aimed_at_its_viewport(server: Any) -> None:
+    """Per-client scenes (what the browser test of the scene draws): the nodes live in
+    ``client.scene``, not in the shared ``server.scene``, and each client's camera is aimed."""
+    from owpp_dash.scene import CAMERA_LOOK_AT
+
+    a, b = server.connect(), server.connect()
+    try:
+        sa, sb = a.session, b.session
+        assert sa.scene is not sb.scene
+        for s in (sa, sb):
+            assert "/diagram/ac/sg/rotor" in s.client.scene._handle_from_node_name
+            a.wait_for(lambda s=s: np.allclose(s.client.camera.look_at, CAMERA_LOOK_AT, atol=1e-3),
+                       what="the camera aimed at the diagram")
+        assert "/diagram/ac/sg/rotor" not in sa.client._viser_server.scene._handle_from_node_name
+    finally:
+        a.close()
+        b.close()
+
+
 def test_sessions_are_independent(server: Any) -> None:
     a, b = server.connect(), server.connect()
     try:

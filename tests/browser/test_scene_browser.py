@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import viser
 
-from owpp_dash.scene import CAMERA_LOOK_AT, SystemScene
+from owpp_dash.scene import SystemScene
 
 pytestmark = pytest.mark.browser
 
@@ -216,40 +216,3 @@ def _save_readme_screenshot(page: Any, scene: Any) -> None:
                     clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 560})
     scene.server.gui.main_panel.expand()
     page.get_by_role("slider").first.wait_for(timeout=30_000)
-
-
-def test_per_client_scene_moves_and_pauses(browser: Any) -> None:
-    """The dashboard's mode: one SystemScene per browser, in ``client.scene``."""
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    made: dict[str, Any] = {}
-    demo_mod = load_demo()
-
-    def on_connect(client: viser.ClientHandle) -> None:
-        made["counter"] = SceneCounter(client)  # type: ignore[arg-type]
-        scene = SystemScene(client, set_camera=True)
-        t, y = demo_mod.synthetic_run()
-        scene.load_run(t, y)
-        made["scene"] = scene
-        made["client"] = client
-
-    server.on_client_connect(on_connect)
-    page = open_scene_page(browser, server)
-    try:
-        assert _wait(lambda: "scene" in made, timeout=30.0)
-        scene, client, counter = made["scene"], made["client"], made["counter"]
-        assert "/diagram/ac/sg/rotor" in client.scene._handle_from_node_name
-        assert "/diagram/ac/sg/rotor" not in server.scene._handle_from_node_name
-        # The client's camera was aimed at the diagram once it reported itself.
-        assert _wait(lambda: np.allclose(client.camera.look_at, CAMERA_LOOK_AT, atol=1e-3),
-                     timeout=30.0)
-        wait_image(page, looks_drawn)
-        scene.play()
-        assert wait_moving(page) > 200
-        assert scene.playing and counter.count > 0
-        scene.pause()
-        _assert_stands_still(page, scene, counter)
-    finally:
-        page.close()
-        if "scene" in made:
-            made["scene"].close()
-        server.stop()
