@@ -193,7 +193,9 @@ class Session:
         self._last_notes: dict[tuple[str, str], float] = {}
         self._framed: tuple[float, np.ndarray] | None = None
         # The 3D single-line diagram in this client's own scene.
-        self.scene = sc.SystemScene(client, idle_motion=animate_idle)
+        # Screen-sized labels: the diagram sits in a narrow gap between the panels,
+        # where scene-sized ones are a few px tall (SystemScene's label_size).
+        self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen")
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
         self.views: Views = build_views(client.gui)

@@ -777,3 +777,21 @@ def test_the_diagram_can_be_hidden_and_shown(scene: SystemScene) -> None:
     assert not scene.nodes["root"].visible and not scene.visible
     scene.visible = True
     assert scene.nodes["root"].visible
+
+
+def test_label_size_mode_is_scene_or_screen() -> None:
+    import viser
+
+    from owpp_dash.scene.diagram import SCREEN_LABEL_SCALE, Diagram
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        d = Diagram(server.scene, "/s", "screen")
+        lab = d.nodes["label_sg"]
+        assert lab.font_size_mode == "screen" and lab.font_screen_scale == SCREEN_LABEL_SCALE
+        d2 = Diagram(server.scene, "/t")
+        assert d2.nodes["label_sg"].font_size_mode == "scene"
+        with pytest.raises(ValueError, match="label_size"):
+            Diagram(server.scene, "/u", "huge")
+    finally:
+        server.stop()

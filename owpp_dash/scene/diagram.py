@@ -79,8 +79,9 @@ def node_colors(s: SceneState) -> dict[str, tuple[int, int, int]]:
 class _Builder:
     """Shorthands for adding nodes to a scene, and the dict of kept handles."""
 
-    def __init__(self, api: Any, root: str) -> None:
+    def __init__(self, api: Any, root: str, label_size: str = "scene") -> None:
         self.api = api
+        self.label_size = label_size
         self.r = root
         self.ac = f"{root}/ac"
         self.hv = f"{root}/hvdc"
@@ -220,6 +221,10 @@ def _add_faults(b: _Builder) -> dict[str, Any]:
     return out
 
 
+SCREEN_LABEL_SCALE = 1.0
+"""viser's ``font_screen_scale`` of the labels in ``label_size="screen"`` mode (about 12 px)."""
+
+
 def _add_labels(b: _Builder) -> None:
     """Every label of :data:`~owpp_dash.scene.labels.LABELS` (live ones empty until the
     first draw), and the legend's swatches and flow marker."""
@@ -227,11 +232,13 @@ def _add_labels(b: _Builder) -> None:
     for name, spec in LABELS.items():
         live = name in _LIVE_LABELS
         fault = name.startswith("fault_")
+        size = ({"font_size_mode": "scene", "font_scene_height": spec.height}
+                if b.label_size == "scene" else
+                {"font_size_mode": "screen", "font_screen_scale": SCREEN_LABEL_SCALE})
         handle = b.api.add_label(
             f"{groups[spec.group]}/{name}", "" if live else spec.sample, position=spec.position,
-            font_size_mode="scene", font_scene_height=spec.height,
             anchor=spec.anchor,  # type: ignore[arg-type]
-            visible=not fault)
+            visible=not fault, **size)
         b.keep(name, handle)
     for k, (v, x) in enumerate(zip((0.9, 1.0, 1.1), LEGEND_SWATCH_X, strict=True)):
         b.api.add_box(f"{b.r}/legend/v{k}", color=voltage_color(v), dimensions=(0.3, 0.3, 0.06),
@@ -261,8 +268,10 @@ class Diagram:
     path_names : tuple of str
     """
 
-    def __init__(self, api: Any, root: str) -> None:
-        b = _Builder(api, root)
+    def __init__(self, api: Any, root: str, label_size: str = "scene") -> None:
+        if label_size not in ("scene", "screen"):
+            raise ValueError(f"label_size must be 'scene' or 'screen', got {label_size!r}")
+        b = _Builder(api, root, label_size)
         b.keep("root", api.add_frame(root, show_axes=False))
         b.keep("hvdc", api.add_frame(b.hv, show_axes=False))
         _add_ground(b)

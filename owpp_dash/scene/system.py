@@ -52,6 +52,13 @@ class SystemScene:
         (:func:`~owpp_dash.scene.camera.guard_widget_keys`).
     root : str, optional
         Scene-tree name of the diagram's root frame.
+    label_size : {"scene", "screen"}, optional
+        ``"scene"``: labels sized in the scene (they scale with the diagram and
+        stay apart in every framing; legible when the diagram has the canvas).
+        ``"screen"``: a fixed ~12 px on screen (legible in a small canvas, but
+        they can overlap there). The dashboard uses ``"screen"``: its diagram
+        sits in a narrow gap between the panels, where scene-sized labels are
+        a few pixels tall.
 
     Notes
     -----
@@ -74,12 +81,13 @@ class SystemScene:
         set_camera: bool = True,
         guard_keys: bool = True,
         root: str = "/diagram",
+        label_size: str = "scene",
     ) -> None:
         if not fps > 0:
             raise SceneInputError(f"fps must be positive, got {fps}")
         self.server = server
         self.root = root.rstrip("/") or "/diagram"
-        self._diagram = Diagram(server.scene, self.root)
+        self._diagram = Diagram(server.scene, self.root, label_size)
         #: Handles of the diagram's nodes, by name (see :class:`Diagram`).
         self.nodes: dict[str, Any] = self._diagram.nodes
         self._motion = Motion(self._diagram.path_names, [p.length for p in self._diagram.paths])
