@@ -67,6 +67,8 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
     read_inputs,
 )
 from owpp_dash.jobs import Jobs
+from owpp_dash.lesson_view import apply_setup
+from owpp_dash.lessons import Lesson
 from owpp_dash.render import SIM_SIGNALS, Renderer, Views, build_views
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
 from owpp_dash.views import KIND_COLORS, U_CMD
@@ -206,6 +208,7 @@ class Session:
                                        "pair_md": c.pair_md})
         self.jobs = Jobs(str(client.client_id), self.model, self.render, self.notify)
         client.camera.on_update(self._on_camera)
+        self.views.lessons.on_setup(self.apply_lesson)
         self._bind()
 
     def _bind(self) -> None:
@@ -309,6 +312,11 @@ class Session:
         for k in ("Pw", "Qw", "P", "Vt"):
             sl = self.controls.sliders[k]
             sl.value = float(min(max(getattr(cond, k), sl.min), sl.max))
+        self.request_analysis()
+
+    def apply_lesson(self, lesson: Lesson) -> None:
+        """Set the controls to a lesson's setting (as a user would) and analyse it."""
+        apply_setup(self.controls, lesson.setup)
         self.request_analysis()
 
     def choose_best_pair(self) -> None:

@@ -151,8 +151,8 @@ def analysis_of(inputs: pl.DashInputs) -> pl.Analysis:
 
 def em_zeta(inputs: pl.DashInputs) -> float:
     """Damping ratio of the EM mode at ``inputs``."""
-    lam = analysis_of(inputs).em
-    return float(-lam.real / abs(lam))
+    m = analysis_of(inputs).modes
+    return float(m.damping[m.em_index])
 
 
 def zero_inputs(inputs: pl.DashInputs, rel: float = 1e-6) -> tuple[str, ...]:
@@ -289,16 +289,17 @@ LESSONS: tuple[Lesson, ...] = (
         key="pw", title="2. The EM mode as the wind power rises",
         setup=Setup(overrides=(("Pw", 0.0),)),
         steps=(
-            "Open the *Modes* tab: the circled pair is the EM mode; its ζ is listed below.",
+            "The status line at the top of the control panel gives ζ of the EM mode in %; "
+            "the *Modes* tab circles the mode on the eigenvalue map.",
             "Note ζ at Pw = 0, then move the Pw slider to 0.9 (the light point) and note ζ "
             "again.",
         ),
         questions=(
-            Question("ζ of the EM mode at Pw = 0 (to 3 decimals)?", "number",
-                     lambda s: em_zeta(s.inputs(Pw=0.0)), tol=0.0015,
-                     why="read it in the Modes tab"),
-            Question("ζ of the EM mode at Pw = 0.9 (to 3 decimals)?", "number",
-                     lambda s: em_zeta(s.inputs(Pw=0.9)), tol=0.0015),
+            Question("ζ of the EM mode at Pw = 0, in % (as the status line shows it)?", "number",
+                     lambda s: 100.0 * em_zeta(s.inputs(Pw=0.0)), tol=0.015,
+                     why="read it in the status line"),
+            Question("ζ of the EM mode at Pw = 0.9, in %?", "number",
+                     lambda s: 100.0 * em_zeta(s.inputs(Pw=0.9)), tol=0.015),
             Question("As Pw rises from 0 to 0.9, the EM mode becomes…", "choice",
                      _better_damped, ("better damped", "less damped")),
         )),

@@ -16,6 +16,7 @@ import viser
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import texts
+from owpp_dash.lesson_view import build_lesson_view
 
 __all__ = ["Views", "build_views", "run_series", "u_series", "SIM_SIGNALS", "SIM_UNITS",
            "LEARN_PLOTS", "KIND_COLORS", "U_CMD", "sim_scales"]
@@ -82,6 +83,8 @@ class Views:
     learn_plots: dict[str, viser.GuiUplotHandle]
     learn_md: viser.GuiMarkdownHandle
     op_md: viser.GuiMarkdownHandle
+    lessons: Any = None
+    """The Lessons tab (:class:`owpp_dash.lesson_view.LessonView`)."""
 
     def figures(self) -> dict[str, dict[str, Any]]:
         """The plotly specs the analysis figures show now, by export name."""
@@ -156,6 +159,8 @@ def build_views(gui: viser.GuiApi) -> Views:
     with panel.add_tab("Operating point", viser.Icon.BOLT):
         gui.add_markdown(texts.TEACH_OP)
         h["op_md"] = gui.add_markdown("")
+    with panel.add_tab("Lessons", viser.Icon.SCHOOL):
+        h["lessons"] = build_lesson_view(gui)
     return Views(**h)
 
 
