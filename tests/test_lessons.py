@@ -23,6 +23,7 @@ import owpp_model as om
 from owpp_dash import lesson_view as lv
 from owpp_dash import lessons as ls
 from owpp_dash import pipeline as pl
+from owpp_dash import views
 
 P0 = om.SystemParams()
 W0 = 2 * math.pi * P0.f0
@@ -220,6 +221,11 @@ def test_lesson_limit_m2_headroom_and_time_at_limit_at_heavy() -> None:
     assert les.questions[1].answer(les.setup) == pytest.approx(res.metrics["time_at_limit_pct"])
     assert 0 < res.metrics["time_at_limit_pct"] < 100
     assert les.questions[2].answer(les.setup) == "never above the headroom"
+    assert "in the u chart the applied signal is solid, the commanded dashed" in _text(les)
+    series = views.u_series({}, {"lead-lag"})
+    applied = next(x for x in series if x["label"] == "lead-lag applied")
+    commanded = next(x for x in series if x["label"] == "lead-lag commanded")
+    assert "dash" not in applied and commanded["dash"]
 
 
 # ------------------------------------------------------------------ the page
@@ -258,7 +264,9 @@ def test_set_up_puts_the_lesson_into_the_controls_and_the_analysis_follows(clien
         assert h.value == value, name
     assert isinstance(r, pl.Analysis) and r.inputs == les.setup.inputs()
     assert r.em == pytest.approx(_analysis(les.setup.inputs()).em, rel=1e-9)
-    assert f"up {om.headroom(r.op, 'M2')[1]:.3g} pu" in k.ctrl_md.content
+    assert f"up {om.headroom(r.op, 'M2')[1]:.3g} pu" in k.ctrl_md.content   # "read the headroom"
+    zeta = r.modes.damping[r.modes.em_index]
+    assert f"ζ = {zeta * 100:.2f} %" in k.status.content     # lesson 2: "the status line gives ζ in %"
     client.set(view.answers[("limit", 0)], f"{om.headroom(r.op, 'M2')[1]:.3f}")
     client.click(view.checks[("limit", 0)])
     client.wait_for(lambda: view.verdicts[("limit", 0)].content.startswith("✅"),
