@@ -10,6 +10,7 @@ analysis.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,6 +22,8 @@ from owpp_dash import lessons as ls
 from owpp_dash import pipeline as pl
 
 __all__ = ["LessonView", "build_lesson_view", "apply_setup", "setup_values"]
+
+log = logging.getLogger(__name__)
 
 _INTRO = """\
 **Guided lessons.** Pick a lesson, press **Set up** (it sets the operating
@@ -114,6 +117,10 @@ class LessonView:
             v = ls.check_answer(les.questions[i], les.setup, str(self.answers[(key, i)].value))
         except ls.LessonError as exc:
             md.content = f"⚠ {exc}"
+            return None
+        except ValueError:      # the model refused the lesson's setting: details to the log
+            log.exception("lesson %s question %d could not be answered", key, i)
+            md.content = "⚠ The model could not compute this answer at the lesson's setting."
             return None
         md.content = ("✅ " if v.correct else "❌ ") + v.message
         return v
