@@ -112,9 +112,13 @@ class LessonView:
         """Check the answer typed for question ``i`` of lesson ``key`` and show the verdict."""
         les = ls.lesson(key)
         md = self.verdicts[(key, i)]
+        given = str(self.answers[(key, i)].value)
+        if given == CHOOSE:
+            md.content = "⚠ Choose an answer first."
+            return None
         md.content = "_Computing the answer from the model…_"
         try:
-            v = ls.check_answer(les.questions[i], les.setup, str(self.answers[(key, i)].value))
+            v = ls.check_answer(les.questions[i], les.setup, given)
         except ls.LessonError as exc:
             md.content = f"⚠ {exc}"
             return None
@@ -126,11 +130,15 @@ class LessonView:
         return v
 
 
+CHOOSE = "— choose an answer —"
+"""The dropdowns' neutral first entry: the page never shows an answer before it is chosen."""
+
+
 def _questions(gui: viser.GuiApi, les: ls.Lesson, view: dict[str, dict]) -> None:
     for i, q in enumerate(les.questions):
         gui.add_markdown(f"**Q{i + 1}.** {q.text}")
         if q.kind == "choice":
-            h = gui.add_dropdown("Answer", q.choices)
+            h = gui.add_dropdown("Answer", (CHOOSE, *q.choices), initial_value=CHOOSE)
         else:
             h = gui.add_text("Answer (number)", "")
         view["answers"][(les.key, i)] = h

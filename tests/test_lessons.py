@@ -275,3 +275,17 @@ def test_set_up_puts_the_lesson_into_the_controls_and_the_analysis_follows(clien
     client.click(view.checks[("limit", 0)])
     client.wait_for(lambda: "not a number" in view.verdicts[("limit", 0)].content,
                     what="the refusal")
+
+
+def test_a_choice_question_shows_no_answer_before_one_is_chosen(client: Any) -> None:
+    from owpp_dash.lesson_view import CHOOSE
+
+    view = client.views.lessons
+    choice = [(key, i) for (key, i), h in view.answers.items() if hasattr(h, "options")]
+    assert choice
+    for key, i in choice:
+        assert view.answers[(key, i)].value == CHOOSE
+    key, i = choice[0]
+    client.click(view.checks[(key, i)])
+    client.wait_for(lambda: "Choose an answer first" in view.verdicts[(key, i)].content,
+                    what="the request to choose")
