@@ -13,6 +13,7 @@ Nothing here knows about viser or threads.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -20,12 +21,13 @@ from typing import Any
 import numpy as np
 
 import owpp_model as om
+from owpp_dash import names
 from owpp_dash.analysis import Analysis
 from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator_limits, make_controller
 from owpp_model.metrics import METRIC_LABELS, best_runs
 
-__all__ = ["ANGLE_SIGNALS", "METRIC_ROWS", "controller_summary", "headroom_text", "metrics_table",
-           "status_words", "unit_of"]
+__all__ = ["ANGLE_SIGNALS", "METRIC_ROWS", "best_pair_table", "controller_summary", "data_end",
+           "headroom_text", "metrics_table", "pair_reason", "stale_note", "status_words", "unit_of"]
 
 ANGLE_SIGNALS = ("delta", "delta1", "delta2")
 """Signals measured in rad (every other input and output is in pu)."""
@@ -51,23 +53,25 @@ def headroom_text(a: Analysis, spec: ControllerSpec) -> str:
         Markdown; ``""`` for ``kind == "none"`` or an actuator the model lacks (not an
         input of ``a.lin``, e.g. the HVDC inputs without the HVDC link).
     """
-    name = spec.input
-    if spec.kind == "none" or name not in a.lin.inputs:
+    key = spec.input
+    if spec.kind == "none" or key not in a.lin.inputs:
         return ""
-    u = unit_of(name)
+    u, name = unit_of(key), names.display(key)
     try:
-        down, up = om.headroom(a.op, name)
-        lo, hi = om.actuator_range(a.op, name)
+        down, up = om.headroom(a.op, key)
+        lo, hi = om.actuator_range(a.op, key)
     except ArithmeticError:
         # owpp_model.actuators divides by the converter's modulation index (0 here)
         return (f"**Headroom of {name}**: undefined at this point ({name} = "
-                f"{a.op.u[name]:.4g} {u}; the converter's modulation index is 0).")
+                f"{a.op.u[key]:.4g} {u}; the converter's modulation index is 0).")
     c_lo, c_hi = actuator_limits(spec)
-    text = (f"**Headroom of {name}** at this point ({name} = {a.op.u[name]:.4g} {u}, range "
+    text = (f"**Headroom of {name}** at this point ({name} = {a.op.u[key]:.4g} {u}, range "
             f"{lo:.4g} … {hi:.4g}): **down {down:.3g} {u}, up {up:.3g} {u}**; the controller may "
             f"ask for {c_lo:+.3g} … {c_hi:+.3g} {u}.")
-    warn = om.headroom_warning(a.op, name, c_lo, c_hi)
+    warn = om.headroom_warning(a.op, key, c_lo, c_hi)
     if warn:
+        if warn.startswith(f"{key} = "):        # owpp_model names the key; show its display name
+            warn = name + warn[len(key):]
         text += f"\n\n⚠ {warn}"
     return text
 
@@ -125,7 +129,7 @@ def controller_summary(a: Analysis, spec: ControllerSpec) -> str:
         return f"_No controller: the open loop's EM mode has ζ = {zeta:.3f}._"
     if spec.kind == "neural":
         lo, hi = actuator_limits(spec)
-        return (f"**neural {spec.output}→{spec.input}**: pre-trained for this point when it runs, "
+        return (f"**{spec.label()}**: pre-trained for this point when it runs, "
                 f"then learning online; output limits {lo:+.3g} … {hi:+.3g} "
                 f"{unit_of(spec.input)}. Not linear time-invariant: no closed-loop eigenvalues.")
     try:
@@ -194,3 +198,79 @@ def metrics_table(runs: Mapping[str, RunRecord]) -> str:
 def _esc(text: str) -> str:
     """Escape ``|`` for a markdown table cell."""
     return text.replace("|", "\\|")
+
+
+def _num(v: float, fmt: str = ".3g") -> str:
+    return "–" if not math.isfinite(v) else format(v, fmt)
+
+
+def pair_reason(p: Any) -> str:
+    """``owpp_model``'s sentence about a ranked pair, its pair in :func:`owpp_dash.names.pair`'s
+    notation (the model writes it output → input with raw keys)."""
+    raw = f"{p.output} → {p.input}"
+    return (names.pair(p.input, p.output) + p.reason[len(raw):] if p.reason.startswith(raw)
+            else p.reason)
+
+
+def best_pair_table(bp: om.BestPair, n: int | None = None) -> str:
+    """The places of a Best pair ranking (markdown; the first ``n``, default all), the pick's
+    reason above it."""
+    n = len(bp.ranking) if n is None else n
+    lines = [f"**Pick: {names.pair(bp.pick.input, bp.pick.output)}.** {pair_reason(bp.pick)}", "",
+             f"_Ranked in {bp.seconds:.1f} s on '{bp.scenario}', design target ζ = "
+             f"{bp.target_zeta:g}; lower cost is better._", "",
+             "| # | input → output | run | cost | ITAE Δω | at limit % | ζ here / worst nbr |",
+             "|---|---|---|---|---|---|---|"]
+    for p in bp.ranking[:n]:
+        run = p.status if p.stage == "simulated" else p.stage
+        lines.append(f"| {p.place} | {names.pair(p.input, p.output)} | {run} | {_num(p.cost)} | "
+                     f"{_num(p.itae)} | {_num(p.time_at_limit_pct, '.0f')} | "
+                     f"{_num(p.zeta_design, '.2f')} / {_num(p.zeta_neighbours, '.2f')} |")
+    dead = sum(p.stage == "cannot act" for p in bp.ranking)
+    more = len(bp.ranking) - min(n, len(bp.ranking))
+    lines.append(f"\n_{f'{more} more places; ' if more else ''}{dead} pairs cannot act "
+                 "(zero residue)._")
+    return "\n".join(lines)
+
+
+def _fmt_value(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def stale_note(run_inputs: Any, now: Any) -> str:
+    """Why the simulation plots no longer show the current setting (``""`` while they do).
+
+    Parameters
+    ----------
+    run_inputs : owpp_dash.analysis.DashInputs or None
+        The setting the shown runs were computed for (None: no runs).
+    now : owpp_dash.analysis.DashInputs or None
+        The setting of the latest analysis (feasible or not).
+
+    Returns
+    -------
+    str
+        E.g. ``"STALE: computed at Pw=0.600, Qw=0.000, P=1.000, Vt=1.000 pu; changed since:
+        Pw 0.6 → 0.8"``.
+    """
+    if run_inputs is None or now is None or run_inputs == now:
+        return ""
+    changed = [f"{f.name} {_fmt_value(getattr(run_inputs, f.name))} → "
+               f"{_fmt_value(getattr(now, f.name))}"
+               for f in dataclasses.fields(now) if getattr(run_inputs, f.name) != getattr(now, f.name)]
+    return f"STALE: computed at {run_inputs.describe()}; changed since: {', '.join(changed)}"
+
+
+def data_end(runs: Mapping[str, RunRecord], t_end: float) -> float:
+    """Where the simulation charts' x axis ends, s.
+
+    The requested ``t_end`` while a run is still streaming (its data is
+    growing towards it), else the last sample of the longest shown run: runs
+    that slipped a pole at 8.8 s of 20 s end their charts at 8.8 s. A run
+    that reached ``t_end`` (to a relative 1e-9) ends them at ``t_end``.
+    """
+    shown = [r for r in runs.values() if r.t.size >= 2]
+    if not shown or any(r.status == "running" for r in shown):
+        return float(t_end)
+    end = max(float(r.t[-1]) for r in shown)
+    return float(t_end) if end >= t_end * (1.0 - 1e-9) else end

@@ -202,7 +202,7 @@ def _run_one(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequ
                                "running", "", {}, _history(ctrl))
         model.put_run(spec.kind, partial, streaming=True)
         render.sim_status(progress=100.0 * (n_done + frac) / n_total)
-        render.show_runs(model.runs_copy(), t_grid)
+        render.show_runs(model.runs_copy(), t_grid, a.inputs)
 
     res = pl.run_simulation(a, req.disturbance, ctrl, progress=progress, cancel=cancel)
     return pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
@@ -239,7 +239,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
         render.sim_status(f"_Running **{spec.label()}** ({n_done + 1}/{len(req.kinds)})…_")
         rec = _run_one(model, render, a, req, spec, ctrl, t_grid, n_done, cancel)
         model.put_run(kind, rec)
-        render.show_runs(model.runs_copy(), t_grid)
+        render.show_runs(model.runs_copy(), t_grid, a.inputs)
         if rec.status not in ("ok", "cancelled"):
             problems.append(f"{spec.label()}: {cv.status_words(rec)} — {rec.message}")
     render.sim_status(animated=False)

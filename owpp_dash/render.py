@@ -20,8 +20,10 @@ import viser
 import owpp_model as om
 from owpp_dash import control_view as cv
 from owpp_dash import figures as fg
+from owpp_dash import names
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
+from owpp_dash.control_view import best_pair_table
 from owpp_dash.controls import DESIGN_CHOICES, PSS_CHOICES, SLIDERS, SWEEP_TITLES, Display
 from owpp_dash.views import (
     LEARN_PLOTS,
@@ -101,7 +103,7 @@ def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
                          y_title=ot, kind="output", stale=stale,
                          highlight=outs[int(np.argmax(ov))] if len(ov) else None)
     f2["layout"]["meta"] = {**meta, "id": "obs_bars", "kind": kind}
-    dom = pl.dominant_labels(a.modes)
+    dom = names.dominant_labels(a.modes.states, a.modes.participation)
     f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index, state_labels=dom,
                       stale=stale)
     f3["layout"]["meta"] = {**meta, "id": "eig_map"}
@@ -139,7 +141,8 @@ def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[
     ok = sw["feasible"]
     if ok.any():
         f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index,
-                          state_labels=pl.dominant_labels(a.modes),
+                          state_labels=names.dominant_labels(a.modes.states,
+                                                             a.modes.participation),
                           extra={f"EM mode over the {var} sweep": sw["em"][ok]})
         f3["layout"]["meta"] = {**meta, "id": "eig_map", "result_inputs": meta["inputs"]}
         out["eig_map"] = f3
@@ -188,28 +191,6 @@ def u_traces(runs: dict[str, pl.RunRecord], present: set[str],
     return out
 
 
-def _num(v: float, fmt: str = ".3g") -> str:
-    return "–" if not math.isfinite(v) else format(v, fmt)
-
-
-def best_pair_table(bp: om.BestPair, n: int = 8) -> str:
-    """The first ``n`` places of a Best pair ranking (markdown), the pick's reason above it."""
-    lines = [f"**Pick: {bp.pick.output} → {bp.pick.input}.** {bp.reason}", "",
-             f"_Ranked in {bp.seconds:.1f} s on '{bp.scenario}', design target ζ = "
-             f"{bp.target_zeta:g}; lower cost is better._", "",
-             "| # | output → input | run | cost | ITAE Δω | at limit % | ζ here / worst nbr |",
-             "|---|---|---|---|---|---|---|"]
-    for p in bp.ranking[:n]:
-        run = p.status if p.stage == "simulated" else p.stage
-        lines.append(f"| {p.place} | {p.output} → {p.input} | {run} | {_num(p.cost)} | "
-                     f"{_num(p.itae)} | {_num(p.time_at_limit_pct, '.0f')} | "
-                     f"{_num(p.zeta_design, '.2f')} / {_num(p.zeta_neighbours, '.2f')} |")
-    dead = sum(p.stage == "cannot act" for p in bp.ranking)
-    lines.append(f"\n_{len(bp.ranking) - min(n, len(bp.ranking))} more places; {dead} pairs "
-                 "cannot act (zero residue)._")
-    return "\n".join(lines)
-
-
 # ------------------------------------------------------------------ the renderer
 class Renderer:
     """Writes results into one browser's handles.
@@ -246,6 +227,10 @@ class Renderer:
         self._scene_lock = threading.Lock()
         self._scene_pending: sc.SceneState | None = None
         self._scene_timer: threading.Timer | None = None
+        self._stale_lock = threading.Lock()
+        self._run_inputs: pl.DashInputs | None = None      # the shown runs' setting
+        self._now_inputs: pl.DashInputs | None = None      # the latest analysis' setting
+        self._metrics = fg.metrics_table({}, {})
 
     def show_analysis(self, result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None,
                       display: Display) -> None:
@@ -254,6 +239,8 @@ class Renderer:
             return
         with self.client.atomic():
             self.status.content = status_text(result, valid)
+            self._now_inputs = result.inputs
+            self._mark_stale()
             if valid is None:
                 return
             if isinstance(result, pl.Analysis):
@@ -303,7 +290,7 @@ class Renderer:
             h["kind"].value = "lead-lag"
             self.pair[0].value = p.input
             self.pair[1].value = p.output
-        self.pair_text(f"**Best pair: {p.output} → {p.input}.** {bp.reason}")
+        self.pair_text(f"**Best pair: {names.pair(p.input, p.output)}.** {cv.pair_reason(p)}")
         self.views.best_md.content = best_pair_table(bp)
 
     def _pair_options(self, a: pl.Analysis) -> None:
@@ -337,34 +324,59 @@ class Renderer:
         if state is not None and not self.closed:
             self.scene.show_state(state)
 
-    def show_runs(self, runs: dict[str, pl.RunRecord], t_grid: np.ndarray) -> None:
-        """Every run's traces on the common grid, the metrics and the learning plots."""
+    def show_runs(self, runs: dict[str, pl.RunRecord], t_grid: np.ndarray,
+                  inputs: pl.DashInputs | None = None) -> None:
+        """Every run's traces on the common grid, the metrics and the learning plots.
+
+        The x axis is static (:func:`~owpp_dash.views.sim_scales`) and ends
+        where the runs' data does (:func:`~owpp_dash.control_view.data_end`);
+        ``inputs`` (the setting the runs were computed for) lets the charts be
+        marked STALE once the setting moves on.
+        """
         if self.closed:
             return
         labels = {k: r.spec.label() + ("" if r.status in ("ok", "running") else f" ({r.status})")
                   for k, r in runs.items()}
         present = {k for k, r in runs.items() if r.t.size >= 2}
         series = run_series(labels, present)
+        x_end = cv.data_end(runs, float(t_grid[-1]))
+        grid = t_grid[t_grid <= x_end]
+        grid = grid if grid.size and grid[-1] == x_end else np.append(grid, x_end)
         with self.client.atomic():
             for key, (_label, fn) in SIM_SIGNALS.items():
                 if key == "u":
-                    traces, ser = u_traces(runs, present, t_grid), u_series(labels, present)
+                    traces, ser = u_traces(runs, present, grid), u_series(labels, present)
                 else:
                     traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
-                                     else (t_grid, np.zeros_like(t_grid)))
+                                     else (grid, np.zeros_like(grid)))
                               for kind in pl.CONTROLLER_KINDS}
                     ser = series
                 h = self.views.sim_plots[key]
-                scales = sim_scales(float(t_grid[-1]))
+                scales = sim_scales(x_end)
                 if h.scales != scales:
                     h.scales = scales  # type: ignore[assignment]
-                h.data = fg.align_runs(traces, t_grid)
+                h.data = fg.align_runs(traces, grid)
                 if h.series != ser:
                     h.series = ser  # type: ignore[assignment]
-            self.views.metrics_md.content = cv.metrics_table(runs)
+            self._metrics = cv.metrics_table(runs)
+            self._run_inputs = inputs
+            self._mark_stale()
             nr = runs.get("neural")
             if nr is not None and nr.history:
                 self._show_learning(nr)
+
+    def _mark_stale(self) -> None:
+        """Title the simulation charts and the metrics STALE while the setting differs from
+        the one the shown runs were computed for; the plain titles otherwise."""
+        with self._stale_lock:
+            note = cv.stale_note(self._run_inputs, self._now_inputs)
+            for key, h in self.views.sim_plots.items():
+                title = SIM_SIGNALS[key][0] + (f" — {note}" if note else "")
+                if h.title != title:
+                    h.title = title
+            md = (f"**{note}**\n\n" if note else "") + self._metrics
+            if self.views.metrics_md.content != md:
+                self.views.metrics_md.content = md
 
     def _show_learning(self, r: pl.RunRecord) -> None:
         d = learning_data(r)

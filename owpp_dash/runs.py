@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 import owpp_model as om
+from owpp_dash import names
 from owpp_dash.analysis import Analysis
 from owpp_model import scenarios as oms
 from owpp_model.simulate import SimResult, simulate, simulate_linear
@@ -135,11 +136,14 @@ class ControllerSpec:
     design: str = "residue"
 
     def label(self) -> str:
-        """``"none"``, e.g. ``"lead-lag delta→M2"``, ``"lead-lag opt. delta→M2"``, ``"PSS omega→Upss"``."""
+        """``"none"``, e.g. ``"lead-lag M2 → δ"``, ``"lead-lag opt. M2 → δ"``, ``"PSS Upss → Δω"``.
+
+        The pair in :func:`owpp_dash.names.pair`'s notation (input → output).
+        """
         if self.kind == "none":
             return "none"
         opt = " opt." if self.kind == "lead-lag" and self.design == "optimised" else ""
-        return f"{self.kind}{opt} {self.output}→{self.input}"
+        return f"{self.kind}{opt} {names.pair(self.input, self.output)}"
 
 
 def actuator_limits(spec: ControllerSpec) -> tuple[float, float]:
@@ -219,7 +223,7 @@ def _design(spec: ControllerSpec, a: Analysis) -> Any:
     if spec.kind == "PSS":
         if spec.input != "Upss" or spec.output not in PSS_SIGNALS:
             raise ValueError(f"a PSS acts on Upss from one of {tuple(PSS_SIGNALS)}, not "
-                             f"{spec.output}→{spec.input}")
+                             f"{names.pair(spec.input, spec.output)}")
         return om.design_pss(a.lin, spec.output, zeta)
     if spec.kind == "lead-lag":
         if spec.design == "optimised":

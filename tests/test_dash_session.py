@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
+from owpp_dash import control_view as cv
 from owpp_dash import controls as ctl
+from owpp_dash import names
 from owpp_dash import pipeline as pl
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness",
@@ -240,13 +242,13 @@ def test_best_pair_is_owpp_models_pick_explained_in_one_sentence_and_survives_it
     bp = client.session.model.best_pair
     want = om.best_pair(a.op, pl.make_scenario(ctl.read_disturbance(k)), lin=a.lin, zeta=0.15)
     assert (bp.pick.input, bp.pick.output) == (want.pick.input, want.pick.output)
-    assert bp.reason == want.reason and bp.reason in k.pair_md.content
+    assert bp.reason == want.reason and cv.pair_reason(bp.pick) in k.pair_md.content
     assert bp.reason.count(". ") == 0 and bp.reason.endswith(".")      # one sentence
     spec = ctl.read_controller(k)
     assert (spec.input, spec.output) == (bp.pick.input, bp.pick.output)
     assert spec.kind == ("PSS" if bp.pick.input == "Upss" and bp.pick.output in pl.PSS_SIGNALS
                          else "lead-lag")
-    assert f"{bp.pick.output} → {bp.pick.input}" in client.views.best_md.content
+    assert names.pair(bp.pick.input, bp.pick.output) in client.views.best_md.content
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
     rec = client.session.model.runs_copy()[spec.kind]
@@ -281,7 +283,7 @@ def test_the_controller_panel_shows_the_design_and_the_headroom_before_a_run(cli
     client.settle()
     md = k.ctrl_md.content
     pss = om.design_pss(a.lin, "Pe", 0.15)
-    assert "PSS Pe→Upss" in md and f"{pss.K:.4g} pu/pu" in md
+    assert "PSS Upss → Pe" in md and f"{pss.K:.4g} pu/pu" in md
     for t1, t2 in pss.stage_list:
         assert f"{t1:.3g} s / {t2:.3g} s" in md
     assert f"{pss.design['zeta_min']:.3f}" in md
@@ -321,7 +323,7 @@ def test_export_sends_a_zip_of_what_is_shown(client: Any) -> None:
     settings = json.loads(z.read("analysis.json"))["settings"]
     assert settings == dataclasses.asdict(pl.DashInputs())
     runs = json.loads(z.read("runs.json"))
-    assert runs["lead-lag delta→M2"]["status"] == "ok"
+    assert runs["lead-lag M2 → δ"]["status"] == "ok"
 
 
 def test_each_session_has_its_own_3d_diagram_aimed_at_its_viewport(server: Any) -> None:

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from owpp_dash import names
+
 __all__ = [
     "FigureSpec",
     "INPUT_LABELS",
@@ -37,27 +39,11 @@ FigureSpec = dict[str, Any]
 """``{"data": [trace dict, ...], "layout": {...}}`` in plotly's schema."""
 
 INPUT_LABELS: dict[str, str] = {
-    "M1": "M1 (rectifier index)",
-    "delta1": "δ1 (rectifier angle)",
-    "M2": "M2 (inverter index)",
-    "delta2": "δ2 (inverter angle)",
-    "Pw": "Pw (wind P)",
-    "Qw": "Qw (wind Q)",
-    "Upss": "Upss (PSS input)",
-    "Pm": "Pm",
-    "Vref": "Vref",
-}
+    k: names.describe(k) for k in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref")}
+"""Input key -> bar/legend label, e.g. ``"δ2 (inverter angle)"`` (:mod:`owpp_dash.names`)."""
 OUTPUT_LABELS: dict[str, str] = {
-    "delta": "δ (load angle)",
-    "omega": "Δω (speed)",
-    "Pe": "Pe (SG power)",
-    "Vt": "Vt (SG terminal)",
-    "Vm": "Vm (PCC voltage)",
-    "V1": "V1 (wind terminal)",
-    "Vdc": "Vdc (DC voltage)",
-    "Phvdc": "P HVDC",
-    "Qhvdc": "Q HVDC",
-}
+    k: names.describe(k) for k in ("delta", "omega", "Pe", "Vt", "Vm", "V1", "Vdc", "Phvdc", "Qhvdc")}
+"""Output key -> bar/legend label, e.g. ``"Vm (PCC voltage)"``, ``"P HVDC"``."""
 
 CONTROLLER_COLORS: dict[str, str] = {
     "none": "#7f7f7f",

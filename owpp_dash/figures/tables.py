@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from owpp_dash import names
+
 __all__ = ["modes_table", "ranking_table", "metrics_table", "operating_point_table"]
 
 
@@ -69,10 +71,10 @@ def ranking_table(
     residue_mag: np.ndarray,
     residue_deg: np.ndarray,
     *,
-    top: int = 10,
+    top: int | None = None,
     stale: bool = False,
 ) -> str:
-    """Markdown table of the best input-output pairs.
+    """Markdown table of the input-output pairs, best first (all of them by default).
 
     Parameters
     ----------
@@ -82,8 +84,8 @@ def ranking_table(
         The joint measure the ranking is by (dimensionless).
     residue_mag, residue_deg : ndarray, shape (n,)
         Residue magnitude and angle (degrees) of each pair at the EM mode.
-    top : int
-        Rows shown.
+    top : int, optional
+        Rows shown (default: every pair; the page's tab scrolls).
     stale : bool
         Prefix a STALE marker.
 
@@ -96,9 +98,9 @@ def ranking_table(
             "|---|---|---|---|---|"]
     for k, ((i, o), s, m, a) in enumerate(zip(pairs, score, residue_mag, residue_deg,
                                               strict=True)):
-        if k >= top:
+        if top is not None and k >= top:
             break
-        rows.append(f"| {k + 1} | {i} → {o} | {s:.3g} | {m:.3g} | {a:.1f} |")
+        rows.append(f"| {k + 1} | {names.pair(i, o)} | {s:.3g} | {m:.3g} | {a:.1f} |")
     head = "**STALE** (last valid result)\n\n" if stale else ""
     return head + "\n".join(rows)
 
@@ -162,7 +164,7 @@ def operating_point_table(values: Mapping[str, float], units: Mapping[str, str])
     rows = ["| quantity | value |", "|---|---|"]
     for k, v in values.items():
         u = units.get(k, "")
-        rows.append(f"| {k} | {v:.4g} {u} |")
+        rows.append(f"| {names.display(k)} | {v:.4g} {u} |")
     return "\n".join(rows)
 
 
