@@ -15,6 +15,7 @@ import json
 import logging
 import math
 import random
+import re
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -419,3 +420,102 @@ def _check_the_neural_learning_plots(client: Any, run: pl.RunRecord) -> None:
     np.testing.assert_allclose(0.5 * (err[ok] * 1e-3) ** 2, e[ok], rtol=1e-6, atol=1e-18)
     np.testing.assert_allclose(t, h["t"][k0:])
     assert "Identifier error" in client.views.learn_md.content
+
+
+# ------------------------------------------------ results that read themselves (issue 12, 3)
+_RAW = re.compile(r"delta\d|\bdelta\b|Phvdc|Qhvdc|Eq_prime|->|\bomega\b")
+"""Internal signal keys and ASCII arrows that must not reach the page."""
+
+
+def _shown_text(client: Any) -> list[str]:
+    """Every piece of text the page shows: markdown, figure titles/axes/ticks/legends, charts."""
+    v, k = client.views, client.controls
+    out = [h.content for h in (v.modes_md, v.ranking_md, v.best_md, v.metrics_md, v.op_md,
+                               v.learn_md, k.ctrl_md, k.pair_md, k.status, k.run_status)]
+    for spec in v.figures().values():
+        lay = spec["layout"]
+        out.append(lay.get("title", {}).get("text", ""))
+        out += [a.get("text", "") for a in lay.get("annotations", ())]
+        for ax in (x for key, x in lay.items() if key.startswith(("xaxis", "yaxis"))):
+            t = ax.get("title", "")
+            out.append(t.get("text", "") if isinstance(t, dict) else str(t))
+            out += [str(s) for s in ax.get("ticktext", ())]
+        for tr in spec["data"]:
+            out.append(str(tr.get("name", "")))
+            out += [str(s) for key in ("x", "text", "hovertext") for s in (tr.get(key) or ())
+                    if isinstance(s, str)]
+            out.append(str(tr.get("hovertemplate", "")))
+    for h in (*v.sim_plots.values(), *v.learn_plots.values()):
+        out.append(h.title or "")
+        out += [s.get("label", "") for s in h.series]
+    return out
+
+
+def test_the_page_shows_display_names_and_one_pair_notation(client: Any) -> None:
+    k = client.controls
+    client.set(k.ctrl_kind, "lead-lag")
+    client.settle()
+    client.click(k.best_pair)
+    client.wait_for(lambda: "Best pair:" in k.pair_md.content, timeout=120, what="the pick")
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    spec = ctl.read_controller(k)
+    assert spec.label().endswith(names.pair(spec.input, spec.output))
+    bp = client.session.model.best_pair
+    assert f"Best pair: {names.pair(bp.pick.input, bp.pick.output)}." in k.pair_md.content
+    assert spec.label() in client.views.metrics_md.content
+    assert "E'q" in client.views.modes_md.content + client.views.op_md.content
+    bad = [(t, m.group()) for t in _shown_text(client) for m in [_RAW.search(t)] if m]
+    assert not bad, bad[:5]
+
+
+def test_the_ranking_lists_every_pair_with_hvdc(client: Any) -> None:
+    a = client.settle()
+    assert isinstance(a, pl.Analysis)
+    md = client.views.ranking_md.content
+    pairs = a.ranking.pairs
+    assert len(pairs) == 63
+    rows = [line for line in md.splitlines() if re.match(r"\| \d+ \|", line)]
+    assert len(rows) == len(pairs)
+    for n, ((i, o), row) in enumerate(zip(pairs, rows, strict=True), 1):
+        assert row.startswith(f"| {n} | {names.pair(i, o)} |"), row
+
+
+def test_a_run_that_slips_a_pole_ends_the_charts_where_its_data_ends(client: Any) -> None:
+    k = client.controls
+    client.click(k.preset, "heavy")
+    client.set(k.ctrl_kind, "none")
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    rec = client.session.model.runs_copy()["none"]
+    t_end = float(k.t_end.value)
+    assert rec.status == "pole_slip" and rec.t[-1] < 0.9 * t_end
+    for key, h in client.views.sim_plots.items():
+        lo, hi = h.scales["x"]["range"]
+        assert (lo, hi) == (0.0, pytest.approx(float(rec.t[-1]), rel=1e-12)), key
+        assert h.data[0][-1] == pytest.approx(float(rec.t[-1]), rel=1e-12), key
+
+
+def test_simulation_plots_are_marked_stale_when_the_point_moves_on(client: Any) -> None:
+    k = client.controls
+    client.set(k.t_end, 5.0)
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    plots = client.views.sim_plots
+    assert not any("STALE" in (h.title or "") for h in plots.values())
+    assert "STALE" not in client.views.metrics_md.content
+    before = pl.DashInputs()
+    client.set(k.sliders["Pw"], 0.8)
+    client.settle()
+    for key, h in plots.items():
+        assert f"STALE: computed at {before.describe()}" in h.title, key
+        assert "Pw 0.6 → 0.8" in h.title or f"Pw {before.Pw:.4g} → 0.8" in h.title, key
+    assert "STALE: computed at" in client.views.metrics_md.content
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    client.wait_for(lambda: not any("STALE" in (h.title or "") for h in plots.values()),
+                    what="the STALE marker to go")
+    assert "STALE" not in client.views.metrics_md.content
