@@ -16,6 +16,7 @@ from typing import Any
 import viser
 
 import owpp_model as om
+from owpp_dash import names
 from owpp_dash import pipeline as pl
 
 __all__ = [
@@ -179,10 +180,13 @@ def _controller(gui: viser.GuiApi) -> dict[str, Any]:
         h["pss_signal"] = gui.add_dropdown("PSS input", tuple(PSS_CHOICES),
                                            hint="The PSS acts on Upss from speed or power")
         h["ll_design"] = gui.add_dropdown("Lead-lag design", tuple(DESIGN_CHOICES))
-        h["ctrl_input"] = gui.add_dropdown("Input (actuator)", om.CONTROL_INPUTS,
-                                           initial_value="M2")
-        h["ctrl_output"] = gui.add_dropdown("Output (measured)", om.OUTPUTS,
-                                            initial_value="delta")
+        # display names (δ2, P HVDC); read_controller maps them back to the keys
+        h["ctrl_input"] = gui.add_dropdown("Input (actuator)",
+                                           tuple(names.display(n) for n in om.CONTROL_INPUTS),
+                                           initial_value=names.display("M2"))
+        h["ctrl_output"] = gui.add_dropdown("Output (measured)",
+                                            tuple(names.display(n) for n in om.OUTPUTS),
+                                            initial_value=names.display("delta"))
         h["best_pair"] = gui.add_button("Best pair (design, simulate, rank)",
                                         icon=viser.Icon.TROPHY,
                                         hint="Designs a controller for each pair that can act, "
@@ -259,7 +263,8 @@ def read_display(c: Controls) -> Display:
     """Snapshot of how the analysis is shown."""
     return Display(measure_label=c.measure.value, kind=MEASURE_CHOICES[c.measure.value],
                    sweep_var=SWEEP_CHOICES[c.sweep_var.value],
-                   pair_input=c.ctrl_input.value, pair_output=c.ctrl_output.value,
+                   pair_input=names.key(c.ctrl_input.value),
+                   pair_output=names.key(c.ctrl_output.value),
                    controller=read_controller(c))
 
 
@@ -279,7 +284,7 @@ def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
     controller on the chosen pair.
     """
     kind = kind or c.ctrl_kind.value
-    inp, out = c.ctrl_input.value, c.ctrl_output.value
+    inp, out = names.key(c.ctrl_input.value), names.key(c.ctrl_output.value)
     if kind == "PSS":
         inp, out = "Upss", PSS_CHOICES[c.pss_signal.value]
     return pl.ControllerSpec(kind=kind, input=inp, output=out, zeta=float(c.zeta.value),

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["SIGNALS", "ARROW", "display", "unit", "describe", "label", "pair",
+__all__ = ["SIGNALS", "ARROW", "display", "key", "unit", "describe", "label", "pair",
            "dominant_labels"]
 
 SIGNALS: dict[str, tuple[str, str, str]] = {
@@ -61,6 +61,25 @@ ARROW = " → "
 def display(name: str) -> str:
     """The display name of a signal (``"delta2"`` -> ``"δ2"``); unknown keys unchanged."""
     return SIGNALS[name][0] if name in SIGNALS else name
+
+
+_KEYS = {v[0]: k for k, v in SIGNALS.items()}
+assert len(_KEYS) == len(SIGNALS), "display names must be unique"
+
+
+def key(shown: str) -> str:
+    """The signal key of a display name (``"δ2"`` -> ``"delta2"``); a key is returned as is.
+
+    Raises
+    ------
+    KeyError
+        For a text that is neither a display name nor a key.
+    """
+    if shown in _KEYS:
+        return _KEYS[shown]
+    if shown in SIGNALS:
+        return shown
+    raise KeyError(f"{shown!r} is neither a signal's display name nor its key")
 
 
 def unit(name: str) -> str:

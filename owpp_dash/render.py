@@ -75,6 +75,13 @@ def _meta(inputs: pl.DashInputs, stale: bool) -> dict[str, Any]:
     return {"inputs": {k: getattr(inputs, k) for k in _META_KEYS}, "stale": stale}
 
 
+def _shown_title(title: str) -> str:
+    """An axis title of :func:`~owpp_dash.pipeline.bar_values` with its trailing signal key
+    (``"|R| with output delta"``) shown by its display name."""
+    head, _, last = title.rpartition(" ")
+    return f"{head} {names.display(last)}" if head and last in names.SIGNALS else title
+
+
 def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
                      display: Display) -> dict[str, Any]:
     """Bars, eigenvalue map and tables of the last valid analysis ``a``.
@@ -95,6 +102,7 @@ def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
     kind = display.kind
     ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind, pair_input=display.pair_input,
                                              pair_output=display.pair_output)
+    ct, ot = (_shown_title(t) for t in (ct, ot))
     f1 = fg.measure_bars(ins, cv, title="Controllability of the EM mode per input",
                          y_title=ct, kind="input", stale=stale,
                          highlight=ins[int(np.argmax(cv))] if len(cv) else None)
@@ -288,15 +296,15 @@ class Renderer:
             # best_pair designs with design_lead_lag (residue, optimiser if it misses).
             h["ll_design"].value = next(k for k, v in DESIGN_CHOICES.items() if v == "residue")
             h["kind"].value = "lead-lag"
-            self.pair[0].value = p.input
-            self.pair[1].value = p.output
+            self.pair[0].value = names.display(p.input)
+            self.pair[1].value = names.display(p.output)
         self.pair_text(f"**Best pair: {names.pair(p.input, p.output)}.** {cv.pair_reason(p)}")
         self.views.best_md.content = best_pair_table(bp)
 
     def _pair_options(self, a: pl.Analysis) -> None:
-        """Offer only the inputs and outputs this model has."""
-        ins = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
-        outs = tuple(a.lin.outputs)
+        """Offer only the inputs and outputs this model has (display names)."""
+        ins = tuple(names.display(i) for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+        outs = tuple(names.display(o) for o in a.lin.outputs)
         if self._options != (ins, outs):
             self._options = (ins, outs)
             self.pair[0].options = ins

@@ -57,7 +57,7 @@ def test_bundle_holds_every_result(analysis: pl.Analysis) -> None:
     feasible_col = [int(r[1]) for r in sweep_rows[1:]]
     assert feasible_col == [int(v) for v in sw["feasible"]]
     meta = json.loads(z.read("runs.json"))
-    assert meta["lead-lag delta→M2"]["status"] == "ok"
+    assert meta["lead-lag M2 → δ"]["status"] == "ok"
     html = z.read("figures.html").decode()
     assert "Plotly.newPlot" in html and "<script src" not in html
     assert len(html) > 1_000_000          # plotly.js embedded: opens offline

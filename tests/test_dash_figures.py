@@ -92,7 +92,7 @@ def test_modes_table_marks_em_and_skips_conjugates() -> None:
 def test_ranking_and_metrics_tables() -> None:
     md = fg.ranking_table([("M2", "delta"), ("Upss", "Pe")], np.array([0.5, 0.1]),
                           np.array([1.0, 2.0]), np.array([10.0, -20.0]), top=1)
-    assert "M2 → delta" in md and "Upss" not in md
+    assert "M2 → δ" in md and "Upss" not in md
     mt = fg.metrics_table({"none": {"status": "pole_slip", "itae": float("nan")},
                            "lead-lag": {"status": "ok", "itae": 0.25,
                                         "settling": float("inf")}},

@@ -112,8 +112,8 @@ def test_every_controller_kind_is_built_by_owpp_model_for_its_pair() -> None:
                                                design="optimised"), a)
     tuned = om.tune_lead_lag([a.lin], "M2", "Vt", zeta=0.15)
     assert opt.K == tuned.K and opt.stage_list == tuned.stage_list
-    assert pl.ControllerSpec(kind="lead-lag", design="optimised").label() == "lead-lag opt. delta→M2"
-    assert pl.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS omega→Upss"
+    assert pl.ControllerSpec(kind="lead-lag", design="optimised").label() == "lead-lag opt. M2 → δ"
+    assert pl.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS Upss → Δω"
     with pytest.raises(ValueError, match="a PSS acts on Upss"):
         pl.make_controller(pl.ControllerSpec(kind="PSS", input="M2", output="delta"), a)
     with pytest.raises(ValueError, match="unknown lead-lag design"):

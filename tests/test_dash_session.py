@@ -445,6 +445,8 @@ def _shown_text(client: Any) -> list[str]:
             out += [str(s) for key in ("x", "text", "hovertext") for s in (tr.get(key) or ())
                     if isinstance(s, str)]
             out.append(str(tr.get("hovertemplate", "")))
+    for h in (k.ctrl_input, k.ctrl_output):
+        out += [h.value, *h.options]
     for h in (*v.sim_plots.values(), *v.learn_plots.values()):
         out.append(h.title or "")
         out += [s.get("label", "") for s in h.series]
@@ -454,6 +456,7 @@ def _shown_text(client: Any) -> list[str]:
 def test_the_page_shows_display_names_and_one_pair_notation(client: Any) -> None:
     k = client.controls
     client.set(k.ctrl_kind, "lead-lag")
+    client.set(k.measure, "Residue |R| with the chosen pair")     # axis titles name the pair
     client.settle()
     client.click(k.best_pair)
     client.wait_for(lambda: "Best pair:" in k.pair_md.content, timeout=120, what="the pick")
@@ -466,7 +469,9 @@ def test_the_page_shows_display_names_and_one_pair_notation(client: Any) -> None
     assert f"Best pair: {names.pair(bp.pick.input, bp.pick.output)}." in k.pair_md.content
     assert spec.label() in client.views.metrics_md.content
     assert "E'q" in client.views.modes_md.content + client.views.op_md.content
-    bad = [(t, m.group()) for t in _shown_text(client) for m in [_RAW.search(t)] if m]
+    texts = _shown_text(client)
+    assert f"|R| with output {names.display(spec.output)}" in texts
+    bad = [(t, m.group()) for t in texts for m in [_RAW.search(t)] if m]
     assert not bad, bad[:5]
 
 
