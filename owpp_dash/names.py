@@ -63,8 +63,7 @@ def display(name: str) -> str:
     return SIGNALS[name][0] if name in SIGNALS else name
 
 
-_KEYS = {v[0]: k for k, v in SIGNALS.items()}
-assert len(_KEYS) == len(SIGNALS), "display names must be unique"
+_KEYS = {v[0]: k for k, v in SIGNALS.items()}      # display names are unique (tests/test_names.py)
 
 
 def key(shown: str) -> str:

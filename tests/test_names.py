@@ -23,6 +23,7 @@ def analysis() -> pl.Analysis:
 
 def test_every_state_input_and_output_of_the_model_has_a_display_name_and_unit(analysis) -> None:
     keys = {*analysis.modes.states, *analysis.lin.inputs, *analysis.lin.outputs, *om.CONTROL_INPUTS}
+    assert len({v[0] for v in names.SIGNALS.values()}) == len(names.SIGNALS)     # unique
     for k in keys:
         assert k in names.SIGNALS, k
         assert names.key(names.display(k)) == k

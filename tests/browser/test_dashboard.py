@@ -147,4 +147,4 @@ def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None
     assert drawn["t_end"] == pytest.approx(120.0) and drawn["show"] is True
     assert drawn["ymax"] > drawn["ymin"]
     text = page_text(page)
-    assert "lead-lag delta→M2" in text and "ITAE of Δω" in text
+    assert "lead-lag M2 → δ" in text and "ITAE of Δω" in text
