@@ -6,7 +6,11 @@
 * :func:`controller_summary`: the designed controller's parameters, its
   closed-loop eigenvalues and whether the target was reached;
 * :func:`metrics_table`: the runs' metrics with ``owpp_model.metrics``'
-  labels and units, the best value of each row marked, the status in words.
+  labels and units, the best value of each row marked, the status in words;
+* :func:`best_pair_table`, :func:`pair_reason`: the Best pair ranking in the
+  dashboard's pair notation; :func:`stale_note`, :func:`data_end`: when the
+  simulation charts are STALE and where their x axis ends;
+  :func:`learning_data`: the neural run's learning plots.
 
 Nothing here knows about viser or threads.
 """
@@ -27,7 +31,8 @@ from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator
 from owpp_model.metrics import METRIC_LABELS, best_runs
 
 __all__ = ["ANGLE_SIGNALS", "METRIC_ROWS", "best_pair_table", "controller_summary", "data_end",
-           "headroom_text", "metrics_table", "pair_reason", "stale_note", "status_words", "unit_of"]
+           "headroom_text", "learning_data", "metrics_table", "pair_reason", "stale_note",
+           "status_words", "unit_of"]
 
 ANGLE_SIGNALS = ("delta", "delta1", "delta2")
 """Signals measured in rad (every other input and output is in pu)."""
@@ -274,3 +279,32 @@ def data_end(runs: Mapping[str, RunRecord], t_end: float) -> float:
         return float(t_end)
     end = max(float(r.t[-1]) for r in shown)
     return float(t_end) if end >= t_end * (1.0 - 1e-9) else end
+
+
+def learning_data(r: RunRecord) -> dict[str, Any] | None:
+    """The neural learning plots' data and summary of one run (None: too short).
+
+    uPlot draws nothing when a series starts with NaN (the identifier has no
+    prediction at k = 0): the samples from the first prediction on are shown.
+    The identifier error is the recorded difference ``|Δω − Δω̂|`` (0 where
+    the controller recorded no cost, e.g. after a fault).
+    """
+    h = r.history
+    ok = np.flatnonzero(np.isfinite(h["omega_hat"]))
+    if ok.size < 2:
+        return None
+    k0 = int(ok[0])
+    h = {k: v[k0:] for k, v in h.items()}
+    t = h["t"]
+    err = np.where(np.isfinite(h["e_id"]), np.abs(h["omega"] - h["omega_hat"]), 0.0) * 1e3
+    w = np.concatenate([h["id_w_out"], h["co_w_out"]], axis=1)
+    out: dict[str, Any] = {"omega": (t, h["omega"], h["omega_hat"]), "e_id": (t, err),
+                           "weights": (t, *(w[:, i] for i in range(w.shape[1]))),
+                           "u": (t, h["u"]), "text": None}
+    e = h["e_id"][np.isfinite(h["e_id"])]
+    if e.size >= 20:
+        k = max(1, e.size // 10)
+        first, last = float(np.mean(e[:k])), float(np.mean(e[-k:]))
+        out["text"] = (f"Identifier error, mean of the first vs last tenth of the run: "
+                       f"{first:.3g} → {last:.3g} pu² ({r.spec.label()}, status {r.status}).")
+    return out

@@ -1,7 +1,8 @@
 """Results -> what one browser shows: pure builders and the handle updates.
 
 The figure and text builders (:func:`status_text`, :func:`analysis_figures`,
-:func:`sweep_figures`, :func:`learning_data`) are pure functions of results;
+:func:`sweep_figures`; :func:`learning_data` and :func:`best_pair_table` from
+:mod:`owpp_dash.control_view`) are pure functions of results;
 :class:`Renderer` writes their output into the handles that
 :func:`owpp_dash.views.build_views` made (re-exported here). A renderer only
 *writes* handles (the pair dropdowns' options included); it never reads a
@@ -23,7 +24,7 @@ from owpp_dash import figures as fg
 from owpp_dash import names
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
-from owpp_dash.control_view import best_pair_table
+from owpp_dash.control_view import best_pair_table, learning_data
 from owpp_dash.controls import DESIGN_CHOICES, PSS_CHOICES, SLIDERS, SWEEP_TITLES, Display
 from owpp_dash.views import (
     LEARN_PLOTS,
@@ -154,35 +155,6 @@ def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[
                           extra={f"EM mode over the {var} sweep": sw["em"][ok]})
         f3["layout"]["meta"] = {**meta, "id": "eig_map", "result_inputs": meta["inputs"]}
         out["eig_map"] = f3
-    return out
-
-
-def learning_data(r: pl.RunRecord) -> dict[str, Any] | None:
-    """The neural learning plots' data and summary of one run (None: too short).
-
-    uPlot draws nothing when a series starts with NaN (the identifier has no
-    prediction at k = 0): the samples from the first prediction on are shown.
-    The identifier error is the recorded difference ``|Δω − Δω̂|`` (0 where
-    the controller recorded no cost, e.g. after a fault).
-    """
-    h = r.history
-    ok = np.flatnonzero(np.isfinite(h["omega_hat"]))
-    if ok.size < 2:
-        return None
-    k0 = int(ok[0])
-    h = {k: v[k0:] for k, v in h.items()}
-    t = h["t"]
-    err = np.where(np.isfinite(h["e_id"]), np.abs(h["omega"] - h["omega_hat"]), 0.0) * 1e3
-    w = np.concatenate([h["id_w_out"], h["co_w_out"]], axis=1)
-    out: dict[str, Any] = {"omega": (t, h["omega"], h["omega_hat"]), "e_id": (t, err),
-                           "weights": (t, *(w[:, i] for i in range(w.shape[1]))),
-                           "u": (t, h["u"]), "text": None}
-    e = h["e_id"][np.isfinite(h["e_id"])]
-    if e.size >= 20:
-        k = max(1, e.size // 10)
-        first, last = float(np.mean(e[:k])), float(np.mean(e[-k:]))
-        out["text"] = (f"Identifier error, mean of the first vs last tenth of the run: "
-                       f"{first:.3g} → {last:.3g} pu² ({r.spec.label()}, status {r.status}).")
     return out
 
 
