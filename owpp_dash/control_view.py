@@ -242,7 +242,7 @@ def _fmt_value(v: Any) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
-def stale_note(run_inputs: Any, now: Any) -> str:
+def stale_note(run_inputs: Any, now: Any, *, changes: bool = True) -> str:
     """Why the simulation plots no longer show the current setting (``""`` while they do).
 
     Parameters
@@ -251,6 +251,10 @@ def stale_note(run_inputs: Any, now: Any) -> str:
         The setting the shown runs were computed for (None: no runs).
     now : owpp_dash.analysis.DashInputs or None
         The setting of the latest analysis (feasible or not).
+    changes : bool
+        Append what changed since. Without it the note stays the same while
+        the setting keeps moving (a chart title that changes on every slider
+        step would make the browser redraw every chart).
 
     Returns
     -------
@@ -260,6 +264,8 @@ def stale_note(run_inputs: Any, now: Any) -> str:
     """
     if run_inputs is None or now is None or run_inputs == now:
         return ""
+    if not changes:
+        return f"STALE: computed at {run_inputs.describe()}"
     changed = [f"{f.name} {_fmt_value(getattr(run_inputs, f.name))} → "
                f"{_fmt_value(getattr(now, f.name))}"
                for f in dataclasses.fields(now) if getattr(run_inputs, f.name) != getattr(now, f.name)]

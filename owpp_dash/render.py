@@ -346,15 +346,18 @@ class Renderer:
                 self._show_learning(nr)
 
     def _mark_stale(self) -> None:
-        """Title the simulation charts and the metrics STALE while the setting differs from
-        the one the shown runs were computed for; the plain titles otherwise."""
+        """Title the simulation and learning charts and the metrics STALE while the setting
+        differs from the one the shown runs were computed for; the plain titles otherwise."""
         with self._stale_lock:
-            note = cv.stale_note(self._run_inputs, self._now_inputs)
-            for key, h in self.views.sim_plots.items():
-                title = SIM_SIGNALS[key][0] + (f" — {note}" if note else "")
+            note = cv.stale_note(self._run_inputs, self._now_inputs, changes=False)
+            full = cv.stale_note(self._run_inputs, self._now_inputs)
+            plots = [(SIM_SIGNALS[k][0], h) for k, h in self.views.sim_plots.items()]
+            plots += [(LEARN_PLOTS[k][0], h) for k, h in self.views.learn_plots.items()]
+            for base, h in plots:
+                title = base + (f" — {note}" if note else "")
                 if h.title != title:
                     h.title = title
-            md = (f"**{note}**\n\n" if note else "") + self._metrics
+            md = (f"**{full}**\n\n" if full else "") + self._metrics
             if self.views.metrics_md.content != md:
                 self.views.metrics_md.content = md
 

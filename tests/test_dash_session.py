@@ -509,16 +509,22 @@ def test_simulation_plots_are_marked_stale_when_the_point_moves_on(client: Any) 
     client.settle()
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
-    plots = client.views.sim_plots
+    plots = {**client.views.sim_plots, **{f"learn {n}": h for n, h in
+                                          client.views.learn_plots.items()}}
     assert not any("STALE" in (h.title or "") for h in plots.values())
     assert "STALE" not in client.views.metrics_md.content
     before = pl.DashInputs()
     client.set(k.sliders["Pw"], 0.8)
     client.settle()
     for key, h in plots.items():
-        assert f"STALE: computed at {before.describe()}" in h.title, key
-        assert "Pw 0.6 → 0.8" in h.title or f"Pw {before.Pw:.4g} → 0.8" in h.title, key
-    assert "STALE: computed at" in client.views.metrics_md.content
+        assert h.title.endswith(f" — STALE: computed at {before.describe()}"), key
+    md = client.views.metrics_md.content
+    assert f"STALE: computed at {before.describe()}; changed since: Pw {before.Pw:.4g} → 0.8" in md
+    titles = [h.title for h in plots.values()]
+    client.set(k.sliders["Pw"], 0.7)                    # moving on: titles stay, the note follows
+    client.settle()
+    assert [h.title for h in plots.values()] == titles
+    assert f"Pw {before.Pw:.4g} → 0.7" in client.views.metrics_md.content
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
     client.wait_for(lambda: not any("STALE" in (h.title or "") for h in plots.values()),

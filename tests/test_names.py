@@ -89,3 +89,4 @@ def test_the_stale_note_names_the_runs_setting_and_what_changed() -> None:
     assert note.startswith(f"STALE: computed at {a.describe()}")
     assert f"Pw {a.Pw:.4g} → 0.8" in note and f"KA {a.KA:.4g} → 50" in note
     assert "Qw" not in note.split("changed since:")[1]
+    assert cv.stale_note(a, b, changes=False) == f"STALE: computed at {a.describe()}"
