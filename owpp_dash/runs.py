@@ -208,11 +208,11 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
         return None
     actuators = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
     if spec.input not in actuators:
-        raise ValueError(f"control input {spec.input!r} does not exist in this model "
-                         f"(control inputs {actuators})")
+        raise ValueError(f"the control input {names.display(spec.input)} does not exist in this "
+                         f"model (its control inputs: {', '.join(map(names.display, actuators))})")
     if spec.output not in a.lin.outputs:
-        raise ValueError(f"output {spec.output!r} does not exist in this model "
-                         f"(outputs {a.lin.outputs})")
+        raise ValueError(f"the output {names.display(spec.output)} does not exist in this model "
+                         f"(its outputs: {', '.join(map(names.display, a.lin.outputs))})")
     return _design(spec, a)
 
 

@@ -90,3 +90,14 @@ def test_the_stale_note_names_the_runs_setting_and_what_changed() -> None:
     assert f"Pw {a.Pw:.4g} → 0.8" in note and f"KA {a.KA:.4g} → 50" in note
     assert "Qw" not in note.split("changed since:")[1]
     assert cv.stale_note(a, b, changes=False) == f"STALE: computed at {a.describe()}"
+
+
+def test_a_refused_pair_is_named_by_display_names() -> None:
+    a = pl.analyse(dataclasses.replace(pl.DashInputs(), hvdc=False))
+    assert isinstance(a, pl.Analysis)
+    with pytest.raises(ValueError, match="the control input δ2 does not exist") as exc:
+        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="delta2", output="delta"), a)
+    assert "delta" not in str(exc.value) and "Upss" in str(exc.value)
+    with pytest.raises(ValueError, match="the output P HVDC does not exist") as exc:
+        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="Upss", output="Phvdc"), a)
+    assert "'" not in str(exc.value)
