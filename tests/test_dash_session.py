@@ -15,6 +15,7 @@ import json
 import logging
 import math
 import random
+import re
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -24,7 +25,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
+from owpp_dash import control_view as cv
 from owpp_dash import controls as ctl
+from owpp_dash import names
 from owpp_dash import pipeline as pl
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness",
@@ -240,13 +243,13 @@ def test_best_pair_is_owpp_models_pick_explained_in_one_sentence_and_survives_it
     bp = client.session.model.best_pair
     want = om.best_pair(a.op, pl.make_scenario(ctl.read_disturbance(k)), lin=a.lin, zeta=0.15)
     assert (bp.pick.input, bp.pick.output) == (want.pick.input, want.pick.output)
-    assert bp.reason == want.reason and bp.reason in k.pair_md.content
+    assert bp.reason == want.reason and cv.pair_reason(bp.pick) in k.pair_md.content
     assert bp.reason.count(". ") == 0 and bp.reason.endswith(".")      # one sentence
     spec = ctl.read_controller(k)
     assert (spec.input, spec.output) == (bp.pick.input, bp.pick.output)
     assert spec.kind == ("PSS" if bp.pick.input == "Upss" and bp.pick.output in pl.PSS_SIGNALS
                          else "lead-lag")
-    assert f"{bp.pick.output} → {bp.pick.input}" in client.views.best_md.content
+    assert names.pair(bp.pick.input, bp.pick.output) in client.views.best_md.content
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
     rec = client.session.model.runs_copy()[spec.kind]
@@ -281,7 +284,7 @@ def test_the_controller_panel_shows_the_design_and_the_headroom_before_a_run(cli
     client.settle()
     md = k.ctrl_md.content
     pss = om.design_pss(a.lin, "Pe", 0.15)
-    assert "PSS Pe→Upss" in md and f"{pss.K:.4g} pu/pu" in md
+    assert "PSS Upss → Pe" in md and f"{pss.K:.4g} pu/pu" in md
     for t1, t2 in pss.stage_list:
         assert f"{t1:.3g} s / {t2:.3g} s" in md
     assert f"{pss.design['zeta_min']:.3f}" in md
@@ -321,7 +324,7 @@ def test_export_sends_a_zip_of_what_is_shown(client: Any) -> None:
     settings = json.loads(z.read("analysis.json"))["settings"]
     assert settings == dataclasses.asdict(pl.DashInputs())
     runs = json.loads(z.read("runs.json"))
-    assert runs["lead-lag delta→M2"]["status"] == "ok"
+    assert runs["lead-lag M2 → δ"]["status"] == "ok"
 
 
 def test_each_session_has_its_own_3d_diagram_aimed_at_its_viewport(server: Any) -> None:
@@ -417,3 +420,113 @@ def _check_the_neural_learning_plots(client: Any, run: pl.RunRecord) -> None:
     np.testing.assert_allclose(0.5 * (err[ok] * 1e-3) ** 2, e[ok], rtol=1e-6, atol=1e-18)
     np.testing.assert_allclose(t, h["t"][k0:])
     assert "Identifier error" in client.views.learn_md.content
+
+
+# ------------------------------------------------ results that read themselves (issue 12, 3)
+_RAW = re.compile(r"delta\d|\bdelta\b|Phvdc|Qhvdc|Eq_prime|->|\bomega\b")
+"""Internal signal keys and ASCII arrows that must not reach the page."""
+
+
+def _shown_text(client: Any) -> list[str]:
+    """Every piece of text the page shows: markdown, figure titles/axes/ticks/legends, charts."""
+    v, k = client.views, client.controls
+    out = [h.content for h in (v.modes_md, v.ranking_md, v.best_md, v.metrics_md, v.op_md,
+                               v.learn_md, k.ctrl_md, k.pair_md, k.status, k.run_status)]
+    for spec in v.figures().values():
+        lay = spec["layout"]
+        out.append(lay.get("title", {}).get("text", ""))
+        out += [a.get("text", "") for a in lay.get("annotations", ())]
+        for ax in (x for key, x in lay.items() if key.startswith(("xaxis", "yaxis"))):
+            t = ax.get("title", "")
+            out.append(t.get("text", "") if isinstance(t, dict) else str(t))
+            out += [str(s) for s in ax.get("ticktext", ())]
+        for tr in spec["data"]:
+            out.append(str(tr.get("name", "")))
+            out += [str(s) for key in ("x", "text", "hovertext") for s in (tr.get(key) or ())
+                    if isinstance(s, str)]
+            out.append(str(tr.get("hovertemplate", "")))
+    for h in (k.ctrl_input, k.ctrl_output):
+        out += [h.value, *h.options]
+    for h in (*v.sim_plots.values(), *v.learn_plots.values()):
+        out.append(h.title or "")
+        out += [s.get("label", "") for s in h.series]
+    return out
+
+
+def test_the_page_shows_display_names_and_one_pair_notation(client: Any) -> None:
+    k = client.controls
+    client.set(k.ctrl_kind, "lead-lag")
+    client.set(k.measure, "Residue |R| with the chosen pair")     # axis titles name the pair
+    client.settle()
+    client.click(k.best_pair)
+    client.wait_for(lambda: "Best pair:" in k.pair_md.content, timeout=120, what="the pick")
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    spec = ctl.read_controller(k)
+    assert spec.label().endswith(names.pair(spec.input, spec.output))
+    bp = client.session.model.best_pair
+    assert f"Best pair: {names.pair(bp.pick.input, bp.pick.output)}." in k.pair_md.content
+    assert spec.label() in client.views.metrics_md.content
+    assert "E'q" in client.views.modes_md.content + client.views.op_md.content
+    texts = _shown_text(client)
+    assert f"|R| with output {names.display(spec.output)}" in texts
+    bad = [(t, m.group()) for t in texts for m in [_RAW.search(t)] if m]
+    assert not bad, bad[:5]
+
+
+def test_the_ranking_lists_every_pair_with_hvdc(client: Any) -> None:
+    a = client.settle()
+    assert isinstance(a, pl.Analysis)
+    md = client.views.ranking_md.content
+    pairs = a.ranking.pairs
+    assert len(pairs) == 63
+    rows = [line for line in md.splitlines() if re.match(r"\| \d+ \|", line)]
+    assert len(rows) == len(pairs)
+    for n, ((i, o), row) in enumerate(zip(pairs, rows, strict=True), 1):
+        assert row.startswith(f"| {n} | {names.pair(i, o)} |"), row
+
+
+def test_a_run_that_slips_a_pole_ends_the_charts_where_its_data_ends(client: Any) -> None:
+    k = client.controls
+    client.click(k.preset, "heavy")
+    client.set(k.ctrl_kind, "none")
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    rec = client.session.model.runs_copy()["none"]
+    t_end = float(k.t_end.value)
+    assert rec.status == "pole_slip" and rec.t[-1] < 0.9 * t_end
+    for key, h in client.views.sim_plots.items():
+        lo, hi = h.scales["x"]["range"]
+        assert (lo, hi) == (0.0, pytest.approx(float(rec.t[-1]), rel=1e-12)), key
+        assert h.data[0][-1] == pytest.approx(float(rec.t[-1]), rel=1e-12), key
+
+
+def test_simulation_plots_are_marked_stale_when_the_point_moves_on(client: Any) -> None:
+    k = client.controls
+    client.set(k.t_end, 5.0)
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    plots = {**client.views.sim_plots, **{f"learn {n}": h for n, h in
+                                          client.views.learn_plots.items()}}
+    assert not any("STALE" in (h.title or "") for h in plots.values())
+    assert "STALE" not in client.views.metrics_md.content
+    before = pl.DashInputs()
+    client.set(k.sliders["Pw"], 0.8)
+    client.settle()
+    for key, h in plots.items():
+        assert h.title.endswith(f" — STALE: computed at {before.describe()}"), key
+    md = client.views.metrics_md.content
+    assert f"STALE: computed at {before.describe()}; changed since: Pw {before.Pw:.4g} → 0.8" in md
+    titles = [h.title for h in plots.values()]
+    client.set(k.sliders["Pw"], 0.7)                    # moving on: titles stay, the note follows
+    client.settle()
+    assert [h.title for h in plots.values()] == titles
+    assert f"Pw {before.Pw:.4g} → 0.7" in client.views.metrics_md.content
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    client.wait_for(lambda: not any("STALE" in (h.title or "") for h in plots.values()),
+                    what="the STALE marker to go")
+    assert "STALE" not in client.views.metrics_md.content
