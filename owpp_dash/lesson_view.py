@@ -19,6 +19,7 @@ import viser
 
 from owpp_dash import controls as ct
 from owpp_dash import lessons as ls
+from owpp_dash import names
 from owpp_dash import pipeline as pl
 
 __all__ = ["LessonView", "build_lesson_view", "apply_setup", "setup_values"]
@@ -58,7 +59,7 @@ def setup_values(setup: ls.Setup) -> dict[str, Any]:
         wind=_label(ct.WIND_CHOICES, setup.wind_model), KA=float(setup.KA), D=float(setup.D),
         X3=float(p0.X3), dc_link=_label(ct.DC_LINK_CHOICES, setup.dc_link),
         measure=_label(ct.MEASURE_CHOICES, setup.measure), ctrl_kind=setup.ctrl_kind,
-        ctrl_input=setup.ctrl_input, ctrl_output=setup.ctrl_output,
+        ctrl_input=names.display(setup.ctrl_input), ctrl_output=names.display(setup.ctrl_output),
         pss_signal=_label(ct.PSS_CHOICES, "omega"), ll_design=_label(ct.DESIGN_CHOICES, spec.design),
         zeta=float(spec.zeta), dist=_label(ct.DIST_KEYS, setup.disturbance),
         sim_model=_label(ct.SIM_MODELS, "nonlinear"))
