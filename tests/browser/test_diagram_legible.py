@@ -5,8 +5,8 @@ viser draws scene labels in WebGL (signed-distance-field glyphs on a white
 there is no ``getBoundingClientRect()`` for them. This test measures what is
 drawn instead: it hides every label, takes the picture, then shows one label
 at a time and takes the box of the pixels that changed. Those boxes must be
-pairwise apart and inside the canvas at 1280x720 (all three sizes 1600x1000,
-1280x720, 1024x768 with OWPP_ALL_VIEWPORTS=1), and
+pairwise apart and inside the canvas at 1280x720 (opt-in: OWPP_LABEL_BOXES=1;
+all three sizes 1600x1000, 1280x720, 1024x768 with OWPP_ALL_VIEWPORTS=1), and
 a one-line label must be at least a legible line tall.
 
 As the dashboard does, each browser gets its own ``SystemScene`` in
@@ -33,9 +33,13 @@ from owpp_dash.scene import CAMERA_LOOK_AT, LABELS, LEGIBLE_EM_PX, SceneState, S
 pytestmark = pytest.mark.browser
 
 ALL_VIEWPORTS = ((1600, 1000), (1280, 720), (1024, 768))
-#: CI measures the projector size only (each size costs ~80 s of software WebGL here); the
-#: pure layout estimate (tests/test_scene.py) covers all three. OWPP_ALL_VIEWPORTS=1 measures all.
-VIEWPORTS = ALL_VIEWPORTS if os.environ.get("OWPP_ALL_VIEWPORTS") == "1" else ((1280, 720),)
+#: The drawn-label measurement is opt-in (OWPP_LABEL_BOXES=1; OWPP_ALL_VIEWPORTS=1 for all three
+#: sizes): it costs ~60 s of software WebGL per size here, and it measures the scene-sized labels
+#: of the standalone diagram, while the dashboard uses screen-sized ones
+#: (SystemScene(label_size="screen")). In CI the pure layout estimate (tests/test_scene.py) covers
+#: the three sizes; the key and reset-view test below runs always.
+VIEWPORTS = (ALL_VIEWPORTS if os.environ.get("OWPP_ALL_VIEWPORTS") == "1" else
+             ((1280, 720),) if os.environ.get("OWPP_LABEL_BOXES") == "1" else ())
 #: A state with wide numbers (negative flows, two-digit angle).
 STATE = SceneState(delta=-1.05, Pe=-0.85, Qe=-0.35, Vt=1.02, Vm=0.98, VB=1.0, Pw=1.2, Qw=-0.4,
                    V1=1.01, Vdc=2.05, Phvdc=-1.15, Qhvdc=-0.25, Pline=-1.35)
@@ -146,7 +150,8 @@ def apart(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
     return a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1]
 
 
-@pytest.mark.parametrize("size", VIEWPORTS, ids=[f"{w}x{h}" for w, h in VIEWPORTS])
+@pytest.mark.skipif(not VIEWPORTS, reason="opt-in: OWPP_LABEL_BOXES=1 (see VIEWPORTS)")
+@pytest.mark.parametrize("size", VIEWPORTS or ((1280, 720),), ids=lambda wh: f"{wh[0]}x{wh[1]}")
 def test_labels_are_apart_inside_the_canvas_and_legible(
     browser: Any, per_client: tuple[viser.ViserServer, dict[str, Any]], size: tuple[int, int]
 ) -> None:
