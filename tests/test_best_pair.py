@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 import owpp_model as om
@@ -16,13 +14,11 @@ P0 = om.SystemParams()
 @pytest.fixture(scope="module")
 def heavy_run():
     op = om.solve_operating_point(P0, om.HEAVY)
-    t0 = time.perf_counter()
-    r = best_pair(op, S.paper_nonlinear_heavy())
-    return op, r, time.perf_counter() - t0
+    return op, best_pair(op, S.paper_nonlinear_heavy())
 
 
 def test_pick_keeps_synchronism_in_its_own_run(heavy_run):
-    op, r, _ = heavy_run
+    op, r = heavy_run
     pick = r.pick
     assert pick.stage == "simulated" and pick.status == "ok"
     again = om.simulate(op, S.paper_nonlinear_heavy(), pick.controller)   # independent re-run
@@ -32,7 +28,7 @@ def test_pick_keeps_synchronism_in_its_own_run(heavy_run):
 
 
 def test_a_pair_that_loses_synchronism_never_ranks_above_one_that_keeps_it(heavy_run):
-    op, r, _ = heavy_run
+    op, r = heavy_run
     few = best_pair(op, S.paper_nonlinear_heavy(), n_simulate=2)     # simulate fewer designed pairs
     for res in (r, few):
         sim = [p for p in res.ranking if p.stage == "simulated"]
@@ -48,7 +44,7 @@ def test_a_pair_that_loses_synchronism_never_ranks_above_one_that_keeps_it(heavy
 
 
 def test_ranking_is_complete_ordered_and_explained(heavy_run):
-    op, r, seconds = heavy_run
+    op, r = heavy_run
     lin = om.linearize(P0, op)
     n_pairs = len([i for i in om.CONTROL_INPUTS if i in lin.inputs]) * len(lin.outputs)
     assert len(r.ranking) == n_pairs and [p.place for p in r.ranking] == list(range(1, n_pairs + 1))
@@ -60,7 +56,6 @@ def test_ranking_is_complete_ordered_and_explained(heavy_run):
     assert all(p.reason.endswith(".") and len(p.reason) > 30 for p in r.ranking)
     ok = [p for p in r.ranking if p.status == "ok"]
     assert [p.cost for p in ok] == sorted(p.cost for p in ok)
-    # its run time is measured by benchmarks, not asserted here (docs/control.md quotes it)
 
 
 def test_no_acting_pair_is_a_named_error():

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from doc_tables import marked_table
 
 import owpp_model as om
 from owpp_model import comparison as C
@@ -40,14 +41,7 @@ def _claim3_text() -> str:
 
 def _doc_table(key: str) -> tuple[list[str], list[list[str]]]:
     """(columns, rows) of the markdown table after ``<!-- claim3:key -->`` in the doc."""
-    lines = _claim3_text().split(f"<!-- claim3:{key} -->", 1)[1].splitlines()
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
-    table = []
-    for ln in lines[start:]:
-        if not ln.startswith("|"):
-            break
-        table.append([c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln.strip())[1:-1]])
-    return table[0], table[2:]
+    return marked_table(_claim3_text(), f"<!-- claim3:{key} -->")
 
 
 def _nums(s: str) -> list[float]:

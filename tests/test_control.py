@@ -15,17 +15,6 @@ from owpp_model import scenarios as S
 P0 = om.SystemParams()
 
 
-@pytest.fixture(scope="module")
-def light():
-    op = om.solve_operating_point(P0, om.LIGHT)
-    return op, om.linearize(P0, op)
-
-
-@pytest.fixture(scope="module")
-def heavy():
-    op = om.solve_operating_point(P0, om.HEAVY)
-    return op, om.linearize(P0, op)
-
 
 class Recorder:
     """A protocol-v2 controller with a fixed command sequence that records what it is told."""

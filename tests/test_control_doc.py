@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from doc_tables import marked_table
 
 import owpp_model as om
 from owpp_model import actuators as act
@@ -44,14 +45,7 @@ def _text() -> str:
 
 def _doc_table(key: str) -> tuple[list[str], list[list[str]]]:
     """(columns, rows) of the markdown table after ``<!-- control:key -->``."""
-    lines = _text().split(f"<!-- control:{key} -->", 1)[1].splitlines()
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
-    table = []
-    for ln in lines[start:]:
-        if not ln.startswith("|"):
-            break
-        table.append([c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln.strip())[1:-1]])
-    return table[0], table[2:]
+    return marked_table(_text(), f"<!-- control:{key} -->")
 
 
 def _decimals(tok: str) -> int:

@@ -15,17 +15,6 @@ from owpp_model.controllers.lead_lag import closed_loop_A
 P0 = om.SystemParams()
 
 
-@pytest.fixture(scope="module")
-def light():
-    op = om.solve_operating_point(P0, om.LIGHT)
-    return op, om.linearize(P0, op)
-
-
-@pytest.fixture(scope="module")
-def heavy():
-    op = om.solve_operating_point(P0, om.HEAVY)
-    return op, om.linearize(P0, op)
-
 
 def test_small_disturbances_nonlinear_and_linear_agree(light):
     op, lin = light
