@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import math
 import threading
 import time
 from typing import Any
@@ -246,6 +247,14 @@ class Session:
         def _(_event: viser.GuiEvent) -> None:
             self.send_export()
 
+        @self.views.ranking_sort.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            self.render.sort_ranking(fg.RANKING_SORTS[self.views.ranking_sort.value])
+
+        @c.diagram_large.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            self.show_large_diagram(bool(c.diagram_large.value))
+
     # ----------------------------------------------------------- lifecycle
     def start(self) -> None:
         """Compute the first analysis."""
@@ -292,13 +301,23 @@ class Session:
             framed_aspect, framed_pos = self._framed
             if np.linalg.norm(np.asarray(cam.position) - framed_pos) > 1e-3:
                 return          # the user navigated: leave their view alone
-            if abs(aspect / framed_aspect - 1.0) < 0.03:
+            if abs(aspect / framed_aspect - 1.0) < 0.03:     # False for a NaN aspect
                 return
         pos, _look = sc.camera_pose(aspect)
         self._framed = (aspect, pos)
         sc.set_initial_camera(self.client)
 
     # ------------------------------------------------------------- actions
+    def show_large_diagram(self, large: bool) -> None:
+        """Fold the results panel away (``large``) so the 3D diagram takes the centre,
+        or bring it back. The camera re-frames to the new viewport shape."""
+        if large:
+            self.views.panel.minimize()
+        else:
+            self.views.panel.expand()
+        if self._framed is not None:     # re-frame on the resized viewport's report
+            self._framed = (math.nan, self._framed[1])
+
     def request_analysis(self) -> None:
         """Read the controls and queue their analysis (latest wins)."""
         if self._closed:

@@ -16,7 +16,7 @@ from typing import Any
 import viser
 
 import owpp_model as om
-from owpp_dash import names
+from owpp_dash import names, texts
 from owpp_dash import pipeline as pl
 
 __all__ = [
@@ -24,7 +24,7 @@ __all__ = [
     "read_disturbance", "read_controller", "analysis_handles",
     "SLIDERS", "MEASURE_CHOICES", "FRAME_CHOICES", "TARGET_CHOICES", "WIND_CHOICES",
     "SWEEP_CHOICES", "SWEEP_TITLES", "SIM_MODELS", "FAULT_CHOICES", "DIST_KEYS", "PSS_CHOICES",
-    "DESIGN_CHOICES", "RUN_BUTTONS",
+    "DESIGN_CHOICES", "RUN_BUTTONS", "DETAIL_TABS",
 ]
 
 MEASURE_CHOICES: dict[str, pl.MeasureKind] = {
@@ -47,6 +47,8 @@ FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "
 DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
 PSS_CHOICES = {label: key for key, label in pl.PSS_SIGNALS.items()}
 DESIGN_CHOICES = {label: key for key, label in pl.LEAD_LAG_DESIGNS.items()}
+DETAIL_TABS = ("Controller", "Disturbance", "Model", "Diagram", "Export")
+"""The tabs below the main controls, in order (no icons: the five fit one row)."""
 RUN_BUTTONS = ("Run", "Compare all", "Stop")
 """Run the chosen controller; run none / PSS / lead-lag / neural; stop."""
 
@@ -97,6 +99,10 @@ class Controls:
     run_status: viser.GuiMarkdownHandle
     playback: Any
     export_button: viser.GuiButtonHandle
+    diagram_large: viser.GuiCheckboxHandle
+    dist_md: viser.GuiMarkdownHandle
+    tabs: dict[str, Any]
+    """The detail tabs by name (:data:`DETAIL_TABS`), for content placed by others."""
 
     @property
     def custom_disturbance(self) -> tuple[Any, ...]:
@@ -140,7 +146,7 @@ def _theme(gui: viser.GuiApi) -> None:
     gui.main_panel.set_width(360)
 
 
-def _system(gui: viser.GuiApi) -> dict[str, Any]:
+def _operating_point(gui: viser.GuiApi) -> dict[str, Any]:
     h: dict[str, Any] = {}
     with gui.add_folder("Operating point"):
         h["preset"] = gui.add_button_group("Table 1 preset", ("light", "heavy"),
@@ -150,67 +156,111 @@ def _system(gui: viser.GuiApi) -> dict[str, Any]:
         h["sliders"] = {name: gui.add_slider(label, lo, hi, step, float(getattr(d, name)),
                                              hint=hint)
                         for name, (label, lo, hi, step, hint) in SLIDERS.items()}
-    with gui.add_folder("Model options"):
-        h["hvdc"] = gui.add_checkbox("HVDC link + wind farm", True,
-                                     hint="Off: the classical single machine on an infinite bus")
-        h["frame"] = gui.add_dropdown("Converter angles", tuple(FRAME_CHOICES),
-                                      hint="Frame in which δ1, δ2 are held constant")
-        h["target"] = gui.add_dropdown("Inverter target", tuple(TARGET_CHOICES))
-        h["wind"] = gui.add_dropdown("Wind farm model", tuple(WIND_CHOICES))
-    with gui.add_folder("Advanced parameters", expand_by_default=False):
-        p0 = om.SystemParams()
-        h["KA"] = gui.add_number("KA exciter gain (pu)", p0.KA, step=1.0)
-        h["D"] = gui.add_number("D damping (pu)", p0.D, step=0.5)
-        h["X3"] = gui.add_number("X3 line reactance (pu)", p0.X3, step=0.01)
-        h["dc_link"] = gui.add_dropdown("DC-link capacitance", tuple(DC_LINK_CHOICES),
-                                        hint="Two readings of the paper's Cdc = 1 pu (docs/model.md)")
-    with gui.add_folder("Analysis display"):
-        h["measure"] = gui.add_dropdown("Measure", tuple(MEASURE_CHOICES))
-        h["sweep_var"] = gui.add_dropdown("Sweep over", tuple(SWEEP_CHOICES))
     return h
 
 
-def _controller(gui: viser.GuiApi) -> dict[str, Any]:
+def _run(gui: viser.GuiApi) -> dict[str, Any]:
+    """The controller choice, the disturbance and Run / Compare, always in view."""
     h: dict[str, Any] = {}
-    with gui.add_folder("Damping controller"):
+    with gui.add_folder("Simulation"):
         h["ctrl_kind"] = gui.add_dropdown("Controller", pl.CONTROLLER_KINDS,
                                           initial_value="lead-lag",
                                           hint="none, a conventional PSS on Upss, a lead-lag or "
-                                               "the neural controller on the pair below")
-        h["pss_signal"] = gui.add_dropdown("PSS input", tuple(PSS_CHOICES),
-                                           hint="The PSS acts on Upss from speed or power")
-        h["ll_design"] = gui.add_dropdown("Lead-lag design", tuple(DESIGN_CHOICES))
-        # display names (δ2, P HVDC); read_controller maps them back to the keys
-        h["ctrl_input"] = gui.add_dropdown("Input (actuator)",
-                                           tuple(names.display(n) for n in om.CONTROL_INPUTS),
-                                           initial_value=names.display("M2"))
-        h["ctrl_output"] = gui.add_dropdown("Output (measured)",
-                                            tuple(names.display(n) for n in om.OUTPUTS),
-                                            initial_value=names.display("delta"))
-        h["best_pair"] = gui.add_button("Best pair (design, simulate, rank)",
-                                        icon=viser.Icon.TROPHY,
-                                        hint="Designs a controller for each pair that can act, "
-                                             "runs it on the chosen disturbance and picks the "
-                                             "one that does best (1-2 s)")
-        h["pair_md"] = gui.add_markdown("")
-        h["zeta"] = gui.add_number("Design target ζ", 0.15, min=0.01, max=0.9, step=0.01,
-                                   hint="Target damping ratio of the lead-lag and PSS designs")
-        h["ctrl_md"] = gui.add_markdown("")
-    with gui.add_folder("Disturbance"):
-        h["dist"] = gui.add_dropdown("Preset", tuple(pl.DISTURBANCES.values()))
-        h["sim_model"] = gui.add_dropdown("Model", tuple(SIM_MODELS))
-        h["dPm"] = gui.add_number("ΔPm at 0 s (pu)", 0.05, step=0.01, visible=False)
-        h["fault_loc"] = gui.add_dropdown("Fault location", tuple(FAULT_CHOICES),
-                                          visible=False)
-        h["fault_t"] = gui.add_number("Fault at (s)", 1.0, step=0.1, visible=False)
-        h["fault_cycles"] = gui.add_number("Fault duration (cycles)", 7.0, step=1.0,
-                                           visible=False)
-        h["t_end"] = gui.add_number("Simulated time (s)", 20.0, step=1.0, visible=False)
+                                               "the neural controller on the pair chosen under "
+                                               "the Controller tab below")
+        h["dist"] = gui.add_dropdown("Disturbance", tuple(pl.DISTURBANCES.values()))
+        h["run_group"] = gui.add_button_group("Run", RUN_BUTTONS)
+        h["diagram_large"] = gui.add_checkbox(
+            "Large 3D diagram", False,
+            hint="Fold the results panel away so the 3D diagram takes the centre of the "
+                 "screen (for a projector); untick to bring the results back")
+        h["progress"] = gui.add_progress_bar(0.0, animated=False)
+        h["run_status"] = gui.add_markdown("_No simulation yet: choose a controller and a "
+                                           "disturbance, then Run._")
+    return h
+
+
+def _controller_tab(gui: viser.GuiApi) -> dict[str, Any]:
+    h: dict[str, Any] = {}
+    h["pss_signal"] = gui.add_dropdown("PSS input", tuple(PSS_CHOICES),
+                                       hint="The PSS acts on Upss from speed or power")
+    h["ll_design"] = gui.add_dropdown("Lead-lag design", tuple(DESIGN_CHOICES))
+    # display names (δ2, P HVDC); read_controller maps them back to the keys
+    h["ctrl_input"] = gui.add_dropdown("Input (actuator)",
+                                       tuple(names.display(n) for n in om.CONTROL_INPUTS),
+                                       initial_value=names.display("M2"))
+    h["ctrl_output"] = gui.add_dropdown("Output (measured)",
+                                        tuple(names.display(n) for n in om.OUTPUTS),
+                                        initial_value=names.display("delta"))
+    h["best_pair"] = gui.add_button("Best pair (design, simulate, rank)",
+                                    icon=viser.Icon.TROPHY,
+                                    hint="Designs a controller for each pair that can act, "
+                                         "runs it on the chosen disturbance and picks the "
+                                         "one that does best (1-2 s)")
+    h["pair_md"] = gui.add_markdown("")
+    h["zeta"] = gui.add_number("Design target ζ", 0.15, min=0.01, max=0.9, step=0.01,
+                               hint="Target damping ratio of the lead-lag and PSS designs")
+    h["ctrl_md"] = gui.add_markdown("")
+    return h
+
+
+def _disturbance_tab(gui: viser.GuiApi) -> dict[str, Any]:
+    h: dict[str, Any] = {}
+    h["sim_model"] = gui.add_dropdown("Model", tuple(SIM_MODELS))
+    h["dPm"] = gui.add_number("ΔPm at 0 s (pu)", 0.05, step=0.01, visible=False)
+    h["fault_loc"] = gui.add_dropdown("Fault location", tuple(FAULT_CHOICES), visible=False)
+    h["fault_t"] = gui.add_number("Fault at (s)", 1.0, step=0.1, visible=False)
+    h["fault_cycles"] = gui.add_number("Fault duration (cycles)", 7.0, step=1.0,
+                                       visible=False)
+    h["t_end"] = gui.add_number("Simulated time (s)", 20.0, step=1.0, visible=False)
+    h["dist_md"] = gui.add_markdown(texts.TEACH_DISTURBANCE_TAB)
+    return h
+
+
+def _model_tab(gui: viser.GuiApi) -> dict[str, Any]:
+    h: dict[str, Any] = {}
+    h["hvdc"] = gui.add_checkbox("HVDC link + wind farm", True,
+                                 hint="Off: the classical single machine on an infinite bus")
+    h["frame"] = gui.add_dropdown("Converter angles", tuple(FRAME_CHOICES),
+                                  hint="Frame in which δ1, δ2 are held constant")
+    h["target"] = gui.add_dropdown("Inverter target", tuple(TARGET_CHOICES))
+    h["wind"] = gui.add_dropdown("Wind farm model", tuple(WIND_CHOICES))
+    p0 = om.SystemParams()
+    h["KA"] = gui.add_number("KA exciter gain (pu)", p0.KA, step=1.0)
+    h["D"] = gui.add_number("D damping (pu)", p0.D, step=0.5)
+    h["X3"] = gui.add_number("X3 line reactance (pu)", p0.X3, step=0.01)
+    h["dc_link"] = gui.add_dropdown("DC-link capacitance", tuple(DC_LINK_CHOICES),
+                                    hint="Two readings of the paper's Cdc = 1 pu (docs/model.md)")
+    h["measure"] = gui.add_dropdown("Bar measure", tuple(MEASURE_CHOICES))
+    h["sweep_var"] = gui.add_dropdown("Sweep over", tuple(SWEEP_CHOICES))
+    return h
+
+
+def _detail_tabs(gui: viser.GuiApi, add_playback: Any) -> dict[str, Any]:
+    """The settings a class changes less often, in tabs (keyboard-reachable, unlike folds)."""
+    group = gui.add_tab_group()
+    tabs = {name: group.add_tab(name) for name in DETAIL_TABS}
+    h: dict[str, Any] = {"tabs": tabs}
+    with tabs["Controller"]:
+        h.update(_controller_tab(gui))
+    with tabs["Disturbance"]:
+        h.update(_disturbance_tab(gui))
+    with tabs["Model"]:
+        h.update(_model_tab(gui))
+    h["playback"] = add_playback(gui, tabs["Diagram"])
+    with tabs["Export"]:
+        h["export_button"] = gui.add_button("Download results (zip)", icon=viser.Icon.DOWNLOAD,
+                                            hint="CSV/JSON of the analysis and runs, plus the "
+                                                 "figures as HTML")
     return h
 
 
 def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
     """Build one browser's control panel (left dock).
+
+    The operating point, the controller choice, the disturbance and Run /
+    Compare come first and fit above the fold of a 1280×720 projector; the
+    rest sits in tabs below them (:data:`DETAIL_TABS`).
 
     Parameters
     ----------
@@ -218,7 +268,7 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
         ``client.gui`` of the connection.
     add_playback : callable
         ``add_playback(gui, container)`` adds the 3D diagram's playback
-        controls into a folder and returns their handle(s).
+        controls into a container and returns their handle(s).
 
     Returns
     -------
@@ -226,16 +276,7 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
     """
     _theme(gui)
     status = gui.add_markdown("_Computing…_")
-    h = {**_system(gui), **_controller(gui)}
-    h["run_group"] = gui.add_button_group("Simulation", RUN_BUTTONS)
-    h["progress"] = gui.add_progress_bar(0.0, animated=False)
-    h["run_status"] = gui.add_markdown("_No simulation yet: choose a controller and a "
-                                       "disturbance, then Run._")
-    folder = gui.add_folder("3D diagram playback", expand_by_default=False)
-    h["playback"] = add_playback(gui, folder)
-    h["export_button"] = gui.add_button("Download results (zip)", icon=viser.Icon.DOWNLOAD,
-                                        hint="CSV/JSON of the analysis and runs, plus the "
-                                             "figures as HTML")
+    h = {**_operating_point(gui), **_run(gui), **_detail_tabs(gui, add_playback)}
     return Controls(status=status, **h)
 
 

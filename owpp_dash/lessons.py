@@ -266,7 +266,7 @@ LESSONS: tuple[Lesson, ...] = (
             "Open the *Selection* tab and look at the controllability bars of the EM mode.",
             "With lossless converters and a constant-power wind farm, the power entering "
             "the DC link is exactly Pw whatever the rectifier side does.",
-            "Now choose *voltage-dependent (const. impedance)* under *Model options → Wind "
+            "Now choose *voltage-dependent (const. impedance)* in the *Model* tab under *Wind "
             "farm model* and look at the bars again.",
         ),
         questions=(

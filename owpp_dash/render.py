@@ -46,6 +46,9 @@ __all__ = [
 
 METRIC_UNITS = {k: unit for k, (_name, unit, _better) in METRIC_LABELS.items()}
 """Metric key -> unit (from ``owpp_model.metrics.METRIC_LABELS``)."""
+SWEEP_MEASURE_UNITS = {"paper": "σ_min (units of b, c)", "geometric": "cos ∠ (–)",
+                       "residue": "|R| (output/input)"}
+"""The y-axis wording of each bar measure on the sweep's measure panels."""
 SCENE_DELAY = 0.3
 """Seconds the operating point must stay put before the 3D diagram follows it."""
 
@@ -83,6 +86,13 @@ def _shown_title(title: str) -> str:
     return f"{head} {names.display(last)}" if head and last in names.SIGNALS else title
 
 
+def ranking_text(a: pl.Analysis, *, stale: bool = False, sort: str = "joint") -> str:
+    """The Ranking tab's table of every pair, in the chosen order (markdown)."""
+    r = a.ranking
+    return fg.ranking_table(r.pairs, r.joint, r.residue_abs, r.residue_deg, stale=stale,
+                            sort=sort)
+
+
 def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
                      display: Display) -> dict[str, Any]:
     """Bars, eigenvalue map and tables of the last valid analysis ``a``.
@@ -116,14 +126,12 @@ def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
     f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index, state_labels=dom,
                       stale=stale)
     f3["layout"]["meta"] = {**meta, "id": "eig_map"}
-    r = a.ranking
     vals, units = pl.operating_point_summary(a)
     return {
         "ctrl_bars": f1, "obs_bars": f2, "eig_map": f3,
         "modes_md": fg.modes_table(a.modes.eigenvalues, a.modes.damping, a.modes.freq_hz, dom,
                                    em_index=a.modes.em_index, stale=stale),
-        "ranking_md": fg.ranking_table(r.pairs, r.joint, r.residue_abs, r.residue_deg,
-                                       stale=stale),
+        "ranking_md": ranking_text(a, stale=stale),
         "op_md": (("**STALE** (last valid result)\n\n" if stale else "")
                   + fg.operating_point_table(vals, units)),
     }
@@ -144,7 +152,8 @@ def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[
     spec = fg.sweep_figure(sw["x"], sw["controllability"], sw["observability"],
                            sw["damping"], sw["feasible"], x_title=SWEEP_TITLES[var],
                            current_x=float(getattr(a.inputs, var)),
-                           measure_name=display.measure_label)
+                           measure_name=display.measure_label,
+                           measure_unit=SWEEP_MEASURE_UNITS[display.kind])
     spec["layout"]["meta"] = {**meta, "id": "sweep", "var": var, "kind": display.kind}
     out: dict[str, Any] = {"sweep": spec}
     ok = sw["feasible"]
@@ -211,6 +220,8 @@ class Renderer:
         self._run_inputs: pl.DashInputs | None = None      # the shown runs' setting
         self._now_inputs: pl.DashInputs | None = None      # the latest analysis' setting
         self._metrics = fg.metrics_table({}, {})
+        self._ranking: tuple[pl.Analysis, bool] | None = None   # shown analysis, stale
+        self._rank_sort = "joint"
 
     def show_analysis(self, result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None,
                       display: Display) -> None:
@@ -232,8 +243,17 @@ class Renderer:
             v.fig_obs.figure = fg.PrebuiltFigure(f["obs_bars"])  # type: ignore[assignment]
             v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
             v.modes_md.content = f["modes_md"]
-            v.ranking_md.content = f["ranking_md"]
+            self._ranking = (valid, isinstance(result, pl.Infeasible))
+            v.ranking_md.content = ranking_text(valid, stale=self._ranking[1],
+                                                sort=self._rank_sort)
             v.op_md.content = f["op_md"]
+
+    def sort_ranking(self, sort: str) -> None:
+        """Redraw the Ranking table in another order (a value of ``fg.RANKING_SORTS``)."""
+        self._rank_sort = sort
+        shown = self._ranking
+        if shown is not None and not self.closed:
+            self.views.ranking_md.content = ranking_text(shown[0], stale=shown[1], sort=sort)
 
     def show_sweep(self, a: pl.Analysis, sw: dict[str, Any], display: Display) -> None:
         """The sweep figure and the EM mode's path on the eigenvalue map."""

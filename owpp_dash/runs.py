@@ -31,7 +31,7 @@ DISTURBANCES: dict[str, str] = {
     "paper_linear": "Paper linear: ΔM2 0.01 @ 0 s, ΔPw 0.1 @ 5 s",
     "fault": "Fault at the infinite bus, 7 cycles @ 1 s",
     "step_Pm": "ΔPm = 0.05 pu step @ 0 s",
-    "custom": "Custom (ΔPm, fault, duration below)",
+    "custom": "Custom (set in the Disturbance tab)",
 }
 """Disturbance presets offered by the dashboard (key -> label)."""
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 __all__ = [
     "TEACH_SIM", "TEACH_NEURAL", "TEACH_SELECTION", "TEACH_MODES", "TEACH_RANKING",
-    "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY",
+    "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY", "TEACH_DISTURBANCE_TAB",
 ]
 
 TEACH_SIM = """\
@@ -47,11 +47,11 @@ smallest singular value of the PBH matrix `[λI − A, b_i]` (`[λI − A; c_j]`
 **Why some inputs show 0.** With lossless converters and a constant-power wind
 farm, the power entering the DC link is exactly Pw whatever M1, δ1 or Qw do: the
 rectifier side cannot reach the generator. Choose the voltage-dependent wind
-model under *Model options* and M1 and Qw come alive; δ1 stays at zero, since it
+model in the *Model* tab and M1 and Qw come alive; δ1 stays at zero, since it
 only turns the whole island's angle and the farm's power depends on |V1| alone.
 
 **Units matter.** σ_min carries the units of `b_i` and `c_j` (radians vs per
-unit), so compare inputs with the scale-aware measure (*Analysis display*)
+unit), so compare inputs with the scale-aware measure (*Bar measure* in the *Model* tab)
 before concluding which is "best".
 """
 
@@ -59,7 +59,7 @@ MODES_WHY = """\
 **Why the mode grows without a controller.** With D = 0 nothing damps the rotor
 mechanically, and in the paper's model the inverter's angle is locked to the
 rotor: at the Table 1 points the EM mode has ζ = −0.113 (light) and −0.082
-(heavy). Raise D under *Advanced parameters* and the circle moves left (ζ = 0 at
+(heavy). Raise D in the *Model* tab and the circle moves left (ζ = 0 at
 D ≈ 7.2 light, 4.5 heavy). Lowering KA does *not* help here: at the light point
 KA = 20 gives ζ = −0.161 (worse); only a very low gain (KA ≈ 2) is positively
 damped, and raising KA to 400 helps a little (ζ = −0.091). Switch the converter
@@ -107,4 +107,9 @@ TEACH_OP = """\
 **The operating point** solved from your sliders: the generator's load angle,
 its internal voltages, the converters' modulation indices and the voltages at
 each bus. Everything else on this page is linearised around it.
+"""
+
+TEACH_DISTURBANCE_TAB = """\
+The disturbance itself is chosen above, beside Run. Choose **Custom** there to
+set the step in mechanical power, the fault and the simulated time here.
 """

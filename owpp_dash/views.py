@@ -76,6 +76,7 @@ class Views:
     fig_eig: viser.GuiPlotlyHandle
     modes_md: viser.GuiMarkdownHandle
     ranking_md: viser.GuiMarkdownHandle
+    ranking_sort: viser.GuiDropdownHandle[str]
     best_md: viser.GuiMarkdownHandle
     fig_sweep: viser.GuiPlotlyHandle
     sim_plots: dict[str, viser.GuiUplotHandle]
@@ -148,6 +149,7 @@ def build_views(gui: viser.GuiApi) -> Views:
         h["modes_md"] = gui.add_markdown("")
     with panel.add_tab("Ranking", viser.Icon.LIST_NUMBERS):
         gui.add_markdown(texts.TEACH_RANKING)
+        h["ranking_sort"] = gui.add_dropdown("Sort by", tuple(fg.RANKING_SORTS))
         h["ranking_md"] = gui.add_markdown("")
         gui.add_markdown(texts.TEACH_BEST_PAIR)
         h["best_md"] = gui.add_markdown("_Press **Best pair** in the control panel._")

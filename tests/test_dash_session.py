@@ -487,6 +487,32 @@ def test_the_ranking_lists_every_pair_with_hvdc(client: Any) -> None:
         assert row.startswith(f"| {n} | {names.pair(i, o)} |"), row
 
 
+def test_the_ranking_sorts_by_residue_and_by_input_on_request(client: Any) -> None:
+    from owpp_dash import figures as fg
+
+    a = client.settle()
+    assert isinstance(a, pl.Analysis)
+    r = a.ranking
+    label = {v: k for k, v in fg.RANKING_SORTS.items()}
+    client.set(client.views.ranking_sort, label["residue"])
+    client.wait_for(lambda: client.views.ranking_md.content.splitlines()[2].startswith(
+        f"| {int(np.nanargmax(r.residue_abs)) + 1} |"), what="the residue order")
+    rows = [line for line in client.views.ranking_md.content.splitlines()
+            if re.match(r"\| \d+ \|", line)]
+    shown = [float(row.split("|")[4]) for row in rows]      # the |R| column, as printed
+    assert len(rows) == 63 and shown == sorted(shown, reverse=True)
+    client.set(client.views.ranking_sort, label["input"])
+    client.wait_for(lambda: "| M1 → " in client.views.ranking_md.content.splitlines()[2],
+                    what="the input order")
+    rows = [line for line in client.views.ranking_md.content.splitlines()
+            if re.match(r"\| \d+ \|", line)]
+    firsts = [row.split("|")[2].split("→")[0].strip() for row in rows]
+    groups = [k for n, k in enumerate(firsts) if n == 0 or firsts[n - 1] != k]
+    assert len(groups) == len(set(firsts)) == 7            # each input in one block
+    ranks = [int(row.split("|")[1]) for row in rows[:9]]
+    assert ranks == sorted(ranks)                            # ranked order inside a block
+
+
 def test_a_run_that_slips_a_pole_ends_the_charts_where_its_data_ends(client: Any) -> None:
     k = client.controls
     client.click(k.preset, "heavy")

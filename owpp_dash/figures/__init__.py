@@ -39,7 +39,14 @@ from .base import _json_default as _json_default  # used by owpp_dash.app; not p
 from .eigen import eigen_map, em_locus
 from .layout import panels
 from .sweep import infeasible_runs, sweep_figure
-from .tables import metrics_table, modes_table, operating_point_table, ranking_table
+from .tables import (
+    RANKING_SORTS,
+    metrics_table,
+    modes_table,
+    operating_point_table,
+    ranking_order,
+    ranking_table,
+)
 from .timeseries import align_runs, line_figure, time_series_figure
 
 __all__ = [
@@ -62,6 +69,8 @@ __all__ = [
     "line_figure",
     "modes_table",
     "ranking_table",
+    "ranking_order",
+    "RANKING_SORTS",
     "metrics_table",
     "operating_point_table",
     "align_runs",

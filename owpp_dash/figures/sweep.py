@@ -52,7 +52,8 @@ def _axes(layout: dict[str, Any], titles: Sequence[str], x_title: str, log_y: Se
         layout[f"xaxis{sfx}"] = {"anchor": f"y{sfx}", "gridcolor": GRID,
                                  **({"title": {"text": x_title}} if last else
                                     {"matches": f"x{n}", "showticklabels": False})}
-        layout[f"yaxis{sfx}"] = {"domain": [lo, hi], "title": {"text": yt}, "gridcolor": GRID,
+        layout[f"yaxis{sfx}"] = {"domain": [lo, hi], "title": {"text": yt, "font": {"size": 11}},
+                                 "gridcolor": GRID,
                                  **({"type": "log"} if log else {})}
         if panel_titles:
             layout.setdefault("annotations", []).append({
@@ -80,14 +81,25 @@ def _infeasible_marks(xs: np.ndarray, ok: np.ndarray, xref: str, errors: Sequenc
     return shapes, marks
 
 
+SYMBOLS = ("circle", "square", "diamond", "triangle-up", "x", "cross", "star",
+           "triangle-down", "pentagon")
+"""Marker of the k-th curve of a panel: colour *and* shape tell the lines apart."""
+GROUP_TITLES = {"in": "inputs (solid)", "out": "outputs (dashed)"}
+
+
 def _curves(group: Mapping[str, np.ndarray], masked: Any, xl: list, axis: str, labels: Mapping,
             legendgroup: str, dash: str | None, show: bool, prefix: str = "") -> list[dict]:
     out = []
     for i, (name, v) in enumerate(group.items()):
         line = {"color": PALETTE[i % len(PALETTE)], **({"dash": dash} if dash else {})}
-        out.append({"type": "scatter", "mode": "lines", "name": prefix + labels.get(name, name),
+        out.append({"type": "scatter", "mode": "lines+markers",
+                    "name": prefix + labels.get(name, name),
                     "x": xl, "y": masked(v), "xaxis": f"x{axis}", "yaxis": f"y{axis}",
-                    "legendgroup": legendgroup, "line": line, "showlegend": show})
+                    "legendgroup": legendgroup, "line": line, "showlegend": show,
+                    "marker": {"symbol": SYMBOLS[i % len(SYMBOLS)], "size": 6,
+                               "maxdisplayed": 8},
+                    **({"legendgrouptitle": {"text": GROUP_TITLES[legendgroup]}}
+                       if show and i == 0 and legendgroup in GROUP_TITLES else {})})
     return out
 
 
@@ -109,6 +121,7 @@ def sweep_figure(
     zero_atol: float = 0.0,
     title: str | None = None,
     panel_titles: Sequence[str] | None = None,
+    measure_unit: str = "σ_min",
 ) -> FigureSpec:
     """The Fig. 3 sweep: measures and EM damping against the swept quantity.
 
@@ -148,6 +161,9 @@ def sweep_figure(
         Default: "Fig. 3 sweep around the current point — <measure_name>".
     panel_titles : sequence of str, optional
         A title above each panel.
+    measure_unit : str
+        The measure and its unit, under "controllability" / "observability"
+        on the y axes (e.g. "σ_min, pu/rad mixed").
 
     Returns
     -------
@@ -188,7 +204,8 @@ def sweep_figure(
     layout["showlegend"] = True
     layout["legend"] = {"font": {"size": 10}, "x": 1.01, "y": 1.0, "tracegroupgap": 40}
     layout["margin"] = {"l": 58, "r": 10, "t": 40, "b": 48}
-    titles = ["controll.", "observ.", *(["|R(ω, i)|"] if residues is not None else []), "ζ EM (%)"]
+    titles = [f"controllability<br>{measure_unit}", f"observability<br>{measure_unit}",
+              *(["|R(ω, i)|"] if residues is not None else []), "EM damping ζ (%)"]
     _axes(layout, titles, x_title, [log_y] * (n - 1) + [False], panel_titles)
     shapes: list[dict[str, Any]] = []
     if xs.size >= 2 and not ok.all():

@@ -9,7 +9,8 @@ import numpy as np
 
 from owpp_dash import names
 
-__all__ = ["modes_table", "ranking_table", "metrics_table", "operating_point_table"]
+__all__ = ["modes_table", "ranking_table", "ranking_order", "RANKING_SORTS", "metrics_table",
+           "operating_point_table"]
 
 
 def _md_escape(s: str) -> str:
@@ -65,6 +66,47 @@ def modes_table(
     return head + "\n".join(rows)
 
 
+RANKING_SORTS: dict[str, str] = {
+    "joint measure (best first)": "joint",
+    "residue |R| (largest first)": "residue",
+    "input, then joint measure": "input",
+    "output, then joint measure": "output",
+}
+"""Orders the Ranking tab offers (label -> key of :func:`ranking_table`)."""
+
+
+def ranking_order(pairs: Sequence[tuple[str, str]], score: np.ndarray, residue_mag: np.ndarray,
+                  sort: str = "joint") -> list[int]:
+    """Row order of the ranking table for a sort key (indices into ``pairs``).
+
+    Parameters
+    ----------
+    pairs : sequence of (input, output), length n
+        In ranked order (best joint measure first).
+    score, residue_mag : ndarray, shape (n,)
+    sort : {"joint", "residue", "input", "output"}
+        "joint" keeps the ranked order; "residue" sorts by |R| descending;
+        "input" / "output" group by the input / output (in the order of
+        ``names.SIGNALS``: M1, δ1, M2, δ2, Pw, Qw, Upss) keeping the ranked
+        order inside a group.
+
+    Returns
+    -------
+    list of int
+    """
+    n = len(pairs)
+    if sort == "joint":
+        return list(range(n))
+    if sort == "residue":
+        return sorted(range(n), key=lambda k: (-float(np.nan_to_num(residue_mag[k], nan=-1.0)), k))
+    if sort in ("input", "output"):
+        side = 0 if sort == "input" else 1
+        order = {name: j for j, name in enumerate(names.SIGNALS)}
+        return sorted(range(n), key=lambda k: (order.get(pairs[k][side], len(order)), k))
+    raise ValueError(f"unknown ranking order {sort!r}; choose one of "
+                     f"{', '.join(RANKING_SORTS.values())}")
+
+
 def ranking_table(
     pairs: Sequence[tuple[str, str]],
     score: np.ndarray,
@@ -73,13 +115,14 @@ def ranking_table(
     *,
     top: int | None = None,
     stale: bool = False,
+    sort: str = "joint",
 ) -> str:
-    """Markdown table of the input-output pairs, best first (all of them by default).
+    """Markdown table of the input-output pairs (all of them by default).
 
     Parameters
     ----------
     pairs : sequence of (input, output)
-        Pairs in ranked order (best first).
+        Pairs in ranked order (best first); ``#`` is this rank whatever the sort.
     score : ndarray, shape (n,)
         The joint measure the ranking is by (dimensionless).
     residue_mag, residue_deg : ndarray, shape (n,)
@@ -88,6 +131,8 @@ def ranking_table(
         Rows shown (default: every pair; the page's tab scrolls).
     stale : bool
         Prefix a STALE marker.
+    sort : str
+        Row order, a value of :data:`RANKING_SORTS` (see :func:`ranking_order`).
 
     Returns
     -------
@@ -96,10 +141,10 @@ def ranking_table(
     """
     rows = ["| # | input → output | joint measure | residue \\|R\\| | ∠R (°) |",
             "|---|---|---|---|---|"]
-    for k, ((i, o), s, m, a) in enumerate(zip(pairs, score, residue_mag, residue_deg,
-                                              strict=True)):
-        if top is not None and k >= top:
+    for shown, k in enumerate(ranking_order(pairs, score, residue_mag, sort)):
+        if top is not None and shown >= top:
             break
+        (i, o), s, m, a = pairs[k], score[k], residue_mag[k], residue_deg[k]
         rows.append(f"| {k + 1} | {names.pair(i, o)} | {s:.3g} | {m:.3g} | {a:.1f} |")
     head = "**STALE** (last valid result)\n\n" if stale else ""
     return head + "\n".join(rows)

@@ -147,6 +147,9 @@ def open_dashboard(browser: Any, url: str, *, width: int = 1680, height: int = 1
         With ``page_errors``: every uncaught JavaScript error of the page.
     """
     page = browser.new_page(viewport={"width": width, "height": height})
+    # Software WebGL makes every DOM query slow while the scene draws; 30 s (the
+    # default) is too short on a loaded 2-core machine. Conditions, not sleeps.
+    page.set_default_timeout(90_000)
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     page.page_errors = errors          # read by assert_no_page_errors

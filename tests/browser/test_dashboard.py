@@ -68,8 +68,10 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
     assert n_bars == len(ctrl["y"])
     tabs = page.evaluate("() => Array.from(document.querySelectorAll('[role=tab]'))"
                          ".map(t => t.getAttribute('title'))")
-    assert tabs == ["Selection", "Modes", "Ranking", "Sweep", "Simulation", "Neural learning",
-                    "Operating point", "Lessons"]
+    from owpp_dash.controls import DETAIL_TABS
+
+    assert tabs == [*DETAIL_TABS, "Selection", "Modes", "Ranking", "Sweep", "Simulation",
+                    "Neural learning", "Operating point", "Lessons"]
 
 
 def test_dragging_the_pw_slider_redraws_the_bars(page: Any) -> None:
@@ -110,8 +112,9 @@ def _uplot_js(title: str) -> str:
 def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None:
     record_sent(page)
     click_tab(page, "Simulation")
-    select(page, "Preset", pl.DISTURBANCES["custom"])
+    select(page, "Disturbance", pl.DISTURBANCES["custom"])
     wait_sent(page, pl.DISTURBANCES["custom"])
+    page.get_by_role("tab", name="Disturbance", exact=True).click()
     # The server shows the custom fields once it has the preset.
     page.get_by_label("Simulated time (s)", exact=True).fill("120")
     wait_sent(page, 120)                    # the default controller is the lead-lag
