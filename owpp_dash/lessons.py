@@ -310,8 +310,8 @@ LESSONS: tuple[Lesson, ...] = (
             "The measure is set to the scale-aware one (eigenvector angle). Open the "
             "*Selection* tab and compare the observability of δ and ω.",
             "δ is in rad and Δω in pu: Δω = (dδ/dt)/ω0, so along the mode |Δω| = |λ|/ω0 · |Δδ|.",
-            "Switch the measure back to *PBH σ_min (paper)*: the ranking of δ above ω stays, "
-            "but σ_min would change if ω were measured in rad/s (docs/selection.md).",
+            "Switch *Bar measure* (Model tab) back to *PBH σ_min (paper)*: the ranking "
+            "of δ above ω stays, but σ_min would change if ω were measured in rad/s (docs/selection.md).",
         ),
         questions=(
             Question("Scale-aware observability of δ divided by that of ω (within 2 %)?",

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from owpp_dash import pipeline as pl
+from owpp_dash.views import SIM_SIGNALS
 
 # The helpers live in this directory's conftest.py; load it under its own name so
 # that a tests/conftest.py elsewhere can never shadow it.
@@ -151,3 +152,42 @@ def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None
     assert drawn["ymax"] > drawn["ymin"]
     text = page_text(page)
     assert "lead-lag M2 → δ" in text and "ITAE of Δω" in text
+
+
+def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -> None:
+    """After *Compare all*, each time chart's drawn x range is the time the runs produced
+    (a user saw 0–1 s here once: viser kept relative bounds across a chart rebuild)."""
+    click_tab(page, "Simulation")
+    page.get_by_role("button", name="Compare all", exact=True).click()
+    page.wait_for_function("() => document.body.innerText.includes('Finished')",
+                           timeout=180_000)
+    titles = [label for label, _fn in SIM_SIGNALS.values()]
+    page.wait_for_function("""(titles) => {
+        const reg = (window.__viserTestpoints || {}).uplots || {};
+        const charts = Object.values(reg).map(v => v.chart).filter(
+            c => c && c.root && titles.some(t => c.root.textContent.includes(t)));
+        return charts.length === titles.length && charts.every(c => {
+            const t = c.data[0]; return t.length > 2 && c.scales.x.max > 1.5; }); }""",
+                           arg=titles, timeout=30_000)
+    drawn = page.evaluate("""(titles) => {
+        const reg = (window.__viserTestpoints || {}).uplots || {};
+        const out = {};
+        for (const v of Object.values(reg)) {
+          const c = v.chart;
+          if (!c || !c.root) continue;
+          const t = titles.find(x => c.root.textContent.includes(x));
+          if (!t) continue;
+          const shown = c.series.slice(1).map((s, i) => s.show ? i + 1 : 0).filter(i => i);
+          const last = Math.max(...shown.map(i => {
+              const y = c.data[i]; let k = y.length - 1;
+              while (k > 0 && !Number.isFinite(y[k])) k--; return c.data[0][k]; }));
+          out[t] = {min: c.scales.x.min, max: c.scales.x.max, last: last,
+                    n_shown: shown.length};
+        }
+        return out; }""", titles)
+    assert set(drawn) == set(titles)
+    for title, d in drawn.items():
+        assert d["n_shown"] >= 3, f"{title}: only {d['n_shown']} runs drawn"
+        assert d["min"] == pytest.approx(0.0), title
+        assert d["max"] == pytest.approx(d["last"], rel=1e-6), (
+            f"{title}: drawn 0–{d['max']} s, the runs' data end at {d['last']} s")
