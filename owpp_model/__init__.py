@@ -21,7 +21,7 @@ from . import actuators, scenarios
 from .actuators import actuator_range, headroom, headroom_warning
 from .best_pair import BestPair, best_pair
 from .controllers.design import design_lead_lag
-from .controllers.lead_lag import LeadLagController
+from .controllers.lead_lag import LeadLagController, NonOscillatoryModeError
 from .controllers.pss import PSSController, design_pss
 from .controllers.tuning import tune_lead_lag
 from .dynamics import FAULTS, derivatives, outputs
@@ -65,6 +65,7 @@ __all__ = [
     # time domain and controllers
     "Fault", "Scenario", "SimResult", "Step", "scenarios", "simulate", "simulate_linear",
     "LeadLagController", "design_lead_lag", "tune_lead_lag", "PSSController", "design_pss",
+    "NonOscillatoryModeError",
     "NeuralDampingController", "pretrained_controller",
     # actuators and the choice of a pair
     "actuators", "actuator_range", "headroom", "headroom_warning", "BestPair", "best_pair",

@@ -39,11 +39,12 @@ from typing import Any
 
 from .actuators import UPSS_MAX, UPSS_MIN
 from .controllers.design import design_lead_lag
-from .controllers.lead_lag import describe_loop
+from .controllers.lead_lag import describe_loop, require_oscillatory
 from .controllers.pss import PSS_SIGNALS, design_pss
 from .controllers.tuning import screen_lead_lag
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
 from .linear import LinearModel, linearize
+from .modal import modal_analysis
 from .params import CONTROL_INPUTS
 from .scenarios import Scenario
 from .simulation.nonlinear import simulate
@@ -237,11 +238,14 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
     ------
     NoActingPairError
         No pair can act on the EM mode.
+    NonOscillatoryModeError
+        The EM mode is real: there is no swing to damp.
     """
     t0 = time.perf_counter()
     lin = lin or linearize(op.params, op)
     inputs = inputs or tuple(i for i in CONTROL_INPUTS if i in lin.inputs)
     outputs = outputs or lin.outputs
+    require_oscillatory(modal_analysis(lin).em)   # else every pair "fails" for that reason
     acting, dead = _screen(lin, inputs, outputs, u_max)
     if not acting:
         raise NoActingPairError("no input-output pair acts on the EM mode at this operating point "

@@ -341,3 +341,21 @@ def test_the_smib_without_the_hvdc_link_simulates_with_a_pss():
     op = om.solve_operating_point(P0, om.LIGHT, om.ModelOptions(hvdc=False))
     res = om.simulate(op, S.step_Pm(0.01, t_end=2.0), om.design_pss(om.linearize(op), "omega"))
     assert res.status == "ok" and np.all(np.isfinite(res.y["delta"]))
+
+
+def test_a_real_em_mode_gets_a_named_error_from_every_design() -> None:
+    """With D = 300 pu the EM mode is overdamped (real): the designs, which compensate phase
+    at the mode's frequency, raise NonOscillatoryModeError, not ZeroDivisionError (issue 13)."""
+    p = dataclasses.replace(om.SystemParams(), D=300.0)
+    op = om.solve_operating_point(p, om.OperatingConditions(P=0.4, Vt=1.0, Pw=0.9, Qw=0.1),
+                                  om.ModelOptions())
+    lin = om.linearize(op)
+    em = om.modal_analysis(lin).em
+    assert em.imag == 0.0 and em.real < 0          # the premise: a real, stable EM mode
+    designs = (lambda: om.design_lead_lag(lin, input="M2", output="delta", zeta=0.15),
+               lambda: om.design_pss(lin, "omega", 0.15),
+               lambda: om.tune_lead_lag(lin, input="M2", output="delta", zeta=0.15),
+               lambda: om.best_pair(op, om.scenarios.paper_nonlinear_heavy()))
+    for design in designs:
+        with pytest.raises(om.NonOscillatoryModeError, match="not oscillatory.*smaller D"):
+            design()

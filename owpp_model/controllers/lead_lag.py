@@ -238,12 +238,43 @@ def closed_loop_A(lin: LinearModel, ctrl) -> np.ndarray:
     return loop_matrix(*pair_matrices(lin, ctrl.input, ctrl.output), *ctrl.continuous_ss())
 
 
+class NonOscillatoryModeError(ValueError):
+    """The EM mode is real (overdamped): there is no swing to damp and no frequency to
+    design a phase compensation at."""
+
+
+OSCILLATORY_MIN_IMAG = 1e-6
+"""|Im λ| (rad/s) below which the EM mode counts as real, hence not oscillatory."""
+
+
+def require_oscillatory(lam: complex) -> None:
+    """Raise :class:`NonOscillatoryModeError` if the EM eigenvalue ``lam`` (1/s) is real."""
+    if not abs(lam.imag) >= OSCILLATORY_MIN_IMAG:
+        raise NonOscillatoryModeError(
+            f"The EM mode is not oscillatory here (λ = {lam.real:.4g} 1/s, real; ζ = "
+            f"{float(damping_ratio(lam)):.3g}): there is no swing for a damping controller to "
+            "damp, so none is designed."
+            + (" A large mechanical damping D overdamps the swing; a smaller D brings it back."
+               if lam.real < 0 else ""))
+
+
 def em_residue(lin: LinearModel, input: str, output: str, modes: ModalAnalysis | None = None
                ) -> tuple[complex, complex]:
-    """(EM eigenvalue, residue R = (c v)(w b)) of a pair; ValueError when the residue is zero."""
+    """(EM eigenvalue, residue R = (c v)(w b)) of a pair.
+
+    Raises
+    ------
+    NonOscillatoryModeError
+        If the EM mode is real (|Im λ| < :data:`OSCILLATORY_MIN_IMAG`), e.g. with a
+        large mechanical damping D: a damping controller has nothing to damp, and
+        the phase compensation, designed at the mode's frequency, is undefined.
+    ValueError
+        If the residue is zero (the pair cannot act on the mode).
+    """
     i, j = lin.input_index(input), lin.output_index(output)
     modes = modes or modal_analysis(lin)
     lam = modes.em
+    require_oscillatory(lam)
     v, w = modes.right[:, modes.em_index], modes.left[modes.em_index, :]
     b, c = lin.B[:, [i]], lin.C[[j], :]
     R = complex(mode_measures(lam, v, w, lin.A, b, c).residues[0, 0])
