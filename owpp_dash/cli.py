@@ -10,7 +10,9 @@ The line ``owpp-dash serving at http://HOST:PORT`` is printed (and flushed)
 once the server accepts connections; PORT is the port actually taken (viser
 moves to the next free one when the requested port is busy). Ctrl-C or
 SIGTERM stop the server cleanly with exit code 0; bad arguments print a
-message and exit with code 2.
+message and exit with code 2; an address this machine does not have prints a
+message and exits with code 1. Binding anything but a loopback address prints
+a warning naming the address and the lack of authentication.
 """
 
 from __future__ import annotations
@@ -75,6 +77,57 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_bindable(host: str, port: int) -> int:
+    """Bind ``host`` once (on ``port``, or any port if it is busy or 0) and return a free port.
+
+    viser retries a failing bind for ever and then waits without a timeout, so
+    an address this machine does not have must be refused here, first.
+
+    Parameters
+    ----------
+    host : str
+        An IP address or ``"localhost"``.
+    port : int
+        The requested port; 0 for any.
+
+    Returns
+    -------
+    int
+        ``port`` if it is free (0 becomes the free port found), else ``port``
+        unchanged (viser then moves to the next free one).
+
+    Raises
+    ------
+    OSError
+        If the address cannot be bound at all (not an address of this machine).
+    """
+    import errno
+    import socket
+
+    addr = "127.0.0.1" if host == "localhost" else host
+    family = socket.AF_INET6 if ":" in addr else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((addr, port))
+            return s.getsockname()[1]
+        except OSError as exc:
+            if exc.errno != errno.EADDRINUSE:
+                raise
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.bind((addr, 0))          # the address works; only the port is taken
+    return port
+
+
+def exposure_warning(host: str, port: int) -> str | None:
+    """The warning printed when the server is reachable from other machines, else None."""
+    if host == "localhost" or ipaddress.ip_address(host).is_loopback:
+        return None
+    where = "every network interface" if ipaddress.ip_address(host).is_unspecified else host
+    return (f"owpp-dash: WARNING: listening on {where} ({host}), port {port}: anyone who can "
+            "reach this machine there can open and drive the dashboard; it has no "
+            "authentication. Bind 127.0.0.1 (the default) unless the network is trusted.")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the dashboard until Ctrl-C or SIGTERM.
 
@@ -90,13 +143,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         Bad arguments exit with code 2 (argparse).
     """
     args = build_parser().parse_args(argv)
-    port = args.port
-    if port == 0:
-        import socket
-
-        with socket.socket() as s:
-            s.bind((args.host if args.host != "localhost" else "127.0.0.1", 0))
-            port = s.getsockname()[1]
+    try:
+        port = check_bindable(args.host, args.port)
+    except OSError as exc:
+        print(f"owpp-dash: cannot serve on {args.host}: it is not an address of this machine "
+              f"({exc.strerror or exc}). Use 127.0.0.1, 0.0.0.0 or one of this machine's "
+              "addresses.", file=sys.stderr)
+        return 1
 
     stop = threading.Event()
 
@@ -119,6 +172,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     shown_host = "127.0.0.1" if args.host in ("0.0.0.0", "localhost") else args.host
     print(f"owpp-dash serving at http://{shown_host}:{app.port} "
           f"(started in {time.perf_counter() - t0:.2f} s; Ctrl-C to stop)", flush=True)
+    warning = exposure_warning(args.host, app.port)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
     try:
         while not stop.wait(0.5):
             pass

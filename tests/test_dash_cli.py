@@ -83,3 +83,26 @@ def test_busy_port_prints_the_port_actually_taken() -> None:
             proc.wait(10)
     finally:
         first.stop()
+
+
+def test_an_address_this_machine_does_not_have_exits_1_at_once(capsys) -> None:
+    """192.0.2.1 (TEST-NET-1, RFC 5737) is never a local address: viser would retry the bind
+    and then wait for ever, ignoring SIGTERM; the command refuses it first (issue 13)."""
+    t0 = time.perf_counter()
+    assert main(["--host", "192.0.2.1", "--port", "0"]) == 1
+    assert time.perf_counter() - t0 < 5.0
+    err = capsys.readouterr().err
+    assert "192.0.2.1" in err and "not an address of this machine" in err
+
+
+def test_binding_every_interface_warns_that_there_is_no_authentication() -> None:
+    from owpp_dash.cli import exposure_warning
+
+    assert exposure_warning("127.0.0.1", 8080) is None
+    assert exposure_warning("localhost", 8080) is None
+    assert exposure_warning("::1", 8080) is None
+    w = exposure_warning("0.0.0.0", 8123)
+    assert w is not None and "every network interface" in w and "8123" in w
+    assert "no authentication" in w
+    w = exposure_warning("10.1.2.3", 8080)
+    assert w is not None and "10.1.2.3" in w and "every network" not in w
