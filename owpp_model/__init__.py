@@ -41,9 +41,11 @@ from .params import (
     INPUTS,
     LIGHT,
     OUTPUTS,
+    PARAM_RANGES,
     STATES,
     ModelOptions,
     OperatingConditions,
+    ParameterError,
     SystemParams,
 )
 from .scenarios import Fault, Scenario, Step
@@ -54,7 +56,7 @@ from .sweep import SweepResult, fig3_sweep, sweep
 __all__ = [
     # names and parameters
     "CONTROL_INPUTS", "DC_LINK_PRESETS", "FAULTS", "HEAVY", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
-    "ModelOptions", "OperatingConditions", "SystemParams",
+    "ModelOptions", "OperatingConditions", "SystemParams", "ParameterError", "PARAM_RANGES",
     # steady state, model equations, linearisation
     "InfeasibleOperatingPointError", "OperatingPoint", "OperatingPointMismatchError",
     "solve_operating_point", "derivatives", "outputs", "LinearModel", "linearize",

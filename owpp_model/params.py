@@ -21,6 +21,7 @@ __all__ = [
     "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EQ", "I_M1", "I_M2", "I_OMEGA", "I_PM", "I_PW",
     "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES", "ConverterFrame",
     "InverterTarget", "ModelOptions", "OperatingConditions", "SystemParams", "WindModel",
+    "ParameterError", "PARAM_RANGES", "check_range",
 ]
 
 STATES: tuple[str, ...] = ("delta", "omega", "Eq_prime", "Efd", "Vdc")
@@ -64,6 +65,36 @@ InverterTarget = Literal["pcc_voltage", "unity_pf"]
 WindModel = Literal["constant_power", "constant_impedance"]
 
 
+class ParameterError(ValueError):
+    """A parameter or operating condition that is not a finite number in its physical range."""
+
+
+PARAM_RANGES: dict[str, tuple[float, float]] = {
+    **{x: (1e-4, 10.0) for x in ("Xd", "Xq", "Xd_prime", "Xt", "X1", "X2", "X3")},
+    "Td0_prime": (1e-3, 1e12),   # a huge T'do freezes E'q: the classical model
+    "TA": (1e-4, 10.0), "M": (0.1, 1e3), "D": (0.0, 1e3),
+    "KA": (0.0, 1e4), "Cdc": (1e-6, 1e3), "Vdc_ref": (0.5, 5.0), "VB": (0.5, 1.5),
+    "f0": (1.0, 1e3), "M_max": (0.5, 2.0),
+}
+"""Closed range [lo, hi] of each :class:`SystemParams` field, in its unit.
+
+Wide enough for every machine and network a textbook or this project's studies
+use (reactances 0.1 mpu–10 pu, inertia 0.1–1000 s, T'do up to 1e12 s for the
+constant-flux limit, ...), narrow enough that
+the network and the derivatives stay far from overflow and underflow (an
+X3 of 5e-324 pu or a D of 1e200 pu gave NaN results, not an error).
+"""
+
+def check_range(owner: str, name: str, value: object, lo: float, hi: float) -> None:
+    """Raise :class:`ParameterError` unless ``value`` is a finite real in [lo, hi]."""
+    ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not ok_type or not math.isfinite(value):  # type: ignore[arg-type]
+        raise ParameterError(f"{owner}.{name} must be a finite number, got {value!r}")
+    if not lo <= value <= hi:  # type: ignore[operator]
+        raise ParameterError(f"{owner}.{name} = {value!r} is outside its physical range "
+                             f"[{lo:g}, {hi:g}]")
+
+
 @dataclass(frozen=True)
 class SystemParams:
     """Machine, network and converter parameters (paper Appendix B).
@@ -99,6 +130,12 @@ class SystemParams:
         Largest admissible modulation index of either converter: 2/sqrt(3),
         the end of the linear PWM range with third-harmonic injection. An
         operating point needing more is infeasible.
+
+    Raises
+    ------
+    ParameterError
+        A field that is not a finite number in :data:`PARAM_RANGES`, or
+        ``Xd_prime > Xd``.
     """
 
     Xd: float = 1.0
@@ -121,20 +158,10 @@ class SystemParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"SystemParams.{f.name} must be a finite number, got {value!r}")
-        positive = ("Xd", "Xq", "Xd_prime", "Td0_prime", "M", "TA", "Xt", "X1", "X2", "X3",
-                    "Cdc", "Vdc_ref", "VB", "f0", "M_max")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"SystemParams.{name} must be > 0, got {getattr(self, name)}")
-        if self.D < 0:
-            raise ValueError(f"SystemParams.D must be >= 0, got {self.D}")
-        if self.KA < 0:
-            raise ValueError(f"SystemParams.KA must be >= 0, got {self.KA}")
+            check_range("SystemParams", f.name, getattr(self, f.name), *PARAM_RANGES[f.name])
         if self.Xd_prime > self.Xd:
-            raise ValueError(f"SystemParams.Xd_prime ({self.Xd_prime}) must not exceed Xd ({self.Xd})")
+            raise ParameterError(
+                f"SystemParams.Xd_prime ({self.Xd_prime}) must not exceed Xd ({self.Xd})")
 
     @property
     def omega0(self) -> float:

@@ -302,3 +302,20 @@ def test_public_names_exist_and_internals_stay_in_their_modules():
     from owpp_model.controllers.pretrain import pretrained_controller
 
     assert om.pretrained_controller is pretrained_controller
+
+
+@pytest.mark.parametrize("name, value", [("X3", 5e-324), ("D", 1e200), ("VB", 1e200),
+                                         ("KA", float("nan")), ("M", True), ("Xd", -1.0),
+                                         ("Cdc", float("inf")), ("KA", "140")])
+def test_parameters_outside_their_physical_range_raise_a_named_error(name, value):
+    """Extremes gave OverflowError or NaN results before (issue 13 item 7)."""
+    with pytest.raises(om.ParameterError, match=rf"SystemParams\.{name}"):
+        dataclasses.replace(P0, **{name: value})
+
+
+def test_the_parameter_ranges_hold_the_defaults_and_both_dc_link_readings():
+    for f in dataclasses.fields(om.SystemParams):
+        lo, hi = om.PARAM_RANGES[f.name]
+        assert lo <= getattr(P0, f.name) <= hi
+    for cdc in om.DC_LINK_PRESETS.values():
+        dataclasses.replace(P0, Cdc=cdc)
