@@ -309,3 +309,53 @@ def test_the_report_writes_only_under_out(tmp_path, monkeypatch):
     from owpp_dash.report.html import write_text
     with pytest.raises(ValueError, match="directly under --out"):
         write_text(out, "../escape.html", "x")
+
+
+def _tiny(ctx: report.ReportContext) -> report.SectionResult:
+    (ctx.out / "tiny.html").write_text("<p>new</p>", encoding="utf-8")
+    return report.SectionResult(["tiny.html"], {"run": "new"}, "tiny")
+
+
+def test_a_run_killed_midway_leaves_the_previous_report_whole(tmp_path):
+    """The report is built in a sibling directory and swapped in at the end (issue 13 item 6)."""
+    out = tmp_path / "out"
+    reg = (report.Section("tiny", "Tiny", _tiny),)
+    assert report.main(["--out", str(out), "--points", "3"], sections=reg) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def _killed(ctx: report.ReportContext) -> report.SectionResult:
+        (ctx.out / "tiny.html").write_text("<p>half</p>", encoding="utf-8")
+        raise KeyboardInterrupt       # what a Ctrl-C or a kill does midway
+
+    with pytest.raises(KeyboardInterrupt):
+        report.main(["--out", str(out), "--points", "3"],
+                    sections=(report.Section("tiny", "Tiny", _tiny),
+                              report.Section("killed", "Killed", _killed)))
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]     # no staging left
+
+
+def test_stale_staging_of_a_dead_run_is_removed_and_a_foreign_directory_is_refused(
+        tmp_path, capsys):
+    out = tmp_path / "out"
+    stale = tmp_path / ".out.partial-999999999"        # a pid that cannot be running
+    stale.mkdir()
+    (stale / "fig9.html").write_text("old half", encoding="utf-8")
+    reg = (report.Section("tiny", "Tiny", _tiny),)
+    assert report.main(["--out", str(out), "--points", "3"], sections=reg) == 0
+    assert not stale.exists()
+    mine = tmp_path / "my-notes"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious", encoding="utf-8")
+    assert report.main(["--out", str(mine), "--points", "3"], sections=reg) == 2
+    assert "holds no owpp-report output" in capsys.readouterr().err
+    assert [p.name for p in mine.iterdir()] == ["thesis.tex"]
+
+
+def test_an_unwritable_out_is_a_message_and_exit_1_not_a_traceback(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x", encoding="utf-8")
+    reg = (report.Section("tiny", "Tiny", _tiny),)
+    assert report.main(["--out", str(blocker / "sub"), "--points", "3"], sections=reg) == 1
+    err = capsys.readouterr().err
+    assert "cannot write the report" in err and "Traceback" not in err

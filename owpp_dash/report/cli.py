@@ -25,6 +25,7 @@ from owpp_model.params import ModelOptions
 from .context import ReportContext, Section, check_sections
 from .runner import run_report
 from .sections import SECTIONS
+from .staging import NotAReportDirectoryError
 
 __all__ = ["main", "parser"]
 
@@ -84,14 +85,18 @@ def main(argv: Sequence[str] | None = None, sections: Sequence[Section] = SECTIO
     n = args.points if args.points is not None else (21 if args.quick else 101)
     if not 2 <= n <= 2001:
         ap.error(f"--points must be between 2 and 2001, got {n}")
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        ap.error(f"cannot create --out {args.out}: {e}")
     ctx = ReportContext(out=args.out, options=ModelOptions(converter_frame=args.frame,
                                                            wind_model=args.wind),
                         quick=args.quick, n_sweep=n, plotlyjs=args.plotlyjs)
-    summary = run_report(ctx, only, sections=sections)
+    try:
+        summary = run_report(ctx, only, sections=sections)
+    except NotAReportDirectoryError as e:
+        print(f"owpp-report: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"owpp-report: cannot write the report to {args.out}: "
+              f"{e.strerror or e} ({e.filename or args.out})", file=sys.stderr)
+        return 1
     return 1 if summary["failed"] else 0
 
 

@@ -17,6 +17,7 @@ from owpp_model.params import HEAVY, LIGHT
 from . import html as page_html
 from .context import CONDITIONS, ReportContext, Section, SectionResult, check_sections, opts_text
 from .sections import SECTIONS
+from .staging import staged_output
 
 __all__ = ["UnknownSectionError", "run_report", "select_sections"]
 
@@ -90,10 +91,29 @@ def run_report(ctx: ReportContext, only: Sequence[str] | None = None,
     dict
         The summary written to ``summary.json``; ``summary["failed"]`` lists
         sections that raised (their message is in ``summary["errors"]``).
+
+    Raises
+    ------
+    NotAReportDirectoryError
+        ``ctx.out`` is a non-empty directory that no owpp-report wrote.
+
+    Notes
+    -----
+    Everything is written into a sibling staging directory and swapped in for
+    ``ctx.out`` at the end (:mod:`owpp_dash.report.staging`): a run killed
+    midway leaves the previous report as it was.
     """
     stream = stream or sys.stderr
     chosen = select_sections(sections, only)
-    ctx.out.mkdir(parents=True, exist_ok=True)
+    with staged_output(ctx.out) as staging:
+        summary = _run_all(dataclasses.replace(ctx, out=staging), chosen, stream)
+    print(f"wrote {len(chosen)} section(s), index.html and summary.json to {ctx.out}",
+          file=stream, flush=True)
+    return summary
+
+
+def _run_all(ctx: ReportContext, chosen: Sequence[Section], stream: TextIO) -> dict[str, Any]:
+    """Run ``chosen`` into ``ctx.out`` (the staging directory); return the summary."""
     summary: dict[str, Any] = {
         "generated_by": "owpp-report", "quick": ctx.quick, "n_sweep": ctx.n_sweep,
         "params": dataclasses.asdict(ctx.params), "options": dataclasses.asdict(ctx.options),
@@ -113,6 +133,6 @@ def run_report(ctx: ReportContext, only: Sequence[str] | None = None,
     _index(ctx, done)
     page_html.write_text(ctx.out, "summary.json",
                          json.dumps(json_safe(summary), indent=1, allow_nan=False))
-    print(f"wrote {len(chosen)} section(s), index.html and summary.json to {ctx.out} "
-          f"in {time.perf_counter() - t_all:.1f} s", file=stream, flush=True)
+    print(f"ran {len(chosen)} section(s) in {time.perf_counter() - t_all:.1f} s",
+          file=stream, flush=True)
     return summary
