@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import export
+from owpp_dash import export, origin
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -99,13 +99,20 @@ class DashboardApp:
         back. Off by default: the diagram then draws a frame only when the
         operating point changes or during playback, which keeps the page
         responsive on machines that render WebGL in software.
+    allow_origins : tuple of str
+        Web origins besides this server's own whose pages may open a session
+        (``--allow-origin``; same-origin only by default, see
+        :mod:`owpp_dash.origin`).
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, *,
-                 verbose: bool = False, animate_idle: bool = False) -> None:
+                 verbose: bool = False, animate_idle: bool = False,
+                 allow_origins: tuple[str, ...] = ()) -> None:
         self.animate_idle = animate_idle
+        self.allow_origins = tuple(origin.normalise_origin(o) for o in allow_origins)
         self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
                                         verbose=verbose)
+        origin.disable_share_tunnel(self.server)
         self._sessions: dict[int, Session] = {}
         self._cond = threading.Condition()
         self._closed = False
@@ -139,13 +146,28 @@ class DashboardApp:
             return self._sessions[client_id]
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        if self._closed:
+        if self._closed or not self._origin_ok(client.client_id):
             return
         session = Session(client, animate_idle=self.animate_idle)
         with self._cond:
             self._sessions[client.client_id] = session
             self._cond.notify_all()
         session.start()
+
+    def _origin_ok(self, client_id: int) -> bool:
+        """Same-origin policy (:mod:`owpp_dash.origin`); a refused client is closed."""
+        try:
+            org, host = origin.handshake_headers(self.server, client_id)
+        except LookupError:
+            log.warning("client %s: no handshake headers; refused", client_id)
+            origin.refuse(self.server, client_id, "origin unknown")
+            return False
+        if origin.origin_allowed(org, host, self.allow_origins):
+            return True
+        log.warning("client %s refused: Origin %r is not this server (%r) nor an "
+                    "--allow-origin", client_id, org, host)
+        origin.refuse(self.server, client_id, "origin not allowed")
+        return False
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._cond:

@@ -50,6 +50,15 @@ def _host(text: str) -> str:
     return text
 
 
+def _origin(text: str) -> str:
+    from owpp_dash.origin import normalise_origin
+
+    try:
+        return normalise_origin(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of ``owpp-dash``.
 
@@ -73,6 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep the 3D diagram's turbines and power flows moving when no run "
                         "plays back (smooth with a GPU; slows browsers that render WebGL "
                         "in software)")
+    p.add_argument("--allow-origin", action="append", default=[], type=_origin,
+                   metavar="URL",
+                   help="also accept browser sessions from pages served by this origin, "
+                        "e.g. https://lab.example.org (repeatable; for deliberate embedding "
+                        "only: by default only pages served by this server may connect)")
     p.add_argument("--verbose", action="store_true", help="viser's own log output")
     return p
 
@@ -164,7 +178,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         app = DashboardApp(host=args.host, port=port, verbose=args.verbose,
-                           animate_idle=args.animate_idle)
+                           animate_idle=args.animate_idle,
+                           allow_origins=tuple(args.allow_origin))
     except OSError as exc:
         print(f"owpp-dash: cannot start the server on {args.host}:{port}: {exc}",
               file=sys.stderr)

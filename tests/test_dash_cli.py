@@ -24,7 +24,8 @@ DashServer = _conftest.DashServer
 
 
 @pytest.mark.parametrize("argv", [["--port", "abc"], ["--port", "70000"], ["--port", "-1"],
-                                  ["--host", "not-a-host"], ["--bogus"]])
+                                  ["--host", "not-a-host"], ["--bogus"],
+                                  ["--allow-origin", "lab.example.org"]])
 def test_bad_arguments_exit_2_with_a_message(argv: list[str], capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         main(argv)
