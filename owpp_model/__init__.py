@@ -21,7 +21,7 @@ from . import actuators, scenarios
 from .actuators import actuator_range, headroom, headroom_warning
 from .best_pair import BestPair, best_pair
 from .controllers.design import design_lead_lag
-from .controllers.lead_lag import LeadLagController, NonOscillatoryModeError
+from .controllers.lead_lag import LeadLagController, NonOscillatoryModeError, PairCannotActError
 from .controllers.pss import PSSController, design_pss
 from .controllers.tuning import tune_lead_lag
 from .dynamics import FAULTS, derivatives, outputs
@@ -32,7 +32,7 @@ from .equilibrium import (
     OperatingPointMismatchError,
     solve_operating_point,
 )
-from .linear import LinearModel, linearize
+from .linear import LinearModel, UnknownSignalError, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import (
     CONTROL_INPUTS,
@@ -48,10 +48,11 @@ from .params import (
     ParameterError,
     SystemParams,
 )
-from .scenarios import Fault, Scenario, Step
-from .selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
+from .scenarios import Fault, Scenario, ScenarioError, Step
+from .selection import PairRanking, PBHMeasures, SelectionError, pbh_measures, rank_pairs
 from .simulate import SimResult, simulate, simulate_linear
 from .sweep import SweepResult, fig3_sweep, sweep
+from .sweep_ranges import SweepRangeError
 
 __all__ = [
     # names and parameters
@@ -67,7 +68,8 @@ __all__ = [
     # time domain and controllers
     "Fault", "Scenario", "SimResult", "Step", "scenarios", "simulate", "simulate_linear",
     "LeadLagController", "design_lead_lag", "tune_lead_lag", "PSSController", "design_pss",
-    "NonOscillatoryModeError",
+    "NonOscillatoryModeError", "PairCannotActError", "ScenarioError", "SelectionError",
+    "SweepRangeError", "UnknownSignalError",
     "NeuralDampingController", "pretrained_controller",
     # actuators and the choice of a pair
     "actuators", "actuator_range", "headroom", "headroom_warning", "BestPair", "best_pair",

@@ -18,7 +18,12 @@ from .dynamics import evaluate_model
 from .equilibrium import OperatingPoint
 from .params import INPUTS, OUTPUTS, STATES, ModelOptions, SystemParams
 
-__all__ = ["H_CS", "LinearModel", "batched_jacobians", "jacobians", "linearize"]
+__all__ = ["H_CS", "LinearModel", "UnknownSignalError", "batched_jacobians", "jacobians",
+           "linearize"]
+
+
+class UnknownSignalError(ValueError):
+    """A state, input or output name the model does not have."""
 
 H_CS = 1e-100
 """Complex-step size."""
@@ -60,13 +65,13 @@ class LinearModel:
     def input_index(self, name: str) -> int:
         """Column index of an input; ValueError naming the valid inputs."""
         if name not in self.inputs:
-            raise ValueError(f"unknown input {name!r}; this model has inputs {self.inputs}")
+            raise UnknownSignalError(f"unknown input {name!r}; this model has inputs {self.inputs}")
         return self.inputs.index(name)
 
     def output_index(self, name: str) -> int:
         """Row index of an output; ValueError naming the valid outputs."""
         if name not in self.outputs:
-            raise ValueError(f"unknown output {name!r}; this model has outputs {self.outputs}")
+            raise UnknownSignalError(f"unknown output {name!r}; this model has outputs {self.outputs}")
         return self.outputs.index(name)
 
     def to_statespace(self):

@@ -201,18 +201,18 @@ class ModelOptions:
 
     def __post_init__(self) -> None:
         if self.converter_frame not in ("machine", "network"):
-            raise ValueError(
+            raise ParameterError(
                 f"converter_frame must be 'machine' or 'network', got {self.converter_frame!r}")
         if self.inverter_target not in ("pcc_voltage", "unity_pf"):
-            raise ValueError(
+            raise ParameterError(
                 f"inverter_target must be 'pcc_voltage' or 'unity_pf', got {self.inverter_target!r}")
         if self.wind_model not in ("constant_power", "constant_impedance"):
-            raise ValueError(
+            raise ParameterError(
                 f"wind_model must be 'constant_power' or 'constant_impedance', got {self.wind_model!r}")
         for name in ("Vm_ref", "V1_ref"):
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.5 <= value <= 1.5):
-                raise ValueError(f"ModelOptions.{name} must lie in [0.5, 1.5] pu, got {value}")
+                raise ParameterError(f"ModelOptions.{name} must lie in [0.5, 1.5] pu, got {value}")
 
     def states(self) -> tuple[str, ...]:
         """State names present with these options."""

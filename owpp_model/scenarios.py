@@ -8,6 +8,10 @@ from dataclasses import dataclass, field
 from .dynamics import FAULTS
 from .params import INPUTS
 
+
+class ScenarioError(ValueError):
+    """A scenario, step or fault that cannot be simulated (the message says why)."""
+
 STEP_INPUTS: tuple[str, ...] = ("Pm", "Pw", "Qw", "M1", "delta1", "M2", "delta2", "Vref", "Upss")
 """Inputs a :class:`Step` may change (additive change, input units)."""
 
@@ -32,12 +36,12 @@ class Step:
 
     def __post_init__(self) -> None:
         if self.input not in STEP_INPUTS:
-            raise ValueError(f"unknown step input {self.input!r}; choose one of {STEP_INPUTS}")
+            raise ScenarioError(f"unknown step input {self.input!r}; choose one of {STEP_INPUTS}")
         if not (math.isfinite(self.t) and math.isfinite(self.value)):
-            raise ValueError(f"step of {self.input} needs a finite time and value, got t={self.t}, "
+            raise ScenarioError(f"step of {self.input} needs a finite time and value, got t={self.t}, "
                              f"value={self.value}")
         if self.t < 0:
-            raise ValueError(f"step of {self.input} at t = {self.t} s: times must be >= 0")
+            raise ScenarioError(f"step of {self.input} at t = {self.t} s: times must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -60,14 +64,14 @@ class Fault:
 
     def __post_init__(self) -> None:
         if self.location not in FAULTS:
-            raise ValueError(f"unknown fault location {self.location!r}; choose one of {FAULTS}")
+            raise ScenarioError(f"unknown fault location {self.location!r}; choose one of {FAULTS}")
         if not (math.isfinite(self.t) and math.isfinite(self.cycles)):
-            raise ValueError(f"fault needs a finite time and duration, got t={self.t}, "
+            raise ScenarioError(f"fault needs a finite time and duration, got t={self.t}, "
                              f"cycles={self.cycles}")
         if self.t < 0:
-            raise ValueError(f"fault at t = {self.t} s: times must be >= 0")
+            raise ScenarioError(f"fault at t = {self.t} s: times must be >= 0")
         if self.cycles <= 0:
-            raise ValueError(f"fault duration must be > 0 cycles, got {self.cycles}")
+            raise ScenarioError(f"fault duration must be > 0 cycles, got {self.cycles}")
 
     def duration(self, f0: float) -> float:
         """Duration in seconds at system frequency ``f0`` (Hz)."""
@@ -98,16 +102,16 @@ class Scenario:
     def __post_init__(self) -> None:
         object.__setattr__(self, "events", tuple(self.events))
         if not (math.isfinite(self.t_end) and self.t_end > 0):
-            raise ValueError(f"t_end must be a finite time > 0 s, got {self.t_end}")
+            raise ScenarioError(f"t_end must be a finite time > 0 s, got {self.t_end}")
         if not (math.isfinite(self.dt) and 0 < self.dt <= min(0.05, self.t_end)):
-            raise ValueError(f"dt must lie in (0, min(0.05 s, t_end)], got {self.dt}")
+            raise ScenarioError(f"dt must lie in (0, min(0.05 s, t_end)], got {self.dt}")
         if self.t_end / self.dt > 2_000_000:
-            raise ValueError(f"t_end / dt = {self.t_end / self.dt:.0f} steps exceeds 2e6")
+            raise ScenarioError(f"t_end / dt = {self.t_end / self.dt:.0f} steps exceeds 2e6")
         for ev in self.events:
             if not isinstance(ev, (Step, Fault)):
-                raise ValueError(f"events must be Step or Fault, got {ev!r}")
+                raise ScenarioError(f"events must be Step or Fault, got {ev!r}")
             if ev.t >= self.t_end:
-                raise ValueError(f"{type(ev).__name__} at t = {ev.t} s is not before the end "
+                raise ScenarioError(f"{type(ev).__name__} at t = {ev.t} s is not before the end "
                                  f"t_end = {self.t_end} s")
 
     def check_faults(self, f0: float) -> None:
@@ -115,11 +119,11 @@ class Scenario:
         faults = sorted((e for e in self.events if isinstance(e, Fault)), key=lambda e: e.t)
         for a in faults:
             if a.t + a.duration(f0) > self.t_end:
-                raise ValueError(f"fault at t = {a.t} s lasting {a.cycles} cycles clears after "
+                raise ScenarioError(f"fault at t = {a.t} s lasting {a.cycles} cycles clears after "
                                  f"t_end = {self.t_end} s")
         for a, b in zip(faults, faults[1:], strict=False):
             if b.t < a.t + a.duration(f0):
-                raise ValueError(f"faults at t = {a.t} s and t = {b.t} s overlap")
+                raise ScenarioError(f"faults at t = {a.t} s and t = {b.t} s overlap")
 
 
 def paper_linear(t_end: float = 10.0) -> Scenario:

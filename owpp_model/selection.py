@@ -28,12 +28,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .eigen import mode_measures
-from .linear import LinearModel
+from .linear import LinearModel, UnknownSignalError
 from .modal import ModalAnalysis, modal_analysis
 from .params import CONTROL_INPUTS
 
-__all__ = ["RANK_BY", "PBHMeasures", "PairRanking", "ScalingRow", "pbh_measures", "rank_pairs",
+__all__ = ["RANK_BY", "SelectionError", "PBHMeasures", "PairRanking", "ScalingRow", "pbh_measures",
+           "rank_pairs",
            "rescale", "scaling_demo", "sigma_min_limit"]
+
+
+class SelectionError(ValueError):
+    """A bad argument to the input-output selection (mode, criterion, scale, side)."""
 
 
 @dataclass(frozen=True)
@@ -110,7 +115,7 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     PBHMeasures
     """
     if not np.isfinite(mode):
-        raise ValueError(f"mode must be a finite complex number, got {mode!r}")
+        raise SelectionError(f"mode must be a finite complex number, got {mode!r}")
     inputs = inputs or tuple(i for i in lin.inputs if i in CONTROL_INPUTS)
     outputs = outputs or lin.outputs
     ii = [lin.input_index(i) for i in inputs]
@@ -169,7 +174,7 @@ def rank_pairs(meas: PBHMeasures, by: str = "geometric") -> PairRanking:
     PairRanking
     """
     if by not in RANK_BY:
-        raise ValueError(f"unknown ranking criterion by={by!r}; use one of {RANK_BY}")
+        raise SelectionError(f"unknown ranking criterion by={by!r}; use one of {RANK_BY}")
     J = np.outer(meas.obs_geom, meas.ctrl_geom).ravel()   # (p, m) flattened, outputs-major
     Ppap = np.outer(meas.observability, meas.controllability).ravel()
     R = meas.residues.ravel()
@@ -211,7 +216,7 @@ def rescale(lin: LinearModel, *, inputs: dict[str, float] | None = None,
     """
     for name, value in [*(inputs or {}).items(), *(outputs or {}).items(), *(states or {}).items()]:
         if not (np.isfinite(value) and value != 0):
-            raise ValueError(f"scale factor for {name!r} must be finite and non-zero, got {value}")
+            raise SelectionError(f"scale factor for {name!r} must be finite and non-zero, got {value}")
     A, B, C, D = lin.A.copy(), lin.B.copy(), lin.C.copy(), lin.D.copy()
     for name, k in (inputs or {}).items():
         i = lin.input_index(name)
@@ -224,7 +229,7 @@ def rescale(lin: LinearModel, *, inputs: dict[str, float] | None = None,
     t = np.ones(len(lin.states))
     for name, value in (states or {}).items():
         if name not in lin.states:
-            raise ValueError(f"unknown state {name!r}; this model has states {lin.states}")
+            raise UnknownSignalError(f"unknown state {name!r}; this model has states {lin.states}")
         t[lin.states.index(name)] = value
     A = (t[:, None] * A) / t[None, :]
     B = t[:, None] * B
@@ -299,7 +304,7 @@ def sigma_min_limit(L: np.ndarray, b: np.ndarray, side: str = "input") -> float:
     if side == "output":
         Pi = np.eye(n) - np.outer(u.conj(), u)
         return float(np.linalg.svd(L @ Pi, compute_uv=False)[-2])
-    raise ValueError(f"side must be 'input' or 'output', got {side!r}")
+    raise SelectionError(f"side must be 'input' or 'output', got {side!r}")
 
 
 def scaling_demo(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = None

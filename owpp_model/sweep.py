@@ -26,7 +26,7 @@ import numpy as np
 from .eigen import DEFECTIVE_MESSAGE, damping_ratio, eigen, em_index, frequency_hz, mode_measures
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
 from .jsonsafe import json_safe
-from .linear import batched_jacobians
+from .linear import UnknownSignalError, batched_jacobians
 from .params import (
     CONTROL_INPUTS,
     I_DELTA2,
@@ -123,8 +123,8 @@ class SweepResult:
             If point ``k`` is infeasible (the message says why).
         """
         if not self.feasible[k]:
-            raise ValueError(f"sweep point {k} ({self.axis} = {self.x[k]:.4g}) is infeasible: "
-                             f"{self.errors[k]}")
+            raise InfeasibleOperatingPointError(
+                f"sweep point {k} ({self.axis} = {self.x[k]:.4g}) is infeasible: {self.errors[k]}")
         return PBHMeasures(complex(self.em[k]), self.inputs, self.outputs,
                            self.controllability[k].copy(), self.observability[k].copy(),
                            self.ctrl_geom[k].copy(), self.obs_geom[k].copy(),
@@ -157,10 +157,10 @@ def _evaluated_names(o: ModelOptions, inputs: Sequence[str] | None,
     outputs = tuple(outputs) if outputs else out_names
     for name in inputs:
         if name not in in_names:
-            raise ValueError(f"unknown input {name!r}; this model has inputs {in_names}")
+            raise UnknownSignalError(f"unknown input {name!r}; this model has inputs {in_names}")
     for name in outputs:
         if name not in out_names:
-            raise ValueError(f"unknown output {name!r}; this model has outputs {out_names}")
+            raise UnknownSignalError(f"unknown output {name!r}; this model has outputs {out_names}")
     return inputs, outputs
 
 

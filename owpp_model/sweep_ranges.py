@@ -11,7 +11,12 @@ import numpy as np
 
 from .params import OperatingConditions
 
-__all__ = ["SWEEP_AXES", "sweep_conditions", "wind_ramp"]
+__all__ = ["SWEEP_AXES", "SweepRangeError", "sweep_conditions", "wind_ramp"]
+
+
+class SweepRangeError(ValueError):
+    """Sweep values or a ramp that cannot be swept (the message says why)."""
+
 
 SWEEP_AXES: tuple[str, ...] = ("Pw", "Qw", "P")
 """Quantities a sweep can step: wind-farm active power, its reactive power, SG loading."""
@@ -22,14 +27,14 @@ def _as_axis(name: str, values: object) -> np.ndarray:
     try:
         a = np.asarray(values, dtype=float)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"sweep values {name} must be numbers: {e}") from None
+        raise SweepRangeError(f"sweep values {name} must be numbers: {e}") from None
     if a.ndim != 1:
-        raise ValueError(f"sweep values {name} must be a 1-D array, got shape {a.shape}")
+        raise SweepRangeError(f"sweep values {name} must be a 1-D array, got shape {a.shape}")
     if a.size == 0:
-        raise ValueError(f"sweep values {name} are empty; give at least one point")
+        raise SweepRangeError(f"sweep values {name} are empty; give at least one point")
     bad = np.flatnonzero(~np.isfinite(a))
     if bad.size:
-        raise ValueError(f"sweep values {name} contain a non-finite value ({a[bad[0]]}) "
+        raise SweepRangeError(f"sweep values {name} contain a non-finite value ({a[bad[0]]}) "
                          f"at index {bad[0]}")
     return a
 
@@ -40,15 +45,15 @@ def _check_increasing(name: str, a: np.ndarray) -> None:
         return
     d = np.diff(a)
     if np.all(d < 0):
-        raise ValueError(f"sweep range {name} is reversed (from {a[0]:.4g} down to {a[-1]:.4g}); "
+        raise SweepRangeError(f"sweep range {name} is reversed (from {a[0]:.4g} down to {a[-1]:.4g}); "
                          "give it in increasing order")
     if np.any(d == 0):
         k = int(np.flatnonzero(d == 0)[0]) + 1
-        raise ValueError(f"sweep range {name} repeats the value {a[k]:.4g} at index {k}; "
+        raise SweepRangeError(f"sweep range {name} repeats the value {a[k]:.4g} at index {k}; "
                          "the steps must be strictly increasing")
     if np.any(d < 0):
         k = int(np.flatnonzero(d < 0)[0]) + 1
-        raise ValueError(f"sweep range {name} is not monotone: it goes down from {a[k - 1]:.4g} "
+        raise SweepRangeError(f"sweep range {name} is not monotone: it goes down from {a[k - 1]:.4g} "
                          f"to {a[k]:.4g} at index {k}; the steps must be strictly increasing")
 
 
@@ -58,7 +63,7 @@ def _check_monotone(name: str, a: np.ndarray) -> None:
     if np.any(d > 0) and np.any(d < 0):
         first = np.sign(d[np.flatnonzero(d)[0]])
         k = int(np.flatnonzero(np.sign(d) == -first)[0]) + 1
-        raise ValueError(f"sweep values {name} are not monotone: they turn back at index {k} "
+        raise SweepRangeError(f"sweep values {name} are not monotone: they turn back at index {k} "
                          f"({a[k - 1]:.4g} -> {a[k]:.4g})")
 
 
@@ -94,15 +99,15 @@ def sweep_conditions(base: OperatingConditions, *, Pw: object = None, Qw: object
     """
     given = {k: v for k, v in zip(SWEEP_AXES, (Pw, Qw, P), strict=True) if v is not None}
     if not given:
-        raise ValueError("nothing to sweep: give Pw (optionally with Qw), Qw, or P")
+        raise SweepRangeError("nothing to sweep: give Pw (optionally with Qw), Qw, or P")
     if "P" in given and len(given) > 1:
-        raise ValueError("sweep either the wind farm (Pw and/or Qw) or the SG loading P, not both")
+        raise SweepRangeError("sweep either the wind farm (Pw and/or Qw) or the SG loading P, not both")
     arrays = {k: _as_axis(k, v) for k, v in given.items()}
     axis = "P" if "P" in arrays else ("Pw" if "Pw" in arrays else "Qw")
     _check_increasing(axis, arrays[axis])
     if axis == "Pw" and "Qw" in arrays:
         if arrays["Qw"].size != arrays["Pw"].size:
-            raise ValueError(f"Qw has {arrays['Qw'].size} values but Pw has {arrays['Pw'].size}; "
+            raise SweepRangeError(f"Qw has {arrays['Qw'].size} values but Pw has {arrays['Pw'].size}; "
                              "they are stepped together and need the same length")
         _check_monotone("Qw", arrays["Qw"])
     n = arrays[axis].size
@@ -128,7 +133,7 @@ def wind_ramp(conditions: OperatingConditions, n: int = 101, Pw0: float = 0.0,
     Pw, Qw : ndarray, shape (n,)
     """
     if n < 2:
-        raise ValueError(f"a ramp needs n >= 2 points, got {n}")
+        raise SweepRangeError(f"a ramp needs n >= 2 points, got {n}")
     if not conditions.Pw > Pw0:
-        raise ValueError(f"the ramp must rise: Pw0 = {Pw0} is not below the end Pw = {conditions.Pw}")
+        raise SweepRangeError(f"the ramp must rise: Pw0 = {Pw0} is not below the end Pw = {conditions.Pw}")
     return np.linspace(Pw0, conditions.Pw, n), np.linspace(Qw0, conditions.Qw, n)

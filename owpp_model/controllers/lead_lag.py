@@ -203,7 +203,7 @@ def loop_matrix(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, Ac: np.nd
     """
     dc = Dc[0, 0]
     if abs(1 - dc * d) < 1e-12:
-        raise ValueError("the loop has an algebraic singularity (1 - Dc D = 0)")
+        raise ControllerParameterError("the loop has an algebraic singularity (1 - Dc D = 0)")
     g = 1.0 / (1 - dc * d)
     n, m = A.shape[0], Ac.shape[0]
     out = np.empty((n + m, n + m))
@@ -236,6 +236,10 @@ def closed_loop_A(lin: LinearModel, ctrl) -> np.ndarray:
         Plant states first, then the controller's n_c states.
     """
     return loop_matrix(*pair_matrices(lin, ctrl.input, ctrl.output), *ctrl.continuous_ss())
+
+
+class PairCannotActError(ValueError):
+    """The input cannot move the EM mode, or the output cannot see it (zero residue)."""
 
 
 class NonOscillatoryModeError(ValueError):
@@ -280,8 +284,8 @@ def em_residue(lin: LinearModel, input: str, output: str, modes: ModalAnalysis |
     R = complex(mode_measures(lam, v, w, lin.A, b, c).residues[0, 0])
     scale = np.linalg.norm(b) * np.linalg.norm(c) * np.linalg.norm(v) * np.linalg.norm(w) / abs(w @ v)
     if scale == 0 or abs(R) <= 1e-9 * scale:
-        raise ValueError(
-            f"{output} -> {input} cannot damp the EM mode: its residue is zero "
+        raise PairCannotActError(
+            f"{input} → {output} cannot damp the EM mode: its residue is zero "
             f"(|R| = {abs(R):.2e}; the input does not move the mode or the output does not see it)")
     return lam, R
 
@@ -393,7 +397,7 @@ def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta",
         see it).
     """
     if not 0 < zeta < 1:
-        raise ValueError(f"target damping ratio must lie in (0, 1), got {zeta}")
+        raise ControllerParameterError(f"target damping ratio must lie in (0, 1), got {zeta}")
     lam, R = em_residue(lin, input, output, modes)
     sign, T1, T2, phi = compensation(lam, R, Tw)
     u_min = -u_max if u_min is None else u_min

@@ -15,7 +15,7 @@ import numpy as np
 from ..dynamics import line_power
 from ..linear import LinearModel
 from ..metrics import growing
-from ..scenarios import Fault, Scenario
+from ..scenarios import Fault, Scenario, ScenarioError
 from .result import (
     BLOWUP,
     Actuation,
@@ -30,13 +30,13 @@ from .result import (
 
 def _check_scenario(lin: LinearModel, sc: Scenario) -> None:
     if any(isinstance(e, Fault) for e in sc.events):
-        raise ValueError("a three-phase fault is not a small disturbance: simulate it with the "
+        raise ScenarioError("a three-phase fault is not a small disturbance: simulate it with the "
                          "nonlinear model (simulate), not simulate_linear")
     for e in sc.events:
         if e.input not in lin.inputs:
-            raise ValueError(f"step input {e.input!r} is not an input of this model {lin.inputs}")
+            raise ScenarioError(f"step input {e.input!r} is not an input of this model {lin.inputs}")
         if abs(e.t / sc.dt - round(e.t / sc.dt)) > 1e-9:
-            raise ValueError(f"step at t = {e.t} s is not on the dt = {sc.dt} s grid of the linear "
+            raise ScenarioError(f"step at t = {e.t} s is not on the dt = {sc.dt} s grid of the linear "
                              "simulation")
 
 

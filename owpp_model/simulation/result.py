@@ -29,7 +29,7 @@ from ..eigen import damping_ratio, em_mode
 from ..equilibrium import OperatingPoint
 from ..linear import LinearModel
 from ..metrics import response_metrics
-from ..scenarios import Fault, Scenario
+from ..scenarios import Fault, Scenario, ScenarioError
 
 POLE_SLIP_RAD = math.pi
 """|δ| beyond π (180° from the infinite bus) is loss of synchronism."""
@@ -192,15 +192,15 @@ def check_controller(controller: DampingController | None, dt: float, names_in, 
     if controller is None:
         return 0
     if controller.input not in names_in:
-        raise ValueError(f"controller input {controller.input!r} is not an input of this model "
+        raise ScenarioError(f"controller input {controller.input!r} is not an input of this model "
                          f"{tuple(names_in)}")
     if controller.output not in names_out:
-        raise ValueError(f"controller output {controller.output!r} is not an output of this model "
+        raise ScenarioError(f"controller output {controller.output!r} is not an output of this model "
                          f"{tuple(names_out)}")
     ratio = controller.Ts / dt
     n = int(round(ratio))
     if n < 1 or abs(ratio - n) > 1e-9:
-        raise ValueError(f"controller sample period Ts = {controller.Ts} s must be a multiple of "
+        raise ScenarioError(f"controller sample period Ts = {controller.Ts} s must be a multiple of "
                          f"dt = {dt} s")
     return n
 
