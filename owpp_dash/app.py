@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import export, origin
+from owpp_dash import client_input, export, origin
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -224,6 +224,7 @@ class Session:
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
         self.views: Views = build_views(client.gui)
+        client_input.guard(client.gui)     # only values, and only values the page offers
         c = self.controls
         self.render = Renderer(client, self.views, status=c.status, run_status=c.run_status,
                                progress=c.progress, pair=(c.ctrl_input, c.ctrl_output),
