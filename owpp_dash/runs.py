@@ -308,7 +308,7 @@ def run_simulation(
     progress : callable, optional
         ``progress(fraction, t, y)`` while the nonlinear model runs.
     cancel : threading.Event, optional
-        Set it to stop the run (status ``"cancelled"``).
+        Set it to stop the run (status ``"cancelled"``), linear or nonlinear.
 
     Returns
     -------
@@ -321,7 +321,7 @@ def run_simulation(
     """
     sc = make_scenario(dist)
     if dist.model == "linear":
-        res = simulate_linear(a.lin, sc, controller=controller)
+        res = simulate_linear(a.lin, sc, controller=controller, cancel=cancel)
         if progress is not None:
             progress(1.0, res.t, res.y)
         return res

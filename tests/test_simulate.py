@@ -218,3 +218,27 @@ def test_the_result_records_the_infinite_bus_voltage_and_the_line_power(heavy):
     net = network(x[0], x[2], x[4], u[0], u[2], u[3], u[4], u[5], op.params, op.options, None)
     assert res.y["Pline"][k] == pytest.approx(float(net["Pline"]), rel=1e-9)
     assert res.y["Pline"][k] == pytest.approx(res.y["Pe"][k] + res.y["Phvdc"][k], rel=1e-12)
+
+
+def test_a_long_linear_run_stops_within_half_a_second_of_cancel():
+    """Stop took 35 s on a 20,000 s linear run (issue 13 item 3): the loop checks the flag."""
+    import threading
+    import time
+
+    import control  # noqa: F401  (imported by the first linear run; seconds on a busy machine)
+
+    op = om.solve_operating_point(om.SystemParams(), om.LIGHT)
+    lin = om.linearize(op)
+    sc = om.Scenario(events=[om.Step(0.0, "M2", 0.01)], t_end=20_000.0, name="long")
+    cancel = threading.Event()
+    set_at: list[float] = []
+
+    def stop() -> None:
+        set_at.append(time.perf_counter())
+        cancel.set()
+
+    threading.Timer(0.3, stop).start()
+    res = om.simulate_linear(lin, sc, cancel=cancel)
+    assert time.perf_counter() - set_at[0] < 0.5
+    assert res.status == "cancelled" and res.t[-1] < 20_000.0
+    assert np.all(np.isfinite(res.y["delta"]))

@@ -9,6 +9,7 @@ oscillation is still growing at the end is reported as ``"unstable"``.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -49,8 +50,12 @@ def _steps(lin: LinearModel, sc: Scenario) -> dict[int, np.ndarray]:
     return out
 
 
-def _loop(lin: LinearModel, sc: Scenario, act: Actuation | None, n_per: int):
-    """The ZOH recursion; returns (T, Y, X, U, Ucmd, n, status, message)."""
+CANCEL_EVERY = 100
+"""Steps between two looks at the cancel flag (1 s of simulated time at dt = 0.01 s)."""
+
+
+def _loop(lin: LinearModel, sc: Scenario, act: Actuation | None, n_per: int, cancel: Any = None):
+    """The ZOH recursion; returns (Y, X, U, Ucmd, n, status, message)."""
     import control
 
     h = sc.dt
@@ -68,6 +73,8 @@ def _loop(lin: LinearModel, sc: Scenario, act: Actuation | None, n_per: int):
     U, Uc = np.zeros(n_steps + 1), np.zeros(n_steps + 1)
     u_app = 0.0
     for k in range(n_steps + 1):
+        if cancel is not None and k % CANCEL_EVERY == 0 and cancel.is_set():
+            return Y, X, U, Uc, k, "cancelled", f"cancelled at t = {k * h:.3f} s"
         if k in steps_at:
             du = du + steps_at[k]
         dut = du.copy()
@@ -91,7 +98,7 @@ def _loop(lin: LinearModel, sc: Scenario, act: Actuation | None, n_per: int):
 
 def simulate_linear(lin: LinearModel, scenario: Scenario,
                     controller: DampingController | None = None, *,
-                    actuator_limits: bool = True) -> SimResult:
+                    actuator_limits: bool = True, cancel: Any = None) -> SimResult:
     """Simulate the linearised model (absolute values y0 + Δy, like :func:`simulate`).
 
     Parameters
@@ -104,6 +111,9 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
     actuator_limits : bool
         False drops the actuator's headroom clip (the controller's own limits
         stay), as in :func:`owpp_model.simulation.nonlinear.simulate`.
+    cancel : object with ``is_set()``, optional
+        Checked every :data:`CANCEL_EVERY` steps; a set flag ends the run with
+        status ``"cancelled"`` (the samples so far are kept).
 
     Returns
     -------
@@ -118,7 +128,7 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
     if controller is not None:
         controller.reset()
         act = Actuation(controller, lin.op, actuator_limits)
-    Y, X, U, Uc, n, status, message = _loop(lin, sc, act, n_per)
+    Y, X, U, Uc, n, status, message = _loop(lin, sc, act, n_per, cancel)
     op = lin.op
     n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
     T = np.arange(n_steps + 1) * sc.dt
