@@ -45,7 +45,6 @@ import numpy as np
 import viser
 
 from owpp_dash import export
-from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
 from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public names)
@@ -69,9 +68,8 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
 from owpp_dash.jobs import Jobs
 from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
-from owpp_dash.render import SIM_SIGNALS, Renderer, Views, build_views
+from owpp_dash.render import Renderer, Views, build_views
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
-from owpp_dash.views import KIND_COLORS, U_CMD
 
 __all__ = ["DashboardApp", "Session", "Note"]
 
@@ -355,20 +353,18 @@ class Session:
     # -------------------------------------------------------------- export
     def current_figures(self) -> dict[str, dict[str, Any]]:
         """Every figure of the page as plotly specs (the simulations as line charts)."""
-        specs = self.views.figures()
-        runs = self.model.runs_copy()
-        if runs:
-            colors = {r.spec.label(): KIND_COLORS[k] for k, r in runs.items()}
-            for key, (label, fn) in {**SIM_SIGNALS, "u_cmd": U_CMD}.items():
-                traces = {r.spec.label(): (r.t, fn(r.y)) for r in runs.values()}
-                specs[f"simulation {key}"] = fg.time_series_figure(label, label, traces, colors)
-        return specs
+        return {**self.views.figures(), **export.simulation_figures(self.model.runs_copy())}
 
-    def export_bytes(self) -> bytes:
+    def export_bytes(self, *, share_query: str | None = None,
+                     base_url: str | None = None) -> bytes:
         """The zip of the current results (raises ValueError when there is nothing)."""
         snap = self.model.snapshot()
-        return export.bundle(snap.valid, snap.sweep, self.model.runs_copy(),
-                             self.current_figures())
+        with self.model.lock:
+            runs, key = self.model.runs_copy(), self.model.runs_key
+        inputs, dist = key if key is not None and runs else (None, None)
+        return export.bundle(snap.valid, snap.sweep, runs, self.views.figures(),
+                             disturbance=dist, runs_inputs=inputs, share_query=share_query,
+                             base_url=base_url)
 
     def send_export(self) -> None:
         """Zip the current results and send them to this browser."""

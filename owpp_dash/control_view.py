@@ -10,7 +10,8 @@
 * :func:`best_pair_table`, :func:`pair_reason`: the Best pair ranking in the
   dashboard's pair notation; :func:`stale_note`, :func:`data_end`: when the
   simulation charts are STALE and where their x axis ends;
-  :func:`learning_data`: the neural run's learning plots.
+  :func:`learning_data`, :func:`learning_summary`: the neural run's learning
+  plots and their summary (the run's status first).
 
 Nothing here knows about viser or threads.
 """
@@ -30,8 +31,9 @@ from owpp_dash.analysis import Analysis
 from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator_limits, make_controller
 from owpp_model.metrics import METRIC_LABELS, best_runs
 
-__all__ = ["ANGLE_SIGNALS", "METRIC_ROWS", "best_pair_table", "controller_summary", "data_end",
-           "headroom_text", "learning_data", "metrics_table", "pair_reason", "stale_note",
+__all__ = ["ANGLE_SIGNALS", "ERR_SCALE", "ERR_UNIT", "METRIC_ROWS", "MetricsData",
+           "best_pair_table", "controller_summary", "data_end", "headroom_text", "learning_data",
+           "learning_summary", "metrics_data", "metrics_table", "pair_reason", "stale_note",
            "status_words", "unit_of"]
 
 ANGLE_SIGNALS = ("delta", "delta1", "delta2")
@@ -42,6 +44,10 @@ METRIC_ROWS = ("itae_omega", "peak_domega", "peak_ddelta_deg", "overshoot_pct", 
 the response's damping estimate sits beside the closed-loop eigenvalues' one."""
 N_MODES = 3
 """Least damped closed-loop modes listed in the controller summary."""
+ERR_SCALE = 1e-3
+"""The identifier error is shown in multiples of this, pu (its plot and the summary alike)."""
+ERR_UNIT = "10⁻³ pu"
+"""The unit of the shown identifier error |Δω − Δω̂| (:data:`ERR_SCALE` pu)."""
 
 
 def unit_of(name: str) -> str:
@@ -170,33 +176,66 @@ def _cell(v: Any) -> str:
     return f"{v:.3g}"
 
 
-def metrics_table(runs: Mapping[str, RunRecord]) -> str:
-    """Markdown: one column per finished run, one row per metric (label and unit).
+@dataclasses.dataclass(frozen=True)
+class MetricsData:
+    """The metrics table of the finished runs, as the page shows it (cells already formatted).
 
-    The best value of each row among the runs that finished ``"ok"`` is bold
-    with a ★ (:func:`owpp_model.metrics.best_runs`, which knows whether lower
-    or higher is better); runs that lost synchronism or were stopped show
-    their status and no metrics.
+    Attributes
+    ----------
+    labels : tuple of str
+        The runs' labels (one column each).
+    status : tuple of str
+        Each run's status in words (:func:`status_words`).
+    rows : tuple of (str, str, tuple of str, tuple of bool)
+        Per metric: its name, ``"<unit>; lower is better"`` (or higher), the
+        cells (``"–"`` for none) and which cells are the best of the row.
+    """
+
+    labels: tuple[str, ...]
+    status: tuple[str, ...]
+    rows: tuple[tuple[str, str, tuple[str, ...], tuple[bool, ...]], ...]
+
+
+def metrics_data(runs: Mapping[str, RunRecord]) -> MetricsData | None:
+    """The metrics of the finished runs (None when none has finished).
+
+    The best of each row among the runs that finished ``"ok"`` is marked
+    (:func:`owpp_model.metrics.best_runs` knows if lower or higher is better;
+    ties as shown all marked; none with one ok run). Runs that lost
+    synchronism or were stopped show no metrics.
     """
     done = {r.spec.label(): r for r in runs.values() if r.status != "running"}
     if not done:
-        return "_No finished run yet._"
+        return None
     ok = {lab: r.metrics for lab, r in done.items() if r.status == "ok" and r.metrics}
     best = best_runs(ok)
-    labels = list(done)
-    lines = ["| metric | " + " | ".join(_esc(x) for x in labels) + " |", "|---" * (len(labels) + 1) + "|",
-             "| status | " + " | ".join(status_words(done[lab]) for lab in labels) + " |"]
+    labels = tuple(done)
+    rows = []
     for key in METRIC_ROWS:
         name, unit, better = METRIC_LABELS[key]
         top = _cell(ok[best[key]][key]) if key in best and len(ok) > 1 else None
-        cells = []
-        for lab in labels:
-            m = done[lab].metrics if done[lab].status in ("ok", "unstable") else {}
-            c = _cell(m.get(key))
-            # ties (equal as shown) are all marked
-            cells.append(f"**{c} ★**" if top is not None and lab in ok and c == top else c)
+        cells = tuple(_cell((done[lab].metrics if done[lab].status in ("ok", "unstable")
+                             else {}).get(key)) for lab in labels)
+        marks = tuple(top is not None and lab in ok and c == top
+                      for lab, c in zip(labels, cells, strict=True))
         what = f"{unit}; {better} is better" if unit not in ("", "–") else f"{better} is better"
-        lines.append(f"| {_esc(name)} ({what}) | " + " | ".join(cells) + " |")
+        rows.append((name, what, cells, marks))
+    return MetricsData(labels, tuple(status_words(done[lab]) for lab in labels), tuple(rows))
+
+
+def metrics_table(runs: Mapping[str, RunRecord]) -> str:
+    """Markdown: one column per finished run, one row per metric (label and unit).
+
+    The data of :func:`metrics_data`; the best of each row bold with a ★.
+    """
+    d = metrics_data(runs)
+    if d is None:
+        return "_No finished run yet._"
+    lines = ["| metric | " + " | ".join(_esc(x) for x in d.labels) + " |",
+             "|---" * (len(d.labels) + 1) + "|", "| status | " + " | ".join(d.status) + " |"]
+    for name, what, cells, marks in d.rows:
+        shown = [f"**{c} ★**" if m else c for c, m in zip(cells, marks, strict=True)]
+        lines.append(f"| {_esc(name)} ({what}) | " + " | ".join(shown) + " |")
     return "\n".join(lines)
 
 
@@ -287,13 +326,72 @@ def data_end(runs: Mapping[str, RunRecord], t_end: float) -> float:
     return float(t_end) if end >= t_end * (1.0 - 1e-9) else end
 
 
+def _error_pu(h: dict[str, np.ndarray]) -> np.ndarray:
+    """The identifier error |Δω − Δω̂| per sample, pu (0 where no cost was recorded)."""
+    return np.where(np.isfinite(h["e_id"]), np.abs(h["omega"] - h["omega_hat"]), 0.0)
+
+
+_FAILED = {
+    "pole_slip": "with {label} in the loop the generator lost synchronism",
+    "unstable": "with {label} in the loop the oscillation still grows at the end",
+    "diverged": "the simulation of {label} diverged",
+    "controller_fault": "{label} returned an unusable command and the run stopped",
+}
+"""What a failed run of a controller means, by status (``{label}`` is the run's label)."""
+
+
+def _run_head(r: RunRecord) -> str:
+    """The first sentence of the learning summary: the run's status in words and what it means."""
+    label, words = r.spec.label(), status_words(r)
+    if r.status == "ok":
+        return (f"**Run status: ok** — {label} kept the generator in synchronism to "
+                f"t = {float(r.t[-1]):.1f} s (the Simulation tab's metrics say how well it damped).")
+    if r.status == "running":
+        return f"**Run status: {words}** — {label} is still running."
+    if r.status == "cancelled":
+        return f"**Run status: {words}** — the run was stopped before its end."
+    what = _FAILED.get(r.status, "{label} did not finish").format(label=label)
+    return (f"**Run status: {words}** — {what}: the run failed. A falling identifier error "
+            "only says that the identifier tracks the plant, not that the oscillation is damped.")
+
+
+def learning_summary(r: RunRecord) -> str:
+    """The neural run's learning summary: its status first, then the identifier error.
+
+    Parameters
+    ----------
+    r : RunRecord
+        A neural run (``history`` holds ``omega``, ``omega_hat``, ``e_id``).
+
+    Returns
+    -------
+    str
+        Markdown: the status in words first (e.g. "pole slip at t = 12.2 s"; a
+        failed run is called failed), then the identifier error, mean of the
+        first and the last tenth of the run, in :data:`ERR_UNIT` like its plot
+        (with at least 20 recorded samples).
+    """
+    head = _run_head(r)
+    h = r.history
+    e = h.get("e_id", np.zeros(0))
+    ok = np.isfinite(e)
+    if int(ok.sum()) < 20:
+        return head
+    err = _error_pu(h)[ok] / ERR_SCALE
+    k = max(1, err.size // 10)
+    first, last = float(np.mean(err[:k])), float(np.mean(err[-k:]))
+    return (f"{head}\n\nIdentifier error |Δω − Δω̂| ({ERR_UNIT}), mean of the first vs the last "
+            f"tenth of the run: {first:.3g} → {last:.3g}.")
+
+
 def learning_data(r: RunRecord) -> dict[str, Any] | None:
     """The neural learning plots' data and summary of one run (None: too short).
 
     uPlot draws nothing when a series starts with NaN (the identifier has no
     prediction at k = 0): the samples from the first prediction on are shown.
-    The identifier error is the recorded difference ``|Δω − Δω̂|`` (0 where
-    the controller recorded no cost, e.g. after a fault).
+    The identifier error is the recorded difference ``|Δω − Δω̂|`` in
+    :data:`ERR_UNIT` (0 where the controller recorded no cost, e.g. after a
+    fault); ``text`` is :func:`learning_summary`.
     """
     h = r.history
     ok = np.flatnonzero(np.isfinite(h["omega_hat"]))
@@ -302,15 +400,8 @@ def learning_data(r: RunRecord) -> dict[str, Any] | None:
     k0 = int(ok[0])
     h = {k: v[k0:] for k, v in h.items()}
     t = h["t"]
-    err = np.where(np.isfinite(h["e_id"]), np.abs(h["omega"] - h["omega_hat"]), 0.0) * 1e3
+    err = _error_pu(h) / ERR_SCALE
     w = np.concatenate([h["id_w_out"], h["co_w_out"]], axis=1)
-    out: dict[str, Any] = {"omega": (t, h["omega"], h["omega_hat"]), "e_id": (t, err),
-                           "weights": (t, *(w[:, i] for i in range(w.shape[1]))),
-                           "u": (t, h["u"]), "text": None}
-    e = h["e_id"][np.isfinite(h["e_id"])]
-    if e.size >= 20:
-        k = max(1, e.size // 10)
-        first, last = float(np.mean(e[:k])), float(np.mean(e[-k:]))
-        out["text"] = (f"Identifier error, mean of the first vs last tenth of the run: "
-                       f"{first:.3g} → {last:.3g} pu² ({r.spec.label()}, status {r.status}).")
-    return out
+    return {"omega": (t, h["omega"], h["omega_hat"]), "e_id": (t, err),
+            "weights": (t, *(w[:, i] for i in range(w.shape[1]))),
+            "u": (t, h["u"]), "text": learning_summary(r)}

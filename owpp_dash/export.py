@@ -2,8 +2,13 @@
 
 All functions are pure: they take the results the session holds and return
 text or bytes. :func:`bundle` puts everything in one zip that the browser
-downloads:
+downloads; every CSV column header carries its unit:
 
+``settings.json``
+    How the results were made: the shareable link (when given), the
+    analysis's inputs, and for the simulations their inputs, the whole
+    disturbance (:func:`owpp_dash.run_info.disturbance_dict`) and each
+    controller's parameters.
 ``analysis.json``
     Settings, operating point, eigenvalues, all measures (paper, scale-aware,
     residues) and the ranking.
@@ -12,30 +17,44 @@ downloads:
 ``sweep.csv``
     The Fig. 3 sweep (when computed).
 ``runs.csv``, ``runs.json``
-    Every simulation trace (long format: one row per run and sample) and the
-    runs' status and metrics.
+    Every simulation trace in the page's units (long format, rounded and, for
+    long runs, decimated as its comment lines say; :mod:`.export_runs`) and
+    the runs' status, metrics and controller parameters.
 ``figures.html``
-    Every figure, interactive, with plotly.js embedded (opens offline).
+    The settings and the metrics table, then every figure, interactive, with
+    plotly.js embedded (opens offline; :mod:`.export_html`).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
-import zipfile
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
+from owpp_dash import run_info
+from owpp_dash.control_view import metrics_data
+from owpp_dash.export_html import (
+    figures_html,
+    figures_html_parts,
+    header_html,
+    input_unit,
+    plotly_part,
+    share_url,
+)
+from owpp_dash.export_runs import runs_csv, runs_json, simulation_figures
+from owpp_dash.zipwrite import ZipWriter
 from owpp_model.jsonsafe import json_safe
 
 __all__ = [
     "analysis_dict",
+    "settings_dict",
     "modes_csv",
     "measures_csv",
     "ranking_csv",
@@ -43,6 +62,7 @@ __all__ = [
     "runs_csv",
     "runs_json",
     "figures_html",
+    "simulation_figures",
     "bundle",
 ]
 
@@ -60,8 +80,6 @@ def analysis_dict(a: pl.Analysis) -> dict[str, Any]:
         Keys ``settings, operating_point, modes, measures, ranking`` (SI/pu,
         radians; eigenvalues as ``[re, im]`` in 1/s).
     """
-    import dataclasses
-
     m = a.modes
     r = a.ranking
     return json_safe({
@@ -87,34 +105,44 @@ def _csv(rows: list[list[Any]]) -> str:
 
 
 def modes_csv(a: pl.Analysis) -> str:
-    """One row per eigenvalue: real, imag (1/s), f (Hz), ζ, EM flag, dominant states."""
+    """One row per eigenvalue: real (1/s), imag (rad/s), f (Hz), ζ, EM flag, dominant states."""
     m = a.modes
     dom = pl.dominant_labels(m)
-    rows: list[list[Any]] = [["real_1_per_s", "imag_rad_per_s", "freq_hz", "damping", "is_em",
-                              "dominant_states"]]
+    rows: list[list[Any]] = [["real (1/s)", "imag (rad/s)", "f (Hz)", "zeta (-)",
+                              "is_em (1 = EM mode)", "dominant states (participation)"]]
     for k, lam in enumerate(m.eigenvalues):
         rows.append([float(lam.real), float(lam.imag), float(m.freq_hz[k]),
                      float(m.damping[k]), int(k == m.em_index), dom[k]])
     return _csv(rows)
 
 
+def _r_unit(output: str | None, input: str | None) -> str:  # noqa: A002 - the model's word
+    """Unit of a residue of ``output / input``: output unit per input unit per s."""
+    out = input_unit(output) if output else "output unit"
+    inp = input_unit(input) if input else "input unit"
+    return f"{out}/{inp}/s"
+
+
 def measures_csv(a: pl.Analysis, which: str) -> str:
     """Per-input (``which="inputs"``) or per-output measures at the EM mode.
 
-    Columns: name, the paper's σ_min, the scale-aware cosine and (per input)
-    the residue magnitude with each output, or (per output) with each input.
+    Columns: name, the paper's σ_min, the scale-aware cosine (both
+    dimensionless, on the per-unit model) and (per input) the residue
+    magnitude with each output, or (per output) with each input, in output
+    unit per input unit per second.
     """
     me = a.measures
     R = np.abs(me.residues)
     if which == "inputs":
-        rows: list[list[Any]] = [["input", "pbh_sigma_min", "ctrl_geom",
-                                  *[f"abs_R_{o}" for o in me.outputs]]]
+        rows: list[list[Any]] = [["input", "pbh_sigma_min (-)", "ctrl_geom (-)",
+                                  *[f"abs_R_{o} ({_r_unit(o, None)})" for o in me.outputs]]]
         for i, name in enumerate(me.inputs):
             rows.append([name, float(me.controllability[i]), float(me.ctrl_geom[i]),
                          *[float(v) for v in R[:, i]]])
         return _csv(rows)
     if which == "outputs":
-        rows = [["output", "pbh_sigma_min", "obs_geom", *[f"abs_R_{i}" for i in me.inputs]]]
+        rows = [["output", "pbh_sigma_min (-)", "obs_geom (-)",
+                 *[f"abs_R_{i} ({_r_unit(None, i)})" for i in me.inputs]]]
         for j, name in enumerate(me.outputs):
             rows.append([name, float(me.observability[j]), float(me.obs_geom[j]),
                          *[float(v) for v in R[j, :]]])
@@ -125,8 +153,8 @@ def measures_csv(a: pl.Analysis, which: str) -> str:
 def ranking_csv(a: pl.Analysis) -> str:
     """All pairs best first: rank, input, output, joint, paper product, |R|, ∠R (deg)."""
     r = a.ranking
-    rows: list[list[Any]] = [["rank", "input", "output", "joint", "paper_product",
-                              "residue_abs", "residue_deg"]]
+    rows: list[list[Any]] = [["rank", "input", "output", "joint (-)", "paper_product (-)",
+                              "residue_abs (output unit/input unit/s)", "residue_angle (deg)"]]
     for k, (i, o) in enumerate(r.pairs):
         rows.append([k + 1, i, o, float(r.joint[k]), float(r.paper[k]),
                      float(r.residue_abs[k]), float(r.residue_deg[k])])
@@ -134,11 +162,13 @@ def ranking_csv(a: pl.Analysis) -> str:
 
 
 def sweep_csv(sw: Mapping[str, Any]) -> str:
-    """The sweep as a table: x, feasible, EM mode, ζ, every measure, reason."""
+    """The sweep as a table: x, feasible, EM mode (1/s, rad/s), ζ, every measure, reason."""
     ctrl = sw["controllability"]
     obs = sw["observability"]
-    head = [sw.get("var", "x"), "feasible", "em_real", "em_imag", "em_damping",
-            *[f"ctrl_{k}" for k in ctrl], *[f"obs_{k}" for k in obs], "infeasible_reason"]
+    var = sw.get("var", "x")
+    head = [f"{var} ({input_unit(var) or '-'})", "feasible (1 = yes)", "em_real (1/s)",
+            "em_imag (rad/s)", "em_zeta (-)", *[f"ctrl_{k} (-)" for k in ctrl],
+            *[f"obs_{k} (-)" for k in obs], "infeasible_reason"]
     rows: list[list[Any]] = [head]
     for k, x in enumerate(sw["x"]):
         em = sw["em"][k]
@@ -148,61 +178,57 @@ def sweep_csv(sw: Mapping[str, Any]) -> str:
     return _csv(rows)
 
 
-def runs_csv(runs: Mapping[str, pl.RunRecord]) -> str:
-    """Every run's traces in long format: run, t, then every recorded signal."""
-    names: list[str] = []
-    for r in runs.values():
-        for k in r.y:
-            if k not in names:
-                names.append(k)
-    rows: list[list[Any]] = [["run", "t_s", *names]]
-    for r in runs.values():
-        label = r.spec.label()
-        for k, t in enumerate(r.t):
-            rows.append([label, float(t), *[float(r.y[n][k]) if n in r.y else float("nan")
-                                            for n in names]])
-    return _csv(rows)
-
-
-def runs_json(runs: Mapping[str, pl.RunRecord]) -> str:
-    """Status, message, metrics and controller of every run (no traces)."""
-    out = {r.spec.label(): {"controller": r.spec.kind, "input": r.spec.input,
-                            "output": r.spec.output, "design": r.spec.design,
-                            "target_zeta": r.spec.zeta, "status": r.status,
-                            "message": r.message, "metrics": r.metrics}
-           for r in runs.values()}
-    return json.dumps(json_safe(out), indent=2)
-
-
-def figures_html(specs: Mapping[str, Mapping[str, Any]], *, title: str = "owpp-dash") -> str:
-    """One self-contained HTML page with every figure (plotly.js embedded).
+def settings_dict(a: pl.Analysis | None, runs: Mapping[str, pl.RunRecord], *,
+                  disturbance: pl.DisturbanceSpec | None = None,
+                  runs_inputs: pl.DashInputs | None = None, share_query: str | None = None,
+                  base_url: str | None = None) -> dict[str, Any]:
+    """How the exported results were made (``settings.json``).
 
     Parameters
     ----------
-    specs : mapping of name to plotly figure spec
-    title : str
-        Page title.
+    a : Analysis or None
+        The analysis shown.
+    runs : mapping of kind to RunRecord
+    disturbance : DisturbanceSpec, optional
+        The disturbance the runs were simulated on.
+    runs_inputs : DashInputs, optional
+        The inputs the runs were computed at (they may differ from ``a``'s
+        while the page marks the runs STALE).
+    share_query, base_url : str, optional
+        The dashboard's settings as a URL query and the address it is served
+        at; together the shareable link.
 
     Returns
     -------
-    str
-        HTML that renders without network access.
+    dict
+        ``share`` (``query`` and ``url``, or None), ``analysis_inputs`` and
+        ``simulations`` (``inputs``, ``disturbance``, ``controllers`` by run
+        label), JSON-safe.
     """
-    from plotly.offline import get_plotlyjs
+    share = (None if not share_query else
+             {"query": share_query, "url": share_url(share_query, base_url), "base_url": base_url})
+    sims: dict[str, Any] | None = None
+    if runs:
+        f0 = (runs_inputs.params().f0 if runs_inputs is not None
+              else a.params.f0 if a is not None else None)
+        sims = {"inputs": dataclasses.asdict(runs_inputs) if runs_inputs is not None else None,
+                "disturbance": (run_info.disturbance_dict(disturbance, f0)
+                                if disturbance is not None and f0 is not None else None),
+                "controllers": {r.spec.label(): r.controller for r in runs.values()}}
+    return json_safe({"share": share,
+                      "analysis_inputs": dataclasses.asdict(a.inputs) if a is not None else None,
+                      "simulations": sims})
 
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{title}</title>",
-             f"<script>{get_plotlyjs()}</script>",
-             "<style>body{font-family:sans-serif;max-width:1000px;margin:auto}</style>",
-             f"</head><body><h1>{title}</h1>"]
-    for k, (name, spec) in enumerate(specs.items()):
-        div = f"fig{k}"
-        payload = fg.PrebuiltFigure(dict(spec)).to_json()
-        parts.append(f"<h2>{name}</h2><div id='{div}'></div>"
-                     f"<script>(function(){{var f={payload};"
-                     f"Plotly.newPlot('{div}', f.data, f.layout, {{responsive: true}});}})();"
-                     "</script>")
-    parts.append("</body></html>")
-    return "".join(parts)
+
+def _html(runs: Mapping[str, pl.RunRecord], specs: Mapping[str, Mapping[str, Any]],
+          settings: Mapping[str, Any]) -> tuple[str, str]:
+    """``figures.html`` around plotly.js (:func:`figures_html_parts`)."""
+    sims = settings["simulations"] or {}
+    header = header_html(share=(settings["share"] or {}).get("url"),
+                         inputs=settings["analysis_inputs"], runs_inputs=sims.get("inputs"),
+                         disturbance=sims.get("disturbance"), controllers=sims.get("controllers"),
+                         metrics=metrics_data(runs) if runs else None)
+    return figures_html_parts({**specs, **simulation_figures(runs)}, header=header)
 
 
 def bundle(
@@ -210,6 +236,11 @@ def bundle(
     sweep: Mapping[str, Any] | None,
     runs: Mapping[str, pl.RunRecord],
     specs: Mapping[str, Mapping[str, Any]],
+    *,
+    disturbance: pl.DisturbanceSpec | None = None,
+    runs_inputs: pl.DashInputs | None = None,
+    share_query: str | None = None,
+    base_url: str | None = None,
 ) -> bytes:
     """A zip of everything (see the module docstring).
 
@@ -219,8 +250,12 @@ def bundle(
         The last valid analysis.
     sweep : mapping or None
         The last sweep (from :func:`owpp_dash.pipeline.sweep`, plus ``var``).
-    runs : mapping of label to RunRecord
+    runs : mapping of kind to RunRecord
     specs : mapping of name to plotly figure spec
+        The analysis figures; the simulation figures are drawn from ``runs``
+        (:func:`simulation_figures`).
+    disturbance, runs_inputs, share_query, base_url
+        See :func:`settings_dict`.
 
     Returns
     -------
@@ -234,19 +269,28 @@ def bundle(
     """
     if a is None and not runs:
         raise ValueError("nothing to export yet: no valid analysis and no simulation run")
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        if a is not None:
-            z.writestr("analysis.json", json.dumps(analysis_dict(a), indent=2))
-            z.writestr("modes.csv", modes_csv(a))
-            z.writestr("measures_inputs.csv", measures_csv(a, "inputs"))
-            z.writestr("measures_outputs.csv", measures_csv(a, "outputs"))
-            z.writestr("ranking.csv", ranking_csv(a))
-        if sweep is not None:
-            z.writestr("sweep.csv", sweep_csv(sweep))
-        if runs:
-            z.writestr("runs.csv", runs_csv(runs))
-            z.writestr("runs.json", runs_json(runs))
-        if specs:
-            z.writestr("figures.html", figures_html(specs))
-    return buf.getvalue()
+    settings = settings_dict(a, runs, disturbance=disturbance, runs_inputs=runs_inputs,
+                             share_query=share_query, base_url=base_url)
+    head = []
+    if runs_inputs is not None:
+        head.append(f"Computed at {runs_inputs.describe()}.")
+    if disturbance is not None:
+        head.append(f"Disturbance: {pl.DISTURBANCES.get(disturbance.preset, disturbance.preset)}"
+                    f" ({disturbance.model} model); the whole scenario is in settings.json.")
+    z = ZipWriter()
+    z.add("settings.json", json.dumps(settings, indent=2, allow_nan=False))
+    if a is not None:
+        z.add("analysis.json", json.dumps(analysis_dict(a), indent=2))
+        z.add("modes.csv", modes_csv(a))
+        z.add("measures_inputs.csv", measures_csv(a, "inputs"))
+        z.add("measures_outputs.csv", measures_csv(a, "outputs"))
+        z.add("ranking.csv", ranking_csv(a))
+    if sweep is not None:
+        z.add("sweep.csv", sweep_csv(sweep))
+    if runs:
+        z.add("runs.csv", runs_csv(runs, header=head))
+        z.add("runs.json", runs_json(runs))
+    if specs or runs:
+        before, after = _html(runs, specs, settings)
+        z.add_parts("figures.html", [before.encode(), plotly_part(), after.encode()])
+    return z.getvalue()

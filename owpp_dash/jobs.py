@@ -24,6 +24,7 @@ import numpy as np
 import owpp_model as om
 from owpp_dash import control_view as cv
 from owpp_dash import pipeline as pl
+from owpp_dash import pretrain_view, run_info
 from owpp_dash.render import Renderer, sweep_grid
 from owpp_dash.session import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.worker import LatestWinsWorker
@@ -185,12 +186,48 @@ def _check(req: SimRequest, a: pl.Analysis | pl.Infeasible | None, render: Rende
     return scenario
 
 
+PRETRAIN_PERIOD = 0.25
+"""Seconds between two updates of the status line while the neural controller is pre-trained."""
+_STOPPED = object()
+"""What :func:`_make` returns when Stop (or a newer Run) cancelled the pre-training."""
+
+
+def _make(spec: pl.ControllerSpec, a: pl.Analysis, render: Renderer,
+          cancel: threading.Event) -> Any:
+    """The controller of ``spec``; a neural one's pre-training shows its progress and stops
+    on ``cancel`` (then :data:`_STOPPED`). Raises ValueError as ``make_controller``."""
+    if spec.kind != "neural":
+        return pl.make_controller(spec, a)
+    render.sim_status("_Preparing the neural controller: loading torch (the first neural run of "
+                      "the server only) and the weights for this operating point…_")
+    # torch is imported here, with the neural controller (it takes seconds)
+    from owpp_model.controllers.pretrain import PretrainCancelled
+
+    t0 = time.monotonic()
+    last = -1.0
+
+    def progress(frac: float, message: str) -> None:
+        nonlocal last
+        now = time.monotonic()
+        if now - last < PRETRAIN_PERIOD and frac < 1.0:
+            return
+        last = now
+        render.sim_status(pretrain_view.pretrain_text(frac, now - t0, message),
+                          progress=100.0 * frac)
+
+    try:
+        return pl.make_controller(spec, a, progress=progress, cancel=cancel)
+    except PretrainCancelled:
+        return _STOPPED
+
+
 def _run_one(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequest,
              spec: pl.ControllerSpec, ctrl: Any, t_grid: np.ndarray, n_done: int,
              cancel: threading.Event) -> pl.RunRecord:
     """Simulate one controller, streaming partial traces into the page."""
     last_push = 0.0
     n_total = len(req.kinds)
+    params = run_info.controller_parameters(spec, ctrl)   # before the run: the starting weights
 
     def progress(frac: float, t: np.ndarray, y: dict[str, np.ndarray]) -> None:
         nonlocal last_push
@@ -199,14 +236,14 @@ def _run_one(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequ
             return
         last_push = now
         partial = pl.RunRecord(spec, t.copy(), {k: v.copy() for k, v in y.items()},
-                               "running", "", {}, _history(ctrl))
+                               "running", "", {}, _history(ctrl), params)
         model.put_run(spec.kind, partial, streaming=True)
         render.sim_status(progress=100.0 * (n_done + frac) / n_total)
         render.show_runs(model.runs_copy(), t_grid, a.inputs)
 
     res = pl.run_simulation(a, req.disturbance, ctrl, progress=progress, cancel=cancel)
     return pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
-                        _history(ctrl))
+                        _history(ctrl), params)
 
 
 def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
@@ -225,16 +262,13 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
             break
         spec = req.controllers[kind]
         render.sim_status(animated=True)
-        if kind == "neural":
-            render.sim_status("_Preparing the neural controller (pre-training for a new "
-                              "operating point takes a few seconds)…_")
         try:
-            ctrl = pl.make_controller(spec, a)
+            ctrl = _make(spec, a, render, cancel)
         except ValueError as exc:
             problems.append(f"{spec.label()}: {exc}")
             notify(f"No {kind} controller", str(exc), color="yellow", auto_close_seconds=8.0)
             continue
-        if cancel.is_set():
+        if ctrl is _STOPPED or cancel.is_set():
             break
         render.sim_status(f"_Running **{spec.label()}** ({n_done + 1}/{len(req.kinds)})…_")
         rec = _run_one(model, render, a, req, spec, ctrl, t_grid, n_done, cancel)

@@ -9,7 +9,7 @@ what the 3D diagram plays back.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -173,6 +173,9 @@ class RunRecord:
     metrics : dict of float
     history : dict of ndarray
         The neural controller's learning traces (empty for the others).
+    controller : dict
+        The controller's parameters as designed or pre-trained, before the run
+        (:func:`owpp_dash.run_info.controller_parameters`; empty if not recorded).
     """
 
     spec: ControllerSpec
@@ -182,9 +185,11 @@ class RunRecord:
     message: str
     metrics: dict[str, float]
     history: dict[str, np.ndarray]
+    controller: dict[str, Any] = field(default_factory=dict)
 
 
-def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
+def make_controller(spec: ControllerSpec, a: Analysis, *, progress: Any = None,
+                    cancel: Any = None) -> Any:
     """Build the controller of a spec for the analysed operating point.
 
     Parameters
@@ -192,6 +197,8 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
     spec : ControllerSpec
     a : Analysis
         The lead-lag is designed on ``a.lin``.
+    progress, cancel : optional
+        For the neural controller's pre-training (:func:`neural_controller`).
 
     Returns
     -------
@@ -213,10 +220,10 @@ def make_controller(spec: ControllerSpec, a: Analysis) -> Any:
     if spec.output not in a.lin.outputs:
         raise ValueError(f"the output {names.display(spec.output)} does not exist in this model "
                          f"(its outputs: {', '.join(map(names.display, a.lin.outputs))})")
-    return _design(spec, a)
+    return _design(spec, a, progress, cancel)
 
 
-def _design(spec: ControllerSpec, a: Analysis) -> Any:
+def _design(spec: ControllerSpec, a: Analysis, progress: Any = None, cancel: Any = None) -> Any:
     """The controller of ``spec`` (its pair already checked) on ``a.lin``."""
     lo, hi = actuator_limits(spec)
     zeta = float(spec.zeta)
@@ -235,22 +242,25 @@ def _design(spec: ControllerSpec, a: Analysis) -> Any:
         return om.design_lead_lag(a.lin, input=spec.input, output=spec.output, zeta=zeta,
                                   u_min=lo, u_max=hi)
     if spec.kind == "neural":
-        return neural_controller(a, spec.input, spec.output, seed=int(spec.seed))
+        return neural_controller(a, spec.input, spec.output, seed=int(spec.seed),
+                                 progress=progress, cancel=cancel)
     raise ValueError(f"unknown controller kind {spec.kind!r}; choose one of {CONTROLLER_KINDS}")
 
 
 _NEURAL_LOCK = threading.Lock()
-_NEURAL_STATES: dict[tuple[Any, ...], dict[str, Any]] = {}
+_NEURAL_STATES: dict[tuple[Any, ...], tuple[dict[str, Any], dict[str, Any]]] = {}
 _NEURAL_MAX = 32
 
 
-def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0) -> Any:
+def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0,
+                      progress: Any = None, cancel: Any = None) -> Any:
     """The paper's neural controller, pre-trained for this operating point.
 
     ``owpp_model.controllers.pretrain.pretrained_controller`` reads the weights
     shipped for the paper's conditions (``owpp_model/data``) or, for any other
-    point, runs the pre-control phase on the linearised model (a few seconds).
-    The dashboard never writes weight files; it keeps the weights of the last
+    point, runs the pre-control phase on the linearised model (10-30 s here;
+    ``progress(fraction, message)`` hears of it, ``cancel`` stops it). The
+    dashboard never writes weight files; it keeps the weights of the last
     points in memory (process-wide, keyed by everything they depend on) so that
     a second run at the same point starts at once. Every run starts from the
     pre-trained weights and then learns online.
@@ -261,10 +271,13 @@ def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0) ->
     input, output : str
         The pair.
     seed : int
+    progress, cancel : optional
+        See :func:`owpp_model.controllers.pretrain.pretrain`.
 
     Returns
     -------
     owpp_model.NeuralDampingController
+        With ``pretrain_info`` (its weights' source; ``memory`` when kept here).
 
     Raises
     ------
@@ -276,16 +289,19 @@ def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0) ->
 
     key = (a.params, a.op.conditions, a.options, input, output, seed)
     with _NEURAL_LOCK:
-        state = _NEURAL_STATES.get(key)
-    if state is None:
+        kept = _NEURAL_STATES.get(key)
+    if kept is None:
         ctrl = pretrained_controller(a.params, a.op, output=output, input=input, seed=seed,
-                                     save=False)
-        state = ctrl.state_dict()
+                                     save=False, progress=progress, cancel=cancel)
+        kept = (ctrl.state_dict(), dict(ctrl.pretrain_info))
         with _NEURAL_LOCK:
             if len(_NEURAL_STATES) >= _NEURAL_MAX:
                 _NEURAL_STATES.pop(next(iter(_NEURAL_STATES)))
-            _NEURAL_STATES[key] = state
-    return controller_from_state(state)
+            _NEURAL_STATES[key] = kept
+        return ctrl
+    out = controller_from_state(kept[0])
+    out.pretrain_info = {**kept[1], "memory": True}
+    return out
 
 
 def run_simulation(

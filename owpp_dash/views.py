@@ -16,6 +16,7 @@ import viser
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import texts
+from owpp_dash.control_view import ERR_UNIT
 from owpp_dash.lesson_view import build_lesson_view
 
 __all__ = ["Views", "build_views", "run_series", "u_series", "SIM_SIGNALS", "SIM_UNITS",
@@ -43,12 +44,12 @@ LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
     "omega": ("Δω: plant vs identifier (pu)", (
         {"label": "plant Δω", "stroke": "#2d3748", "width": 1.5},
         {"label": "identifier Δω̂", "stroke": "#dd6b20", "width": 1.5, "dash": (6, 3)})),
-    "e_id": ("identifier error |Δω − Δω̂| (10⁻³ pu)", (
+    "e_id": (f"identifier error |Δω − Δω̂| ({ERR_UNIT})", (
         {"label": "|Δω − Δω̂|", "stroke": "#c05621", "width": 1.5},)),
-    "weights": ("output-layer weights", tuple(
+    "weights": ("output-layer weights (dimensionless)", tuple(
         {"label": (f"identifier w{i + 1}" if i < 4 else f"controller w{i - 3}"),
          "stroke": _W_COLORS[i], "width": 1.2} for i in range(8))),
-    "u": ("neural damping signal u", (
+    "u": ("neural damping signal u (pu or rad)", (
         {"label": "u", "stroke": fg.CONTROLLER_COLORS["neural"], "width": 1.5},)),
 }
 _UPLOT = {"scales": {"x": {"time": False}, "y": {"auto": True}}, "height": 190,

@@ -4,6 +4,8 @@
   the model's (:func:`plant_problem`, :func:`model_problem`);
 * :mod:`.recording` -- recording episodes for the offline identifier fit;
 * :mod:`.training` -- the identifier offline, the controller in cascade with it;
+* :mod:`.progress` -- the fraction of a pre-training done (:class:`Tracker`)
+  for a ``progress(fraction, message)`` callback, and its cancellation;
 * :mod:`.phase` -- the whole pre-control phase (:func:`pretrain`), its key
   (:func:`pretrain_key`) and :func:`pretrained_controller`, the one call the
   report and the dashboard need;
@@ -41,6 +43,12 @@ from owpp_model.controllers.pretrain.problems import (
     model_problem,
     plant_problem,
 )
+from owpp_model.controllers.pretrain.progress import (
+    UNIT_COST,
+    PretrainCancelled,
+    ProgressFn,
+    Tracker,
+)
 from owpp_model.controllers.pretrain.recording import (
     Recording,
     RecordingController,
@@ -73,6 +81,7 @@ __all__ = [
     "PLANT_EPISODE_STEPS",
     "PRETRAIN_VERSION",
     "SHIPPED_DIR",
+    "UNIT_COST",
     "WEIGHTS_FORMAT",
     "WEIGHTS_VERSION",
     "ControllerFit",
@@ -80,12 +89,15 @@ __all__ = [
     "Episode",
     "IdentifierFit",
     "NoEMModeError",
+    "PretrainCancelled",
     "PretrainProblem",
     "PretrainResult",
+    "ProgressFn",
     "Recording",
     "RecordingController",
     "StaleWeightsError",
     "TrainingDataError",
+    "Tracker",
     "UnknownConditionError",
     "WeightsOverrideError",
     "cache_key",

@@ -20,6 +20,7 @@ from typing import Any
 from owpp_model.controllers.neural import NeuralDampingController
 from owpp_model.controllers.pretrain.cache import candidate_paths, default_weights_path
 from owpp_model.controllers.pretrain.problems import PretrainProblem, plant_problem
+from owpp_model.controllers.pretrain.progress import ProgressFn, Tracker
 from owpp_model.controllers.pretrain.recording import record_episode
 from owpp_model.controllers.pretrain.training import (
     ControllerFit,
@@ -87,13 +88,18 @@ def pretrain(
     dither: float = 0.0,
     identifier_epochs: int = 1500,
     identifier_lr: float = 0.02,
+    progress: ProgressFn | None = None,
+    cancel: Any = None,
     **controller_kwargs: Any,
 ) -> PretrainResult:
     """Run the paper's whole pre-control phase on a plant.
 
     Records one free-response episode plus ``n_record`` randomly excited ones,
     trains the identifier offline on them, then runs
-    :func:`train_controller_offline`.
+    :func:`train_controller_offline`. ``progress`` hears of every recorded
+    episode, about every hundredth identifier epoch and every learning
+    episode, with the fraction of the whole done
+    (:class:`~.progress.Tracker`).
 
     Parameters
     ----------
@@ -108,29 +114,46 @@ def pretrain(
         See :func:`train_controller_offline`.
     identifier_epochs, identifier_lr
         See :func:`train_identifier_offline`.
+    progress : callable, optional
+        ``progress(fraction, message)``: fraction in [0, 1] of the whole
+        pre-training done (weighted by the typical cost of each step,
+        :data:`~.progress.UNIT_COST`) and what it is doing.
+    cancel : object with ``is_set()``, optional
+        E.g. a :class:`threading.Event`, checked at every report.
     **controller_kwargs
         Passed to :class:`NeuralDampingController`.
 
     Returns
     -------
     PretrainResult
+
+    Raises
+    ------
+    PretrainCancelled
+        When ``cancel`` is set (within one episode or about 1 % of the epochs).
     """
     amp = problem.u_max if record_amplitude is None else float(record_amplitude)
     probe, controller_kwargs, key_params = _setup(problem, seed, controller_kwargs, {
         "n_record": n_record, "record_amplitude": amp, "n_excite": n_excite,
         "n_cascade": n_cascade, "dither": dither, "identifier_epochs": identifier_epochs,
         "identifier_lr": identifier_lr})
-    recs = [record_episode(problem, 0)]
-    recs += [record_episode(problem, 1 + i, amplitude=amp, seed=seed + i) for i in range(n_record)]
+    n_rec = 1 + n_record
+    track = Tracker([("record", n_rec), ("epoch", identifier_epochs),
+                     ("episode", n_excite + n_cascade)], progress, cancel)
+    recs = []
+    for i in range(n_rec):
+        track.report(0, i / n_rec, f"recording plant episode {i + 1} of {n_rec}")
+        recs.append(record_episode(problem, 0) if i == 0 else
+                    record_episode(problem, i, amplitude=amp, seed=seed + i - 1))
     fit = train_identifier_offline(
         [r.omega for r in recs], [r.u for r in recs], Ts=problem.Ts, u_max=probe.u_scale,
         n=probe.n, m=probe.m, hidden=probe.identifier.hidden,
         residual=probe.identifier.residual, omega_scale=probe.omega_scale,
         features=probe.features, f_mode=probe.f_mode, epochs=identifier_epochs,
-        lr=identifier_lr, seed=seed)
+        lr=identifier_lr, seed=seed, progress=track.stage(1))
     cfit = train_controller_offline(fit.identifier, problem, n_excite=n_excite,
                                     n_cascade=n_cascade, dither=dither,
-                                    first_index=1 + n_record,
+                                    first_index=1 + n_record, progress=track.stage(2),
                                     seed=seed, **controller_kwargs)
     if cfit.controller.config() != probe.config():
         raise RuntimeError("the trained controller's configuration differs from the key's")
@@ -177,8 +200,8 @@ def pretrain_key(problem: PretrainProblem, *, seed: int = 0, n_record: int = 2,
 
 def _from_cache(key: str, key_params: Mapping[str, Any], cls: type[NeuralDampingController],
                 cache_dir: str | Path | None, shipped: bool,
-                may_delete: bool) -> NeuralDampingController | None:
-    """The first cached file for ``key`` that verifies, or None.
+                may_delete: bool) -> tuple[NeuralDampingController, Path, bool] | None:
+    """The first cached file for ``key`` that verifies: (controller, path, writable), or None.
 
     A file that fails verification (truncated, damaged, a 16-digit name
     collision) is skipped; if it is in the writable cache and ``may_delete``,
@@ -186,7 +209,7 @@ def _from_cache(key: str, key_params: Mapping[str, Any], cls: type[NeuralDamping
     """
     for path, writable in candidate_paths(key, cache_dir, shipped=shipped):
         try:
-            return load_controller(path, key, expected_params=key_params, cls=cls)
+            return load_controller(path, key, expected_params=key_params, cls=cls), path, writable
         except (CorruptWeightsError, StaleWeightsError) as exc:
             _log.warning("ignoring cached neural weights: %s", exc)
             if writable and may_delete:
@@ -200,6 +223,7 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
                           cls: type[NeuralDampingController] = NeuralDampingController,
                           cache_dir: str | Path | None = None, shipped: bool = True,
                           retrain: bool = False, save: bool = True, linear: bool = True,
+                          progress: ProgressFn | None = None, cancel: Any = None,
                           **controller_kwargs: Any) -> NeuralDampingController:
     """A neural damping controller pre-trained for this plant and operating point.
 
@@ -232,28 +256,47 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
         Ignore every cached file / store newly trained weights.
     linear : bool
         Pre-train on the linearised model (the paper) or the nonlinear one.
+    progress, cancel
+        Passed to :func:`pretrain` (not called when the weights are found).
     **controller_kwargs
         :class:`NeuralDampingController` options (part of the key).
 
     Returns
     -------
     NeuralDampingController
-        Reset, its reset state being the pre-trained weights.
+        Reset, its reset state being the pre-trained weights. Its attribute
+        ``pretrain_info`` says where the weights came from:
+        ``{"source": "shipped" | "cache" | "trained", "file": name or None,
+        "key": the 64-hex-digit cache key, "version": PRETRAIN_VERSION,
+        "linear": linear}``.
+
+    Raises
+    ------
+    PretrainCancelled
+        When ``cancel`` is set during pre-training.
     """
     problem = plant_problem(params, op, output=output, input=input, u_max=u_max, linear=linear,
                             u_min=u_min)
     key, key_params = pretrain_key(problem, seed=seed, **controller_kwargs)
+    info: dict[str, Any] = {"key": key, "version": PRETRAIN_VERSION, "linear": bool(linear)}
     if not retrain:
         hit = _from_cache(key, key_params, cls, cache_dir, shipped, may_delete=save)
         if hit is not None:
-            return hit
-    res = pretrain(problem, seed=seed, **controller_kwargs)
+            ctrl, path, writable = hit
+            ctrl.pretrain_info = {"source": "cache" if writable else "shipped",  # type: ignore[attr-defined]
+                                  "file": path.name, **info}
+            return ctrl
+    res = pretrain(problem, seed=seed, progress=progress, cancel=cancel, **controller_kwargs)
     if res.key != key:
         raise RuntimeError("pretrain produced a different key than pretrain_key predicted")
+    path = None
     if save:
-        save_weights(default_weights_path(key, cache_dir), res.controller, key=key,
-                     params=key_params, meta=summary(res))
-    return controller_from_state(res.controller.state_dict(), cls=cls)
+        path = default_weights_path(key, cache_dir)
+        save_weights(path, res.controller, key=key, params=key_params, meta=summary(res))
+    ctrl = controller_from_state(res.controller.state_dict(), cls=cls)
+    ctrl.pretrain_info = {"source": "trained", "file": None if path is None  # type: ignore[attr-defined]
+                          else path.name, **info}
+    return ctrl
 
 
 def summary(res: PretrainResult) -> dict[str, Any]:

@@ -31,6 +31,7 @@ from owpp_model.controllers.neural import (
     identifier_regressors,
 )
 from owpp_model.controllers.pretrain.problems import PretrainProblem
+from owpp_model.controllers.pretrain.progress import ProgressFn
 
 __all__ = [
     "ControllerFit",
@@ -104,6 +105,7 @@ def train_identifier_offline(
     val_fraction: float = 0.25,
     seed: int = 0,
     identifier: NeuralIdentifier | None = None,
+    progress: ProgressFn | None = None,
 ) -> IdentifierFit:
     """Fit the identifier to recorded samples (full-batch gradient descent).
 
@@ -138,6 +140,10 @@ def train_identifier_offline(
         Seed of the initial weights (if ``identifier`` is not given).
     identifier : NeuralIdentifier, optional
         Start from (and train in place) this network.
+    progress : callable, optional
+        ``progress(fraction, message)`` with the fraction of the epochs done,
+        about a hundred times during the fit; an exception it raises (e.g.
+        :class:`~.progress.PretrainCancelled`) stops the fit.
 
     Returns
     -------
@@ -177,7 +183,7 @@ def train_identifier_offline(
     persistence = 0.5 * float(np.mean((np.concatenate(per_va) - Tv.numpy()) ** 2))
     with _torch_threads(1):
         return _fit_identifier(ident, Xt, Tt, Xv, Tv, persistence, epochs=epochs, lr=lr,
-                               optimizer=optimizer)
+                               optimizer=optimizer, progress=progress)
 
 
 @contextlib.contextmanager
@@ -193,7 +199,7 @@ def _torch_threads(n: int) -> Iterator[None]:
 
 def _fit_identifier(ident: NeuralIdentifier, Xt: torch.Tensor, Tt: torch.Tensor,
                     Xv: torch.Tensor, Tv: torch.Tensor, persistence: float, *, epochs: int,
-                    lr: float, optimizer: str) -> IdentifierFit:
+                    lr: float, optimizer: str, progress: ProgressFn | None = None) -> IdentifierFit:
     def val() -> float:
         with torch.no_grad():
             return 0.5 * float(torch.mean((ident(Xv) - Tv) ** 2))
@@ -204,6 +210,9 @@ def _fit_identifier(ident: NeuralIdentifier, Xt: torch.Tensor, Tt: torch.Tensor,
     tr_loss = np.empty(epochs)
     va_loss = np.empty(epochs)
     best = (math.inf, ident.flat_numpy().copy())
+    every = max(1, epochs // 100)
+    if progress is not None:
+        progress(0.0, f"identifier epoch 0 of {epochs}")
     for e in range(epochs):
         opt.zero_grad()
         loss = 0.5 * torch.mean((ident(Xt) - Tt) ** 2)
@@ -215,6 +224,8 @@ def _fit_identifier(ident: NeuralIdentifier, Xt: torch.Tensor, Tt: torch.Tensor,
             raise FloatingPointError(f"identifier training diverged at epoch {e} (lr={lr})")
         if va_loss[e] < best[0]:
             best = (va_loss[e], ident.flat_numpy().copy())
+        if progress is not None and ((e + 1) % every == 0 or e + 1 == epochs):
+            progress((e + 1) / epochs, f"identifier epoch {e + 1} of {epochs}")
     ident.flat_numpy()[:] = best[1]
     return IdentifierFit(ident, tr_loss, va_loss, untrained, persistence, len(Tt), len(Tv))
 
@@ -264,6 +275,7 @@ def train_controller_offline(
     excitation_hold: int = 5,
     dither: float = 0.0,
     first_index: int = 0,
+    progress: ProgressFn | None = None,
     **controller_kwargs: Any,
 ) -> ControllerFit:
     """Random-input identification, then the controller in cascade with the identifier.
@@ -294,6 +306,10 @@ def train_controller_offline(
         can drift).
     first_index : int
         Episode index of the first episode (indices then increase by one).
+    progress : callable, optional
+        ``progress(fraction, message)`` with the fraction of the episodes
+        done, before the first and after every episode; an exception it
+        raises stops the training.
     **controller_kwargs
         Passed to :class:`NeuralDampingController` (``eta_id``, ``eta_co``,
         ``optimizer``, ``seed``, ``n_y``, ``n_u``, scales, ...).
@@ -307,9 +323,21 @@ def train_controller_offline(
     faults: list[str] = []
     idx = first_index
     amp = problem.u_max if excitation is None else float(excitation)
+    n_total = n_excite + n_cascade
+
+    what = {"excite": "random input, the identifier learning",
+            "cascade": "the controller in the loop, both networks learning"}
+
+    def report(stage: str) -> None:
+        if progress is not None:
+            done = idx - first_index
+            text = (f"learning episode {done + 1} of {n_total} ({what[stage]})" if stage in what
+                    else f"{n_total} learning episodes done")
+            progress(done / max(1, n_total), text)
 
     def run(stage: str) -> dict[str, np.ndarray] | None:
         nonlocal idx
+        report(stage)
         ctrl.reset()
         problem.episode(ctrl, idx)
         idx += 1
@@ -336,5 +364,6 @@ def train_controller_offline(
         itaes.append(itae(h["omega"], problem.Ts) if h is not None else math.nan)
     ctrl.excitation = 0.0
     ctrl.reset()
+    report("done")
     return ControllerFit(ctrl, np.array(e_id), np.array(e_co), np.array(itaes), faults)
 
