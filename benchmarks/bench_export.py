@@ -8,7 +8,9 @@ all* (none, PSS, lead-lag, neural on the default disturbance), then presses
 **Download results (zip)** and times press -> zip received by the client
 (the bundle built, sent in parts over the websocket, reassembled), first once,
 then ``--later`` more times. It also times ``Session.export_bytes()`` alone
-and reports the zip's size and its members' sizes.
+and the one-off cost the server pays at start-up on a background thread
+(plotly.js read and deflated, ``owpp_dash.export.warm_up``), and reports the
+zip's size and its members' sizes.
 
     python benchmarks/bench_export.py [--runs 5] [--later 3] [--json out.json]
 
@@ -49,6 +51,11 @@ def child(later: int) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "tests"))
     from harness import Harness  # noqa: PLC0415 - the tests' in-process harness
 
+    from owpp_dash import export_html, zipwrite
+
+    t0 = time.perf_counter()
+    zipwrite.deflated(export_html.plotly_js().encode())      # what the server's warm-up does
+    one_off = time.perf_counter() - t0
     h = Harness()
     try:
         c = h.connect()
@@ -63,7 +70,8 @@ def child(later: int) -> dict[str, Any]:
         z = zipfile.ZipFile(io.BytesIO(data))
         members = {i.filename: [i.file_size, i.compress_size] for i in z.infolist()}
         runs = c.session.model.runs_copy()
-        return {"first_s": first, "later_s": again, "build_s": build, "zip_bytes": len(data),
+        return {"first_s": first, "later_s": again, "build_s": build, "one_off_s": one_off,
+                "zip_bytes": len(data),
                 "members": members, "runs": {k: int(r.t.size) for k, r in runs.items()}}
     finally:
         h.close()
@@ -88,12 +96,15 @@ def main() -> int:
         samples.append(s)
         print(f"process {k + 1}: first {s['first_s']:.2f} s, later "
               + ", ".join(f"{v:.2f}" for v in s["later_s"]) + f" s, bundle alone "
-              f"{s['build_s']:.2f} s, zip {s['zip_bytes'] / 1e6:.2f} MB", flush=True)
+              f"{s['build_s']:.2f} s, zip {s['zip_bytes'] / 1e6:.2f} MB; plotly.js read and "
+              f"deflated once (server start) {s['one_off_s']:.2f} s", flush=True)
     first = statistics.median(s["first_s"] for s in samples)
     later = statistics.median(v for s in samples for v in s["later_s"])
     build = statistics.median(s["build_s"] for s in samples)
+    once = statistics.median(s["one_off_s"] for s in samples)
     print(f"\nmedian first download {first:.2f} s (budget {BUDGET_S:g} s), later {later:.2f} s, "
-          f"bundle alone {build:.2f} s; runs {samples[-1]['runs']} samples")
+          f"bundle alone {build:.2f} s, one-off plotly.js {once:.2f} s; runs "
+          f"{samples[-1]['runs']} samples")
     for name, (size, comp) in samples[-1]["members"].items():
         print(f"  {name:22s} {size / 1e3:9.1f} kB -> {comp / 1e3:8.1f} kB")
     if args.json:

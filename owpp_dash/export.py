@@ -47,12 +47,19 @@ from owpp_dash.export_html import (
     input_unit,
     plotly_part,
     share_url,
+    warm_up,
 )
 from owpp_dash.export_runs import runs_csv, runs_json, simulation_figures
 from owpp_dash.zipwrite import ZipWriter
 from owpp_model.jsonsafe import json_safe
 
+ZIP_LEVEL = 3
+"""zlib level of the members built per export (plotly.js, compressed once, uses 6): on the
+traces' CSV 7× faster than level 6 for 7 % more bytes (0.07 s vs 0.48 s for 1 MB, measured)."""
+
 __all__ = [
+    "ZIP_LEVEL",
+    "warm_up",
     "analysis_dict",
     "settings_dict",
     "modes_csv",
@@ -277,7 +284,7 @@ def bundle(
     if disturbance is not None:
         head.append(f"Disturbance: {pl.DISTURBANCES.get(disturbance.preset, disturbance.preset)}"
                     f" ({disturbance.model} model); the whole scenario is in settings.json.")
-    z = ZipWriter()
+    z = ZipWriter(ZIP_LEVEL)
     z.add("settings.json", json.dumps(settings, indent=2, allow_nan=False))
     if a is not None:
         z.add("analysis.json", json.dumps(analysis_dict(a), indent=2))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import html
+import threading
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -23,7 +24,7 @@ from owpp_dash.control_view import MetricsData
 from owpp_dash.zipwrite import Deflated, deflated
 
 __all__ = ["figures_html", "figures_html_parts", "header_html", "input_unit", "plotly_js",
-           "plotly_part", "share_url"]
+           "plotly_part", "share_url", "warm_up"]
 
 _INPUT_UNITS = {"P": "pu", "KA": "pu/pu", "D": "pu", "X3": "pu"}
 """Units of the dashboard inputs that are not signals (:mod:`owpp_dash.names` has the rest)."""
@@ -48,10 +49,30 @@ def plotly_js() -> str:
     return get_plotlyjs()
 
 
-@functools.cache
+_PART_LOCK = threading.Lock()
+_PART: list[Deflated] = []
+
+
 def plotly_part() -> Deflated:
-    """:func:`plotly_js` as UTF-8, deflated once per process (a part of ``figures.html``)."""
-    return deflated(plotly_js().encode())
+    """:func:`plotly_js` as UTF-8, deflated once per process (a part of ``figures.html``).
+
+    Thread-safe: a second caller waits for the first one's result.
+    """
+    with _PART_LOCK:
+        if not _PART:
+            _PART.append(deflated(plotly_js().encode()))
+        return _PART[0]
+
+
+def warm_up() -> threading.Thread:
+    """Compute :func:`plotly_part` on a daemon thread now, so the first export need not.
+
+    About 0.3-0.5 s of one core on this machine (reading and deflating
+    4.8 MB); zlib runs without the GIL, so the server keeps serving.
+    """
+    th = threading.Thread(target=plotly_part, name="export-warm-up", daemon=True)
+    th.start()
+    return th
 
 
 def share_url(share_query: str | None, base_url: str | None) -> str | None:
@@ -112,6 +133,17 @@ def _flat(d: Mapping[str, Any], prefix: str = "") -> list[list[Any]]:
     return rows
 
 
+def _controllers(controllers: Mapping[str, Mapping[str, Any]]) -> str:
+    """One column per run, one row per parameter (blank where a controller has none)."""
+    flat = {label: dict((k, v) for k, v in _flat(p) if k not in ("label", "kind"))
+            for label, p in controllers.items() if p}
+    keys: list[str] = []
+    for d in flat.values():
+        keys += [k for k in d if k not in keys]
+    rows = [[k, *[d.get(k, "") for d in flat.values()]] for k in keys]
+    return _table(["parameter", *flat], rows)
+
+
 def _metrics(m: MetricsData) -> str:
     rows = [["status", *m.status]] + [[f"{name} ({what})", *cells]
                                       for name, what, cells, _marks in m.rows]
@@ -169,15 +201,12 @@ def header_html(*, share: str | None = None, inputs: Mapping[str, Any] | None = 
                      + _table(["setting", "value", "unit"], _settings_rows(runs_inputs)))
     if disturbance:
         parts.append("<h2>Disturbance</h2>" + _disturbance(disturbance))
-    for label, p in (controllers or {}).items():
-        if p and p.get("kind") == "none":
-            parts.append(f"<h2>Controller: {_e(label)}</h2><p>No damping controller.</p>")
-        elif p:
-            parts.append(f"<h2>Controller: {_e(label)}</h2>"
-                         + _table(["parameter", "value"], _flat(p)))
     if metrics is not None:
         parts.append("<h2>Metrics of the finished runs</h2><p>★ the best of each row.</p>"
                      + _metrics(metrics))
+    if controllers:
+        parts.append("<h2>Controllers</h2><p>As designed or pre-trained, before each run "
+                     "(settings.json has every entry).</p>" + _controllers(controllers))
     return "".join(parts)
 
 

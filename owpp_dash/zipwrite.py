@@ -27,7 +27,8 @@ from dataclasses import dataclass
 __all__ = ["Deflated", "ZipWriter", "deflated"]
 
 LEVEL = 6
-"""zlib compression level (zipfile's default)."""
+"""zlib compression level of :func:`deflated` and the default of :class:`ZipWriter`
+(zipfile's default)."""
 _LOCAL = struct.Struct("<IHHHHHIIIHH")
 _CENTRAL = struct.Struct("<IHHHHHHIIIHHHHHII")
 _END = struct.Struct("<IHHHHIIH")
@@ -51,9 +52,9 @@ class Deflated:
     blocks: bytes
 
 
-def deflated(raw: bytes) -> Deflated:
-    """Compress ``raw`` into a :class:`Deflated` part."""
-    c = zlib.compressobj(LEVEL, zlib.DEFLATED, -15)
+def deflated(raw: bytes, level: int = LEVEL) -> Deflated:
+    """Compress ``raw`` into a :class:`Deflated` part (zlib ``level``, 0-9)."""
+    c = zlib.compressobj(level, zlib.DEFLATED, -15)
     return Deflated(raw, c.compress(raw) + c.flush(zlib.Z_SYNC_FLUSH))
 
 
@@ -65,9 +66,18 @@ def _dos_time(t: float) -> tuple[int, int]:
 
 
 class ZipWriter:
-    """Write a ZIP archive in memory, member by member; :meth:`getvalue` ends it."""
+    """Write a ZIP archive in memory, member by member; :meth:`getvalue` ends it.
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    level : int
+        zlib compression level (0-9) of the parts given as bytes.
+    """
+
+    def __init__(self, level: int = LEVEL) -> None:
+        if not 0 <= level <= 9:
+            raise ValueError(f"the compression level must be 0-9, got {level}")
+        self.level = int(level)
         self._buf = io.BytesIO()
         self._central: list[bytes] = []
         self._names: set[str] = set()
@@ -95,7 +105,7 @@ class ZipWriter:
             if isinstance(p, Deflated):
                 out.append(p.blocks)
             elif p:
-                c = zlib.compressobj(LEVEL, zlib.DEFLATED, -15)
+                c = zlib.compressobj(self.level, zlib.DEFLATED, -15)
                 out.append(c.compress(p) + c.flush(zlib.Z_SYNC_FLUSH))
         out.append(b"\x03\x00")      # an empty final fixed-Huffman block ends the stream
         data = b"".join(out)

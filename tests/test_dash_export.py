@@ -259,10 +259,14 @@ def test_figures_html_opens_with_the_settings_and_the_metrics_table(
                               runs_inputs=analysis.inputs)).read("figures.html").decode()
     body = page[page.index("<body>"):]
     first_figure = body.index("Plotly.newPlot")
-    for heading in ("Operating point and model options", "Disturbance",
-                    f"Controller: {html.escape(LL.label())}", "Metrics of the finished runs"):
+    for heading in ("Operating point and model options", "Disturbance", "Controllers",
+                    "Metrics of the finished runs"):
         assert -1 < body.index(heading) < first_figure, heading
     assert _cells(body, "Pw") == [f"{analysis.inputs.Pw:.6g}", "pu"]
+    labels = [r.spec.label() for r in runs.values()]
+    assert _cells(body, "gain_K")[labels.index(LL.label())] == f"{runs['lead-lag'].controller['gain_K']:.6g}"
+    assert _cells(body, "washout_Tw_s")[labels.index(PSS.label())] == (
+        f"{runs['PSS'].controller['washout_Tw_s']:.6g}")
     md = cv.metrics_data(runs)
     assert md is not None
     assert _cells(body, "status") == [html.escape(s) for s in md.status]
@@ -328,3 +332,11 @@ def test_zip_writer_refuses_a_member_twice() -> None:
     w.add("a", b"1")
     with pytest.raises(ValueError, match="already has a member 'a'"):
         w.add("a", b"2")
+    with pytest.raises(ValueError, match="level must be 0-9, got 10"):
+        zipwrite.ZipWriter(10)
+
+
+def test_the_warm_up_leaves_plotly_compressed_for_the_first_export() -> None:
+    export.warm_up().join(60.0)
+    part = export_html.plotly_part()
+    assert part.raw == export_html.plotly_js().encode()
