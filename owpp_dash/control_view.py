@@ -120,14 +120,15 @@ def _rows(ctrl: Any, spec: ControllerSpec) -> list[tuple[str, str]]:
     return rows
 
 
-def controller_summary(a: Analysis, spec: ControllerSpec) -> str:
+def controller_summary(a: Analysis, spec: ControllerSpec, ctrl: Any = None) -> str:
     """The chosen controller designed at ``a`` as a small markdown table.
 
     Lead-lag and PSS: K, the stage time constants, washout, limits, the
     smallest closed-loop damping and whether the target was reached, the EM
     and the least damped closed-loop eigenvalues (linear model, continuous
     unlimited controller). The neural controller is not designed here (it is
-    pre-trained when it runs) and has no closed-loop eigenvalues.
+    pre-trained when it runs) and has no closed-loop eigenvalues. ``ctrl``:
+    ``spec`` already designed at ``a`` (designed here when None).
     """
     if spec.kind == "none":
         zeta = float(a.modes.damping[a.modes.em_index])
@@ -138,7 +139,7 @@ def controller_summary(a: Analysis, spec: ControllerSpec) -> str:
                 f"then learning online; output limits {lo:+.3g} … {hi:+.3g} "
                 f"{unit_of(spec.input)}. Not linear time-invariant: no closed-loop eigenvalues.")
     try:
-        ctrl = make_controller(spec, a)
+        ctrl = make_controller(spec, a) if ctrl is None else ctrl
     except ValueError as exc:
         return f"**{spec.label()}** cannot be designed here: {exc}"
     title = spec.label() + (f" — {LEAD_LAG_DESIGNS[spec.design]}" if spec.kind == "lead-lag" else "")

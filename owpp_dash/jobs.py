@@ -24,6 +24,7 @@ import numpy as np
 import owpp_model as om
 from owpp_dash import control_view as cv
 from owpp_dash import pipeline as pl
+from owpp_dash import teaching_view as tv
 from owpp_dash.render import Renderer, sweep_grid
 from owpp_dash.session import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.worker import LatestWinsWorker
@@ -45,7 +46,8 @@ BEST_PAIR_SECONDS = 2.0
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
                  cancel: threading.Event) -> None:
-    """Analyse ``req.inputs``, show it and the chosen controller's design, then the sweep.
+    """Analyse ``req.inputs``, show it, the chosen controller's design and the Mode &
+    controller tab, then the sweep.
 
     The sweep is recomputed only when what it depends on changed (not for a
     change of the controller alone).
@@ -58,8 +60,12 @@ def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
     if cancel.is_set() or not isinstance(result, pl.Analysis):
         return
     d = req.display
+    ctrl, why = tv.designed_controller(result, d.controller)      # designed once, shown twice
     render.show_controller(cv.headroom_text(result, d.controller),
-                           cv.controller_summary(result, d.controller))
+                           cv.controller_summary(result, d.controller, ctrl))
+    if cancel.is_set():
+        return
+    render.show_teaching(tv.teaching_updates(result, d.controller, ctrl, why))
     if cancel.is_set():
         return
     key = (result.inputs, *d.sweep_key())

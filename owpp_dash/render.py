@@ -223,6 +223,8 @@ class Renderer:
             self._mark_stale()
             if valid is None:
                 return
+            if self.views.teaching is not None:
+                self.views.teaching.set_stale(isinstance(result, pl.Infeasible))
             if isinstance(result, pl.Analysis):
                 self._pair_options(result)
                 self.scene_later(sc.SceneState(**pl.scene_state_kwargs(result)))
@@ -249,6 +251,12 @@ class Renderer:
         if self.closed or "ctrl_md" not in self.choice:
             return
         self.choice["ctrl_md"].content = "\n\n".join(t for t in (headroom_md, summary_md) if t)
+
+    def show_teaching(self, update: Any) -> None:
+        """The Mode & controller tab (an :class:`owpp_dash.teaching_view.TeachingUpdate`)."""
+        if not self.closed and self.views.teaching is not None:
+            with self.client.atomic():
+                self.views.teaching.show(update)
 
     def pair_text(self, text: str) -> None:
         """The line under the Best pair button."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 __all__ = [
     "TEACH_SIM", "TEACH_NEURAL", "TEACH_SELECTION", "TEACH_MODES", "TEACH_RANKING",
     "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY",
+    "TEACH_MODE_SHAPE", "TEACH_LOCUS", "TEACH_PARAMS", "TEACH_SIM_MODEL",
 ]
 
 TEACH_SIM = """\
@@ -107,4 +108,66 @@ TEACH_OP = """\
 **The operating point** solved from your sliders: the generator's load angle,
 its internal voltages, the converters' modulation indices and the voltages at
 each bus. Everything else on this page is linearised around it.
+"""
+
+# ---- the "Mode & controller" tab and the simulation model (checked by tests/test_teaching_views.py)
+TEACH_MODE_SHAPE = """\
+**The EM mode's shape.** Each arrow is one state's component vₖ of the right
+eigenvector v of the EM mode: in the mode, state k swings as Re(vₖ e^(λt)), so
+the arrow's length is its relative amplitude and its angle its phase.
+**Normalisation:** v is divided by its largest component's magnitude and turned
+so that δ points at 0°: the longest arrow has length 1 and every angle is a
+phase relative to δ (counter-clockwise leads).
+
+**Units.** The states carry different units (δ in rad; Δω, E'q, Efd and Vdc in
+pu), so lengths compare only within this unit convention. Since δ' = ω0 Δω,
+Δω = λ δ / ω0: its arrow is |λ| / ω0 times δ's (under 1 % at 50 Hz) and turned
+by the angle of λ itself, a little under 90° while the mode grows and over 90°
+once it is damped. At the Table 1 points Δω has the shortest arrow and Efd the
+longest.
+
+**Participation** pₖ = |vₖ wₖ| (w the left eigenvector; they sum to 1) does not
+depend on units: rescaling a state leaves it unchanged. It says which states
+the mode lives in: at the Table 1 points δ and Δω carry over 0.4 each, and
+that is how the EM mode is recognised.
+"""
+
+TEACH_LOCUS = """\
+**The controller in the loop.** The table lists the chosen controller as
+designed at this operating point, H(s) = K · sTw/(1+sTw) · Π (1+sT1)/(1+sT2)
+from the measured output to the actuator; the simulations also clip its output
+to the limits. The closed-loop eigenvalues are those of the linear model with
+the continuous, unlimited H(s) in the loop: the plant's states plus one for the
+washout and one per stage.
+
+**Root locus in the gain.** Keep the time constants and scale K from 0 to twice
+its design value: at 0× the loop is open and the EM mode is the open loop's; at
+1× it is the design's closed-loop EM mode. Marker colour is the gain, faint
+dots are the other closed-loop modes at every gain, dotted rays are constant ζ.
+At every gain the EM mode is the one with the most δ + Δω participation; where
+another branch takes that over, the EM mode jumps to it: the figure shows the
+path up to the jump and says where it went. At the light point the lead-lag
+M2 → δ jumps from about 1.65×; the PSS on Δω does not jump.
+"""
+
+TEACH_PARAMS = """\
+**Every parameter of the model** at this setting, per unit on the system base
+with time in s. The defaults are the paper's Appendix B, except f0 = 50 Hz,
+which the paper does not state. KA, D, X3 and Cdc follow *Advanced parameters*
+and are marked ✎ when they differ from the default.
+"""
+
+TEACH_SIM_MODEL = """\
+**Nonlinear or linear?** *Nonlinear* integrates the full model: the network
+solved at every step, the sines and products of the states as they are, faults
+included. *Linear* steps ẋ = A x + B u at this operating point (exactly, by a
+zero-order hold): the same A whose eigenvalues the Modes tab shows, so without
+a controller a linear run grows at the EM mode's rate and frequency. With a
+controller damping the mode, the paper's small steps (ΔM2 = 0.01, ΔPw = 0.1)
+give δ traces within a tenth of the swing of each other; without one the swing
+grows until it is no longer small and the two part. The linear model cannot
+slip a pole: after ΔPm = 0.05 pu without a controller the nonlinear rotor
+slips within 10 s, the linear one only grows (the run says *unstable*). A
+fault is not a small disturbance: only the nonlinear model takes one. Both
+clip the controller's output to its limits and to the actuator's headroom.
 """

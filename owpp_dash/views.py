@@ -17,6 +17,7 @@ from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import texts
 from owpp_dash.lesson_view import build_lesson_view
+from owpp_dash.teaching_view import build_teaching_tab
 
 __all__ = ["Views", "build_views", "run_series", "u_series", "SIM_SIGNALS", "SIM_UNITS",
            "LEARN_PLOTS", "KIND_COLORS", "U_CMD", "sim_scales"]
@@ -85,6 +86,8 @@ class Views:
     op_md: viser.GuiMarkdownHandle
     lessons: Any = None
     """The Lessons tab (:class:`owpp_dash.lesson_view.LessonView`)."""
+    teaching: Any = None
+    """The Mode & controller tab (:class:`owpp_dash.teaching_view.TeachingView`)."""
 
     def figures(self) -> dict[str, dict[str, Any]]:
         """The plotly specs the analysis figures show now, by export name."""
@@ -93,6 +96,8 @@ class Views:
                         ("eigenvalues", self.fig_eig), ("sweep", self.fig_sweep)):
             if isinstance(h.figure, fg.PrebuiltFigure):
                 out[name] = h.figure.spec
+        if self.teaching is not None:
+            out.update(self.teaching.figures())
         return out
 
 
@@ -146,6 +151,7 @@ def build_views(gui: viser.GuiApi) -> Views:
         gui.add_markdown(texts.TEACH_MODES)
         h["fig_eig"] = _plotly(gui, "Eigenvalues", 0.75)
         h["modes_md"] = gui.add_markdown("")
+    h["teaching"] = build_teaching_tab(gui, panel)
     with panel.add_tab("Ranking", viser.Icon.LIST_NUMBERS):
         gui.add_markdown(texts.TEACH_RANKING)
         h["ranking_md"] = gui.add_markdown("")

@@ -20,7 +20,8 @@ __all__ = [
     "CONTROL_INPUTS", "DC_LINK_PRESETS", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
     "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EQ", "I_M1", "I_M2", "I_OMEGA", "I_PM", "I_PW",
     "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES", "ConverterFrame",
-    "InverterTarget", "ModelOptions", "OperatingConditions", "SystemParams", "WindModel",
+    "InverterTarget", "ModelOptions", "OperatingConditions", "PARAM_INFO", "SystemParams",
+    "WindModel",
 ]
 
 STATES: tuple[str, ...] = ("delta", "omega", "Eq_prime", "Efd", "Vdc")
@@ -140,6 +141,30 @@ class SystemParams:
     def omega0(self) -> float:
         """Synchronous speed ω0 = 2π f0, rad/s."""
         return 2.0 * math.pi * self.f0
+
+
+PARAM_INFO: dict[str, tuple[str, str]] = {
+    "Xd": ("pu", "synchronous d-axis reactance"),
+    "Xq": ("pu", "synchronous q-axis reactance"),
+    "Xd_prime": ("pu", "d-axis transient reactance X'd"),
+    "Td0_prime": ("s", "d-axis open-circuit transient time constant T'd0"),
+    "M": ("s", "inertia coefficient M = 2H"),
+    "D": ("pu/pu", "mechanical damping: pu power per pu speed deviation"),
+    "KA": ("pu/pu", "static exciter gain"),
+    "TA": ("s", "exciter time constant"),
+    "Xt": ("pu", "generator transformer reactance"),
+    "X1": ("pu", "rectifier (offshore) coupling reactance"),
+    "X2": ("pu", "inverter (onshore) coupling reactance"),
+    "X3": ("pu", "line reactance from the PCC to the infinite bus"),
+    "Cdc": ("s", "DC-link capacitance, Cdc Vdc dVdc/dt = 1.5 (P_in − P_out) in pu, time in s"),
+    "Vdc_ref": ("pu", "DC voltage held at the operating point"),
+    "VB": ("pu", "infinite-bus voltage magnitude"),
+    "f0": ("Hz", "system frequency (the paper does not state it; 50 Hz assumed)"),
+    "M_max": ("–", "largest modulation index of either converter, 2/√3 (linear PWM with third "
+                   "harmonic)"),
+}
+"""Unit and meaning of every :class:`SystemParams` field (the class docstring's, in one table
+for views and reports); ``"–"`` marks a dimensionless ratio."""
 
 
 @dataclass(frozen=True)

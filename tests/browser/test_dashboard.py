@@ -68,8 +68,8 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
     assert n_bars == len(ctrl["y"])
     tabs = page.evaluate("() => Array.from(document.querySelectorAll('[role=tab]'))"
                          ".map(t => t.getAttribute('title'))")
-    assert tabs == ["Selection", "Modes", "Ranking", "Sweep", "Simulation", "Neural learning",
-                    "Operating point", "Lessons"]
+    assert tabs == ["Selection", "Modes", "Mode & controller", "Ranking", "Sweep", "Simulation",
+                    "Neural learning", "Operating point", "Lessons"]
 
 
 def test_dragging_the_pw_slider_redraws_the_bars(page: Any) -> None:
