@@ -40,6 +40,7 @@ NO_LOCUS = {"none": "No controller is chosen: choose a PSS or a lead-lag to see 
             "neural": "The neural controller is not linear time-invariant: it has no closed-loop "
                       "eigenvalues and no root locus. Choose a PSS or a lead-lag to see them."}
 """What the controller side says for a kind that has no linear loop."""
+_DEFAULT = om.SystemParams()
 
 
 @dataclass(frozen=True)
@@ -111,9 +112,8 @@ def controller_rows(ctrl: Any, spec: pl.ControllerSpec, a: pl.Analysis) -> list[
 
 def params_rows(params: om.SystemParams) -> list[tuple[str, float, str, str, bool]]:
     """(name, value, unit, meaning, changed from the default) of every SystemParams field."""
-    default = om.SystemParams()
     return [(f.name, float(getattr(params, f.name)), *PARAM_INFO[f.name],
-             getattr(params, f.name) != getattr(default, f.name))
+             getattr(params, f.name) != getattr(_DEFAULT, f.name))
             for f in dataclasses.fields(params)]
 
 
@@ -146,7 +146,7 @@ def _controller_side(a: pl.Analysis, spec: pl.ControllerSpec, ctrl: Any, why: st
     dom = names.dominant_labels(loc.states, loc.participation[i1])
     k_unit = f"{names.unit(ctrl.input)}/{names.unit(ctrl.output)}"
     fig = ft.gain_locus_figure(loc.gains, loc.em, loc.eigenvalues, loc.switched, K=ctrl.K,
-                               k_unit=k_unit, stale=stale)
+                               k_unit=k_unit, least_stable=loc.least_stable_other(), stale=stale)
     md = {"controller": ft.key_value_table(spec.label(), controller_rows(ctrl, spec, a)),
           "closed_loop": ("**Closed-loop modes at the design gain** (least damped first)\n\n"
                           + ft.eigen_table(loc.eigenvalues[i1], dom, em_index=int(loc.em_index[i1]))),

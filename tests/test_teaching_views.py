@@ -224,18 +224,19 @@ def test_an_unstable_other_closed_loop_mode_is_warned(light: pl.Analysis, design
         loc = gain_locus(a.lin, ctrl)
         others = [np.delete(ev, [i, int(np.argmin(np.abs(ev - np.conj(ev[i]))))])
                   for ev, i in zip(loc.eigenvalues, loc.em_index, strict=True)]
-        bad = [g for g, ev in zip(loc.gains, others, strict=True) if ev.real.max() > 1e-9]
+        worst = np.array([ev[np.argmax(ev.real)] for ev in others])
+        np.testing.assert_allclose(loc.least_stable_other(), worst)
+        bad = [g for g, w in zip(loc.gains, worst, strict=True) if w.real > 1e-9]
         spec = ft.gain_locus_figure(loc.gains, loc.em, loc.eigenvalues, loc.switched, K=ctrl.K,
-                                    k_unit="pu/pu")
+                                    k_unit="pu/pu", least_stable=loc.least_stable_other())
         notes = [x["text"] for x in spec["layout"]["annotations"] if x["text"].startswith("⚠")]
         if bad:
-            assert notes == [f"⚠ another closed-loop mode is unstable from {bad[0]:g}×"
-                             f" (at 2×: {others[-1][np.argmax(others[-1].real)].real:.2f}"
-                             f" ± j{abs(others[-1][np.argmax(others[-1].real)].imag):.2f} 1/s)"]
+            assert notes == [f"⚠ another closed-loop mode is unstable from {bad[0]:g}× (at 2×: "
+                             f"{worst[-1].real:.2f} ± j{abs(worst[-1].imag):.2f} 1/s)"]
         else:
             assert notes == []
         warned.append(bool(notes))
-    assert warned == [True, False, False]      # heavy, lead-lag Vt → M2: 1.15× destabilises a mode
+    assert warned == [True, False, False]      # heavy, lead-lag M2 → Vt: 1.15× destabilises a mode
 
 
 def test_the_parameter_table_lists_every_field_with_its_unit() -> None:

@@ -169,18 +169,14 @@ def _view(em: np.ndarray, switched: np.ndarray) -> tuple[tuple[float, float], tu
     return (re_lo - pad_re, re_hi + pad_re), (0.0, im_hi + pad_im)
 
 
-def _unstable_note(g: np.ndarray, em: np.ndarray, eigenvalues: np.ndarray, y: float
-                   ) -> dict[str, Any] | None:
+def _unstable_note(g: np.ndarray, least_stable: np.ndarray, y: float) -> dict[str, Any] | None:
     """A warning when a closed-loop mode other than the EM mode is unstable at some gain."""
-    other = np.where(np.isclose(eigenvalues, em[:, None], rtol=0, atol=1e-12)
-                     | np.isclose(eigenvalues, np.conj(em)[:, None], rtol=0, atol=1e-12),
-                     np.nan, eigenvalues.real)
-    bad = np.flatnonzero(np.nanmax(other, axis=1) > 1e-9)
+    bad = np.flatnonzero(np.isfinite(least_stable) & (least_stable.real > 1e-9))
     if bad.size == 0:
         return None
-    worst = complex(eigenvalues[-1][np.nanargmax(other[-1])]) if bad[-1] == g.size - 1 else None
-    where = (f" (at {g[-1]:g}×: {worst.real:.2f} ± j{abs(worst.imag):.2f} 1/s)" if worst is not None
-             else "")
+    end = complex(least_stable[-1])
+    where = (f" (at {g[-1]:g}×: {end.real:.2f} ± j{abs(end.imag):.2f} 1/s)"
+             if bad[-1] == g.size - 1 else "")
     return {"text": f"⚠ another closed-loop mode is unstable from {g[bad[0]]:g}×{where}",
             "xref": "paper", "yref": "paper", "x": 0.01, "y": y, "xanchor": "left",
             "yanchor": "bottom", "showarrow": False, "bgcolor": "rgba(255,255,255,0.9)",
@@ -202,7 +198,7 @@ def _switch_note(g: np.ndarray, em: np.ndarray, switched: np.ndarray) -> dict[st
 def _mark_traces(g: np.ndarray, em: np.ndarray, K: float, k_unit: str) -> list[dict[str, Any]]:
     out = []
     for gm, label, symbol, color in MARKS:
-        hit = np.flatnonzero(np.isclose(g, gm, rtol=0.0, atol=1e-12))
+        hit = np.flatnonzero(np.abs(g - gm) <= 1e-12)
         if hit.size == 0 or not np.isfinite(em[hit[0]]):
             continue
         lam = complex(em[hit[0]])
@@ -218,6 +214,7 @@ def _mark_traces(g: np.ndarray, em: np.ndarray, K: float, k_unit: str) -> list[d
 
 def gain_locus_figure(gains: np.ndarray, em: np.ndarray, eigenvalues: np.ndarray,
                       switched: np.ndarray, *, K: float, k_unit: str,
+                      least_stable: np.ndarray | None = None,
                       damping_lines: Sequence[float] = DAMPING_LINES,
                       stale: bool = False) -> FigureSpec:
     """Root locus of the EM mode in the controller gain, 0 … 2× the design.
@@ -234,6 +231,10 @@ def gain_locus_figure(gains: np.ndarray, em: np.ndarray, eigenvalues: np.ndarray
         The EM rule changed branch at this gain: the path is broken there.
     K : float
         The design gain (1×), in ``k_unit``.
+    least_stable : ndarray, complex, shape (G,), optional
+        The other closed-loop mode with the largest real part at each gain
+        (``GainLocus.least_stable_other()``): a warning says from which gain
+        one is unstable.
     k_unit : str
         Unit of K, e.g. ``"pu/rad"``.
     damping_lines : sequence of float
@@ -256,7 +257,7 @@ def gain_locus_figure(gains: np.ndarray, em: np.ndarray, eigenvalues: np.ndarray
                          f"{ev.shape} do not match")
     x_range, y_range = _view(em, sw)
     data = _rays(damping_lines, 2.0 * math.hypot(x_range[0], y_range[1]))
-    others = ev[(ev.imag >= -1e-12) & ~np.isclose(ev, em[:, None], rtol=0, atol=1e-12)]
+    others = ev[(ev.imag >= -1e-12) & ~(np.abs(ev - em[:, None]) <= 1e-12)]
     data.append({"type": "scatter", "mode": "markers", "name": "other closed-loop modes",
                  "x": finite_list(others.real), "y": finite_list(others.imag),
                  "marker": {"size": 4, "color": "#a0aec0", "symbol": "circle"},
@@ -281,7 +282,8 @@ def gain_locus_figure(gains: np.ndarray, em: np.ndarray, eigenvalues: np.ndarray
     ann.extend(_ray_labels(damping_lines, y_range[1]))
     if sw.any():
         ann.append(_switch_note(g, em, sw))
-    warn = _unstable_note(g, em, ev, 0.14 if sw.any() else 0.02)
+    warn = (None if least_stable is None else
+            _unstable_note(g, np.asarray(least_stable, complex).ravel(), 0.14 if sw.any() else 0.02))
     if warn is not None:
         ann.append(warn)
     _plane_axes(layout, x_range, y_range)

@@ -76,9 +76,21 @@ class GainLocus:
     switched: np.ndarray
     states: tuple[str, ...]
 
+    def least_stable_other(self) -> np.ndarray:
+        """At each gain, the closed-loop eigenvalue other than the EM pair with the largest real
+        part, complex, shape (G,), 1/s (NaN where there is no EM mode or no other mode)."""
+        ev = self.eigenvalues
+        em = self.em[:, None]
+        pair = (np.abs(ev - em) <= 1e-12) | (np.abs(ev - np.conj(em)) <= 1e-12)    # NaN em: False
+        re = np.where(pair | ~np.isfinite(em), -np.inf, ev.real)
+        k = np.argmax(re, axis=1)
+        out = ev[np.arange(ev.shape[0]), k].astype(complex)
+        out[~np.isfinite(re.max(axis=1))] = np.nan
+        return out
+
     def at(self, g: float) -> complex:
         """The EM eigenvalue at gain multiple ``g`` (one of :attr:`gains`), 1/s."""
-        hit = np.flatnonzero(np.isclose(self.gains, g, rtol=0.0, atol=1e-12))
+        hit = np.flatnonzero(np.abs(self.gains - g) <= 1e-12)
         if hit.size == 0:
             raise ValueError(f"gain multiple {g} is not on this locus (gains {self.gains.min():g} "
                              f"… {self.gains.max():g})")
