@@ -71,7 +71,8 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
                          ".map(t => t.getAttribute('title'))")
     from owpp_dash.controls import DETAIL_TABS
 
-    assert tabs == [*DETAIL_TABS, "Selection", "Modes", "Ranking", "Sweep", "Simulation",
+    assert tabs == [*DETAIL_TABS, "Selection", "Modes", "Mode & controller", "Ranking", "Sweep",
+                    "Simulation",
                     "Neural learning", "Operating point", "Lessons"]
 
 
