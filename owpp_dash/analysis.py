@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 import owpp_model as om
+from owpp_dash.messages import user_message
 from owpp_model.selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
 from owpp_model.sweep import sweep as om_sweep
 
@@ -158,7 +159,8 @@ class Infeasible:
     stage : str
         Where it failed: "parameters", "operating point" or "modal analysis".
     message : str
-        The model's explanation (names the violated limit).
+        The explanation for a person (:func:`owpp_dash.messages.user_message`
+        of the model's exception: names the violated limit).
     """
 
     inputs: DashInputs
@@ -167,7 +169,7 @@ class Infeasible:
 
     def text(self) -> str:
         """Human-readable one-line explanation."""
-        return f"Infeasible ({self.stage}): {self.message}"
+        return f"Infeasible setting ({self.stage}): {self.message}"
 
 
 @dataclass
@@ -206,19 +208,19 @@ def analyse(inputs: DashInputs, warm: WarmStart | None = None) -> Analysis | Inf
         options = inputs.options()
         cond = inputs.conditions()
     except ValueError as exc:
-        return Infeasible(inputs, "parameters", str(exc))
+        return Infeasible(inputs, "parameters", user_message(exc, action="The analysis"))
     start = warm.op if warm is not None else None
     if start is not None and (start.options != options or start.params != params):
         start = None
     try:
         op = om.solve_operating_point(params, cond, options, warm_start=start)
     except om.InfeasibleOperatingPointError as exc:
-        return Infeasible(inputs, "operating point", str(exc))
+        return Infeasible(inputs, "operating point", user_message(exc, action="The analysis"))
     lin = om.linearize(params, op, options)
     try:
         modes = om.modal_analysis(lin)
     except ValueError as exc:
-        return Infeasible(inputs, "modal analysis", str(exc))
+        return Infeasible(inputs, "modal analysis", user_message(exc, action="The analysis"))
     meas = pbh_measures(lin, modes.em, modes)
     ranking = rank_pairs(meas)
     if warm is not None:

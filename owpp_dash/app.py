@@ -70,6 +70,7 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
 from owpp_dash.jobs import Jobs
 from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
+from owpp_dash.messages import user_message
 from owpp_dash.render import SIM_SIGNALS, Renderer, Views, build_views
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
 from owpp_dash.views import KIND_COLORS, U_CMD
@@ -208,7 +209,8 @@ class Session:
                                scene=self.scene,
                                choice={"kind": c.ctrl_kind, "pss_signal": c.pss_signal,
                                        "ll_design": c.ll_design, "ctrl_md": c.ctrl_md,
-                                       "pair_md": c.pair_md})
+                                       "pair_md": c.pair_md},
+                               hints={"feasible_md": c.feasible_md, "sliders": c.sliders})
         self.jobs = Jobs(str(client.client_id), self.model, self.render, self.notify)
         client.camera.on_update(self._on_camera)
         self.views.lessons.on_setup(self.apply_lesson)
@@ -353,7 +355,7 @@ class Session:
         with self.model.lock:
             inputs = read_inputs(c)
         self.jobs.best_pair(PairRequest(inputs=inputs, disturbance=read_disturbance(c),
-                                        zeta=float(c.zeta.value)))
+                                        zeta=read_controller(c).zeta))
 
     def request_simulation(self, kinds: tuple[str, ...]) -> None:
         """Run (latest wins) a simulation for each controller kind in ``kinds``."""
@@ -394,7 +396,8 @@ class Session:
         try:
             data = self.export_bytes()
         except ValueError as exc:
-            self.notify("Nothing to export", str(exc), color="yellow")
+            self.notify("Nothing to export", user_message(exc, action="The export"),
+                        color="yellow")
             return
         self.client.send_file_download("owpp-dash-results.zip", data, save_immediately=True)
 

@@ -27,6 +27,7 @@ import numpy as np
 import owpp_model as om
 from owpp_dash import names
 from owpp_dash.analysis import Analysis
+from owpp_dash.messages import user_message
 from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator_limits, make_controller
 from owpp_model.metrics import METRIC_LABELS, best_runs
 
@@ -140,7 +141,8 @@ def controller_summary(a: Analysis, spec: ControllerSpec) -> str:
     try:
         ctrl = make_controller(spec, a)
     except ValueError as exc:
-        return f"**{spec.label()}** cannot be designed here: {exc}"
+        return (f"**{spec.label()}** cannot be designed here: "
+                f"{user_message(exc, action='The design')}")
     title = spec.label() + (f" — {LEAD_LAG_DESIGNS[spec.design]}" if spec.kind == "lead-lag" else "")
     lines = [f"| **{title}** | |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in _rows(ctrl, spec)]

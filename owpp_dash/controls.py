@@ -6,6 +6,11 @@ handles into plain, immutable values (:class:`~owpp_dash.pipeline.DashInputs`,
 :class:`Display`, :class:`~owpp_dash.pipeline.DisturbanceSpec`,
 :class:`~owpp_dash.pipeline.ControllerSpec`); nothing outside the session's
 callbacks reads a handle, and the workers only ever see these values.
+
+Number fields are text boxes read on the server (:class:`NumberField`,
+:mod:`owpp_dash.number_input`): a text is the number it spells or it is
+refused, with a sentence under the field, and the last valid value stays in
+force. Write a number into one with :func:`set_number`.
 """
 
 from __future__ import annotations
@@ -18,13 +23,16 @@ import viser
 import owpp_model as om
 from owpp_dash import names, texts
 from owpp_dash import pipeline as pl
+from owpp_dash.number_field import NUMBER_FIELDS, T_END_MAX, NumberField, set_number
+from owpp_dash.number_field import add_number_field as _number
 
 __all__ = [
     "Controls", "Display", "build_controls", "read_inputs", "read_display",
     "read_disturbance", "read_controller", "analysis_handles",
     "SLIDERS", "MEASURE_CHOICES", "FRAME_CHOICES", "TARGET_CHOICES", "WIND_CHOICES",
     "SWEEP_CHOICES", "SWEEP_TITLES", "SIM_MODELS", "FAULT_CHOICES", "DIST_KEYS", "PSS_CHOICES",
-    "DESIGN_CHOICES", "RUN_BUTTONS", "DETAIL_TABS",
+    "DESIGN_CHOICES", "RUN_BUTTONS", "DETAIL_TABS", "NUMBER_FIELDS", "NumberField", "set_number",
+    "T_END_MAX",
 ]
 
 MEASURE_CHOICES: dict[str, pl.MeasureKind] = {
@@ -72,9 +80,9 @@ class Controls:
     frame: viser.GuiDropdownHandle[str]
     target: viser.GuiDropdownHandle[str]
     wind: viser.GuiDropdownHandle[str]
-    KA: viser.GuiNumberHandle[float]
-    D: viser.GuiNumberHandle[float]
-    X3: viser.GuiNumberHandle[float]
+    KA: viser.GuiTextHandle
+    D: viser.GuiTextHandle
+    X3: viser.GuiTextHandle
     dc_link: viser.GuiDropdownHandle[str]
     measure: viser.GuiDropdownHandle[str]
     sweep_var: viser.GuiDropdownHandle[str]
@@ -85,15 +93,15 @@ class Controls:
     ll_design: viser.GuiDropdownHandle[str]
     best_pair: viser.GuiButtonHandle
     pair_md: viser.GuiMarkdownHandle
-    zeta: viser.GuiNumberHandle[float]
+    zeta: viser.GuiTextHandle
     ctrl_md: viser.GuiMarkdownHandle
     dist: viser.GuiDropdownHandle[str]
     sim_model: viser.GuiDropdownHandle[str]
-    dPm: viser.GuiNumberHandle[float]
+    dPm: viser.GuiTextHandle
     fault_loc: viser.GuiDropdownHandle[str]
-    fault_t: viser.GuiNumberHandle[float]
-    fault_cycles: viser.GuiNumberHandle[float]
-    t_end: viser.GuiNumberHandle[float]
+    fault_t: viser.GuiTextHandle
+    fault_cycles: viser.GuiTextHandle
+    t_end: viser.GuiTextHandle
     run_group: viser.GuiButtonGroupHandle
     progress: viser.GuiProgressBarHandle
     run_status: viser.GuiMarkdownHandle
@@ -103,11 +111,17 @@ class Controls:
     dist_md: viser.GuiMarkdownHandle
     tabs: dict[str, Any]
     """The detail tabs by name (:data:`DETAIL_TABS`), for content placed by others."""
+    numbers: dict[str, NumberField]
+    """The number fields by Controls field name (:data:`NUMBER_FIELDS`); their text handles
+    are also the attributes of the same name."""
+    feasible_md: viser.GuiMarkdownHandle
+    """The line under the operating-point sliders: where each is feasible here."""
 
     @property
     def custom_disturbance(self) -> tuple[Any, ...]:
-        """The handles shown only for the custom disturbance."""
-        return (self.dPm, self.fault_loc, self.fault_t, self.fault_cycles, self.t_end)
+        """What is shown only for the custom disturbance (``.visible`` of each is set)."""
+        n = self.numbers
+        return (n["dPm"], self.fault_loc, n["fault_t"], n["fault_cycles"], n["t_end"])
 
 
 @dataclass(frozen=True)
@@ -156,6 +170,7 @@ def _operating_point(gui: viser.GuiApi) -> dict[str, Any]:
         h["sliders"] = {name: gui.add_slider(label, lo, hi, step, float(getattr(d, name)),
                                              hint=hint)
                         for name, (label, lo, hi, step, hint) in SLIDERS.items()}
+        h["feasible_md"] = gui.add_markdown("")
     return h
 
 
@@ -198,8 +213,7 @@ def _controller_tab(gui: viser.GuiApi) -> dict[str, Any]:
                                          "runs it on the chosen disturbance and picks the "
                                          "one that does best (1-2 s)")
     h["pair_md"] = gui.add_markdown("")
-    h["zeta"] = gui.add_number("Design target ζ", 0.15, min=0.01, max=0.9, step=0.01,
-                               hint="Target damping ratio of the lead-lag and PSS designs")
+    h["numbers"] = {"zeta": _number(gui, "zeta")}
     h["ctrl_md"] = gui.add_markdown("")
     return h
 
@@ -207,12 +221,10 @@ def _controller_tab(gui: viser.GuiApi) -> dict[str, Any]:
 def _disturbance_tab(gui: viser.GuiApi) -> dict[str, Any]:
     h: dict[str, Any] = {}
     h["sim_model"] = gui.add_dropdown("Model", tuple(SIM_MODELS))
-    h["dPm"] = gui.add_number("ΔPm at 0 s (pu)", 0.05, step=0.01, visible=False)
+    n = {"dPm": _number(gui, "dPm", visible=False)}
     h["fault_loc"] = gui.add_dropdown("Fault location", tuple(FAULT_CHOICES), visible=False)
-    h["fault_t"] = gui.add_number("Fault at (s)", 1.0, step=0.1, visible=False)
-    h["fault_cycles"] = gui.add_number("Fault duration (cycles)", 7.0, step=1.0,
-                                       visible=False)
-    h["t_end"] = gui.add_number("Simulated time (s)", 20.0, step=1.0, visible=False)
+    n.update({k: _number(gui, k, visible=False) for k in ("fault_t", "fault_cycles", "t_end")})
+    h["numbers"] = n
     h["dist_md"] = gui.add_markdown(texts.TEACH_DISTURBANCE_TAB)
     return h
 
@@ -225,10 +237,7 @@ def _model_tab(gui: viser.GuiApi) -> dict[str, Any]:
                                   hint="Frame in which δ1, δ2 are held constant")
     h["target"] = gui.add_dropdown("Inverter target", tuple(TARGET_CHOICES))
     h["wind"] = gui.add_dropdown("Wind farm model", tuple(WIND_CHOICES))
-    p0 = om.SystemParams()
-    h["KA"] = gui.add_number("KA exciter gain (pu)", p0.KA, step=1.0)
-    h["D"] = gui.add_number("D damping (pu)", p0.D, step=0.5)
-    h["X3"] = gui.add_number("X3 line reactance (pu)", p0.X3, step=0.01)
+    h["numbers"] = {k: _number(gui, k) for k in ("KA", "D", "X3")}
     h["dc_link"] = gui.add_dropdown("DC-link capacitance", tuple(DC_LINK_CHOICES),
                                     hint="Two readings of the paper's Cdc = 1 pu (docs/model.md)")
     h["measure"] = gui.add_dropdown("Bar measure", tuple(MEASURE_CHOICES))
@@ -241,12 +250,15 @@ def _detail_tabs(gui: viser.GuiApi, add_playback: Any) -> dict[str, Any]:
     group = gui.add_tab_group()
     tabs = {name: group.add_tab(name) for name in DETAIL_TABS}
     h: dict[str, Any] = {"tabs": tabs}
-    with tabs["Controller"]:
-        h.update(_controller_tab(gui))
-    with tabs["Disturbance"]:
-        h.update(_disturbance_tab(gui))
-    with tabs["Model"]:
-        h.update(_model_tab(gui))
+    numbers: dict[str, NumberField] = {}
+    for tab, build in (("Controller", _controller_tab), ("Disturbance", _disturbance_tab),
+                       ("Model", _model_tab)):
+        with tabs[tab]:
+            part = build(gui)
+        numbers.update(part.pop("numbers"))
+        h.update(part)
+    h["numbers"] = numbers
+    h.update({k: f.handle for k, f in numbers.items()})
     h["playback"] = add_playback(gui, tabs["Diagram"])
     with tabs["Export"]:
         h["export_button"] = gui.add_button("Download results (zip)", icon=viser.Icon.DOWNLOAD,
@@ -281,14 +293,19 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
 
 
 def analysis_handles(c: Controls) -> tuple[Any, ...]:
-    """The handles whose change means a new analysis."""
-    return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, c.KA, c.D, c.X3, c.dc_link,
-            c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind, c.pss_signal,
-            c.ll_design, c.zeta)
+    """The inputs whose change means a new analysis (each has ``on_update``).
+
+    The number fields are :class:`NumberField` objects: their ``on_update``
+    fires only for a valid text, so a refused text recomputes nothing.
+    """
+    n = c.numbers
+    return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, n["KA"], n["D"], n["X3"],
+            c.dc_link, c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind,
+            c.pss_signal, c.ll_design, n["zeta"])
 
 
 def read_inputs(c: Controls) -> pl.DashInputs:
-    """Snapshot of the controls that affect the analysis."""
+    """Snapshot of the controls that affect the analysis (the number fields' values in force)."""
     s = c.sliders
     return pl.DashInputs(
         Pw=float(s["Pw"].value), Qw=float(s["Qw"].value), P=float(s["P"].value),
@@ -296,7 +313,8 @@ def read_inputs(c: Controls) -> pl.DashInputs:
         converter_frame=FRAME_CHOICES[c.frame.value],
         inverter_target=TARGET_CHOICES[c.target.value],
         wind_model=WIND_CHOICES[c.wind.value],
-        KA=float(c.KA.value), D=float(c.D.value), X3=float(c.X3.value),
+        KA=c.numbers["KA"].current(), D=c.numbers["D"].current(),
+        X3=c.numbers["X3"].current(),
         dc_link=DC_LINK_CHOICES[c.dc_link.value])
 
 
@@ -310,12 +328,13 @@ def read_display(c: Controls) -> Display:
 
 
 def read_disturbance(c: Controls) -> pl.DisturbanceSpec:
-    """Snapshot of the disturbance controls."""
+    """Snapshot of the disturbance controls (the number fields' values in force)."""
+    n = c.numbers
     return pl.DisturbanceSpec(
-        preset=DIST_KEYS[c.dist.value], dPm=float(c.dPm.value),
+        preset=DIST_KEYS[c.dist.value], dPm=n["dPm"].current(),
         fault_location=FAULT_CHOICES[c.fault_loc.value],
-        fault_t=float(c.fault_t.value), fault_cycles=float(c.fault_cycles.value),
-        t_end=float(c.t_end.value), model=SIM_MODELS[c.sim_model.value])
+        fault_t=n["fault_t"].current(), fault_cycles=n["fault_cycles"].current(),
+        t_end=n["t_end"].current(), model=SIM_MODELS[c.sim_model.value])
 
 
 def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
@@ -328,5 +347,5 @@ def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
     inp, out = names.key(c.ctrl_input.value), names.key(c.ctrl_output.value)
     if kind == "PSS":
         inp, out = "Upss", PSS_CHOICES[c.pss_signal.value]
-    return pl.ControllerSpec(kind=kind, input=inp, output=out, zeta=float(c.zeta.value),
+    return pl.ControllerSpec(kind=kind, input=inp, output=out, zeta=c.numbers["zeta"].current(),
                              design=DESIGN_CHOICES[c.ll_design.value])

@@ -23,11 +23,14 @@ import numpy as np
 
 import owpp_model as om
 from owpp_dash import control_view as cv
+from owpp_dash import input_hints as ih
 from owpp_dash import pipeline as pl
+from owpp_dash.messages import person_text, user_message
 from owpp_dash.render import Renderer, sweep_grid
 from owpp_dash.session import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.worker import LatestWinsWorker
 from owpp_model.best_pair import NoActingPairError
+from owpp_model.feasibility import SearchStopped
 
 __all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", "STREAM_PERIOD",
            "BEST_PAIR_SECONDS"]
@@ -44,24 +47,36 @@ BEST_PAIR_SECONDS = 2.0
 
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
-                 cancel: threading.Event) -> None:
-    """Analyse ``req.inputs``, show it and the chosen controller's design, then the sweep.
+                 cancel: threading.Event, rest: float = 0.0) -> None:
+    """Analyse ``req.inputs``, show it and the chosen controller's design, the sweep, then
+    where each slider is feasible.
 
     The sweep is recomputed only when what it depends on changed (not for a
-    change of the controller alone).
+    change of the controller alone). The feasible ranges come last, after
+    ``rest`` seconds without a newer request (the inputs are moving when
+    ``rest > 0``); a newer request cancels them.
     """
     result = pl.analyse(req.inputs, model.warm)
     valid = model.record_result(result)
     if cancel.is_set():
         return
     render.show_analysis(result, valid, req.display)
-    if cancel.is_set() or not isinstance(result, pl.Analysis):
-        return
-    d = req.display
-    render.show_controller(cv.headroom_text(result, d.controller),
-                           cv.controller_summary(result, d.controller))
-    if cancel.is_set():
-        return
+    if not cancel.is_set() and isinstance(result, pl.Analysis):
+        d = req.display
+        render.show_controller(cv.headroom_text(result, d.controller),
+                               cv.controller_summary(result, d.controller),
+                               note=ih.no_effect_note(result, d.pair_input),
+                               input_hint=ih.input_hint(result))
+        if not cancel.is_set():
+            _sweep(model, render, result, d, cancel)
+    if not cancel.is_set() and (isinstance(result, pl.Analysis)
+                                or result.stage == "operating point"):
+        _feasibility(render, req.inputs, cancel, rest)
+
+
+def _sweep(model: SessionModel, render: Renderer, result: pl.Analysis, d: Any,
+           cancel: threading.Event) -> None:
+    """The sweep of ``result`` (from the model if it was computed for the same key)."""
     key = (result.inputs, *d.sweep_key())
     if model.has_sweep(key):
         sw = model.snapshot().sweep
@@ -77,6 +92,20 @@ def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
     render.show_sweep(result, sw, d)
 
 
+def _feasibility(render: Renderer, inputs: pl.DashInputs, cancel: threading.Event,
+                 rest: float) -> None:
+    """Where each operating-point slider is feasible here (after ``rest`` s of no change)."""
+    render.show_feasibility(None, inputs=inputs)          # mark the line as updating
+    if rest > 0 and cancel.wait(rest):
+        return
+    try:
+        sets = ih.feasibility(inputs, stop=cancel.is_set)
+    except SearchStopped:
+        return
+    if not cancel.is_set():
+        render.show_feasibility(ih.feasibility_line(sets), ih.slider_hints(sets), inputs=inputs)
+
+
 def _pair_analysis(model: SessionModel, req: PairRequest) -> tuple[pl.Analysis | None, str]:
     """The analysis and scenario check of a Best pair press: (analysis, "") or (None, why)."""
     a = model.snapshot().result
@@ -86,7 +115,7 @@ def _pair_analysis(model: SessionModel, req: PairRequest) -> tuple[pl.Analysis |
     try:
         pl.make_scenario(req.disturbance).check_faults(a.params.f0)
     except ValueError as exc:
-        return None, f"invalid disturbance: {exc}"
+        return None, f"invalid disturbance: {user_message(exc, action='The disturbance')}"
     return a, ""
 
 
@@ -141,7 +170,8 @@ def best_pair_job(model: SessionModel, render: Renderer, req: PairRequest,
     try:
         bp = _rank(a, req, render, cancel, busy or threading.Lock())
     except NoActingPairError as exc:
-        render.pair_text(f"_Best pair: {exc}._")
+        msg = user_message(exc, action="The Best pair ranking").rstrip(".")
+        render.pair_text(f"_Best pair: {msg}._")
         return
     finally:
         render.sim_status(animated=False)
@@ -179,8 +209,9 @@ def _check(req: SimRequest, a: pl.Analysis | pl.Infeasible | None, render: Rende
         scenario = pl.make_scenario(req.disturbance)
         scenario.check_faults(a.params.f0)
     except ValueError as exc:
-        render.sim_status(f"**Invalid disturbance:** {exc}")
-        notify("Invalid disturbance", str(exc), color="yellow", auto_close_seconds=8.0)
+        msg = user_message(exc, action="The disturbance")
+        render.sim_status(f"**Invalid disturbance:** {msg}")
+        notify("Invalid disturbance", msg, color="yellow", auto_close_seconds=8.0)
         return None
     return scenario
 
@@ -231,8 +262,9 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
         try:
             ctrl = pl.make_controller(spec, a)
         except ValueError as exc:
-            problems.append(f"{spec.label()}: {exc}")
-            notify(f"No {kind} controller", str(exc), color="yellow", auto_close_seconds=8.0)
+            msg = user_message(exc, action=f"The {kind} design")
+            problems.append(f"{spec.label()}: {msg}")
+            notify(f"No {kind} controller", msg, color="yellow", auto_close_seconds=8.0)
             continue
         if cancel.is_set():
             break
@@ -241,7 +273,8 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
         model.put_run(kind, rec)
         render.show_runs(model.runs_copy(), t_grid, a.inputs)
         if rec.status not in ("ok", "cancelled"):
-            problems.append(f"{spec.label()}: {cv.status_words(rec)} — {rec.message}")
+            problems.append(f"{spec.label()}: {cv.status_words(rec)} — "
+                            f"{person_text(rec.message, action='The simulation')}")
     render.sim_status(animated=False)
     if cancel.is_set():
         render.sim_status("_Stopped._")
@@ -285,37 +318,58 @@ class Jobs:
         self.render = render
         self.notify = notify
         self.analysis = LatestWinsWorker(f"analysis-{name}",
-                                         on_error=self._error("Analysis failed"))
+                                         on_error=self._error("Analysis failed", "The analysis"))
         self.simulation = LatestWinsWorker(f"simulation-{name}", on_error=self._sim_error)
         self._ranking = threading.Lock()       # held by a running best_pair (jobs._rank)
+        self._last_analyse = -1e9              # monotonic time of the last analysis request
 
-    def _error(self, title: str) -> Callable[[BaseException], None]:
+    def _error(self, title: str, action: str) -> Callable[[BaseException], None]:
         def report(exc: BaseException) -> None:
-            self.notify(title, f"{type(exc).__name__}: {exc}", color="red",
+            self.notify(title, user_message(exc, action=action), color="red",
                         auto_close_seconds=12.0)
         return report
 
     def _sim_error(self, exc: BaseException) -> None:
-        self.render.sim_status(f"**Simulation failed:** `{type(exc).__name__}: {exc}`",
-                               animated=False)
-        self._error("Simulation failed")(exc)
+        msg = user_message(exc, action="The simulation")
+        self.render.sim_status(f"**Simulation failed:** {msg}", animated=False)
+        self.notify("Simulation failed", msg, color="red", auto_close_seconds=12.0)
 
     def analyse(self, req: AnalysisRequest) -> None:
-        """Queue an analysis (latest wins)."""
-        self.analysis.submit(lambda cancel: analysis_job(self.model, self.render, req, cancel))
+        """Queue an analysis (latest wins).
+
+        A request that follows the previous one within ``FEASIBILITY_REST``
+        seconds (a slider being dragged, a number being typed) searches the
+        feasible ranges only once the inputs have rested that long.
+        """
+        now = time.monotonic()
+        rest = ih.FEASIBILITY_REST if now - self._last_analyse < ih.FEASIBILITY_REST else 0.0
+        self._last_analyse = now
+        self.analysis.submit(
+            lambda cancel: analysis_job(self.model, self.render, req, cancel, rest))
+
+    def _wait_analysed(self, inputs: pl.DashInputs, timeout: float = 5.0) -> None:
+        """Until the analysis of ``inputs`` (read at the press) is stored or the worker is idle.
+
+        Not until the worker is idle: the feasible ranges it searches after
+        the bars are not needed to simulate.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            r = self.model.snapshot().result
+            if (r is not None and r.inputs == inputs) or self.analysis.wait_idle(0.02):
+                return
 
     def simulate(self, req: SimRequest) -> None:
         """Queue a simulation (latest wins); it starts after the pending analysis."""
         def job(cancel: threading.Event) -> None:
-            # The analysis of the inputs at the press must be there first.
-            self.analysis.wait_idle(5.0)
+            self._wait_analysed(req.inputs)
             simulation_job(self.model, self.render, req, cancel, self.notify)
         self.simulation.submit(job)
 
     def best_pair(self, req: PairRequest) -> None:
         """Queue a Best pair ranking on the simulation worker (a Run, Stop or newer press cancels it)."""
         def job(cancel: threading.Event) -> None:
-            self.analysis.wait_idle(5.0)
+            self._wait_analysed(req.inputs)
             best_pair_job(self.model, self.render, req, cancel, self.notify, self._ranking)
         self.simulation.submit(job)
 

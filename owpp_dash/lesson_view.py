@@ -21,6 +21,7 @@ from owpp_dash import controls as ct
 from owpp_dash import lessons as ls
 from owpp_dash import names
 from owpp_dash import pipeline as pl
+from owpp_dash.number_input import format_number
 
 __all__ = ["LessonView", "build_lesson_view", "apply_setup", "setup_values"]
 
@@ -45,7 +46,8 @@ def _label(choices: dict[str, Any], key: Any) -> str:
 def setup_values(setup: ls.Setup) -> dict[str, Any]:
     """The value (label, for a dropdown) each control takes for ``setup``, by Controls field.
 
-    Sliders appear as ``"slider:Pw"`` etc. Everything that changes the
+    Sliders appear as ``"slider:Pw"`` etc.; a number field takes its value's
+    canonical text (:func:`owpp_dash.controls.set_number`'s). Everything that changes the
     analysis or the runs is set, also what the lesson leaves at its default
     (X3, inverter target, design target ζ, lead-lag design, PSS input, model),
     so that the page reproduces the lesson's setting whatever was there before.
@@ -56,12 +58,12 @@ def setup_values(setup: ls.Setup) -> dict[str, Any]:
     vals.update(
         hvdc=bool(setup.hvdc), frame=_label(ct.FRAME_CHOICES, setup.converter_frame),
         target=_label(ct.TARGET_CHOICES, p0.inverter_target),
-        wind=_label(ct.WIND_CHOICES, setup.wind_model), KA=float(setup.KA), D=float(setup.D),
-        X3=float(p0.X3), dc_link=_label(ct.DC_LINK_CHOICES, setup.dc_link),
+        wind=_label(ct.WIND_CHOICES, setup.wind_model), KA=format_number(setup.KA),
+        D=format_number(setup.D), X3=format_number(p0.X3), dc_link=_label(ct.DC_LINK_CHOICES, setup.dc_link),
         measure=_label(ct.MEASURE_CHOICES, setup.measure), ctrl_kind=setup.ctrl_kind,
         ctrl_input=names.display(setup.ctrl_input), ctrl_output=names.display(setup.ctrl_output),
         pss_signal=_label(ct.PSS_CHOICES, "omega"), ll_design=_label(ct.DESIGN_CHOICES, spec.design),
-        zeta=float(spec.zeta), dist=_label(ct.DIST_KEYS, setup.disturbance),
+        zeta=format_number(spec.zeta), dist=_label(ct.DIST_KEYS, setup.disturbance),
         sim_model=_label(ct.SIM_MODELS, "nonlinear"))
     return vals
 

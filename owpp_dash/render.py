@@ -198,13 +198,19 @@ class Renderer:
     choice : dict of str to handle, optional
         ``kind``, ``pss_signal``, ``ll_design`` dropdowns and the ``ctrl_md``
         (headroom, design) and ``pair_md`` (Best pair sentence) markdowns.
+    hints : dict, optional
+        ``feasible_md`` (the line under the sliders) and ``sliders`` (name ->
+        slider handle, whose hints say where each is feasible).
     """
 
     def __init__(self, client: viser.ClientHandle, views: Views, *, status: Any,
                  run_status: Any, progress: Any, pair: tuple[Any, Any],
-                 scene: sc.SystemScene, choice: dict[str, Any] | None = None) -> None:
+                 scene: sc.SystemScene, choice: dict[str, Any] | None = None,
+                 hints: dict[str, Any] | None = None) -> None:
         self.client = client
         self.choice = choice or {}
+        self.hints = hints or {}
+        self._feasible: tuple[pl.DashInputs | None, str] = (None, "")   # shown line, its setting
         self.views = views
         self.status = status
         self.run_status = run_status
@@ -264,11 +270,40 @@ class Renderer:
         if "eig_map" in f:
             self.views.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
 
-    def show_controller(self, headroom_md: str, summary_md: str) -> None:
-        """The chosen actuator's headroom (and warning) and the controller's design table."""
+    def show_controller(self, headroom_md: str, summary_md: str, *, note: str = "",
+                        input_hint: str | None = None) -> None:
+        """The chosen actuator's headroom (and warning) and the controller's design table.
+
+        ``note`` (e.g. "M1 has no effect on the EM mode here …") comes first;
+        ``input_hint`` becomes the Input dropdown's hint.
+        """
         if self.closed or "ctrl_md" not in self.choice:
             return
-        self.choice["ctrl_md"].content = "\n\n".join(t for t in (headroom_md, summary_md) if t)
+        if input_hint is not None:
+            self.pair[0].hint = input_hint
+        self.choice["ctrl_md"].content = "\n\n".join(
+            t for t in (note, headroom_md, summary_md) if t)
+
+    def show_feasibility(self, line: str | None, slider_hints: dict[str, str] | None = None, *,
+                         inputs: pl.DashInputs | None = None) -> None:
+        """The line under the sliders (and their hints) for the setting ``inputs``.
+
+        ``line=None`` marks the line shown as *updating* when it belongs to
+        another setting (the search runs once the inputs rest).
+        """
+        md = self.hints.get("feasible_md")
+        if self.closed or md is None:
+            return
+        shown_for, shown = self._feasible
+        if line is None:
+            if shown and shown_for != inputs:
+                md.content = shown.replace("**Feasible here**", "**Feasible here** _(updating…)_")
+            return
+        self._feasible = (inputs, line)
+        md.content = line
+        for k, text in (slider_hints or {}).items():
+            if k in self.hints.get("sliders", {}):
+                self.hints["sliders"][k].hint = text
 
     def pair_text(self, text: str) -> None:
         """The line under the Best pair button."""

@@ -32,6 +32,7 @@ from .equilibrium import (
     OperatingPointMismatchError,
     solve_operating_point,
 )
+from .feasibility import FeasibleSet, feasible_box, feasible_interval, feasible_set
 from .linear import LinearModel, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import (
@@ -62,6 +63,7 @@ __all__ = [
     "ModalAnalysis", "ModalAnalysisError", "damping_ratio", "modal_analysis",
     "PBHMeasures", "PairRanking", "pbh_measures", "rank_pairs",
     "SweepResult", "fig3_sweep", "sweep",
+    "FeasibleSet", "feasible_box", "feasible_interval", "feasible_set",
     # time domain and controllers
     "Fault", "Scenario", "SimResult", "Step", "scenarios", "simulate", "simulate_linear",
     "LeadLagController", "design_lead_lag", "tune_lead_lag", "PSSController", "design_pss",

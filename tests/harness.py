@@ -132,15 +132,17 @@ class Client:
 
         The server handles one connection's messages in order; so once a
         unique value sent last has arrived, so has everything before it. The
-        fence is the simulated time ``t_end`` (its change runs no callback):
-        set to a unique value, then back to the value it had.
+        fence is the simulated time's text box ``t_end``: set to a unique text,
+        then back to the text it had. The unique text is outside the field's
+        range, so the value in force never changes (the field only re-parses
+        it; nothing is computed).
         """
         h = self.controls.t_end
         original = self._sent.get(h._impl.uuid, h.value)
         self._fence += 1
-        for v in (1e6 + self._fence, original):
-            self.send(h, float(v))
-            self.wait_for(lambda v=v: h.value == float(v), timeout=timeout,
+        for v in (f"{1e6 + self._fence:.0f}", original):
+            self.send(h, v)
+            self.wait_for(lambda v=v: h.value == type(h.value)(v), timeout=timeout,
                           what="the server to apply the messages sent")
 
     def set(self, handle: Any, value: Any, *, timeout: float = 10.0) -> None:

@@ -194,15 +194,16 @@ def test_stop_cancels_a_running_simulation(client: Any) -> None:
     client.click(k.preset, "heavy")
     client.set(k.dist, pl.DISTURBANCES["custom"])
     client.set(k.fault_loc, "no fault")
-    client.set(k.t_end, 2000.0)
+    client.set(k.t_end, f"{ctl.T_END_MAX:g}")            # the longest run allowed
     client.set(k.ctrl_kind, "lead-lag")
     client.settle()
+    assert ctl.read_disturbance(k).t_end == ctl.T_END_MAX
     client.click(k.run_group, "Run")
     client.wait_for(lambda: "Running" in k.run_status.content, what="the run to start")
     client.click(k.run_group, "Stop")
     client.wait_sim("_Stopped._", timeout=10)
     rec = client.session.model.runs_copy()["lead-lag"]
-    assert rec.status == "cancelled" and rec.t[-1] < 2000.0
+    assert rec.status == "cancelled" and rec.t[-1] < ctl.T_END_MAX
     assert "Finished" not in k.run_status.content
 
 
@@ -556,3 +557,134 @@ def test_simulation_plots_are_marked_stale_when_the_point_moves_on(client: Any) 
     client.wait_for(lambda: not any("STALE" in (h.title or "") for h in plots.values()),
                     what="the STALE marker to go")
     assert "STALE" not in client.views.metrics_md.content
+
+
+# ----------------------------------------------------------------- typed numbers, messages, hints
+_FORBIDDEN = ("Error", "simulate_linear", "internal check", "Traceback")
+
+
+def _shown_texts(c: Any) -> list[str]:
+    """Every text of the control panel that can carry a message, and the notifications."""
+    k = c.controls
+    texts = [k.status.content, k.run_status.content, k.pair_md.content, k.ctrl_md.content,
+             k.feasible_md.content, *(f.message.content for f in k.numbers.values())]
+    return [t for t in texts if t] + [f"{t}: {b}" for t, b in c.notifications]
+
+
+def test_typed_1e9_in_ka_is_refused_with_a_sentence_and_nothing_is_recomputed(
+        client: Any) -> None:
+    k = client.controls
+    before_bars = client.bars()[1]
+    count = client.session.model.analysis_count
+    client.set(k.KA, "1e9")
+    client.settle()
+    f = k.numbers["KA"]
+    client.wait_for(lambda: f.message.visible, what="the refusal under the field")
+    text = f.message.content
+    assert "KA exciter gain" in text and "“1e9”" in text and "0 ≤ KA ≤ 1000 pu" in text
+    assert "The last valid value, 140 pu, stays in force." in text
+    assert k.KA.value == "1e9"                            # the box keeps what was typed
+    assert ctl.read_inputs(k).KA == 140.0
+    assert client.session.model.analysis_count == count   # no analysis with another value
+    assert client.session.model.snapshot().request.inputs.KA == 140.0
+    np.testing.assert_array_equal(client.bars()[1], before_bars)
+    client.set(k.KA, "120")                               # a valid text: message gone, analysed
+    r = client.settle()
+    assert r.inputs.KA == 120.0 and not f.message.visible and f.message.content == ""
+
+
+def test_typed_1e_minus_3_in_x3_is_read_as_0_001(client: Any) -> None:
+    k = client.controls
+    client.set(k.X3, "1e-3")
+    r = client.settle()
+    assert isinstance(r, pl.Analysis) and r.inputs.X3 == 0.001 and r.params.X3 == 0.001
+    _assert_bars_of(client, _analysis(X3=0.001), ctl.Display())
+    assert not k.numbers["X3"].message.visible
+    client.set(k.X3, "1,2")
+    client.settle()
+    assert "use a point as the decimal separator (1.2)" in k.numbers["X3"].message.content
+    assert ctl.read_inputs(k).X3 == 0.001
+
+
+def test_ka_zero_and_a_fault_on_the_linear_model_are_sentences_not_exceptions(
+        client: Any) -> None:
+    from owpp_dash import messages as msg
+    k = client.controls
+    client.set(k.KA, "0")
+    r = client.settle()
+    assert isinstance(r, pl.Infeasible)
+    assert msg.KA_ZERO in k.status.content
+    client.set(k.KA, "140")
+    client.set(k.sim_model, "linear (small-signal)")
+    client.set(k.dist, pl.DISTURBANCES["fault"])
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_sim("Simulation failed")
+    client.wait_for(lambda: any(msg.LINEAR_FAULT in b for _, b in client.notifications),
+                    what="the notification")
+    assert msg.LINEAR_FAULT in k.run_status.content
+    for text in _shown_texts(client):
+        assert not any(w in text for w in _FORBIDDEN), text
+        assert msg.is_for_a_person(text), text
+
+
+def test_the_feasibility_line_follows_pw_and_the_hints_name_the_dead_inputs(
+        client: Any) -> None:
+    from owpp_dash import input_hints as ih
+    k = client.controls
+    client.wait_for(lambda: "P 0–0.5 ·" in k.feasible_md.content, what="the first line")
+    lines = []
+    for pw in (0.3, 1.2, 0.6):                            # 1.2: no operating point at P = 0.4
+        client.set(k.sliders["Pw"], pw)
+        r = client.settle()
+        assert isinstance(r, pl.Infeasible) is (pw == 1.2)
+        sets = ih.feasibility(r.inputs)
+        assert k.feasible_md.content == ih.feasibility_line(sets)
+        assert k.sliders["P"].hint == ih.slider_hints(sets)["P"]
+        lines.append(k.feasible_md.content)
+    assert len(set(lines)) == 3 and "P 0–0.5 ·" not in lines[0]    # it moved with Pw
+    assert "P not here" in lines[1]
+    client.set(k.ctrl_input, "M1")
+    a = client.settle()
+    assert "**M1 has no effect on the EM mode here**" in k.ctrl_md.content
+    assert k.ctrl_input.hint == ih.input_hint(a)
+
+
+def test_every_message_of_a_random_session_is_a_sentence_for_a_person(server: Any) -> None:
+    from owpp_dash import messages as msg
+    rng = random.Random(12)
+    c = server.connect()
+    try:
+        c.settle()
+        k = c.controls
+        odd = ["1e9", "0", "-1", "abc", "1,2", "", "nan", "inf", "1e-3", "0.5", "5", "300",
+               "−0.2", " 7 ", "1e999"]
+        seen: set[str] = set()
+        for _ in range(150):
+            what = rng.choice(["number", "number", "slider", "dropdown", "run", "best"])
+            if what == "number":
+                c.send(k.numbers[rng.choice(list(k.numbers))].handle, rng.choice(odd))
+            elif what == "slider":
+                name, (_l, lo, hi, _s, _h) = rng.choice(list(ctl.SLIDERS.items()))
+                c.send(k.sliders[name], float(rng.choice([lo, hi, (lo + hi) / 2])))
+            elif what == "dropdown":
+                h, opts = rng.choice([(k.dist, list(pl.DISTURBANCES.values())),
+                                      (k.sim_model, list(ctl.SIM_MODELS)),
+                                      (k.ctrl_kind, ["none", "PSS", "lead-lag"]),
+                                      (k.ctrl_input, list(k.ctrl_input.options)),
+                                      (k.hvdc, [True, False])])
+                c.send(h, rng.choice(opts))
+            elif what == "run":
+                c.click(k.run_group, "Run")
+            else:
+                c.click(k.best_pair)
+            seen.update(_shown_texts(c))
+        c.click(k.run_group, "Stop")
+        c.settle(timeout=120)
+        seen.update(_shown_texts(c))
+        assert len(seen) > 10 and any("stays in force" in t for t in seen)
+        for text in seen:
+            assert not any(w in text for w in _FORBIDDEN), text
+            assert msg.is_for_a_person(text), text
+    finally:
+        c.close()

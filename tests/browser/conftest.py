@@ -223,6 +223,16 @@ def slider_value(page: Any, label: str) -> float:
     return float(slider(page, label).get_attribute("aria-valuenow"))
 
 
+def text_box(page: Any, label: str) -> Any:
+    """The text box labelled ``label`` (a number field of the dashboard).
+
+    viser's text input does not carry the id its ``<label for=...>`` names, so
+    ``get_by_label`` cannot find it: take the input next to the label instead.
+    """
+    return page.locator("label").filter(has_text=label).locator(
+        "xpath=ancestor::*[.//input][1]//input").first
+
+
 def select(page: Any, label: str, option: str) -> None:
     """Pick ``option`` in the dropdown labelled ``label``."""
     page.get_by_label(label, exact=True).click()

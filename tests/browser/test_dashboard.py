@@ -35,6 +35,7 @@ wait_plot = _helpers.wait_plot
 click_tab = _helpers.click_tab
 record_sent = _helpers.record_sent
 wait_sent = _helpers.wait_sent
+text_box = _helpers.text_box
 
 pytestmark = pytest.mark.browser
 
@@ -116,8 +117,8 @@ def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None
     wait_sent(page, pl.DISTURBANCES["custom"])
     page.get_by_role("tab", name="Disturbance", exact=True).click()
     # The server shows the custom fields once it has the preset.
-    page.get_by_label("Simulated time (s)", exact=True).fill("120")
-    wait_sent(page, 120)                    # the default controller is the lead-lag
+    text_box(page, "Simulated time (s)").fill("120")
+    wait_sent(page, "120")                  # the default controller is the lead-lag
     # Record, every animation frame, what the δ chart draws for the lead-lag line.
     page.evaluate(f"""() => {{
       window.__stream = [];
