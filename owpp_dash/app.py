@@ -71,6 +71,7 @@ from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
 from owpp_dash.render import SIM_SIGNALS, Renderer, Views, build_views
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
+from owpp_dash.share_view import ShareView, build_share_view
 from owpp_dash.views import KIND_COLORS, U_CMD
 
 __all__ = ["DashboardApp", "Session", "Note"]
@@ -182,6 +183,8 @@ class Session:
     model : owpp_dash.session.SessionModel
     jobs : owpp_dash.jobs.Jobs
     render : owpp_dash.render.Renderer
+    share : owpp_dash.share_view.ShareView
+        The link and settings file (a page opened with a link is set from it).
     notes : collections.deque of Note
         The last notifications sent to this browser (newest last).
     """
@@ -200,6 +203,8 @@ class Session:
         self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen")
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
+        with client.gui.add_folder("Share this view", expand_by_default=False):
+            self.share: ShareView = build_share_view(client.gui)
         self.views: Views = build_views(client.gui)
         c = self.controls
         self.render = Renderer(client, self.views, status=c.status, run_status=c.run_status,
@@ -212,6 +217,8 @@ class Session:
         client.camera.on_update(self._on_camera)
         self.views.lessons.on_setup(self.apply_lesson)
         self._bind()
+        # link and settings file: a page opened with ?pw=...&ctrl=... is set from it
+        self.share.bind(c, self.request_analysis, self.notify)
 
     def _bind(self) -> None:
         c = self.controls

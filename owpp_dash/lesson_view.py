@@ -19,7 +19,7 @@ import viser
 
 from owpp_dash import controls as ct
 from owpp_dash import lessons as ls
-from owpp_dash import names
+from owpp_dash import names, settings
 from owpp_dash import pipeline as pl
 
 __all__ = ["LessonView", "build_lesson_view", "apply_setup", "setup_values"]
@@ -68,12 +68,7 @@ def setup_values(setup: ls.Setup) -> dict[str, Any]:
 
 def apply_setup(c: ct.Controls, setup: ls.Setup) -> None:
     """Put ``setup``'s values into the control handles (no analysis is requested here)."""
-    for name, value in setup_values(setup).items():
-        if name.startswith("slider:"):
-            sl = c.sliders[name.split(":", 1)[1]]
-            sl.value = float(min(max(value, sl.min), sl.max))
-        else:
-            getattr(c, name).value = value
+    settings.apply_values(c, setup_values(setup))
     for h in c.custom_disturbance:
         h.visible = False
 
