@@ -73,6 +73,7 @@ from owpp_dash.lessons import Lesson
 from owpp_dash.messages import user_message
 from owpp_dash.render import Renderer, Views, build_views
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
+from owpp_dash.share_view import ShareView, build_share_view
 
 __all__ = ["DashboardApp", "Session", "Note"]
 
@@ -206,6 +207,8 @@ class Session:
     model : owpp_dash.session.SessionModel
     jobs : owpp_dash.jobs.Jobs
     render : owpp_dash.render.Renderer
+    share : owpp_dash.share_view.ShareView
+        The link and settings file (a page opened with a link is set from it).
     notes : collections.deque of Note
         The last notifications sent to this browser (newest last).
     """
@@ -224,6 +227,8 @@ class Session:
         self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen")
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
+        with self.controls.tabs["Share"]:       # below Download results
+            self.share: ShareView = build_share_view(client.gui)
         self.views: Views = build_views(client.gui)
         client_input.guard(client.gui)     # only values, and only values the page offers
         c = self.controls
@@ -238,6 +243,8 @@ class Session:
         client.camera.on_update(self._on_camera)
         self.views.lessons.on_setup(self.apply_lesson)
         self._bind()
+        # link and settings file: a page opened with ?pw=...&ctrl=... is set from it
+        self.share.bind(c, self.request_analysis, self.notify)
 
     def _bind(self) -> None:
         c = self.controls
@@ -414,8 +421,9 @@ class Session:
 
     def send_export(self) -> None:
         """Zip the current results and send them to this browser."""
-        try:
-            data = self.export_bytes()
+        try:     # the bundle carries the page's link (when the page has told its address)
+            data = self.export_bytes(share_query=self.share.query,
+                                     base_url=self.share.base or None)
         except ValueError as exc:
             self.notify("Nothing to export", user_message(exc, action="The export"),
                         color="yellow")

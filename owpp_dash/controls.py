@@ -55,7 +55,7 @@ FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "
 DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
 PSS_CHOICES = {label: key for key, label in pl.PSS_SIGNALS.items()}
 DESIGN_CHOICES = {label: key for key, label in pl.LEAD_LAG_DESIGNS.items()}
-DETAIL_TABS = ("Controller", "Disturbance", "Model", "Diagram", "Export")
+DETAIL_TABS = ("Controller", "Disturbance", "Model", "Diagram", "Share")
 """The tabs below the main controls, in order (no icons: the five fit one row)."""
 RUN_BUTTONS = ("Run", "Compare all", "Stop")
 """Run the chosen controller; run none / PSS / lead-lag / neural; stop."""
@@ -221,6 +221,7 @@ def _controller_tab(gui: viser.GuiApi) -> dict[str, Any]:
 def _disturbance_tab(gui: viser.GuiApi) -> dict[str, Any]:
     h: dict[str, Any] = {}
     h["sim_model"] = gui.add_dropdown("Model", tuple(SIM_MODELS))
+    gui.add_markdown(texts.TEACH_SIM_MODEL)       # linear vs nonlinear, beside the choice
     n = {"dPm": _number(gui, "dPm", visible=False)}
     h["fault_loc"] = gui.add_dropdown("Fault location", tuple(FAULT_CHOICES), visible=False)
     n.update({k: _number(gui, k, visible=False) for k in ("fault_t", "fault_cycles", "t_end")})
@@ -260,7 +261,7 @@ def _detail_tabs(gui: viser.GuiApi, add_playback: Any) -> dict[str, Any]:
     h["numbers"] = numbers
     h.update({k: f.handle for k, f in numbers.items()})
     h["playback"] = add_playback(gui, tabs["Diagram"])
-    with tabs["Export"]:
+    with tabs["Share"]:
         h["export_button"] = gui.add_button("Download results (zip)", icon=viser.Icon.DOWNLOAD,
                                             hint="CSV/JSON of the analysis and runs, plus the "
                                                  "figures as HTML")
