@@ -259,8 +259,10 @@ def from_mapping(m: Mapping[str, Any], what: str = "These settings were") -> Das
     for k, v in m.items():
         if k in sf.BY_KEY:
             f = sf.BY_KEY[k]
-            values[f.attr] = bool(v) if f.kind == "bool" and type(v) is int and v in (0, 1) else v
-            if (p := f.problem(values[f.attr], json.dumps(v, ensure_ascii=False))) is not None:
+            if type(v) is int:              # JSON 1 for on, 2 for 2.0
+                v = (bool(v) if v in (0, 1) else v) if f.kind == "bool" else float(v)
+            values[f.attr] = v
+            if (p := f.problem(v, json.dumps(m[k], ensure_ascii=False))) is not None:
                 problems.append(p)
     return _build(values, problems, what)
 
@@ -298,6 +300,9 @@ def apply_settings(c: ct.Controls, s: DashSettings) -> None:
         h.visible = s.dist == "custom"
 
 
+_KEY_OF_LABEL = {f.attr: sf.inverse(f.choices) for f in FIELDS if f.kind == "choice"}
+
+
 def settings_handles(c: ct.Controls) -> tuple[Any, ...]:
     """The handles :class:`DashSettings` reads (their change changes the settings)."""
     return tuple(c.sliders[f.attr] if f.slider else getattr(c, f.attr) for f in FIELDS)
@@ -324,7 +329,7 @@ def settings_from_controls(c: ct.Controls) -> DashSettings:
         elif f.kind == "bool":
             v = bool(v)
         else:
-            v = sf.inverse(f.choices)[v]
+            v = _KEY_OF_LABEL[f.attr][v]
         values[f.attr] = v
     if not values["hvdc"]:
         for attr in ("ctrl_input", "ctrl_output"):

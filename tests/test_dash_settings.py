@@ -468,3 +468,11 @@ def test_a_link_of_every_value_is_about_as_long_as_the_readme_says() -> None:
     d = st.DashSettings()
     assert [f.key for f in st.FIELDS if getattr(s, f.attr) == getattr(d, f.attr)] == ["hvdc"]
     assert abs(len(st.to_query(s)) - 280) <= 30          # README: "about 280 characters"
+
+
+def test_a_hand_written_file_may_use_integers_and_leave_values_out() -> None:
+    s = st.from_json('{"format": "owpp-dash-settings", "version": 1, '
+                     '"settings": {"pw": 1, "ka": 100, "hvdc": 0}}')
+    assert (s.Pw, s.KA, s.hvdc) == (1.0, 100.0, False)
+    assert type(s.Pw) is float and type(s.KA) is float
+    assert s == st.from_query("pw=1&ka=100&hvdc=0")
