@@ -58,7 +58,7 @@ def is_for_a_person(text: str) -> bool:
 
 
 def _pair(m: re.Match[str]) -> str:
-    out, inp = m.group(1), m.group(2)
+    inp, out = m.group(1), m.group(2)
     return (f"The pair {names.pair(inp, out)} cannot damp the EM mode: its residue is zero "
             "(the input does not move the mode or the output does not see it); choose "
             "another pair.")
@@ -66,6 +66,11 @@ def _pair(m: re.Match[str]) -> str:
 
 def _field(m: re.Match[str]) -> str:
     return f"{m.group(1)} {m.group(2)}."
+
+
+def _range(m: re.Match[str]) -> str:
+    return (f"{m.group(1)} = {m.group(2)} is outside its physical range, {m.group(3)} to "
+            f"{m.group(4)}; choose a value in it.")
 
 
 def _late(m: re.Match[str]) -> str:
@@ -89,8 +94,10 @@ _RULES: tuple[tuple[type[BaseException], re.Pattern[str], Callable[[re.Match[str
      lambda _m: UNBALANCED),
     (ValueError, re.compile(r"three-phase fault is not a small disturbance"),
      lambda _m: LINEAR_FAULT),
-    (ValueError, re.compile(r"^(\w+) -> (\w+) cannot damp the EM mode: its residue is zero"),
+    (ValueError, re.compile(r"^(\w+) → (\w+) cannot damp the EM mode: its residue is zero"),
      _pair),
+    (ValueError, re.compile(r"^SystemParams\.(\w+) = (\S+) is outside its physical range "
+                            r"\[(\S+), (\S+)\]"), _range),
     (ValueError, re.compile(r"^(?:SystemParams|ModelOptions)\.(\w+) (must [^(]*?)\.?$"), _field),
     (ValueError, re.compile(r"^(Step|Fault) at t = (\S+) s is not before the end t_end = (\S+) s"),
      _late),

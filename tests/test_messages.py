@@ -47,7 +47,8 @@ def test_a_fault_on_the_linear_model_is_a_sentence_with_the_way_out() -> None:
 
 def test_known_model_messages_are_rewritten_or_passed_as_they_are() -> None:
     r = pl.analyse(pl.DashInputs(X3=0.0))
-    assert isinstance(r, pl.Infeasible) and r.message == "X3 must be > 0, got 0.0."
+    assert isinstance(r, pl.Infeasible) and r.message == (
+        "X3 = 0.0 is outside its physical range, 0.0001 to 10; choose a value in it.")
     r = pl.analyse(pl.DashInputs(P=1.5, Pw=1.6))
     assert isinstance(r, pl.Infeasible) and "exceeds what the line X3 can carry" in r.message
     a = pl.analyse(pl.DashInputs())
