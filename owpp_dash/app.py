@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import export
+from owpp_dash import export, warmup
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -103,6 +103,7 @@ class DashboardApp:
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, *,
                  verbose: bool = False, animate_idle: bool = False) -> None:
         self.animate_idle = animate_idle
+        warmup.start()          # viser's icon cache, before the first page needs it
         self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
                                         verbose=verbose)
         self._sessions: dict[int, Session] = {}
@@ -197,7 +198,9 @@ class Session:
         # The 3D single-line diagram in this client's own scene.
         # Screen-sized labels: the diagram sits in a narrow gap between the panels,
         # where scene-sized ones are a few px tall (SystemScene's label_size).
-        self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen")
+        # Its nodes are added on its first frame, after the first analysis is sent.
+        self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen",
+                                    defer_build=True)
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
         self.views: Views = build_views(client.gui)

@@ -30,7 +30,7 @@ from owpp_dash.worker import LatestWinsWorker
 from owpp_model.best_pair import NoActingPairError
 
 __all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", "STREAM_PERIOD",
-           "BEST_PAIR_SECONDS"]
+           "BEST_PAIR_SECONDS", "DESIGN_QUIET"]
 
 STREAM_PERIOD = 0.04
 """Seconds between two streamed updates of the traces (about 25 per second)."""
@@ -39,23 +39,31 @@ Notify = Callable[..., None]
 """``notify(title, body, color=..., auto_close_seconds=...)``."""
 
 
+DESIGN_QUIET = 0.15
+"""Seconds the setting must stay put after its bars are sent before the controller
+design (``tune_lead_lag``, about 0.2 s) and the sweep are computed: a slider drag then
+redraws the bars at every step instead of waiting behind a design per step, and the
+design and the sweep follow once the drag rests."""
+
 BEST_PAIR_SECONDS = 2.0
 """Typical wall time of ``owpp_model.best_pair`` (the progress bar's scale; docs/control.md)."""
 
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
                  cancel: threading.Event) -> None:
-    """Analyse ``req.inputs``, show it and the chosen controller's design, then the sweep.
+    """Analyse ``req.inputs``, show it, then the chosen controller's design and the sweep.
 
-    The sweep is recomputed only when what it depends on changed (not for a
-    change of the controller alone).
+    The bars, the eigenvalue map and the tables go out first; the design and
+    the sweep only once no newer request came for :data:`DESIGN_QUIET`
+    seconds (a newer request cancels this job). The sweep is recomputed only
+    when what it depends on changed (not for a change of the controller alone).
     """
     result = pl.analyse(req.inputs, model.warm)
     valid = model.record_result(result)
     if cancel.is_set():
         return
     render.show_analysis(result, valid, req.display)
-    if cancel.is_set() or not isinstance(result, pl.Analysis):
+    if not isinstance(result, pl.Analysis) or cancel.wait(DESIGN_QUIET):
         return
     d = req.display
     render.show_controller(cv.headroom_text(result, d.controller),

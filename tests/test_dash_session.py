@@ -337,7 +337,9 @@ def test_each_session_has_its_own_3d_diagram_aimed_at_its_viewport(server: Any) 
         sa, sb = a.session, b.session
         assert sa.scene is not sb.scene
         for s in (sa, sb):
-            assert "/diagram/ac/sg/rotor" in s.client.scene._handle_from_node_name
+            # The nodes are added on the diagram's first frame, after the first analysis.
+            a.wait_for(lambda s=s: "/diagram/ac/sg/rotor" in s.client.scene._handle_from_node_name,
+                       what="the diagram's nodes in the client's scene")
             a.wait_for(lambda s=s: np.allclose(s.client.camera.look_at, CAMERA_LOOK_AT, atol=1e-3),
                        what="the camera aimed at the diagram")
         assert "/diagram/ac/sg/rotor" not in sa.client._viser_server.scene._handle_from_node_name

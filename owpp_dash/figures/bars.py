@@ -24,12 +24,39 @@ from .base import (
     finite_list,
 )
 
-__all__ = ["measure_bars"]
+__all__ = ["measure_bars", "bottom_margin"]
 
 _BAR_COLOR = "#2b6cb0"
 _BAR_BEST = "#c05621"
 
 Values = np.ndarray | Sequence[float]
+
+_TICK_ANGLE = -30
+"""Angle of the category labels, degrees."""
+
+
+def bottom_margin(labels: Sequence[str], font_px: float = 12.0) -> int:
+    """Bottom margin (px) that holds category labels slanted at 30 degrees.
+
+    ``(40 + 2 n) * font_px / 12`` px for the longest label of ``n``
+    characters: plotly's automargin measured 77 px for the 20 characters of
+    "M1 (rectifier index)" and 75 px for the 18 of "V1 (wind terminal)" at
+    12 px (this gives 80 and 76).
+
+    Parameters
+    ----------
+    labels : sequence of str
+        The category labels.
+    font_px : float
+        Font size of the labels, px.
+
+    Returns
+    -------
+    int
+        At least the base layout's 54 px.
+    """
+    n = max((len(t) for t in labels), default=0)
+    return max(54, round((40 + 2 * n) * font_px / 12.0))
 
 
 def _zero_mask(vals: np.ndarray, atol: float) -> np.ndarray:
@@ -147,8 +174,12 @@ def measure_bars(
             trace.update(name=g, legendgroup=g)
         data.append(trace)
     layout = base_layout(title, stale=stale)
-    layout["xaxis"] = {"tickangle": -30, "automargin": True}
-    layout["yaxis"] = {"title": {"text": y_title}, "gridcolor": GRID, "automargin": True,
+    # Fixed margins, no automargin: plotly then draws a figure once, instead of
+    # drawing it, measuring the tick labels and drawing it again (and a redraw
+    # left pending that way outlived its plot when viser re-mounted it).
+    layout["margin"] = {**layout["margin"], "b": bottom_margin(labels)}
+    layout["xaxis"] = {"tickangle": _TICK_ANGLE, "automargin": False}
+    layout["yaxis"] = {"title": {"text": y_title}, "gridcolor": GRID, "automargin": False,
                        **({"type": "log"} if log_y else {"rangemode": "tozero"})}
     if None not in groups:
         layout["showlegend"] = True

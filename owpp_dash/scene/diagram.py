@@ -11,6 +11,7 @@ colour each bus gets are pure functions (:func:`label_texts`,
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -256,45 +257,74 @@ class Diagram:
         ``server.scene`` or ``client.scene``.
     root : str
         Scene-tree name of the diagram's root frame (e.g. ``"/diagram"``).
+    label_size : {"scene", "screen"}
+        How the labels are sized (see :class:`~owpp_dash.scene.system.SystemScene`).
+    build : bool
+        Add the nodes now; otherwise on the first :meth:`build` (or :meth:`draw`).
 
     Attributes
     ----------
     nodes : dict of str to handle
         The handles a frame updates, plus ``"root"`` and ``"hvdc"`` (the
         frame holding the offshore part) and ``"flow"`` (all flow markers,
-        one batched mesh).
+        one batched mesh). Empty until the nodes are built; the same dict
+        object then holds them.
     paths : list of FlowPath
         The flow paths, in the order of :attr:`path_names`.
     path_names : tuple of str
     """
 
-    def __init__(self, api: Any, root: str, label_size: str = "scene") -> None:
+    def __init__(self, api: Any, root: str, label_size: str = "scene", *,
+                 build: bool = True) -> None:
         if label_size not in ("scene", "screen"):
             raise ValueError(f"label_size must be 'scene' or 'screen', got {label_size!r}")
-        b = _Builder(api, root, label_size)
-        b.keep("root", api.add_frame(root, show_axes=False))
-        b.keep("hvdc", api.add_frame(b.hv, show_axes=False))
-        _add_ground(b)
-        self.rotors = _add_wind_farm(b)
-        _add_hvdc_link(b)
-        _add_onshore(b)
-        _add_generator(b)
-        _add_grid(b)
-        self.nodes = b.nodes
-        self._add_flow_markers(api, root)
-        self.fault_nodes = _add_faults(b)
-        _add_labels(b)
-
-    def _add_flow_markers(self, api: Any, root: str) -> None:
-        """One batched mesh for the markers of all paths (one update per frame)."""
+        self.api = api
+        self.root = root
+        self.label_size = label_size
+        self.nodes: dict[str, Any] = {}
+        self.rotors: list[Any] = []
+        self.fault_nodes: dict[str, Any] = {}
+        self._lock = threading.Lock()
+        self._built = False
         paths = g.flow_path_points()
         self.path_names = tuple(name for name, _ in paths)
         self.paths = [FlowPath(pts, g.FLOW_SPACING) for _, pts in paths]
         bounds = np.cumsum([0] + [p.n for p in self.paths])
         self.path_slices = [slice(int(a), int(z)) for a, z in zip(bounds[:-1], bounds[1:], strict=True)]
-        n_markers = int(bounds[-1])
         self._marker_pos = np.concatenate([p.positions(0.0) for p in self.paths])
-        self._marker_scale = np.zeros(n_markers)
+        self._marker_scale = np.zeros(int(bounds[-1]))
+        if build:
+            self.build()
+
+    @property
+    def built(self) -> bool:
+        """Whether the nodes have been added to the scene."""
+        return self._built
+
+    def build(self) -> None:
+        """Add every node to the scene (once: later calls do nothing; thread-safe)."""
+        with self._lock:
+            if self._built:
+                return
+            api, root = self.api, self.root
+            b = _Builder(api, root, self.label_size)
+            b.nodes = self.nodes
+            b.keep("root", api.add_frame(root, show_axes=False))
+            b.keep("hvdc", api.add_frame(b.hv, show_axes=False))
+            _add_ground(b)
+            self.rotors = _add_wind_farm(b)
+            _add_hvdc_link(b)
+            _add_onshore(b)
+            _add_generator(b)
+            _add_grid(b)
+            self._add_flow_markers(api, root)
+            self.fault_nodes = _add_faults(b)
+            _add_labels(b)
+            self._built = True
+
+    def _add_flow_markers(self, api: Any, root: str) -> None:
+        """One batched mesh for the markers of all paths (one update per frame)."""
+        n_markers = self._marker_pos.shape[0]
         dot_v, dot_f = g.icosphere_mesh()
         self.nodes["flow"] = api.add_batched_meshes_simple(
             f"{root}/flow", dot_v, dot_f,
@@ -306,9 +336,11 @@ class Diagram:
     def draw(self, f: Frame, atomic: Any) -> None:
         """Write a frame to the nodes inside ``atomic()`` (the server's or client's).
 
-        Raises whatever viser raises when the nodes were removed or the
-        client left; the caller decides what to do then.
+        Builds the nodes first if they are not there yet. Raises whatever
+        viser raises when the nodes were removed or the client left; the
+        caller decides what to do then.
         """
+        self.build()
         s = f.state
         n = self.nodes
         for path, sl, phase, p in zip(self.paths, self.path_slices, f.phases, f.powers, strict=True):

@@ -45,6 +45,13 @@ class Playback:
         seek asked for it).
     on_playing : callable of (playing,)
         Called by the thread when playback starts or stops.
+    prepare : callable, optional
+        Called by the thread before each frame is drawn (e.g. to add the
+        diagram's nodes before the first one); should return at once when
+        there is nothing left to do.
+    draw_at_start : bool, optional
+        Draw the motion's first frame as soon as the thread starts (default);
+        otherwise the first frame waits for the first :meth:`change`.
 
     Notes
     -----
@@ -63,7 +70,9 @@ class Playback:
     def __init__(self, diagram: Diagram, atomic: Callable[[], Any], motion: Motion, *,
                  fps: float, idle_motion: bool,
                  on_drawn: Callable[[Frame, bool], None],
-                 on_playing: Callable[[bool], None]) -> None:
+                 on_playing: Callable[[bool], None],
+                 prepare: Callable[[], None] | None = None,
+                 draw_at_start: bool = True) -> None:
         self.diagram = diagram
         self.atomic = atomic
         self.motion = motion
@@ -71,6 +80,7 @@ class Playback:
         self.idle_motion = bool(idle_motion)
         self.on_drawn = on_drawn
         self.on_playing = on_playing
+        self.prepare = prepare
         self.lock = threading.RLock()
         self.frames = 0
         self.render_seconds = 0.0
@@ -78,7 +88,7 @@ class Playback:
         self._stop = threading.Event()
         # Set while the loop sleeps with everything requested drawn (see wait_idle).
         self._idle = threading.Event()
-        self._dirty = True
+        self._dirty = bool(draw_at_start)
         self._sync_pending = False
         self._thread = threading.Thread(target=self._loop, name="owpp-scene", daemon=True)
 
@@ -156,6 +166,8 @@ class Playback:
         """Draw a frame; False if drawing failed (the loop then stops)."""
         t0 = time.perf_counter()
         try:
+            if self.prepare is not None:
+                self.prepare()
             self.diagram.draw(frame, self.atomic)
         except Exception:  # e.g. the nodes were removed or the client left
             _log.exception("scene: drawing failed; the update loop stops")

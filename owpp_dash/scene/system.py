@@ -8,6 +8,7 @@ thread) between them; it also adds and syncs the playback GUI.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -59,6 +60,17 @@ class SystemScene:
         they can overlap there). The dashboard uses ``"screen"``: its diagram
         sits in a narrow gap between the panels, where scene-sized labels are
         a few pixels tall.
+    defer_build : bool, optional
+        Add the diagram's nodes (and point the camera, guard the keys, set the
+        lights) only when its first frame is drawn: on the first
+        :meth:`show_state`, :meth:`load_run`, :meth:`seek` or :meth:`play`.
+        A dashboard page then receives its controls and plots before the
+        diagram, whose first WebGL frames (shader compilation, with software
+        WebGL seconds) would otherwise hold them up.
+    shadows : bool, optional
+        Let the scene's default light cast shadows. Off by default: the
+        diagram is a schematic, and three cascaded 1024² shadow maps are most
+        of a frame's cost with software WebGL, whatever the canvas size.
 
     Notes
     -----
@@ -82,26 +94,54 @@ class SystemScene:
         guard_keys: bool = True,
         root: str = "/diagram",
         label_size: str = "scene",
+        defer_build: bool = False,
+        shadows: bool = False,
     ) -> None:
         if not fps > 0:
             raise SceneInputError(f"fps must be positive, got {fps}")
         self.server = server
         self.root = root.rstrip("/") or "/diagram"
-        self._diagram = Diagram(server.scene, self.root, label_size)
-        #: Handles of the diagram's nodes, by name (see :class:`Diagram`).
+        self._diagram = Diagram(server.scene, self.root, label_size, build=False)
+        #: Handles of the diagram's nodes, by name (see :class:`Diagram`; empty
+        #: until they are built, see ``defer_build``).
         self.nodes: dict[str, Any] = self._diagram.nodes
         self._motion = Motion(self._diagram.path_names, [p.length for p in self._diagram.paths])
         self._controls: list[PlaybackControls] = []
         self._last_gui_sync = 0.0
-        if set_camera:
-            self.set_initial_camera()
-        if guard_keys:
-            guard_widget_keys(server)
+        self._setup = (set_camera, guard_keys, shadows)
+        self._setup_lock = threading.Lock()
+        self._set_up = False
+        if not defer_build:
+            self.build()
         self._playback = Playback(self._diagram, server.atomic, self._motion, fps=fps,
                                   idle_motion=idle_motion, on_drawn=self._on_drawn,
-                                  on_playing=self._on_playing)
+                                  on_playing=self._on_playing, prepare=self.build,
+                                  draw_at_start=not defer_build)
         self._lock = self._playback.lock
         self._playback.start()
+
+    def build(self) -> None:
+        """Set the lights, point the camera, guard the keys and add the nodes (once).
+
+        Called by the constructor, or with ``defer_build`` before the first
+        frame; later calls return at once. Thread-safe.
+        """
+        with self._setup_lock:
+            if self._set_up:
+                return
+            set_camera, guard_keys, shadows = self._setup
+            self.server.scene.configure_default_lights(enabled=True, cast_shadow=shadows)
+            if set_camera:
+                self.set_initial_camera()
+            if guard_keys:
+                guard_widget_keys(self.server)
+            self._diagram.build()
+            self._set_up = True
+
+    @property
+    def built(self) -> bool:
+        """Whether the diagram's nodes are in the scene (see ``defer_build``)."""
+        return self._diagram.built
 
     def set_initial_camera(self) -> None:
         """Point the camera at the whole diagram (see :func:`set_initial_camera`).
@@ -125,10 +165,12 @@ class SystemScene:
     @property
     def visible(self) -> bool:
         """Whether the diagram is shown (e.g. hidden by a layout that needs the space)."""
+        self.build()
         return bool(self.nodes["root"].visible)
 
     @visible.setter
     def visible(self, on: bool) -> None:
+        self.build()
         self.nodes["root"].visible = bool(on)
 
     # -------------------------------------------------------------- state read
@@ -316,9 +358,10 @@ class SystemScene:
         self._playback.close()
 
     def remove(self) -> None:
-        """Stop the thread and remove the diagram from the scene."""
+        """Stop the thread and remove the diagram from the scene (if it was built)."""
         self.close()
-        self.nodes["root"].remove()
+        if self.built:
+            self.nodes["root"].remove()
 
     def __enter__(self) -> SystemScene:
         return self

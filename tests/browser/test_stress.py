@@ -1,11 +1,12 @@
-"""Stress in a real browser: a burst of slider key presses without pauses.
+"""Stress in a real browser: a burst of slider key presses; four browsers dragging at once.
 
 The logic of latest-wins under 1,000 random changes of every control is tested
 in-process (``tests/test_dash_session.py``), where it takes a second. What only
 a browser shows is that viser's client, its throttled sender and the page keep
 up with a burst of key presses on a slider: afterwards the page draws the bars
 of the slider's final value (read back from the page, evaluated here), no
-JavaScript error occurred and the server logged no traceback.
+JavaScript error occurred and the server logged no traceback; and that four
+pages loading and dragging sliders at the same time raise no JavaScript error.
 """
 
 from __future__ import annotations
@@ -61,6 +62,86 @@ def test_a_burst_of_key_presses_ends_with_the_bars_of_the_final_value(
         assert_no_page_errors(page)
     finally:
         page.close()
+    assert dash_server.alive()
+    log = "\n".join(dash_server.output[log_start:])
+    assert "Traceback" not in log, log[-4000:]
+
+
+N_PAGES = 4
+N_ROUNDS = 4
+
+LABELS_INSIDE_JS = f"""(id) => {{
+  const el = ({_helpers.FIND_PLOT_JS})(id);
+  const svg = el.querySelector('svg.main-svg').getBoundingClientRect();
+  const ticks = [...el.querySelectorAll('g.xtick text')].map(t => t.getBoundingClientRect());
+  return ticks.length > 0 && ticks.every(b => b.bottom <= svg.bottom + 0.5 && b.left >= svg.left - 0.5);
+}}"""
+"""True if every category label of a bar plot lies inside the plot (none clipped)."""
+
+
+def _open_pages(browser: Any, url: str, n: int) -> list[Any]:
+    """``n`` dashboard pages loading at the same time, each waited until its bars are drawn."""
+    pages = []
+    for _ in range(n):
+        p = browser.new_page(viewport={"width": 1280, "height": 800})
+        p.page_errors = []
+        p.on("pageerror", lambda exc, p=p: p.page_errors.append(str(exc)))
+        p.goto(url)
+        pages.append(p)
+    for p in pages:
+        p.wait_for_function("() => !document.body.innerText.includes('Connecting')",
+                            timeout=300_000)
+        p.wait_for_function(f"() => ({_helpers.FIND_PLOT_JS})('ctrl_bars') !== null",
+                            timeout=300_000)
+    return pages
+
+
+def _drag(page: Any, thumb: Any, dx: float) -> None:
+    """A mouse drag of a slider thumb by ``dx`` px in small steps (button held)."""
+    box = thumb.bounding_box(timeout=300_000)
+    assert box is not None
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 6):
+        page.mouse.move(x + dx * k / 5, y)
+    page.mouse.up()
+
+
+def test_four_browsers_moving_sliders_raise_no_page_error(browser: Any, dash_server: Any) -> None:
+    """Four pages load at once and each drags its Pw slider back and forth while the
+    others do the same: no page may raise a JavaScript error (plotly's
+    ``_redrawFromAutoMarginCount`` of a redraw that outlived its plot was one),
+    each page ends with the bars of its own final Pw, and the bars' slanted
+    labels fit their fixed margins."""
+    log_start = len(dash_server.output)
+    pages: list[Any] = []
+    try:
+        pages = _open_pages(browser, dash_server.url, N_PAGES)
+        thumbs = [slider(p, "Pw wind P (pu)") for p in pages]
+        for r in range(N_ROUNDS):
+            for p, th in zip(pages, thumbs, strict=True):
+                _drag(p, th, -40.0 if r % 2 == 0 else 25.0)
+        for p in pages:
+            pw = float(slider(p, "Pw wind P (pu)").get_attribute("aria-valuenow",
+                                                                 timeout=300_000))
+            final = wait_plot(p, "ctrl_bars", f"Math.abs(m.inputs.Pw - ({pw})) < 1e-9",
+                              timeout=120)
+            expected = pl.analyse(dataclasses.replace(pl.DashInputs(), Pw=pw))
+            assert isinstance(expected, pl.Analysis)
+            np.testing.assert_allclose(final["y"], expected.measures.controllability,
+                                       rtol=1e-9, atol=1e-15)
+            for plot in ("ctrl_bars", "obs_bars"):
+                assert p.evaluate(LABELS_INSIDE_JS, plot), f"{plot}: a label is clipped"
+        # An error may come from a redraw that finishes after the last bars: let
+        # every page finish its frames before reading the errors.
+        for p in pages:
+            p.evaluate("() => new Promise(r => requestAnimationFrame(() => setTimeout(r, 0)))")
+        errors = {k: list(p.page_errors) for k, p in enumerate(pages) if p.page_errors}
+        assert not errors, f"JavaScript errors in the pages: {errors}"
+    finally:
+        for p in pages:
+            p.close()
     assert dash_server.alive()
     log = "\n".join(dash_server.output[log_start:])
     assert "Traceback" not in log, log[-4000:]

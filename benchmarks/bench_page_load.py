@@ -1,0 +1,176 @@
+"""Page load -> first bars drawn: how long a fresh browser page takes to show the bars.
+
+Starts ``owpp-dash`` on a free port and opens it in headless Debian chromium
+``--pages`` times, each in a fresh browser context (no cache, its own
+session), one after the other. For each page it reports, on the page's own
+clock (ms since the navigation started):
+
+* **bars drawn**: the controllability bars of the default setting are drawn:
+  plotly finished a drawing of the ``ctrl_bars`` plot (``plotly_afterplot``)
+  whose ``_fullData[0].y`` equals the analysis of the defaults (computed here,
+  relative tolerance 1e-9), and an animation frame has passed since (the
+  frame that shows it). The headline figure.
+* **at its width**: the same, for a drawing at the plot's final width (within
+  4 px of the plot element's; the first drawing can come before viser
+  measured the container, at plotly's default width).
+* **plotly.js**: when viser's copy of plotly.js had been evaluated (the bars
+  cannot be drawn before);
+* the browser's and the server's CPU seconds from the navigation to the bars,
+  and the load average (the machine is shared: CPU seconds vary less with
+  the load than wall time does).
+
+The first page after the server starts is reported on its own (it pays
+whatever the server does once); the median is over the pages after it.
+
+Usage::
+
+    python benchmarks/bench_page_load.py [--pages 6] [--json out.json]
+
+Budget: median <= 2 s (design.md). Exit code 1 if the median exceeds it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import browser_probe as bp  # noqa: E402
+
+BUDGET_S = 2.0
+WIDTH, HEIGHT = 1680, 1000
+
+
+def expected_bars() -> list[float]:
+    """Controllability bars of the dashboard's default setting (the model, in this process)."""
+    from owpp_dash import pipeline as pl
+
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    return [float(v) for v in a.measures.controllability]
+
+
+def _first(drawn: list[dict[str, Any]], want: list[float], *, full_width: bool) -> float | None:
+    for d in drawn:
+        if not bp.close_enough(d["y"], want):
+            continue
+        if full_width and abs(float(d["width"] or 0) - float(d["box"] or -1)) > 4:
+            continue
+        return float(d["frame"])
+    return None
+
+
+WAIT_JS = """([want, tol]) => (window.__owppProbe ? window.__owppProbe.drawn : []).some(d =>
+  d.id === 'ctrl_bars' && d.frame !== null && d.y && d.y.length === want.length
+  && d.y.every((v, k) => v !== null && Math.abs(v - want[k]) <= tol * Math.abs(want[k]) + 1e-15)
+  && Math.abs(d.width - d.box) <= 4)"""
+"""True once the default bars are drawn at the plot's width (see the module docstring)."""
+
+
+def load_once(browser: Any, url: str, want: list[float], server_pid: int,
+              timeout_s: float = 300.0) -> dict[str, Any]:
+    """Open one fresh page and wait until the default bars are drawn at their width."""
+    me = os.getpid()
+    ctx = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT})
+    page = ctx.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.add_init_script(bp.HOOK_JS)
+    b0 = bp.cpu_seconds(bp.tree(me, exclude={server_pid}))
+    s0 = bp.cpu_seconds(bp.tree(server_pid))
+    page.goto(url)
+    try:
+        page.wait_for_function(WAIT_JS, arg=[want, 1e-9], timeout=timeout_s * 1000, polling=100)
+    except Exception:
+        probe = page.evaluate("() => window.__owppProbe")
+        raise RuntimeError(f"no drawing of the default bars within {timeout_s} s; page errors "
+                           f"{errors}; drawings {probe and probe['drawn']}; want {want}") from None
+    browser_cpu = bp.cpu_seconds(bp.tree(me, exclude={server_pid})) - b0
+    server_cpu = bp.cpu_seconds(bp.tree(server_pid)) - s0
+    probe = page.evaluate("() => window.__owppProbe")
+    drawn = [d for d in probe["drawn"] if d["id"] == "ctrl_bars" and d["frame"] is not None]
+    out = {
+        "bars_s": (_first(drawn, want, full_width=False) or float("nan")) / 1e3,
+        "bars_full_width_s": (_first(drawn, want, full_width=True) or float("nan")) / 1e3,
+        "plotly_js_s": (probe["plotlyAt"] or float("nan")) / 1e3,
+        "bar_drawings": len(drawn),
+        "browser_cpu_s": browser_cpu,
+        "server_cpu_s": server_cpu,
+        "load": os.getloadavg()[0],
+        "page_errors": errors,
+    }
+    ctx.close()
+    return out
+
+
+def measure(pages: int) -> dict[str, Any]:
+    """Start a server, load ``pages`` fresh pages one after the other, summarise."""
+    from playwright.sync_api import sync_playwright
+
+    want = expected_bars()
+    load0 = os.getloadavg()
+    srv = bp.conftest.DashServer()
+    runs: list[dict[str, Any]] = []
+    try:
+        with sync_playwright() as pw:
+            browser = bp.launch(pw)
+            for k in range(pages):
+                r = load_once(browser, srv.url, want, srv.proc.pid)
+                runs.append(r)
+                print(f"  page {k}: bars {r['bars_s']:.2f} s, at width "
+                      f"{r['bars_full_width_s']:.2f} s, plotly.js {r['plotly_js_s']:.2f} s, "
+                      f"{r['bar_drawings']} drawings; CPU browser {r['browser_cpu_s']:.1f} s, "
+                      f"server {r['server_cpu_s']:.2f} s; load {r['load']:.1f}", flush=True)
+                time.sleep(1.0)      # let the closed page's session go
+            browser.close()
+    finally:
+        srv.stop()
+    rest = runs[1:] or runs
+
+    def med(key: str) -> float:
+        return float(statistics.median(r[key] for r in rest))
+
+    return {
+        "runs": runs, "first_page": runs[0], "pages": len(rest),
+        "median_bars_s": med("bars_s"), "median_bars_full_width_s": med("bars_full_width_s"),
+        "median_plotly_js_s": med("plotly_js_s"), "median_browser_cpu_s": med("browser_cpu_s"),
+        "median_server_cpu_s": med("server_cpu_s"), "load_before": load0,
+        "load_after": os.getloadavg(), "budget_s": BUDGET_S,
+        "startup_s": srv.startup_seconds,
+        "page_errors": [e for r in runs for e in r["page_errors"]],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry; prints the numbers, optionally writes them as JSON."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pages", type=int, default=6,
+                    help="fresh pages loaded (the first is reported apart; >= 6 for a median of 5)")
+    ap.add_argument("--json", type=Path, default=None, help="write the results here")
+    args = ap.parse_args(argv)
+    print("page load -> bars drawn: plotly_afterplot of the ctrl_bars plot with y equal to the "
+          "analysis of the defaults, then one animation frame; times from navigation start")
+    r = measure(max(2, args.pages))
+    f = r["first_page"]
+    print(f"first page after server start: bars {f['bars_s']:.2f} s "
+          f"(at width {f['bars_full_width_s']:.2f} s)")
+    print(f"median of {r['pages']} fresh pages: bars drawn {r['median_bars_s']:.2f} s, at its "
+          f"width {r['median_bars_full_width_s']:.2f} s, plotly.js evaluated "
+          f"{r['median_plotly_js_s']:.2f} s; CPU browser {r['median_browser_cpu_s']:.1f} s, "
+          f"server {r['median_server_cpu_s']:.2f} s (budget {BUDGET_S:.0f} s); load average "
+          f"{r['load_before'][0]:.1f} before, {r['load_after'][0]:.1f} after")
+    if r["page_errors"]:
+        print(f"page errors: {r['page_errors']}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(r, indent=2))
+    return 0 if r["median_bars_s"] <= BUDGET_S else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
