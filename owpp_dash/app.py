@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import client_input, export, origin
+from owpp_dash import client_input, export, origin, warmup
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -111,6 +111,7 @@ class DashboardApp:
                  allow_origins: tuple[str, ...] = ()) -> None:
         self.animate_idle = animate_idle
         self.allow_origins = tuple(origin.normalise_origin(o) for o in allow_origins)
+        warmup.start()          # viser's icon cache, before the first page needs it
         self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
                                         verbose=verbose)
         origin.disable_share_tunnel(self.server)
@@ -224,7 +225,9 @@ class Session:
         # The 3D single-line diagram in this client's own scene.
         # Screen-sized labels: the diagram sits in a narrow gap between the panels,
         # where scene-sized ones are a few px tall (SystemScene's label_size).
-        self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen")
+        # Its nodes are added on its first frame, after the first analysis is sent.
+        self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen",
+                                    defer_build=True)
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
         with self.controls.tabs["Share"]:       # below Download results

@@ -35,7 +35,7 @@ from owpp_model.best_pair import NoActingPairError
 from owpp_model.feasibility import SearchStopped
 
 __all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", "STREAM_PERIOD",
-           "BEST_PAIR_SECONDS"]
+           "BEST_PAIR_SECONDS", "DESIGN_QUIET"]
 
 STREAM_PERIOD = 0.04
 """Seconds between two streamed updates of the traces (about 25 per second)."""
@@ -44,26 +44,35 @@ Notify = Callable[..., None]
 """``notify(title, body, color=..., auto_close_seconds=...)``."""
 
 
+DESIGN_QUIET = 0.15
+"""Seconds the setting must stay put after its bars are sent before the controller
+design (``tune_lead_lag``, about 0.2 s) and the sweep are computed: a slider drag then
+redraws the bars at every step instead of waiting behind a design per step, and the
+design and the sweep follow once the drag rests."""
+
 BEST_PAIR_SECONDS = 2.0
 """Typical wall time of ``owpp_model.best_pair`` (the progress bar's scale; docs/control.md)."""
 
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
                  cancel: threading.Event, rest: float = 0.0) -> None:
-    """Analyse ``req.inputs``, show it, the chosen controller's design and the Mode &
-    controller tab, the sweep, then where each slider is feasible.
+    """Analyse ``req.inputs``, show it, then the chosen controller's design, the Mode &
+    controller tab, the sweep and where each slider is feasible.
 
-    The sweep is recomputed only when what it depends on changed (not for a
-    change of the controller alone). The feasible ranges come last, after
-    ``rest`` seconds without a newer request (the inputs are moving when
-    ``rest > 0``); a newer request cancels them.
+    The bars, the eigenvalue map and the tables go out first; the design, the
+    teaching views and the sweep only once no newer request came for
+    :data:`DESIGN_QUIET` seconds (a newer request cancels this job). The sweep
+    is recomputed only when what it depends on changed (not for a change of
+    the controller alone). The feasible ranges come last, after ``rest``
+    seconds without a newer request (the inputs are moving when ``rest > 0``).
     """
     result = pl.analyse(req.inputs, model.warm)
     valid = model.record_result(result)
     if cancel.is_set():
         return
     render.show_analysis(result, valid, req.display)
-    if not cancel.is_set() and isinstance(result, pl.Analysis):
+    if (not cancel.is_set() and isinstance(result, pl.Analysis)
+            and not cancel.wait(DESIGN_QUIET)):
         d = req.display
         ctrl, why = tv.designed_controller(result, d.controller)      # designed once, shown twice
         render.show_controller(cv.headroom_text(result, d.controller),
