@@ -79,6 +79,11 @@ __all__ = ["DashboardApp", "Session", "Note"]
 
 log = logging.getLogger(__name__)
 
+DIAGRAM_MIN_PX = 640
+"""Narrowest 3D viewport (CSS px) in which the diagram is drawn: below it (the gap
+between the panels is ~150 px at 1280×720, ~480 px at 1600×1000) its labels cannot
+all stay apart, so the diagram is hidden until *Large 3D diagram* (or a wider window) gives it room."""
+
 Note = collections.namedtuple("Note", "title body color")
 """A notification shown in the browser (kept for tests and the log)."""
 
@@ -222,6 +227,7 @@ class Session:
         self._notify_lock = threading.Lock()
         self._last_notes: dict[tuple[str, str], float] = {}
         self._framed: tuple[float, np.ndarray] | None = None
+        self._diagram_shown = True
         # The 3D single-line diagram in this client's own scene.
         # Screen-sized labels: the diagram sits in a narrow gap between the panels,
         # where scene-sized ones are a few px tall (SystemScene's label_size).
@@ -331,6 +337,7 @@ class Session:
         camera themselves."""
         if self._closed or cam.image_height <= 0 or cam.image_width <= 0:
             return
+        self._fit_diagram(cam.image_width)
         aspect = cam.image_width / cam.image_height
         if self._framed is not None:
             framed_aspect, framed_pos = self._framed
@@ -341,6 +348,15 @@ class Session:
         pos, _look = sc.camera_pose(aspect)
         self._framed = (aspect, pos)
         sc.set_initial_camera(self.client)
+
+    def _fit_diagram(self, width_px: int) -> None:
+        """Hide the diagram in a gap narrower than :data:`DIAGRAM_MIN_PX` (where its
+        labels could only pile up), show it again once the gap is wide enough
+        (e.g. with *Large 3D diagram*). Applied once the scene is built."""
+        wide = width_px >= DIAGRAM_MIN_PX
+        if self.scene.built and wide != self._diagram_shown:
+            self.scene.visible = wide
+            self._diagram_shown = wide
 
     # ------------------------------------------------------------- actions
     def show_large_diagram(self, large: bool) -> None:

@@ -690,3 +690,25 @@ def test_every_message_of_a_random_session_is_a_sentence_for_a_person(server: An
             assert msg.is_for_a_person(text), text
     finally:
         c.close()
+
+
+def test_the_diagram_is_drawn_only_where_it_has_room(client: Any) -> None:
+    """Hidden in the narrow gap between the panels (its labels would pile up), shown when
+    *Large 3D diagram* (or a wide window) gives the 3D viewport room."""
+    from types import SimpleNamespace
+
+    from owpp_dash.app import DIAGRAM_MIN_PX
+
+    s = client.session
+    client.wait_for(lambda: s.scene.built, what="the diagram to be built")
+
+    def report(width: int) -> None:
+        s._on_camera(SimpleNamespace(image_width=width, image_height=720,
+                                     position=(0.0, 0.0, 0.0)))
+
+    report(152)                                    # 1280×720 with both panels docked
+    assert s.scene.visible is False
+    report(DIAGRAM_MIN_PX + 236)                   # the results panel folded away
+    assert s.scene.visible is True
+    report(DIAGRAM_MIN_PX - 1)
+    assert s.scene.visible is False
