@@ -7,10 +7,12 @@ a websocket client), waits for the first analysis and sweep, runs *Compare
 all* (none, PSS, lead-lag, neural on the default disturbance), then presses
 **Download results (zip)** and times press -> zip received by the client
 (the bundle built, sent in parts over the websocket, reassembled), first once,
-then ``--later`` more times. It also times ``Session.export_bytes()`` alone
-and the one-off cost the server pays at start-up on a background thread
-(plotly.js read and deflated, ``owpp_dash.export.warm_up``), and reports the
-zip's size and its members' sizes.
+then ``--later`` more times. The first download starts as soon as the page
+says "Finished", while the once-per-process compression of plotly.js that a
+finished simulation starts on a background thread (``owpp_dash.export.warm_up``)
+may still run; the child also times that one-off cost alone (afterwards)
+and ``Session.export_bytes()`` alone, and reports the zip's size and its
+members' sizes.
 
     python benchmarks/bench_export.py [--runs 5] [--later 3] [--json out.json]
 
@@ -51,11 +53,6 @@ def child(later: int) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "tests"))
     from harness import Harness  # noqa: PLC0415 - the tests' in-process harness
 
-    from owpp_dash import export_html, zipwrite
-
-    t0 = time.perf_counter()
-    zipwrite.deflated(export_html.plotly_js().encode())      # what the server's warm-up does
-    one_off = time.perf_counter() - t0
     h = Harness()
     try:
         c = h.connect()
@@ -67,6 +64,13 @@ def child(later: int) -> dict[str, Any]:
         t0 = time.perf_counter()
         c.session.export_bytes()
         build = time.perf_counter() - t0
+        from plotly.offline import get_plotlyjs  # noqa: PLC0415
+
+        from owpp_dash import zipwrite  # noqa: PLC0415
+
+        t0 = time.perf_counter()
+        zipwrite.deflated(get_plotlyjs().encode())     # what the warm-up does, timed alone
+        one_off = time.perf_counter() - t0
         z = zipfile.ZipFile(io.BytesIO(data))
         members = {i.filename: [i.file_size, i.compress_size] for i in z.infolist()}
         runs = c.session.model.runs_copy()
@@ -97,7 +101,7 @@ def main() -> int:
         print(f"process {k + 1}: first {s['first_s']:.2f} s, later "
               + ", ".join(f"{v:.2f}" for v in s["later_s"]) + f" s, bundle alone "
               f"{s['build_s']:.2f} s, zip {s['zip_bytes'] / 1e6:.2f} MB; plotly.js read and "
-              f"deflated once (server start) {s['one_off_s']:.2f} s", flush=True)
+              f"deflated once (warm-up) {s['one_off_s']:.2f} s", flush=True)
     first = statistics.median(s["first_s"] for s in samples)
     later = statistics.median(v for s in samples for v in s["later_s"])
     build = statistics.median(s["build_s"] for s in samples)

@@ -110,7 +110,6 @@ class DashboardApp:
         sc.set_initial_camera(self.server)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
-        export.warm_up()        # plotly.js compressed for the first export, off the request path
 
     @property
     def port(self) -> int:

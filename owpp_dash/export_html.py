@@ -64,15 +64,22 @@ def plotly_part() -> Deflated:
         return _PART[0]
 
 
-def warm_up() -> threading.Thread:
-    """Compute :func:`plotly_part` on a daemon thread now, so the first export need not.
+_WARM: list[threading.Thread] = []
 
-    About 0.3-0.5 s of one core on this machine (reading and deflating
-    4.8 MB); zlib runs without the GIL, so the server keeps serving.
+
+def warm_up() -> threading.Thread:
+    """Compute :func:`plotly_part` on a daemon thread (once per process), so that the first
+    export need not; returns that thread.
+
+    About 0.3-0.6 s of one core on this machine (reading and deflating 4.8 MB;
+    zlib runs without the GIL). The dashboard calls it when a simulation has
+    finished: off the page-load path, before the download that usually follows.
     """
-    th = threading.Thread(target=plotly_part, name="export-warm-up", daemon=True)
-    th.start()
-    return th
+    with _PART_LOCK:
+        if not _WARM:
+            _WARM.append(threading.Thread(target=plotly_part, name="export-warm-up", daemon=True))
+            _WARM[0].start()
+        return _WARM[0]
 
 
 def share_url(share_query: str | None, base_url: str | None) -> str | None:

@@ -23,8 +23,8 @@ import numpy as np
 
 import owpp_model as om
 from owpp_dash import control_view as cv
+from owpp_dash import export_html, pretrain_view, run_info
 from owpp_dash import pipeline as pl
-from owpp_dash import pretrain_view, run_info
 from owpp_dash.render import Renderer, sweep_grid
 from owpp_dash.session import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.worker import LatestWinsWorker
@@ -277,6 +277,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
         if rec.status not in ("ok", "cancelled"):
             problems.append(f"{spec.label()}: {cv.status_words(rec)} — {rec.message}")
     render.sim_status(animated=False)
+    export_html.warm_up()        # plotly.js compressed for the download that usually follows
     if cancel.is_set():
         render.sim_status("_Stopped._")
         return
