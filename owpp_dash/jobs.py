@@ -23,9 +23,9 @@ import numpy as np
 
 import owpp_model as om
 from owpp_dash import control_view as cv
+from owpp_dash import export_html, pretrain_view, run_info
 from owpp_dash import input_hints as ih
 from owpp_dash import pipeline as pl
-from owpp_dash import pretrain_view, run_info
 from owpp_dash import teaching_view as tv
 from owpp_dash.messages import person_text, user_message
 from owpp_dash.render import Renderer, sweep_grid
@@ -323,6 +323,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
             problems.append(f"{spec.label()}: {cv.status_words(rec)} — "
                             f"{person_text(rec.message, action='The simulation')}")
     render.sim_status(animated=False)
+    export_html.warm_up()        # plotly.js compressed for the download that usually follows
     if cancel.is_set():
         render.sim_status("_Stopped._")
         return

@@ -19,7 +19,8 @@ the chosen pair. Both are designed on the linear model for the target ζ: by
 residue phase compensation, handed over to an optimiser when that misses, or
 optimised outright. The neural controller starts from weights pre-trained for
 this operating point (the paper's pre-control phase: shipped for Table 1's
-conditions, computed in a few seconds for any other point) and keeps learning
+conditions, computed for any other point while the status line shows its progress
+and the time left) and keeps learning
 online while it acts. What reaches the plant is clipped to the controller's
 limits and the actuator's headroom: the u chart shows the applied signal solid
 and the commanded one dashed.
