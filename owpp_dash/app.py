@@ -235,7 +235,9 @@ class Session:
                                     defer_build=True)
         self.controls: Controls = build_controls(
             client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
-        with self.controls.tabs["Share"]:       # below Download results
+        # A folder, not a tab: viser unmounts hidden tabs, and the page script needs
+        # the link box in the page to report the page's address.
+        with client.gui.add_folder("Share this view", expand_by_default=False):
             self.share: ShareView = build_share_view(client.gui)
         self.views: Views = build_views(client.gui)
         client_input.guard(client.gui)     # only values, and only values the page offers

@@ -55,7 +55,7 @@ FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "
 DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
 PSS_CHOICES = {label: key for key, label in pl.PSS_SIGNALS.items()}
 DESIGN_CHOICES = {label: key for key, label in pl.LEAD_LAG_DESIGNS.items()}
-DETAIL_TABS = ("Controller", "Disturbance", "Model", "Diagram", "Share")
+DETAIL_TABS = ("Controller", "Disturbance", "Model", "Diagram", "Export")
 """The tabs below the main controls, in order (no icons: the five fit one row)."""
 RUN_BUTTONS = ("Run", "Compare all", "Stop")
 """Run the chosen controller; run none / PSS / lead-lag / neural; stop."""
@@ -261,7 +261,7 @@ def _detail_tabs(gui: viser.GuiApi, add_playback: Any) -> dict[str, Any]:
     h["numbers"] = numbers
     h.update({k: f.handle for k, f in numbers.items()})
     h["playback"] = add_playback(gui, tabs["Diagram"])
-    with tabs["Share"]:
+    with tabs["Export"]:
         h["export_button"] = gui.add_button("Download results (zip)", icon=viser.Icon.DOWNLOAD,
                                             hint="CSV/JSON of the analysis and runs, plus the "
                                                  "figures as HTML")
