@@ -41,6 +41,7 @@ from owpp_dash import controls as ct
 from owpp_dash import names
 from owpp_dash import pipeline as pl
 from owpp_dash import settings_fields as sf
+from owpp_dash.number_field import set_number
 from owpp_dash.settings_fields import FIELDS, Field, SettingsError
 
 __all__ = ["DashSettings", "SettingsError", "Field", "FIELDS", "FORMAT", "VERSION",
@@ -285,10 +286,13 @@ def control_values(s: DashSettings) -> dict[str, Any]:
 
 def apply_values(c: ct.Controls, values: Mapping[str, Any]) -> None:
     """Set control handles from ``{field or "slider:Pw": value}`` (sliders clipped to range)."""
+    numbers = getattr(c, "numbers", {})
     for name, value in values.items():
         if name.startswith("slider:"):
             sl = c.sliders[name.split(":", 1)[1]]
             sl.value = float(min(max(value, sl.min), sl.max))
+        elif name in numbers:                 # a number box is a text box: canonical text
+            set_number(numbers[name].handle, float(value))
         else:
             getattr(c, name).value = value
 
@@ -322,9 +326,12 @@ def settings_from_controls(c: ct.Controls) -> DashSettings:
         box typed out of range): the link then cannot reproduce the page.
     """
     values: dict[str, Any] = {}
+    numbers = getattr(c, "numbers", {})
     for f, h in zip(FIELDS, settings_handles(c), strict=True):
         v = h.value
-        if f.kind == "float":
+        if f.attr in numbers:                 # the box's last valid number, not its text
+            v = numbers[f.attr].current()
+        elif f.kind == "float":
             v = float(v)
         elif f.kind == "bool":
             v = bool(v)

@@ -83,6 +83,8 @@ class Field:
             return "one of " + options(self.choices)
         if math.isinf(self.hi):
             return f"a number {'greater than' if self.lo_open else 'at least'} {num(self.lo)}"
+        if self.lo_open:
+            return f"a number greater than {num(self.lo)} and at most {num(self.hi)}"
         return f"{num(self.lo)} to {num(self.hi)}"
 
     def fmt(self, value: Any) -> str:
@@ -143,11 +145,11 @@ def _fields() -> tuple[Field, ...]:
             F("frame", "frame", "Converter angles", C, choices=inverse(ct.FRAME_CHOICES)),
             F("target", "target", "Inverter target", C, choices=inverse(ct.TARGET_CHOICES)),
             F("wind", "wind", "Wind farm model", C, choices=inverse(ct.WIND_CHOICES)),
-            F("ka", "KA", "KA exciter gain (pu)", "float", 0.0),          # SystemParams: KA >= 0
-            F("d", "D", "D damping (pu)", "float", 0.0),                  # D >= 0
-            F("x3", "X3", "X3 line reactance (pu)", "float", 0.0, lo_open=True),   # X3 > 0
+            F("ka", "KA", "KA exciter gain (pu)", "float", 0.0, 1000.0),  # the number box's range
+            F("d", "D", "D damping (pu)", "float", 0.0, 100.0),           # the number box's range
+            F("x3", "X3", "X3 line reactance (pu)", "float", 0.0, 5.0, lo_open=True),  # box range
             F("dc", "dc_link", "DC-link capacitance", C, choices=inverse(ct.DC_LINK_CHOICES)),
-            F("measure", "measure", "Measure", C, choices=inverse(ct.MEASURE_CHOICES)),
+            F("measure", "measure", "Bar measure", C, choices=inverse(ct.MEASURE_CHOICES)),
             F("sweep", "sweep_var", "Sweep over", C, choices=inverse(ct.SWEEP_CHOICES)),
             F("ctrl", "ctrl_kind", "Controller", C, choices={k: k for k in pl.CONTROLLER_KINDS}),
             F("pss", "pss_signal", "PSS input", C, choices=inverse(ct.PSS_CHOICES)),
@@ -155,13 +157,13 @@ def _fields() -> tuple[Field, ...]:
             F("in", "ctrl_input", "Input (actuator)", C, choices=_signals(om.CONTROL_INPUTS)),
             F("out", "ctrl_output", "Output (measured)", C, choices=_signals(om.OUTPUTS)),
             F("zeta", "zeta", "Design target ζ", "float", 0.01, 0.9),     # the number box's range
-            F("dist", "dist", "Preset", C, choices=dict(pl.DISTURBANCES)),
+            F("dist", "dist", "Disturbance", C, choices=dict(pl.DISTURBANCES)),
             F("model", "sim_model", "Model", C, choices=inverse(ct.SIM_MODELS)),
-            F("dpm", "dPm", "ΔPm at 0 s (pu)", "float"),
+            F("dpm", "dPm", "ΔPm at 0 s (pu)", "float", -1.0, 1.0),
             F("fault", "fault_loc", "Fault location", C, choices=inverse(ct.FAULT_CHOICES)),
-            F("tf", "fault_t", "Fault at (s)", "float", 0.0),             # scenario: t >= 0
-            F("cycles", "fault_cycles", "Fault duration (cycles)", "float", 0.0, lo_open=True),
-            F("tend", "t_end", "Simulated time (s)", "float", 0.0, lo_open=True))
+            F("tf", "fault_t", "Fault at (s)", "float", 0.0, 300.0),      # the number box's range
+            F("cycles", "fault_cycles", "Fault duration (cycles)", "float", 0.0, 50.0, lo_open=True),
+            F("tend", "t_end", "Simulated time (s)", "float", 0.0, 300.0, lo_open=True))
 
 
 FIELDS: tuple[Field, ...] = _fields()

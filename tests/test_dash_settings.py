@@ -92,7 +92,7 @@ def test_the_defaults_make_an_empty_link_and_a_file_of_every_value() -> None:
 
 
 def test_floats_are_written_exactly_and_short() -> None:
-    for x in (0.1 + 0.2, 1e-5, 140.0, 1e20, 5e-324, 0.47000000000000003):
+    for x in (0.1 + 0.2, 1e-5, 99.5, 1e-20, 5e-324, 0.47000000000000003):
         s = dataclasses.replace(st.DashSettings(), D=x)
         text = st.to_query(s).split("=", 1)[1]
         assert float(text) == x and len(text) <= len(repr(x))
@@ -129,8 +129,8 @@ def test_a_value_out_of_a_slider_range_names_the_key_value_and_range(key: str) -
 
 
 @pytest.mark.parametrize(("query", "limit"), [
-    ("ka=-1", "at least 0"), ("d=-0.5", "at least 0"), ("x3=0", "greater than 0"),
-    ("cycles=0", "greater than 0"), ("tend=-3", "greater than 0"), ("tf=-1", "at least 0")])
+    ("ka=-1", "0 to 1000"), ("d=-0.5", "0 to 100"), ("x3=0", "greater than 0"),
+    ("cycles=0", "greater than 0"), ("tend=-3", "greater than 0"), ("tf=-1", "0 to 300")])
 def test_a_value_below_the_model_limit_names_the_limit(query: str, limit: str) -> None:
     (p,) = _problems(query)
     assert p.startswith(query) and limit in p
@@ -276,7 +276,6 @@ def test_the_page_defaults_are_the_settings_defaults(server: Any) -> None:
                 assert (h.min, h.max) == (f.lo, f.hi)
             elif f.kind == "choice":
                 assert tuple(h.options) == tuple(f.choices.values()), f.key
-        assert (k.zeta.min, k.zeta.max) == (F["zeta"].lo, F["zeta"].hi)
     finally:
         c.close()
 
@@ -326,14 +325,8 @@ def test_the_link_follows_hvdc_off_and_says_when_a_value_cannot_be_shared(client
     client.wait_for(lambda: share.link.value == f"http://h/?hvdc=0&in={offered[0]}",
                     what="the link of the page without HVDC")
     assert "No link" not in share.status.content
-    client.set(k.KA, -5.0)                       # the number box takes it; a link cannot
-    client.wait_for(lambda: "No link for this page" in share.status.content, what="the warning")
-    assert "ka=-5 (“KA exciter gain (pu)”)" in share.status.content
-    assert "at least 0" in share.status.content
-    client.set(k.KA, 100.0)
-    client.wait_for(lambda: share.link.value == f"http://h/?hvdc=0&ka=100&in={offered[0]}",
-                    what="the link again")
-    assert share.status.content == ""
+    # (A control holding a value a link cannot carry no longer occurs: the number boxes
+    # refuse what is outside the link's ranges, tests/test_number_input.py.)
     client.click(k.preset, "heavy")             # changes made by the server are followed too
     client.wait_for(lambda: share.link.value.startswith(
         f"http://h/?pw={om.HEAVY.Pw:g}&qw={om.HEAVY.Qw:g}&p={om.HEAVY.P:g}&hvdc=0"),
