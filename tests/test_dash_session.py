@@ -210,7 +210,7 @@ def test_stop_cancels_a_running_simulation(client: Any) -> None:
 def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> None:
     k = client.controls
     client.set(k.dist, pl.DISTURBANCES["custom"])
-    client.set(k.t_end, 120.0)
+    client.set(k.t_end, "120")
     client.set(k.fault_t, 2.0)
     client.set(k.ctrl_kind, "lead-lag")
     client.settle()
@@ -534,7 +534,7 @@ def test_a_run_that_slips_a_pole_ends_the_charts_where_its_data_ends(client: Any
 
 def test_simulation_plots_are_marked_stale_when_the_point_moves_on(client: Any) -> None:
     k = client.controls
-    client.set(k.t_end, 5.0)
+    client.set(k.t_end, "5")
     client.settle()
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")

@@ -97,10 +97,10 @@ def test_a_burst_of_changes_designs_the_controller_once_for_the_final_setting(
     lock = threading.Lock()
     real = cv.controller_summary
 
-    def counted(a: pl.Analysis, spec: Any) -> str:
+    def counted(a: pl.Analysis, spec: Any, ctrl: Any = None) -> str:
         with lock:
             calls.append(a.inputs.Pw)
-        return real(a, spec)
+        return real(a, spec, ctrl)
 
     monkeypatch.setattr(jobs.cv, "controller_summary", counted)
     h = _harness.Harness()
@@ -138,8 +138,14 @@ class _Render:
         if self.newer:
             self.cancel.set()
 
-    def show_controller(self, *_a: Any) -> None:
+    def show_controller(self, *_a: Any, **_k: Any) -> None:
         self.shown.append("controller")
+
+    def show_teaching(self, *_a: Any) -> None:      # follows the design (not timed here)
+        pass
+
+    def show_feasibility(self, *_a: Any, **_k: Any) -> None:
+        pass
 
     def show_sweep(self, *_a: Any) -> None:
         self.shown.append("sweep")

@@ -227,7 +227,8 @@ def test_a_long_linear_run_stops_within_half_a_second_of_cancel():
 
     import control  # noqa: F401  (imported by the first linear run; seconds on a busy machine)
 
-    op = om.solve_operating_point(om.SystemParams(), om.LIGHT)
+    # D = 10 pu: a damped EM mode, so that 20,000 s do not diverge before the Stop
+    op = om.solve_operating_point(om.SystemParams(D=10.0), om.LIGHT)
     lin = om.linearize(op)
     sc = om.Scenario(events=[om.Step(0.0, "M2", 0.01)], t_end=20_000.0, name="long")
     cancel = threading.Event()
