@@ -211,7 +211,7 @@ def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> Non
     k = client.controls
     client.set(k.dist, pl.DISTURBANCES["custom"])
     client.set(k.t_end, "120")
-    client.set(k.fault_t, 2.0)
+    client.set(k.fault_t, "2")
     client.set(k.ctrl_kind, "lead-lag")
     client.settle()
     before = client.session.model.stream_updates
