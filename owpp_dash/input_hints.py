@@ -127,19 +127,19 @@ def slider_hints(sets: dict[str, FeasibleSet]) -> dict[str, str]:
 
 
 def relative_controllability(a: pl.Analysis) -> dict[str, float]:
-    """σ_min([λI − A, b_i]) / ‖[λI − A, b_i]‖₂ of each control input at the EM mode λ.
+    """σ_min([λI − A, b_i]) / ‖[λI − A, b_i]‖_F of each control input at the EM mode λ.
 
     Dimensionless: 0 when ``b_i`` cannot move the mode, round-off (~1e-16)
-    when that holds in exact arithmetic.
+    when that holds in exact arithmetic. (The Frobenius norm is within a
+    factor √n of the 2-norm and costs no SVD.)
     """
     m = a.measures
-    lam = a.modes.em
-    n = a.lin.A.shape[0]
+    A = a.lin.A
+    base = float(np.linalg.norm(a.modes.em * np.eye(A.shape[0]) - A)) ** 2
     out = {}
     for k, name in enumerate(m.inputs):
-        b = a.lin.B[:, [a.lin.input_index(name)]]
-        scale = float(np.linalg.norm(np.hstack([lam * np.eye(n) - a.lin.A, b]), 2))
-        out[name] = float(m.controllability[k]) / scale
+        b = a.lin.B[:, a.lin.input_index(name)]
+        out[name] = float(m.controllability[k]) / math.sqrt(base + float(b @ b))
     return out
 
 

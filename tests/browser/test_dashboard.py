@@ -193,3 +193,33 @@ def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -
         assert d["min"] == pytest.approx(0.0), title
         assert d["max"] == pytest.approx(d["last"], rel=1e-6), (
             f"{title}: drawn 0–{d['max']} s, the runs' data end at {d['last']} s")
+
+
+def test_a_typed_number_reaches_the_server_as_typed_and_a_refusal_is_shown(page: Any) -> None:
+    """A browser number box turned "1e9" into 19; the text box sends what was typed, the
+    server refuses it with a sentence under the field and keeps the last valid value."""
+    import json
+    import re
+
+    record_sent(page)
+    page.get_by_role("tab", name="Model", exact=True).click()
+    box = text_box(page, "KA exciter gain (pu)")
+    box.select_text()
+    box.press_sequentially("1e9", delay=30)          # key by key, as a person types
+    wait_sent(page, "1e9")
+    shown = "“1e9” is outside the allowed range 0 ≤ KA ≤ 1000 pu"
+    page.wait_for_function(f"() => document.body.innerText.includes({json.dumps(shown)})",
+                           timeout=15_000)
+    assert box.input_value() == "1e9"                # the box keeps what was typed
+    m = re.search(r"The last valid value, (\S+) pu, stays in force", page_text(page))
+    assert m is not None
+    kept = float(m.group(1))             # 140, or 1 if the page sent the "1" typed on the way
+    d = wait_plot(page, "ctrl_bars", f"m.inputs.KA === {kept} && !m.stale")
+    a = pl.analyse(pl.DashInputs(**d["meta"]["inputs"]))     # the other controls as the page has them
+    assert isinstance(a, pl.Analysis) and a.inputs.KA == kept
+    np.testing.assert_allclose(d["y"], a.measures.controllability, rtol=1e-9, atol=1e-15)
+    box.fill("140")
+    wait_sent(page, "140")
+    wait_plot(page, "ctrl_bars", "m.inputs.KA === 140")
+    page.wait_for_function(
+        "() => !document.body.innerText.includes('stays in force')", timeout=15_000)
