@@ -187,6 +187,11 @@ def best_pair_job(model: SessionModel, render: Renderer, req: PairRequest,
         msg = user_message(exc, action="The Best pair ranking").rstrip(".")
         render.pair_text(f"_Best pair: {msg}._")
         return
+    except ValueError as exc:       # the model could not rank the pairs here (logged)
+        msg = user_message(exc, action="The Best pair ranking")
+        render.pair_text(f"_Best pair: {msg}_")
+        notify("No best pair", msg, color="yellow", auto_close_seconds=8.0)
+        return
     finally:
         render.sim_status(animated=False)
     if bp is None:

@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 
 TECHNICAL = re.compile(
     r"Error\b|Exception\b|Traceback|internal check|simulate_linear|owpp_|\bt_end\b|"
+    r"math (?:domain|range) error|could not convert|"  # Python's own ValueError texts
     r"\b[A-Za-z_][A-Za-z0-9_]*\(\)|"             # a call: simulate()
     r"\b[a-z]+_[a-z_]+\(|"                        # a snake_case function: pbh_measures(
     r"\b[A-Z][a-z0-9]+(?:[A-Z][a-z0-9]+)+\b|"     # a CamelCase class: SystemParams

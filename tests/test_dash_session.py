@@ -712,3 +712,24 @@ def test_the_diagram_is_drawn_only_where_it_has_room(client: Any) -> None:
     assert s.scene.visible is True
     report(DIAGRAM_MIN_PX - 1)
     assert s.scene.visible is False
+
+
+def test_a_model_failure_inside_best_pair_is_a_sentence_and_a_logged_warning(
+        client: Any, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
+    """owpp_model.best_pair raised "math domain error" at KA = 60 with the fast DC link in the
+    network frame (a model bug, reported); whatever the model raises, the page says so."""
+    def broken(*_a: Any, **_k: Any) -> Any:
+        raise ValueError("math domain error")
+
+    monkeypatch.setattr(om, "best_pair", broken)
+    with caplog.at_level(logging.WARNING):
+        client.click(client.controls.best_pair)
+        client.wait_for(lambda: "failed unexpectedly" in client.controls.pair_md.content,
+                        what="the sentence under Best pair")
+        client.wait_for(lambda: any(t == "No best pair" for t, _ in client.notifications),
+                        what="the notification")
+    assert "the details are in the server log" in client.controls.pair_md.content
+    assert "math domain error" not in client.controls.pair_md.content
+    logged = [r for r in caplog.records if "math domain error" in r.getMessage()]
+    assert logged and logged[0].levelno == logging.WARNING and logged[0].exc_info is not None
+    assert not [r for r in caplog.records if r.levelno >= logging.ERROR]

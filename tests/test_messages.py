@@ -87,7 +87,7 @@ def test_a_value_error_too_technical_to_show_becomes_generic(
 @pytest.mark.parametrize("text", [
     "ValueError: x", "internal check failed: |dx/dt| = 72", "use simulate_linear",
     "SystemParams.X3 must be > 0", "call simulate() first", 'File "/x.py", line 3',
-    "pbh_measures(lin, mode) failed", "owpp_model.sweep says no",
+    "pbh_measures(lin, mode) failed", "owpp_model.sweep says no", "math domain error",
 ])
 def test_what_the_page_never_shows(text: str) -> None:
     assert not msg.is_for_a_person(text)
@@ -122,3 +122,4 @@ def test_a_custom_disturbance_that_does_not_fit_the_run_says_what_to_change(
     assert not msg.is_for_a_person(str(err.value))        # the model's words name t_end
     shown = msg.user_message(err.value, action="The disturbance")
     assert words in shown and msg.is_for_a_person(shown)
+
