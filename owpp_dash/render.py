@@ -21,7 +21,7 @@ import viser
 import owpp_model as om
 from owpp_dash import control_view as cv
 from owpp_dash import figures as fg
-from owpp_dash import names
+from owpp_dash import names, plotly_guard
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
 from owpp_dash.control_view import best_pair_table, learning_data
@@ -211,6 +211,9 @@ class Renderer:
         self._run_inputs: pl.DashInputs | None = None      # the shown runs' setting
         self._now_inputs: pl.DashInputs | None = None      # the latest analysis' setting
         self._metrics = fg.metrics_table({}, {})
+        # After the views' plots were added (plotly.js is loaded first): a purge of a
+        # plot waits for its last drawing (see owpp_dash.plotly_guard).
+        plotly_guard.install(client)
 
     def show_analysis(self, result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None,
                       display: Display) -> None:

@@ -61,16 +61,14 @@ class SystemScene:
         sits in a narrow gap between the panels, where scene-sized labels are
         a few pixels tall.
     defer_build : bool, optional
-        Add the diagram's nodes (and point the camera, guard the keys, set the
-        lights) only when its first frame is drawn: on the first
-        :meth:`show_state`, :meth:`load_run`, :meth:`seek` or :meth:`play`.
-        A dashboard page then receives its controls and plots before the
-        diagram, whose first WebGL frames (shader compilation, with software
-        WebGL seconds) would otherwise hold them up.
+        Add the nodes (and set lights, camera, key guard) only on the first
+        frame: the first :meth:`show_state`, :meth:`load_run`, :meth:`seek` or
+        :meth:`play`. A page then gets its controls and plots before the
+        diagram's first WebGL frames (shader compilation: seconds in software).
     shadows : bool, optional
-        Let the scene's default light cast shadows. Off by default: the
-        diagram is a schematic, and three cascaded 1024² shadow maps are most
-        of a frame's cost with software WebGL, whatever the canvas size.
+        Let the default light cast shadows. Off by default: the diagram is a
+        schematic, and the three cascaded 1024² shadow maps drawn each frame
+        are 25 times the pixels of the dashboard's 152 x 800 px canvas.
 
     Notes
     -----
@@ -121,11 +119,8 @@ class SystemScene:
         self._playback.start()
 
     def build(self) -> None:
-        """Set the lights, point the camera, guard the keys and add the nodes (once).
-
-        Called by the constructor, or with ``defer_build`` before the first
-        frame; later calls return at once. Thread-safe.
-        """
+        """Set the lights, camera and key guard, add the nodes: once, thread-safe
+        (by the constructor, or with ``defer_build`` before the first frame)."""
         with self._setup_lock:
             if self._set_up:
                 return

@@ -79,6 +79,20 @@ LABELS_INSIDE_JS = f"""(id) => {{
 """True if every category label of a bar plot lies inside the plot (none clipped)."""
 
 
+RACE_JS = """() => new Promise((resolve) => {
+  // What viser's plot component does when React re-mounts a plot: draw, then purge
+  // in the same task. Unguarded, plotly throws a few promise steps later.
+  const div = document.createElement('div');
+  document.body.appendChild(div);
+  Plotly.react(div, [{type: 'bar', x: ['a', 'b'], y: [1, 2]}],
+               {width: 300, height: 200, xaxis: {automargin: true}});
+  Plotly.purge(div);
+  div.remove();
+  setTimeout(() => resolve(div._fullLayout === undefined && div.emit === undefined), 300);
+})"""
+"""A plot drawn and purged at once; resolves to whether it was purged in the end."""
+
+
 def _open_pages(browser: Any, url: str, n: int) -> list[Any]:
     """``n`` dashboard pages loading at the same time, each waited until its bars are drawn."""
     pages = []
@@ -113,7 +127,8 @@ def test_four_browsers_moving_sliders_raise_no_page_error(browser: Any, dash_ser
     others do the same: no page may raise a JavaScript error (plotly's
     ``_redrawFromAutoMarginCount`` of a redraw that outlived its plot was one),
     each page ends with the bars of its own final Pw, and the bars' slanted
-    labels fit their fixed margins."""
+    labels fit their fixed margins. A plot drawn and purged in one task (what a
+    re-mount does) is purged without an error."""
     log_start = len(dash_server.output)
     pages: list[Any] = []
     try:
@@ -133,9 +148,10 @@ def test_four_browsers_moving_sliders_raise_no_page_error(browser: Any, dash_ser
                                        rtol=1e-9, atol=1e-15)
             for plot in ("ctrl_bars", "obs_bars"):
                 assert p.evaluate(LABELS_INSIDE_JS, plot), f"{plot}: a label is clipped"
-        # An error may come from a redraw that finishes after the last bars: let
-        # every page finish its frames before reading the errors.
+        # The race itself, on purpose (owpp_dash.plotly_guard), then let every page
+        # finish its frames before reading the errors.
         for p in pages:
+            assert p.evaluate(RACE_JS) is True
             p.evaluate("() => new Promise(r => requestAnimationFrame(() => setTimeout(r, 0)))")
         errors = {k: list(p.page_errors) for k, p in enumerate(pages) if p.page_errors}
         assert not errors, f"JavaScript errors in the pages: {errors}"
