@@ -103,7 +103,11 @@ class Client:
             for m in messages:
                 t = m.get("type", "?")
                 self.types[t] = self.types.get(t, 0) + 1
-                if t == "NotificationShowMessage":
+                if t == "LocalStorageGetItemRequestMessage":   # a browser answers in order
+                    self._ws.send(msgspec.msgpack.encode({
+                        "type": "LocalStorageGetItemResponseMessage", "value": None,
+                        "error": None, "request_uuid": m["request_uuid"]}))
+                elif t == "NotificationShowMessage":
                     self.notifications.append((m["props"]["title"], m["props"]["body"]))
                 elif t == "FileTransferStartDownload":
                     self._transfers[m["transfer_uuid"]] = {"name": m["filename"], "parts": {},
