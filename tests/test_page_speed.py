@@ -184,3 +184,31 @@ def test_bar_margins_are_fixed_and_hold_the_longest_label() -> None:
         assert lay["margin"]["b"] == bottom_margin(list(labels.values()))
         assert lay["margin"]["b"] >= {20: 77, 18: 75}.get(longest, 0)
     assert bottom_margin(["Pm"]) == 54 and bottom_margin(["x" * 30], font_px=24) == 200
+
+
+def test_waiting_for_the_page_asks_it_once_and_gives_up_on_no_answer(
+        caplog: pytest.LogCaptureFixture) -> None:
+    from owpp_dash.scene import PAGE_SYNC_TIMEOUT_S, wait_for_page
+
+    asked: list[tuple[str, float]] = []
+
+    class Storage:
+        def __init__(self, answer: bool) -> None:
+            self.answer = answer
+
+        def get_item(self, key: str, timeout: float) -> None:
+            asked.append((key, timeout))
+            if not self.answer:
+                raise TimeoutError("no answer")
+
+    class Client:
+        def __init__(self, answer: bool) -> None:
+            self.local_storage = Storage(answer)
+
+    wait_for_page(Client(True))
+    assert asked == [("owpp-dash-sync", PAGE_SYNC_TIMEOUT_S)]
+    with caplog.at_level("INFO", logger="owpp_dash.scene.page"):
+        wait_for_page(Client(False))                   # returns: the diagram is built anyway
+    assert "without waiting for the page" in caplog.text
+    wait_for_page(object())                            # a server's scene: nothing to wait for
+    assert len(asked) == 2

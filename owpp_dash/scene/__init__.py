@@ -34,6 +34,8 @@ Modules (each importable on its own; this package re-exports the public names):
     :class:`PlaybackControls`: the Play / Time / Speed GUI handles.
 ``playback``
     :class:`Playback`: the update thread (advance the motion, draw a frame).
+``page``
+    :func:`wait_for_page`: a round trip through one browser's message queue.
 ``system``
     :class:`SystemScene`: the public API tying the above together.
 
@@ -57,6 +59,7 @@ from owpp_dash.scene import (
     geometry,
     labels,
     motion,
+    page,
     playback,
     state,
     system,
@@ -83,6 +86,7 @@ from owpp_dash.scene.motion import (
     Frame,
     Motion,
 )
+from owpp_dash.scene.page import PAGE_SYNC_TIMEOUT_S, wait_for_page
 from owpp_dash.scene.playback import Playback
 from owpp_dash.scene.state import (
     COLOR_HIGH,
@@ -122,6 +126,7 @@ __all__ = [
     "LEGIBLE_EM_PX",
     "MISSING",
     "NUMERIC_FIELDS",
+    "PAGE_SYNC_TIMEOUT_S",
     "ROTOR_RAD_PER_S_PER_PU",
     "RUN_SERIES_FIELDS",
     "SG_DIAL_TILT_DEG",
@@ -144,10 +149,12 @@ __all__ = [
     "label_boxes",
     "labels",
     "motion",
+    "page",
     "playback",
     "reset_view",
     "set_initial_camera",
     "state",
     "system",
     "voltage_color",
+    "wait_for_page",
 ]

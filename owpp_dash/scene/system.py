@@ -8,7 +8,6 @@ thread) between them; it also adds and syncs the playback GUI.
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -22,39 +21,14 @@ from owpp_dash.scene.camera import guard_widget_keys, reset_view, set_initial_ca
 from owpp_dash.scene.controls import PlaybackControls
 from owpp_dash.scene.diagram import Diagram
 from owpp_dash.scene.motion import SPEEDS, Frame, Motion
+from owpp_dash.scene.page import wait_for_page
 from owpp_dash.scene.playback import Playback
 from owpp_dash.scene.state import Run, SceneInputError, SceneState
 
-__all__ = ["SystemScene", "PAGE_SYNC_TIMEOUT_S"]
-
-_log = logging.getLogger(__name__)
+__all__ = ["SystemScene"]
 
 #: Least wall-clock time (s) between two writes of the playhead to the sliders while playing.
 _SLIDER_PERIOD_S = 0.1
-
-
-#: Longest wait (s) of a deferred diagram for its page to catch up (see ``_wait_for_page``).
-PAGE_SYNC_TIMEOUT_S = 60.0
-
-
-def _wait_for_page(target: Any) -> None:
-    """Block until one browser has applied every message sent to it so far.
-
-    A round trip through the page's message queue, which viser applies in
-    order: ``local_storage.get_item`` is answered only after everything queued
-    before it. A deferred diagram waits for it so that its nodes reach the page
-    after the controls and the bars, not in the same batch (on a slow page the
-    bars would otherwise wait for the diagram's first WebGL frame). A server's
-    shared scene, a browser without localStorage or one that does not answer
-    within :data:`PAGE_SYNC_TIMEOUT_S` is not waited for.
-    """
-    storage = getattr(target, "local_storage", None)
-    if storage is None:
-        return
-    try:
-        storage.get_item("owpp-dash-sync", timeout=PAGE_SYNC_TIMEOUT_S)
-    except (RuntimeError, TimeoutError) as exc:
-        _log.info("diagram built without waiting for the page: %s", exc)
 
 
 class SystemScene:
@@ -155,7 +129,7 @@ class SystemScene:
                 return
             set_camera, guard_keys, shadows = self._setup
             if self._deferred:
-                _wait_for_page(self.server)
+                wait_for_page(self.server)
             self.server.scene.configure_default_lights(enabled=True, cast_shadow=shadows)
             if set_camera:
                 self.set_initial_camera()
