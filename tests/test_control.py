@@ -179,14 +179,10 @@ def test_closed_loop_evaluation_reproduces_the_issue_check(light, heavy):
 
 @pytest.mark.parametrize("point", ["light", "heavy"])
 def test_optimiser_damps_vt_m2_and_reports_the_eigenvalues_zeta(point, request):
-    import time
-
     from owpp_model.controllers.tuning import tune_lead_lag
 
     _, lin = request.getfixturevalue(point)
-    t0 = time.perf_counter()
-    c = tune_lead_lag(lin, "M2", "Vt", zeta=0.15)
-    assert time.perf_counter() - t0 < 1.5           # budget 0.3 s; slack for a loaded machine
+    c = tune_lead_lag(lin, "M2", "Vt", zeta=0.15)   # its time: benchmarks/bench_recompute.py
     z, ev = _zmin_of(lin, c)
     assert c.design["reached"] and z >= 0.15
     assert c.design["zeta_min"] == pytest.approx(z, abs=1e-12)

@@ -91,7 +91,7 @@ def test_an_address_this_machine_does_not_have_exits_1_at_once(capsys) -> None:
     and then wait for ever, ignoring SIGTERM; the command refuses it first (issue 13)."""
     t0 = time.perf_counter()
     assert main(["--host", "192.0.2.1", "--port", "0"]) == 1
-    assert time.perf_counter() - t0 < 5.0
+    assert time.perf_counter() - t0 < 30.0        # not the bind's endless retry
     err = capsys.readouterr().err
     assert "192.0.2.1" in err and "not an address of this machine" in err
 

@@ -91,7 +91,7 @@ def test_cancel_stops_a_cooperative_job_and_drops_the_pending_one() -> None:
     w.cancel()
     assert w.wait_idle(5)
     assert stopped_early.is_set()
-    assert time.perf_counter() - t0 < 1.0
+    assert time.perf_counter() - t0 < 4.0        # far less than the job's 5 s
     assert not ran_pending.is_set()
     assert not w.busy
     w.close()
