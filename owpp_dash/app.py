@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import client_input, export, origin, warmup
+from owpp_dash import client_input, export, origin, plotly_bundle, warmup
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -79,7 +79,7 @@ __all__ = ["DashboardApp", "Session", "Note"]
 
 log = logging.getLogger(__name__)
 
-DIAGRAM_MIN_PX = 640
+DIAGRAM_MIN_PX = 800
 """Narrowest 3D viewport (CSS px) in which the diagram is drawn: below it (the gap
 between the panels is ~150 px at 1280×720, ~480 px at 1600×1000) its labels cannot
 all stay apart, so the diagram is hidden until *Large 3D diagram* (or a wider window) gives it room."""
@@ -227,6 +227,7 @@ class Session:
         self._last_notes: dict[tuple[str, str], float] = {}
         self._framed: tuple[float, np.ndarray] | None = None
         self._diagram_shown = True
+        plotly_bundle.install(client)        # before the first plot: the small plotly.js
         # The 3D single-line diagram in this client's own scene.
         # Screen-sized labels: the diagram sits in a narrow gap between the panels,
         # where scene-sized ones are a few px tall (SystemScene's label_size).

@@ -6,9 +6,17 @@ Module-scoped, as the test files had them; a file that needs another meaning of
 
 from __future__ import annotations
 
+import blas_kernels  # first: it asks for the reference BLAS kernels before numpy loads
 import pytest
 
-import owpp_model as om
+blas_kernels.request_reference_kernels()
+
+import owpp_model as om  # noqa: E402
+
+
+def pytest_report_header() -> str:
+    """Which BLAS kernels the numbers of this run come from."""
+    return blas_kernels.header()
 
 
 @pytest.fixture(scope="module")

@@ -155,9 +155,10 @@ def test_every_figure_has_axis_titles_with_units(light: pl.Analysis, designs: di
     up = tv.teaching_updates(light, LL, designs[LL.label()])
     for spec in up.figures.values():
         to_go(spec)                                          # valid plotly
-    polar = up.figures["mode_shape"]["layout"]["polar"]
-    assert "units differ per state" in _axis_title(polar["radialaxis"])
-    assert polar["angularaxis"]["ticksuffix"] == "°"
+    compass = up.figures["mode_shape"]["layout"]
+    assert "units differ per state" in _axis_title(compass["yaxis"])
+    assert compass["yaxis"]["scaleanchor"] == "x"                 # equal scale: true angles
+    assert {"0°", "45°", "90°", "180°", "-90°"} <= {a["text"] for a in compass["annotations"]}
     assert any("phase relative to δ (°)" in a["text"]
                for a in up.figures["mode_shape"]["layout"]["annotations"])
     lay = up.figures["participation"]["layout"]
@@ -175,8 +176,10 @@ def test_the_compass_draws_the_normalised_shape(light: pl.Analysis) -> None:
     spec = ft.mode_shape_compass([names.display(s) for s in ms.states], ms.shape,
                                  eigenvalue=ms.eigenvalue)
     for k, tr in enumerate(spec["data"]):
-        assert tr["r"] == [0.0, pytest.approx(abs(ms.shape[k]))]
-        assert tr["theta"] == [0.0, pytest.approx(math.degrees(np.angle(ms.shape[k])))]
+        assert tr["x"] == [0.0, pytest.approx(ms.shape[k].real, abs=1e-12)]
+        assert tr["y"] == [0.0, pytest.approx(ms.shape[k].imag, abs=1e-12)]
+        assert tr["customdata"][1] == [pytest.approx(abs(ms.shape[k])),
+                                       pytest.approx(math.degrees(np.angle(ms.shape[k])))]
         assert tr["name"].startswith(names.display(ms.states[k]) + ":")
     assert "0.379 ∠ 0°" in spec["data"][0]["name"]           # δ at 0°, no "-0°"
 
@@ -299,7 +302,8 @@ def test_the_tab_is_filled_after_an_analysis_and_follows_the_controller(client: 
     assert isinstance(a, pl.Analysis) and k.ctrl_kind.value == "lead-lag"
     tab = _tab(client)
     ms = mode_shape(a.modes)
-    assert [tr["r"][1] for tr in tab["shape"]["data"]] == pytest.approx(list(ms.magnitude))
+    assert [tr["customdata"][1][0] for tr in tab["shape"]["data"]] == pytest.approx(
+        list(ms.magnitude))
     assert tab["part"]["data"][0]["y"] == pytest.approx(list(ms.participation))
     ll = om.design_lead_lag(a.lin, "M2", "delta", 0.15, u_min=-0.1, u_max=0.1)
     star = next(tr for tr in tab["locus"]["data"] if tr["name"].startswith("design (1×)"))

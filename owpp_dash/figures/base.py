@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from owpp_dash import names
+from owpp_dash.plotly_bundle import require_page_traces
 
 __all__ = [
     "FigureSpec",
@@ -75,6 +76,7 @@ class PrebuiltFigure:
     """
 
     def __init__(self, spec: FigureSpec) -> None:
+        require_page_traces(spec.get("data", ()))
         self.spec = spec
         self._json = json.dumps(spec, allow_nan=False, default=_json_default)
 

@@ -4,7 +4,7 @@ Plain numbers in (computed by ``owpp_model``: :mod:`owpp_model.mode_shape`,
 :mod:`owpp_model.controllers.locus`), plotly specs or markdown out; no physics.
 
 - :func:`mode_shape_compass`: the EM mode's normalised right eigenvector as
-  arrows in a polar plot (length ``|v_k|``, angle the phase relative to δ);
+  arrows on a compass (length ``|v_k|``, angle the phase relative to δ);
 - :func:`participation_bars`: the EM mode's participation factor per state;
 - :func:`gain_locus_figure`: the EM eigenvalue as the controller gain goes
   from 0 to 2× its design, the other closed-loop modes faint, ζ rays;
@@ -54,6 +54,10 @@ def mode_shape_compass(labels: Sequence[str], shape: np.ndarray, *, eigenvalue: 
                        reference: str = "δ", stale: bool = False) -> FigureSpec:
     """The mode shape as a compass: one arrow per state from the origin.
 
+    Drawn on cartesian axes of equal scale (``x = |v| cos θ``, ``y = |v| sin θ``)
+    with polar grid circles and 45° rays as layout shapes: the page's plotly
+    bundle has the cartesian traces only (see :mod:`owpp_dash.plotly_bundle`).
+
     Parameters
     ----------
     labels : sequence of str
@@ -70,8 +74,9 @@ def mode_shape_compass(labels: Sequence[str], shape: np.ndarray, *, eigenvalue: 
     Returns
     -------
     dict
-        Plotly spec: one ``scatterpolar`` trace per state (``r = [0, |v_k|]``,
-        ``theta = [0, arg v_k]`` in degrees), named with its magnitude and angle.
+        Plotly spec: one ``scatter`` trace per state, in state order, from the
+        origin to ``(Re v_k, Im v_k)``; its ``customdata`` is
+        ``[[0, 0], [|v_k|, arg v_k in degrees]]``; named with magnitude and angle.
     """
     v = np.asarray(shape, dtype=complex).ravel()
     if len(labels) != v.size:
@@ -80,14 +85,17 @@ def mode_shape_compass(labels: Sequence[str], shape: np.ndarray, *, eigenvalue: 
     data = []
     for k, (lab, r, th) in enumerate(zip(labels, mag, ang, strict=True)):
         color = STALE_COLOR if stale else STATE_COLORS[k % len(STATE_COLORS)]
-        data.append({"type": "scatterpolar", "mode": "lines+markers+text",
+        x, y = float(r * math.cos(math.radians(th))), float(r * math.sin(math.radians(th)))
+        data.append({"type": "scatter", "mode": "lines+markers+text",
                      "name": f"{lab}: {r:.3g} ∠ {_deg(th)}",
-                     "r": [0.0, float(r)], "theta": [0.0, float(th)],
+                     "x": [0.0, x], "y": [0.0, y],
+                     "customdata": [[0.0, 0.0], [float(r), float(th)]],
                      "text": ["", lab if r >= _TIP_MIN else ""], "textposition": "top center",
                      "textfont": {"size": 12, "color": color},
                      "line": {"color": color, "width": 3},
                      "marker": {"size": [0, 9], "color": color, "symbol": "circle"},
-                     "hovertemplate": f"{lab}: |v| = %{{r:.4g}}, angle %{{theta:.1f}}°<extra></extra>"})
+                     "hovertemplate": (f"{lab}: |v| = %{{customdata[0]:.4g}}, "
+                                       "angle %{customdata[1]:.1f}°<extra></extra>")})
     title = (f"EM mode shape λ = {eigenvalue.real:.3f} ± j{abs(eigenvalue.imag):.3f} 1/s "
              f"(right eigenvector, {reference} at 0°)")
     layout = base_layout(title, stale=stale)
@@ -95,21 +103,58 @@ def mode_shape_compass(labels: Sequence[str], shape: np.ndarray, *, eigenvalue: 
     layout["legend"] = {"x": 1.02, "y": 1.0, "xanchor": "left", "font": {"size": 11},
                         "title": {"text": "state: |v| ∠ angle"}}
     layout["margin"] = {"l": 40, "r": 10, "t": 48, "b": 40}
-    layout["polar"] = {
-        "domain": {"x": [0.0, 0.66], "y": [0.0, 1.0]},
-        "bgcolor": "#f7f9fc",
-        # on the 90° ray, read like a y axis: δ's arrow is always on the 0° one
-        "radialaxis": {"range": [0.0, 1.08], "title": {"text": RADIAL_TITLE, "font": {"size": 10}},
-                       "angle": 90, "tickangle": 90, "side": "counterclockwise", "gridcolor": GRID,
-                       "tickfont": {"size": 10}},
-        "angularaxis": {"direction": "counterclockwise", "rotation": 0, "dtick": 45,
-                        "ticksuffix": "°", "gridcolor": GRID},
-    }
-    layout.setdefault("annotations", []).append({
+    lim = [-COMPASS_LIMIT, COMPASS_LIMIT]
+    layout["plot_bgcolor"] = "#f7f9fc"
+    layout["xaxis"] = {"range": lim, "domain": [0.0, 0.66], "showgrid": False, "zeroline": False,
+                       "showticklabels": False, "fixedrange": True}
+    # equal scale: a circle is a circle, angles are true
+    layout["yaxis"] = {"range": lim, "scaleanchor": "x", "scaleratio": 1.0, "showgrid": False,
+                       "zeroline": False, "showticklabels": False, "fixedrange": True,
+                       "title": {"text": RADIAL_TITLE, "font": {"size": 10}}}
+    layout["shapes"] = _compass_grid()
+    annotations = layout.setdefault("annotations", [])
+    annotations.extend(_compass_labels())
+    annotations.append({
         "text": f"angle: phase relative to {reference} (°), counter-clockwise = leads",
         "xref": "paper", "yref": "paper", "x": 0.33, "y": -0.07, "xanchor": "center",
         "yanchor": "top", "showarrow": False, "font": {"size": 11, "color": "#4a5568"}})
     return {"data": data, "layout": layout}
+
+
+COMPASS_RINGS = (0.25, 0.5, 0.75, 1.0)
+"""Radii of the compass' grid circles (of the longest arrow)."""
+COMPASS_RAY_DEG = 45
+"""Angle between the compass' grid rays, degrees."""
+COMPASS_LIMIT = 1.3
+"""Half-width of the compass' square axes (room for the angle labels outside r = 1)."""
+
+
+def _compass_grid() -> list[dict[str, Any]]:
+    """Grid circles and rays of the compass, as plotly layout shapes (drawn below the arrows)."""
+    line = {"color": GRID, "width": 1}
+    out: list[dict[str, Any]] = [
+        {"type": "circle", "xref": "x", "yref": "y", "x0": -r, "y0": -r, "x1": r, "y1": r,
+         "line": line, "layer": "below"} for r in COMPASS_RINGS]
+    for deg in range(0, 360, COMPASS_RAY_DEG):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        out.append({"type": "line", "xref": "x", "yref": "y", "x0": 0.0, "y0": 0.0,
+                    "x1": c, "y1": s, "line": line, "layer": "below"})
+    return out
+
+
+def _compass_labels() -> list[dict[str, Any]]:
+    """Angle labels outside the unit circle and radius labels on the 90° ray."""
+    out = []
+    for deg in range(0, 360, COMPASS_RAY_DEG):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        text = f"{deg if deg <= 180 else deg - 360}°"
+        out.append({"text": text, "x": 1.15 * c, "y": 1.12 * s, "xref": "x", "yref": "y",
+                    "showarrow": False, "font": {"size": 10, "color": "#4a5568"}})
+    for r in COMPASS_RINGS[1::2]:
+        out.append({"text": f"{r:g}", "x": 0.0, "y": r, "xref": "x", "yref": "y",
+                    "xanchor": "left", "yanchor": "bottom", "showarrow": False,
+                    "font": {"size": 9, "color": "#718096"}})
+    return out
 
 
 def participation_bars(labels: Sequence[str], participation: np.ndarray, *,

@@ -222,8 +222,9 @@ def _add_faults(b: _Builder) -> dict[str, Any]:
     return out
 
 
-SCREEN_LABEL_SCALE = 1.0
-"""viser's ``font_screen_scale`` of the labels in ``label_size="screen"`` mode (about 12 px)."""
+SCREEN_LABEL_SCALE = 1.25
+"""viser's ``font_screen_scale`` of the labels in ``label_size="screen"`` mode: an em of about
+13.5 CSS px, above :data:`~owpp_dash.scene.labels.LEGIBLE_EM_PX` (1.0 draws 10.7-11.4 px)."""
 
 
 def _add_labels(b: _Builder) -> None:

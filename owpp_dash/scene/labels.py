@@ -89,6 +89,8 @@ class LabelSpec:
 
 _X_WIND = 0.5 * (g.TURBINES[0][0] + g.TURBINES[1][0])
 _LX, _LY = g.X_MIN + 1.3, g.Y_MIN + 0.45
+_LROW = 0.95
+"""Depth between the legend's two rows, scene units (apart at 13.5 px labels on an 800 px canvas)."""
 _S = LABEL_HEIGHT
 
 #: Every label, by node name (the live ones carry the names
@@ -124,13 +126,13 @@ LABELS: dict[str, LabelSpec] = {
     "legend/v0_text": LabelSpec("root", (_LX + 0.55, _LY, 0.05), "center-left", _S, "0.9"),
     "legend/v1_text": LabelSpec("root", (_LX + 1.75, _LY, 0.05), "center-left", _S, "1.0"),
     "legend/v2_text": LabelSpec("root", (_LX + 2.95, _LY, 0.05), "center-left", _S, "1.1 pu"),
-    "legend/flow_text": LabelSpec("root", (_LX + 0.55, _LY - 0.6, 0.05), "center-left", _S,
+    "legend/flow_text": LabelSpec("root", (_LX + 0.55, _LY - _LROW, 0.05), "center-left", _S,
                                   "power flow (speed \u221d P)"),
 }
 
 #: x of the legend's colour swatches and of its flow marker (scene units).
 LEGEND_SWATCH_X: tuple[float, float, float] = (_LX + 0.35, _LX + 1.55, _LX + 2.75)
-LEGEND_FLOW_XY: tuple[float, float] = (_LX + 0.35, _LY - 0.6)
+LEGEND_FLOW_XY: tuple[float, float] = (_LX + 0.35, _LY - _LROW)
 LEGEND_Y: float = _LY
 
 

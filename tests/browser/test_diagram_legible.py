@@ -5,9 +5,10 @@ viser draws scene labels in WebGL (signed-distance-field glyphs on a white
 there is no ``getBoundingClientRect()`` for them. This test measures what is
 drawn instead: it hides every label, takes the picture, then shows one label
 at a time and takes the box of the pixels that changed. Those boxes must be
-pairwise apart and inside the canvas at 1280x720 (opt-in: OWPP_LABEL_BOXES=1;
-all three sizes 1600x1000, 1280x720, 1024x768 with OWPP_ALL_VIEWPORTS=1), and
-a one-line label must be at least a legible line tall.
+pairwise apart and inside the canvas at each of 1600x1000, 1280x720,
+1024x768 and the narrowest the dashboard draws it in (640 px), and a one-line
+label must be at least a legible line tall. The labels
+are screen-sized, as the dashboard draws them (``SystemScene(label_size="screen")``).
 
 As the dashboard does, each browser gets its own ``SystemScene`` in
 ``client.scene``, its camera framed for its own viewport.
@@ -28,18 +29,13 @@ import numpy as np
 import pytest
 import viser
 
+from owpp_dash.app import DIAGRAM_MIN_PX
 from owpp_dash.scene import CAMERA_LOOK_AT, LABELS, LEGIBLE_EM_PX, SceneState, SystemScene, camera_pose
 
 pytestmark = pytest.mark.browser
 
-ALL_VIEWPORTS = ((1600, 1000), (1280, 720), (1024, 768))
-#: The drawn-label measurement is opt-in (OWPP_LABEL_BOXES=1; OWPP_ALL_VIEWPORTS=1 for all three
-#: sizes): it costs ~60 s of software WebGL per size here, and it measures the scene-sized labels
-#: of the standalone diagram, while the dashboard uses screen-sized ones
-#: (SystemScene(label_size="screen")). In CI the pure layout estimate (tests/test_scene.py) covers
-#: the three sizes; the key and reset-view test below runs always.
-VIEWPORTS = (ALL_VIEWPORTS if os.environ.get("OWPP_ALL_VIEWPORTS") == "1" else
-             ((1280, 720),) if os.environ.get("OWPP_LABEL_BOXES") == "1" else ())
+VIEWPORTS = ((1600, 1000), (1280, 720), (1024, 768), (DIAGRAM_MIN_PX, 720))
+"""The issue's three sizes, and the narrowest canvas the dashboard shows the diagram in."""
 #: A state with wide numbers (negative flows, two-digit angle).
 STATE = SceneState(delta=-1.05, Pe=-0.85, Qe=-0.35, Vt=1.02, Vm=0.98, VB=1.0, Pw=1.2, Qw=-0.4,
                    V1=1.01, Vdc=2.05, Phvdc=-1.15, Qhvdc=-0.25, Pline=-1.35)
@@ -90,7 +86,7 @@ def per_client() -> Iterator[tuple[viser.ViserServer, dict[str, Any]]]:
     def on_connect(client: viser.ClientHandle) -> None:
         if made.get("minimize_panel", True):
             client.gui.main_panel.minimize()
-        scene = SystemScene(client, idle_motion=False)
+        scene = SystemScene(client, idle_motion=False, label_size="screen")   # as the dashboard
         scene.show_state(STATE)
         made["controls"] = scene.add_playback_gui(client.gui)
         made["scene"], made["client"] = scene, client
@@ -140,7 +136,6 @@ def drawn_label_boxes(page: Any, scene: SystemScene) -> dict[str, tuple[int, int
         ys, xs = np.nonzero(diff_mask(base, img))
         boxes[name] = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
         h.visible = False
-        base = settled(page)  # the next label's baseline, taken just before it
     for name, h in labels.items():  # as it was: the fault labels stay hidden
         h.visible = not name.startswith("fault_")
     return boxes
@@ -150,8 +145,7 @@ def apart(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
     return a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1]
 
 
-@pytest.mark.skipif(not VIEWPORTS, reason="opt-in: OWPP_LABEL_BOXES=1 (see VIEWPORTS)")
-@pytest.mark.parametrize("size", VIEWPORTS or ((1280, 720),), ids=lambda wh: f"{wh[0]}x{wh[1]}")
+@pytest.mark.parametrize("size", VIEWPORTS, ids=lambda wh: f"{wh[0]}x{wh[1]}")
 def test_labels_are_apart_inside_the_canvas_and_legible(
     browser: Any, per_client: tuple[viser.ViserServer, dict[str, Any]], size: tuple[int, int]
 ) -> None:

@@ -32,12 +32,11 @@ DRAWN_JS = f"""(id) => {{
   if (!el || !el._fullData || !el._fullLayout) return null;
   const traces = Array.from(el.querySelectorAll('g.trace'));
   return {{names: el._fullData.map(t => t.name),
-          theta: el._fullData.map(t => t.theta ? Array.from(t.theta) : null),
-          r: el._fullData.map(t => t.r ? Array.from(t.r) : null),
           x: el._fullData.map(t => t.x ? Array.from(t.x) : null),
           y: el._fullData.map(t => t.y ? Array.from(t.y) : null),
           drawn: traces.length, points: el.querySelectorAll('path.point').length,
-          polarLines: el.querySelectorAll('.polarlayer g.trace path.js-line').length,
+          lines: el.querySelectorAll('.cartesianlayer g.trace path.js-line').length,
+          rings: el.querySelectorAll('.layer-below .shapelayer path').length,
           meta: el.layout.meta}};
 }}"""
 
@@ -50,7 +49,7 @@ def test_the_tab_draws_the_mode_shape_and_the_design_mark(browser: Any, dash_ser
             return d && d.names.some(n => n && n.startsWith('design (1×)')) && d.points > 0; }}""",
                                timeout=60_000)
         page.wait_for_function(f"() => {{ const d = ({DRAWN_JS})('mode_shape'); "
-                               "return d && d.polarLines >= 5; }", timeout=60_000)
+                               "return d && d.lines >= 5; }", timeout=60_000)
         shape = page.evaluate(DRAWN_JS, "mode_shape")
         locus = page.evaluate(DRAWN_JS, "gain_locus")
         _helpers.assert_no_page_errors(page)
@@ -59,9 +58,11 @@ def test_the_tab_draws_the_mode_shape_and_the_design_mark(browser: Any, dash_ser
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
     ms = mode_shape(a.modes)
-    assert shape["polarLines"] == len(ms.states)                  # one arrow drawn per state
-    np.testing.assert_allclose([t[1] for t in shape["theta"]], ms.phase_deg, atol=1e-9)
-    np.testing.assert_allclose([r[1] for r in shape["r"]], ms.magnitude, atol=1e-12)
+    assert shape["lines"] == len(ms.states)                       # one arrow drawn per state
+    assert shape["rings"] >= 4                                    # the compass' grid is drawn
+    tips = np.array([x[1] for x in shape["x"]]) + 1j * np.array([y[1] for y in shape["y"]])
+    np.testing.assert_allclose(np.degrees(np.angle(tips)), ms.phase_deg, atol=1e-9)
+    np.testing.assert_allclose(np.abs(tips), ms.magnitude, atol=1e-12)
     ll = om.design_lead_lag(a.lin, "M2", "delta", 0.15, u_min=-0.1, u_max=0.1)
     k = next(i for i, n in enumerate(locus["names"]) if n and n.startswith("design (1×)"))
     em = complex(ll.design["em_closed_loop"])

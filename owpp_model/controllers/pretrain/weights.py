@@ -34,6 +34,7 @@ import torch
 from owpp_model.controllers.neural import NeuralDampingController
 
 __all__ = [
+    "KEY_DIGITS",
     "TMP_SUFFIX",
     "WEIGHTS_FORMAT",
     "WEIGHTS_VERSION",
@@ -65,8 +66,19 @@ class CorruptWeightsError(ValueError):
     """A weights file is truncated, damaged or not a weights file at all."""
 
 
+KEY_DIGITS = 12
+"""Significant digits of a float in a cache key.
+
+Derived numbers (the EM mode's frequency ``f_mode``, operating-point values)
+differ in their last bits between CPUs, whose BLAS kernels round differently
+(measured: AVX-512 vs Zen kernels of OpenBLAS); hashed exactly, the shipped
+weights' keys would match on one kind of CPU only. 12 digits keep 1.2 and
+1.20000000001 apart."""
+
+
 def canonical(obj: Any) -> Any:
-    """JSON-able canonical form: floats exact (repr), mappings sorted, arrays as lists."""
+    """JSON-able canonical form: floats to :data:`KEY_DIGITS` significant digits (repr),
+    mappings sorted, arrays as lists."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {"__dataclass__": type(obj).__name__,
                 **{f.name: canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
@@ -79,7 +91,7 @@ def canonical(obj: Any) -> Any:
     if isinstance(obj, int | np.integer):
         return int(obj)
     if isinstance(obj, float | np.floating):
-        return {"__float__": repr(float(obj))}
+        return {"__float__": repr(float(f"{float(obj):.{KEY_DIGITS}g}"))}
     if isinstance(obj, np.ndarray | torch.Tensor):
         arr = obj.detach().cpu().numpy() if isinstance(obj, torch.Tensor) else obj
         return {"__array__": list(arr.shape), "data": [canonical(v) for v in arr.ravel().tolist()]}
@@ -97,7 +109,8 @@ def cache_key(params: Mapping[str, Any]) -> str:
         Nested mappings, dataclasses (e.g. ``SystemParams``), numbers, strings,
         sequences and arrays: plant parameters, operating conditions, model
         options, network sizes, seed, Ts, pre-training options. Floats are
-        hashed exactly (``repr``), so 1.2 and 1.2000000001 differ.
+        hashed to :data:`KEY_DIGITS` significant digits, so 1.2 and
+        1.20000000001 differ but a last-bit difference between CPUs does not.
 
     Returns
     -------
