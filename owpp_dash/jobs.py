@@ -21,17 +21,16 @@ from typing import Any
 
 import numpy as np
 
-import owpp_model as om
 from owpp_dash import control_view as cv
 from owpp_dash import export_html, pretrain_view, run_info
 from owpp_dash import input_hints as ih
 from owpp_dash import pipeline as pl
 from owpp_dash import teaching_view as tv
 from owpp_dash.messages import person_text, user_message
+from owpp_dash.pair_job import BEST_PAIR_SECONDS, Notify, best_pair_job
 from owpp_dash.render import Renderer, sweep_grid
 from owpp_dash.session import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.worker import LatestWinsWorker
-from owpp_model.best_pair import NoActingPairError
 from owpp_model.feasibility import SearchStopped
 
 __all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", "STREAM_PERIOD",
@@ -40,18 +39,12 @@ __all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", 
 STREAM_PERIOD = 0.04
 """Seconds between two streamed updates of the traces (about 25 per second)."""
 
-Notify = Callable[..., None]
-"""``notify(title, body, color=..., auto_close_seconds=...)``."""
-
 
 DESIGN_QUIET = 0.15
 """Seconds the setting must stay put after its bars are sent before the controller
 design (``tune_lead_lag``, about 0.2 s) and the sweep are computed: a slider drag then
 redraws the bars at every step instead of waiting behind a design per step, and the
 design and the sweep follow once the drag rests."""
-
-BEST_PAIR_SECONDS = 2.0
-"""Typical wall time of ``owpp_model.best_pair`` (the progress bar's scale; docs/control.md)."""
 
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
@@ -118,95 +111,6 @@ def _feasibility(render: Renderer, inputs: pl.DashInputs, cancel: threading.Even
         return
     if not cancel.is_set():
         render.show_feasibility(ih.feasibility_line(sets), ih.slider_hints(sets), inputs=inputs)
-
-
-def _pair_analysis(model: SessionModel, req: PairRequest) -> tuple[pl.Analysis | None, str]:
-    """The analysis and scenario check of a Best pair press: (analysis, "") or (None, why)."""
-    a = model.snapshot().result
-    if not isinstance(a, pl.Analysis) or a.inputs != req.inputs:
-        return None, (a.text() if isinstance(a, pl.Infeasible)
-                      else "the analysis of the current setting is not available yet")
-    try:
-        pl.make_scenario(req.disturbance).check_faults(a.params.f0)
-    except ValueError as exc:
-        return None, f"invalid disturbance: {user_message(exc, action='The disturbance')}"
-    return a, ""
-
-
-def _rank(a: pl.Analysis, req: PairRequest, render: Renderer, cancel: threading.Event,
-          busy: threading.Lock) -> om.BestPair | None:
-    """``owpp_model.best_pair`` on a helper thread; None when cancelled.
-
-    ``best_pair`` has no cancel argument: on Stop (or a newer request) this
-    job returns at once and the helper's result, when it comes, is dropped.
-    The helper holds ``busy`` while it computes and a new ranking waits for
-    it, so a burst of presses leaves at most one abandoned ranking running.
-    """
-    box: dict[str, Any] = {}
-    scenario = pl.make_scenario(req.disturbance)
-    while not busy.acquire(timeout=0.05):
-        if cancel.is_set():
-            return None
-
-    def work() -> None:
-        try:
-            box["bp"] = om.best_pair(a.op, scenario, lin=a.lin, zeta=req.zeta)
-        except BaseException as exc:  # noqa: BLE001 - handed to the job's thread
-            box["err"] = exc
-        finally:
-            busy.release()
-
-    th = threading.Thread(target=work, name="best-pair", daemon=True)
-    t0 = time.monotonic()
-    th.start()
-    while th.is_alive():
-        th.join(0.05)
-        if cancel.is_set():
-            return None
-        render.sim_status(progress=min(95.0, 100.0 * (time.monotonic() - t0) / BEST_PAIR_SECONDS))
-    if "err" in box:
-        raise box["err"]
-    return box["bp"]
-
-
-def best_pair_job(model: SessionModel, render: Renderer, req: PairRequest,
-                  cancel: threading.Event, notify: Notify,
-                  busy: threading.Lock | None = None) -> None:
-    """Rank the pairs by what their controller achieves on the chosen disturbance; set the pick."""
-    a, why = _pair_analysis(model, req)
-    if a is None:
-        render.pair_text(f"_Best pair: cannot choose — {why}._")
-        notify("No best pair", why, color="yellow", auto_close_seconds=8.0)
-        return
-    render.pair_text(f"_Choosing the best pair: a controller for each pair that can act, run on "
-                     f"“{pl.DISTURBANCES[req.disturbance.preset]}”…_")
-    render.sim_status(progress=0.0, animated=True)
-    try:
-        bp = _rank(a, req, render, cancel, busy or threading.Lock())
-    except NoActingPairError as exc:
-        msg = user_message(exc, action="The Best pair ranking").rstrip(".")
-        render.pair_text(f"_Best pair: {msg}._")
-        return
-    except ValueError as exc:       # the model could not rank the pairs here (logged)
-        msg = user_message(exc, action="The Best pair ranking")
-        render.pair_text(f"_Best pair: {msg}_")
-        notify("No best pair", msg, color="yellow", auto_close_seconds=8.0)
-        return
-    finally:
-        render.sim_status(animated=False)
-    if bp is None:
-        render.pair_text("_Best pair stopped._")
-        return
-    now = model.snapshot().result
-    if now is None or now.inputs != req.inputs:
-        render.pair_text("_The operating point changed while the pairs were ranked: press Best "
-                         "pair again._")
-        return
-    model.record_best_pair(bp)
-    render.sim_status(progress=100.0)
-    render.show_best_pair(bp)
-    if bp.pick.status != "ok":
-        notify("No pair keeps synchronism", bp.reason, color="yellow", auto_close_seconds=10.0)
 
 
 def _history(ctrl: Any) -> dict[str, np.ndarray]:

@@ -8,7 +8,6 @@ what the 3D diagram plays back.
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +16,7 @@ import numpy as np
 import owpp_model as om
 from owpp_dash import names
 from owpp_dash.analysis import Analysis
+from owpp_dash.neural_weights import neural_controller
 from owpp_model import scenarios as oms
 from owpp_model.simulate import SimResult, simulate, simulate_linear
 
@@ -245,63 +245,6 @@ def _design(spec: ControllerSpec, a: Analysis, progress: Any = None, cancel: Any
         return neural_controller(a, spec.input, spec.output, seed=int(spec.seed),
                                  progress=progress, cancel=cancel)
     raise ValueError(f"unknown controller kind {spec.kind!r}; choose one of {CONTROLLER_KINDS}")
-
-
-_NEURAL_LOCK = threading.Lock()
-_NEURAL_STATES: dict[tuple[Any, ...], tuple[dict[str, Any], dict[str, Any]]] = {}
-_NEURAL_MAX = 32
-
-
-def neural_controller(a: Analysis, input: str, output: str, *, seed: int = 0,
-                      progress: Any = None, cancel: Any = None) -> Any:
-    """The paper's neural controller, pre-trained for this operating point.
-
-    ``owpp_model.controllers.pretrain.pretrained_controller`` reads the weights
-    shipped for the paper's conditions (``owpp_model/data``) or, for any other
-    point, runs the pre-control phase on the linearised model (10-30 s here;
-    ``progress(fraction, message)`` hears of it, ``cancel`` stops it). The
-    dashboard never writes weight files; it keeps the weights of the last
-    points in memory (process-wide, keyed by everything they depend on) so that
-    a second run at the same point starts at once. Every run starts from the
-    pre-trained weights and then learns online.
-
-    Parameters
-    ----------
-    a : Analysis
-    input, output : str
-        The pair.
-    seed : int
-    progress, cancel : optional
-        See :func:`owpp_model.controllers.pretrain.pretrain`.
-
-    Returns
-    -------
-    owpp_model.NeuralDampingController
-        With ``pretrain_info`` (its weights' source; ``memory`` when kept here).
-
-    Raises
-    ------
-    ValueError
-        If the pair or the operating point does not allow it.
-    """
-    # torch is imported here, not at start-up (it takes a second or two).
-    from owpp_model.controllers.pretrain import controller_from_state, pretrained_controller
-
-    key = (a.params, a.op.conditions, a.options, input, output, seed)
-    with _NEURAL_LOCK:
-        kept = _NEURAL_STATES.get(key)
-    if kept is None:
-        ctrl = pretrained_controller(a.params, a.op, output=output, input=input, seed=seed,
-                                     save=False, progress=progress, cancel=cancel)
-        kept = (ctrl.state_dict(), dict(ctrl.pretrain_info))
-        with _NEURAL_LOCK:
-            if len(_NEURAL_STATES) >= _NEURAL_MAX:
-                _NEURAL_STATES.pop(next(iter(_NEURAL_STATES)))
-            _NEURAL_STATES[key] = kept
-        return ctrl
-    out = controller_from_state(kept[0])
-    out.pretrain_info = {**kept[1], "memory": True}
-    return out
 
 
 def run_simulation(

@@ -48,6 +48,7 @@ from .modal import modal_analysis
 from .params import CONTROL_INPUTS
 from .scenarios import Scenario
 from .simulation.nonlinear import simulate
+from .simulation.result import Cancelled
 
 
 class NoActingPairError(ValueError):
@@ -162,8 +163,17 @@ def _cost(m: dict, z_worst: float, zeta: float) -> float:
     return m["itae_omega"] * (1.0 + m["time_at_limit_pct"] / 100.0) * (1.0 + short)
 
 
-def _evaluate(cand: dict, op: OperatingPoint, sc: Scenario, zeta: float) -> None:
-    res = simulate(op, sc, cand["controller"])
+def _check(cancel: Any) -> None:
+    """Raise :class:`Cancelled` when ``cancel`` (an object with ``is_set()``) is set."""
+    if cancel is not None and cancel.is_set():
+        raise Cancelled("best-pair ranking cancelled")
+
+
+def _evaluate(cand: dict, op: OperatingPoint, sc: Scenario, zeta: float,
+              cancel: Any = None) -> None:
+    res = simulate(op, sc, cand["controller"], cancel=cancel)
+    if res.status == "cancelled":
+        raise Cancelled("best-pair ranking cancelled")
     cand["status"], cand["t_end"] = res.status, float(res.t[-1])
     if res.status == "ok":
         m = res.metrics
@@ -211,7 +221,7 @@ def _order(cands: list[dict]) -> list[dict]:
 def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None = None,
               zeta: float = 0.15, inputs: tuple[str, ...] | None = None,
               outputs: tuple[str, ...] | None = None, u_max: float = 0.1, n_design: int = 6,
-              n_simulate: int = 6) -> BestPair:
+              n_simulate: int = 6, cancel: Any = None) -> BestPair:
     """Rank the input-output pairs by what their controller achieves (module docstring).
 
     Parameters
@@ -229,6 +239,10 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
         Controllers' output limit on the HVDC inputs (Upss uses the exciter limits).
     n_design, n_simulate : int
         Pairs designed and pairs simulated (more are simulated while none keeps synchronism).
+    cancel : object with ``is_set()``, optional
+        E.g. a :class:`threading.Event`: checked before every design and passed to
+        every simulation, so a set event ends the ranking within one design or one
+        simulation's cancel check.
 
     Returns
     -------
@@ -240,6 +254,8 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
         No pair can act on the EM mode.
     NonOscillatoryModeError
         The EM mode is real: there is no swing to damp.
+    Cancelled
+        ``cancel`` was set (nothing is returned).
     """
     t0 = time.perf_counter()
     lin = lin or linearize(op.params, op)
@@ -253,6 +269,7 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
     near = neighbours(op)
     cands = [{"input": i, "output": o, "screen_zeta": z, "stage": "screened"} for z, i, o in acting]
     for c in cands[:n_design]:
+        _check(cancel)
         ctrl = _design(lin, c["input"], c["output"], zeta, u_max)
         zn = min((_zeta_min(nl, ctrl) for nl in near), default=math.nan)
         c.update(controller=ctrl, zeta_design=_zeta_min(lin, ctrl), zeta_neighbours=zn,
@@ -263,7 +280,8 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
     for k, c in enumerate(designed):
         if k >= n_simulate and any(d.get("status") == "ok" for d in designed[:k]):
             break
-        _evaluate(c, op, scenario, zeta)
+        _check(cancel)
+        _evaluate(c, op, scenario, zeta, cancel)
     cands += [{"input": i, "output": o, "stage": "cannot act"} for i, o in dead]
     ranked = _order(cands)
     best = ranked[0] if ranked[0]["stage"] == "simulated" and ranked[0]["status"] == "ok" else None
