@@ -359,3 +359,6 @@ def test_an_unwritable_out_is_a_message_and_exit_1_not_a_traceback(tmp_path, cap
     assert report.main(["--out", str(blocker / "sub"), "--points", "3"], sections=reg) == 1
     err = capsys.readouterr().err
     assert "cannot write the report" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert f"{blocker} is a file, not a directory" in err
+    assert [p.name for p in tmp_path.iterdir()] == ["a-file"]          # nothing written

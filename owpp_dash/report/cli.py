@@ -63,6 +63,14 @@ def _only(ap: argparse.ArgumentParser, text: str | None, sections: Sequence[Sect
     return only
 
 
+def _why(e: OSError, out: Path) -> str:
+    """What stopped the write, in words (a parent that is a file says so, not "File exists")."""
+    where = Path(e.filename) if e.filename else out
+    if where.exists() and not where.is_dir() and where != out:
+        return f"{where} is a file, not a directory"
+    return f"{e.strerror or e} ({where})"
+
+
 def main(argv: Sequence[str] | None = None, sections: Sequence[Section] = SECTIONS) -> int:
     """Console entry point ``owpp-report``; returns the exit code.
 
@@ -94,8 +102,8 @@ def main(argv: Sequence[str] | None = None, sections: Sequence[Section] = SECTIO
         print(f"owpp-report: {e}", file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"owpp-report: cannot write the report to {args.out}: "
-              f"{e.strerror or e} ({e.filename or args.out})", file=sys.stderr)
+        print(f"owpp-report: cannot write the report to {args.out}: {_why(e, args.out)}",
+              file=sys.stderr)
         return 1
     return 1 if summary["failed"] else 0
 
