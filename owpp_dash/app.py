@@ -70,7 +70,6 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
 from owpp_dash.jobs import Jobs
 from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
-from owpp_dash.messages import user_message
 from owpp_dash.render import Renderer, Views, build_views
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
 from owpp_dash.share_view import ShareView, build_share_view
@@ -310,7 +309,7 @@ class Session:
         self.scene.close()
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
-        """Block until both workers have nothing left to do."""
+        """Block until every worker has nothing left to do."""
         return self.jobs.wait_idle(timeout)
 
     def notify(self, title: str, body: str, *, color: str = "blue",
@@ -440,13 +439,10 @@ class Session:
                              base_url=base_url)
 
     def send_export(self) -> None:
-        """Zip the current results and send them to this browser."""
-        try:     # the bundle carries the page's link (when the page has told its address)
-            data = self.export_bytes(share_query=self.share.query,
-                                     base_url=self.share.base or None)
-        except ValueError as exc:
-            self.notify("Nothing to export", user_message(exc, action="The export"),
-                        color="yellow")
-            return
-        self.client.send_file_download("owpp-dash-results.zip", data, save_immediately=True)
-
+        """Zip the current results and send them to this browser (on the export worker)."""
+        # the bundle carries the page's link (when the page has told its address)
+        self.jobs.export(
+            lambda: self.export_bytes(share_query=self.share.query,
+                                      base_url=self.share.base or None),
+            lambda data: self.client.send_file_download("owpp-dash-results.zip", data,
+                                                        save_immediately=True))

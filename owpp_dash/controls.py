@@ -227,6 +227,7 @@ def _disturbance_tab(gui: viser.GuiApi) -> dict[str, Any]:
     n.update({k: _number(gui, k, visible=False) for k in ("fault_t", "fault_cycles", "t_end")})
     h["numbers"] = n
     h["dist_md"] = gui.add_markdown(texts.TEACH_DISTURBANCE_TAB)
+    gui.add_markdown(texts.RESOURCE_LIMITS)       # the per-browser caps (docs/architecture.md)
     return h
 
 

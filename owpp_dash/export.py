@@ -57,7 +57,15 @@ ZIP_LEVEL = 3
 """zlib level of the members built per export (plotly.js, compressed once, uses 6): on the
 traces' CSV 7× faster than level 6 for 7 % more bytes (0.07 s vs 0.48 s for 1 MB, measured)."""
 
+EXPORT_MAX_BYTES = 4_000_000
+"""The largest zip an export makes, bytes: at most one run per controller kind (4), each at
+most :data:`~owpp_dash.number_field.T_END_MAX` long and written with at most
+:data:`~owpp_dash.export_runs.MAX_SAMPLES` samples per signal, plus plotly.js (1.5 MB
+compressed). Worst case, with incompressible (random) traces: 3.2 MB, built in 0.2-0.4 s
+(tests/test_resource_bounds.py pins it below this cap)."""
+
 __all__ = [
+    "EXPORT_MAX_BYTES",
     "ZIP_LEVEL",
     "warm_up",
     "analysis_dict",

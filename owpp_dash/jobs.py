@@ -1,4 +1,5 @@
-"""The session's two jobs: analysis and simulation, each on a latest-wins worker.
+"""The session's jobs: analysis, simulation (and Best pair), export, each kind on its own
+latest-wins worker.
 
 A job gets plain values (an :class:`~owpp_dash.session.AnalysisRequest` or a
 :class:`~owpp_dash.session.SimRequest` read from the controls when the user
@@ -7,9 +8,12 @@ acted), computes with :mod:`owpp_dash.pipeline`, stores results in the
 :class:`~owpp_dash.render.Renderer`. Jobs never read a GUI handle.
 
 Threads: :class:`Jobs` owns one :class:`~owpp_dash.worker.LatestWinsWorker`
-per kind of job. A newer analysis request drops a waiting one and cancels the
-running one; so does a newer Run; Stop cancels the running simulation. The
-warm start (``model.warm``) is used only by the analysis worker's thread.
+per kind of job, so a session runs at most one job of each kind: a newer
+analysis request drops a waiting one and cancels the running one; so does a
+newer Run or Best pair press (they share the simulation worker) and a newer
+Export press; Stop cancels the running simulation or ranking, and
+:meth:`Jobs.close` (the browser left) cancels all of them. The warm start
+(``model.warm``) is used only by the analysis worker's thread.
 """
 
 from __future__ import annotations
@@ -257,7 +261,7 @@ def _finish(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimReque
 
 
 class Jobs:
-    """The analysis and simulation workers of one session.
+    """The analysis, simulation and export workers of one session.
 
     Parameters
     ----------
@@ -277,6 +281,8 @@ class Jobs:
         self.analysis = LatestWinsWorker(f"analysis-{name}",
                                          on_error=self._error("Analysis failed", "The analysis"))
         self.simulation = LatestWinsWorker(f"simulation-{name}", on_error=self._sim_error)
+        self.exporter = LatestWinsWorker(f"export-{name}",
+                                         on_error=self._error("Export failed", "The export"))
         self._ranking = threading.Lock()       # held by a running best_pair (jobs._rank)
         self._last_analyse = -1e9              # monotonic time of the last analysis request
 
@@ -330,17 +336,33 @@ class Jobs:
             best_pair_job(self.model, self.render, req, cancel, self.notify, self._ranking)
         self.simulation.submit(job)
 
+    def export(self, build: Callable[[], bytes], send: Callable[[bytes], None]) -> None:
+        """Queue an export (latest wins): ``send(build())`` unless a newer press or the
+        session's close cancelled it while the zip was built (at most 0.4 s, docs/architecture.md
+        "Resource bounds"). Nothing to export (a ValueError of ``build``) is a notification."""
+        def job(cancel: threading.Event) -> None:
+            try:
+                data = build()
+            except ValueError as exc:
+                self.notify("Nothing to export", user_message(exc, action="The export"),
+                            color="yellow")
+                return
+            if not cancel.is_set():
+                send(data)
+        self.exporter.submit(job)
+
     def stop(self) -> None:
         """Cancel the running simulation (the Stop button)."""
         self.simulation.cancel()
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
-        """Block until both workers have nothing left to do."""
-        t0 = time.monotonic()
-        ok = self.analysis.wait_idle(timeout)
-        return ok and self.simulation.wait_idle(max(0.0, timeout - (time.monotonic() - t0)))
+        """Block until every worker has nothing left to do."""
+        deadline = time.monotonic() + timeout
+        return all(w.wait_idle(max(0.0, deadline - time.monotonic()))
+                   for w in (self.analysis, self.simulation, self.exporter))
 
     def close(self) -> None:
-        """Cancel everything and stop both threads."""
+        """Cancel everything and stop the threads."""
         self.analysis.close()
         self.simulation.close()
+        self.exporter.close()

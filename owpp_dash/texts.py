@@ -5,7 +5,7 @@ from __future__ import annotations
 __all__ = [
     "TEACH_SIM", "TEACH_NEURAL", "TEACH_SELECTION", "TEACH_MODES", "TEACH_RANKING",
     "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY", "TEACH_DISTURBANCE_TAB",
-    "TEACH_MODE_SHAPE", "TEACH_LOCUS", "TEACH_PARAMS", "TEACH_SIM_MODEL",
+    "TEACH_MODE_SHAPE", "TEACH_LOCUS", "TEACH_PARAMS", "TEACH_SIM_MODEL", "RESOURCE_LIMITS",
 ]
 
 TEACH_SIM = """\
@@ -114,6 +114,15 @@ each bus. Everything else on this page is linearised around it.
 TEACH_DISTURBANCE_TAB = """\
 The disturbance itself is chosen above, beside Run. Choose **Custom** there to
 set the step in mechanical power, the fault and the simulated time here.
+"""
+
+# The per-browser caps (docs/architecture.md "Resource bounds"); tests/test_resource_bounds.py
+# checks each number against the code's constant.
+RESOURCE_LIMITS = """\
+_Limits per browser: simulated time ≤ 300 s (at most 30001 samples per run);
+one job of each kind at a time (a new Run, Best pair or Export replaces the
+running one, Stop ends it); closing the page stops its work; an export is at
+most 4 MB; a pre-training asked for by several browsers runs once._
 """
 
 # ---- the "Mode & controller" tab and the simulation model (checked by tests/test_teaching_views.py)
