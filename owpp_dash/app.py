@@ -428,7 +428,7 @@ class Session:
         return {**self.views.figures(), **export.simulation_figures(self.model.runs_copy())}
 
     def export_bytes(self, *, share_query: str | None = None,
-                     base_url: str | None = None) -> bytes:
+                     base_url: str | None = None, cancel: Any = None) -> bytes:
         """The zip of the current results (raises ValueError when there is nothing)."""
         snap = self.model.snapshot()
         with self.model.lock:
@@ -436,13 +436,13 @@ class Session:
         inputs, dist = key if key is not None and runs else (None, None)
         return export.bundle(snap.valid, snap.sweep, runs, self.views.figures(),
                              disturbance=dist, runs_inputs=inputs, share_query=share_query,
-                             base_url=base_url)
+                             base_url=base_url, cancel=cancel)
 
     def send_export(self) -> None:
         """Zip the current results and send them to this browser (on the export worker)."""
         # the bundle carries the page's link (when the page has told its address)
         self.jobs.export(
-            lambda: self.export_bytes(share_query=self.share.query,
-                                      base_url=self.share.base or None),
+            lambda cancel: self.export_bytes(share_query=self.share.query,
+                                             base_url=self.share.base or None, cancel=cancel),
             lambda data: self.client.send_file_download("owpp-dash-results.zip", data,
                                                         save_immediately=True))

@@ -52,6 +52,7 @@ from owpp_dash.export_html import (
 from owpp_dash.export_runs import runs_csv, runs_json, simulation_figures
 from owpp_dash.zipwrite import ZipWriter
 from owpp_model.jsonsafe import json_safe
+from owpp_model.simulate import Cancelled
 
 ZIP_LEVEL = 3
 """zlib level of the members built per export (plotly.js, compressed once, uses 6): on the
@@ -61,7 +62,7 @@ EXPORT_MAX_BYTES = 4_000_000
 """The largest zip an export makes, bytes: at most one run per controller kind (4), each at
 most :data:`~owpp_dash.number_field.T_END_MAX` long and written with at most
 :data:`~owpp_dash.export_runs.MAX_SAMPLES` samples per signal, plus plotly.js (1.5 MB
-compressed). Worst case, with incompressible (random) traces: 3.2 MB, built in 0.2-0.4 s
+compressed). Worst case, with incompressible (random) traces: 3.2 MB, built in 0.2-0.6 s
 (tests/test_resource_bounds.py pins it below this cap)."""
 
 __all__ = [
@@ -246,6 +247,12 @@ def _html(runs: Mapping[str, pl.RunRecord], specs: Mapping[str, Mapping[str, Any
     return figures_html_parts({**specs, **simulation_figures(runs)}, header=header)
 
 
+def _check(cancel: Any) -> None:
+    """Raise :class:`~owpp_model.simulate.Cancelled` when ``cancel`` is set."""
+    if cancel is not None and cancel.is_set():
+        raise Cancelled("export cancelled")
+
+
 def bundle(
     a: pl.Analysis | None,
     sweep: Mapping[str, Any] | None,
@@ -256,6 +263,7 @@ def bundle(
     runs_inputs: pl.DashInputs | None = None,
     share_query: str | None = None,
     base_url: str | None = None,
+    cancel: Any = None,
 ) -> bytes:
     """A zip of everything (see the module docstring).
 
@@ -271,6 +279,8 @@ def bundle(
         (:func:`simulation_figures`).
     disturbance, runs_inputs, share_query, base_url
         See :func:`settings_dict`.
+    cancel : object with ``is_set()``, optional
+        Checked between the members (the largest takes about 0.1 s).
 
     Returns
     -------
@@ -281,6 +291,8 @@ def bundle(
     ------
     ValueError
         If there is nothing to export.
+    owpp_model.simulate.Cancelled
+        When ``cancel`` was set (nothing is returned).
     """
     if a is None and not runs:
         raise ValueError("nothing to export yet: no valid analysis and no simulation run")
@@ -302,10 +314,13 @@ def bundle(
         z.add("ranking.csv", ranking_csv(a))
     if sweep is not None:
         z.add("sweep.csv", sweep_csv(sweep))
+    _check(cancel)
     if runs:
         z.add("runs.csv", runs_csv(runs, header=head))
+        _check(cancel)
         z.add("runs.json", runs_json(runs))
     if specs or runs:
         before, after = _html(runs, specs, settings)
+        _check(cancel)
         z.add_parts("figures.html", [before.encode(), plotly_part(), after.encode()])
     return z.getvalue()

@@ -336,13 +336,15 @@ class Jobs:
             best_pair_job(self.model, self.render, req, cancel, self.notify, self._ranking)
         self.simulation.submit(job)
 
-    def export(self, build: Callable[[], bytes], send: Callable[[bytes], None]) -> None:
-        """Queue an export (latest wins): ``send(build())`` unless a newer press or the
-        session's close cancelled it while the zip was built (at most 0.4 s, docs/architecture.md
-        "Resource bounds"). Nothing to export (a ValueError of ``build``) is a notification."""
+    def export(self, build: Callable[[threading.Event], bytes],
+               send: Callable[[bytes], None]) -> None:
+        """Queue an export (latest wins): ``send(build(cancel))``. A newer press or the
+        session's close cancels it: ``build`` checks ``cancel`` between the zip's members
+        (``owpp_dash.export.bundle``) and nothing is sent. Nothing to export (a ValueError
+        of ``build``) is a notification."""
         def job(cancel: threading.Event) -> None:
             try:
-                data = build()
+                data = build(cancel)
             except ValueError as exc:
                 self.notify("Nothing to export", user_message(exc, action="The export"),
                             color="yellow")

@@ -22,6 +22,7 @@ from owpp_dash.export_runs import MAX_SAMPLES
 from owpp_dash.jobs import Jobs
 from owpp_dash.number_field import T_END_MAX
 from owpp_dash.session import SessionModel
+from owpp_model.simulate import Cancelled
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_bounds",
                                                Path(__file__).with_name("harness.py"))
@@ -59,6 +60,10 @@ def test_the_largest_possible_export_stays_below_its_documented_cap() -> None:
     rows = zipfile.ZipFile(io.BytesIO(data)).read("runs.csv").decode().splitlines()
     body = [r for r in rows if r and not r.startswith("#")]
     assert len(body) - 1 <= len(runs) * MAX_SAMPLES < len(runs) * n       # decimated
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(Cancelled):           # a cancelled export stops between its members
+        export.bundle(a, None, runs, {}, runs_inputs=a.inputs, cancel=stop)
 
 
 # ------------------------------------------------------------------ the export job
@@ -70,7 +75,7 @@ class _Build:
         self.started = threading.Event()
         self.release = threading.Event()
 
-    def __call__(self) -> bytes:
+    def __call__(self, _cancel: threading.Event) -> bytes:
         self.started.set()
         assert self.release.wait(30)
         return self.data
@@ -119,7 +124,7 @@ def test_a_closed_sessions_export_is_not_sent(jobs: Any) -> None:
 def test_nothing_to_export_is_a_notification(jobs: Any) -> None:
     j, notes = jobs
 
-    def empty() -> bytes:
+    def empty(_cancel: threading.Event) -> bytes:
         raise ValueError("nothing to export yet: no valid analysis and no simulation run")
 
     j.export(empty, lambda _d: pytest.fail("sent"))
