@@ -14,7 +14,10 @@
 * :mod:`.cache` -- where weights live: shipped with the package (read-only)
   and the per-user cache (``$OWPP_CACHE_DIR``, else
   ``$XDG_CACHE_HOME/owpp-dash``, else ``~/.cache/owpp-dash``);
-* :mod:`.cli` -- ``owpp-pretrain`` (:func:`main`).
+* :mod:`.shared` -- identical pre-training requests share one computation
+  (:class:`~.shared.SharedComputations`: one run, many waiters, cancelled when
+  the last waiter leaves);
+* :mod:`.cli` -- ``owpp-pretrain`` (:func:`main`), its arguments checked first.
 
 The reference plant of the tests (``ToyOscillator``, ``toy_problem``) is a
 test oracle and lives in :mod:`owpp_model.testing.toy_plant`.
