@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import client_input, export, origin, plotly_bundle, warmup
+from owpp_dash import client_input, export, fold_keys, origin, plotly_bundle, warmup
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -227,6 +227,7 @@ class Session:
         self._framed: tuple[float, np.ndarray] | None = None
         self._diagram_shown = True
         plotly_bundle.install(client)        # before the first plot: the small plotly.js
+        fold_keys.install(client)            # folds open from the keyboard too
         # The 3D single-line diagram in this client's own scene.
         # Screen-sized labels: the diagram sits in a narrow gap between the panels,
         # where scene-sized ones are a few px tall (SystemScene's label_size).

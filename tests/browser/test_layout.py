@@ -107,6 +107,20 @@ def test_detail_tabs_work_from_the_keyboard_and_nothing_is_cut_at_1024(
         boxes = page.evaluate(BOXES_JS, list(MAIN_CONTROLS))
         for name, (left, _top, r, _bottom) in boxes.items():
             assert 0 <= left and r <= 1024, f"{name!r} cut at the window's edge"
+        # the folded "Share this view" opens and closes from the keyboard
+        fold = page.get_by_role("button", name="Share this view", exact=True)
+        fold.focus()
+        assert fold.get_attribute("aria-expanded") == "false"
+        page.keyboard.press("Enter")
+        page.wait_for_function("""() => {
+            const l = Array.from(document.querySelectorAll('label')).find(
+                x => x.textContent.trim() === 'Link');
+            return l && l.getBoundingClientRect().height > 0; }""", timeout=15_000)
+        assert fold.get_attribute("aria-expanded") == "true"
+        page.keyboard.press(" ")
+        page.wait_for_function("""() => { const b = Array.from(document.querySelectorAll(
+            '[role=button]')).find(x => x.textContent.trim() === 'Share this view');
+            return b && b.getAttribute('aria-expanded') === 'false'; }""", timeout=15_000)
         assert_no_page_errors(page)
     finally:
         page.close()
