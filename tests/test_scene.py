@@ -767,6 +767,27 @@ def test_the_diagram_can_be_hidden_and_shown(scene: SystemScene) -> None:
     assert scene.nodes["root"].visible
 
 
+def test_a_hidden_diagram_sends_nothing_and_shows_the_latest_state_again(
+        server: viser.ViserServer) -> None:
+    """While hidden no node is updated (each scene message makes the browser draw WebGL
+    frames, costly in software); shown again, it draws the latest state."""
+    scene = SystemScene(server, idle_motion=False)
+    try:
+        scene.show_state(make_state(Vm=0.95))
+        assert scene.wait_idle()
+        pcc = scene.nodes["label_pcc"]
+        assert "Vm 0.950" in pcc.text
+        scene.visible = False
+        for k in range(20):
+            scene.show_state(make_state(Vm=1.0 + k * 0.001))
+        assert scene.wait_idle()
+        assert "Vm 0.950" in pcc.text                 # not sent
+        scene.visible = True
+        assert wait_until(lambda: "Vm 1.019" in pcc.text)
+    finally:
+        scene.close()
+
+
 def test_label_size_mode_is_scene_or_screen() -> None:
     import viser
 

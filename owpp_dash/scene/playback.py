@@ -90,6 +90,10 @@ class Playback:
         self._idle = threading.Event()
         self._dirty = bool(draw_at_start)
         self._sync_pending = False
+        # While hidden, frames are taken (the playhead and its sliders move) but not
+        # sent: every scene message makes the browser draw WebGL frames for a while.
+        self._hidden = False
+        self._missed = False
         self._thread = threading.Thread(target=self._loop, name="owpp-scene", daemon=True)
 
     def start(self) -> None:
@@ -122,6 +126,14 @@ class Playback:
             self._sync_pending = self._sync_pending or sync_slider
         self._wake.set()
         return out
+
+    def set_hidden(self, hidden: bool) -> None:
+        """Stop sending frames while the diagram is hidden; draw the latest on showing it."""
+        with self.lock:
+            self._hidden = bool(hidden)
+            missed, self._missed = self._missed, False
+        if not hidden and missed:
+            self.change(lambda: None)
 
     def wait_idle(self, timeout: float = 5.0) -> bool:
         """Block until everything requested so far is drawn and the thread sleeps.
@@ -165,10 +177,14 @@ class Playback:
     def _render(self, frame: Frame, sync_slider: bool) -> bool:
         """Draw a frame; False if drawing failed (the loop then stops)."""
         t0 = time.perf_counter()
+        with self.lock:
+            hidden = self._hidden
+            self._missed = self._missed or hidden
         try:
             if self.prepare is not None:
                 self.prepare()
-            self.diagram.draw(frame, self.atomic)
+            if not hidden:
+                self.diagram.draw(frame, self.atomic)
         except Exception:  # e.g. the nodes were removed or the client left
             _log.exception("scene: drawing failed; the update loop stops")
             self._stop.set()

@@ -171,7 +171,11 @@ class SystemScene:
     @visible.setter
     def visible(self, on: bool) -> None:
         self.build()
+        if on:
+            self._playback.set_hidden(False)       # and the latest state is drawn
         self.nodes["root"].visible = bool(on)
+        if not on:
+            self._playback.set_hidden(True)        # no scene messages while hidden
 
     # -------------------------------------------------------------- state read
     @property
