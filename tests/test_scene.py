@@ -761,10 +761,13 @@ def test_the_infinite_bus_label_is_clear_of_the_generator_dial() -> None:
 
 def test_the_diagram_can_be_hidden_and_shown(scene: SystemScene) -> None:
     assert scene.visible
+    assert not scene.nodes["hidden_hint"].visible
     scene.visible = False
     assert not scene.nodes["root"].visible and not scene.visible
+    assert scene.nodes["hidden_hint"].visible          # the empty view says why, and what to do
+    assert "Large 3D diagram" in scene.nodes["hidden_hint"].text
     scene.visible = True
-    assert scene.nodes["root"].visible
+    assert scene.nodes["root"].visible and not scene.nodes["hidden_hint"].visible
 
 
 def test_a_hidden_diagram_sends_nothing_and_shows_the_latest_state_again(

@@ -23,6 +23,7 @@ from owpp_dash.scene.diagram import Diagram
 from owpp_dash.scene.motion import SPEEDS, Frame, Motion
 from owpp_dash.scene.page import wait_for_page
 from owpp_dash.scene.playback import Playback
+from owpp_dash.scene.playback_gui import PlaybackGui
 from owpp_dash.scene.state import Run, SceneInputError, SceneState
 
 __all__ = ["SystemScene"]
@@ -31,7 +32,7 @@ __all__ = ["SystemScene"]
 _SLIDER_PERIOD_S = 0.1
 
 
-class SystemScene:
+class SystemScene(PlaybackGui):
     """The system drawn under ``/diagram`` in a viser scene, live.
 
     Parameters
@@ -174,6 +175,7 @@ class SystemScene:
         if on:
             self._playback.set_hidden(False)       # and the latest state is drawn
         self.nodes["root"].visible = bool(on)
+        self.nodes["hidden_hint"].visible = not on
         if not on:
             self._playback.set_hidden(True)        # no scene messages while hidden
 
@@ -366,70 +368,13 @@ class SystemScene:
         self.close()
         if self.built:
             self.nodes["root"].remove()
+            self.nodes["hidden_hint"].remove()
 
     def __enter__(self) -> SystemScene:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    # ------------------------------------------------------------------- GUI
-    def add_playback_gui(self, gui: Any, *, container: Any = None) -> PlaybackControls:
-        """Add Play/Pause, a time scrubber and a speed dropdown to a GUI.
-
-        Parameters
-        ----------
-        gui : viser.GuiApi or container handle
-            ``server.gui`` or ``client.gui``; or a folder/tab handle, in which
-            case the controls go into it on ``server.gui``.
-        container : folder or tab handle, optional
-            A container of ``gui`` to place the controls in.
-
-        Returns
-        -------
-        PlaybackControls
-            The handles. Several GUIs (e.g. one per client) stay in sync.
-        """
-        if not hasattr(gui, "add_button"):
-            container, gui = gui, self.server.gui
-        if container is not None:
-            with container:
-                return self._make_controls(gui)
-        return self._make_controls(gui)
-
-    def _make_controls(self, gui: Any) -> PlaybackControls:
-        controls = ctl.make_controls(
-            gui, run=self._motion.run, speeds=self.SPEEDS, speed=self.speed,
-            on_play_pause=self._toggle, on_scrub=self._scrub, on_speed=self.set_speed,
-            on_reset_view=self._reset_from_gui)
-        with self._lock:
-            self._controls.append(controls)
-        return controls
-
-    def _reset_from_gui(self, client: viser.ClientHandle | None) -> None:
-        """The "Reset view" button: the clicking browser's view (this scene's, if per client)."""
-        self.reset_view(None if isinstance(self.server, viser.ClientHandle) else client)
-
-    def _toggle(self) -> None:
-        """The Play/Pause button: pause if playing, else play."""
-        if self.playing:
-            self.pause()
-        else:
-            self.play()
-        self._sync_buttons()
-
-    def _scrub(self, t: float) -> None:
-        """A person moved a time scrubber."""
-        if self._motion.run is not None:
-            self._seek(t, from_gui=True)
-
-    def _sync_buttons(self) -> None:
-        ctl.show_playing(list(self._controls), self.playing)
-
-    def _sync_slider(self, t: float) -> None:
-        """Write the playhead to the time sliders (skipped by their callbacks)."""
-        self._last_gui_sync = time.perf_counter()
-        ctl.show_time(list(self._controls), t)
 
     # ------------------------------------------------- called by the thread
     def _on_drawn(self, frame: Frame, sync_slider: bool) -> None:
