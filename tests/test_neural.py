@@ -631,9 +631,10 @@ def test_main_pretrains_and_writes_a_loadable_cache(tmp_path, capsys):
         load_controller(out, "0" * 64)
 
 
-def test_main_rejects_an_unknown_plant():
-    with pytest.raises(SystemExit):
-        main(["--plant", "nonsense"])
+def test_main_rejects_an_unknown_plant(capsys):
+    assert main(["--plant", "nonsense"]) == 2           # a usage error, one line, no traceback
+    err = capsys.readouterr().err
+    assert "--plant" in err and "Traceback" not in err
 
 
 # --------------------------------------------------------------------------

@@ -136,6 +136,8 @@ def drawn_label_boxes(page: Any, scene: SystemScene) -> dict[str, tuple[int, int
         ys, xs = np.nonzero(diff_mask(base, img))
         boxes[name] = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
         h.visible = False
+        # the next label's picture starts from the base again (this one gone)
+        wait_for(lambda: diff_mask(base, shot(page)).sum() <= 10, 60.0, "the label hidden again")
     for name, h in labels.items():  # as it was: the fault labels stay hidden
         h.visible = not name.startswith("fault_")
     return boxes

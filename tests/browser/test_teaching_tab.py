@@ -36,7 +36,7 @@ DRAWN_JS = f"""(id) => {{
           y: el._fullData.map(t => t.y ? Array.from(t.y) : null),
           drawn: traces.length, points: el.querySelectorAll('path.point').length,
           lines: el.querySelectorAll('.cartesianlayer g.trace path.js-line').length,
-          rings: el.querySelectorAll('.layer-below .shapelayer path').length,
+          rings: el.querySelectorAll('.shapelayer path').length,
           meta: el.layout.meta}};
 }}"""
 
