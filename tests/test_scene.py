@@ -765,7 +765,8 @@ def test_the_diagram_can_be_hidden_and_shown(scene: SystemScene) -> None:
     scene.visible = False
     assert not scene.nodes["root"].visible and not scene.visible
     assert scene.nodes["hidden_hint"].visible          # the empty view says why, and what to do
-    assert "Large 3D diagram" in scene.nodes["hidden_hint"].text
+    hint = scene.nodes["hidden_hint"].text
+    assert "Large 3D" in hint and max(len(line) for line in hint.splitlines()) <= 18
     scene.visible = True
     assert scene.nodes["root"].visible and not scene.nodes["hidden_hint"].visible
 

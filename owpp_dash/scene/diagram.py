@@ -223,8 +223,9 @@ def _add_faults(b: _Builder) -> dict[str, Any]:
     return out
 
 
-HIDDEN_HINT = "3D diagram hidden here (too narrow):\ntick Large 3D diagram"
-"""What the 3D view says where the diagram is hidden (see ``SystemScene.visible``)."""
+HIDDEN_HINT = "3D diagram hidden:\ntoo narrow here.\nTick Large 3D\ndiagram to see it."
+"""What the 3D view says where the diagram is hidden (see ``SystemScene.visible``): lines of
+ at most 18 characters, about 130 px, to fit the 150 px gap at 1280x720."""
 SCREEN_LABEL_SCALE = 1.25
 """viser's ``font_screen_scale`` of the labels in ``label_size="screen"`` mode: an em of about
 13.5 CSS px, above :data:`~owpp_dash.scene.labels.LEGIBLE_EM_PX` (1.0 draws 10.7-11.4 px)."""
