@@ -354,9 +354,9 @@ class Session:
     def _fit_diagram(self, width_px: int) -> None:
         """Hide the diagram in a gap narrower than :data:`DIAGRAM_MIN_PX` (where its
         labels could only pile up), show it again once the gap is wide enough
-        (e.g. with *Large 3D diagram*). Applied once the scene is built."""
+        (e.g. with *Large 3D diagram*)."""
         wide = width_px >= DIAGRAM_MIN_PX
-        if self.scene.built and wide != self._diagram_shown:
+        if wide != self._diagram_shown:       # hidden from the start: never built until shown
             self.scene.visible = wide
             self._diagram_shown = wide
 

@@ -761,14 +761,14 @@ def test_the_infinite_bus_label_is_clear_of_the_generator_dial() -> None:
 
 def test_the_diagram_can_be_hidden_and_shown(scene: SystemScene) -> None:
     assert scene.visible
-    assert not scene.nodes["hidden_hint"].visible
+    assert scene.hint is None
     scene.visible = False
     assert not scene.nodes["root"].visible and not scene.visible
-    assert scene.nodes["hidden_hint"].visible          # the empty view says why, and what to do
-    hint = scene.nodes["hidden_hint"].text
+    assert scene.hint.visible                          # the empty view says why, and what to do
+    hint = scene.hint.text
     assert "Large 3D" in hint and max(len(line) for line in hint.splitlines()) <= 18
     scene.visible = True
-    assert scene.nodes["root"].visible and not scene.nodes["hidden_hint"].visible
+    assert scene.nodes["root"].visible and not scene.hint.visible
 
 
 def test_a_hidden_diagram_sends_nothing_and_shows_the_latest_state_again(

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from owpp_dash.scene import geometry as g
-from owpp_dash.scene.camera import CAMERA_LOOK_AT
 from owpp_dash.scene.geometry import FlowPath, quat_axis_angle, quat_z_to
 from owpp_dash.scene.labels import LABELS, LEGEND_FLOW_XY, LEGEND_SWATCH_X, LEGEND_Y
 from owpp_dash.scene.motion import Frame
@@ -325,11 +324,6 @@ class Diagram:
             self._add_flow_markers(api, root)
             self.fault_nodes = _add_faults(b)
             _add_labels(b)
-            # Outside the root, so that it shows while the diagram is hidden.
-            self.nodes["hidden_hint"] = api.add_label(
-                f"{root}_hidden_hint", HIDDEN_HINT, position=CAMERA_LOOK_AT,
-                anchor="center-center", font_size_mode="screen",
-                font_screen_scale=SCREEN_LABEL_SCALE, visible=False)
             self._built = True
 
     def _add_flow_markers(self, api: Any, root: str) -> None:

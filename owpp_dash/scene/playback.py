@@ -181,9 +181,9 @@ class Playback:
             hidden = self._hidden
             self._missed = self._missed or hidden
         try:
-            if self.prepare is not None:
-                self.prepare()
-            if not hidden:
+            if not hidden:              # a hidden diagram is not even built
+                if self.prepare is not None:
+                    self.prepare()
                 self.diagram.draw(frame, self.atomic)
         except Exception:  # e.g. the nodes were removed or the client left
             _log.exception("scene: drawing failed; the update loop stops")

@@ -17,9 +17,9 @@ import numpy as np
 import viser
 
 from owpp_dash.scene import controls as ctl
-from owpp_dash.scene.camera import guard_widget_keys, reset_view, set_initial_camera
+from owpp_dash.scene.camera import CAMERA_LOOK_AT, guard_widget_keys, reset_view, set_initial_camera
 from owpp_dash.scene.controls import PlaybackControls
-from owpp_dash.scene.diagram import Diagram
+from owpp_dash.scene.diagram import HIDDEN_HINT, SCREEN_LABEL_SCALE, Diagram
 from owpp_dash.scene.motion import SPEEDS, Frame, Motion
 from owpp_dash.scene.page import wait_for_page
 from owpp_dash.scene.playback import Playback
@@ -113,6 +113,9 @@ class SystemScene(PlaybackGui):
         self._deferred = defer_build
         self._setup_lock = threading.Lock()
         self._set_up = False
+        self._page_ready = False
+        self._want_visible = True
+        self._hint: Any = None        # the "hidden here" label, made when first needed
         if not defer_build:
             self.build()
         self._playback = Playback(self._diagram, server.atomic, self._motion, fps=fps,
@@ -122,21 +125,30 @@ class SystemScene(PlaybackGui):
         self._lock = self._playback.lock
         self._playback.start()
 
+    def _setup_page(self) -> None:
+        """Lights, camera and key guard: once, before the first node (under ``_setup_lock``)."""
+        if self._page_ready:
+            return
+        set_camera, guard_keys, shadows = self._setup
+        if self._deferred:
+            wait_for_page(self.server)
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=shadows)
+        if set_camera:
+            self.set_initial_camera()
+        if guard_keys:
+            guard_widget_keys(self.server)
+        self._page_ready = True
+
     def build(self) -> None:
         """Set the lights, camera and key guard, add the nodes: once, thread-safe
-        (by the constructor, or with ``defer_build`` before the first frame)."""
+        (by the constructor, or with ``defer_build`` before the first frame that is
+        shown: a diagram hidden from the start is not built until it is shown)."""
         with self._setup_lock:
             if self._set_up:
                 return
-            set_camera, guard_keys, shadows = self._setup
-            if self._deferred:
-                wait_for_page(self.server)
-            self.server.scene.configure_default_lights(enabled=True, cast_shadow=shadows)
-            if set_camera:
-                self.set_initial_camera()
-            if guard_keys:
-                guard_widget_keys(self.server)
+            self._setup_page()
             self._diagram.build()
+            self.nodes["root"].visible = self._want_visible
             self._set_up = True
 
     @property
@@ -166,18 +178,38 @@ class SystemScene(PlaybackGui):
     @property
     def visible(self) -> bool:
         """Whether the diagram is shown (e.g. hidden by a layout that needs the space)."""
-        self.build()
-        return bool(self.nodes["root"].visible)
+        return self._want_visible
 
     @visible.setter
     def visible(self, on: bool) -> None:
-        self.build()
+        on = bool(on)
+        self._want_visible = on
         if on:
-            self._playback.set_hidden(False)       # and the latest state is drawn
-        self.nodes["root"].visible = bool(on)
-        self.nodes["hidden_hint"].visible = not on
+            self._playback.set_hidden(False)       # the latest state is drawn (built first)
+        if self.built:
+            self.nodes["root"].visible = on
+        self._show_hint(not on)
         if not on:
             self._playback.set_hidden(True)        # no scene messages while hidden
+
+    def _show_hint(self, on: bool) -> None:
+        """Show or hide :data:`~owpp_dash.scene.diagram.HIDDEN_HINT` where the diagram would be."""
+        with self._setup_lock:
+            if self._hint is None:
+                if not on:
+                    return
+                self._setup_page()
+                self._hint = self.server.scene.add_label(
+                    f"{self.root}_hidden_hint", HIDDEN_HINT, position=CAMERA_LOOK_AT,
+                    anchor="center-center", font_size_mode="screen",
+                    font_screen_scale=SCREEN_LABEL_SCALE, visible=on)
+            else:
+                self._hint.visible = on
+
+    @property
+    def hint(self) -> Any:
+        """The "hidden here" label's handle, or None before the diagram was first hidden."""
+        return self._hint
 
     # -------------------------------------------------------------- state read
     @property
@@ -368,7 +400,8 @@ class SystemScene(PlaybackGui):
         self.close()
         if self.built:
             self.nodes["root"].remove()
-            self.nodes["hidden_hint"].remove()
+        if self._hint is not None:
+            self._hint.remove()
 
     def __enter__(self) -> SystemScene:
         return self
