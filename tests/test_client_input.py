@@ -17,7 +17,7 @@ import msgspec
 import pytest
 
 from owpp_dash import pipeline as pl
-from owpp_dash.client_input import refusal
+from owpp_dash.client_input import refusal, shape_refusal, upload_refusal
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_ci",
                                                Path(__file__).parent / "harness.py")
@@ -49,6 +49,62 @@ class _Dropdown:
 ])
 def test_refusal(state: Any, updates: dict, refused: bool) -> None:
     assert (refusal(state, updates) is not None) is refused
+
+
+def _camera(**over: Any) -> Any:
+    from viser import _messages as m
+    kw = dict(wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.0, 0.0, 5.0), fov=0.9, near=0.01, far=1e3,
+              image_height=600, image_width=800, look_at=(0.0, 0.0, 0.0), up_direction=(0, 0, 1.0))
+    return m.ViewerCameraMessage(**{**kw, **over})
+
+
+def _update(uuid: Any, updates: Any) -> Any:
+    from viser import _messages as m
+    return m.GuiUpdateMessage(uuid=uuid, updates=updates)
+
+
+@pytest.mark.parametrize("message, refused", [
+    (_update("abc", {"value": 1}), False),
+    (_update(["abc"], {"value": 1}), True),            # unhashable id: TypeError in viser
+    (_update({"u": 1}, {"value": 1}), True),
+    (_update("abc", [("value", 1)]), True),
+    (_update("abc", {1: 2}), True),
+    (_update("x" * 20_000, {"value": 1}), True),
+    (_camera(), False),
+    (_camera(position=(math.nan, 0.0, 0.0)), True),    # poisons the camera: later re-framing raises
+    (_camera(fov=math.inf), True),
+    (_camera(look_at=(1e300, 0.0, 0.0)), True),
+    (_camera(image_width=10**12), True),
+    (_camera(image_height=-1), True),
+    (_camera(position=(0.0, 0.0)), True),
+])
+def test_shape_refusal(message: Any, refused: bool) -> None:
+    assert (shape_refusal(message) is not None) is refused
+
+
+def test_an_upload_must_name_an_upload_button_and_stay_small() -> None:
+    from viser import _messages as m
+    uploaded = type("UploadedFile", (), {})()
+    gui = type("Gui", (), {})()
+    gui._gui_input_handle_from_uuid = {"up": type("H", (), {"_impl": type("S", (), {"value": uploaded})}),
+                                       "pw": type("H", (), {"_impl": _Slider})}
+    gui._current_file_upload_states = {"t": {"transferred_bytes": 90, "total_bytes": 100}}
+
+    def start(uuid: str, size: int, parts: int) -> Any:
+        return m.FileTransferStartUpload(source_component_uuid=uuid, transfer_uuid="t",
+                                         filename="s.json", mime_type="x", part_count=parts,
+                                         size_bytes=size)
+    assert upload_refusal(gui, start("up", 100, 1)) is None
+    assert upload_refusal(gui, start("pw", 100, 1))          # viser would set Pw to a file
+    assert upload_refusal(gui, start("nope", 100, 1))
+    assert upload_refusal(gui, start("up", 10**9, 1))
+    assert upload_refusal(gui, start("up", 10, 11))
+
+    def part(n: int) -> Any:
+        return m.FileTransferPart(source_component_uuid="up", transfer_uuid="t", part_index=1,
+                                  content=b"x" * n)
+    assert upload_refusal(gui, part(10)) is None
+    assert upload_refusal(gui, part(11))
 
 
 @pytest.fixture(scope="module")
