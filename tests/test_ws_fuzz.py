@@ -2,7 +2,8 @@
 
 **Attacked**: a real :class:`owpp_dash.app.DashboardApp` (port 0, in-process,
 tests/harness.py), over viser's own wire protocol (msgpack frames on a
-``viser-v<version>`` websocket), with ``N_MESSAGES`` seeded messages:
+``viser-v<version>`` websocket), with ``N_CLOSING + N_DECODED`` seeded
+messages (made by tests/ws_fuzz_messages.py):
 
 * frames the server cannot decode (random bytes, text frames, msgpack of the
   wrong shape, unknown or half-filled message types, camera reports whose
@@ -17,9 +18,10 @@ tests/harness.py), over viser's own wire protocol (msgpack frames on a
   ``ShareUrlRequest`` / ``ShareUrlDisconnect``, client-bound message types.
 
 **Asserted**: every undecodable frame closes only its own connection; the
-attacker's connection stays open and its controls keep the values the page
-can offer; a victim session connected throughout is unaffected (its slider
-changes during the attack give exactly ``pipeline.analyse`` of its inputs, its
+attacker's connection stays open, its controls' properties (range, options,
+label, visibility) are untouched and each holds a value its page could send;
+a victim session connected throughout is unaffected (its slider changes
+during the attack give exactly ``pipeline.analyse`` of its inputs, its
 controls' values and properties are as before); a fresh client afterwards
 gets its GUI and the analysis of the defaults; no exception escapes the
 server's threads (``threading.excepthook``, asyncio's "never retrieved"
@@ -32,7 +34,6 @@ from __future__ import annotations
 
 import importlib.util
 import logging
-import math
 import os
 import random
 import threading
@@ -47,6 +48,7 @@ import pytest
 import viser
 import websockets.sync.client
 
+from owpp_dash import client_input
 from owpp_dash import controls as ctl
 from owpp_dash import pipeline as pl
 
@@ -55,148 +57,16 @@ _spec = importlib.util.spec_from_file_location("owpp_dash_harness_fuzz",
 assert _spec is not None and _spec.loader is not None
 _harness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_harness)
+_mspec = importlib.util.spec_from_file_location("owpp_dash_ws_fuzz_messages",
+                                                Path(__file__).with_name("ws_fuzz_messages.py"))
+assert _mspec is not None and _mspec.loader is not None
+wm = importlib.util.module_from_spec(_mspec)
+_mspec.loader.exec_module(wm)
 
 SEED = 20261220
 N_CLOSING = 150          # undecodable frames, one throw-away connection each
 N_DECODED = 1400         # decodable hostile messages on the attacker's session
 VICTIM_EVERY = 200       # the victim moves its slider after this many attack messages
-EVIL = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -0.0, 2**63 - 1, -2**63, "1",
-        "0.5", "nan", "", "x" * 100_000, "y" * 2_000_000, "é∞\x00", None, True, False, [], [1, 2], {"a": 1},
-        {"value": {"value": [math.nan]}}, [[[[[]]]]], b"\x00\xff", 1, 0, -1]
-PROPS = ["min", "max", "step", "options", "visible", "disabled", "label", "hint", "_impl",
-         "update_cb", "uuid", "is_button", "removed", "order", "sync_cb", "container_uuid"]
-
-
-def _camera(**over: Any) -> dict[str, Any]:
-    m = {"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (0.0, 0.0, 5.0),
-         "fov": 0.9, "near": 0.01, "far": 1000.0, "image_height": 1000, "image_width": 480,
-         "look_at": (0.0, 0.0, 0.0), "up_direction": (0.0, 0.0, 1.0)}
-    return {**m, **over}
-
-
-def _closing(rng: random.Random) -> bytes | str:
-    """A frame viser cannot turn into a message (it closes the connection)."""
-    enc = msgspec.msgpack.encode
-    kind = rng.randrange(9)
-    if kind == 0:
-        return bytes(rng.getrandbits(8) for _ in range(rng.randrange(1, 600)))
-    if kind == 1:
-        return "a text frame " * rng.randrange(1, 50)
-    if kind == 2:
-        return enc(rng.choice([1, -5, 1.5, "GuiUpdateMessage", None, [1, 2], [[{}]], True]))
-    if kind == 3:
-        return enc({"uuid": "x", "updates": {"value": 1}})
-    if kind == 4:
-        return enc({"type": rng.choice(["NoSuchMessage", "", 5, None, "Message", "__class__"])})
-    if kind == 5:
-        return enc({"type": "GuiUpdateMessage", "uuid": "x"})
-    if kind == 6:
-        return enc({"type": "GuiUpdateMessage", "uuid": "x", "updates": {}, "evil": 1})
-    if kind == 7:
-        key = rng.choice(["image_width", "image_height", "fov", "near"])
-        bad = ["x", None, [1]] + ([math.nan, math.inf] if key.startswith("image") else [])
-        return enc(_camera(**{key: rng.choice(bad)}))
-    if rng.random() < 0.5:
-        return enc({"type": "ScenePointerMessage", "event_type": "click", "ray_origin": None,
-                    "ray_direction": None, "screen_pos": 5, "modifier": None})
-    return enc({"type": rng.choice(["NotificationShowMessage", "RunJavascriptMessage",
-                                    "ResetGuiMessage", "GuiFormDirtyMessage"]),
-                "uuid": "n", "source": "alert(1)", "dirty": True})
-
-
-def _upd(uuid: Any, updates: Any) -> dict[str, Any]:
-    return {"type": "GuiUpdateMessage", "uuid": uuid, "updates": updates}
-
-
-def _evil_value(rng: random.Random, h: Any, **_: Any) -> dict:
-    """A real id with a wrong-typed or non-finite value."""
-    return _upd(h._impl.uuid, {"value": rng.choice(EVIL)})
-
-
-def _off_options(rng: random.Random, own: list[Any], **_: Any) -> dict:
-    d = rng.choice([h for h in own if getattr(h._impl.props, "options", None) is not None])
-    return _upd(d._impl.uuid, {"value": rng.choice(["no such option", d.value + " ",
-                                                    d.value.upper(), 0, None, list(d.options)])})
-
-
-def _other_props(rng: random.Random, h: Any, **_: Any) -> dict:
-    ups = {p: rng.choice(EVIL) for p in rng.sample(PROPS, rng.randrange(1, 4))}
-    if rng.random() < 0.5:
-        ups["value"] = h.value
-    return _upd(h._impl.uuid, ups)
-
-
-def _victims_id(rng: random.Random, victim: list[Any], **_: Any) -> dict:
-    v = rng.choice(victim)
-    return _upd(v._impl.uuid, {"value": rng.choice([v.value, *EVIL[:6]])})
-
-
-def _odd_types(rng: random.Random, h: Any, **_: Any) -> dict:
-    uuid = h._impl.uuid
-    return _upd(rng.choice(["", "no-such-id", "root", 5, None, [uuid], {"u": uuid}]),
-                rng.choice([{"value": 1}, [("value", 1)], "value", None, {1: 2},
-                            {"value": 1, 2: 3}, {(): 1}]))
-
-
-def _share(rng: random.Random, **_: Any) -> dict:
-    return {"type": rng.choice(["ShareUrlRequest", "ShareUrlDisconnect", "ReplayDoneMessage"])}
-
-
-def _other_gui(rng: random.Random, h: Any, **_: Any) -> dict:
-    t = rng.choice(["GuiButtonHoldMessage", "GuiFormSubmitMessage", "GuiFormDirtyMessage",
-                    "CommandTriggerMessage", "GuiCloseModalMessage"])
-    m: dict[str, Any] = {"type": t, "uuid": rng.choice([h._impl.uuid, "nope", [h._impl.uuid], 7])}
-    if t == "GuiButtonHoldMessage":
-        m["frequency"] = rng.choice([1e308, -1.0, 0.0, 5e-324])
-    return m
-
-
-def _upload(rng: random.Random, h: Any, **_: Any) -> dict:
-    """Uploads to any element (viser would set its value to the file) and oversized ones."""
-    if rng.random() < 0.5:
-        return {"type": "FileTransferStartUpload", "source_component_uuid": h._impl.uuid,
-                "transfer_uuid": rng.choice(["t", [1]]), "filename": "../../evil",
-                "mime_type": "x", "part_count": rng.choice([0, -1, 10**9]),
-                "size_bytes": rng.choice([0, -1, 10**15])}
-    return {"type": "FileTransferPart", "source_component_uuid": h._impl.uuid,
-            "transfer_uuid": rng.choice(["t", "u"]), "part_index": rng.choice([0, -1, 10**9]),
-            "content": b"\x00" * rng.randrange(100)}
-
-
-def _scene(rng: random.Random, nodes: list[str], **_: Any) -> dict:
-    return {"type": "SceneNodeClickMessage", "name": rng.choice(nodes + ["/no/such"]),
-            "instance_index": rng.choice([None, -1, 10**9]),
-            "ray_origin": (math.nan, 0.0, 0.0), "ray_direction": (0.0, math.inf, 0.0),
-            "screen_pos": (1e308, -1e308), "modifier": None}
-
-
-def _odd_camera(rng: random.Random, **_: Any) -> dict:
-    """Camera reports that decode: NaN, ±inf, huge or zero sizes."""
-    return _camera(**{rng.choice(["image_width", "image_height"]): rng.choice(
-        [0, -1, 1, 10**12, 1e300, "7"]),
-        rng.choice(["fov", "near", "far"]): rng.choice([math.nan, math.inf, -1.0, "nan"]),
-        "position": rng.choice([(math.nan,) * 3, (1e308, 0.0, 0.0), (0.0, 0.0, 5.0)])})
-
-
-def _server_bound(rng: random.Random, h: Any, **_: Any) -> dict:
-    """Types only a server sends, and answers to requests never made."""
-    if rng.random() < 0.3:
-        return {"type": rng.choice(["RemoveNotificationMessage", "GuiRemoveMessage",
-                                    "GuiCloseModalMessage"]), "uuid": rng.choice([h._impl.uuid, "n"])}
-    return {"type": "LocalStorageGetItemResponseMessage", "value": rng.choice([None, "x" * 1000]),
-            "error": None, "request_uuid": rng.choice(["r", h._impl.uuid])}
-
-
-DECODED = [(_evil_value, 4), (_off_options, 1), (_other_props, 1), (_victims_id, 1),
-           (_odd_types, 1), (_share, 1), (_other_gui, 1), (_upload, 1), (_scene, 1),
-           (_odd_camera, 1), (_server_bound, 1)]
-"""Kinds of decodable hostile messages and their weights."""
-
-
-def _decoded(rng: random.Random, own: list[Any], victim: list[Any], nodes: list[str]) -> dict:
-    """A hostile message that decodes (the attacker's connection stays open)."""
-    make = rng.choices([f for f, _ in DECODED], weights=[w for _, w in DECODED])[0]
-    return make(rng, h=rng.choice(own), own=own, victim=victim, nodes=nodes)
 
 
 def _inputs_of(gui: Any) -> list[Any]:
@@ -303,13 +173,13 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
 
         for i in range(N_CLOSING):                      # frames that close their sender
             ws = _raw(h)
-            frame = _closing(rng)
+            frame = wm.closing(rng)
             ws.send(frame)
             sent += 1
             closed += _closed_by_server(ws)
             assert closed == i + 1, f"the server kept a connection open after {frame[:200]!r}"
         for i in range(N_DECODED):                      # decodable, on the attacker's session
-            attacker._ws.send(msgspec.msgpack.encode(_decoded(rng, own, v_handles, nodes)))
+            attacker._ws.send(msgspec.msgpack.encode(wm.decoded(rng, own, v_handles, nodes)))
             sent += 1
             if (i + 1) % 50 == 0:
                 attacker.sync(timeout=60)               # raises if the connection was closed
@@ -320,6 +190,8 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
         after = _state(_inputs_of(attacker.session.client.gui))
         for uuid, (*_v, label) in a_before.items():
             assert after[uuid][1:] == a_before[uuid][1:], label       # properties untouched
+        for hd in own:
+            assert client_input.refusal(hd._impl, {"value": hd.value}) is None, hd.label
         attacker.set(attacker.controls.sliders["Qw"], 0.2)
         assert attacker.settle(timeout=60).inputs.Qw == pytest.approx(0.2)
         # the victim's controls are as they were, but for its own slider moves
@@ -335,8 +207,11 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
         assert fresh.types.get("GuiSliderMessage", 0) >= len(ctl.SLIDERS)
         assert h.app.server._share_tunnel is None
     elapsed = time.monotonic() - t0
+    refused = sum(r.name == "owpp_dash.client_input" for r in caplog.records)
     with capfd.disabled():
-        print(f"\nws fuzz: {sent} messages ({closed} closed their connection) in {elapsed:.1f} s")
+        print(f"\nws fuzz: {sent} messages ({closed} closed their connection, {refused} refused "
+              f"by owpp_dash.client_input) in {elapsed:.1f} s")
+    assert refused > N_DECODED // 2
     assert sent >= 1000
     assert elapsed < 600, "hang guard"
     assert not watched(), [str(a.exc_value) for a in watched()]
