@@ -70,8 +70,9 @@ def _evil_value(rng: random.Random, h: Any, **_: Any) -> dict:
 
 def _off_options(rng: random.Random, own: list[Any], **_: Any) -> dict:
     d = rng.choice([h for h in own if getattr(h._impl.props, "options", None) is not None])
-    return _upd(d._impl.uuid, {"value": rng.choice(["no such option", d.value + " ",
-                                                    d.value.upper(), 0, None, list(d.options)])})
+    near = str(d.options[0])                  # (the value itself may have been broken)
+    return _upd(d._impl.uuid, {"value": rng.choice(["no such option", near + " ", near.upper(),
+                                                    0, None, list(d.options)])})
 
 
 def _other_props(rng: random.Random, h: Any, **_: Any) -> dict:
