@@ -7,6 +7,7 @@ kept its value, no analysis ran with it, and the session still works.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 from collections.abc import Iterator
@@ -17,6 +18,7 @@ import msgspec
 import pytest
 
 from owpp_dash import pipeline as pl
+from owpp_dash import settings as st
 from owpp_dash.client_input import refusal, shape_refusal, upload_refusal
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_ci",
@@ -139,3 +141,26 @@ def test_hand_crafted_updates_change_nothing_and_the_session_keeps_serving(clien
     client.set(pw, 1.0)
     a = client.settle()
     assert isinstance(a, pl.Analysis) and a.inputs.Pw == 1.0
+
+
+def _upload(client: Any, handle: Any, content: bytes, tid: str) -> None:
+    """Send a file the way viser's upload button does (start, then one part)."""
+    for msg in ({"type": "FileTransferStartUpload", "source_component_uuid": handle._impl.uuid,
+                 "transfer_uuid": tid, "filename": "s.json", "mime_type": "application/json",
+                 "part_count": 1, "size_bytes": len(content)},
+                {"type": "FileTransferPart", "source_component_uuid": handle._impl.uuid,
+                 "transfer_uuid": tid, "part_index": 0, "content": content}):
+        client._ws.send(msgspec.msgpack.encode(msg))
+
+
+def test_an_upload_to_a_dropdown_is_refused_and_one_to_the_upload_button_still_loads(
+        client: Any) -> None:
+    k = client.controls
+    s = dataclasses.replace(st.settings_from_controls(k), Pw=0.55)
+    data = st.to_json(s).encode()
+    _upload(client, k.frame, data, "to-a-dropdown")          # viser would set it to the file
+    client.sync()
+    assert k.frame.value in k.frame.options
+    _upload(client, client.session.share.upload, data, "to-the-button")
+    client.wait_for(lambda: k.sliders["Pw"].value == 0.55, what="the uploaded settings")
+    assert client.settle().inputs.Pw == 0.55
