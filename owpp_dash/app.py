@@ -119,6 +119,7 @@ class DashboardApp:
         self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
                                         verbose=verbose)
         origin.disable_share_tunnel(self.server)
+        client_input.guard_server(self.server)    # message shapes checked from the first one
         self._sessions: dict[int, Session] = {}
         self._cond = threading.Condition()
         self._closed = False

@@ -38,8 +38,20 @@ def _peaks(x: np.ndarray) -> np.ndarray:
     return np.nonzero((x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:]))[0] + 1
 
 
+GROWTH_MIN_CROSSINGS = 4
+"""Sign changes of Δω the last half of a run needs (two full cycles) before its peaks are
+compared: over a shorter window a decaying swing can peak later than it did before."""
+
+
 def growing(t: np.ndarray, x: np.ndarray) -> bool:
-    """True when the oscillation of ``x`` is larger in the last quarter of the run than in the one before.
+    """True when the response ``x`` is still growing at the end of the run.
+
+    An oscillating ``x`` grows when its largest |x| in the last quarter of the
+    run exceeds that of the quarter before by 2 %, judged only when the last
+    half holds at least :data:`GROWTH_MIN_CROSSINGS` sign changes (two
+    cycles): a run shorter than that says nothing (a 2 s run of a 2.5 s swing
+    peaks where it peaks). A non-oscillating ``x`` (no sign change at all)
+    grows when |x| rises monotonically through the last half.
 
     Parameters
     ----------
@@ -54,7 +66,14 @@ def growing(t: np.ndarray, x: np.ndarray) -> bool:
     if not prev.size or not last.size:
         return False
     a, b = float(last.max()), float(prev.max())
-    return a > 1.02 * b and a > 1e-12
+    if not (a > 1.02 * b and a > 1e-12):
+        return False
+    sign = np.signbit(x[t >= t[-1] - 0.5 * T])
+    if np.count_nonzero(sign[1:] != sign[:-1]) >= GROWTH_MIN_CROSSINGS:
+        return True
+    half = np.abs(x[t >= t[-1] - 0.5 * T])
+    no_swing = not np.any(np.signbit(x[1:]) != np.signbit(x[:-1]))
+    return bool(no_swing and np.all(np.diff(half) >= 0.0))
 
 
 def settling_time(t: np.ndarray, x: np.ndarray, band: float = SETTLING_BAND) -> tuple[float, str]:

@@ -279,6 +279,23 @@ def test_growing_linear_run_is_unstable_and_damped_one_ok(light):
     assert math.isfinite(m["settling_time_s"])
 
 
+def test_a_run_shorter_than_two_swings_is_not_called_unstable(light):
+    """2 s of a 2.5 s swing: the lead-lag's decaying |Δω| peaked late in the run (1.29e-3 in
+    its first half, 0.97e-3 in its second) and the quarters' comparison said "unstable"."""
+    from owpp_model.metrics import growing
+
+    _, lin = light
+    ll = om.design_lead_lag(lin, "M2", "delta")
+    res = om.simulate_linear(lin, S.step_Pm(0.01, t_end=2.0), ll)
+    assert res.status == "ok"
+    t = np.linspace(0.0, 2.0, 201)
+    assert not growing(t, np.exp(-0.3 * t) * np.sin(2.48 * t))     # decaying, under one cycle
+    assert growing(t, 1e-3 * np.expm1(0.5 * t))                       # a real mode growing
+    t = np.linspace(0.0, 20.0, 2001)
+    assert growing(t, np.exp(0.05 * t) * np.sin(2.48 * t))            # eight cycles, growing
+    assert not growing(t, np.exp(-0.05 * t) * np.sin(2.48 * t))
+
+
 def test_metric_labels_cover_every_metric_and_mark_the_best(light):
     from owpp_model.metrics import METRIC_LABELS, best_runs
 
