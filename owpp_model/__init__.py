@@ -52,6 +52,8 @@ from .params import (
 from .scenarios import Fault, Scenario, ScenarioError, Step
 from .selection import PairRanking, PBHMeasures, SelectionError, pbh_measures, rank_pairs
 from .simulate import SimResult, simulate, simulate_linear
+from .simulation.batched import simulate_batch
+from .simulation.batched_result import BatchInputError, BatchResult
 from .sweep import SweepResult, fig3_sweep, sweep
 from .sweep_ranges import SweepRangeError
 
@@ -69,6 +71,7 @@ __all__ = [
     "FeasibleSet", "feasible_box", "feasible_interval", "feasible_set",
     # time domain and controllers
     "Fault", "Scenario", "SimResult", "Step", "scenarios", "simulate", "simulate_linear",
+    "BatchInputError", "BatchResult", "simulate_batch",
     "LeadLagController", "design_lead_lag", "tune_lead_lag", "PSSController", "design_pss",
     "NonOscillatoryModeError", "PairCannotActError", "ScenarioError", "SelectionError",
     "SweepRangeError", "UnknownSignalError",

@@ -9,6 +9,7 @@ through its actuator (:class:`~owpp_model.simulation.result.Actuation`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -46,11 +47,17 @@ def event_times(sc: Scenario, f0: float) -> list[tuple[float, int, Any]]:
     return sorted(acts, key=lambda a: (a[0], a[1]))
 
 
-def rk4(x: tuple, u: tuple, hh: float, p: SystemParams, o: ModelOptions, fault: str | None) -> tuple:
-    """One classical RK4 step of length ``hh`` (s) with inputs ``u`` held."""
-    f = derivatives
+def rk4(x: tuple, u: tuple, hh: Any, p: SystemParams, o: ModelOptions, fault: Any,
+        f: Callable[..., tuple] = derivatives, k1: tuple | None = None) -> tuple:
+    """One classical RK4 step of length ``hh`` (s) with inputs ``u`` held.
+
+    ``f(x, u, p, o, fault)`` is the right-hand side: :func:`derivatives` on
+    floats for one run; the batched simulator passes its per-scenario-fault
+    version over arrays (``hh`` then an array of step lengths, shape (S,)).
+    ``k1``, when given, is ``f(x, u, p, o, fault)`` already evaluated.
+    """
     d, w, e, fd, v = x
-    a1, b1, c1, d1, e1 = f(x, u, p, o, fault)
+    a1, b1, c1, d1, e1 = f(x, u, p, o, fault) if k1 is None else k1
     q = 0.5 * hh
     a2, b2, c2, d2, e2 = f((d + q * a1, w + q * b1, e + q * c1, fd + q * d1, v + q * e1), u, p, o, fault)
     a3, b3, c3, d3, e3 = f((d + q * a2, w + q * b2, e + q * c2, fd + q * d2, v + q * e2), u, p, o, fault)

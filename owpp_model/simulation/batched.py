@@ -1,0 +1,363 @@
+"""Batched nonlinear simulation: many scenarios advanced by one integrator.
+
+The single-run simulator (:mod:`owpp_model.simulation.nonlinear`) vectorised
+over scenarios: the same RK4 step (:func:`~owpp_model.simulation.nonlinear.rk4`)
+on arrays of shape (S,), the same right-hand side
+(:func:`owpp_model.dynamics.derivatives` with ``xp=numpy``), the same event
+splitting, controller sampling, actuator clipping, recording and stopping
+rules, each applied per scenario. A fault is per scenario: every stage is
+evaluated once per fault state present in the batch (no fault, PCC, infinite
+bus) and each scenario takes its own. A scenario that slips a pole, diverges
+or whose controller fails stops (keeps its status and its trace up to there)
+and leaves the batch; the others go on. Each run agrees with
+``simulate(op, scenario, controller)`` to rounding (tests/test_batched.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
+from ..equilibrium import OperatingPoint
+from ..linear import linearize
+from ..params import INPUTS
+from ..scenarios import Scenario, Step
+from .batched_controllers import BatchActuation, LeadLagBatch
+from .batched_result import BatchInputError, BatchResult, check_batch
+from .nonlinear import event_times, rk4
+from .result import BLOWUP, POLE_SLIP_RAD, SimResult, check_controller, controller_name, run_metrics
+
+_FAULT_OF = (None, *FAULTS)
+"""Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
+
+
+class _Faults:
+    """Per-scenario fault state: codes (S,) and, per code present, its mask."""
+
+    def __init__(self, codes: np.ndarray) -> None:
+        self.codes = codes
+        present = np.unique(codes)
+        self.groups = [(_FAULT_OF[c], codes == c) for c in present]
+
+    def over(self, fn: Callable[[str | None], Any]) -> Any:
+        """``fn(fault)`` over the whole batch for each fault present, each scenario taking its own."""
+        if len(self.groups) == 1:
+            return fn(self.groups[0][0])
+        out = fn(self.groups[0][0])
+        for f, m in self.groups[1:]:
+            out = _select(m, fn(f), out)
+        return out
+
+
+def _select(m: np.ndarray, a: Any, b: Any) -> Any:
+    """``np.where(m, a, b)`` through nested tuples and dicts of arrays."""
+    if isinstance(b, dict):
+        return {k: _select(m, a[k], v) for k, v in b.items()}
+    if isinstance(b, tuple):
+        return tuple(_select(m, ai, bi) for ai, bi in zip(a, b, strict=True))
+    return np.where(m, a, b)
+
+
+def _rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
+    """:func:`derivatives` over arrays with a fault per scenario (the RK4 stages' right-hand side)."""
+    return faults.over(lambda f: derivatives(x, u, p, o, f, np))
+
+
+class _Batch:
+    """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
+
+    def __init__(self, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list,
+                 actuator_limits: bool) -> None:
+        self.ops, self.scs, self.ctrls = ops, scs, ctrls
+        self.p, self.o, sc = ops[0].params, ops[0].options, scs[0]
+        self.dt, self.t_end = sc.dt, sc.t_end
+        self.limits = bool(actuator_limits) and self.o.hvdc
+        S = len(ops)
+        self.events = [event_times(s, self.p.f0) for s in scs]
+        E = max(len(e) for e in self.events)
+        self.ev_t = np.full((S, E + 1), math.inf)
+        for s, ev in enumerate(self.events):
+            self.ev_t[s, :len(ev)] = [a[0] for a in ev]
+        self.n_steps = int(math.ceil(self.t_end / self.dt - 1e-9))
+        self.names = [*self.o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
+        cap = self.n_steps + 2 * E + 2
+        self.buf = np.empty((cap, S, len(self.names)))   # sample-major: a record is one block
+        self.tbuf = np.empty((cap, S))
+        self.n_rec = np.zeros(S, dtype=int)
+        self.status, self.message = ["running"] * S, [""] * S
+        nps = [check_controller(c, self.dt, self.o.inputs(), self.o.outputs()) for c in ctrls]
+        self.act = BatchActuation(ctrls, ops, nps, actuator_limits)
+        self.live = np.arange(S)
+        X = np.array([op.x0 for op in ops]).T
+        self.x = tuple(X[i].copy() for i in range(X.shape[0]))
+        self.base = np.array([op.u0 for op in ops]).T.copy()     # (9, S)
+        self.ie = np.zeros(S, dtype=int)
+        self.nxt = self.ev_t[:, 0].copy()
+        self.t = np.zeros(S)
+        self.faults = _Faults(np.zeros(S, dtype=int))
+        self.k1: tuple | None = None        # derivatives at the present (x, U, faults), when known
+        if self.o.hvdc:
+            from ..actuators import actuator_range
+            self.m_range = (actuator_range(ops[0], "M1"), actuator_range(ops[0], "M2"))
+        self._set_y_sources()
+        self.U = self.inputs_now()
+
+    # -- inputs, outputs, records ------------------------------------------------------------
+    def inputs_now(self) -> np.ndarray:
+        """Inputs (9, S): base plus the applied increments, M1/M2 kept in their range."""
+        U = self.base.copy()
+        self.act.add_to(U)
+        if self.limits:
+            (a, b), (c, d) = self.m_range
+            U[0] = np.minimum(np.maximum(U[0], a), b)
+            U[2] = np.minimum(np.maximum(U[2], c), d)
+        return U
+
+    def outputs(self) -> dict[str, np.ndarray]:
+        """:func:`owpp_model.dynamics.outputs` of every live scenario, each with its own fault.
+
+        The same network solve gives the derivatives, kept as the next RK4 step's first stage.
+        """
+        x, u, p, o = self.x, tuple(self.U), self.p, self.o
+        rates, y = self.faults.over(lambda f: evaluate_model(x, u, p, o, f, np)[1:])
+        self.k1 = rates
+        return y
+
+    def record(self, rows: np.ndarray | None = None) -> None:
+        """Append the present sample of the live scenarios ``rows`` (local indices; all if None)."""
+        y = self.outputs()
+        fault = (self.faults.codes != 0).astype(float)
+        vb = np.where(self.faults.codes == _FAULT_OF.index("infinite_bus"),
+                      infinite_bus_voltage(self.p, "infinite_bus"), infinite_bus_voltage(self.p, None))
+        pline = y["Pe"] + (y["Phvdc"] if "Phvdc" in y else 0.0)
+        vals = np.stack([*y.values(), self.x[2], self.x[3], self.act.u, self.act.u_cmd,
+                         fault, vb, pline], axis=1)
+        ids = self.live if rows is None else self.live[rows]
+        if rows is not None:
+            vals = vals[rows]
+        idx = self.n_rec[ids]
+        self.buf[idx, ids] = vals
+        self.tbuf[idx, ids] = self.t if rows is None else self.t[rows]
+        self.n_rec[ids] += 1
+
+    # -- events ------------------------------------------------------------------------------
+    def apply_events(self, rows: np.ndarray) -> None:
+        """Apply every event due at each scenario's present time (local indices ``rows``)."""
+        rows = rows[self.nxt[rows] <= self.t[rows] + 1e-12]
+        if rows.size == 0:
+            return
+        codes = self.faults.codes.copy()
+        for r in rows:
+            s, tr = self.live[r], self.t[r]
+            ev = self.events[s]
+            while self.ie[r] < len(ev) and ev[self.ie[r]][0] <= tr + 1e-12:
+                act = ev[self.ie[r]][2]
+                if isinstance(act, Step):
+                    self.base[INPUTS.index(act.input), r] += act.value
+                else:
+                    codes[r] = _FAULT_OF.index(act[1]) if act[0] == "on" else 0
+                self.ie[r] += 1
+            self.nxt[r] = self.ev_t[s, self.ie[r]]
+        self.faults = _Faults(codes)
+        self.U = self.inputs_now()
+        self.k1 = None
+
+    # -- one step ----------------------------------------------------------------------------
+    def _set_y_sources(self) -> None:
+        """Per measured signal, the live scenarios whose controller measures it."""
+        names = self.act.output
+        self.y_groups = [(n, np.array([m == n for m in names])) for n in sorted(set(names) - {""})]
+
+    def control(self, k: int) -> None:
+        """Sample the controllers due at step ``k``; a non-finite command stops that run."""
+        mask = self.act.due(k)
+        if not mask.any():
+            return
+        states = {"delta": self.x[0], "omega": self.x[1], "Vdc": self.x[4]}   # outputs that are states
+        need = [n for n, m in self.y_groups if n not in states and (m & mask).any()]
+        out = self.outputs() if need else {}
+        y = np.zeros(len(self.live))
+        for n, m in self.y_groups:
+            y = np.where(m, states[n] if n in states else out[n], y)
+        bad = self.act.sample(y, self.base, mask)
+        self.U = self.inputs_now()
+        self.k1 = None
+        if bad.any():
+            rows = np.nonzero(bad)[0]
+            self.stop(rows, "controller_fault",
+                      [f"controller returned {float(self.act.u_cmd[r])} at t = {self.t[r]:.3f} s"
+                       for r in rows])
+
+    def _rk4(self, hh: np.ndarray) -> tuple:
+        """One RK4 step of lengths ``hh`` (S,) from the present state (x itself is not changed)."""
+        return rk4(self.x, tuple(self.U), hh, self.p, self.o, self.faults, _rhs, self.k1)
+
+    def advance(self, k: int) -> None:
+        """Integrate every live scenario to the next grid point, splitting at its own events."""
+        t_next = min((k + 1) * self.dt, self.t_end)
+        while True:
+            due = self.nxt < t_next - 1e-12
+            if not due.any():
+                break
+            te = np.where(due, self.nxt, self.t)
+            move = due & (te > self.t + 1e-12)
+            if move.any():
+                xn = self._rk4(np.where(move, te - self.t, 0.0))
+                self.x = tuple(np.where(move, a, b) for a, b in zip(xn, self.x, strict=True))
+                self.t = np.where(move, te, self.t)
+                self.k1 = None
+            rows = np.nonzero(due)[0]
+            self.apply_events(rows)
+            self.record(rows)
+        self.x = self._rk4(t_next - self.t)
+        self.t = np.full(len(self.live), t_next)
+        self.k1 = None
+        self.apply_events(np.arange(len(self.live)))
+
+    def check(self) -> None:
+        """Stop the scenarios whose state is invalid (diverged) or out of step (pole slip)."""
+        B = BLOWUP
+        ok = np.ones(len(self.live), dtype=bool)
+        for v in self.x:
+            ok &= (-B < v) & (v < B)
+        d = self.x[0]
+        slip = ok & ((d > POLE_SLIP_RAD) | (d < -POLE_SLIP_RAD))
+        if slip.any():
+            rows = np.nonzero(slip)[0]
+            self.record(rows)
+        dead = ~ok | slip
+        if not dead.any():
+            return
+        for r in np.nonzero(dead)[0]:
+            s, t = self.live[r], self.t[r]
+            self.status[s], self.message[s] = (
+                ("pole_slip", f"loss of synchronism: |delta| passed 180 deg at t = {t:.3f} s")
+                if slip[r] else ("diverged", f"the state became non-finite or > {B:g} at t = {t:.3f} s"))
+        self.keep(np.nonzero(~dead)[0])
+
+    def stop(self, rows: np.ndarray, status: str, messages: Sequence[str]) -> None:
+        """End the runs of the live scenarios ``rows`` with ``status``."""
+        for r, msg in zip(rows, messages, strict=True):
+            self.status[self.live[r]], self.message[self.live[r]] = status, msg
+        keep = np.ones(len(self.live), dtype=bool)
+        keep[rows] = False
+        self.keep(np.nonzero(keep)[0])
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only the live scenarios ``rows`` (local indices), in order."""
+        self.live = self.live[rows]
+        self.x = tuple(v[rows] for v in self.x)
+        self.base, self.U = self.base[:, rows], self.U[:, rows]
+        self.ie, self.nxt, self.t = self.ie[rows], self.nxt[rows], self.t[rows]
+        self.faults = _Faults(self.faults.codes[rows])
+        self.act.keep(rows)
+        self._set_y_sources()
+        self.k1 = None
+
+    # -- the run -----------------------------------------------------------------------------
+    def loop(self, progress: Callable[[float], Any] | None, cancel: Any, every: float) -> None:
+        """All steps of all scenarios; sets each one's status and message."""
+        next_progress = every
+        self.apply_events(np.arange(len(self.live)))
+        with np.errstate(all="ignore"):
+            for k in range(self.n_steps):
+                if self.live.size == 0:
+                    return
+                self.control(k)
+                self.record()
+                self.advance(k)
+                self.check()
+                t = min((k + 1) * self.dt, self.t_end)
+                if t >= next_progress - 1e-12:
+                    next_progress += every
+                    if cancel is not None and cancel.is_set():
+                        self.stop(np.arange(len(self.live)), "cancelled",
+                                  [f"cancelled at t = {t:.3f} s"] * len(self.live))
+                        return
+                    if progress is not None:
+                        progress(t / self.t_end)
+            if self.live.size:
+                self.record()
+                self.stop(np.arange(len(self.live)), "ok", ["completed"] * len(self.live))
+
+
+def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
+                   scenarios: Scenario | Sequence[Scenario],
+                   controllers: Any = None, *, actuator_limits: bool = True,
+                   metrics: bool = True, cancel: Any = None,
+                   progress: Callable[[float], Any] | None = None,
+                   progress_every: float = 0.25) -> BatchResult:
+    """Simulate S nonlinear runs in one integrator call.
+
+    Run ``k`` is ``simulate(ops[k], scenarios[k], controllers[k])``: the same
+    samples, statuses, messages and metrics (to rounding; tests/test_batched.py
+    finds them equal bit for bit on this machine).
+
+    Parameters
+    ----------
+    ops : OperatingPoint or sequence of S
+        Initial steady states (each also its controller's reference). All must
+        share one ``params`` and one ``options`` (one model); the operating
+        conditions may differ.
+    scenarios : Scenario or sequence of S
+        Disturbances per run (steps, faults of any location, start and
+        duration). All share ``dt`` and ``t_end`` (s).
+    controllers : LeadLagController, PSSController, None, or sequence of S of them
+        Each run's damping controller (None: none); each may have its own
+        input, output, parameters, order and ``Ts`` (a multiple of ``dt``).
+        A single item (not a sequence) is used for every run. The objects are
+        read, never stepped or reset.
+    actuator_limits : bool
+        As in :func:`owpp_model.simulate`: the command clipped to the
+        actuator's headroom and M1/M2 kept in range (True, default), or only
+        the controller's own limits.
+    metrics : bool
+        Compute each finished run's :attr:`SimResult.metrics` as ``simulate``
+        does (one linearisation and one closed-loop eigenvalue problem per run,
+        about 1 ms each); False leaves them empty.
+    cancel : object with ``is_set()``, optional
+        Checked every ``progress_every`` simulated seconds; when set, the runs
+        still going end with status ``"cancelled"``.
+    progress : callable, optional
+        ``progress(fraction)`` at the same instants (fraction of ``t_end``).
+
+    Returns
+    -------
+    BatchResult
+        Traces as padded arrays (S, n) with each run's length, statuses,
+        messages, metrics; ``result.run(k)`` is run ``k`` as a :class:`SimResult`.
+
+    Raises
+    ------
+    BatchInputError
+        (a ValueError) for sequences of different lengths, an empty batch,
+        operating points of different models, or scenarios with different
+        ``dt``/``t_end``.
+    UnsupportedBatchControllerError
+        (a ValueError) for a controller other than a lead-lag or a PSS.
+    ScenarioError
+        As ``simulate`` raises it (faults that overlap or outlast the run, a
+        controller whose names or ``Ts`` do not fit).
+    """
+    ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
+    LeadLagBatch(ctrls_l)                 # refuses other controller types before any work
+    for sc in scs_l:
+        sc.check_faults(ops_l[0].params.f0)
+    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits)
+    run.loop(progress, cancel, progress_every)
+    res = BatchResult(run.tbuf.T, {n: run.buf[:, :, j].T for j, n in enumerate(run.names)},
+                      run.n_rec.copy(),
+                      run.status, run.message, [sc.name for sc in scs_l],
+                      [controller_name(c) for c in ctrls_l])
+    if metrics:
+        for k, (op, sc, c) in enumerate(zip(ops_l, scs_l, ctrls_l, strict=True)):
+            if res.status[k] == "ok":
+                res.metrics[k] = run_metrics(res.run(k, copy=False), sc, linearize(op.params, op), c)
+    return res
+
+
+__all__ = ["BatchInputError", "BatchResult", "SimResult", "simulate_batch"]

@@ -1,0 +1,204 @@
+"""Lead-lag and PSS controllers batched over scenarios, and their actuation.
+
+:class:`LeadLagBatch` steps S discrete lead-lags (each with its own
+parameters, structure and limits) with one set of array operations, using the
+Tustin matrices each :class:`~owpp_model.controllers.lead_lag.LeadLagController`
+computed for itself, the same summation order as its ``step`` and the same
+back-calculation anti-windup as its ``applied``; a PSS is a lead-lag on Upss.
+:class:`BatchActuation` is the batched :class:`~owpp_model.simulation.result.Actuation`:
+the command clipped to the controller's own limits and the actuator's headroom
+(:func:`owpp_model.actuators.increment_range`), recomputed when the input's
+base value changes. Scenarios without a controller carry zeros and are never
+sampled. Array shapes: ``(S,)`` per scenario; controller states ``(n, S)``,
+``n`` the largest controller order in the batch (smaller ones padded with zeros).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..actuators import increment_range
+from ..controllers.lead_lag import LeadLagController
+from ..equilibrium import OperatingPoint
+from ..params import INPUTS
+
+
+class UnsupportedBatchControllerError(ValueError):
+    """A controller the batched simulator cannot step (only lead-lag and PSS are batched)."""
+
+
+class LeadLagBatch:
+    """S discrete lead-lag controllers stepped together (``None`` entries are inert rows).
+
+    Parameters
+    ----------
+    controllers : sequence of LeadLagController or None, length S
+        Read, never modified (their own ``reset``/``step`` state is untouched).
+    """
+
+    def __init__(self, controllers: Sequence[LeadLagController | None]) -> None:
+        S = len(controllers)
+        for c in controllers:
+            if c is not None and not isinstance(c, LeadLagController):
+                raise UnsupportedBatchControllerError(
+                    f"the batched simulator steps lead-lag and PSS controllers only, got a "
+                    f"{type(c).__name__}; simulate it with owpp_model.simulate one run at a time")
+        orders = [len(c._Bd_l) for c in controllers if c is not None]
+        n = max(orders, default=1)
+        self.Ad = np.zeros((n, n, S))
+        self.Bd = np.zeros((n, S))
+        self.Cd = np.zeros((n, S))
+        self.Dd = np.zeros(S)
+        self.K = np.ones(S)
+        self.gain = np.zeros(S)        # anti-windup: min(Ts/Tt, 1), 0 where it is off
+        self.unrolled = np.zeros(S, dtype=bool)   # order 3: the controller's unrolled sum order
+        for s, c in enumerate(controllers):
+            if c is None:
+                continue
+            m = len(c._Bd_l)
+            self.Ad[:m, :m, s] = np.array(c._Ad_l)
+            self.Bd[:m, s] = c._Bd_l
+            self.Cd[:m, s] = c._Cd_l
+            self.Dd[s] = c._Dd
+            self.K[s] = c.K if c.K != 0.0 else 1.0
+            self.gain[s] = min(c.Ts / c.Tt, 1.0) if (c.anti_windup and c.K != 0.0) else 0.0
+            self.unrolled[s] = m == 3
+        self.any_unrolled = bool(self.unrolled.any())
+        self.all_unrolled = bool(self.unrolled.all())
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero every controller's states."""
+        self.z = np.zeros_like(self.Bd)
+        self.raw = np.zeros_like(self.Dd)
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only the scenarios ``rows`` (indices or a boolean mask), in that order."""
+        self.Ad, self.Bd, self.Cd = self.Ad[:, :, rows], self.Bd[:, rows], self.Cd[:, rows]
+        self.Dd, self.K, self.gain = self.Dd[rows], self.K[rows], self.gain[rows]
+        self.unrolled, self.z, self.raw = self.unrolled[rows], self.z[:, rows], self.raw[rows]
+
+    def step(self, y: np.ndarray) -> np.ndarray:
+        """One sample of every row: output deviations ``y`` (S,) in, commands (S,) out."""
+        z, n = self.z, self.z.shape[0]
+        dy = self.Dd * y
+        raw = None
+        if self.any_unrolled:           # ((D y + c1 z1) + c2 z2) + c3 z3, as the order-3 step
+            raw = dy
+            for j in range(n):
+                raw = raw + self.Cd[j] * z[j]
+        if not self.all_unrolled:       # D y + (c1 z1 + c2 z2 + ...), as the general step
+            acc = self.Cd[0] * z[0]
+            for j in range(1, n):
+                acc = acc + self.Cd[j] * z[j]
+            raw = dy + acc if raw is None else np.where(self.unrolled, raw, dy + acc)
+        znew = np.empty_like(z)
+        for i in range(n):
+            acc = self.Ad[i, 0] * z[0]
+            for j in range(1, n):
+                acc = acc + self.Ad[i, j] * z[j]
+            znew[i] = acc + self.Bd[i] * y
+        self.z, self.raw = znew, raw
+        return raw
+
+    def applied(self, u: np.ndarray) -> None:
+        """The increments that reached the actuators (S,): back-calculation on the washout state."""
+        e = self.raw - u
+        self.z[0] = np.where((self.gain != 0.0) & (e != 0.0), self.z[0] + self.gain * e / self.K,
+                             self.z[0])
+
+
+class BatchActuation:
+    """S controllers (or none) acting through their actuators, as :class:`Actuation` does for one.
+
+    Parameters
+    ----------
+    controllers : sequence of LeadLagController or None, length S
+    ops : sequence of OperatingPoint, length S
+        Give each actuator's range and each controller's reference ``op.y[output]``.
+    n_per_sample : sequence of int, length S
+        Integration steps per controller sample (0 without a controller).
+    actuator_limits : bool
+        As in :func:`owpp_model.simulate`.
+
+    Attributes
+    ----------
+    u, u_cmd : ndarray, shape (S,)
+        Applied and commanded increments (input units), 0 without a controller.
+    k_in : ndarray of int, shape (S,)
+        Position of each controller's input in :data:`~owpp_model.params.INPUTS`.
+    """
+
+    def __init__(self, controllers: Sequence[LeadLagController | None], ops: Sequence[OperatingPoint],
+                 n_per_sample: Sequence[int], actuator_limits: bool = True) -> None:
+        self.ctrl = LeadLagBatch(controllers)
+        self.ops = list(ops)
+        self.limits = bool(actuator_limits)
+        self.has = np.array([c is not None for c in controllers])
+        self.names = [c.input if c is not None else "" for c in controllers]
+        self.output = [c.output if c is not None else "" for c in controllers]
+        self.k_in = np.array([INPUTS.index(c.input) if c is not None else 0 for c in controllers])
+        self.y_ref = np.array([op.y[c.output] if c is not None else 0.0
+                               for c, op in zip(controllers, ops, strict=True)])
+        self.own = [(float(c.u_min), float(c.u_max)) if c is not None else (0.0, 0.0)
+                    for c in controllers]
+        self.nps = np.array([max(int(n), 1) for n in n_per_sample])
+        S = len(controllers)
+        self.u, self.u_cmd = np.zeros(S), np.zeros(S)
+        self.lo, self.hi = np.zeros(S), np.zeros(S)
+        self.range_base = np.full(S, math.nan)
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only the scenarios ``rows`` (integer indices), in that order."""
+        self.ctrl.keep(rows)
+        self.ops = [self.ops[r] for r in rows]
+        self.names = [self.names[r] for r in rows]
+        self.output = [self.output[r] for r in rows]
+        self.own = [self.own[r] for r in rows]
+        for a in ("has", "k_in", "y_ref", "nps", "u", "u_cmd", "lo", "hi", "range_base"):
+            setattr(self, a, getattr(self, a)[rows])
+
+    def due(self, k: int) -> np.ndarray:
+        """Which scenarios sample their controller at integration step ``k`` (S,) bool."""
+        return self.has & (k % self.nps == 0)
+
+    def sample(self, y: np.ndarray, base: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """Step the controllers of the rows in ``mask``; returns the rows whose command is not finite.
+
+        Parameters
+        ----------
+        y : ndarray, shape (S,)
+            Each controller's measured output (absolute, not yet a deviation).
+        base : ndarray, shape (9, S)
+            The inputs without the controllers (operating values plus scenario steps).
+        mask : ndarray of bool, shape (S,)
+        """
+        cols = np.arange(len(self.has))
+        b = base[self.k_in, cols]
+        for r in np.nonzero(mask & (b != self.range_base))[0]:
+            self.range_base[r] = b[r]
+            lo, hi = self.own[r]
+            self.lo[r], self.hi[r] = (increment_range(self.ops[r], self.names[r], lo, hi, float(b[r]))
+                                      if self.limits else (lo, hi))
+        z, raw = self.ctrl.z, self.ctrl.raw
+        cmd = self.ctrl.step(y - self.y_ref)
+        bad = mask & ~np.isfinite(cmd)
+        u = np.minimum(np.maximum(cmd, self.lo), self.hi)
+        self.ctrl.applied(u)
+        if not mask.all():              # rows not sampled keep their state and hold their output
+            self.ctrl.z = np.where(mask, self.ctrl.z, z)
+            self.ctrl.raw = np.where(mask, self.ctrl.raw, raw)
+            u, cmd = np.where(mask, u, self.u), np.where(mask, cmd, self.u_cmd)
+        self.u, self.u_cmd = u, cmd
+        return bad
+
+    def add_to(self, U: np.ndarray) -> None:
+        """Add the applied increments to the inputs ``U`` (9, S) in place."""
+        h = np.nonzero(self.has)[0]
+        U[self.k_in[h], h] += self.u[h]
+
+
+__all__ = ["BatchActuation", "LeadLagBatch", "UnsupportedBatchControllerError"]
