@@ -119,6 +119,20 @@ def test_a_model_without_the_hvdc_link_batches_too():
         assert max(_max_diff(one, res.run(k)).values()) <= TOL
 
 
+def test_only_the_signals_asked_for_are_recorded(batch):
+    ops, scs, ctrls, res = batch
+    few = simulate_batch(ops[:3], scs[:3], ctrls[:3], signals=["Pe", "fault"], metrics=False)
+    assert list(few.y) == ["Pe", "fault"] and few.metrics == [{}, {}, {}]
+    for k in range(3):
+        n = res.n_samples[k]
+        assert np.array_equal(few.y["Pe"][k, :n], res.y["Pe"][k, :n])
+    with_metrics = simulate_batch(ops[:1], scs[:1], ctrls[:1], signals=["Vt"])
+    assert list(with_metrics.y) == ["delta", "omega", "Vt", "u", "u_cmd"]
+    _same_metrics(with_metrics.metrics[0], res.metrics[0])
+    with pytest.raises(BatchInputError, match=r"unknown signal\(s\) \['Q'\]: this model records"):
+        simulate_batch(ops[:1], scs[:1], signals=["Q"])
+
+
 def test_cancel_ends_the_running_runs_and_keeps_the_finished_ones(batch):
     ops, scs, ctrls, _ = batch
 

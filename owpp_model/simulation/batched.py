@@ -29,7 +29,15 @@ from ..scenarios import Scenario, Step
 from .batched_controllers import BatchActuation, LeadLagBatch
 from .batched_result import BatchInputError, BatchResult, check_batch
 from .nonlinear import event_times, rk4
-from .result import BLOWUP, POLE_SLIP_RAD, SimResult, check_controller, controller_name, run_metrics
+from .result import (
+    BLOWUP,
+    POLE_SLIP_RAD,
+    SimResult,
+    check_controller,
+    controller_name,
+    eigen_damping_many,
+    run_metrics,
+)
 
 _FAULT_OF = (None, *FAULTS)
 """Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
@@ -71,7 +79,7 @@ class _Batch:
     """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
 
     def __init__(self, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list,
-                 actuator_limits: bool) -> None:
+                 actuator_limits: bool, signals: list[str]) -> None:
         self.ops, self.scs, self.ctrls = ops, scs, ctrls
         self.p, self.o, sc = ops[0].params, ops[0].options, scs[0]
         self.dt, self.t_end = sc.dt, sc.t_end
@@ -83,7 +91,8 @@ class _Batch:
         for s, ev in enumerate(self.events):
             self.ev_t[s, :len(ev)] = [a[0] for a in ev]
         self.n_steps = int(math.ceil(self.t_end / self.dt - 1e-9))
-        self.names = [*self.o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
+        self.names = signals
+        self.pick = [signal_names(self.o).index(n) for n in signals]
         cap = self.n_steps + 2 * E + 2
         self.buf = np.empty((cap, S, len(self.names)))   # sample-major: a record is one block
         self.tbuf = np.empty((cap, S))
@@ -134,8 +143,8 @@ class _Batch:
         vb = np.where(self.faults.codes == _FAULT_OF.index("infinite_bus"),
                       infinite_bus_voltage(self.p, "infinite_bus"), infinite_bus_voltage(self.p, None))
         pline = y["Pe"] + (y["Phvdc"] if "Phvdc" in y else 0.0)
-        vals = np.stack([*y.values(), self.x[2], self.x[3], self.act.u, self.act.u_cmd,
-                         fault, vb, pline], axis=1)
+        every = [*y.values(), self.x[2], self.x[3], self.act.u, self.act.u_cmd, fault, vb, pline]
+        vals = np.stack([every[i] for i in self.pick], axis=1)
         ids = self.live if rows is None else self.live[rows]
         if rows is not None:
             vals = vals[rows]
@@ -221,9 +230,9 @@ class _Batch:
     def check(self) -> None:
         """Stop the scenarios whose state is invalid (diverged) or out of step (pole slip)."""
         B = BLOWUP
-        ok = np.ones(len(self.live), dtype=bool)
-        for v in self.x:
-            ok &= (-B < v) & (v < B)
+        ok = np.abs(self.x[0]) < B                  # as -B < v < B (False for NaN)
+        for v in self.x[1:]:
+            ok &= np.abs(v) < B
         d = self.x[0]
         slip = ok & ((d > POLE_SLIP_RAD) | (d < -POLE_SLIP_RAD))
         if slip.any():
@@ -285,10 +294,27 @@ class _Batch:
                 self.stop(np.arange(len(self.live)), "ok", ["completed"] * len(self.live))
 
 
+def signal_names(o: Any) -> list[str]:
+    """Every signal a run records with model options ``o``, in :attr:`SimResult.y` order."""
+    return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
+
+
+def _signals(op: OperatingPoint, signals: Sequence[str] | None, metrics: bool) -> list[str]:
+    """The signals to record: all, or those asked for plus what the metrics need, in order."""
+    every = signal_names(op.options)
+    if signals is None:
+        return every
+    unknown = sorted(set(signals) - set(every))
+    if unknown:
+        raise BatchInputError(f"unknown signal(s) {unknown}: this model records {every}")
+    want = set(signals) | ({"delta", "omega", "u", "u_cmd"} if metrics else set())
+    return [n for n in every if n in want]
+
+
 def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
                    scenarios: Scenario | Sequence[Scenario],
                    controllers: Any = None, *, actuator_limits: bool = True,
-                   metrics: bool = True, cancel: Any = None,
+                   metrics: bool = True, signals: Sequence[str] | None = None, cancel: Any = None,
                    progress: Callable[[float], Any] | None = None,
                    progress_every: float = 0.25) -> BatchResult:
     """Simulate S nonlinear runs in one integrator call.
@@ -319,6 +345,10 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         Compute each finished run's :attr:`SimResult.metrics` as ``simulate``
         does (one linearisation and one closed-loop eigenvalue problem per run,
         about 1 ms each); False leaves them empty.
+    signals : sequence of str, optional
+        Record only these signals (names of :attr:`SimResult.y`; with
+        ``metrics`` also ``delta, omega, u, u_cmd``), to save memory: all of
+        them take 8 B x 17 x 2,000 samples = 0.27 MB per 20 s run.
     cancel : object with ``is_set()``, optional
         Checked every ``progress_every`` simulated seconds; when set, the runs
         still going end with status ``"cancelled"``.
@@ -335,8 +365,8 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     ------
     BatchInputError
         (a ValueError) for sequences of different lengths, an empty batch,
-        operating points of different models, or scenarios with different
-        ``dt``/``t_end``.
+        operating points of different models, scenarios with different
+        ``dt``/``t_end``, or an unknown signal name.
     UnsupportedBatchControllerError
         (a ValueError) for a controller other than a lead-lag or a PSS.
     ScenarioError
@@ -347,17 +377,28 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     LeadLagBatch(ctrls_l)                 # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
-    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits)
+    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, _signals(ops_l[0], signals, metrics))
     run.loop(progress, cancel, progress_every)
     res = BatchResult(run.tbuf.T, {n: run.buf[:, :, j].T for j, n in enumerate(run.names)},
                       run.n_rec.copy(),
                       run.status, run.message, [sc.name for sc in scs_l],
                       [controller_name(c) for c in ctrls_l])
     if metrics:
-        for k, (op, sc, c) in enumerate(zip(ops_l, scs_l, ctrls_l, strict=True)):
-            if res.status[k] == "ok":
-                res.metrics[k] = run_metrics(res.run(k, copy=False), sc, linearize(op.params, op), c)
+        _add_metrics(res, ops_l, scs_l, ctrls_l)
     return res
+
+
+def _add_metrics(res: BatchResult, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list) -> None:
+    """Each finished run's metrics as ``simulate`` computes them (eigenvalue problems stacked)."""
+    ok = [k for k, s in enumerate(res.status) if s == "ok"]
+    lins: dict[int, Any] = {}
+    for k in ok:                       # one linearisation per distinct operating point object
+        if id(ops[k]) not in lins:
+            lins[id(ops[k])] = linearize(ops[k].params, ops[k])
+    lin_k = [lins[id(ops[k])] for k in ok]
+    damping = eigen_damping_many(lin_k, [ctrls[k] for k in ok])
+    for k, lin, d in zip(ok, lin_k, damping, strict=True):
+        res.metrics[k] = run_metrics(res.run(k, copy=False), scs[k], lin, ctrls[k], d)
 
 
 __all__ = ["BatchInputError", "BatchResult", "SimResult", "simulate_batch"]

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..actuators import increment_range
 from ..controllers.lead_lag import closed_loop_A
-from ..eigen import damping_ratio, em_mode
+from ..eigen import damping_ratio, eigen, em_index, em_mode
 from ..equilibrium import OperatingPoint
 from ..linear import LinearModel
 from ..metrics import response_metrics
@@ -230,6 +230,41 @@ def eigen_damping(lin: LinearModel, controller: DampingController | None) -> dic
     return {"zeta_em_cl": float(damping_ratio(em)), "zeta_min_cl": float(damping_ratio(ev).min())}
 
 
+def eigen_damping_many(lins: list[LinearModel], controllers: list) -> list[dict[str, float]]:
+    """:func:`eigen_damping` of many loops, the eigenvalue problems solved as stacks (one per size).
+
+    Parameters
+    ----------
+    lins : list of LinearModel, length S
+    controllers : list of DampingController or None, length S
+
+    Returns
+    -------
+    list of dict, length S
+        Each as :func:`eigen_damping` returns it (a loop with a defective
+        matrix is handed to :func:`eigen_damping`, which raises as it would).
+    """
+    out: list[dict[str, float] | None] = [None] * len(lins)
+    groups: dict[int, list[tuple[int, np.ndarray, int, int]]] = {}
+    for k, (lin, c) in enumerate(zip(lins, controllers, strict=True)):
+        if c is not None and not hasattr(c, "continuous_ss"):
+            out[k] = {"zeta_em_cl": math.nan, "zeta_min_cl": math.nan}
+            continue
+        A = lin.A if c is None else closed_loop_A(lin, c)
+        groups.setdefault(A.shape[0], []).append(
+            (k, A, lin.states.index("delta"), lin.states.index("omega")))
+    for items in groups.values():
+        modes = eigen(np.array([a for _, a, _, _ in items]))
+        zeta = damping_ratio(modes.eigenvalues)
+        for j, (k, _, kd, kw) in enumerate(items):
+            if modes.defective[j]:
+                out[k] = eigen_damping(lins[k], controllers[k])
+                continue
+            i = int(em_index(modes.eigenvalues[j], modes.participation[j], kd, kw))
+            out[k] = {"zeta_em_cl": float(zeta[j, i]), "zeta_min_cl": float(zeta[j].min())}
+    return out
+
+
 def last_event_time(sc: Scenario, f0: float) -> float:
     """End of the last disturbance (a fault's clearing time), s."""
     ends = [e.t + e.duration(f0) if isinstance(e, Fault) else e.t for e in sc.events]
@@ -237,14 +272,19 @@ def last_event_time(sc: Scenario, f0: float) -> float:
 
 
 def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
-                controller: DampingController | None) -> dict[str, float]:
-    """Metrics of a finished run (:func:`owpp_model.metrics.response_metrics`) plus eigenvalue damping."""
+                controller: DampingController | None,
+                damping: dict[str, float] | None = None) -> dict[str, float]:
+    """Metrics of a finished run (:func:`owpp_model.metrics.response_metrics`) plus eigenvalue damping.
+
+    ``damping``: the loop's :func:`eigen_damping` when already computed (the batched simulator
+    solves them as stacks with :func:`eigen_damping_many`).
+    """
     m = response_metrics(res.t, res.y["delta"], res.y["omega"], res.y["u"],
                          last_event_time(sc, lin.op.params.f0), u_cmd=res.y["u_cmd"])
-    m.update(eigen_damping(lin, controller))
+    m.update(eigen_damping(lin, controller) if damping is None else damping)
     return m
 
 
 __all__ = ["BLOWUP", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
            "DampingController", "ProgressFn", "SimResult", "check_controller", "controller_name", "drive",
-           "eigen_damping", "last_event_time", "run_metrics"]
+           "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics"]
