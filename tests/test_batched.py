@@ -14,6 +14,7 @@ from owpp_model.controllers import design_pss
 from owpp_model.simulation.batched import simulate_batch
 from owpp_model.simulation.batched_controllers import LeadLagBatch, UnsupportedBatchControllerError
 from owpp_model.simulation.batched_result import BatchInputError
+from owpp_model.simulation.result import Cancelled
 
 P0 = om.SystemParams()
 TOL = 1e-9
@@ -43,7 +44,7 @@ def batch():
         (heavy, (F(1.0, "infinite_bus", 30.0),), None),                          # long fault: pole slip
         (light, (St(0.0, "Pm", 0.05), F(3.0, "infinite_bus", 6.1)), pss_pe),    # PSS on Pe (network output)
         (heavy2, (F(1.0, "infinite_bus", 40.0),), ll),                           # too long even with control
-        (light2, (St(0.5, "Pw", -0.05), F(2.0, "pcc", 8.0)), ll),
+        (light2, (St(0.5, "Pw", -0.05), F(2.0, "pcc", 8.0)), dataclasses.replace(ll, Ts=0.02)),
     ]
     ops = [c[0] for c in cases]
     scs = [S.Scenario(c[1], t_end=T_END, name=f"case{k}") for k, c in enumerate(cases)]
@@ -153,6 +154,21 @@ def test_cancel_ends_the_running_runs_and_keeps_the_finished_ones(batch):
     one = om.simulate(ops[0], scs[0], ctrls[0], cancel=After(12))
     assert res.message[0] == one.message == "cancelled at t = 3.250 s"
     assert max(_max_diff(one, res.run(0)).values()) <= TOL and res.metrics[0] == one.metrics == {}
+
+
+def test_progress_reports_fractions_and_may_cancel(batch):
+    ops, scs, ctrls, full = batch
+    seen: list[float] = []
+    res = simulate_batch(ops[:2], scs[:2], ctrls[:2], progress=seen.append, metrics=False)
+    assert seen[0] == 0.25 / T_END and seen[-1] == 1.0 and np.all(np.diff(seen) >= 0)
+    assert len(seen) == T_END / 0.25 + 1 and res.status == full.status[:2]
+
+    def stop_at_half(fraction: float) -> None:
+        if fraction >= 0.5:
+            raise Cancelled
+
+    res = simulate_batch(ops[:2], scs[:2], ctrls[:2], progress=stop_at_half, metrics=False)
+    assert res.status == ["cancelled", "cancelled"] and res.message[0] == "cancelled at t = 6.000 s"
 
 
 @pytest.mark.parametrize("stages", [((0.3, 0.1),), ((0.3, 0.1), (0.2, 0.4)),

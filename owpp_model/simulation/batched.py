@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..actuators import actuator_range
 from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..linear import linearize
@@ -32,6 +33,7 @@ from .nonlinear import event_times, rk4
 from .result import (
     BLOWUP,
     POLE_SLIP_RAD,
+    Cancelled,
     SimResult,
     check_controller,
     controller_name,
@@ -80,7 +82,6 @@ class _Batch:
 
     def __init__(self, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list,
                  actuator_limits: bool, signals: list[str]) -> None:
-        self.ops, self.scs, self.ctrls = ops, scs, ctrls
         self.p, self.o, sc = ops[0].params, ops[0].options, scs[0]
         self.dt, self.t_end = sc.dt, sc.t_end
         self.limits = bool(actuator_limits) and self.o.hvdc
@@ -109,8 +110,7 @@ class _Batch:
         self.t = np.zeros(S)
         self.faults = _Faults(np.zeros(S, dtype=int))
         self.k1: tuple | None = None        # derivatives at the present (x, U, faults), when known
-        if self.o.hvdc:
-            from ..actuators import actuator_range
+        if self.o.hvdc:       # the modulation indices' range depends on the params only
             self.m_range = (actuator_range(ops[0], "M1"), actuator_range(ops[0], "M2"))
         self._set_y_sources()
         self.U = self.inputs_now()
@@ -275,7 +275,7 @@ class _Batch:
         with np.errstate(all="ignore"):
             for k in range(self.n_steps):
                 if self.live.size == 0:
-                    return
+                    break
                 self.control(k)
                 self.record()
                 self.advance(k)
@@ -287,11 +287,23 @@ class _Batch:
                         self.stop(np.arange(len(self.live)), "cancelled",
                                   [f"cancelled at t = {t:.3f} s"] * len(self.live))
                         return
-                    if progress is not None:
-                        progress(t / self.t_end)
+                    if progress is not None and not self._report(progress, t / self.t_end, t):
+                        return
             if self.live.size:
                 self.record()
                 self.stop(np.arange(len(self.live)), "ok", ["completed"] * len(self.live))
+        if progress is not None:
+            self._report(progress, 1.0, self.t_end)
+
+    def _report(self, progress: Callable[[float], Any], fraction: float, t: float) -> bool:
+        """Call ``progress(fraction)``; False (the runs still going cancelled) if it raised Cancelled."""
+        try:
+            progress(fraction)
+        except Cancelled:
+            self.stop(np.arange(len(self.live)), "cancelled",
+                      [f"cancelled at t = {t:.3f} s"] * len(self.live))
+            return False
+        return True
 
 
 def signal_names(o: Any) -> list[str]:
@@ -353,7 +365,9 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         Checked every ``progress_every`` simulated seconds; when set, the runs
         still going end with status ``"cancelled"``.
     progress : callable, optional
-        ``progress(fraction)`` at the same instants (fraction of ``t_end``).
+        ``progress(fraction)`` at the same instants (fraction of ``t_end``)
+        and once at the end; raising :class:`~owpp_model.simulate.Cancelled`
+        in it cancels as ``cancel`` does.
 
     Returns
     -------
