@@ -100,6 +100,21 @@ def test_without_actuator_limits_the_runs_equal_the_single_run(batch):
         _same_metrics(one.metrics, res.metrics[j])
 
 
+def test_a_diverging_run_stops_alone(batch):
+    ops, scs, ctrls, _ = batch
+    light = ops[1]
+    ll = om.design_lead_lag(om.linearize(light), "M2", "delta")
+    wild = dataclasses.replace(ll, input="Upss", K=-ll.K * 100, u_max=1e6, u_min=-1e6)
+    sc = S.step_Pm(0.01, t_end=3.0)
+    runs = [(light, sc, wild), (ops[0], S.Scenario(scs[0].events[:1], t_end=3.0), ctrls[0])]
+    res = simulate_batch(*zip(*runs, strict=True), actuator_limits=False)
+    assert res.status == ["diverged", "ok"]
+    for k, (op, sc_k, c) in enumerate(runs):
+        one = om.simulate(op, sc_k, c, actuator_limits=False)
+        assert (res.status[k], res.message[k]) == (one.status, one.message)
+        assert max(_max_diff(one, res.run(k)).values()) <= TOL
+
+
 def test_a_batch_of_one_equals_the_single_run(batch):
     ops, scs, ctrls, _ = batch
     res = simulate_batch(ops[3], scs[3], ctrls[3])

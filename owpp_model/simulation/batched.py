@@ -386,6 +386,14 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     ScenarioError
         As ``simulate`` raises it (faults that overlap or outlast the run, a
         controller whose names or ``Ts`` do not fit).
+
+    Notes
+    -----
+    Where the single run's scalar maths fails outright (a square root of a
+    negative number in the network solution, e.g. a wild controller without
+    actuator limits collapsing the offshore voltage: ``simulate`` raises
+    ``ValueError: math domain error``), the arrays give NaN and that run
+    ends ``"diverged"``; the others are not affected.
     """
     ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
     LeadLagBatch(ctrls_l)                 # refuses other controller types before any work
