@@ -158,6 +158,13 @@ class LeadLagController:
         """State space (Ac, Bc, Cc, Dc) of H(s): washout state, then one per stage."""
         return series_ss(self.stage_list, self.Tw, self.K)
 
+    def discrete_ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """The Tustin discretisation at ``Ts`` that :meth:`step` runs: ``(Ad (n, n), Bd (n,), Cd (n,), Dd)``.
+
+        ``z' = Ad z + Bd y``, command ``Dd y + Cd z`` (``z`` before the update).
+        """
+        return np.array(self._Ad_l), np.array(self._Bd_l), np.array(self._Cd_l), self._Dd
+
     def reset(self) -> None:
         """Zero the controller's states."""
         self._z = [0.0] * len(self._Bd_l)

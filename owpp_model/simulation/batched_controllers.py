@@ -46,8 +46,8 @@ class LeadLagBatch:
                 raise UnsupportedBatchControllerError(
                     f"the batched simulator steps lead-lag and PSS controllers only, got a "
                     f"{type(c).__name__}; simulate it with owpp_model.simulate one run at a time")
-        orders = [len(c._Bd_l) for c in controllers if c is not None]
-        n = max(orders, default=1)
+        ss = [None if c is None else c.discrete_ss() for c in controllers]
+        n = max((d[1].size for d in ss if d is not None), default=1)
         self.Ad = np.zeros((n, n, S))
         self.Bd = np.zeros((n, S))
         self.Cd = np.zeros((n, S))
@@ -55,14 +55,11 @@ class LeadLagBatch:
         self.K = np.ones(S)
         self.gain = np.zeros(S)        # anti-windup: min(Ts/Tt, 1), 0 where it is off
         self.unrolled = np.zeros(S, dtype=bool)   # order 3: the controller's unrolled sum order
-        for s, c in enumerate(controllers):
+        for s, (c, d) in enumerate(zip(controllers, ss, strict=True)):
             if c is None:
                 continue
-            m = len(c._Bd_l)
-            self.Ad[:m, :m, s] = np.array(c._Ad_l)
-            self.Bd[:m, s] = c._Bd_l
-            self.Cd[:m, s] = c._Cd_l
-            self.Dd[s] = c._Dd
+            m = d[1].size
+            self.Ad[:m, :m, s], self.Bd[:m, s], self.Cd[:m, s], self.Dd[s] = d
             self.K[s] = c.K if c.K != 0.0 else 1.0
             self.gain[s] = min(c.Ts / c.Tt, 1.0) if (c.anti_windup and c.K != 0.0) else 0.0
             self.unrolled[s] = m == 3
@@ -82,7 +79,12 @@ class LeadLagBatch:
         self.unrolled, self.z, self.raw = self.unrolled[rows], self.z[:, rows], self.raw[rows]
 
     def step(self, y: np.ndarray) -> np.ndarray:
-        """One sample of every row: output deviations ``y`` (S,) in, commands (S,) out."""
+        """One sample of every row: output deviations ``y`` (S,) in, commands (S,) out.
+
+        The sums run in the order :meth:`LeadLagController.step` uses (its
+        unrolled order-3 form or its general one), so each row is that
+        controller's step to the last bit.
+        """
         z, n = self.z, self.z.shape[0]
         dy = self.Dd * y
         raw = None
