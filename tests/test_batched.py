@@ -73,6 +73,9 @@ def test_the_batch_covers_what_it_claims(batch):
     assert res.status[4] == "pole_slip"          # the long fault without a controller slips a pole
     assert any(res.metrics[k].get("time_at_limit_s", 0.0) > 0 for k in range(len(res)))
     assert len({op.conditions for op in ops}) == 4 and len({sc.events for sc in scs}) == 8
+    n = res.n_samples[4]                          # padded with NaN beyond each run's samples
+    assert n < res.t.shape[1] and np.isnan(res.t[4, n:]).all() and np.isnan(res.y["Pe"][4, n:]).all()
+    assert np.isfinite(res.y["Pe"][4, :n]).all()
 
 
 def test_every_run_equals_the_single_run(batch):

@@ -55,10 +55,10 @@ class BatchResult:
     metrics: list[dict[str, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        pad = np.arange(self.t.shape[1])[None, :] >= self.n_samples[:, None]
-        self.t[pad] = np.nan
-        for v in self.y.values():
-            v[pad] = np.nan
+        for k, n in enumerate(self.n_samples):     # the tails only (a mask would touch everything)
+            self.t[k, n:] = np.nan
+            for v in self.y.values():
+                v[k, n:] = np.nan
         if not self.metrics:
             self.metrics = [{} for _ in self.status]
 
