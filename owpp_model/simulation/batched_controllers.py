@@ -152,6 +152,13 @@ class BatchActuation:
         self.u, self.u_cmd = np.zeros(S), np.zeros(S)
         self.lo, self.hi = np.zeros(S), np.zeros(S)
         self.range_base = np.full(S, math.nan)
+        self._index()
+
+    def _index(self) -> None:
+        """Derived index arrays (after construction and after :meth:`keep`)."""
+        self.rows_with = np.nonzero(self.has)[0]
+        self.cols = np.arange(len(self.has))
+        self.every_step = bool(np.all(self.nps[self.has] == 1))
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep only the scenarios ``rows`` (integer indices), in that order."""
@@ -162,10 +169,11 @@ class BatchActuation:
         self.own = [self.own[r] for r in rows]
         for a in ("has", "k_in", "y_ref", "nps", "u", "u_cmd", "lo", "hi", "range_base"):
             setattr(self, a, getattr(self, a)[rows])
+        self._index()
 
     def due(self, k: int) -> np.ndarray:
         """Which scenarios sample their controller at integration step ``k`` (S,) bool."""
-        return self.has & (k % self.nps == 0)
+        return self.has if self.every_step else self.has & (k % self.nps == 0)
 
     def sample(self, y: np.ndarray, base: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Step the controllers of the rows in ``mask``; returns the rows whose command is not finite.
@@ -178,8 +186,7 @@ class BatchActuation:
             The inputs without the controllers (operating values plus scenario steps).
         mask : ndarray of bool, shape (S,)
         """
-        cols = np.arange(len(self.has))
-        b = base[self.k_in, cols]
+        b = base[self.k_in, self.cols]
         for r in np.nonzero(mask & (b != self.range_base))[0]:
             self.range_base[r] = b[r]
             lo, hi = self.own[r]
@@ -190,7 +197,9 @@ class BatchActuation:
         bad = mask & ~np.isfinite(cmd)
         u = np.minimum(np.maximum(cmd, self.lo), self.hi)
         self.ctrl.applied(u)
-        if not mask.all():              # rows not sampled keep their state and hold their output
+        # rows without a controller are inert (zero matrices, zero limits: u = u_cmd = 0);
+        # rows whose controller is not due keep their state and hold their output
+        if not self.every_step:
             self.ctrl.z = np.where(mask, self.ctrl.z, z)
             self.ctrl.raw = np.where(mask, self.ctrl.raw, raw)
             u, cmd = np.where(mask, u, self.u), np.where(mask, cmd, self.u_cmd)
@@ -199,7 +208,7 @@ class BatchActuation:
 
     def add_to(self, U: np.ndarray) -> None:
         """Add the applied increments to the inputs ``U`` (9, S) in place."""
-        h = np.nonzero(self.has)[0]
+        h = self.rows_with
         U[self.k_in[h], h] += self.u[h]
 
 
