@@ -118,6 +118,17 @@ def test_a_diverging_run_stops_alone(batch):
         assert max(_max_diff(one, res.run(k)).values()) <= TOL
 
 
+def test_a_batch_whose_every_controller_fails_at_once_ends_cleanly(batch):
+    ops, scs, _, _ = batch
+    ll = om.design_lead_lag(om.linearize(ops[0]), "M2", "delta")
+    broken = dataclasses.replace(ll, design={})
+    broken._Dd = math.nan                      # a command that is not finite at the first sample
+    res = simulate_batch(ops[:2], scs[:2], broken)
+    one = om.simulate(ops[0], scs[0], broken)
+    assert res.status == ["controller_fault"] * 2 and res.message[0] == one.message
+    assert list(res.n_samples) == [0, 0] == [len(one.t)] * 2
+
+
 def test_a_batch_of_one_equals_the_single_run(batch):
     ops, scs, ctrls, _ = batch
     res = simulate_batch(ops[3], scs[3], ctrls[3])

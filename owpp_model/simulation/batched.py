@@ -10,7 +10,13 @@ evaluated once per fault state present in the batch (no fault, PCC, infinite
 bus) and each scenario takes its own. A scenario that slips a pole, diverges
 or whose controller fails stops (keeps its status and its trace up to there)
 and leaves the batch; the others go on. Each run agrees with
-``simulate(op, scenario, controller)`` to rounding (tests/test_batched.py).
+``simulate(op, scenario, controller)`` bit for bit on this machine (the same
+floating-point operations in the same order; numpy's and ``math``'s sin, cos
+and sqrt agree here), at worst to rounding elsewhere (tests/test_batched.py).
+
+Cost (benchmarks/bench_batched.py): four network solutions per step for the
+whole batch (the record's solve is the next step's first RK4 stage), and the
+traces themselves, 17 signals x 8 B per sample and run (``signals=`` keeps fewer).
 """
 
 from __future__ import annotations
@@ -50,13 +56,11 @@ class _Faults:
 
     def __init__(self, codes: np.ndarray) -> None:
         self.codes = codes
-        present = np.unique(codes)
+        present = np.unique(codes) if codes.size else np.zeros(1, dtype=int)
         self.groups = [(_FAULT_OF[c], codes == c) for c in present]
 
     def over(self, fn: Callable[[str | None], Any]) -> Any:
         """``fn(fault)`` over the whole batch for each fault present, each scenario taking its own."""
-        if len(self.groups) == 1:
-            return fn(self.groups[0][0])
         out = fn(self.groups[0][0])
         for f, m in self.groups[1:]:
             out = _select(m, fn(f), out)
