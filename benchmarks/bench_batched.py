@@ -6,7 +6,8 @@ cycles, mostly off the 10 ms step grid) and a small random change of the
 operating point (P ± 0.01, Pw ± 0.03, Qw ± 0.03 pu around Table 1's heavy
 condition); one δ→M2 lead-lag designed at the heavy point. Timed: one
 ``simulate_batch`` call over all of them (with the metrics every run gets,
-as ``simulate`` computes them, and without), and ``simulate`` in a loop over
+as ``simulate`` computes them; without; and recording only the four traces the
+metrics need, ``signals=[]``), and ``simulate`` in a loop over
 the first ``--loop`` runs (default 50), scaled to the whole set. The same
 seed gives the same runs; the loop's runs are checked against the batch (max
 abs difference over every trace). Budget (docs/design): batch ≤ 5 s, ≥ 10×
@@ -64,20 +65,23 @@ def main() -> None:
     for rep in range(a.repeats):
         t_batch, res = timed(lambda: om.simulate_batch(ops, scs, ll))
         t_bare, _ = timed(lambda: om.simulate_batch(ops, scs, ll, metrics=False))
+        t_few, _ = timed(lambda: om.simulate_batch(ops, scs, ll, signals=[]))   # what metrics need
         t_loop, singles = timed(lambda: [om.simulate(ops[k], scs[k], ll) for k in range(a.loop)])
         t_loop_all = t_loop * a.runs / a.loop
         diff = max(float(np.max(np.abs(one.y[n] - res.run(k).y[n])))
                    for k, one in enumerate(singles) for n in one.y)
-        rows.append((t_batch, t_bare, t_loop_all, t_loop_all / t_batch))
+        rows.append((t_batch, t_bare, t_few, t_loop_all, t_loop_all / t_batch))
         status = {s: res.status.count(s) for s in sorted(set(res.status))}
-        print(f"repeat {rep + 1}: batch {t_batch:.2f} s (without metrics {t_bare:.2f} s), "
+        print(f"repeat {rep + 1}: batch {t_batch:.2f} s (without metrics {t_bare:.2f} s, "
+              f"recording only what the metrics need {t_few:.2f} s), "
               f"loop {t_loop:.2f} s for {a.loop} -> {t_loop_all:.1f} s for {a.runs}, "
               f"speed-up {t_loop_all / t_batch:.1f}x; statuses {status}; "
               f"max |batch - single| over {a.loop} runs, every trace: {diff:.1e}")
     med = [statistics.median(c) for c in zip(*rows, strict=True)]
     print(f"median of {a.repeats}: batch {med[0]:.2f} s ({a.runs} runs x 20 s, with metrics; "
-          f"{med[1]:.2f} s without), single-run loop {med[2]:.1f} s (timed on {a.loop}, scaled), "
-          f"speed-up {med[3]:.1f}x  [budget: <= 5 s, >= 10x]")
+          f"{med[1]:.2f} s without; {med[2]:.2f} s recording only delta, omega, u, u_cmd), "
+          f"single-run loop {med[3]:.1f} s (timed on {a.loop}, scaled), "
+          f"speed-up {med[4]:.1f}x  [budget: <= 5 s, >= 10x]")
 
 
 if __name__ == "__main__":
