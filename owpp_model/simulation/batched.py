@@ -30,22 +30,19 @@ import numpy as np
 from ..actuators import actuator_range
 from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
-from ..linear import linearize
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
 from .batched_controllers import BatchActuation, LeadLagBatch
-from .batched_result import BatchInputError, BatchResult, check_batch
-from .nonlinear import event_times, rk4
-from .result import (
-    BLOWUP,
-    POLE_SLIP_RAD,
-    Cancelled,
-    SimResult,
-    check_controller,
-    controller_name,
-    eigen_damping_many,
-    run_metrics,
+from .batched_result import (
+    BatchInputError,
+    BatchResult,
+    add_metrics,
+    check_batch,
+    record_signals,
+    signal_names,
 )
+from .nonlinear import event_times, rk4
+from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
 
 _FAULT_OF = (None, *FAULTS)
 """Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
@@ -310,23 +307,6 @@ class _Batch:
         return True
 
 
-def signal_names(o: Any) -> list[str]:
-    """Every signal a run records with model options ``o``, in :attr:`SimResult.y` order."""
-    return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
-
-
-def _signals(op: OperatingPoint, signals: Sequence[str] | None, metrics: bool) -> list[str]:
-    """The signals to record: all, or those asked for plus what the metrics need, in order."""
-    every = signal_names(op.options)
-    if signals is None:
-        return every
-    unknown = sorted(set(signals) - set(every))
-    if unknown:
-        raise BatchInputError(f"unknown signal(s) {unknown}: this model records {every}")
-    want = set(signals) | ({"delta", "omega", "u", "u_cmd"} if metrics else set())
-    return [n for n in every if n in want]
-
-
 def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
                    scenarios: Scenario | Sequence[Scenario],
                    controllers: Any = None, *, actuator_limits: bool = True,
@@ -403,28 +383,15 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     LeadLagBatch(ctrls_l)                 # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
-    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, _signals(ops_l[0], signals, metrics))
+    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics))
     run.loop(progress, cancel, progress_every)
     res = BatchResult(run.tbuf.T, {n: run.buf[:, :, j].T for j, n in enumerate(run.names)},
                       run.n_rec.copy(),
                       run.status, run.message, [sc.name for sc in scs_l],
                       [controller_name(c) for c in ctrls_l])
     if metrics:
-        _add_metrics(res, ops_l, scs_l, ctrls_l)
+        add_metrics(res, ops_l, scs_l, ctrls_l)
     return res
-
-
-def _add_metrics(res: BatchResult, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list) -> None:
-    """Each finished run's metrics as ``simulate`` computes them (eigenvalue problems stacked)."""
-    ok = [k for k, s in enumerate(res.status) if s == "ok"]
-    lins: dict[int, Any] = {}
-    for k in ok:                       # one linearisation per distinct operating point object
-        if id(ops[k]) not in lins:
-            lins[id(ops[k])] = linearize(ops[k].params, ops[k])
-    lin_k = [lins[id(ops[k])] for k in ok]
-    damping = eigen_damping_many(lin_k, [ctrls[k] for k in ok])
-    for k, lin, d in zip(ok, lin_k, damping, strict=True):
-        res.metrics[k] = run_metrics(res.run(k, copy=False), scs[k], lin, ctrls[k], d)
 
 
 __all__ = ["BatchInputError", "BatchResult", "SimResult", "simulate_batch"]

@@ -1,4 +1,4 @@
-"""The result of a batched simulation, and the checks on a batch's inputs.
+"""The result of a batched simulation: its container, its signals, its metrics; the input checks.
 
 A :class:`BatchResult` holds S runs as arrays padded with NaN to a common
 length (runs stop at different times, and a run records an extra sample at
@@ -10,14 +10,17 @@ simulator returns.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from ..equilibrium import OperatingPoint
+from ..linear import linearize
+from ..params import ModelOptions
 from ..scenarios import Scenario
-from .result import SimResult
+from .result import SimResult, eigen_damping_many, run_metrics
 
 
 class BatchInputError(ValueError):
@@ -145,4 +148,38 @@ def check_batch(ops: Any, scenarios: Any, controllers: Any
     return ops_l, scs_l, ctrls_l
 
 
-__all__ = ["BatchInputError", "BatchResult", "check_batch"]
+def signal_names(o: ModelOptions) -> list[str]:
+    """Every signal a run records with model options ``o``, in :attr:`SimResult.y` order."""
+    return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
+
+
+def record_signals(o: ModelOptions, signals: Sequence[str] | None, metrics: bool) -> list[str]:
+    """The signals to record: all, or those asked for plus what the metrics need, in order.
+
+    Raises :class:`BatchInputError` for a name the model does not record.
+    """
+    every = signal_names(o)
+    if signals is None:
+        return every
+    unknown = sorted(set(signals) - set(every))
+    if unknown:
+        raise BatchInputError(f"unknown signal(s) {unknown}: this model records {every}")
+    want = set(signals) | ({"delta", "omega", "u", "u_cmd"} if metrics else set())
+    return [n for n in every if n in want]
+
+
+def add_metrics(res: BatchResult, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list) -> None:
+    """Each finished run's metrics as ``simulate`` computes them (eigenvalue problems stacked)."""
+    ok = [k for k, s in enumerate(res.status) if s == "ok"]
+    lins: dict[int, Any] = {}
+    for k in ok:                       # one linearisation per distinct operating point object
+        if id(ops[k]) not in lins:
+            lins[id(ops[k])] = linearize(ops[k].params, ops[k])
+    lin_k = [lins[id(ops[k])] for k in ok]
+    damping = eigen_damping_many(lin_k, [ctrls[k] for k in ok])
+    for k, lin, d in zip(ok, lin_k, damping, strict=True):
+        res.metrics[k] = run_metrics(res.run(k, copy=False), scs[k], lin, ctrls[k], d)
+
+
+__all__ = ["BatchInputError", "BatchResult", "add_metrics", "check_batch", "record_signals",
+           "signal_names"]
