@@ -32,7 +32,7 @@ from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
-from .batched_controllers import BatchActuation, LeadLagBatch
+from .batched_controllers import BatchActuation, LeadLagBatch, UnsupportedBatchControllerError
 from .batched_result import (
     BatchInputError,
     BatchResult,
@@ -328,11 +328,12 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     scenarios : Scenario or sequence of S
         Disturbances per run (steps, faults of any location, start and
         duration). All share ``dt`` and ``t_end`` (s).
-    controllers : LeadLagController, PSSController, None, or sequence of S of them
+    controllers : LeadLagController, PSSController, None, or a list/tuple of S of them
         Each run's damping controller (None: none); each may have its own
         input, output, parameters, order and ``Ts`` (a multiple of ``dt``).
-        A single item (not a sequence) is used for every run. The objects are
-        read, never stepped or reset.
+        A single item (not a list or tuple) is used for every run. The
+        objects are read, never stepped or reset. The neural controller is
+        not batched (:class:`UnsupportedBatchControllerError`).
     actuator_limits : bool
         As in :func:`owpp_model.simulate`: the command clipped to the
         actuator's headroom and M1/M2 kept in range (True, default), or only
@@ -350,7 +351,7 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         still going end with status ``"cancelled"``.
     progress : callable, optional
         ``progress(fraction)`` at the same instants (fraction of ``t_end``)
-        and once at the end; raising :class:`~owpp_model.simulate.Cancelled`
+        and once at the end; raising :class:`~owpp_model.simulation.result.Cancelled`
         in it cancels as ``cancel`` does.
 
     Returns
@@ -394,4 +395,5 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     return res
 
 
-__all__ = ["BatchInputError", "BatchResult", "SimResult", "simulate_batch"]
+__all__ = ["BatchInputError", "BatchResult", "SimResult", "UnsupportedBatchControllerError",
+           "simulate_batch"]
