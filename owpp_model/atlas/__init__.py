@@ -1,0 +1,37 @@
+"""The robustness atlas: every controller over a grid of operating points.
+
+- :mod:`.grid`: the grid over two of Pw, Qw, P, Vt, infeasible cells kept with their limit;
+- :mod:`.loop`: batched plant pairs, lead-lag state spaces, closed loops and their modes;
+- :mod:`.redesign`: the lead-lag re-designed at every cell, batched;
+- :mod:`.small_signal`: ζ_min and the EM eigenvalue per controller and cell;
+- :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time.
+
+The study runner (chunks, processes, Dask, the result file) is :mod:`owpp_model.study`;
+the definitions are in ``docs/atlas.md``.
+"""
+
+from .grid import (
+    ATLAS_AXES,
+    LIMITS,
+    SEARCH_RANGES,
+    AtlasError,
+    AtlasGrid,
+    CellStates,
+    atlas_grid,
+    axis_range,
+    limit_name,
+    solve_cells,
+)
+from .small_signal import (
+    SMALL_SIGNAL_CONTROLLERS,
+    AtlasDesign,
+    SmallSignalMap,
+    design_controllers,
+    small_signal_map,
+)
+from .transient import FaultSpec, critical_clearing_time, transient_cell
+
+__all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS", "AtlasDesign",
+           "AtlasError", "AtlasGrid", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
+           "axis_range", "critical_clearing_time", "design_controllers", "limit_name",
+           "small_signal_map", "solve_cells", "transient_cell"]

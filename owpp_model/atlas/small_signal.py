@@ -1,0 +1,208 @@
+"""The small-signal atlas: ζ_min and the EM eigenvalue of every controller at every cell, batched.
+
+Controllers (:data:`SMALL_SIGNAL_CONTROLLERS`):
+
+- ``none``: the open loop;
+- ``pss``: a conventional PSS (:func:`owpp_model.design_pss`) designed once at
+  the design point and used unchanged in every cell;
+- ``lead_lag_fixed``: the lead-lag designed once at the design point
+  (:mod:`owpp_model.atlas.redesign`'s residue design) and used unchanged;
+- ``lead_lag_redesigned``: the same design repeated at every cell, the best
+  this fixed structure can do at each operating point.
+
+The neural controller is not part of the small-signal map: it is nonlinear
+and adapts online, so it has no closed-loop eigenvalues; its place is the
+transient part of a study (time-domain metrics and the critical clearing time).
+
+Everything after the steady states is batched: one complex-step evaluation
+for all plant matrices, then per controller one stack of closed-loop matrices
+and one call of the eigen kernel on it (and, for the re-design, one per gain
+iteration). No Python loop runs over the cells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controllers.lead_lag import LeadLagController
+from ..controllers.pss import PSSController, design_pss
+from ..eigen import damping_ratio
+from ..equilibrium import OperatingPoint, solve_operating_point
+from ..linear import linearize
+from ..params import ModelOptions, OperatingConditions, SystemParams
+from .grid import AtlasError, CellStates
+from .loop import lead_lag_ss, loop_matrices, loop_modes, plant_pairs
+from .redesign import Redesign, redesign_lead_lag
+
+__all__ = ["SMALL_SIGNAL_CONTROLLERS", "AtlasDesign", "SmallSignalMap", "design_controllers",
+           "small_signal_map"]
+
+SMALL_SIGNAL_CONTROLLERS: tuple[str, ...] = ("none", "pss", "lead_lag_fixed", "lead_lag_redesigned")
+"""The controllers of the small-signal map, in the order of the result arrays."""
+
+
+@dataclass(frozen=True)
+class AtlasDesign:
+    """The controllers designed once at the design point, and the design rules.
+
+    Attributes
+    ----------
+    conditions : OperatingConditions
+        The design point.
+    input, output : str
+        The lead-lag's pair (default M2 → δ, the paper's).
+    zeta : float
+        Target damping ratio of the EM mode.
+    Tw, u_max, Ts : float
+        Washout (s), output limit (input units) and sample period (s) of the lead-lags.
+    pss : PSSController
+    lead_lag : LeadLagController
+        The fixed lead-lag (``design["reached"]`` says whether it met ``zeta``).
+    """
+
+    conditions: OperatingConditions
+    input: str
+    output: str
+    zeta: float
+    Tw: float
+    u_max: float
+    Ts: float
+    pss: PSSController
+    lead_lag: LeadLagController
+
+    def lead_lag_at(self, K: float, T1: float, T2: float) -> LeadLagController:
+        """A lead-lag of this design's structure with gain ``K`` and stages T1/T2 (a re-design)."""
+        return LeadLagController(self.input, self.output, float(K), self.Tw, float(T1), float(T2),
+                                 self.u_max, self.Ts)
+
+
+@dataclass(frozen=True)
+class SmallSignalMap:
+    """Small-signal results at ``N`` cells.
+
+    Attributes
+    ----------
+    controllers : tuple of str
+    zeta_min : ndarray, shape (n_controllers, N)
+        Smallest damping ratio of all closed-loop modes; NaN where infeasible.
+    em : ndarray, complex, shape (n_controllers, N)
+        The closed-loop EM eigenvalue, 1/s.
+    redesign : Redesign
+        The re-designed lead-lag at each cell (NaN where infeasible).
+    """
+
+    controllers: tuple[str, ...]
+    zeta_min: np.ndarray
+    em: np.ndarray
+    redesign: Redesign
+
+
+def _operating_point(params: SystemParams, cond: OperatingConditions, options: ModelOptions
+                     ) -> OperatingPoint:
+    try:
+        return solve_operating_point(params, cond, options)
+    except ValueError as exc:
+        raise AtlasError(f"the design point ({cond}) has no steady state: {exc}") from None
+
+
+def design_controllers(params: SystemParams, conditions: OperatingConditions,
+                       options: ModelOptions | None = None, *, input: str = "M2",
+                       output: str = "delta", zeta: float = 0.15, Tw: float = 10.0,
+                       u_max: float = 0.1, Ts: float = 0.01, pss_signal: str = "omega"
+                       ) -> AtlasDesign:
+    """Design the fixed controllers of an atlas at one operating point.
+
+    Raises
+    ------
+    AtlasError
+        The design point is infeasible, or no lead-lag can be designed there
+        (the message says why).
+    """
+    o = options or ModelOptions()
+    if not 0 < zeta < 1:
+        raise AtlasError(f"the target damping ratio must lie in (0, 1), got {zeta}")
+    op = _operating_point(params, conditions, o)
+    lin = linearize(op)
+    pss = design_pss(lin, pss_signal, zeta)
+    plant = plant_pairs(params, o, op.x0[None], op.u0[None], [(input, output)])
+    b, c, d = plant.pairs[(input, output)]
+    rd = redesign_lead_lag(plant.A, b, c, d, loop_modes(plant.A), zeta, Tw)
+    if rd.errors[0]:
+        raise AtlasError(f"no lead-lag {input} -> {output} can be designed at the design point: "
+                         f"{rd.errors[0]}")
+    ll = LeadLagController(input, output, float(rd.K[0]), Tw, float(rd.T1[0]), float(rd.T2[0]),
+                           u_max, Ts)
+    ll.design = {"method": "atlas residue", "target_zeta": zeta, "reached": bool(rd.reached[0])}
+    return AtlasDesign(conditions, input, output, zeta, Tw, u_max, Ts, pss, ll)
+
+
+def _fixed(ctrl) -> tuple[np.ndarray, ...]:
+    Ac, Bc, Cc, Dc = ctrl.continuous_ss()
+    return Ac, Bc, Cc, Dc.reshape(1)
+
+
+def small_signal_map(params: SystemParams, options: ModelOptions, states: CellStates,
+                     design: AtlasDesign,
+                     controllers: tuple[str, ...] = SMALL_SIGNAL_CONTROLLERS) -> SmallSignalMap:
+    """ζ_min and the EM eigenvalue of each controller at each cell.
+
+    Parameters
+    ----------
+    params, options
+    states : CellStates
+        The cells' steady states (:func:`owpp_model.atlas.grid.solve_cells`).
+    design : AtlasDesign
+    controllers : tuple of str
+        A subset of :data:`SMALL_SIGNAL_CONTROLLERS`.
+
+    Returns
+    -------
+    SmallSignalMap
+    """
+    bad = [c for c in controllers if c not in SMALL_SIGNAL_CONTROLLERS]
+    if bad:
+        raise AtlasError(f"unknown controller {bad[0]!r}; the small-signal map knows "
+                         f"{', '.join(SMALL_SIGNAL_CONTROLLERS)}")
+    N = states.ok.size
+    zeta_min = np.full((len(controllers), N), np.nan)
+    em = np.full((len(controllers), N), complex(np.nan, np.nan))
+    K, T1, T2 = (np.full(N, np.nan) for _ in range(3))
+    reached, errors = np.zeros(N, dtype=bool), ["" for _ in range(N)]
+    idx = np.flatnonzero(states.ok)
+    if not idx.size:
+        return SmallSignalMap(tuple(controllers), zeta_min, em, Redesign(K, T1, T2, reached, tuple(errors)))
+    pss, pair = design.pss, (design.input, design.output)
+    plant = plant_pairs(params, options, states.x0[idx], states.u0[idx],
+                        [pair, (pss.input, pss.output)])
+    A = plant.A
+    open_loop = loop_modes(A)
+    b, c, d = plant.pairs[pair]
+    rd = redesign_lead_lag(A, b, c, d, open_loop, design.zeta, design.Tw)
+    K[idx], T1[idx], T2[idx], reached[idx] = rd.K, rd.T1, rd.T2, rd.reached
+    for k, e in zip(idx, rd.errors, strict=True):
+        errors[k] = e
+    rd_all = Redesign(K, T1, T2, reached, tuple(errors))
+    for i, name in enumerate(controllers):
+        if name == "none":
+            modes = open_loop
+        elif name == "pss":
+            modes = loop_modes(loop_matrices(A, *plant.pairs[(pss.input, pss.output)], *_fixed(pss)))
+        elif name == "lead_lag_fixed":
+            modes = loop_modes(loop_matrices(A, b, c, d, *_fixed(design.lead_lag)))
+        else:
+            stages = np.stack([np.stack([rd.T1, rd.T2], -1)] * 2, axis=1)
+            ok = np.isfinite(rd.K)
+            Acl = np.full((A.shape[0], A.shape[1] + 3, A.shape[1] + 3), np.nan)
+            if ok.any():
+                Acl[ok] = loop_matrices(A[ok], b[ok], c[ok], d[ok],
+                                        *lead_lag_ss(rd.K[ok], design.Tw, stages[ok]))
+            modes = loop_modes(Acl)
+        zeta_min[i, idx], em[i, idx] = modes.zeta_min, modes.em
+    return SmallSignalMap(tuple(controllers), zeta_min, em, rd_all)
+
+
+def em_damping(m: SmallSignalMap) -> np.ndarray:
+    """ζ of the EM eigenvalue, shape (n_controllers, N)."""
+    return damping_ratio(m.em)
