@@ -102,12 +102,12 @@ class AtlasGrid:
                 for i, j in zip(ix, iy, strict=True)]
 
     def cell_of(self, cond: OperatingConditions) -> int | None:
-        """Flat index of the cell whose conditions equal ``cond`` exactly, else None."""
+        """Flat index of the cell whose conditions equal ``cond`` (to 1e-12 pu), else None."""
         for name in ATLAS_AXES:
             if name not in (self.x_name, self.y_name) and getattr(cond, name) != getattr(self.base, name):
                 return None
-        ix = np.flatnonzero(self.x == getattr(cond, self.x_name))
-        iy = np.flatnonzero(self.y == getattr(cond, self.y_name))
+        ix = np.flatnonzero(np.abs(self.x - getattr(cond, self.x_name)) <= 1e-12)
+        iy = np.flatnonzero(np.abs(self.y - getattr(cond, self.y_name)) <= 1e-12)
         return int(ix[0] * self.shape[1] + iy[0]) if ix.size and iy.size else None
 
 
