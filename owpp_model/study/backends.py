@@ -54,7 +54,7 @@ def dask_chunks(tasks: list[ChunkTask], scheduler: str) -> Iterator[tuple[int, d
     try:
         futures = [client.submit(compute_chunk, t, key=f"owpp-atlas-{os.getpid()}-{t.index}", pure=False)
                    for t in tasks]
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             yield fut.result()
     finally:
         client.cancel(futures)
