@@ -12,7 +12,7 @@ eigen call per iteration, on the cells not yet converged). Where the residue
 design reaches its target, both find the same gain (the first crossing of the
 target); where the target cannot be reached (or only with another mode unstable)
 the cell is marked ``reached = False`` and gets the gain with the best
-``min(ζ_EM, ζ_min)`` among the iterates and a 25-point log grid over ±3
+``min(ζ_EM, ζ_min)`` among the iterates and a 13-point log grid over ±3
 decades refined by a golden-section search between the grid neighbours of
 the best point (``residue_lead_lag`` takes the best of 61 grid points, so
 there the two may differ). The optimiser fallback of :func:`owpp_model.design_lead_lag` is not
@@ -44,9 +44,9 @@ MAX_LOG_STEP = 1.5
 """Largest change of ln K in one iteration."""
 LOG_SPAN = 3 * math.log(10)
 """ln K stays within ±3 decades of the first-order estimate (the span residue_lead_lag searches)."""
-GRID_POINTS = 25
+GRID_POINTS = 13
 """Gains tried (log-spaced over ±3 decades) where the target is out of reach."""
-GOLDEN_STEPS = 30
+GOLDEN_STEPS = 20
 """Golden-section steps refining the best grid gain there (the bracket shrinks by 0.618 each)."""
 
 

@@ -24,12 +24,23 @@ def serial_chunks(tasks: list[ChunkTask]) -> Iterator[tuple[int, dict]]:
         yield compute_chunk(task)
 
 
+def _context() -> multiprocessing.context.BaseContext:
+    """Processes forked from a fresh single-threaded server that has imported the chunk code once
+    (``forkserver``: safe with a parent that runs threads, and no per-worker import), else spawned."""
+    try:
+        ctx = multiprocessing.get_context("forkserver")
+    except ValueError:                      # no forkserver on this platform
+        return multiprocessing.get_context("spawn")
+    ctx.set_forkserver_preload(["owpp_model.study.chunk"])
+    return ctx
+
+
 def local_chunks(tasks: list[ChunkTask], workers: int) -> Iterator[tuple[int, dict]]:
-    """A pool of ``workers`` processes (spawned, so a parent with threads is safe to leave)."""
+    """A pool of ``workers`` processes (see :func:`_context`); one worker runs in this process."""
     if workers <= 1 or len(tasks) <= 1:
         yield from serial_chunks(tasks)
         return
-    ctx = multiprocessing.get_context("spawn")
+    ctx = _context()
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx)
     try:
         pending = {pool.submit(compute_chunk, t) for t in tasks}
