@@ -119,6 +119,13 @@ def run_study(spec: StudySpec, output: Path | str, *, scheduler: str | None = No
     -------
     StudyRun
 
+    Notes
+    -----
+    Local worker processes start from a fresh interpreter (``forkserver``) that
+    imports the calling script's main module again, as with any
+    ``multiprocessing`` pool: a script that calls this with ``workers > 1`` needs
+    the ``if __name__ == "__main__":`` guard around the call.
+
     Raises
     ------
     StudyArgumentError
