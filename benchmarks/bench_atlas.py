@@ -7,7 +7,8 @@
 2. The Dask path's overhead over the local one on the same small transient study
    (8 x 6 cells, 8 chunks, two processes each way): ``run_study(workers=2)`` against
    ``run_study(scheduler=...)`` on a running two-worker ``LocalCluster`` (its start is not
-   timed: a cluster is started once and used for many studies). Budget: <= 20 %.
+   timed: a cluster is started once and used for many studies), the runs interleaved so that
+   both see the same load. Budget: <= 20 %.
 
 Medians of 3 runs. Run from the repo root: ``python benchmarks/bench_atlas.py``.
 """
@@ -78,9 +79,18 @@ def bench_dask() -> None:
             LocalCluster(n_workers=2, processes=True, threads_per_worker=1, host="127.0.0.1",
                          dashboard_address=None) as cluster:
         out = Path(tmp) / "atlas.nc"
-        t_local, tl = median_s(lambda: run_study(spec, out, workers=2, fresh=True))
-        t_dask, td = median_s(lambda: run_study(spec, out, scheduler=cluster.scheduler_address,
-                                                fresh=True))
+        runs = {"local": lambda: run_study(spec, out, workers=2, fresh=True),
+                "dask": lambda: run_study(spec, out, scheduler=cluster.scheduler_address, fresh=True)}
+        times: dict[str, list[float]] = {"local": [], "dask": []}
+        for fn in runs.values():            # warm-up: worker start, imports
+            fn()
+        for _ in range(RUNS):               # interleaved, so both see the same load of the machine
+            for name, fn in runs.items():
+                t0 = time.perf_counter()
+                fn()
+                times[name].append(time.perf_counter() - t0)
+        tl, td = times["local"], times["dask"]
+        t_local, t_dask = statistics.median(tl), statistics.median(td)
     over = t_dask / t_local - 1
     print(f"study {spec.n_x} x {spec.n_y} cells, {len(spec.controllers)} controllers, transient "
           f"(fault + CCT), {-(-spec.n_x * spec.n_y // spec.chunk_cells)} chunks:")

@@ -90,7 +90,8 @@ class SmallSignalMap:
     em : ndarray, complex, shape (n_controllers, N)
         The closed-loop EM eigenvalue, 1/s.
     redesign : Redesign
-        The re-designed lead-lag at each cell (NaN where infeasible).
+        The re-designed lead-lag at each cell (NaN where infeasible, and
+        everywhere when ``lead_lag_redesigned`` is not among the controllers).
     """
 
     controllers: tuple[str, ...]
@@ -179,10 +180,11 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
     A = plant.A
     open_loop = loop_modes(A)
     b, c, d = plant.pairs[pair]
-    rd = redesign_lead_lag(A, b, c, d, open_loop, design.zeta, design.Tw)
-    K[idx], T1[idx], T2[idx], reached[idx] = rd.K, rd.T1, rd.T2, rd.reached
-    for k, e in zip(idx, rd.errors, strict=True):
-        errors[k] = e
+    if "lead_lag_redesigned" in controllers:
+        rd = redesign_lead_lag(A, b, c, d, open_loop, design.zeta, design.Tw)
+        K[idx], T1[idx], T2[idx], reached[idx] = rd.K, rd.T1, rd.T2, rd.reached
+        for k, e in zip(idx, rd.errors, strict=True):
+            errors[k] = e
     rd_all = Redesign(K, T1, T2, reached, tuple(errors))
     for i, name in enumerate(controllers):
         if name == "none":
