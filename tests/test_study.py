@@ -154,3 +154,40 @@ def test_the_progress_bar_counts_chunks() -> None:
     lines = s.getvalue().splitlines()
     assert lines[0].startswith("atlas [") and "1/4 chunks" in lines[0]
     assert "4/4 chunks 100 %" in lines[-1]
+
+
+def test_a_killed_command_resumes_and_equals_the_uninterrupted_run(tmp_path) -> None:
+    """SIGKILL the command once two chunks are stored; the same command then computes the rest."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from owpp_model.study.cli import _parser, spec_from_args
+
+    out = tmp_path / "killed.nc"
+    argv = ["--nx", "4", "--ny", "3", "--x-range", "0.5", "1.0", "--y-range", "0.2", "0.45",
+            "--controllers", "none,lead_lag_fixed", "--transient", "--fault-t", "0.2", "--t-end", "2.0",
+            "--cct-tol", "0.01", "--cct-upper", "0.4", "--chunk", "1", "--workers", "1"]
+    proc = subprocess.Popen([sys.executable, "-m", "owpp_model.study.cli", *argv, "-o", str(out),
+                             "--no-progress"], env=os.environ.copy(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    manifest = parts_dir(out) / "manifest.json"
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if manifest.exists() and len(json.loads(manifest.read_text())["done"]) >= 2:
+                break
+            time.sleep(0.01)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert not out.exists(), "the study finished before it could be killed"
+    before = set(json.loads(manifest.read_text())["done"])
+    assert 2 <= len(before) < 12
+    run = run_study(spec_from_args(_parser().parse_args(argv)).check(), out, workers=1)
+    assert (run.skipped, run.computed) == (len(before), 12 - len(before))
+    whole = run_study(spec_from_args(_parser().parse_args(argv)).check(), tmp_path / "whole.nc",
+                      workers=1)
+    assert_same_bits(run.dataset, whole.dataset)

@@ -7,7 +7,8 @@ Examples::
     owpp-study --scheduler tcp://10.0.0.5:8786 --transient
 
 Exit status: 0 done, 2 bad arguments (one line naming the argument and its
-valid range), 3 parts of another study in the way (use ``--fresh``).
+valid range), 3 parts of another study in the way (use ``--fresh``), 130
+interrupted (Ctrl-C; the same command resumes).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from ..atlas.grid import ATLAS_AXES, AtlasError
 from ..atlas.small_signal import SMALL_SIGNAL_CONTROLLERS
@@ -23,7 +25,7 @@ from ..dynamics import FAULTS
 from ..params import HEAVY, LIGHT, OperatingConditions
 from .runner import run_study
 from .spec import StudyArgumentError, StudySpec
-from .store import StudyResumeError
+from .store import StudyResumeError, parts_dir
 
 __all__ = ["main"]
 
@@ -108,6 +110,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StudyResumeError as exc:
         print(f"owpp-study: {exc}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print(f"owpp-study: interrupted; the finished chunks are kept in {parts_dir(Path(a.output))}, "
+              "run the same command again to resume", file=sys.stderr)
+        return 130
     print(f"wrote {run.path} ({run.n_chunks} chunks: {run.computed} computed, {run.skipped} resumed)")
     return 0
 
