@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import io
 import json
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +18,8 @@ from owpp_model.study import StudyArgumentError, StudyResumeError, StudySpec, lo
 from owpp_model.study.cli import main
 from owpp_model.study.progress import TextProgress
 from owpp_model.study.store import parts_dir
+
+ROOT = Path(__file__).resolve().parents[1]
 
 SPEC = StudySpec(n_x=4, n_y=3, x_range=(0.5, 1.0), y_range=(0.2, 0.45),
                  controllers=("none", "lead_lag_fixed", "lead_lag_redesigned"), transient=True,
@@ -171,7 +175,8 @@ def test_a_killed_command_resumes_and_equals_the_uninterrupted_run(tmp_path) -> 
             "--controllers", "none,lead_lag_fixed", "--transient", "--fault-t", "0.2", "--t-end", "2.0",
             "--cct-tol", "0.01", "--cct-upper", "0.4", "--chunk", "1", "--workers", "1"]
     proc = subprocess.Popen([sys.executable, "-m", "owpp_model.study.cli", *argv, "-o", str(out),
-                             "--no-progress"], env=os.environ.copy(), stdout=subprocess.DEVNULL,
+                             "--no-progress"], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     manifest = parts_dir(out) / "manifest.json"
     deadline = time.monotonic() + 60
@@ -191,3 +196,8 @@ def test_a_killed_command_resumes_and_equals_the_uninterrupted_run(tmp_path) -> 
     whole = run_study(spec_from_args(_parser().parse_args(argv)).check(), tmp_path / "whole.nc",
                       workers=1)
     assert_same_bits(run.dataset, whole.dataset)
+
+
+def test_the_console_script_points_at_the_study_cli() -> None:
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts["owpp-study"] == "owpp_model.study.cli:main"
