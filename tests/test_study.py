@@ -120,7 +120,9 @@ def test_parts_of_another_study_are_not_mixed_in(tmp_path) -> None:
     (["--chunk", "0"], ["--chunk", "[1, 100000]"]),
     (["--workers", "0"], ["--workers", "[1, 1024]"]),
     (["--scheduler", "nowhere"], ["--scheduler", "tcp://host:8786"]),
-    (["--nx", "many"], ["--nx", "invalid int"]),
+    (["--nx", "many"], ["--nx", "[2, 1000]", "'many'"]),
+    (["--cct-tol", "short"], ["--cct-tol", "(0, 0.1]"]),
+    (["--base", "medium"], ["--base", "heavy", "light"]),
 ])
 def test_bad_arguments_exit_2_with_one_line_naming_them(argv, words, capsys, tmp_path) -> None:
     try:

@@ -39,41 +39,66 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"owpp-study: {message}\n")
 
 
+def _int_in(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi], the range named in the error."""
+    def parse(text: str) -> int:
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer in [{lo}, {hi}], got {text!r}") from None
+    return parse
+
+
+def _number(what: str):
+    """An argparse type: a float, ``what`` (its unit and range) named in the error."""
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number ({what}), got {text!r}") from None
+    return parse
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="owpp-study", description="Robustness atlas: every controller over a grid of "
                 "operating points, locally or on a Dask cluster, into one netCDF file.")
     g = p.add_argument_group("grid")
     g.add_argument("--x", default="Pw", help=f"x axis, one of {', '.join(ATLAS_AXES)} (default Pw)")
     g.add_argument("--y", default="P", help="y axis (default P)")
-    g.add_argument("--nx", type=int, default=40, help="x values, 2..1000 (default 40)")
-    g.add_argument("--ny", type=int, default=40, help="y values, 2..1000 (default 40)")
-    g.add_argument("--x-range", type=float, nargs=2, metavar=("LO", "HI"),
+    g.add_argument("--nx", type=_int_in(2, 1000), default=40, help="x values, 2..1000 (default 40)")
+    g.add_argument("--ny", type=_int_in(2, 1000), default=40, help="y values, 2..1000 (default 40)")
+    g.add_argument("--x-range", type=_number("pu, LO < HI"), nargs=2, metavar=("LO", "HI"),
                    help="x range, pu (default: the feasible interval at the base point)")
-    g.add_argument("--y-range", type=float, nargs=2, metavar=("LO", "HI"), help="y range, pu")
+    g.add_argument("--y-range", type=_number("pu, LO < HI"), nargs=2, metavar=("LO", "HI"),
+                   help="y range, pu")
     g.add_argument("--base", choices=sorted(PRESETS), default="light",
                    help="base operating point, Table 1 (default light)")
     for name in ATLAS_AXES:
-        g.add_argument(f"--{name}", type=float, help=f"base {name}, pu (overrides --base)")
+        g.add_argument(f"--{name}", type=_number("pu"), help=f"base {name}, pu (overrides --base)")
     c = p.add_argument_group("controllers")
     c.add_argument("--controllers", default=",".join(SMALL_SIGNAL_CONTROLLERS),
                    help="comma-separated subset of " + ", ".join(SMALL_SIGNAL_CONTROLLERS))
     c.add_argument("--design", choices=["base", *sorted(PRESETS)], default="base",
                    help="where the fixed PSS and lead-lag are designed (default: the base point)")
-    c.add_argument("--zeta", type=float, default=0.15, help="target damping ratio, (0, 1)")
+    c.add_argument("--zeta", type=_number("in (0, 1)"), default=0.15, help="target damping ratio, (0, 1)")
     c.add_argument("--pss-signal", default="omega", help="PSS input signal, omega or Pe")
     t = p.add_argument_group("transient (off unless --transient)")
     t.add_argument("--transient", action="store_true", help="also the fault metrics and the CCT")
     t.add_argument("--fault", default="infinite_bus", help=f"fault location, one of {', '.join(FAULTS)}")
-    t.add_argument("--fault-t", type=float, default=1.0, help="fault inception, s")
-    t.add_argument("--fault-cycles", type=float, default=7.0, help="metrics-run fault duration, cycles")
-    t.add_argument("--t-end", type=float, default=10.0, help="simulated time, s")
-    t.add_argument("--dt", type=float, default=0.01, help="integration step, s (divides 0.01)")
-    t.add_argument("--cct-tol", type=float, default=CCT_TOL_S, help="CCT tolerance, s, (0, 0.1]")
-    t.add_argument("--cct-upper", type=float, default=CCT_UPPER_S, help="CCT search bound, s")
+    t.add_argument("--fault-t", type=_number("s, >= 0"), default=1.0, help="fault inception, s")
+    t.add_argument("--fault-cycles", type=_number("cycles, > 0"), default=7.0,
+                   help="metrics-run fault duration, cycles")
+    t.add_argument("--t-end", type=_number("s, <= 120"), default=10.0, help="simulated time, s")
+    t.add_argument("--dt", type=_number("s, divides 0.01"), default=0.01,
+                   help="integration step, s (divides 0.01)")
+    t.add_argument("--cct-tol", type=_number("s, in (0, 0.1]"), default=CCT_TOL_S,
+                   help="CCT tolerance, s, (0, 0.1]")
+    t.add_argument("--cct-upper", type=_number("s, <= 2"), default=CCT_UPPER_S, help="CCT search bound, s")
     r = p.add_argument_group("running")
     r.add_argument("-o", "--output", default="atlas.nc", help="result file (default atlas.nc)")
-    r.add_argument("--chunk", type=int, default=40, help="cells per chunk, 1..100000 (default 40)")
-    r.add_argument("--workers", type=int, help="local processes (default: the machine's cores)")
+    r.add_argument("--chunk", type=_int_in(1, 100_000), default=40,
+                   help="cells per chunk, 1..100000 (default 40)")
+    r.add_argument("--workers", type=_int_in(1, 1024), help="local processes (default: the machine's cores)")
     r.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
     r.add_argument("--fresh", action="store_true", help="discard chunks of an earlier run")
     r.add_argument("--keep-parts", action="store_true", help="keep the chunk directory")
