@@ -176,3 +176,12 @@ def test_a_transient_cell_reports_the_metrics_of_a_kept_synchronism() -> None:
     assert res["status"] == "ok" and res["synchronism"] == 1.0
     for key in ("itae_omega", "peak_ddelta_deg", "time_at_limit_s"):
         assert res[key] == ref.metrics[key]
+
+
+def test_a_design_point_without_a_design_is_refused_with_the_reason() -> None:
+    with pytest.raises(atlas.AtlasError, match="no steady state"):
+        atlas.design_controllers(P, dataclasses.replace(om.LIGHT, P=1.4), O)
+    with pytest.raises(atlas.AtlasError, match="cannot act|zero"):
+        atlas.design_controllers(P, dataclasses.replace(om.LIGHT, Pw=0.0, P=0.0), O)
+    with pytest.raises(atlas.AtlasError, match="unknown input"):
+        atlas.design_controllers(P, om.LIGHT, O, input="M9")

@@ -28,7 +28,6 @@ import numpy as np
 
 from ..controllers.lead_lag import LeadLagController
 from ..controllers.pss import PSSController, design_pss
-from ..eigen import damping_ratio
 from ..equilibrium import OperatingPoint, solve_operating_point
 from ..linear import linearize
 from ..params import ModelOptions, OperatingConditions, SystemParams
@@ -118,16 +117,22 @@ def design_controllers(params: SystemParams, conditions: OperatingConditions,
     Raises
     ------
     AtlasError
-        The design point is infeasible, or no lead-lag can be designed there
-        (the message says why).
+        The design point is infeasible, the pair unknown, or no PSS or
+        lead-lag can be designed there (the message says why).
     """
     o = options or ModelOptions()
     if not 0 < zeta < 1:
         raise AtlasError(f"the target damping ratio must lie in (0, 1), got {zeta}")
     op = _operating_point(params, conditions, o)
     lin = linearize(op)
-    pss = design_pss(lin, pss_signal, zeta)
-    plant = plant_pairs(params, o, op.x0[None], op.u0[None], [(input, output)])
+    try:
+        pss = design_pss(lin, pss_signal, zeta)
+    except ValueError as exc:
+        raise AtlasError(f"no PSS can be designed at the design point: {exc}") from None
+    try:
+        plant = plant_pairs(params, o, op.x0[None], op.u0[None], [(input, output)])
+    except ValueError as exc:
+        raise AtlasError(f"the lead-lag pair {input} -> {output}: {exc}") from None
     b, c, d = plant.pairs[(input, output)]
     rd = redesign_lead_lag(plant.A, b, c, d, loop_modes(plant.A), zeta, Tw)
     if rd.errors[0]:
@@ -204,7 +209,3 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
         zeta_min[i, idx], em[i, idx] = modes.zeta_min, modes.em
     return SmallSignalMap(tuple(controllers), zeta_min, em, rd_all)
 
-
-def em_damping(m: SmallSignalMap) -> np.ndarray:
-    """ζ of the EM eigenvalue, shape (n_controllers, N)."""
-    return damping_ratio(m.em)
