@@ -203,3 +203,16 @@ def test_a_killed_command_resumes_and_equals_the_uninterrupted_run(tmp_path) -> 
 def test_the_console_script_points_at_the_study_cli() -> None:
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
     assert scripts["owpp-study"] == "owpp_model.study.cli:main"
+
+
+def test_the_in_memory_atlas_equals_the_study_file(local: xr.Dataset) -> None:
+    from owpp_model.atlas import small_signal_atlas
+
+    m = small_signal_atlas(SPEC.params, SPEC.base, SPEC.options, n_x=4, n_y=3, x_range=(0.5, 1.0),
+                           y_range=(0.2, 0.45), controllers=SPEC.controllers)
+    np.testing.assert_array_equal(m.feasible, local.feasible.values)
+    np.testing.assert_array_equal(m.limit, local.limit.values)
+    np.testing.assert_allclose(m.zeta_min, local.zeta_min.values, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m.em.real, local.em_re.values, rtol=0, atol=1e-12)
+    diff = m.difference("lead_lag_redesigned", "lead_lag_fixed")
+    assert diff.shape == (4, 3) and np.isnan(diff[~m.feasible]).all()

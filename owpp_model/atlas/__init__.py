@@ -4,7 +4,8 @@
 - :mod:`.loop`: batched plant pairs, lead-lag state spaces, closed loops and their modes;
 - :mod:`.redesign`: the lead-lag re-designed at every cell, batched;
 - :mod:`.small_signal`: ζ_min and the EM eigenvalue per controller and cell;
-- :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time.
+- :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time;
+- :mod:`.maps`: :func:`small_signal_atlas`, the whole small-signal map in one call, in memory.
 
 The study runner (chunks, processes, Dask, the result file) is :mod:`owpp_model.study`;
 the definitions are in ``docs/atlas.md``.
@@ -22,6 +23,7 @@ from .grid import (
     limit_name,
     solve_cells,
 )
+from .maps import AtlasMap, small_signal_atlas
 from .small_signal import (
     SMALL_SIGNAL_CONTROLLERS,
     AtlasDesign,
@@ -32,6 +34,6 @@ from .small_signal import (
 from .transient import FaultSpec, critical_clearing_time, transient_cell
 
 __all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS", "AtlasDesign",
-           "AtlasError", "AtlasGrid", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
+           "AtlasError", "AtlasGrid", "AtlasMap", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
            "axis_range", "critical_clearing_time", "design_controllers", "limit_name",
-           "small_signal_map", "solve_cells", "transient_cell"]
+           "small_signal_atlas", "small_signal_map", "solve_cells", "transient_cell"]
