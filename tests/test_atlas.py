@@ -185,3 +185,20 @@ def test_a_design_point_without_a_design_is_refused_with_the_reason() -> None:
         atlas.design_controllers(P, dataclasses.replace(om.LIGHT, Pw=0.0, P=0.0), O)
     with pytest.raises(atlas.AtlasError, match="unknown input"):
         atlas.design_controllers(P, om.LIGHT, O, input="M9")
+
+
+def test_the_lockstep_cct_equals_one_bisection_per_pair_in_few_batched_calls() -> None:
+    d = atlas.design_controllers(P, om.LIGHT, O)
+    ops = [om.solve_operating_point(P, c, O) for c in (om.LIGHT, om.HEAVY)]
+    jobs = [(op, ctrl) for op in ops for ctrl in (None, d.lead_lag)]
+    fault, tol, upper = atlas.FaultSpec(t=0.2, t_end=2.5), 0.02, 0.45
+    calls: list[int] = []
+
+    def run_many(batch):
+        calls.append(len(batch))
+        return [atlas.transient_cell(*job) for job in batch]
+
+    got = atlas.critical_clearing_times(jobs, fault, tol=tol, upper=upper, run_many=run_many)
+    want = [atlas.critical_clearing_time(op, fault, c, tol=tol, upper=upper) for op, c in jobs]
+    assert got == want
+    assert len(calls) == max(r["cct_runs"] for r in want) and calls[0] == len(jobs)

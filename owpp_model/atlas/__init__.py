@@ -31,9 +31,10 @@ from .small_signal import (
     design_controllers,
     small_signal_map,
 )
-from .transient import FaultSpec, critical_clearing_time, transient_cell
+from .transient import FaultSpec, critical_clearing_time, critical_clearing_times, run_each, transient_cell
 
 __all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS", "AtlasDesign",
            "AtlasError", "AtlasGrid", "AtlasMap", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
-           "axis_range", "critical_clearing_time", "design_controllers", "limit_name",
+           "axis_range", "critical_clearing_time", "critical_clearing_times", "design_controllers",
+           "limit_name", "run_each",
            "small_signal_atlas", "small_signal_map", "solve_cells", "transient_cell"]

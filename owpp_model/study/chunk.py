@@ -4,9 +4,9 @@
 pure function of its :class:`ChunkTask` (spec, grid, the controllers designed
 once, the cell indices), so the same chunk gives the same bits wherever it
 runs. The transient part goes through
-:func:`owpp_model.atlas.transient.transient_cell` and
-:func:`~owpp_model.atlas.transient.critical_clearing_time`, one run at a
-time (a batched simulator can take their place).
+:func:`owpp_model.atlas.transient.run_each` (a loop of ``transient_cell``)
+and :func:`~owpp_model.atlas.transient.critical_clearing_times`, all runs of
+one step in one call (a batched simulator can take their place).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 from ..atlas.grid import AtlasGrid, solve_cells
 from ..atlas.small_signal import AtlasDesign, SmallSignalMap, small_signal_map
-from ..atlas.transient import TRANSIENT_KEYS, critical_clearing_time, transient_cell
+from ..atlas.transient import TRANSIENT_KEYS, critical_clearing_times, run_each
 from ..equilibrium import solve_operating_point
 from .spec import StudySpec
 
@@ -80,26 +80,34 @@ def _controller(name: str, design: AtlasDesign, ss: SmallSignalMap, k: int):
 
 
 def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap) -> dict[str, np.ndarray]:
-    """Metrics run and CCT per controller and feasible cell (NaN and '' elsewhere)."""
+    """Metrics run and CCT per controller and feasible cell (NaN and '' elsewhere).
+
+    All the runs of one step go through one ``run_many`` call (the metrics runs,
+    then each bisection step), the shape a batched simulator takes.
+    """
     spec, n_c, N = task.spec, len(task.spec.controllers), task.cells.size
     out = {k: np.full((n_c, N), np.nan) for k in (*TRANSIENT_KEYS, "cct_s")}
     bound = np.full((n_c, N), "", dtype=object)
     status = np.full((n_c, N), "", dtype=object)
     conds = task.grid.conditions(task.cells)
+    scenario = spec.fault.scenario(spec.params.f0)
+    where, jobs = [], []
     for k in np.flatnonzero(ok):
         op = solve_operating_point(spec.params, conds[k], spec.options)
-        scenario = spec.fault.scenario(spec.params.f0)
         for i, name in enumerate(spec.controllers):
             ctrl = _controller(name, task.design, ss, k)
             if ctrl is False:
                 status[i, k] = "no_design"
-                continue
-            cell = transient_cell(op, scenario, ctrl)
-            for key in TRANSIENT_KEYS:
-                out[key][i, k] = cell[key]
-            status[i, k] = cell["status"]
-            cct = critical_clearing_time(op, spec.fault, ctrl, tol=spec.cct_tol, upper=spec.cct_upper)
-            out["cct_s"][i, k], bound[i, k] = cct["cct_s"], cct["cct_bound"]
+            else:
+                where.append((i, k))
+                jobs.append((op, ctrl))
+    cells = run_each([(op, scenario, ctrl) for op, ctrl in jobs])
+    ccts = critical_clearing_times(jobs, spec.fault, tol=spec.cct_tol, upper=spec.cct_upper)
+    for (i, k), cell, cct in zip(where, cells, ccts, strict=True):
+        for key in TRANSIENT_KEYS:
+            out[key][i, k] = cell[key]
+        status[i, k] = cell["status"]
+        out["cct_s"][i, k], bound[i, k] = cct["cct_s"], cct["cct_bound"]
     out["cct_bound"], out["status"] = bound.astype(str), status.astype(str)
     return out
 
