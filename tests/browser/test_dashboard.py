@@ -164,14 +164,7 @@ def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -
     page.wait_for_function("() => document.body.innerText.includes('Finished')",
                            timeout=180_000)
     titles = [label for label, _fn in SIM_SIGNALS.values()]
-    page.wait_for_function("""(titles) => {
-        const reg = (window.__viserTestpoints || {}).uplots || {};
-        const charts = Object.values(reg).map(v => v.chart).filter(
-            c => c && c.root && titles.some(t => c.root.textContent.includes(t)));
-        return charts.length === titles.length && charts.every(c => {
-            const t = c.data[0]; return t.length > 2 && c.scales.x.max > 1.5; }); }""",
-                           arg=titles, timeout=30_000)
-    drawn = page.evaluate("""(titles) => {
+    drawn_js = """(titles) => {
         const reg = (window.__viserTestpoints || {}).uplots || {};
         const out = {};
         for (const v of Object.values(reg)) {
@@ -186,7 +179,12 @@ def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -
           out[t] = {min: c.scales.x.min, max: c.scales.x.max, last: last,
                     n_shown: shown.length};
         }
-        return out; }""", titles)
+        return out; }"""
+    # every chart drawn with every run (the last run's data can arrive after "Finished")
+    page.wait_for_function(f"""(titles) => {{ const d = ({drawn_js})(titles);
+        return titles.every(t => d[t] && d[t].n_shown >= 3 && d[t].max > 1.5); }}""",
+                           arg=titles, timeout=60_000)
+    drawn = page.evaluate(drawn_js, titles)
     assert set(drawn) == set(titles)
     for title, d in drawn.items():
         assert d["n_shown"] >= 3, f"{title}: only {d['n_shown']} runs drawn"
