@@ -103,9 +103,15 @@ class Views:
         return out
 
 
-def _plotly(gui: viser.GuiApi, title: str, aspect: float) -> viser.GuiPlotlyHandle:
+STATIC_PLOT = {"staticPlot": True}
+"""plotly config of the selection bars: no hover, zoom or mode bar (each bar carries its
+value as text). A static plot redraws faster (they redraw on every slider step)."""
+
+
+def _plotly(gui: viser.GuiApi, title: str, aspect: float,
+            config: dict[str, Any] | None = None) -> viser.GuiPlotlyHandle:
     return gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
-        fg.empty_figure(title, "computing…")), aspect=aspect)
+        fg.empty_figure(title, "computing…")), aspect=aspect, config=config)
 
 
 def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
@@ -147,8 +153,8 @@ def build_views(gui: viser.GuiApi) -> Views:
     h: dict[str, Any] = {"panel": panel}
     with panel.add_tab("Selection", viser.Icon.CHART_BAR):
         gui.add_markdown(texts.TEACH_SELECTION)
-        h["fig_ctrl"] = _plotly(gui, "Controllability of the EM mode", 0.55)
-        h["fig_obs"] = _plotly(gui, "Observability of the EM mode", 0.55)
+        h["fig_ctrl"] = _plotly(gui, "Controllability of the EM mode", 0.55, STATIC_PLOT)
+        h["fig_obs"] = _plotly(gui, "Observability of the EM mode", 0.55, STATIC_PLOT)
     with panel.add_tab("Modes", viser.Icon.CHART_DOTS):
         gui.add_markdown(texts.TEACH_MODES)
         h["fig_eig"] = _plotly(gui, "Eigenvalues", 0.75)
