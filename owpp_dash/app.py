@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import client_input, export, fold_keys, origin, plotly_bundle, warmup
+from owpp_dash import atlas_view, client_input, export, fold_keys, origin, plotly_bundle, warmup
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -255,6 +255,9 @@ class Session:
         client.camera.on_update(self._on_camera)
         self.views.lessons.on_setup(self.apply_lesson)
         self._bind()
+        self.atlas = atlas_view.wire(self.views.atlas, client, self.jobs,
+                                     lambda: read_inputs(self.controls), c.sliders,
+                                     self.request_analysis)
         # link and settings file: a page opened with ?pw=...&ctrl=... is set from it
         self.share.bind(c, self.request_analysis, self.notify)
 

@@ -52,7 +52,8 @@ design and the sweep follow once the drag rests."""
 
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
-                 cancel: threading.Event, rest: float = 0.0) -> None:
+                 cancel: threading.Event, rest: float = 0.0,
+                 on_settled: Callable[[pl.Analysis], None] | None = None) -> None:
     """Analyse ``req.inputs``, show it, then the chosen controller's design, the Mode &
     controller tab, the sweep and where each slider is feasible.
 
@@ -80,6 +81,8 @@ def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
             render.show_teaching(tv.teaching_updates(result, d.controller, ctrl, why))
         if not cancel.is_set():
             _sweep(model, render, result, d, cancel)
+        if not cancel.is_set() and on_settled is not None:
+            on_settled(result)        # e.g. the atlas, on its own worker
     if not cancel.is_set() and (isinstance(result, pl.Analysis)
                                 or result.stage == "operating point"):
         _feasibility(render, req.inputs, cancel, rest)
@@ -281,6 +284,9 @@ class Jobs:
         self.analysis = LatestWinsWorker(f"analysis-{name}",
                                          on_error=self._error("Analysis failed", "The analysis"))
         self.simulation = LatestWinsWorker(f"simulation-{name}", on_error=self._sim_error)
+        self.atlas = LatestWinsWorker(f"atlas-{name}",
+                                      on_error=self._error("Atlas failed", "The atlas"))
+        self.on_settled: Callable[[pl.Analysis], None] | None = None
         self.exporter = LatestWinsWorker(f"export-{name}",
                                          on_error=self._error("Export failed", "The export"))
         self._ranking = threading.Lock()       # held by a running best_pair (jobs._rank)
@@ -308,7 +314,8 @@ class Jobs:
         rest = ih.FEASIBILITY_REST if now - self._last_analyse < ih.FEASIBILITY_REST else 0.0
         self._last_analyse = now
         self.analysis.submit(
-            lambda cancel: analysis_job(self.model, self.render, req, cancel, rest))
+            lambda cancel: analysis_job(self.model, self.render, req, cancel, rest,
+                                        self.on_settled))
 
     def _wait_analysed(self, inputs: pl.DashInputs, timeout: float = 5.0) -> None:
         """Until the analysis of ``inputs`` (read at the press) is stored or the worker is idle.
@@ -361,10 +368,11 @@ class Jobs:
         """Block until every worker has nothing left to do."""
         deadline = time.monotonic() + timeout
         return all(w.wait_idle(max(0.0, deadline - time.monotonic()))
-                   for w in (self.analysis, self.simulation, self.exporter))
+                   for w in (self.analysis, self.simulation, self.exporter, self.atlas))
 
     def close(self) -> None:
         """Cancel everything and stop the threads."""
         self.analysis.close()
         self.simulation.close()
         self.exporter.close()
+        self.atlas.close()

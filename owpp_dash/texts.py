@@ -186,3 +186,19 @@ slips within 10 s, the linear one only grows (the run says *unstable*). A
 fault is not a small disturbance: only the nonlinear model takes one. Both
 clip the controller's output to its limits and to the actuator's headroom.
 """
+
+TEACH_ATLAS = """\
+**A controller away from its design point.** Each square is an operating
+point of the grid around this one; its colour is ζ_min, the smallest damping
+ratio of the closed loop there (blue: damped; red: some mode grows). The PSS
+and the *fixed* lead-lag are designed once, at the ◆ (the point the map was
+computed for) and kept everywhere; the *re-designed* lead-lag is designed
+again in every square, the best this structure can do there. At the ◆ the two
+lead-lags are the same controller. **Re-designed minus fixed** is what
+adapting the design could gain at best: on the default map (Pw × P around the
+light point) the re-designed one reaches ζ_min ≥ 0.1 in more squares than the
+fixed one, and without a damping controller ζ_min is nowhere above 0.
+Click a square to move the operating point there (✕: no operating point, the
+hover names the limit). Small-signal only: a fault's transient is
+`owpp-study --transient` (docs/atlas.md).
+"""

@@ -16,6 +16,7 @@ import viser
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import texts
+from owpp_dash.atlas_view import build_atlas_tab
 from owpp_dash.control_view import ERR_UNIT
 from owpp_dash.lesson_view import build_lesson_view
 from owpp_dash.teaching_view import build_teaching_tab
@@ -90,6 +91,8 @@ class Views:
     """The Lessons tab (:class:`owpp_dash.lesson_view.LessonView`)."""
     teaching: Any = None
     """The Mode & controller tab (:class:`owpp_dash.teaching_view.TeachingView`)."""
+    atlas: Any = None
+    """The Atlas tab (:class:`owpp_dash.atlas_view.AtlasView`)."""
 
     def figures(self) -> dict[str, dict[str, Any]]:
         """The plotly specs the analysis figures show now, by export name."""
@@ -169,6 +172,7 @@ def build_views(gui: viser.GuiApi) -> Views:
     with panel.add_tab("Sweep", viser.Icon.CHART_LINE):
         gui.add_markdown(texts.TEACH_SWEEP)
         h["fig_sweep"] = _plotly(gui, "Fig. 3 sweep", 1.0)
+    h["atlas"] = build_atlas_tab(gui, panel)
     h.update(_sim_tab(gui, panel))
     h.update(_learn_tab(gui, panel))
     with panel.add_tab("Operating point", viser.Icon.BOLT):

@@ -1,0 +1,269 @@
+"""The *Atlas* tab: ζ_min of each controller over a grid of operating points around this one.
+
+The map is :func:`owpp_model.atlas.small_signal_atlas` (batched, about 0.2 s for
+the :data:`GRID_N` × :data:`GRID_N` cells here), computed on the session's own
+atlas worker (latest wins) after each settled analysis while *Follow the
+operating point* is ticked, or on *Compute*. The fixed PSS and lead-lag are
+designed at the point the map is computed for (the ◆); the re-designed
+lead-lag is designed again in every cell: the map "re-designed minus fixed"
+shows what an adaptive design could gain at best, per cell.
+
+A click on a cell writes its coordinates into the *Move to cell* box (a page
+script, :data:`CLICK_JS`); the box can also be typed into ("0.9, 0.3"): the
+two axis sliders are then set there.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import viser
+
+from owpp_dash import figures as fg
+from owpp_dash import names, texts
+from owpp_dash.analysis import DashInputs
+from owpp_dash.figures.atlas import ATLAS_MAPS, atlas_figure, map_values
+from owpp_dash.number_input import NumberInputError, parse_number
+from owpp_model.atlas import AtlasMap, small_signal_atlas
+
+log = logging.getLogger(__name__)
+
+GRID_N = 24
+"""Cells per axis of the live map."""
+AXES: dict[str, tuple[str, str]] = {"Pw × P": ("Pw", "P"), "Pw × Qw": ("Pw", "Qw"),
+                                    "P × Vt": ("P", "Vt")}
+"""The axis pairs offered: label -> (x, y) condition names."""
+AXIS_LABELS = {"Pw": "Pw wind P (pu)", "Qw": "Qw wind Q (pu)", "P": "P SG loading (pu)",
+               "Vt": "Vt SG voltage (pu)"}
+"""Axis titles, as the sliders name them."""
+
+CLICK_JS = """
+if (!window.__owppAtlasClick) {
+  window.__owppAtlasClick = true;
+  const hook = () => {
+    for (const gd of document.querySelectorAll('.js-plotly-plot')) {
+      const m = gd.layout && gd.layout.meta;
+      if (!m || m.id !== 'atlas' || gd.__owppClick || typeof gd.on !== 'function') continue;
+      gd.__owppClick = true;
+      gd.on('plotly_click', (ev) => {
+        const p = ev.points && ev.points[0];
+        if (!p || !p.customdata) return;
+        let node = Array.from(document.querySelectorAll('label')).find(
+            l => l.textContent.trim() === 'Move to cell'), box = null;
+        for (let k = 0; k < 6 && node && !box; k++) {    // as share_view: up to the row
+          node = node.parentElement;
+          box = node && node.querySelector('input');
+        }
+        if (!box) return;
+        const set = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, 'value').set;
+        set.call(box, p.customdata[0].toFixed(4) + ', ' + p.customdata[1].toFixed(4));
+        box.dispatchEvent(new Event('input', {bubbles: true}));
+      });
+    }
+  };
+  new MutationObserver(hook).observe(document.body, {childList: true, subtree: true});
+  hook();
+}
+"""
+"""Page script: a click on an atlas cell types its coordinates into *Move to cell*."""
+
+
+@dataclass
+class AtlasView:
+    """The tab's handles."""
+
+    map_choice: viser.GuiDropdownHandle[str]
+    axes: viser.GuiDropdownHandle[str]
+    follow: viser.GuiCheckboxHandle
+    compute: viser.GuiButtonHandle
+    cell: viser.GuiTextHandle
+    status: viser.GuiMarkdownHandle
+    fig: viser.GuiPlotlyHandle
+    summary: viser.GuiMarkdownHandle
+
+
+def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
+    """Add the *Atlas* tab to the view panel."""
+    with panel.add_tab("Atlas", viser.Icon.GRID_DOTS):
+        gui.add_markdown(texts.TEACH_ATLAS)
+        map_choice = gui.add_dropdown("Map", tuple(ATLAS_MAPS))
+        axes = gui.add_dropdown("Axes", tuple(AXES))
+        follow = gui.add_checkbox("Follow the operating point", True)
+        compute = gui.add_button("Compute the atlas here")
+        cell = gui.add_text("Move to cell", "", hint="Click a cell, or type 'x, y' in the axes' units")
+        status = gui.add_markdown("")
+        fig = gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
+            fg.empty_figure("Atlas", "computing…")), aspect=0.85)
+        summary = gui.add_markdown("")
+    return AtlasView(map_choice, axes, follow, compute, cell, status, fig, summary)
+
+
+def install_click(client: Any) -> None:
+    """Send :data:`CLICK_JS` to one browser (a ``viser.ClientHandle``)."""
+    from viser import _messages
+
+    client.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
+        _messages.RunJavascriptMessage(source=CLICK_JS))
+
+
+def compute_atlas(inputs: DashInputs, axes_label: str, pair: tuple[str, str]) -> AtlasMap:
+    """The map around ``inputs`` (pure; raises ``owpp_model.atlas.AtlasError`` naming why not)."""
+    x, y = AXES[axes_label]
+    return small_signal_atlas(inputs.params(), inputs.conditions(), inputs.options(), x=x, y=y,
+                              n_x=GRID_N, n_y=GRID_N)
+
+
+def figure_of(m: AtlasMap, label: str, inputs: DashInputs, *, stale: bool = False) -> dict:
+    """The spec of map ``label`` of ``m`` with the current point ``inputs`` marked."""
+    g = m.grid
+    cond = inputs.conditions()
+    values = map_values(m.zeta_min, m.controllers, label)
+    spec = atlas_figure(g.x, g.y, values, m.limit, m.feasible, x_label=AXIS_LABELS[g.x_name],
+                        y_label=AXIS_LABELS[g.y_name], title=label,
+                        current=(getattr(cond, g.x_name), getattr(cond, g.y_name)),
+                        design=(getattr(m.design.conditions, g.x_name),
+                                getattr(m.design.conditions, g.y_name)),
+                        difference=len(ATLAS_MAPS[label]) == 2, stale=stale)
+    spec["layout"]["meta"] = {"id": "atlas", "map": label, "x": g.x_name, "y": g.y_name}
+    return spec
+
+
+def summary_text(m: AtlasMap) -> str:
+    """One line per controller: the share of feasible cells with ζ_min ≥ 0.1 and ≥ 0."""
+    rows = ["| controller | cells with ζ_min ≥ 0 | cells with ζ_min ≥ 0.1 |", "|---|---|---|"]
+    for k, name in enumerate(m.controllers):
+        v = m.zeta_min[k][m.feasible]
+        rows.append(f"| {names.ATLAS_CONTROLLERS[name]} | {np.mean(v >= 0):.0%} | "
+                    f"{np.mean(v >= 0.1):.0%} |")
+    n_bad = int((~m.feasible).sum())
+    rows.append(f"\n{m.feasible.size} cells, {n_bad} infeasible (✕, hover names the limit).")
+    return "\n".join(rows)
+
+
+def parse_cell(text: str) -> tuple[float, float]:
+    """``"x, y"`` (or ``"x y"``) as two numbers; :class:`NumberInputError` with a sentence if not."""
+    parts = [p for p in text.replace(";", ",").replace(",", " ").split() if p]
+    if len(parts) != 2:
+        raise NumberInputError(f"Move to cell: {text.strip()!r} is not two numbers 'x, y'.")
+    return parse_number(parts[0]), parse_number(parts[1])
+
+
+class AtlasJob:
+    """The session's atlas computation: one at a time, latest wins, shown when done.
+
+    Parameters
+    ----------
+    view : AtlasView
+    submit : callable
+        Queues ``job(cancel)`` on the session's atlas worker.
+    """
+
+    def __init__(self, view: AtlasView, submit: Callable[[Callable[[threading.Event], None]], Any]
+                 ) -> None:
+        self.view = view
+        self.submit = submit
+        self.map: AtlasMap | None = None
+        self.inputs: DashInputs | None = None
+        self._lock = threading.Lock()
+
+    def request(self, inputs: DashInputs) -> None:
+        """Compute the map around ``inputs`` on the worker, then show it."""
+        axes, pair = self.view.axes.value, ("M2", "delta")
+        self.view.status.content = f"_Computing the atlas around {inputs.describe()}…_"
+
+        def job(cancel: threading.Event) -> None:
+            try:
+                m = compute_atlas(inputs, axes, pair)
+            except ValueError as exc:                 # AtlasError and parameter errors
+                log.info("atlas not computed: %s", exc)
+                self.view.status.content = f"**No atlas here:** {exc}"
+                return
+            if cancel.is_set():
+                return
+            with self._lock:
+                self.map, self.inputs = m, inputs
+            self.show(inputs)
+            self.view.status.content = ""
+
+        self.submit(job)
+
+    def show(self, now: DashInputs, *, stale: bool = False) -> None:
+        """Draw the chosen map of the last computed atlas, the point ``now`` marked."""
+        with self._lock:
+            m = self.map
+        if m is None:
+            return
+        self.view.fig.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
+            figure_of(m, self.view.map_choice.value, now, stale=stale))
+        self.view.summary.content = summary_text(m)
+
+
+def wire(view: AtlasView, client: Any, jobs: Any, current: Callable[[], DashInputs],
+         sliders: dict[str, Any], analyse: Callable[[], None]) -> AtlasJob:
+    """Connect the tab: compute after settled analyses (if followed) or on *Compute*, redraw
+    on a map choice, move the sliders on a cell click or typed cell.
+
+    Parameters
+    ----------
+    view : AtlasView
+    client : viser.ClientHandle
+        Gets the click script.
+    jobs : owpp_dash.jobs.Jobs
+        Its ``atlas`` worker runs the computation; its ``on_settled`` hook is set.
+    current : callable
+        The dashboard's inputs now.
+    sliders : dict of str to slider handle
+        The operating-point sliders by condition name (Pw, Qw, P, Vt).
+    analyse : callable
+        Requests the analysis of the controls (after the sliders moved).
+    """
+    job = AtlasJob(view, jobs.atlas.submit)
+    install_click(client)
+
+    def settled(result: Any) -> None:
+        if view.follow.value:
+            job.request(result.inputs)
+    jobs.on_settled = settled
+
+    @view.compute.on_click
+    def _(_e: viser.GuiEvent) -> None:
+        job.request(current())
+
+    @view.axes.on_update
+    def _(_e: viser.GuiEvent) -> None:
+        job.request(current())
+
+    @view.map_choice.on_update
+    def _(_e: viser.GuiEvent) -> None:
+        job.show(current())
+
+    @view.cell.on_update
+    def _(_e: viser.GuiEvent) -> None:
+        text = str(view.cell.value)
+        if not text.strip():
+            return
+        x_name, y_name = AXES[view.axes.value]
+        try:
+            x, y = parse_cell(text)
+        except NumberInputError as exc:
+            view.status.content = f"**{exc}**"
+            return
+        moved = []
+        for name, value in ((x_name, x), (y_name, y)):
+            sl = sliders[name]
+            if not sl.min <= value <= sl.max:
+                view.status.content = (f"**Move to cell:** {name} = {value:g} is outside its "
+                                       f"slider's range {sl.min:g}…{sl.max:g}.")
+                return
+            moved.append((sl, value))
+        for sl, value in moved:
+            sl.value = value
+        view.status.content = f"_Moved to {x_name} = {x:.3f}, {y_name} = {y:.3f}._"
+        analyse()
+
+    return job
