@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import collections
 import logging
-import math
 import threading
 import time
 from typing import Any
@@ -67,6 +66,7 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
     read_disturbance,
     read_inputs,
 )
+from owpp_dash.diagram_layout import DIAGRAM_MIN_PX, DiagramLayout  # noqa: F401  (re-exported)
 from owpp_dash.jobs import Jobs
 from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
@@ -78,10 +78,6 @@ __all__ = ["DashboardApp", "Session", "Note"]
 
 log = logging.getLogger(__name__)
 
-DIAGRAM_MIN_PX = 800
-"""Narrowest 3D viewport (CSS px) in which the diagram is drawn: below it (the gap
-between the panels is ~150 px at 1280×720, ~480 px at 1600×1000) its labels cannot
-all stay apart, so the diagram is hidden until *Large 3D diagram* (or a wider window) gives it room."""
 
 Note = collections.namedtuple("Note", "title body color")
 """A notification shown in the browser (kept for tests and the log)."""
@@ -194,7 +190,7 @@ class DashboardApp:
         self.server.stop()
 
 
-class Session:
+class Session(DiagramLayout):
     """One browser's dashboard: controls, plain state, jobs and renderer wired.
 
     Parameters
@@ -337,44 +333,7 @@ class Session:
         self.client.add_notification(title, body, color=color,  # type: ignore[arg-type]
                                      auto_close_seconds=auto_close_seconds)
 
-    def _on_camera(self, cam: Any) -> None:
-        """Re-frame the diagram when the 3D viewport's shape changes (the
-        panels dock after the first camera report), until the user moves the
-        camera themselves."""
-        if self._closed or cam.image_height <= 0 or cam.image_width <= 0:
-            return
-        self._fit_diagram(cam.image_width)
-        aspect = cam.image_width / cam.image_height
-        if self._framed is not None:
-            framed_aspect, framed_pos = self._framed
-            if np.linalg.norm(np.asarray(cam.position) - framed_pos) > 1e-3:
-                return          # the user navigated: leave their view alone
-            if abs(aspect / framed_aspect - 1.0) < 0.03:     # False for a NaN aspect
-                return
-        pos, _look = sc.camera_pose(aspect)
-        self._framed = (aspect, pos)
-        sc.set_initial_camera(self.client)
-
-    def _fit_diagram(self, width_px: int) -> None:
-        """Hide the diagram in a gap narrower than :data:`DIAGRAM_MIN_PX` (where its
-        labels could only pile up), show it again once the gap is wide enough
-        (e.g. with *Large 3D diagram*)."""
-        wide = width_px >= DIAGRAM_MIN_PX
-        if wide != self._diagram_shown:       # hidden from the start: never built until shown
-            self.scene.visible = wide
-            self._diagram_shown = wide
-
     # ------------------------------------------------------------- actions
-    def show_large_diagram(self, large: bool) -> None:
-        """Fold the results panel away (``large``) so the 3D diagram takes the centre,
-        or bring it back. The camera re-frames to the new viewport shape."""
-        if large:
-            self.views.panel.minimize()
-        else:
-            self.views.panel.expand()
-        if self._framed is not None:     # re-frame on the resized viewport's report
-            self._framed = (math.nan, self._framed[1])
-
     def request_analysis(self) -> None:
         """Read the controls and queue their analysis (latest wins)."""
         if self._closed:
