@@ -168,6 +168,9 @@ def status_words(rec: RunRecord) -> str:
         "diverged": f"diverged at t = {t_end:.1f} s",
         "controller_fault": f"controller fault at t = {t_end:.1f} s",
     }
+    z = rec.metrics.get("zeta_est", math.nan) if rec.status == "ok" else math.nan
+    if z < 0:    # no pole slip (yet), but a nonlinear run's swing grows: never just "ok"
+        return f"no pole slip by t = {t_end:.1f} s, but the swing grows (ζ ≈ {z:.2f})"
     return words.get(rec.status, f"{rec.status}: {rec.message}")
 
 
@@ -346,9 +349,12 @@ _FAILED = {
 def _run_head(r: RunRecord) -> str:
     """The first sentence of the learning summary: the run's status in words and what it means."""
     label, words = r.spec.label(), status_words(r)
-    if r.status == "ok":
+    if r.status == "ok" and not r.metrics.get("zeta_est", 0.0) < 0:
         return (f"**Run status: ok** — {label} kept the generator in synchronism to "
                 f"t = {float(r.t[-1]):.1f} s (the Simulation tab's metrics say how well it damped).")
+    if r.status == "ok":
+        return (f"**Run status: {words}** — {label} kept synchronism to the end of the run, "
+                "but its swing is growing, not damped (the response's ζ is negative).")
     if r.status == "running":
         return f"**Run status: {words}** — {label} is still running."
     if r.status == "cancelled":
