@@ -11,7 +11,6 @@ control's value, so the workers that call it never see the GUI.
 
 from __future__ import annotations
 
-import math
 import threading
 from typing import Any
 
@@ -25,18 +24,26 @@ from owpp_dash import names, plotly_guard
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
 from owpp_dash.control_view import best_pair_table, learning_data
-from owpp_dash.controls import DESIGN_CHOICES, PSS_CHOICES, SLIDERS, SWEEP_TITLES, Display
+from owpp_dash.controls import DESIGN_CHOICES, PSS_CHOICES, Display
+from owpp_dash.result_views import (  # the pure builders, re-exported
+    METRIC_UNITS,
+    SCENE_DELAY,
+    analysis_figures,
+    ranking_text,
+    status_text,
+    sweep_figures,
+    sweep_grid,
+    u_traces,
+)
 from owpp_dash.views import (
     LEARN_PLOTS,
     SIM_SIGNALS,
-    U_CMD,
     Views,
     build_views,
     run_series,
     sim_scales,
     u_series,
 )
-from owpp_model.metrics import METRIC_LABELS
 
 __all__ = [
     "Views", "build_views", "Renderer", "status_text", "analysis_figures", "sweep_grid",
@@ -44,143 +51,8 @@ __all__ = [
     "METRIC_UNITS", "SCENE_DELAY", "u_traces", "best_pair_table",
 ]
 
-METRIC_UNITS = {k: unit for k, (_name, unit, _better) in METRIC_LABELS.items()}
-"""Metric key -> unit (from ``owpp_model.metrics.METRIC_LABELS``)."""
-SWEEP_MEASURE_UNITS = {"paper": "σ_min (units of b, c)", "geometric": "cos ∠ (–)",
-                       "residue": "|R| (output/input)"}
-"""The y-axis wording of each bar measure on the sweep's measure panels."""
-SCENE_DELAY = 0.3
-"""Seconds the operating point must stay put before the 3D diagram follows it."""
 
 
-# ------------------------------------------------------------------ pure builders
-def status_text(result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None) -> str:
-    """The status line above the controls (markdown)."""
-    if isinstance(result, pl.Infeasible):
-        return ("### ⚠ Infeasible setting\n"
-                f"**{result.stage}:** {result.message}\n\n"
-                f"_Views show the last valid result"
-                f"{' (' + valid.inputs.describe() + ')' if valid else ''}, marked **STALE**._")
-    em = result.em
-    zeta = float(result.modes.damping[result.modes.em_index])
-    verdict = "grows (unstable)" if em.real > 0 else "decays"
-    return (f"**EM mode** {em.real:+.3f} ± j{abs(em.imag):.3f} 1/s — "
-            f"f = {abs(em.imag) / (2 * math.pi):.3f} Hz, ζ = {zeta * 100:.2f} % "
-            f"({verdict})  \n"
-            f"<small>{result.inputs.describe()} · computed in "
-            f"{result.seconds * 1e3:.1f} ms</small>")
-
-
-_META_KEYS = ("Pw", "Qw", "P", "Vt", "hvdc", "KA", "D", "X3", "dc_link", "converter_frame",
-              "inverter_target", "wind_model")
-
-
-def _meta(inputs: pl.DashInputs, stale: bool) -> dict[str, Any]:
-    return {"inputs": {k: getattr(inputs, k) for k in _META_KEYS}, "stale": stale}
-
-
-def _shown_title(title: str) -> str:
-    """An axis title of :func:`~owpp_dash.pipeline.bar_values` with its trailing signal key
-    (``"|R| with output delta"``) shown by its display name."""
-    head, _, last = title.rpartition(" ")
-    return f"{head} {names.display(last)}" if head and last in names.SIGNALS else title
-
-
-def ranking_text(a: pl.Analysis, *, stale: bool = False, sort: str = "joint") -> str:
-    """The Ranking tab's table of every pair, in the chosen order (markdown)."""
-    r = a.ranking
-    return fg.ranking_table(r.pairs, r.joint, r.residue_abs, r.residue_deg, stale=stale,
-                            sort=sort)
-
-
-def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
-                     display: Display) -> dict[str, Any]:
-    """Bars, eigenvalue map and tables of the last valid analysis ``a``.
-
-    ``layout.meta`` of each figure names the inputs of the request
-    (``inputs``), those of the shown result (``result_inputs``), ``stale``
-    (``result`` is infeasible), the figure ``id`` and the measure ``kind``.
-
-    Returns
-    -------
-    dict
-        ``ctrl_bars, obs_bars, eig_map`` (plotly specs) and ``modes_md,
-        ranking_md, op_md`` (markdown).
-    """
-    stale = isinstance(result, pl.Infeasible)
-    meta = _meta(result.inputs if stale else a.inputs, stale)
-    meta["result_inputs"] = _meta(a.inputs, False)["inputs"]
-    kind = display.kind
-    ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind, pair_input=display.pair_input,
-                                             pair_output=display.pair_output)
-    ct, ot = (_shown_title(t) for t in (ct, ot))
-    f1 = fg.measure_bars(ins, cv, title="Controllability of the EM mode per input",
-                         y_title=ct, kind="input", stale=stale,
-                         highlight=ins[int(np.argmax(cv))] if len(cv) else None)
-    f1["layout"]["meta"] = {**meta, "id": "ctrl_bars", "kind": kind}
-    f2 = fg.measure_bars(outs, ov, title="Observability of the EM mode per output",
-                         y_title=ot, kind="output", stale=stale,
-                         highlight=outs[int(np.argmax(ov))] if len(ov) else None)
-    f2["layout"]["meta"] = {**meta, "id": "obs_bars", "kind": kind}
-    dom = names.dominant_labels(a.modes.states, a.modes.participation)
-    f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index, state_labels=dom,
-                      stale=stale)
-    f3["layout"]["meta"] = {**meta, "id": "eig_map"}
-    vals, units = pl.operating_point_summary(a)
-    return {
-        "ctrl_bars": f1, "obs_bars": f2, "eig_map": f3,
-        "modes_md": fg.modes_table(a.modes.eigenvalues, a.modes.damping, a.modes.freq_hz, dom,
-                                   em_index=a.modes.em_index, stale=stale),
-        "ranking_md": ranking_text(a, stale=stale),
-        "op_md": (("**STALE** (last valid result)\n\n" if stale else "")
-                  + fg.operating_point_table(vals, units)),
-    }
-
-
-def sweep_grid(a: pl.Analysis, var: str, n: int = 41) -> np.ndarray:
-    """The swept values around the current point: ±40 % of the slider range, clipped."""
-    lo, hi = SLIDERS[var][1], SLIDERS[var][2]
-    centre = float(getattr(a.inputs, var))
-    span = 0.4 * (hi - lo)
-    return np.linspace(max(lo, centre - span), min(hi, centre + span), n)
-
-
-def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[str, Any]:
-    """The Fig. 3 sweep figure and the eigenvalue map with the EM mode's path."""
-    var = display.sweep_var
-    meta = _meta(a.inputs, False)
-    spec = fg.sweep_figure(sw["x"], sw["controllability"], sw["observability"],
-                           sw["damping"], sw["feasible"], x_title=SWEEP_TITLES[var],
-                           current_x=float(getattr(a.inputs, var)),
-                           measure_name=display.measure_label,
-                           measure_unit=SWEEP_MEASURE_UNITS[display.kind])
-    spec["layout"]["meta"] = {**meta, "id": "sweep", "var": var, "kind": display.kind}
-    out: dict[str, Any] = {"sweep": spec}
-    ok = sw["feasible"]
-    if ok.any():
-        f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index,
-                          state_labels=names.dominant_labels(a.modes.states,
-                                                             a.modes.participation),
-                          extra={f"EM mode over the {var} sweep": sw["em"][ok]})
-        f3["layout"]["meta"] = {**meta, "id": "eig_map", "result_inputs": meta["inputs"]}
-        out["eig_map"] = f3
-    return out
-
-
-def u_traces(runs: dict[str, pl.RunRecord], present: set[str],
-             t_grid: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The ``u`` chart's traces in :func:`~owpp_dash.views.u_series` order: applied, commanded."""
-    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    zero = (t_grid, np.zeros_like(t_grid))
-    for kind in pl.CONTROLLER_KINDS[1:]:
-        r = runs.get(kind)
-        ok = r is not None and kind in present
-        out[f"{kind} applied"] = (r.t, SIM_SIGNALS["u"][1](r.y)) if ok else zero  # type: ignore[union-attr]
-        out[f"{kind} commanded"] = (r.t, U_CMD[1](r.y)) if ok else zero  # type: ignore[union-attr]
-    return out
-
-
-# ------------------------------------------------------------------ the renderer
 class Renderer:
     """Writes results into one browser's handles.
 
