@@ -4,7 +4,8 @@
 - :mod:`.loop`: batched plant pairs, lead-lag state spaces, closed loops and their modes;
 - :mod:`.redesign`: the lead-lag re-designed at every cell, batched;
 - :mod:`.small_signal`: ζ_min and the EM eigenvalue per controller and cell;
-- :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time;
+- :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time, many
+  runs at once through the batched simulator (:func:`run_batched`) or a loop (:func:`run_each`);
 - :mod:`.maps`: :func:`small_signal_atlas`, the whole small-signal map in one call, in memory.
 
 The study runner (chunks, processes, Dask, the result file) is :mod:`owpp_model.study`;
@@ -31,10 +32,17 @@ from .small_signal import (
     design_controllers,
     small_signal_map,
 )
-from .transient import FaultSpec, critical_clearing_time, critical_clearing_times, run_each, transient_cell
+from .transient import (
+    FaultSpec,
+    critical_clearing_time,
+    critical_clearing_times,
+    run_batched,
+    run_each,
+    transient_cell,
+)
 
 __all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS", "AtlasDesign",
            "AtlasError", "AtlasGrid", "AtlasMap", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
            "axis_range", "critical_clearing_time", "critical_clearing_times", "design_controllers",
-           "limit_name", "run_each",
+           "limit_name", "run_batched", "run_each",
            "small_signal_atlas", "small_signal_map", "solve_cells", "transient_cell"]

@@ -2,9 +2,29 @@
 
 Everything here goes through :func:`transient_cell`, one nonlinear run of
 :func:`owpp_model.simulate`, or through a ``run_many(jobs)`` callable
-(:data:`RunMany`, default :func:`run_each`: a loop of ``transient_cell``) that
-takes all the runs of one step at once, so a batched simulator can take over
-without changing the bisection or the study.
+(:data:`RunMany`) that takes all the runs of one step at once. Two are given:
+:func:`run_each`, a loop of ``transient_cell`` (the reference), and
+:func:`run_batched` (the default of :func:`critical_clearing_times` and of the
+study), which gives the same dict per job from :func:`owpp_model.simulate_batch`
+calls, one per group of jobs that can share a batch:
+
+- jobs are grouped by what one batch must share (the operating points'
+  ``params`` and ``options``, the scenarios' ``dt`` and ``t_end``), in order of
+  first appearance; a group larger than ``max_batch`` is split, which bounds
+  the memory (the four recorded signals take 4 x 8 B per sample and run,
+  0.3 MB per 100 runs of 10 s at dt = 10 ms);
+- a job whose controller the batched simulator does not step (anything but
+  None, a lead-lag or a PSS, e.g. the neural controller) runs alone through
+  ``transient_cell``;
+- a batch records only δ, ω, u and u_cmd and skips the runs' eigenvalue
+  metrics (``metrics=False``); a cell's three metrics come from the run's
+  traces through :func:`owpp_model.metrics.response_metrics` with the
+  arguments ``simulate`` gives it, so they are the same numbers (the batch's
+  traces equal ``simulate``'s bit for bit on this machine,
+  ``tests/test_batched.py``; the cells, ``tests/test_atlas_batched.py``).
+  One difference in what can fail: ``simulate`` also solves each finished
+  run's closed-loop eigenvalue problem and raises if that fails; the cells do
+  not need it, so ``run_batched`` does not solve it.
 
 Definitions (``docs/atlas.md``):
 
@@ -27,16 +47,21 @@ Definitions (``docs/atlas.md``):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from ..controllers.lead_lag import LeadLagController
 from ..equilibrium import OperatingPoint
+from ..metrics import response_metrics
 from ..scenarios import Fault, Scenario
 from ..simulate import simulate
+from ..simulation.batched import simulate_batch
+from ..simulation.result import last_event_time
 from .grid import AtlasError
 
-__all__ = ["CCT_TOL_S", "CCT_UPPER_S", "TRANSIENT_KEYS", "FaultSpec", "Run", "RunMany",
-           "critical_clearing_time", "critical_clearing_times", "run_each", "transient_cell"]
+__all__ = ["CCT_TOL_S", "CCT_UPPER_S", "MAX_BATCH", "TRANSIENT_KEYS", "FaultSpec", "Job", "Run",
+           "RunMany", "batch_groups", "critical_clearing_time", "critical_clearing_times",
+           "run_batched", "run_each", "transient_cell"]
 
 CCT_TOL_S = 0.005
 """Default CCT tolerance, s (a quarter of a 50 Hz cycle)."""
@@ -99,15 +124,117 @@ def transient_cell(op: OperatingPoint, scenario: Scenario, controller) -> dict:
     return out
 
 
+Job = tuple[OperatingPoint, Scenario, object]
+"""One run: ``(operating point, scenario, controller or None)``."""
 Run = Callable[[OperatingPoint, Scenario, object], dict]
 """``run(op, scenario, controller) -> dict`` with at least ``synchronism`` (:func:`transient_cell`)."""
-RunMany = Callable[[list[tuple[OperatingPoint, Scenario, object]]], list[dict]]
+RunMany = Callable[[list[Job]], list[dict]]
 """``run_many(jobs) -> results``: many :data:`Run` calls at once (a batched simulator's shape)."""
 
 
-def run_each(jobs: list[tuple[OperatingPoint, Scenario, object]]) -> list[dict]:
+def run_each(jobs: list[Job]) -> list[dict]:
     """:data:`RunMany` by :func:`transient_cell`, one job after the other."""
     return [transient_cell(op, sc, ctrl) for op, sc, ctrl in jobs]
+
+
+MAX_BATCH = 2048
+"""Default largest number of runs in one ``simulate_batch`` call of :func:`run_batched`."""
+
+_SIGNALS = ("delta", "omega", "u", "u_cmd")
+"""What the cell metrics read (``response_metrics``' arguments)."""
+
+
+def _batchable(controller: object) -> bool:
+    """True for a controller ``simulate_batch`` steps (None, a lead-lag or a PSS)."""
+    return controller is None or isinstance(controller, LeadLagController)
+
+
+def batch_groups(jobs: Sequence[Job]) -> tuple[list[list[int]], list[int]]:
+    """The indices of ``jobs`` that can share one batch, and those that must run alone.
+
+    Returns
+    -------
+    groups : list of list of int
+        Per group of jobs with equal ``params``, ``options``, ``dt`` and ``t_end`` and a
+        batchable controller, their indices in order; groups in order of first appearance.
+    alone : list of int
+        The jobs with a controller the batched simulator does not step.
+    """
+    keys: list[tuple] = []
+    groups: list[list[int]] = []
+    alone: list[int] = []
+    for k, (op, sc, ctrl) in enumerate(jobs):
+        if not _batchable(ctrl):
+            alone.append(k)
+            continue
+        key = (op.params, op.options, sc.dt, sc.t_end)
+        for g, known in enumerate(keys):       # a few groups at most: a linear search
+            if known == key:
+                groups[g].append(k)
+                break
+        else:
+            keys.append(key)
+            groups.append([k])
+    return groups, alone
+
+
+def _cells(jobs: list[Job]) -> list[dict]:
+    """One ``simulate_batch`` call over ``jobs`` (one group) and each run's cell dict."""
+    ops, scs, ctrls = (list(v) for v in zip(*jobs, strict=True))
+    res = simulate_batch(ops, scs, ctrls, metrics=False, signals=_SIGNALS)
+    out = []
+    for k, (op, sc, _) in enumerate(jobs):
+        status = res.status[k]
+        cell = {"status": status, "synchronism": 1.0 if status == "ok" else 0.0}
+        if status == "ok":
+            run = res.run(k, copy=False)
+            m = response_metrics(run.t, run.y["delta"], run.y["omega"], run.y["u"],
+                                 last_event_time(sc, op.params.f0), u_cmd=run.y["u_cmd"])
+            cell.update({key: float(m[key]) for key in TRANSIENT_KEYS[1:]})
+        else:
+            cell.update({key: math.nan for key in TRANSIENT_KEYS[1:]})
+        out.append(cell)
+    return out
+
+
+def run_batched(jobs: Sequence[Job], *, max_batch: int = MAX_BATCH) -> list[dict]:
+    """:data:`RunMany` by ``simulate_batch``: one call per group of jobs.
+
+    Parameters
+    ----------
+    jobs : sequence of (OperatingPoint, Scenario, DampingController or None)
+        The runs, as :func:`run_each` takes them.
+    max_batch : int
+        Largest number of runs in one integrator call (>= 1); a larger group is split.
+
+    Returns
+    -------
+    list of dict
+        Per job, in order, what :func:`transient_cell` returns:
+        ``status``, ``synchronism``, ``itae_omega`` (pu·s²), ``peak_ddelta_deg`` (°),
+        ``time_at_limit_s`` (s).
+
+    Raises
+    ------
+    AtlasError
+        For ``max_batch`` < 1.
+    ScenarioError
+        As ``simulate`` raises it (a fault that outlasts the run, a controller whose names or
+        sample time do not fit the model).
+    """
+    if not (isinstance(max_batch, int) and max_batch >= 1):
+        raise AtlasError(f"max_batch must be a whole number of runs >= 1, got {max_batch!r}")
+    jobs = list(jobs)
+    out: list[dict | None] = [None] * len(jobs)
+    groups, alone = batch_groups(jobs)
+    for idx in groups:
+        for a in range(0, len(idx), max_batch):
+            part = idx[a:a + max_batch]
+            for k, cell in zip(part, _cells([jobs[k] for k in part]), strict=True):
+                out[k] = cell
+    for k in alone:
+        out[k] = transient_cell(*jobs[k])
+    return out  # type: ignore[return-value]
 
 
 def _check_search(fault: FaultSpec, tol: float, upper: float) -> None:
@@ -120,14 +247,15 @@ def _check_search(fault: FaultSpec, tol: float, upper: float) -> None:
 
 def critical_clearing_times(jobs: list[tuple[OperatingPoint, object]], fault: FaultSpec, *,
                             tol: float = CCT_TOL_S, upper: float = CCT_UPPER_S,
-                            run_many: RunMany = run_each) -> list[dict]:
+                            run_many: RunMany = run_batched) -> list[dict]:
     """The critical clearing times of many (operating point, controller) pairs, bisected in lockstep.
 
     Every pair's bracket halves at each step, so all take the same number of
     steps: each step is one ``run_many`` call over the pairs still searching
     (first the upper bound for all, then one midpoint each). With the default
-    ``run_many`` that is a loop of single runs; a batched simulator makes
-    each step one integrator call.
+    ``run_many``, :func:`run_batched`, each step is one integrator call (per
+    group of pairs that share a model); :func:`run_each` gives the same
+    results from a loop of single runs.
 
     Parameters
     ----------
@@ -139,7 +267,7 @@ def critical_clearing_times(jobs: list[tuple[OperatingPoint, object]], fault: Fa
     upper : float
         Longest duration tried, s (> tol; the fault must clear before ``t_end``).
     run_many : callable
-        :data:`RunMany`; default :func:`run_each`.
+        :data:`RunMany`; default :func:`run_batched`.
 
     Returns
     -------

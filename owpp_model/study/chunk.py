@@ -4,9 +4,10 @@
 pure function of its :class:`ChunkTask` (spec, grid, the controllers designed
 once, the cell indices), so the same chunk gives the same bits wherever it
 runs. The transient part goes through
-:func:`owpp_model.atlas.transient.run_each` (a loop of ``transient_cell``)
-and :func:`~owpp_model.atlas.transient.critical_clearing_times`, all runs of
-one step in one call (a batched simulator can take their place).
+:func:`owpp_model.atlas.transient.run_batched` (the batched simulator, one
+integrator call for all the metrics runs of the chunk) and
+:func:`~owpp_model.atlas.transient.critical_clearing_times` (one call per
+bisection step); ``run_many=run_each`` gives the same bits from single runs.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..atlas.grid import AtlasGrid, solve_cells
 from ..atlas.small_signal import AtlasDesign, SmallSignalMap, small_signal_map
-from ..atlas.transient import TRANSIENT_KEYS, critical_clearing_times, run_each
+from ..atlas.transient import TRANSIENT_KEYS, RunMany, critical_clearing_times, run_batched
 from ..equilibrium import solve_operating_point
 from .spec import StudySpec
 
@@ -79,11 +80,12 @@ def _controller(name: str, design: AtlasDesign, ss: SmallSignalMap, k: int):
     return None
 
 
-def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap) -> dict[str, np.ndarray]:
+def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap,
+               run_many: RunMany = run_batched) -> dict[str, np.ndarray]:
     """Metrics run and CCT per controller and feasible cell (NaN and '' elsewhere).
 
     All the runs of one step go through one ``run_many`` call (the metrics runs,
-    then each bisection step), the shape a batched simulator takes.
+    then each bisection step): by default :func:`run_batched`, one integrator call each.
     """
     spec, n_c, N = task.spec, len(task.spec.controllers), task.cells.size
     out = {k: np.full((n_c, N), np.nan) for k in (*TRANSIENT_KEYS, "cct_s")}
@@ -101,8 +103,9 @@ def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap) -> dict[str,
             else:
                 where.append((i, k))
                 jobs.append((op, ctrl))
-    cells = run_each([(op, scenario, ctrl) for op, ctrl in jobs])
-    ccts = critical_clearing_times(jobs, spec.fault, tol=spec.cct_tol, upper=spec.cct_upper)
+    cells = run_many([(op, scenario, ctrl) for op, ctrl in jobs])
+    ccts = critical_clearing_times(jobs, spec.fault, tol=spec.cct_tol, upper=spec.cct_upper,
+                                   run_many=run_many)
     for (i, k), cell, cct in zip(where, cells, ccts, strict=True):
         for key in TRANSIENT_KEYS:
             out[key][i, k] = cell[key]
@@ -112,8 +115,12 @@ def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap) -> dict[str,
     return out
 
 
-def compute_chunk(task: ChunkTask) -> tuple[int, dict[str, np.ndarray]]:
-    """Compute one chunk: ``(index, arrays)``, arrays per cell (N,) or per controller and cell (C, N)."""
+def compute_chunk(task: ChunkTask, run_many: RunMany = run_batched) -> tuple[int, dict[str, np.ndarray]]:
+    """Compute one chunk: ``(index, arrays)``, arrays per cell (N,) or per controller and cell (C, N).
+
+    ``run_many`` runs the transient part's simulations (default :func:`run_batched`;
+    :func:`~owpp_model.atlas.transient.run_each` is the single-run reference, same results).
+    """
     spec = task.spec
     states = solve_cells(spec.params, spec.options, task.grid.conditions(task.cells))
     ss = small_signal_map(spec.params, spec.options, states, task.design, spec.controllers)
@@ -123,5 +130,5 @@ def compute_chunk(task: ChunkTask) -> tuple[int, dict[str, np.ndarray]]:
            "ll_T2": rd.T2, "ll_reached": rd.reached, "ll_error": np.array(rd.errors, dtype=str),
            "zeta_min": ss.zeta_min, "em_re": ss.em.real.copy(), "em_im": ss.em.imag.copy()}
     if spec.transient:
-        out.update(_transient(task, states.ok, ss))
+        out.update(_transient(task, states.ok, ss, run_many))
     return task.index, out
