@@ -11,8 +11,8 @@ calls, one per group of jobs that can share a batch:
 - jobs are grouped by what one batch must share (the operating points'
   ``params`` and ``options``, the scenarios' ``dt`` and ``t_end``), in order of
   first appearance; a group larger than ``max_batch`` is split, which bounds
-  the memory (the four recorded signals take 4 x 8 B per sample and run,
-  0.3 MB per 100 runs of 10 s at dt = 10 ms);
+  the memory (the four recorded signals and the time take 5 x 8 B per sample
+  and run: 40 kB per 10 s run at dt = 10 ms, 80 MB for a batch of 2,048);
 - a job whose controller the batched simulator does not step (anything but
   None, a lead-lag or a PSS, e.g. the neural controller) runs alone through
   ``transient_cell``;
@@ -187,7 +187,7 @@ def _cells(jobs: list[Job]) -> list[dict]:
         status = res.status[k]
         cell = {"status": status, "synchronism": 1.0 if status == "ok" else 0.0}
         if status == "ok":
-            run = res.run(k, copy=False)
+            run = res.run(k)                 # contiguous copies, as simulate's arrays are
             m = response_metrics(run.t, run.y["delta"], run.y["omega"], run.y["u"],
                                  last_event_time(sc, op.params.f0), u_cmd=run.y["u_cmd"])
             cell.update({key: float(m[key]) for key in TRANSIENT_KEYS[1:]})
