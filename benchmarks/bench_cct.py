@@ -5,8 +5,8 @@ infinite bus, t = 1 s, 7 cycles, 10 s run, dt = 10 ms; CCT tolerance 5 ms, upper
 0.5 s) of three controllers (none, PSS, fixed lead-lag) over the default atlas axes
 (Pw x P over the feasible range at the light point), locally on two processes:
 
-1. A small grid (default 10 x 10) both ways, the same chunks (``chunk_cells`` 40) on the
-   same two-process pool: ``compute_chunk(task, run_many=run_each)`` (a loop of
+1. A small grid (default 10 x 10) both ways, the same chunks (``--small-chunk``, default
+   40 cells) on the same two-process pool: ``compute_chunk(task, run_many=run_each)`` (a loop of
    ``simulate``, once: it is slow) against the default ``run_batched`` (median of 3), and
    the results compared bit for bit.
 2. ``run_study(spec, workers=2)`` (the product path: chunks, parts, the netCDF file),
@@ -74,8 +74,8 @@ def joined(out: dict[int, dict], key: str) -> np.ndarray:
     return np.concatenate([out[i][key] for i in sorted(out)], axis=-1)
 
 
-def bench_small(n: int) -> None:
-    spec = spec_of(n)
+def bench_small(n: int, chunk: int) -> None:
+    spec = spec_of(n, chunk)
     t_loop, loop = chunks_on_pool(spec, run_each)
     tb = []
     for _ in range(3):
@@ -119,9 +119,10 @@ def main() -> None:
     ap.add_argument("--small", type=int, default=10, help="grid of the side-by-side comparison")
     ap.add_argument("--sizes", default="20,40", help="grids of run_study, batched (comma list)")
     ap.add_argument("--chunk", type=int, default=40, help="cells per chunk of run_study (default 40)")
+    ap.add_argument("--small-chunk", type=int, default=40, help="cells per chunk of the comparison")
     a = ap.parse_args()
     if a.small:
-        bench_small(a.small)
+        bench_small(a.small, a.small_chunk)
     for n in (int(s) for s in a.sizes.split(",") if s):
         bench_study(n, a.chunk)
 
