@@ -198,9 +198,9 @@ class AtlasJob:
             m = self.map
         if m is None:
             return
+        self.view.summary.content = summary_text(m)
         self.view.fig.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
             figure_of(m, self.view.map_choice.value, now, stale=stale))
-        self.view.summary.content = summary_text(m)
 
 
 def wire(view: AtlasView, client: Any, jobs: Any, current: Callable[[], DashInputs],

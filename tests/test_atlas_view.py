@@ -74,7 +74,8 @@ def test_the_tab_follows_the_point_and_a_cell_moves_the_sliders(client: Any) -> 
     client.wait_for(lambda: isinstance(view.fig.figure, PrebuiltFigure)
                     and view.fig.figure.spec["layout"].get("meta", {}).get("id") == "atlas",
                     timeout=60.0, what="the atlas drawn")
-    assert "| lead-lag (re-designed per cell) |" in view.summary.content
+    client.wait_for(lambda: "| lead-lag (re-designed per cell) |" in view.summary.content,
+                    what="the summary table")
     client.set(view.cell, "0.5, 0.3")
     k = client.controls
     client.wait_for(lambda: k.sliders["Pw"].value == 0.5 and k.sliders["P"].value == 0.3,
