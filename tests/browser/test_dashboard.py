@@ -73,8 +73,7 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
     from owpp_dash.controls import DETAIL_TABS
 
     assert tabs == [*DETAIL_TABS, "Selection", "Modes", "Mode & controller", "Ranking", "Sweep",
-                    "Simulation",
-                    "Neural learning", "Operating point", "Lessons"]
+                    "Atlas", "Simulation", "Neural learning", "Operating point", "Lessons"]
 
 
 def test_dragging_the_pw_slider_redraws_the_bars(page: Any) -> None:
