@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from timing import times_s
+
 import owpp_model as om
 from owpp_model import atlas
 from owpp_model.atlas import FaultSpec
@@ -33,12 +35,7 @@ RUNS = 3
 
 def median_s(fn: Callable[[], object], runs: int = RUNS) -> tuple[float, list[float]]:
     """Median wall time (s) of ``fn()`` over ``runs`` runs after one warm-up, and all of them."""
-    fn()
-    ts = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
+    ts = times_s(fn, runs)
     return statistics.median(ts), ts
 
 

@@ -29,6 +29,7 @@ from owpp_dash import names, texts
 from owpp_dash.analysis import DashInputs
 from owpp_dash.figures.atlas import ATLAS_MAPS, atlas_figure, map_values
 from owpp_dash.number_input import NumberInputError, parse_number
+from owpp_dash.page_script import run_script
 from owpp_model.atlas import AtlasMap, small_signal_atlas
 
 log = logging.getLogger(__name__)
@@ -105,14 +106,15 @@ def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
 
 def install_click(client: Any) -> None:
     """Send :data:`CLICK_JS` to one browser (a ``viser.ClientHandle``)."""
-    from viser import _messages
-
-    client.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
-        _messages.RunJavascriptMessage(source=CLICK_JS))
+    run_script(client, CLICK_JS)
 
 
-def compute_atlas(inputs: DashInputs, axes_label: str, pair: tuple[str, str]) -> AtlasMap:
-    """The map around ``inputs`` (pure; raises ``owpp_model.atlas.AtlasError`` naming why not)."""
+def compute_atlas(inputs: DashInputs, axes_label: str) -> AtlasMap:
+    """The map around ``inputs`` (pure; raises ``owpp_model.atlas.AtlasError`` naming why not).
+
+    The fixed controllers are the atlas' own designs at ``inputs``
+    (:func:`owpp_model.atlas.design_controllers`: the lead-lag on M2 → δ, the PSS on Δω).
+    """
     x, y = AXES[axes_label]
     return small_signal_atlas(inputs.params(), inputs.conditions(), inputs.options(), x=x, y=y,
                               n_x=GRID_N, n_y=GRID_N)
@@ -173,12 +175,12 @@ class AtlasJob:
 
     def request(self, inputs: DashInputs) -> None:
         """Compute the map around ``inputs`` on the worker, then show it."""
-        axes, pair = self.view.axes.value, ("M2", "delta")
+        axes = self.view.axes.value
         self.view.status.content = f"_Computing the atlas around {inputs.describe()}…_"
 
         def job(cancel: threading.Event) -> None:
             try:
-                m = compute_atlas(inputs, axes, pair)
+                m = compute_atlas(inputs, axes)
             except ValueError as exc:                 # AtlasError and parameter errors
                 log.info("atlas not computed: %s", exc)
                 self.view.status.content = f"**No atlas here:** {exc}"

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from owpp_dash.page_script import run_script
+
 FOLD_KEYS_JS: str = """
 if (!window.__owppFoldKeys) {
   window.__owppFoldKeys = true;
@@ -43,7 +45,4 @@ if (!window.__owppFoldKeys) {
 
 def install(client: Any) -> None:
     """Send :data:`FOLD_KEYS_JS` to one browser (a ``viser.ClientHandle``)."""
-    from viser import _messages
-
-    client.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
-        _messages.RunJavascriptMessage(source=FOLD_KEYS_JS))
+    run_script(client, FOLD_KEYS_JS)

@@ -22,6 +22,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from owpp_dash.page_script import run_script
+
 BUNDLE_PATH = Path(__file__).with_name("vendor") / "plotly-basic.min.js"
 """The vendored plotly.js basic bundle."""
 PAGE_TRACES = frozenset({"bar", "pie", "scatter"})
@@ -74,13 +76,11 @@ def install(client: Any) -> None:
         If this viser has no such flag (the way viser loads plotly.js changed):
         the page would get both bundles, so the dashboard refuses to start.
     """
-    from viser import _messages
-
     gui = client.gui
     if not hasattr(gui, "_setup_plotly_js"):
         raise RuntimeError("viser no longer has GuiApi._setup_plotly_js; "
                            "owpp_dash.plotly_bundle must follow how it loads plotly.js")
     if gui._setup_plotly_js:
         return
-    gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=bundle_source()))
+    run_script(client, bundle_source())
     gui._setup_plotly_js = True

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from owpp_dash.page_script import run_script
+
 __all__ = ["PLOTLY_PURGE_GUARD_JS", "install"]
 
 PLOTLY_PURGE_GUARD_JS: str = """
@@ -64,7 +66,4 @@ PLOTLY_PURGE_GUARD_JS: str = """
 
 def install(client: Any) -> None:
     """Send :data:`PLOTLY_PURGE_GUARD_JS` to one browser (a ``viser.ClientHandle``)."""
-    from viser import _messages
-
-    client.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
-        _messages.RunJavascriptMessage(source=PLOTLY_PURGE_GUARD_JS))
+    run_script(client, PLOTLY_PURGE_GUARD_JS)

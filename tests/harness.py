@@ -247,14 +247,14 @@ class Harness:
         self._clients: list[Client] = []
         self._connections = 0
 
-    def connect(self) -> Client:
-        """A new connection and the session the server built for it."""
+    def connect(self, cls: type[Client] = Client) -> Client:
+        """A new connection (a ``cls``, e.g. a :class:`Client` subclass) and its session."""
         with self._lock:
             # viser numbers connections 0, 1, 2, ... per server; this harness
             # connects one at a time, so the next id is the number made so far.
             cid = self._connections
             self._connections += 1
-            c = Client(self.url, lambda: self.app.wait_for_session(cid))
+            c = cls(self.url, lambda: self.app.wait_for_session(cid))
             self._clients.append(c)
         return c
 

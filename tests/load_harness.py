@@ -83,12 +83,9 @@ class ProbeClient(Client):
 
 
 def connect_probe(h: Harness) -> ProbeClient:
-    """A :class:`ProbeClient` on ``h``'s server (keeps the harness's id count)."""
-    with h._lock:
-        cid = h._connections
-        h._connections += 1
-        c = ProbeClient(h.url, lambda: h.app.wait_for_session(cid))
-        h._clients.append(c)
+    """A :class:`ProbeClient` on ``h``'s server."""
+    c = h.connect(ProbeClient)
+    assert isinstance(c, ProbeClient)
     return c
 
 

@@ -20,7 +20,7 @@ from owpp_dash.number_input import NumberInputError
 
 @pytest.fixture(scope="module")
 def light_map() -> Any:
-    return av.compute_atlas(pl.DashInputs(), "Pw × P", ("M2", "delta"))
+    return av.compute_atlas(pl.DashInputs(), "Pw × P")
 
 
 def test_every_map_is_a_valid_page_figure_marking_the_point_and_the_limits(light_map) -> None:

@@ -19,23 +19,15 @@ generous one that catches a hang.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import logging
 import statistics
-import sys
 from pathlib import Path
 
+import load_harness as _load  # noqa: E402  (tests/ is on the path, as for harness)
 import numpy as np
 import pytest
 
 from owpp_dash import pipeline as pl
-
-_spec = importlib.util.spec_from_file_location("owpp_dash_load_harness",
-                                               Path(__file__).with_name("load_harness.py"))
-assert _spec is not None and _spec.loader is not None
-_load = importlib.util.module_from_spec(_spec)
-sys.modules[_spec.name] = _load          # dataclasses look their module up there
-_spec.loader.exec_module(_load)
 
 N_SESSIONS = 12
 

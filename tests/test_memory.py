@@ -18,20 +18,14 @@ run per controller kind. The figures are printed.
 from __future__ import annotations
 
 import gc
-import importlib.util
 import logging
 from pathlib import Path
 from typing import Any
 
+import harness as _harness  # noqa: E402  (tests/ is on the path)
 import pytest
 
 from owpp_dash import pipeline as pl
-
-_spec = importlib.util.spec_from_file_location("owpp_dash_harness_memory",
-                                               Path(__file__).with_name("harness.py"))
-assert _spec is not None and _spec.loader is not None
-_harness = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_harness)
 
 N_RUNS = 500
 N_WARM = 50

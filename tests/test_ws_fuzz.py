@@ -32,7 +32,6 @@ sender; nothing is written outside the test's tmp dirs.
 
 from __future__ import annotations
 
-import importlib.util
 import logging
 import os
 import random
@@ -42,26 +41,17 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import harness as _harness  # noqa: E402  (tests/ is on the path)
 import msgspec
 import numpy as np
 import pytest
 import viser
 import websockets.sync.client
+import ws_fuzz_messages as wm  # noqa: E402
 
 from owpp_dash import client_input
 from owpp_dash import controls as ctl
 from owpp_dash import pipeline as pl
-
-_spec = importlib.util.spec_from_file_location("owpp_dash_harness_fuzz",
-                                               Path(__file__).with_name("harness.py"))
-assert _spec is not None and _spec.loader is not None
-_harness = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_harness)
-_mspec = importlib.util.spec_from_file_location("owpp_dash_ws_fuzz_messages",
-                                                Path(__file__).with_name("ws_fuzz_messages.py"))
-assert _mspec is not None and _mspec.loader is not None
-wm = importlib.util.module_from_spec(_mspec)
-_mspec.loader.exec_module(wm)
 
 SEED = 20261220
 N_CLOSING = 150          # undecodable frames, one throw-away connection each

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from owpp_dash.page_script import run_script
 from owpp_dash.scene.geometry import X_MAX, X_MIN
 
 if TYPE_CHECKING:
@@ -155,7 +156,4 @@ def guard_widget_keys(target: viser.ViserServer | viser.ClientHandle) -> None:
     itself uses to load plotly.js) on the target's GUI connection: a server's
     goes to every client, present and future; a client's to that browser.
     """
-    from viser import _messages
-
-    target.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
-        _messages.RunJavascriptMessage(source=WIDGET_KEY_GUARD_JS))
+    run_script(target, WIDGET_KEY_GUARD_JS)
