@@ -11,6 +11,9 @@ shows what an adaptive design could gain at best, per cell.
 A click on a cell writes its coordinates into the *Move to cell* box (a page
 script, :data:`CLICK_JS`); the box can also be typed into ("0.9, 0.3"): the
 two axis sliders are then set there.
+
+The CCT maps (:mod:`owpp_dash.atlas_cct`) share the figure and the *Map*
+choice; they are computed only on *Compute the CCT map*, on their own worker.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from owpp_dash import atlas_cct as cct
 from owpp_dash import figures as fg
 from owpp_dash import names, texts
 from owpp_dash.analysis import DashInputs
@@ -86,22 +90,30 @@ class AtlasView:
     status: viser.GuiMarkdownHandle
     fig: viser.GuiPlotlyHandle
     summary: viser.GuiMarkdownHandle
+    cct: cct.CctHandles
 
 
 def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
     """Add the *Atlas* tab to the view panel."""
     with panel.add_tab("Atlas", viser.Icon.GRID_DOTS):
         gui.add_markdown(texts.TEACH_ATLAS)
-        map_choice = gui.add_dropdown("Map", tuple(ATLAS_MAPS))
+        map_choice = gui.add_dropdown("Map", (*ATLAS_MAPS, *cct.CCT_MAPS))
         axes = gui.add_dropdown("Axes", tuple(AXES))
         follow = gui.add_checkbox("Follow the operating point", True)
         compute = gui.add_button("Compute the atlas here")
+        cct_compute = gui.add_button(f"Compute the CCT map ({cct.CCT_GRID_N} × {cct.CCT_GRID_N}, "
+                                     "10-60 s)", hint="Transient maps: the critical clearing time")
+        cct_stop = gui.add_button("Stop the CCT map", disabled=True)
+        cct_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
+        cct_status = gui.add_markdown("")
         cell = gui.add_text("Move to cell", "", hint="Click a cell, or type 'x, y' in the axes' units")
         status = gui.add_markdown("")
         fig = gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
             fg.empty_figure("Atlas", "computing…")), aspect=0.85)
         summary = gui.add_markdown("")
-    return AtlasView(map_choice, axes, follow, compute, cell, status, fig, summary)
+        gui.add_markdown(texts.TEACH_CCT)
+    return AtlasView(map_choice, axes, follow, compute, cell, status, fig, summary,
+                     cct.CctHandles(cct_status, cct_progress, cct_stop, cct_compute))
 
 
 def install_click(client: Any) -> None:
@@ -172,6 +184,7 @@ class AtlasJob:
         self.map: AtlasMap | None = None
         self.inputs: DashInputs | None = None
         self._lock = threading.Lock()
+        self.cct: cct.CctJob | None = None
 
     def request(self, inputs: DashInputs) -> None:
         """Compute the map around ``inputs`` on the worker, then show it."""
@@ -194,15 +207,56 @@ class AtlasJob:
 
         self.submit(job)
 
+    def request_cct(self, now: DashInputs) -> None:
+        """Compute the CCT maps around ``now`` with the ζ_min map's designs (if it is of ``now``)."""
+        with self._lock:
+            design = self.map.design if self.map is not None and self.inputs == now else None
+        x, y = AXES[self.view.axes.value]
+        if self.cct is not None:
+            self.cct.request(now, x, y, design)
+
     def show(self, now: DashInputs, *, stale: bool = False) -> None:
-        """Draw the chosen map of the last computed atlas, the point ``now`` marked."""
+        """Draw the chosen map (ζ_min or CCT) of the last computed atlas, the point ``now`` marked."""
+        label = self.view.map_choice.value
+        if label in cct.CCT_MAPS:
+            self._show_cct(label, now)
+            return
         with self._lock:
             m = self.map
         if m is None:
             return
         self.view.summary.content = summary_text(m)
         self.view.fig.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
-            figure_of(m, self.view.map_choice.value, now, stale=stale))
+            figure_of(m, label, now, stale=stale))
+
+    def _show_cct(self, label: str, now: DashInputs) -> None:
+        """Draw CCT map ``label``, or say how to get one."""
+        tm, at = self.cct.latest() if self.cct is not None else (None, None)
+        if tm is None or at is None:
+            self.view.summary.content = ""
+            self.view.fig.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
+                fg.empty_figure(label, "press “Compute the CCT map” above"))
+            return
+        g = tm.grid
+        self.view.summary.content = cct.cct_summary(tm)
+        self.view.fig.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
+            cct.cct_figure(tm, label, now, x_label=AXIS_LABELS[g.x_name],
+                           y_label=AXIS_LABELS[g.y_name],
+                           stale=cct.is_stale(at, now, g.x_name, g.y_name)))
+
+
+def wire_cct(view: AtlasView, job: AtlasJob, jobs: Any, current: Callable[[], DashInputs]) -> None:
+    """Give ``job`` its CCT job on the session's ``transient`` worker; connect Compute and Stop."""
+    cct_job = cct.CctJob(view.cct, jobs.transient, lambda: job.show(current()))
+    job.cct = cct_job
+
+    @view.cct.compute.on_click
+    def _(_e: viser.GuiEvent) -> None:
+        job.request_cct(current())
+
+    @view.cct.stop.on_click
+    def _(_e: viser.GuiEvent) -> None:
+        cct_job.stop()
 
 
 def wire(view: AtlasView, client: Any, jobs: Any, current: Callable[[], DashInputs],
@@ -225,6 +279,7 @@ def wire(view: AtlasView, client: Any, jobs: Any, current: Callable[[], DashInpu
         Requests the analysis of the controls (after the sliders moved).
     """
     job = AtlasJob(view, jobs.atlas.submit)
+    wire_cct(view, job, jobs, current)
     install_click(client)
 
     def settled(result: Any) -> None:

@@ -286,6 +286,8 @@ class Jobs:
         self.simulation = LatestWinsWorker(f"simulation-{name}", on_error=self._sim_error)
         self.atlas = LatestWinsWorker(f"atlas-{name}",
                                       on_error=self._error("Atlas failed", "The atlas"))
+        self.transient = LatestWinsWorker(f"transient-{name}",
+                                          on_error=self._error("CCT map failed", "The CCT map"))
         self.on_settled: Callable[[pl.Analysis], None] | None = None
         self.exporter = LatestWinsWorker(f"export-{name}",
                                          on_error=self._error("Export failed", "The export"))
@@ -368,7 +370,8 @@ class Jobs:
         """Block until every worker has nothing left to do."""
         deadline = time.monotonic() + timeout
         return all(w.wait_idle(max(0.0, deadline - time.monotonic()))
-                   for w in (self.analysis, self.simulation, self.exporter, self.atlas))
+                   for w in (self.analysis, self.simulation, self.exporter, self.atlas,
+                             self.transient))
 
     def close(self) -> None:
         """Cancel everything and stop the threads."""
@@ -376,3 +379,4 @@ class Jobs:
         self.simulation.close()
         self.exporter.close()
         self.atlas.close()
+        self.transient.close()

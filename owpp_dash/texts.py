@@ -199,6 +199,19 @@ adapting the design could gain at best: on the default map (Pw × P around the
 light point) the re-designed one reaches ζ_min ≥ 0.1 in more squares than the
 fixed one, and without a damping controller ζ_min is nowhere above 0.
 Click a square to move the operating point there (✕: no operating point, the
-hover names the limit). Small-signal only: a fault's transient is
-`owpp-study --transient` (docs/atlas.md).
+hover names the limit). These are small-signal maps; the CCT maps (in *Map*,
+computed on request) are the transient side, explained below the map, and `owpp-study
+--transient` computes both on a finer grid (docs/atlas.md).
+"""
+
+TEACH_CCT = """\
+**Transient: the critical clearing time (CCT).** The longest three-phase fault
+at the infinite bus (at 1 s, then cleared) the generator survives without
+slipping a pole, found by bisection to 5 ms and searched up to 1 s (a square
+that survives 1 s is at least that). On the default map (Pw × P around the
+light point) the fixed lead-lag lengthens the CCT over no controller in most
+squares and shortens it in none; the PSS allows a longer fault than the fixed
+lead-lag in most squares; and re-designing the lead-lag in every square
+leaves its CCT unchanged in most squares: adapting a damping design buys
+damping (ζ_min), not first-swing stability.
 """

@@ -31,6 +31,8 @@ ATLAS_MAPS: dict[str, tuple[str, ...]] = {
 """The maps the view offers: label -> the controller (or the pair whose difference is shown)."""
 _SCALE = [[0.0, "#b2182b"], [0.5, "#f7f7f7"], [1.0, "#2166ac"]]
 """Diverging colour scale: red below 0, white at 0, blue above."""
+_SEQUENTIAL = [[0.0, "#b2182b"], [0.5, "#fddbc7"], [1.0, "#2166ac"]]
+"""Sequential colour scale for a positive quantity (the CCT): red at 0, blue at the top."""
 
 
 def map_values(zeta_min: np.ndarray, controllers: Sequence[str], label: str) -> np.ndarray:
@@ -54,7 +56,9 @@ def atlas_figure(x: np.ndarray, y: np.ndarray, values: np.ndarray, limits: np.nd
                  feasible: np.ndarray, *,
                  x_label: str, y_label: str, title: str, current: tuple[float, float],
                  design: tuple[float, float], difference: bool = False,
-                 stale: bool = False) -> FigureSpec:
+                 stale: bool = False, quantity: str = "ζ_min", unit: str = "",
+                 sequential_max: float | None = None,
+                 notes: np.ndarray | None = None) -> FigureSpec:
     """The map as a plotly spec.
 
     Parameters
@@ -74,9 +78,17 @@ def atlas_figure(x: np.ndarray, y: np.ndarray, values: np.ndarray, limits: np.nd
     current, design : (float, float)
         The current operating point and the fixed controllers' design point, in axis units.
     difference : bool
-        Colour-bar title for a difference map.
+        Colour-bar title for a difference map (``Δ`` before ``quantity``).
     stale : bool
         Grey title marked STALE (the operating point moved on since).
+    quantity, unit : str
+        What the colour is (``"ζ_min"``, ``"CCT"``) and its unit (``""``, ``"s"``).
+    sequential_max : float, optional
+        Colour the values on a sequential scale from 0 (red) to this value
+        (blue), e.g. the CCT search's upper bound; default: the diverging
+        scale centred at 0.
+    notes : ndarray of str, shape (n_x, n_y), optional
+        A remark per cell shown on hover after the value (e.g. "at least").
 
     Returns
     -------
@@ -90,16 +102,23 @@ def atlas_figure(x: np.ndarray, y: np.ndarray, values: np.ndarray, limits: np.nd
     v = values[ok]
     span = float(np.max(np.abs(v))) if v.size else 1.0
     span = span if span > 0 else 1.0
+    c_lo, c_hi, scale = (-span, span, _SCALE) if sequential_max is None else (
+        0.0, float(sequential_max), _SEQUENTIAL)
+    unit_s = f" {unit}" if unit else ""
+    note = (np.full(values.shape, "", dtype=object) if notes is None else notes)[ok]
     size = max(4, int(round(min(560 / len(x), 360 / len(y)))) - 2)
     cells = {"type": "scatter", "mode": "markers", "name": "cells",
              "x": X[ok].tolist(), "y": Y[ok].tolist(),
              "customdata": np.column_stack([X[ok], Y[ok]]).tolist(),
              "marker": {"symbol": "square", "size": size, "color": v.tolist(),
-                        "colorscale": _SCALE, "cmin": -span, "cmax": span,
-                        "colorbar": {"title": {"text": "Δζ_min" if difference else "ζ_min"},
+                        "colorscale": scale, "cmin": c_lo, "cmax": c_hi,
+                        "colorbar": {"title": {"text": ("Δ" if difference else "") + quantity
+                                               + (f" ({unit})" if unit else "")},
                                      "thickness": 14}},
+             "text": [str(t) for t in note],
              "hovertemplate": (f"{x_label} %{{x:.3f}}, {y_label} %{{y:.3f}}: "
-                               "%{marker.color:.3f}<extra>click: move here</extra>"),
+                               f"%{{marker.color:.3f}}{unit_s} %{{text}}"
+                               "<extra>click: move here</extra>"),
              "showlegend": False}
     bad = ~ok
     text = ["no value: the controller cannot be designed here" if f else

@@ -6,7 +6,9 @@
 - :mod:`.small_signal`: ζ_min and the EM eigenvalue per controller and cell;
 - :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time, many
   runs at once through the batched simulator (:func:`run_batched`) or a loop (:func:`run_each`);
-- :mod:`.maps`: :func:`small_signal_atlas`, the whole small-signal map in one call, in memory.
+- :mod:`.maps`: :func:`small_signal_atlas`, the whole small-signal map in one call, in memory;
+- :mod:`.transient_map`: :func:`transient_atlas`, the CCT map in one call, in memory, with
+  progress and cancellation (the study's chunk computation on one chunk).
 
 The study runner (chunks, processes, Dask, the result file) is :mod:`owpp_model.study`;
 the definitions are in ``docs/atlas.md``.
@@ -40,9 +42,12 @@ from .transient import (
     run_each,
     transient_cell,
 )
+from .transient_map import TRANSIENT_MAP_CONTROLLERS, TransientMap, transient_atlas
 
-__all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS", "AtlasDesign",
+__all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS",
+           "TRANSIENT_MAP_CONTROLLERS", "AtlasDesign",
            "AtlasError", "AtlasGrid", "AtlasMap", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
            "axis_range", "critical_clearing_time", "critical_clearing_times", "design_controllers",
            "limit_name", "run_batched", "run_each",
-           "small_signal_atlas", "small_signal_map", "solve_cells", "transient_cell"]
+           "small_signal_atlas", "small_signal_map", "solve_cells", "transient_atlas", "transient_cell",
+           "TransientMap"]
