@@ -161,11 +161,18 @@ def em_index(eigenvalues: np.ndarray, participation: np.ndarray, k_delta: int,
     return np.argmax(score, axis=-1)
 
 
+ORIGIN_TOL = 1e-10
+"""|λ| (1/s) at or below which an eigenvalue is at the origin to rounding (time constant
+above 10^10 s): its damping ratio is 0, not the ±1 its sign of rounding would give."""
+
+
 def damping_ratio(lam: np.ndarray | complex) -> np.ndarray:
     """Damping ratio ζ = -Re λ / |λ| of eigenvalues (any shape).
 
     ζ = 1 for a real negative λ, -1 for a real positive one, and by definition
-    ζ = 0 at λ = 0 (a pole at the origin is not damped). NaN stays NaN.
+    ζ = 0 at λ = 0 (a pole at the origin is not damped), which includes every
+    |λ| ≤ :data:`ORIGIN_TOL` (an eigenvalue at the origin computed as ±1e-16,
+    e.g. the DC link's at zero power, is at the origin). NaN stays NaN.
 
     Parameters
     ----------
@@ -177,7 +184,7 @@ def damping_ratio(lam: np.ndarray | complex) -> np.ndarray:
     """
     lam = np.asarray(lam)
     mag = np.abs(lam)
-    zero = mag == 0
+    zero = mag <= ORIGIN_TOL
     return np.where(zero, 0.0, -lam.real / np.where(zero, 1.0, mag))
 
 

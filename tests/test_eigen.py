@@ -136,6 +136,19 @@ def test_damping_ratio_definition_at_zero_nan_and_real_poles():
     assert np.isnan(E.damping_ratio(lam)[4])
     assert float(E.damping_ratio(0j)) == 0.0 and E.damping_ratio(-1 + 0j).shape == ()
     assert E.frequency_hz(2j * np.pi) == pytest.approx(1.0)
+    # rounding at the origin is the origin; anything larger keeps its sign
+    np.testing.assert_array_equal(E.damping_ratio(np.array([6e-17, -6e-17, 1e-11j, 1e-6, -1e-6])),
+                                  [0.0, 0.0, 0.0, -1.0, 1.0])
+
+
+def test_a_zero_power_dc_link_is_a_pole_at_the_origin_not_an_unstable_one():
+    """At Pw = P = 0 the DC link carries no power: its eigenvalue is at the origin to rounding
+    (|λ| ~ 1e-16) and the smallest damping ratio is the EM mode's, about 0, not -1."""
+    op = om.solve_operating_point(om.SystemParams(), om.OperatingConditions(P=0.0, Vt=1.0, Pw=0.0,
+                                                                            Qw=0.4))
+    lam = np.linalg.eigvals(om.linearize(op).A)
+    assert np.min(np.abs(lam)) < 1e-12
+    assert abs(float(np.min(E.damping_ratio(lam)))) < 1e-9
 
 
 def test_defective_and_non_finite_matrices():

@@ -8,6 +8,7 @@ or :func:`owpp_dash.report.cli.main`.
 
 from __future__ import annotations
 
+from .atlas import section_atlas
 from .claim3 import section_claim3
 from .context import Section, check_sections
 from .measures import section_fig9, section_fig10, section_options
@@ -31,6 +32,8 @@ SECTIONS: tuple[Section, ...] = (
             section_time_domain),
     Section("claim3", "Claim 3 redone: controllers compared with real limits, off design, "
             "with and without the modulation limit", section_claim3),
+    Section("atlas", "Claim 3 over the operating range: the robustness atlas at both Table 1 points",
+            section_atlas),
 )
 """Every section of ``owpp-report``, in the order they run and appear in the index."""
 

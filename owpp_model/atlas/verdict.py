@@ -1,0 +1,158 @@
+"""Claim 3 over the operating range: the atlas at both Table 1 points, summed up in tables.
+
+:func:`atlas_verdict` computes, around each Table 1 point (axes Pw × P, the
+controllers designed at that point), the small-signal map (:func:`small_signal_atlas`)
+and, optionally, the CCT map (:func:`transient_atlas`); :func:`verdict_tables`
+turns them into the tables of ``docs/reproduction.md`` (claim 3, "over the
+operating range") and of the report's ``atlas`` section. Shares are of the
+feasible cells.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..params import HEAVY, LIGHT, OperatingConditions, SystemParams
+from .maps import AtlasMap, small_signal_atlas
+from .transient_map import TransientMap, transient_atlas
+
+__all__ = ["GAIN", "POINTS", "AtlasVerdict", "Table", "atlas_verdict", "verdict_tables"]
+
+POINTS: dict[str, OperatingConditions] = {"light": LIGHT, "heavy": HEAVY}
+"""The design points: the paper's Table 1."""
+GAIN = 0.05
+"""A change of ζ_min counted as a gain or a loss (absolute, dimensionless)."""
+CONTROLLER_NAMES = {"none": "none", "pss": "PSS Δω→Upss (fixed)",
+                    "lead_lag_fixed": "lead-lag δ→M2 (fixed)",
+                    "lead_lag_redesigned": "lead-lag δ→M2 (re-designed per cell)"}
+"""Names of the controllers in the tables."""
+
+Table = tuple[tuple[str, ...], list[tuple[str, ...]]]
+"""(columns, rows) of strings."""
+
+
+@dataclass(frozen=True)
+class AtlasVerdict:
+    """The maps at each point of :data:`POINTS`.
+
+    Attributes
+    ----------
+    small_signal : dict of str to AtlasMap
+    cct : dict of str to TransientMap
+        Empty when not computed.
+    seconds : dict of str to float
+        Wall time of each part, s.
+    """
+
+    small_signal: dict[str, AtlasMap]
+    cct: dict[str, TransientMap] = field(default_factory=dict)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def atlas_verdict(params: SystemParams | None = None, *, n_ss: int = 40, n_cct: int = 12,
+                  cct: bool = True, upper: float = 1.0) -> AtlasVerdict:
+    """The small-signal (``n_ss`` × ``n_ss``) and CCT (``n_cct`` × ``n_cct``) maps at both points.
+
+    Parameters
+    ----------
+    params : SystemParams, optional
+        Default: the paper's.
+    n_ss, n_cct : int
+        Cells per axis of the two maps.
+    cct : bool
+        Also compute the CCT maps (about 15 s each on one core, against 0.5 s).
+    upper : float
+        Upper bound of the CCT search, s.
+    """
+    p = params or SystemParams()
+    ss, tr, secs = {}, {}, {}
+    for name, base in POINTS.items():
+        t0 = time.perf_counter()
+        ss[name] = small_signal_atlas(p, base, x="Pw", y="P", n_x=n_ss, n_y=n_ss)
+        secs[f"small-signal {name}"] = time.perf_counter() - t0
+        if cct:
+            t0 = time.perf_counter()
+            tr[name] = transient_atlas(p, base, x="Pw", y="P", n_x=n_cct, n_y=n_cct,
+                                       design=ss[name].design, upper=upper)
+            secs[f"CCT {name}"] = time.perf_counter() - t0
+    return AtlasVerdict(ss, tr, secs)
+
+
+ZETA_TOL = 1e-9
+"""Rounding allowance of the ζ_min thresholds: an undamped mode computed as ζ = -1e-12 under
+one CPU's BLAS kernels and +1e-12 under another's counts as ζ ≥ 0 on both."""
+
+
+def _zeta(v: float) -> str:
+    """ζ to three decimals, without the sign of a value that rounds to zero."""
+    return "0.000" if abs(v) < 5e-4 else f"{v:.3f}"
+
+
+def _pct(share: float) -> str:
+    """A share as a percentage to 0.1 % (so that 1,566 of 1,567 is not "100 %")."""
+    return f"{100 * share:.1f} %"
+
+
+def _small_signal_rows(name: str, m: AtlasMap) -> list[tuple[str, ...]]:
+    f = m.feasible
+    rows = []
+    for k, c in enumerate(m.controllers):
+        v = m.zeta_min[k][f]
+        ok = v[np.isfinite(v)]
+        rows.append((name, CONTROLLER_NAMES[c], _pct(np.mean(ok >= -ZETA_TOL)),
+                     _pct(np.mean(ok >= 0.1)), _zeta(np.median(ok)), _zeta(np.min(ok))))
+    return rows
+
+
+def _gain_row(name: str, m: AtlasMap) -> tuple[str, ...]:
+    f = m.feasible
+    c = list(m.controllers)
+    z = {n: m.zeta_min[c.index(n)] for n in c}
+    d = (z["lead_lag_redesigned"] - z["lead_lag_fixed"])[f]
+    X, Y = np.meshgrid(m.grid.x, m.grid.y, indexing="ij")
+    weak = f & (z["lead_lag_fixed"] < 0.1)
+    near = (z["pss"] >= z["lead_lag_redesigned"] - 0.01)[f]
+    pss_bad = f & (z["pss"] < -ZETA_TOL)
+    at = POINTS[name]
+    return (name, f"Pw {at.Pw:g}, P {at.P:g}", f"{int(f.sum())}", _pct(np.nanmean(d >= GAIN)),
+            _pct(np.nanmean(d <= -GAIN)), f"{np.nanmedian(d):+.3f}",
+            f"Pw {np.median(X[weak]):.2f}, P {np.median(Y[weak]):.2f}" if weak.any() else "–",
+            _pct(np.mean(z["pss"][f] >= z["lead_lag_fixed"][f])), _pct(np.mean(near)),
+            f"P ≤ {np.max(Y[pss_bad]):.2f}" if pss_bad.any() else "nowhere")
+
+
+def _cct_rows(name: str, tm: TransientMap) -> list[tuple[str, ...]]:
+    f = tm.feasible
+    fixed = tm.cct_s[tm.controllers.index("lead_lag_fixed")][f]
+    rows = []
+    for k, c in enumerate(tm.controllers):
+        v = tm.cct_s[k][f]
+        ok = np.isfinite(v)
+        vs = ("–", "–") if c == "lead_lag_fixed" else (_pct(np.mean(v[ok] > fixed[ok])),
+                                                       _pct(np.mean(v[ok] < fixed[ok])))
+        rows.append((name, CONTROLLER_NAMES[c], f"{np.median(v[ok]):.3f}", f"{np.min(v[ok]):.3f}",
+                     _pct(np.mean(tm.cct_bound[k][f] == "upper")), *vs))
+    return rows
+
+
+def verdict_tables(v: AtlasVerdict) -> dict[str, Table]:
+    """The tables: ``"ss"`` (ζ_min per controller), ``"gain"`` (re-design against the fixed
+    design, and the PSS), ``"cct"`` (critical clearing times, when computed)."""
+    out: dict[str, Table] = {
+        "ss": (("point", "controller", "ζ_min ≥ 0", "ζ_min ≥ 0.1", "median ζ_min", "smallest ζ_min"),
+               [r for n, m in v.small_signal.items() for r in _small_signal_rows(n, m)]),
+        "gain": (("point", "designed at", "feasible cells", f"re-design gains ≥ {GAIN:g}",
+                  f"re-design loses ≥ {GAIN:g}", "median change", "where the fixed lead-lag "
+                  "has ζ_min < 0.1 (median)", "PSS ≥ fixed lead-lag", "PSS ≥ re-designed "
+                  "− 0.01", "PSS leaves ζ_min < 0 at"),
+                 [_gain_row(n, m) for n, m in v.small_signal.items()]),
+    }
+    if v.cct:
+        out["cct"] = (("point", "controller", "median CCT (s)", "smallest CCT (s)",
+                       "stable at the bound", "longer than fixed lead-lag",
+                       "shorter than fixed lead-lag"),
+                      [r for n, tm in v.cct.items() for r in _cct_rows(n, tm)])
+    return out
