@@ -245,7 +245,7 @@ def test_bad_batches_are_refused_with_a_sentence(batch):
     class Other:
         input, output, Ts, u_min, u_max = "M2", "delta", 0.01, -0.1, 0.1
 
-    with pytest.raises(UnsupportedBatchControllerError, match="lead-lag and PSS controllers only"):
+    with pytest.raises(UnsupportedBatchControllerError, match="lead-lag, PSS and neural controllers only"):
         simulate_batch(ops[:2], scs[:2], [Other(), None])
     assert issubclass(BatchInputError, ValueError) and issubclass(UnsupportedBatchControllerError,
                                                                   ValueError)

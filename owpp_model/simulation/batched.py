@@ -32,7 +32,7 @@ from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
-from .batched_controllers import BatchActuation, LeadLagBatch, UnsupportedBatchControllerError
+from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
 from .batched_result import (
     BatchInputError,
     BatchResult,
@@ -101,7 +101,7 @@ class _Batch:
         self.n_rec = np.zeros(S, dtype=int)
         self.status, self.message = ["running"] * S, [""] * S
         nps = [check_controller(c, self.dt, self.o.inputs(), self.o.outputs()) for c in ctrls]
-        self.act = BatchActuation(ctrls, ops, nps, actuator_limits)
+        self.act = BatchActuation(ctrls, ops, nps, actuator_limits, self.n_steps + 1)
         self.live = np.arange(S)
         X = np.array([op.x0 for op in ops]).T
         self.x = tuple(X[i].copy() for i in range(X.shape[0]))
@@ -193,7 +193,7 @@ class _Batch:
         y = np.zeros(len(self.live))
         for n, m in self.y_groups:
             y = np.where(m, states[n] if n in states else out[n], y)
-        bad = self.act.sample(y, self.base, mask)
+        bad = self.act.sample(y, self.x[1], self.base, mask, k)
         self.U = self.inputs_now()
         self.k1 = None
         if bad.any():
@@ -381,7 +381,7 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     ends ``"diverged"``; the others are not affected.
     """
     ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
-    LeadLagBatch(ctrls_l)                 # refuses other controller types before any work
+    check_controllers(ctrls_l)            # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
     run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics))
@@ -389,7 +389,7 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     res = BatchResult(run.tbuf.T, {n: run.buf[:, :, j].T for j, n in enumerate(run.names)},
                       run.n_rec.copy(),
                       run.status, run.message, [sc.name for sc in scs_l],
-                      [controller_name(c) for c in ctrls_l])
+                      [controller_name(c) for c in ctrls_l], learning=run.act.neural.learning())
     if metrics:
         add_metrics(res, ops_l, scs_l, ctrls_l)
     return res

@@ -9,8 +9,12 @@ back-calculation anti-windup as its ``applied``; a PSS is a lead-lag on Upss.
 the command clipped to the controller's own limits and the actuator's headroom
 (:func:`owpp_model.actuators.increment_range`), recomputed when the input's
 base value changes. Scenarios without a controller carry zeros and are never
-sampled. Array shapes: ``(S,)`` per scenario; controller states ``(n, S)``,
-``n`` the largest controller order in the batch (smaller ones padded with zeros).
+sampled. Neural controllers are stepped by
+:class:`~owpp_model.simulation.batched_neural.NeuralRows` (grouped by
+structure, each group a :class:`~owpp_model.controllers.neural.batched.NeuralBatch`)
+and are inert rows of the lead-lag batch; one batch may mix all of them.
+Array shapes: ``(S,)`` per scenario; controller states ``(n, S)``, ``n`` the
+largest lead-lag order in the batch (smaller ones padded with zeros).
 """
 
 from __future__ import annotations
@@ -24,10 +28,40 @@ from ..actuators import increment_range
 from ..controllers.lead_lag import LeadLagController
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
+from .batched_neural import NeuralRows, is_neural
 
 
 class UnsupportedBatchControllerError(ValueError):
-    """A controller the batched simulator cannot step (only lead-lag and PSS are batched)."""
+    """A controller the batched simulator cannot step (it steps lead-lag, PSS and neural ones)."""
+
+
+def batch_refusal(controller: object) -> str | None:
+    """Why the batched simulator cannot step ``controller`` (a sentence), or None if it can.
+
+    It steps None, a :class:`LeadLagController` (a PSS is one) and a
+    :class:`~owpp_model.controllers.neural.adaptive.NeuralDampingController`
+    with the numpy backend and the SGD or Adam optimiser.
+    """
+    if controller is None or isinstance(controller, LeadLagController):
+        return None
+    if is_neural(controller):
+        from ..controllers.neural.batched import NeuralBatchError, check_batchable
+
+        try:
+            check_batchable(controller)
+        except NeuralBatchError as exc:
+            return str(exc)
+        return None
+    return (f"the batched simulator steps lead-lag, PSS and neural controllers only, got a "
+            f"{type(controller).__name__}; simulate it with owpp_model.simulate one run at a time")
+
+
+def check_controllers(controllers: Sequence[object]) -> None:
+    """Raise :class:`UnsupportedBatchControllerError` for the first controller the batch cannot step."""
+    for k, c in enumerate(controllers):
+        why = batch_refusal(c)
+        if why is not None:
+            raise UnsupportedBatchControllerError(f"controllers[{k}]: {why}")
 
 
 class LeadLagBatch:
@@ -37,6 +71,7 @@ class LeadLagBatch:
     ----------
     controllers : sequence of LeadLagController or None, length S
         Read, never modified (their own ``reset``/``step`` state is untouched).
+        (:class:`BatchActuation` passes None for its neural rows.)
     """
 
     def __init__(self, controllers: Sequence[LeadLagController | None]) -> None:
@@ -118,13 +153,15 @@ class BatchActuation:
 
     Parameters
     ----------
-    controllers : sequence of LeadLagController or None, length S
+    controllers : sequence of LeadLagController, NeuralDampingController or None, length S
     ops : sequence of OperatingPoint, length S
         Give each actuator's range and each controller's reference ``op.y[output]``.
     n_per_sample : sequence of int, length S
         Integration steps per controller sample (0 without a controller).
     actuator_limits : bool
         As in :func:`owpp_model.simulate`.
+    capacity : int
+        Expected number of controller samples (sizes the neural learning traces).
 
     Attributes
     ----------
@@ -132,11 +169,16 @@ class BatchActuation:
         Applied and commanded increments (input units), 0 without a controller.
     k_in : ndarray of int, shape (S,)
         Position of each controller's input in :data:`~owpp_model.params.INPUTS`.
+    neural : NeuralRows
+        The neural controllers (falsy when there are none).
     """
 
-    def __init__(self, controllers: Sequence[LeadLagController | None], ops: Sequence[OperatingPoint],
-                 n_per_sample: Sequence[int], actuator_limits: bool = True) -> None:
-        self.ctrl = LeadLagBatch(controllers)
+    def __init__(self, controllers: Sequence[object], ops: Sequence[OperatingPoint],
+                 n_per_sample: Sequence[int], actuator_limits: bool = True,
+                 capacity: int = 2048) -> None:
+        check_controllers(controllers)
+        self.ctrl = LeadLagBatch([None if is_neural(c) else c for c in controllers])
+        self.neural = NeuralRows(controllers, n_per_sample, capacity)
         self.ops = list(ops)
         self.limits = bool(actuator_limits)
         self.has = np.array([c is not None for c in controllers])
@@ -163,6 +205,7 @@ class BatchActuation:
     def keep(self, rows: np.ndarray) -> None:
         """Keep only the scenarios ``rows`` (integer indices), in that order."""
         self.ctrl.keep(rows)
+        self.neural.keep(rows)
         self.ops = [self.ops[r] for r in rows]
         self.names = [self.names[r] for r in rows]
         self.output = [self.output[r] for r in rows]
@@ -175,16 +218,22 @@ class BatchActuation:
         """Which scenarios sample their controller at integration step ``k`` (S,) bool."""
         return self.has if self.every_step else self.has & (k % self.nps == 0)
 
-    def sample(self, y: np.ndarray, base: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    def sample(self, y: np.ndarray, omega: np.ndarray, base: np.ndarray, mask: np.ndarray,
+               k: int) -> np.ndarray:
         """Step the controllers of the rows in ``mask``; returns the rows whose command is not finite.
 
         Parameters
         ----------
         y : ndarray, shape (S,)
             Each controller's measured output (absolute, not yet a deviation).
+        omega : ndarray, shape (S,)
+            Speed deviation Δω, pu (what a neural controller also receives).
         base : ndarray, shape (9, S)
             The inputs without the controllers (operating values plus scenario steps).
         mask : ndarray of bool, shape (S,)
+            :meth:`due` at ``k``.
+        k : int
+            Integration step (a neural group is due where ``k`` is a multiple of its samples).
         """
         b = base[self.k_in, self.cols]
         for r in np.nonzero(mask & (b != self.range_base))[0]:
@@ -193,10 +242,15 @@ class BatchActuation:
             self.lo[r], self.hi[r] = (increment_range(self.ops[r], self.names[r], lo, hi, float(b[r]))
                                       if self.limits else (lo, hi))
         z, raw = self.ctrl.z, self.ctrl.raw
-        cmd = self.ctrl.step(y - self.y_ref)
+        dy = y - self.y_ref
+        cmd = self.ctrl.step(dy)
+        if self.neural:
+            self.neural.step(k, dy, omega, cmd)
         bad = mask & ~np.isfinite(cmd)
         u = np.minimum(np.maximum(cmd, self.lo), self.hi)
         self.ctrl.applied(u)
+        if self.neural:
+            self.neural.applied(k, u)
         # rows without a controller are inert (zero matrices, zero limits: u = u_cmd = 0);
         # rows whose controller is not due keep their state and hold their output
         if not self.every_step:
@@ -212,4 +266,5 @@ class BatchActuation:
         U[self.k_in[h], h] += self.u[h]
 
 
-__all__ = ["BatchActuation", "LeadLagBatch", "UnsupportedBatchControllerError"]
+__all__ = ["BatchActuation", "LeadLagBatch", "UnsupportedBatchControllerError", "batch_refusal",
+           "check_controllers"]

@@ -20,7 +20,7 @@ from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import ModelOptions
 from ..scenarios import Scenario
-from .result import SimResult, eigen_damping_many, run_metrics
+from .result import Learning, SimResult, eigen_damping_many, run_metrics
 
 
 class BatchInputError(ValueError):
@@ -46,6 +46,9 @@ class BatchResult:
         Scenario names and controller descriptions.
     metrics : list of dict, length S
         :attr:`SimResult.metrics` of each run (empty unless it finished ``"ok"``).
+    learning : list of Learning or None, length S
+        Each neural run's learning traces and controller status
+        (:attr:`SimResult.learning`); None for the other runs.
     """
 
     t: np.ndarray
@@ -56,6 +59,7 @@ class BatchResult:
     scenario: list[str]
     controller: list[str]
     metrics: list[dict[str, float]] = field(default_factory=list)
+    learning: list[Learning | None] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         for k, n in enumerate(self.n_samples):     # the tails only (a mask would touch everything)
@@ -64,6 +68,8 @@ class BatchResult:
                 v[k, n:] = np.nan
         if not self.metrics:
             self.metrics = [{} for _ in self.status]
+        if not self.learning:
+            self.learning = [None] * len(self.status)
 
     def __len__(self) -> int:
         return len(self.status)
@@ -72,9 +78,13 @@ class BatchResult:
         """Run ``k`` as a :class:`SimResult` (copies of its arrays unless ``copy=False``)."""
         n = int(self.n_samples[k])
         c = np.copy if copy else (lambda a: a)
+        lr = self.learning[k]
+        if lr is not None and copy:
+            lr = Learning({name: v.copy() for name, v in lr.history.items()}, lr.status, lr.message,
+                          lr.fault_step)
         return SimResult(c(self.t[k, :n]), {name: c(v[k, :n]) for name, v in self.y.items()},
                          self.status[k], self.message[k], self.metrics[k], scenario=self.scenario[k],
-                         controller=self.controller[k])
+                         controller=self.controller[k], learning=lr)
 
     def runs(self) -> list[SimResult]:
         """Every run as a :class:`SimResult`, in batch order."""

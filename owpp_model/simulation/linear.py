@@ -25,6 +25,7 @@ from .result import (
     SimResult,
     check_controller,
     controller_name,
+    learning_of,
     run_metrics,
 )
 
@@ -141,7 +142,7 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
     y["VB"] = np.full(n, lin.op.params.VB)                   # steps only: the bus is never faulted
     y["Pline"] = line_power(y["Pe"], y.get("Phvdc", 0.0))
     res = SimResult(T[:n].copy(), y, status, message, scenario=sc.name,
-                    controller=controller_name(controller))
+                    controller=controller_name(controller), learning=learning_of(controller))
     if status == "ok":
         res.metrics = run_metrics(res, sc, lin, controller)
         if growing(res.t, res.y["omega"]):

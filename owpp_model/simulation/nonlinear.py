@@ -31,6 +31,7 @@ from .result import (
     SimResult,
     check_controller,
     controller_name,
+    learning_of,
     run_metrics,
 )
 
@@ -268,7 +269,8 @@ def simulate(*args: Any, controller: DampingController | None = None,
         status, message = "cancelled", f"cancelled at t = {run.t:.3f} s"
     tt, yy = run.views()
     tt, yy = tt.copy(), {k: v.copy() for k, v in yy.items()}
-    res = SimResult(tt, yy, status, message, scenario=sc.name, controller=controller_name(controller))
+    res = SimResult(tt, yy, status, message, scenario=sc.name, controller=controller_name(controller),
+                    learning=learning_of(controller))
     if progress is not None and status != "cancelled":
         progress(1.0 if status == "ok" else run.t / sc.t_end, tt, yy)
     if status == "ok":

@@ -62,6 +62,40 @@ class ControllerFault(Exception):
     """A controller returned a non-finite command (ends the run with status ``controller_fault``)."""
 
 
+@dataclass(frozen=True)
+class Learning:
+    """What an adaptive (neural) controller did during one run: its learning traces and status.
+
+    Attributes
+    ----------
+    history : dict[str, ndarray]
+        One row per controller sample: the keys, shapes and units of
+        :attr:`NeuralDampingController.history` (``t``, ``y``, ``omega``,
+        ``u``, ``u_applied``, ``omega_hat``, ``e_id``, ``e_co``, ``id_gain``,
+        ``in_range`` (K,), ``id_w_out``, ``co_w_out`` (K, hidden)).
+    status : str
+        The controller's ``status`` at the end (``"ok"``, ``"nan"``, ``"diverged"``).
+    message : str
+        Its ``fault_message`` (empty while ``status == "ok"``).
+    fault_step : int or None
+        Sample index at which adaptation stopped.
+    """
+
+    history: dict[str, np.ndarray]
+    status: str
+    message: str
+    fault_step: int | None
+
+
+def learning_of(controller: Any) -> Learning | None:
+    """The :class:`Learning` of a controller that keeps a learning history (None otherwise)."""
+    hist = getattr(controller, "history", None)
+    if not isinstance(hist, dict) or not hasattr(controller, "status"):
+        return None
+    return Learning(dict(hist), str(controller.status), str(getattr(controller, "fault_message", "")),
+                    getattr(controller, "fault_step", None))
+
+
 @dataclass
 class SimResult:
     """A simulated trajectory.
@@ -86,6 +120,9 @@ class SimResult:
     metrics : dict[str, float]
         :func:`owpp_model.metrics.response_metrics` of a finished run.
     scenario, controller : str
+    learning : Learning or None
+        The neural controller's learning traces and status over the run
+        (copies, taken when the run ended); None for other controllers.
     """
 
     t: np.ndarray
@@ -95,6 +132,7 @@ class SimResult:
     metrics: dict[str, float] = field(default_factory=dict)
     scenario: str = ""
     controller: str = "none"
+    learning: Learning | None = None
 
     @property
     def u(self) -> np.ndarray:
@@ -286,5 +324,6 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
 
 
 __all__ = ["BLOWUP", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
-           "DampingController", "ProgressFn", "SimResult", "check_controller", "controller_name", "drive",
+           "DampingController", "Learning", "ProgressFn", "SimResult", "check_controller",
+           "controller_name", "drive", "learning_of",
            "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics"]

@@ -22,7 +22,8 @@ __all__ = ["ConfigState"]
 
 
 class ConfigState:
-    """``config()``, ``options()``, ``state_dict()``, ``load_state_dict()``, ``adopt_weights()``."""
+    """``config()``, ``options()``, ``state_dict()``, ``load_state_dict()``, ``baseline_weights()``,
+    ``adopt_weights()``."""
 
     identifier: NeuralIdentifier
     controller: NeuralController
@@ -106,6 +107,10 @@ class ConfigState:
 
     def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
         return (self.identifier.flat_numpy().copy(), self.controller.flat_numpy().copy())
+
+    def baseline_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the flat weights :meth:`reset` returns to: (identifier, controller)."""
+        return (self._baseline[0].copy(), self._baseline[1].copy())
 
     def adopt_weights(self) -> None:
         """Make the current weights the ones :meth:`reset` returns to."""
