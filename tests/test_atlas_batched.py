@@ -2,7 +2,8 @@
 
 On a 4 x 3 grid at the default atlas axes (Pw x P over the feasible range at the light
 point) with none, the PSS and the fixed lead-lag, the batched cells, the lockstep CCTs and
-a study chunk equal the single-run loop's bit for bit (NaN where both are NaN).
+a study chunk equal the single-run loop's bit for bit (NaN where both are NaN); so do
+cells and CCTs with the pre-trained neural controller (SGD and Adam), batched with the others.
 """
 
 from __future__ import annotations
@@ -96,6 +97,39 @@ def test_jobs_that_cannot_share_a_batch_are_grouped_split_or_run_alone(pairs, mo
     with pytest.raises(atlas.AtlasError, match="max_batch"):
         atlas.run_batched(jobs, max_batch=0)
     assert atlas.run_batched([]) == []
+
+
+@pytest.fixture(scope="module")
+def neural_pairs(pairs, tmp_path_factory):
+    """The grid's points with the light point's pre-trained neural controller (shipped weights),
+    one object for every cell, and an Adam variant of it on a few cells."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("OWPP_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+        light = om.solve_operating_point(P, om.LIGHT, O)
+        nn = om.pretrained_controller(P, light, save=False)
+    adam = om.NeuralDampingController(weights=nn.state_dict(), f_mode=nn.f_mode, optimizer="adam")
+    ops = [op for op, c in pairs if c is None]            # each feasible point once
+    return [(op, nn) for op in ops] + [(op, adam) for op in ops[::3]]
+
+
+def test_batched_neural_cells_and_ccts_equal_the_looped_ones(neural_pairs, pairs, monkeypatch) -> None:
+    """Neural jobs share one batch with the others (issue 14: the neural controller batched)."""
+    jobs = [(op, FAULT.scenario(P.f0, dur), c) for dur in (0.14, 0.4)
+            for op, c in neural_pairs + pairs[:6]]
+    calls: list[int] = []
+    real = transient.simulate_batch
+    monkeypatch.setattr(transient, "simulate_batch",
+                        lambda ops, *a, **k: calls.append(len(ops)) or real(ops, *a, **k))
+    assert transient.batch_groups(jobs) == ([list(range(len(jobs)))], [])
+    got = atlas.run_batched(jobs)
+    want = atlas.run_each(jobs)
+    assert calls == [len(jobs)]
+    assert all(_same(g, w) for g, w in zip(got, want, strict=True))
+    assert {w["status"] for w in want} >= {"ok", "pole_slip"}
+    tol, upper = 0.04, 0.45
+    sub = neural_pairs[:4]
+    assert (atlas.critical_clearing_times(sub, FAULT, tol=tol, upper=upper)
+            == atlas.critical_clearing_times(sub, FAULT, tol=tol, upper=upper, run_many=atlas.run_each))
 
 
 def test_batched_ccts_equal_the_looped_ones(pairs) -> None:

@@ -14,8 +14,11 @@ calls, one per group of jobs that can share a batch:
   the memory (the four recorded signals and the time take 5 x 8 B per sample
   and run: 40 kB per 10 s run at dt = 10 ms, 80 MB for a batch of 2,048);
 - a job whose controller the batched simulator does not step (anything but
-  None, a lead-lag or a PSS, e.g. the neural controller) runs alone through
-  ``transient_cell``;
+  None, a lead-lag, a PSS or a neural controller with the numpy backend,
+  :func:`owpp_model.simulation.batched_controllers.batch_refusal`) runs alone
+  through ``transient_cell``; neural controllers share the batch with the
+  others (each run starts from its controller's reset state, as ``simulate``
+  does, so one controller object may serve many jobs);
 - a batch records only δ, ω, u and u_cmd and skips the runs' eigenvalue
   metrics (``metrics=False``); a cell's three metrics come from the run's
   traces through :func:`owpp_model.metrics.response_metrics` with the
@@ -50,12 +53,12 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ..controllers.lead_lag import LeadLagController
 from ..equilibrium import OperatingPoint
 from ..metrics import response_metrics
 from ..scenarios import Fault, Scenario
 from ..simulate import simulate
 from ..simulation.batched import simulate_batch
+from ..simulation.batched_controllers import batch_refusal
 from ..simulation.result import last_event_time
 from .grid import AtlasError
 
@@ -145,8 +148,8 @@ _SIGNALS = ("delta", "omega", "u", "u_cmd")
 
 
 def _batchable(controller: object) -> bool:
-    """True for a controller ``simulate_batch`` steps (None, a lead-lag or a PSS)."""
-    return controller is None or isinstance(controller, LeadLagController)
+    """True for a controller ``simulate_batch`` steps (None, a lead-lag, a PSS, a neural one)."""
+    return batch_refusal(controller) is None
 
 
 def batch_groups(jobs: Sequence[Job]) -> tuple[list[list[int]], list[int]]:
