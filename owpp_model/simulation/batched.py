@@ -13,10 +13,14 @@ and leaves the batch; the others go on. Each run agrees with
 ``simulate(op, scenario, controller)`` bit for bit on this machine (the same
 floating-point operations in the same order; numpy's and ``math``'s sin, cos
 and sqrt agree here), at worst to rounding elsewhere (tests/test_batched.py).
+Neural controllers are batched too, bit for bit as well
+(:mod:`owpp_model.controllers.neural.batched`, tests/test_batched_neural.py).
 
 Cost (benchmarks/bench_batched.py): four network solutions per step for the
 whole batch (the record's solve is the next step's first RK4 stage), and the
-traces themselves, 17 signals x 8 B per sample and run (``signals=`` keeps fewer).
+traces themselves, 17 signals x 8 B per sample and run (``signals=`` keeps fewer);
+a neural run adds its learning trace, (10 + 2 hidden) x 8 B per controller sample
+(benchmarks/bench_batched_neural.py).
 """
 
 from __future__ import annotations
@@ -328,12 +332,17 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     scenarios : Scenario or sequence of S
         Disturbances per run (steps, faults of any location, start and
         duration). All share ``dt`` and ``t_end`` (s).
-    controllers : LeadLagController, PSSController, None, or a list/tuple of S of them
-        Each run's damping controller (None: none); each may have its own
-        input, output, parameters, order and ``Ts`` (a multiple of ``dt``).
-        A single item (not a list or tuple) is used for every run. The
-        objects are read, never stepped or reset. The neural controller is
-        not batched (:class:`UnsupportedBatchControllerError`).
+    controllers : LeadLagController, PSSController, NeuralDampingController, None, or a list/tuple of S
+        Each run's damping controller (None: none), mixed freely; each may
+        have its own input, output, parameters, order and ``Ts`` (a multiple
+        of ``dt``). A single item (not a list or tuple) is used for every run.
+        The objects are read, never stepped or reset: each run starts from its
+        controller's reset state, as ``simulate`` does (a neural controller
+        from its baseline weights), so one object may serve many runs. Neural
+        controllers are grouped by structure (sizes, optimiser, ``Ts``), each
+        group stepped by one
+        :class:`~owpp_model.controllers.neural.batched.NeuralBatch`; their
+        learning traces and status are :attr:`BatchResult.learning`.
     actuator_limits : bool
         As in :func:`owpp_model.simulate`: the command clipped to the
         actuator's headroom and M1/M2 kept in range (True, default), or only
@@ -367,7 +376,8 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         operating points of different models, scenarios with different
         ``dt``/``t_end``, or an unknown signal name.
     UnsupportedBatchControllerError
-        (a ValueError) for a controller other than a lead-lag or a PSS.
+        (a ValueError) for a controller other than a lead-lag, a PSS or a
+        neural controller with the numpy backend and the SGD or Adam optimiser.
     ScenarioError
         As ``simulate`` raises it (faults that overlap or outlast the run, a
         controller whose names or ``Ts`` do not fit).
