@@ -182,9 +182,11 @@ def maxabs_rows(x: np.ndarray) -> np.ndarray:
 
 
 def within_rows(x: np.ndarray, bound: np.ndarray | float) -> np.ndarray:
-    """:func:`~.guardrails.within` per row: ``max|x| <= bound`` (G,) bool, False for NaN."""
-    sq = rowdot(x, x)
-    ok = sq <= bound * bound
-    if ok.all():
-        return ok
-    return ok | (np.isfinite(sq) & (maxabs_rows(x) <= bound))
+    """:func:`~.guardrails.within` per row: ``max|x| <= bound`` (G,) bool, False for NaN.
+
+    ``within`` tests ``x @ x <= bound**2`` first only because that is cheap for
+    one vector; its answer is ``max|x| <= bound`` (``max|x| <= ||x||``), which
+    this computes exactly, except where ``max|x|`` lies within one rounding of
+    the bound (the squared norm's rounding could decide otherwise there).
+    """
+    return maxabs_rows(x) <= bound
