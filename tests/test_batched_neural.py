@@ -169,3 +169,14 @@ def test_the_single_run_reports_what_its_controller_learnt(case):
     assert all(np.array_equal(one.learning.history[k], c.history[k], equal_nan=True)
                for k in c.history)
     assert one.learning.status == c.status and om.simulate(ops[2], scs[2]).learning is None
+
+
+def test_without_learning_traces_the_runs_are_the_same(case):
+    ops, scs, ctrls, res, _ = case
+    idx = [0, 4, 8, 10]
+    bare = simulate_batch([ops[k] for k in idx], [scs[k] for k in idx], [ctrls[k] for k in idx],
+                          metrics=False, learning=False)
+    for j, k in enumerate(idx):
+        assert all(np.array_equal(bare.run(j).y[n], res.run(k).y[n], equal_nan=True) for n in res.y)
+    assert bare.learning[0].history == {} and bare.learning[3] is None
+    assert bare.learning[1].status == "diverged" and bare.learning[1].message == res.learning[4].message

@@ -19,8 +19,9 @@ calls, one per group of jobs that can share a batch:
   through ``transient_cell``; neural controllers share the batch with the
   others (each run starts from its controller's reset state, as ``simulate``
   does, so one controller object may serve many jobs);
-- a batch records only δ, ω, u and u_cmd and skips the runs' eigenvalue
-  metrics (``metrics=False``); a cell's three metrics come from the run's
+- a batch records only δ, ω, u and u_cmd, skips the runs' eigenvalue
+  metrics (``metrics=False``) and keeps no neural learning traces
+  (``learning=False``); a cell's three metrics come from the run's
   traces through :func:`owpp_model.metrics.response_metrics` with the
   arguments ``simulate`` gives it, so they are the same numbers (the batch's
   traces equal ``simulate``'s bit for bit on this machine,
@@ -184,7 +185,7 @@ def batch_groups(jobs: Sequence[Job]) -> tuple[list[list[int]], list[int]]:
 def _cells(jobs: list[Job]) -> list[dict]:
     """One ``simulate_batch`` call over ``jobs`` (one group) and each run's cell dict."""
     ops, scs, ctrls = (list(v) for v in zip(*jobs, strict=True))
-    res = simulate_batch(ops, scs, ctrls, metrics=False, signals=_SIGNALS)
+    res = simulate_batch(ops, scs, ctrls, metrics=False, signals=_SIGNALS, learning=False)
     out = []
     for k, (op, sc, _) in enumerate(jobs):
         status = res.status[k]

@@ -86,7 +86,7 @@ class _Batch:
     """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
 
     def __init__(self, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list,
-                 actuator_limits: bool, signals: list[str]) -> None:
+                 actuator_limits: bool, signals: list[str], learning: bool = True) -> None:
         self.p, self.o, sc = ops[0].params, ops[0].options, scs[0]
         self.dt, self.t_end = sc.dt, sc.t_end
         self.limits = bool(actuator_limits) and self.o.hvdc
@@ -105,7 +105,7 @@ class _Batch:
         self.n_rec = np.zeros(S, dtype=int)
         self.status, self.message = ["running"] * S, [""] * S
         nps = [check_controller(c, self.dt, self.o.inputs(), self.o.outputs()) for c in ctrls]
-        self.act = BatchActuation(ctrls, ops, nps, actuator_limits, self.n_steps + 1)
+        self.act = BatchActuation(ctrls, ops, nps, actuator_limits, self.n_steps + 1 if learning else 0)
         self.live = np.arange(S)
         X = np.array([op.x0 for op in ops]).T
         self.x = tuple(X[i].copy() for i in range(X.shape[0]))
@@ -316,7 +316,7 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
                    controllers: Any = None, *, actuator_limits: bool = True,
                    metrics: bool = True, signals: Sequence[str] | None = None, cancel: Any = None,
                    progress: Callable[[float], Any] | None = None,
-                   progress_every: float = 0.25) -> BatchResult:
+                   progress_every: float = 0.25, learning: bool = True) -> BatchResult:
     """Simulate S nonlinear runs in one integrator call.
 
     Run ``k`` is ``simulate(ops[k], scenarios[k], controllers[k])``: the same
@@ -362,6 +362,10 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         ``progress(fraction)`` at the same instants (fraction of ``t_end``)
         and once at the end; raising :class:`~owpp_model.simulation.result.Cancelled`
         in it cancels as ``cancel`` does.
+    learning : bool
+        Keep each neural run's learning traces (default); False keeps only
+        the controllers' status (:attr:`Learning.history` empty), which saves
+        (10 + 2 hidden) x 8 B per controller sample and neural run.
 
     Returns
     -------
@@ -394,7 +398,8 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     check_controllers(ctrls_l)            # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
-    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics))
+    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics),
+                 learning)
     run.loop(progress, cancel, progress_every)
     res = BatchResult(run.tbuf.T, {n: run.buf[:, :, j].T for j, n in enumerate(run.names)},
                       run.n_rec.copy(),

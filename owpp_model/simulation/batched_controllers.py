@@ -161,7 +161,7 @@ class BatchActuation:
     actuator_limits : bool
         As in :func:`owpp_model.simulate`.
     capacity : int
-        Expected number of controller samples (sizes the neural learning traces).
+        Expected number of controller samples (sizes the neural learning traces; 0 keeps none).
 
     Attributes
     ----------

@@ -41,7 +41,7 @@ class NeuralRows:
     n_per_sample : sequence of int, length S
         Integration steps per controller sample.
     capacity : int
-        Expected number of controller samples (sizes the learning traces).
+        Expected number of controller samples (sizes the learning traces; 0 keeps none).
 
     Raises
     ------

@@ -92,7 +92,9 @@ class NeuralBatch:
     controllers : sequence of NeuralDampingController, length G
         Read, never modified; all with one :func:`batch_key`.
     capacity : int
-        Expected number of samples (the learning-trace buffer grows past it).
+        Expected number of samples (the learning-trace buffer grows past it);
+        0 keeps no learning traces (:meth:`history` is then empty; a trace
+        costs (10 + both hidden sizes) x 8 B per sample and row).
 
     Attributes
     ----------
@@ -153,7 +155,9 @@ class NeuralBatch:
         self.status, self.message = ["ok"] * G, [""] * G
         self.fault_step: list[int | None] = [None] * G
         self.n_k = np.zeros(G, dtype=int)   # samples recorded per slot
-        self.buf = np.full((max(1, int(capacity)), G, _NS + self.h_id + self.h_co), math.nan)
+        self.keep_trace = int(capacity) > 0
+        self.buf = np.full((max(1, int(capacity)) if self.keep_trace else 0, G,
+                            _NS + self.h_id + self.h_co), math.nan)
 
     # ---------------------------------------------------------------- rows
     def keep(self, rows: np.ndarray) -> None:
@@ -226,10 +230,12 @@ class NeuralBatch:
         if k < 0:
             raise RuntimeError("applied() was called before the first step()")
         u = np.asarray(u, dtype=float)
-        self.buf[k, self.slot, _NS - 1] = u
+        if self.keep_trace:
+            self.buf[k, self.slot, _NS - 1] = u
         for r in np.nonzero(self.ok & ~np.isfinite(u))[0]:
             self._set_fault(r, k, "nan", f"non-finite applied input u={float(u[r])}")
-            self.buf[k, self.slot[r], HISTORY_SCALARS.index("in_range")] = 0.0
+            if self.keep_trace:
+                self.buf[k, self.slot[r], HISTORY_SCALARS.index("in_range")] = 0.0
         ch = self.ok & (u != self.u_cmd)
         if not ch.any():
             return
@@ -334,6 +340,9 @@ class NeuralBatch:
 
     def _record(self, k: int, scalars: tuple) -> None:
         """Row ``k`` of every live row's trace: the scalars and both output-layer weights."""
+        self.n_k[self.slot] = k + 1
+        if not self.keep_trace:
+            return
         if k >= self.buf.shape[0]:
             grown = np.full((2 * self.buf.shape[0], *self.buf.shape[1:]), math.nan)
             grown[:k] = self.buf[:k]
@@ -344,14 +353,16 @@ class NeuralBatch:
         vals[:, _NS:_NS + self.h_id] = self.fid.w2
         vals[:, _NS + self.h_id:] = self.fco.w2
         self.buf[k, self.slot] = vals
-        self.n_k[self.slot] = k + 1
 
     # ---------------------------------------------------------------- results
     def history(self, slot: int) -> dict[str, np.ndarray]:
         """Learning traces of row ``slot`` (its position when the batch was built), copies.
 
-        The keys, shapes and units of :attr:`NeuralDampingController.history`.
+        The keys, shapes and units of :attr:`NeuralDampingController.history`;
+        empty when the batch keeps no traces (``capacity=0``).
         """
+        if not self.keep_trace:
+            return {}
         K, hi = int(self.n_k[slot]), self.h_id
         b = self.buf[:K, slot]
         out = {name: b[:, i].copy() for i, name in enumerate(HISTORY_SCALARS)}
