@@ -13,10 +13,14 @@ and leaves the batch; the others go on. Each run agrees with
 ``simulate(op, scenario, controller)`` bit for bit on this machine (the same
 floating-point operations in the same order; numpy's and ``math``'s sin, cos
 and sqrt agree here), at worst to rounding elsewhere (tests/test_batched.py).
+Neural controllers are batched too, bit for bit as well
+(:mod:`owpp_model.controllers.neural.batched`, tests/test_batched_neural.py).
 
 Cost (benchmarks/bench_batched.py): four network solutions per step for the
 whole batch (the record's solve is the next step's first RK4 stage), and the
-traces themselves, 17 signals x 8 B per sample and run (``signals=`` keeps fewer).
+traces themselves, 17 signals x 8 B per sample and run (``signals=`` keeps fewer);
+a neural run adds its learning trace, (10 + 2 hidden) x 8 B per controller sample
+(benchmarks/bench_batched_neural.py).
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
-from .batched_controllers import BatchActuation, LeadLagBatch, UnsupportedBatchControllerError
+from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
 from .batched_result import (
     BatchInputError,
     BatchResult,
@@ -82,7 +86,7 @@ class _Batch:
     """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
 
     def __init__(self, ops: list[OperatingPoint], scs: list[Scenario], ctrls: list,
-                 actuator_limits: bool, signals: list[str]) -> None:
+                 actuator_limits: bool, signals: list[str], learning: bool = True) -> None:
         self.p, self.o, sc = ops[0].params, ops[0].options, scs[0]
         self.dt, self.t_end = sc.dt, sc.t_end
         self.limits = bool(actuator_limits) and self.o.hvdc
@@ -101,7 +105,7 @@ class _Batch:
         self.n_rec = np.zeros(S, dtype=int)
         self.status, self.message = ["running"] * S, [""] * S
         nps = [check_controller(c, self.dt, self.o.inputs(), self.o.outputs()) for c in ctrls]
-        self.act = BatchActuation(ctrls, ops, nps, actuator_limits)
+        self.act = BatchActuation(ctrls, ops, nps, actuator_limits, self.n_steps + 1 if learning else 0)
         self.live = np.arange(S)
         X = np.array([op.x0 for op in ops]).T
         self.x = tuple(X[i].copy() for i in range(X.shape[0]))
@@ -193,7 +197,7 @@ class _Batch:
         y = np.zeros(len(self.live))
         for n, m in self.y_groups:
             y = np.where(m, states[n] if n in states else out[n], y)
-        bad = self.act.sample(y, self.base, mask)
+        bad = self.act.sample(y, self.x[1], self.base, mask, k)
         self.U = self.inputs_now()
         self.k1 = None
         if bad.any():
@@ -312,7 +316,7 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
                    controllers: Any = None, *, actuator_limits: bool = True,
                    metrics: bool = True, signals: Sequence[str] | None = None, cancel: Any = None,
                    progress: Callable[[float], Any] | None = None,
-                   progress_every: float = 0.25) -> BatchResult:
+                   progress_every: float = 0.25, learning: bool = True) -> BatchResult:
     """Simulate S nonlinear runs in one integrator call.
 
     Run ``k`` is ``simulate(ops[k], scenarios[k], controllers[k])``: the same
@@ -328,12 +332,17 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     scenarios : Scenario or sequence of S
         Disturbances per run (steps, faults of any location, start and
         duration). All share ``dt`` and ``t_end`` (s).
-    controllers : LeadLagController, PSSController, None, or a list/tuple of S of them
-        Each run's damping controller (None: none); each may have its own
-        input, output, parameters, order and ``Ts`` (a multiple of ``dt``).
-        A single item (not a list or tuple) is used for every run. The
-        objects are read, never stepped or reset. The neural controller is
-        not batched (:class:`UnsupportedBatchControllerError`).
+    controllers : LeadLagController, PSSController, NeuralDampingController, None, or a list/tuple of S
+        Each run's damping controller (None: none), mixed freely; each may
+        have its own input, output, parameters, order and ``Ts`` (a multiple
+        of ``dt``). A single item (not a list or tuple) is used for every run.
+        The objects are read, never stepped or reset: each run starts from its
+        controller's reset state, as ``simulate`` does (a neural controller
+        from its baseline weights), so one object may serve many runs. Neural
+        controllers are grouped by structure (sizes, optimiser, ``Ts``), each
+        group stepped by one
+        :class:`~owpp_model.controllers.neural.batched.NeuralBatch`; their
+        learning traces and status are :attr:`BatchResult.learning`.
     actuator_limits : bool
         As in :func:`owpp_model.simulate`: the command clipped to the
         actuator's headroom and M1/M2 kept in range (True, default), or only
@@ -353,6 +362,10 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         ``progress(fraction)`` at the same instants (fraction of ``t_end``)
         and once at the end; raising :class:`~owpp_model.simulation.result.Cancelled`
         in it cancels as ``cancel`` does.
+    learning : bool
+        Keep each neural run's learning traces (default); False keeps only
+        the controllers' status (:attr:`Learning.history` empty), which saves
+        (10 + 2 hidden) x 8 B per controller sample and neural run.
 
     Returns
     -------
@@ -367,7 +380,8 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         operating points of different models, scenarios with different
         ``dt``/``t_end``, or an unknown signal name.
     UnsupportedBatchControllerError
-        (a ValueError) for a controller other than a lead-lag or a PSS.
+        (a ValueError) for a controller other than a lead-lag, a PSS or a
+        neural controller with the numpy backend and the SGD or Adam optimiser.
     ScenarioError
         As ``simulate`` raises it (faults that overlap or outlast the run, a
         controller whose names or ``Ts`` do not fit).
@@ -381,15 +395,16 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     ends ``"diverged"``; the others are not affected.
     """
     ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
-    LeadLagBatch(ctrls_l)                 # refuses other controller types before any work
+    check_controllers(ctrls_l)            # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
-    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics))
+    run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics),
+                 learning)
     run.loop(progress, cancel, progress_every)
     res = BatchResult(run.tbuf.T, {n: run.buf[:, :, j].T for j, n in enumerate(run.names)},
                       run.n_rec.copy(),
                       run.status, run.message, [sc.name for sc in scs_l],
-                      [controller_name(c) for c in ctrls_l])
+                      [controller_name(c) for c in ctrls_l], learning=run.act.neural.learning())
     if metrics:
         add_metrics(res, ops_l, scs_l, ctrls_l)
     return res
