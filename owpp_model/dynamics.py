@@ -18,8 +18,8 @@ from typing import Any
 
 from .params import I_M1, I_M2, ModelOptions, SystemParams
 
-__all__ = ["FAULTS", "derivatives", "evaluate_model", "network", "offshore", "outputs",
-           "saturate_modulation"]
+__all__ = ["FAULTS", "derivatives", "evaluate_model", "exciter_limit", "network", "offshore",
+           "outputs", "saturate_modulation"]
 
 FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
 """Fault locations: a bolted three-phase fault at the PCC (``Vm = 0``) or at the
@@ -157,13 +157,20 @@ def offshore(M1: Any, Vdc: Any, Pw: Any, Qw: Any, p: SystemParams, o: ModelOptio
     return xp.sqrt(V1sq), Pw * V1sq / o.V1_ref**2
 
 
-def _rates(omega: Any, Eq: Any, Efd: Any, Vdc: Any, Upss: Any, Pm: Any, Vref: Any,
+def _rates(omega: Any, Eq: Any, Efd: Any, Vdc: Any, Upss: Any, Pm: Any, Vref: Any, Efd_ref: Any,
            n: dict[str, Any], p: SystemParams, o: ModelOptions) -> tuple:
-    """dx/dt of the five states given the network solution ``n`` (see :func:`derivatives`)."""
+    """dx/dt of the five states given the network solution ``n`` (see :func:`derivatives`).
+
+    The exciter is a static exciter with a field-voltage setpoint,
+    ``TA dEfd/dt = Efd_ref + KA (Vref - Vt + Upss) - Efd``: with ``KA = 0``
+    (manual excitation) Efd stays at ``Efd_ref``. Its ceiling, when
+    ``o.Efd_min``/``o.Efd_max`` are set, is applied by the simulators
+    (:func:`exciter_limit`), not here: the linear model is the unlimited one.
+    """
     ddelta = p.omega0 * omega
     domega = (Pm - n["Pe"] - p.D * omega) / p.M
     dEq = (Efd - Eq - (p.Xd - p.Xd_prime) * n["Id"]) / p.Td0_prime
-    dEfd = (-Efd + p.KA * (Vref - n["Vt"] + Upss)) / p.TA
+    dEfd = (Efd_ref + p.KA * (Vref - n["Vt"] + Upss) - Efd) / p.TA
     if o.hvdc:
         dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"]) / (p.Cdc * Vdc)
     else:
@@ -189,7 +196,7 @@ def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     x : tuple
         ``(delta, omega, Eq_prime, Efd, Vdc)``, each a float or an ndarray.
     u : tuple
-        ``(M1, delta1, M2, delta2, Pw, Qw, Upss, Pm, Vref)``.
+        ``(M1, delta1, M2, delta2, Pw, Qw, Upss, Pm, Vref, Efd_ref)``.
     p, o, fault, xp
         As in :func:`network`.
 
@@ -200,9 +207,9 @@ def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
         Without the HVDC link ``dVdc`` is zero.
     """
     delta, omega, Eq, Efd, Vdc = x
-    M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref = u
+    M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref, Efd_ref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
-    return _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, n, p, o)
+    return _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, Efd_ref, n, p, o)
 
 
 def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
@@ -215,7 +222,7 @@ def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
         Output name -> value (float or ndarray), in the order of ``o.outputs()``.
     """
     delta, omega, Eq, _Efd, Vdc = x
-    M1, _d1, M2, d2, Pw, Qw, _Upss, _Pm, _Vref = u
+    M1, _d1, M2, d2, Pw, Qw, _Upss, _Pm, _Vref, _Efd_ref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
     return _outputs(delta, omega, Vdc, n, o)
 
@@ -235,9 +242,38 @@ def evaluate_model(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
         As :func:`outputs`.
     """
     delta, omega, Eq, Efd, Vdc = x
-    M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref = u
+    M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref, Efd_ref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
-    return n, _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, n, p, o), _outputs(delta, omega, Vdc, n, o)
+    return (n, _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, Efd_ref, n, p, o),
+            _outputs(delta, omega, Vdc, n, o))
+
+
+def exciter_limit(Efd: Any, dEfd: Any, lo: float, hi: float, xp: ModuleType = math) -> Any:
+    """dEfd/dt with the exciter's non-windup ceiling ``[lo, hi]`` (pu) applied.
+
+    The IEEE Std 421.5-2016 (Annex E) non-windup limit on a lag block: at the
+    upper limit a rate that would raise Efd further is zero, at the lower
+    limit one that would lower it; inside, the rate is unchanged. Leaving a
+    limit needs no unwinding: the rate turns as soon as the lag's input does.
+    The simulators also clamp the state to ``[lo, hi]`` after every step
+    (an RK4 step can overshoot by a little). ``lo = -inf`` / ``hi = inf``:
+    no limit on that side.
+
+    Parameters
+    ----------
+    Efd, dEfd : float or ndarray
+        Field voltage (pu) and its unlimited rate (pu/s).
+    lo, hi : float
+        The limits, pu.
+    xp : module
+        ``math`` for floats, ``numpy`` for arrays (the same result bit for bit).
+    """
+    if xp is math:
+        if (Efd >= hi and dEfd > 0.0) or (Efd <= lo and dEfd < 0.0):
+            return 0.0
+        return dEfd
+    stop = ((Efd >= hi) & (dEfd > 0.0)) | ((Efd <= lo) & (dEfd < 0.0))
+    return xp.where(stop, 0.0, dEfd)
 
 
 def saturate_modulation(u: Sequence[float], M_max: float) -> list[float]:

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .dynamics import derivatives, evaluate_model
-from .params import INPUTS, STATES, ModelOptions, OperatingConditions, SystemParams
+from .params import INPUTS, STATES, ExciterSettingError, ModelOptions, OperatingConditions, SystemParams
 
-__all__ = ["RESIDUAL_TOL", "InfeasibleOperatingPointError", "OperatingPoint",
-           "OperatingPointMismatchError", "solve_operating_point"]
+__all__ = ["RESIDUAL_TOL", "ExciterCeilingError", "InfeasibleOperatingPointError", "OperatingPoint",
+           "OperatingPointMismatchError", "check_ceiling", "solve_operating_point"]
 
 RESIDUAL_TOL = 1e-10
 
@@ -26,6 +26,25 @@ RESIDUAL_TOL = 1e-10
 class InfeasibleOperatingPointError(ValueError):
     """The operating conditions have no valid steady state; the message names
     the cause and the limit."""
+
+
+class ExciterCeilingError(InfeasibleOperatingPointError, ExciterSettingError):
+    """The steady field voltage lies outside the exciter ceiling ``[Efd_min, Efd_max]``."""
+
+
+def check_ceiling(Efd: float, o: ModelOptions) -> None:
+    """Raise :class:`ExciterCeilingError` when the steady field voltage ``Efd`` (pu) lies
+    outside the ceiling of options ``o``."""
+    if o.Efd_max is not None and Efd > o.Efd_max:
+        raise ExciterCeilingError(
+            f"this operating point needs a field voltage Efd = {Efd:.3g} pu, above the exciter "
+            f"ceiling Efd_max = {o.Efd_max:g} pu: raise the ceiling or ask for less reactive power "
+            "from the SG (a lower Vt or P)")
+    if o.Efd_min is not None and Efd < o.Efd_min:
+        raise ExciterCeilingError(
+            f"this operating point needs a field voltage Efd = {Efd:.3g} pu, below the exciter's "
+            f"lower limit Efd_min = {o.Efd_min:g} pu: lower the limit or change the operating "
+            "conditions")
 
 
 class OperatingPointMismatchError(ValueError):
@@ -44,7 +63,8 @@ class OperatingPoint:
     x : dict[str, float]
         Steady-state values of all five states (``Vdc`` = ``Vdc_ref``).
     u : dict[str, float]
-        Steady-state values of all nine inputs (converter settings, Pm, Vref...).
+        Steady-state values of all ten inputs (converter settings, Pm, the exciter's
+        setpoints ``Vref`` = the terminal voltage and ``Efd_ref`` = the field voltage).
     y : dict[str, float]
         Outputs at the operating point.
     extra : dict[str, float]
@@ -67,7 +87,7 @@ class OperatingPoint:
 
     @property
     def u0(self) -> np.ndarray:
-        """Inputs as an array in :data:`INPUTS` order, shape (9,)."""
+        """Inputs as an array in :data:`INPUTS` order, shape (10,)."""
         return np.array([self.u[s] for s in INPUTS])
 
     def check_solved_with(self, params: SystemParams, options: ModelOptions | None = None,
@@ -263,15 +283,18 @@ def solve_operating_point(
     InfeasibleOperatingPointError
         If the conditions have no valid steady state (line or transformer
         power limit, non-positive E'q, modulation index outside (0, M_max],
-        no convergence, KA = 0). The message names the cause and the limit.
+        no convergence). The message names the cause and the limit.
+    ExciterCeilingError
+        (an InfeasibleOperatingPointError) The steady field voltage lies outside the
+        exciter ceiling of ``options``.
     """
     o = options or ModelOptions()
     p, c = params, conditions
     _check_finite(c)
-    if p.KA == 0:
-        raise InfeasibleOperatingPointError("KA = 0 leaves Efd undetermined; use KA > 0")
     g, u, extra = _hvdc_settings(p, c, o, warm_start) if o.hvdc else _smib_settings(p, c)
-    u.update(Upss=0.0, Pm=c.P, Vref=c.Vt + g["Efd"] / p.KA)
+    check_ceiling(g["Efd"], o)
+    # The exciter's setpoints: Vt held at Vref with the field voltage Efd_ref (any KA, 0 too).
+    u.update(Upss=0.0, Pm=c.P, Vref=c.Vt, Efd_ref=g["Efd"])
     x = {"delta": g["delta"], "omega": 0.0, "Eq_prime": g["Eq"], "Efd": g["Efd"],
          "Vdc": p.Vdc_ref}
     n, f, y = evaluate_model(tuple(x[s] for s in STATES), tuple(u[s] for s in INPUTS), p, o)

@@ -90,14 +90,14 @@ def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarra
     ----------
     params : SystemParams
     options : ModelOptions
-    z0 : ndarray, shape (K, 14)
+    z0 : ndarray, shape (K, 15)
         States (``STATES``) then inputs (``INPUTS``) at each point.
 
     Returns
     -------
-    J : ndarray, shape (K, 5, 14)
+    J : ndarray, shape (K, 5, 15)
         d(dx/dt)/d(x, u).
-    Y : ndarray, shape (K, 9, 14)
+    Y : ndarray, shape (K, 9, 15)
         d(y)/d(x, u), rows in ``OUTPUTS`` order, zero for absent outputs.
     """
     K, nz = z0.shape
@@ -129,7 +129,7 @@ def _operating_point(first: OperatingPoint | SystemParams, op: OperatingPoint | 
 def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
               options: ModelOptions | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Full Jacobians over all 5 states and 9 inputs at one point (complex step).
+    """Full Jacobians over all 5 states and 10 inputs at one point (complex step).
 
     Call as ``jacobians(op)``; the old form ``jacobians(params, op, options=None)``
     still works and raises :class:`OperatingPointMismatchError` when ``params`` or
@@ -137,7 +137,7 @@ def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | Non
 
     Returns
     -------
-    A : (5, 5), B : (5, 9), C : (9, 5), D : (9, 9) ndarrays
+    A : (5, 5), B : (5, 10), C : (9, 5), D : (9, 10) ndarrays
         Rows/columns in :data:`STATES`, :data:`INPUTS`, :data:`OUTPUTS` order;
         rows of absent outputs (no HVDC) are zero.
     """

@@ -29,6 +29,7 @@ METRIC_LABELS: dict[str, tuple[str, str, str]] = {
     "peak_u_cmd": ("peak |commanded u|", "input unit", "lower"),
     "time_at_limit_s": ("time at the actuator/controller limit", "s", "lower"),
     "time_at_limit_pct": ("time at the limit", "% of run", "lower"),
+    "time_at_exciter_limit_s": ("time at the exciter ceiling", "s", "lower"),
 }
 """Metric key -> (human label, unit, ``"lower"`` or ``"higher"`` is better)."""
 

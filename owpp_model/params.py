@@ -13,14 +13,16 @@ choice is documented in ``docs/model.md``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Literal
 
 __all__ = [
-    "CONTROL_INPUTS", "DC_LINK_PRESETS", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
-    "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EQ", "I_M1", "I_M2", "I_OMEGA", "I_PM", "I_PW",
-    "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES", "ConverterFrame",
-    "InverterTarget", "ModelOptions", "OperatingConditions", "PARAM_INFO", "SystemParams",
+    "CONTROL_INPUTS", "DC_LINK_PRESETS", "EFD_CEILING_RANGE", "EXCITER_CEILING_EXAMPLE",
+    "KEY_OMIT_DEFAULT", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
+    "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EFD_REF", "I_EQ", "I_M1", "I_M2", "I_OMEGA",
+    "I_PM", "I_PW", "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
+    "ConverterFrame", "ExciterSettingError", "InverterTarget", "ModelOptions", "OperatingConditions",
+    "PARAM_INFO", "SystemParams",
     "WindModel", "ParameterError", "PARAM_RANGES", "check_range",
 ]
 
@@ -29,14 +31,18 @@ STATES: tuple[str, ...] = ("delta", "omega", "Eq_prime", "Efd", "Vdc")
 (pu), q-axis transient EMF E'q (pu), field voltage Efd (pu), DC-link voltage
 Vdc (pu)."""
 
-INPUTS: tuple[str, ...] = ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref")
+INPUTS: tuple[str, ...] = ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref",
+                           "Efd_ref")
 """Input names. ``M1, delta1`` rectifier modulation index and angle, ``M2,
 delta2`` inverter modulation index and angle (rad), ``Pw, Qw`` wind-farm power,
-``Upss`` the exciter's supplementary (PSS) input, ``Pm`` mechanical power and
-``Vref`` the exciter's voltage reference."""
+``Upss`` the exciter's supplementary (PSS) input, ``Pm`` mechanical power,
+``Vref`` the exciter's terminal-voltage setpoint and ``Efd_ref`` its
+field-voltage setpoint (the field voltage at ``Vt = Vref``; the whole field
+voltage with manual excitation, KA = 0), both pu."""
 
 CONTROL_INPUTS: tuple[str, ...] = INPUTS[:7]
-"""The paper's seven candidate control inputs (Pm and Vref are disturbances)."""
+"""The paper's seven candidate control inputs (Pm, Vref and Efd_ref are setpoints, stepped
+only as disturbances)."""
 
 OUTPUTS: tuple[str, ...] = ("delta", "omega", "Pe", "Vt", "Vm", "V1", "Vdc", "Phvdc", "Qhvdc")
 """Output names: δ (rad), Δω (pu), SG electrical power Pe, SG terminal voltage
@@ -50,8 +56,9 @@ I_DELTA, I_OMEGA, I_EQ, I_EFD, I_VDC = (
 simulator's state vector, the rows of the full Jacobians). The 4-state model
 without HVDC keeps the first four at the same positions."""
 
-I_M1, I_DELTA1, I_M2, I_DELTA2, I_PW, I_QW, I_UPSS, I_PM, I_VREF = (
-    INPUTS.index(s) for s in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref"))
+I_M1, I_DELTA1, I_M2, I_DELTA2, I_PW, I_QW, I_UPSS, I_PM, I_VREF, I_EFD_REF = (
+    INPUTS.index(s) for s in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref",
+                              "Efd_ref"))
 """Positions of the inputs in :data:`INPUTS` (and in ``OperatingPoint.u0``). A
 :class:`~owpp_model.LinearModel` without HVDC has fewer inputs: index its
 columns by name (``lin.input_index``), not with these."""
@@ -65,8 +72,36 @@ InverterTarget = Literal["pcc_voltage", "unity_pf"]
 WindModel = Literal["constant_power", "constant_impedance"]
 
 
+KEY_OMIT_DEFAULT = "owpp_key_omit_default"
+"""Dataclass field metadata flag: the field was added after weights were shipped and, at its
+default value, changes nothing the weights depend on, so cache keys leave it out
+(:func:`owpp_model.controllers.pretrain.weights.canonical`)."""
+
+EFD_CEILING_RANGE: tuple[float, float] = (-100.0, 100.0)
+"""Range of an exciter ceiling value, pu (a real ceiling is a few times the rated field
+voltage: Kundur's thyristor exciter, Example 13.2, has -6.4 and 7.0 pu)."""
+
+EXCITER_CEILING_EXAMPLE: tuple[float, float] = (-6.4, 7.0)
+"""(Efd_min, Efd_max) of the thyristor exciter in Kundur, *Power System Stability and
+Control*, Example 13.2 (KA = 200), pu: the values the dashboard offers when the ceiling is
+switched on."""
+
+
 class ParameterError(ValueError):
     """A parameter or operating condition that is not a finite number in its physical range."""
+
+
+class ExciterSettingError(ParameterError):
+    """An exciter setting (gain KA, time constant TA, ceiling Efd_min/Efd_max) a static exciter
+    cannot have; the message names the setting and its limit."""
+
+
+EXCITER_MEANING: dict[str, str] = {
+    "KA": "the exciter gain KA (pu/pu; 0 = manual excitation, the field voltage held at its "
+          "operating value)",
+    "TA": "the exciter time constant TA (s)",
+}
+"""What the exciter fields are, for the sentence of an :class:`ExciterSettingError`."""
 
 
 PARAM_RANGES: dict[str, tuple[float, float]] = {
@@ -88,11 +123,13 @@ X3 of 5e-324 pu or a D of 1e200 pu gave NaN results, not an error).
 def check_range(owner: str, name: str, value: object, lo: float, hi: float) -> None:
     """Raise :class:`ParameterError` unless ``value`` is a finite real in [lo, hi]."""
     ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+    err = ExciterSettingError if name in EXCITER_MEANING else ParameterError
+    what = f" ({EXCITER_MEANING[name]})" if name in EXCITER_MEANING else ""
     if not ok_type or not math.isfinite(value):  # type: ignore[arg-type]
-        raise ParameterError(f"{owner}.{name} must be a finite number, got {value!r}")
+        raise err(f"{owner}.{name}{what} must be a finite number, got {value!r}")
     if not lo <= value <= hi:  # type: ignore[operator]
-        raise ParameterError(f"{owner}.{name} = {value!r} is outside its physical range "
-                             f"[{lo:g}, {hi:g}]")
+        raise err(f"{owner}.{name}{what} = {value!r} is outside its physical range "
+                  f"[{lo:g}, {hi:g}]")
 
 
 @dataclass(frozen=True)
@@ -110,7 +147,9 @@ class SystemParams:
     D : float
         Damping coefficient, pu power per pu speed deviation.
     KA, TA : float
-        Static exciter gain (pu/pu) and time constant (s).
+        Static exciter gain (pu/pu) and time constant (s). ``KA = 0`` is
+        manual excitation: the field voltage stays at its setpoint
+        ``Efd_ref`` (docs/model.md, "Exciter").
     Xt : float
         Generator transformer reactance, pu.
     X1, X2 : float
@@ -176,7 +215,7 @@ PARAM_INFO: dict[str, tuple[str, str]] = {
     "Td0_prime": ("s", "d-axis open-circuit transient time constant T'd0"),
     "M": ("s", "inertia coefficient M = 2H"),
     "D": ("pu/pu", "mechanical damping: pu power per pu speed deviation"),
-    "KA": ("pu/pu", "static exciter gain"),
+    "KA": ("pu/pu", "static exciter gain (0 = manual excitation: Efd held constant)"),
     "TA": ("s", "exciter time constant"),
     "Xt": ("pu", "generator transformer reactance"),
     "X1": ("pu", "rectifier (offshore) coupling reactance"),
@@ -214,6 +253,20 @@ class ModelOptions:
         voltage-dependent injection ``S = (Pw + jQw) (|V1| / V1_ref)^2``.
     Vm_ref, V1_ref : float
         PCC and wind-farm terminal voltage targets at the operating point, pu.
+    Efd_min, Efd_max : float or None
+        Exciter ceiling: the field voltage's lower and upper limit, pu, a
+        non-windup limit on the exciter's lag (IEEE Std 421.5-2016, Annex E),
+        applied by the nonlinear simulation only (the linear model is the
+        unlimited one). ``None`` (default): no limit on that side. Kundur's
+        thyristor exciter (Example 13.2) has -6.4 and 7.0 pu
+        (:data:`EXCITER_CEILING_EXAMPLE`).
+
+    Raises
+    ------
+    ParameterError
+        A choice that does not exist or a voltage target outside [0.5, 1.5] pu;
+        :class:`ExciterSettingError` for a ceiling that is not finite, outside
+        [-100, 100] pu, or with ``Efd_min >= Efd_max``.
     """
 
     hvdc: bool = True
@@ -222,6 +275,8 @@ class ModelOptions:
     wind_model: WindModel = "constant_power"
     Vm_ref: float = 1.0
     V1_ref: float = 1.0
+    Efd_min: float | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
+    Efd_max: float | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
 
     def __post_init__(self) -> None:
         if self.converter_frame not in ("machine", "network"):
@@ -237,6 +292,29 @@ class ModelOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and 0.5 <= value <= 1.5):
                 raise ParameterError(f"ModelOptions.{name} must lie in [0.5, 1.5] pu, got {value}")
+        self._check_ceiling()
+
+    def _check_ceiling(self) -> None:
+        """Raise :class:`ExciterSettingError` for a ceiling an exciter cannot have."""
+        lo, hi = EFD_CEILING_RANGE
+        for name in ("Efd_min", "Efd_max"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not ok or not math.isfinite(value) or not lo <= value <= hi:
+                raise ExciterSettingError(
+                    f"the exciter ceiling ModelOptions.{name} = {value!r} must be a finite field "
+                    f"voltage in [{lo:g}, {hi:g}] pu, or None for no limit")
+        if self.Efd_min is not None and self.Efd_max is not None and self.Efd_min >= self.Efd_max:
+            raise ExciterSettingError(
+                f"the exciter's lower field-voltage limit Efd_min = {self.Efd_min:g} pu must lie "
+                f"below its upper limit Efd_max = {self.Efd_max:g} pu")
+
+    @property
+    def exciter_ceiling(self) -> bool:
+        """True when the field voltage has a limit on either side."""
+        return self.Efd_min is not None or self.Efd_max is not None
 
     def states(self) -> tuple[str, ...]:
         """State names present with these options."""

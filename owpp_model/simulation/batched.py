@@ -41,6 +41,7 @@ from .batched_result import (
     record_signals,
     signal_names,
 )
+from .exciter import at_limit, ceiling, clamp_state, limit_rates
 from .nonlinear import event_times, rk4
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
 
@@ -78,6 +79,13 @@ def _rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
     return faults.over(lambda f: derivatives(x, u, p, o, f, np))
 
 
+def _limited_rhs(lo: float, hi: float) -> Callable[..., tuple]:
+    """:func:`_rhs` with the exciter's non-windup ceiling ``[lo, hi]`` on dEfd/dt."""
+    def rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
+        return limit_rates(x, _rhs(x, u, p, o, faults), lo, hi, np)
+    return rhs
+
+
 class _Batch:
     """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
 
@@ -86,6 +94,8 @@ class _Batch:
         self.p, self.o, sc = ops[0].params, ops[0].options, scs[0]
         self.dt, self.t_end = sc.dt, sc.t_end
         self.limits = bool(actuator_limits) and self.o.hvdc
+        self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
+        self.rhs = _rhs if self.ceil is None else _limited_rhs(*self.ceil)
         S = len(ops)
         self.events = [event_times(s, self.p.f0) for s in scs]
         E = max(len(e) for e in self.events)
@@ -105,7 +115,7 @@ class _Batch:
         self.live = np.arange(S)
         X = np.array([op.x0 for op in ops]).T
         self.x = tuple(X[i].copy() for i in range(X.shape[0]))
-        self.base = np.array([op.u0 for op in ops]).T.copy()     # (9, S)
+        self.base = np.array([op.u0 for op in ops]).T.copy()     # (10, S)
         self.ie = np.zeros(S, dtype=int)
         self.nxt = self.ev_t[:, 0].copy()
         self.t = np.zeros(S)
@@ -118,7 +128,7 @@ class _Batch:
 
     # -- inputs, outputs, records ------------------------------------------------------------
     def inputs_now(self) -> np.ndarray:
-        """Inputs (9, S): base plus the applied increments, M1/M2 kept in their range."""
+        """Inputs (10, S): base plus the applied increments, M1/M2 kept in their range."""
         U = self.base.copy()
         self.act.add_to(U)
         if self.limits:
@@ -134,7 +144,7 @@ class _Batch:
         """
         x, u, p, o = self.x, tuple(self.U), self.p, self.o
         rates, y = self.faults.over(lambda f: evaluate_model(x, u, p, o, f, np)[1:])
-        self.k1 = rates
+        self.k1 = rates if self.ceil is None else limit_rates(x, rates, *self.ceil, np)
         return y
 
     def record(self, rows: np.ndarray | None = None) -> None:
@@ -145,6 +155,8 @@ class _Batch:
                       infinite_bus_voltage(self.p, "infinite_bus"), infinite_bus_voltage(self.p, None))
         pline = y["Pe"] + (y["Phvdc"] if "Phvdc" in y else 0.0)
         every = [*y.values(), self.x[2], self.x[3], self.act.u, self.act.u_cmd, fault, vb, pline]
+        if self.ceil is not None:
+            every.append(at_limit(self.x[3], *self.ceil))
         vals = np.stack([every[i] for i in self.pick], axis=1)
         ids = self.live if rows is None else self.live[rows]
         if rows is not None:
@@ -203,8 +215,10 @@ class _Batch:
                        for r in rows])
 
     def _rk4(self, hh: np.ndarray) -> tuple:
-        """One RK4 step of lengths ``hh`` (S,) from the present state (x itself is not changed)."""
-        return rk4(self.x, tuple(self.U), hh, self.p, self.o, self.faults, _rhs, self.k1)
+        """One RK4 step of lengths ``hh`` (S,) from the present state (x itself is not changed),
+        Efd kept inside its ceiling, if any."""
+        x = rk4(self.x, tuple(self.U), hh, self.p, self.o, self.faults, self.rhs, self.k1)
+        return x if self.ceil is None else clamp_state(x, *self.ceil, np)
 
     def advance(self, k: int) -> None:
         """Integrate every live scenario to the next grid point, splitting at its own events."""

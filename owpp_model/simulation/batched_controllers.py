@@ -182,7 +182,7 @@ class BatchActuation:
         ----------
         y : ndarray, shape (S,)
             Each controller's measured output (absolute, not yet a deviation).
-        base : ndarray, shape (9, S)
+        base : ndarray, shape (10, S)
             The inputs without the controllers (operating values plus scenario steps).
         mask : ndarray of bool, shape (S,)
         """
@@ -207,7 +207,7 @@ class BatchActuation:
         return bad
 
     def add_to(self, U: np.ndarray) -> None:
-        """Add the applied increments to the inputs ``U`` (9, S) in place."""
+        """Add the applied increments to the inputs ``U`` (10, S) in place."""
         h = self.rows_with
         U[self.k_in[h], h] += self.u[h]
 

@@ -20,7 +20,7 @@ from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import ModelOptions
 from ..scenarios import Scenario
-from .result import SimResult, eigen_damping_many, run_metrics
+from .result import SimResult, eigen_damping_many, run_metrics, signal_names
 
 
 class BatchInputError(ValueError):
@@ -37,7 +37,8 @@ class BatchResult:
         Time of each run's samples, s; NaN beyond ``n_samples[k]``.
     y : dict[str, ndarray]
         The signals of :class:`SimResult.y` (outputs, ``Eq_prime, Efd, u,
-        u_cmd, fault, VB, Pline``), each shape (S, n_max), NaN-padded.
+        u_cmd, fault, VB, Pline``, with an exciter ceiling ``Efd_limit``), each shape
+        (S, n_max), NaN-padded.
     n_samples : ndarray of int, shape (S,)
         Number of valid samples of each run.
     status, message : list of str, length S
@@ -146,11 +147,6 @@ def check_batch(ops: Any, scenarios: Any, controllers: Any
                 f"one batch steps one time grid: scenarios[{k}] has dt = {sc.dt} s, t_end = "
                 f"{sc.t_end} s, scenarios[0] dt = {sc0.dt} s, t_end = {sc0.t_end} s")
     return ops_l, scs_l, ctrls_l
-
-
-def signal_names(o: ModelOptions) -> list[str]:
-    """Every signal a run records with model options ``o``, in :attr:`SimResult.y` order."""
-    return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
 
 
 def record_signals(o: ModelOptions, signals: Sequence[str] | None, metrics: bool) -> list[str]:

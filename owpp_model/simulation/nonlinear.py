@@ -20,6 +20,7 @@ from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import INPUTS, ModelOptions, SystemParams
 from ..scenarios import Fault, Scenario, Step
+from .exciter import EXCITER_SIGNAL, at_limit, ceiling, clamp_state, limited
 from .result import (
     BLOWUP,
     POLE_SLIP_RAD,
@@ -32,6 +33,7 @@ from .result import (
     check_controller,
     controller_name,
     run_metrics,
+    signal_names,
 )
 
 
@@ -84,7 +86,9 @@ class _Run:
         self.events = event_times(sc, self.p.f0)
         self.n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
         cap = self.n_steps + 2 * len(self.events) + 2
-        self.names = [*self.o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline"]
+        self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
+        self.rhs = derivatives if self.ceil is None else limited(derivatives, *self.ceil)
+        self.names = signal_names(self.o)
         self.buf = {k: np.empty(cap) for k in self.names}
         self.tbuf = np.empty(cap)
         self.base = list(op.u0)
@@ -124,6 +128,8 @@ class _Run:
         b["fault"][i] = 1.0 if self.fault else 0.0
         b["VB"][i] = infinite_bus_voltage(self.p, self.fault)
         b["Pline"][i] = line_power(yv["Pe"], yv.get("Phvdc", 0.0))
+        if self.ceil is not None:
+            b[EXCITER_SIGNAL][i] = at_limit(self.x[3], *self.ceil)
         self.n_rec += 1
 
     def apply_events(self) -> None:
@@ -146,6 +152,11 @@ class _Run:
         self.act.sample(yv[c.output] - self.y_ref, self.x[1], self.base[self.k_ctrl])
         self.u = self.inputs_now()
 
+    def step(self, hh: float) -> None:
+        """One RK4 step of ``hh`` s from the present state (Efd kept inside its ceiling, if any)."""
+        x = rk4(self.x, self.u, hh, self.p, self.o, self.fault, self.rhs)
+        self.x = x if self.ceil is None else clamp_state(x, *self.ceil)
+
     def advance(self, k: int) -> None:
         """Integrate from t to the next grid point, splitting at events inside the step."""
         t_next = min((k + 1) * self.sc.dt, self.sc.t_end)
@@ -153,11 +164,11 @@ class _Run:
         while self.ie < len(ev) and ev[self.ie][0] < t_next - 1e-12:
             te = ev[self.ie][0]
             if te > self.t + 1e-12:
-                self.x = rk4(self.x, self.u, te - self.t, self.p, self.o, self.fault)
+                self.step(te - self.t)
                 self.t = te
             self.apply_events()
             self.record()
-        self.x = rk4(self.x, self.u, t_next - self.t, self.p, self.o, self.fault)
+        self.step(t_next - self.t)
         self.t = t_next
         self.apply_events()
 

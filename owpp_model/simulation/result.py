@@ -29,7 +29,9 @@ from ..eigen import damping_ratio, eigen, em_index, em_mode
 from ..equilibrium import OperatingPoint
 from ..linear import LinearModel
 from ..metrics import response_metrics
+from ..params import ModelOptions
 from ..scenarios import Fault, Scenario, ScenarioError
+from .exciter import EXCITER_SIGNAL, time_at_limit
 
 POLE_SLIP_RAD = math.pi
 """|δ| beyond π (180° from the infinite bus) is loss of synchronism."""
@@ -76,7 +78,8 @@ class SimResult:
         controller), ``u_cmd`` (the controller's command before the
         actuator's clip), ``fault`` (1 while a fault is on), ``VB`` (the
         infinite-bus voltage, 0 while it is faulted) and ``Pline`` (the active
-        power over X3 into the infinite bus), each shape (n,).
+        power over X3 into the infinite bus), each shape (n,); with an exciter
+        ceiling also ``Efd_limit`` (+1 at Efd_max, -1 at Efd_min, 0 inside).
     status : str
         ``"ok"``, ``"pole_slip"``, ``"diverged"`` (NaN/inf or |x| > 1e3),
         ``"unstable"`` (a linear run still growing at its end),
@@ -281,10 +284,17 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
     """
     m = response_metrics(res.t, res.y["delta"], res.y["omega"], res.y["u"],
                          last_event_time(sc, lin.op.params.f0), u_cmd=res.y["u_cmd"])
+    m["time_at_exciter_limit_s"] = time_at_limit(res.t, res.y.get(EXCITER_SIGNAL))
     m.update(eigen_damping(lin, controller) if damping is None else damping)
     return m
 
 
+def signal_names(o: ModelOptions) -> list[str]:
+    """Every signal a nonlinear run records with model options ``o``, in :attr:`SimResult.y` order."""
+    extra = [EXCITER_SIGNAL] if o.exciter_ceiling else []
+    return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline", *extra]
+
+
 __all__ = ["BLOWUP", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
            "DampingController", "ProgressFn", "SimResult", "check_controller", "controller_name", "drive",
-           "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics"]
+           "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics", "signal_names"]

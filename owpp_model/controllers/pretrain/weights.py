@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from owpp_model.controllers.neural import NeuralDampingController
+from owpp_model.params import KEY_OMIT_DEFAULT
 
 __all__ = [
     "KEY_DIGITS",
@@ -76,12 +77,23 @@ weights' keys would match on one kind of CPU only. 12 digits keep 1.2 and
 1.20000000001 apart."""
 
 
+def _omitted(f: dataclasses.Field, value: Any) -> bool:
+    """True for a field marked ``KEY_OMIT_DEFAULT`` that holds its default value."""
+    return bool(f.metadata.get(KEY_OMIT_DEFAULT)) and value == f.default
+
+
 def canonical(obj: Any) -> Any:
     """JSON-able canonical form: floats to :data:`KEY_DIGITS` significant digits (repr),
-    mappings sorted, arrays as lists."""
+    mappings sorted, arrays as lists.
+
+    A dataclass field marked :data:`owpp_model.params.KEY_OMIT_DEFAULT` (added after weights
+    were shipped, changing nothing at its default, e.g. the exciter ceiling) is left out
+    while it holds its default, so the keys of the shipped weights stay what they were.
+    """
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {"__dataclass__": type(obj).__name__,
-                **{f.name: canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
+                **{f.name: canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                   if not _omitted(f, getattr(obj, f.name))}}
     if isinstance(obj, Mapping):
         return {str(k): canonical(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
     if isinstance(obj, enum.Enum):
