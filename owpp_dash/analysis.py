@@ -59,7 +59,11 @@ class DashInputs:
     wind_model : {"constant_power", "constant_impedance"}
         Wind-farm injection model.
     KA : float
-        Exciter gain, pu/pu.
+        Exciter gain, pu/pu (0: manual excitation, the field voltage held constant).
+    exciter_ceiling : bool
+        The exciter's field voltage limited to
+        :data:`owpp_model.params.EXCITER_CEILING_EXAMPLE` in the nonlinear
+        simulations (the small-signal analysis is the unlimited one).
     D : float
         SG damping coefficient, pu.
     X3 : float
@@ -80,6 +84,7 @@ class DashInputs:
     D: float = om.SystemParams().D
     X3: float = om.SystemParams().X3
     dc_link: str = "paper"
+    exciter_ceiling: bool = False
 
     def params(self) -> om.SystemParams:
         """The system parameters (paper defaults with KA, D, X3 and Cdc replaced).
@@ -97,9 +102,10 @@ class DashInputs:
 
     def options(self) -> om.ModelOptions:
         """The model options (raises ``ValueError`` for an unknown choice)."""
+        lo, hi = om.params.EXCITER_CEILING_EXAMPLE if self.exciter_ceiling else (None, None)
         return om.ModelOptions(hvdc=bool(self.hvdc), converter_frame=self.converter_frame,
                                inverter_target=self.inverter_target,
-                               wind_model=self.wind_model)
+                               wind_model=self.wind_model, Efd_min=lo, Efd_max=hi)
 
     def conditions(self) -> om.OperatingConditions:
         """The operating conditions to solve for."""
@@ -111,6 +117,10 @@ class DashInputs:
         s = f"Pw={self.Pw:.3f}, Qw={self.Qw:.3f}, P={self.P:.3f}, Vt={self.Vt:.3f} pu"
         if not self.hvdc:
             s += ", no HVDC"
+        if self.KA == 0:
+            s += ", manual excitation"
+        if self.exciter_ceiling:
+            s += ", exciter ceiling"
         return s
 
 

@@ -80,6 +80,7 @@ class Controls:
     frame: viser.GuiDropdownHandle[str]
     target: viser.GuiDropdownHandle[str]
     wind: viser.GuiDropdownHandle[str]
+    ceiling: viser.GuiCheckboxHandle
     KA: viser.GuiTextHandle
     D: viser.GuiTextHandle
     X3: viser.GuiTextHandle
@@ -240,6 +241,7 @@ def _model_tab(gui: viser.GuiApi) -> dict[str, Any]:
     h["target"] = gui.add_dropdown("Inverter target", tuple(TARGET_CHOICES))
     h["wind"] = gui.add_dropdown("Wind farm model", tuple(WIND_CHOICES))
     h["numbers"] = {k: _number(gui, k) for k in ("KA", "D", "X3")}
+    h["ceiling"] = gui.add_checkbox("Exciter ceiling", False, hint=texts.EXCITER_CEILING_HINT)
     h["dc_link"] = gui.add_dropdown("DC-link capacitance", tuple(DC_LINK_CHOICES),
                                     hint="Two readings of the paper's Cdc = 1 pu (docs/model.md)")
     h["measure"] = gui.add_dropdown("Bar measure", tuple(MEASURE_CHOICES))
@@ -302,7 +304,7 @@ def analysis_handles(c: Controls) -> tuple[Any, ...]:
     """
     n = c.numbers
     return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, n["KA"], n["D"], n["X3"],
-            c.dc_link, c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind,
+            c.ceiling, c.dc_link, c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind,
             c.pss_signal, c.ll_design, n["zeta"])
 
 
@@ -317,7 +319,7 @@ def read_inputs(c: Controls) -> pl.DashInputs:
         wind_model=WIND_CHOICES[c.wind.value],
         KA=c.numbers["KA"].current(), D=c.numbers["D"].current(),
         X3=c.numbers["X3"].current(),
-        dc_link=DC_LINK_CHOICES[c.dc_link.value])
+        dc_link=DC_LINK_CHOICES[c.dc_link.value], exciter_ceiling=bool(c.ceiling.value))
 
 
 def read_display(c: Controls) -> Display:

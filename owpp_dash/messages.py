@@ -24,7 +24,7 @@ from collections.abc import Callable
 import owpp_model as om
 from owpp_dash import names
 
-__all__ = ["user_message", "person_text", "is_for_a_person", "TECHNICAL", "KA_ZERO",
+__all__ = ["user_message", "person_text", "is_for_a_person", "TECHNICAL",
            "LINEAR_FAULT", "UNBALANCED"]
 
 log = logging.getLogger(__name__)
@@ -38,18 +38,13 @@ TECHNICAL = re.compile(
     r'File "')
 """What a sentence for a person never contains (class and function names, tracebacks)."""
 
-KA_ZERO = ("With KA = 0 the exciter cannot hold the terminal voltage: in steady state its "
-           "field voltage Efd = KA·(Vref − Vt) is 0 whatever the reference Vref, so the field "
-           "the generator needs at this point cannot be produced and the operating point has "
-           "no solution; choose KA > 0.")
-"""What the page says for KA = 0 (equilibrium: Efd = KA (Vref − Vt + Upss) at rest)."""
 LINEAR_FAULT = ("The linear model cannot represent a fault (a three-phase fault is not a small "
                 "disturbance); choose the nonlinear model in the Disturbance tab or a "
                 "disturbance without a fault.")
 """What the page says when a fault is simulated with the linear model."""
 UNBALANCED = ("No steady state could be balanced to the model's accuracy at this setting (an "
-              "extreme parameter value, such as a KA very close to 0, makes the solution "
-              "numerically meaningless); choose values nearer the defaults.")
+              "extreme parameter value makes the solution numerically meaningless); choose "
+              "values nearer the defaults.")
 """What the page says when the solved point does not satisfy the state equations."""
 
 
@@ -90,7 +85,6 @@ def _short(m: re.Match[str]) -> str:
 
 
 _RULES: tuple[tuple[type[BaseException], re.Pattern[str], Callable[[re.Match[str]], str]], ...] = (
-    (om.InfeasibleOperatingPointError, re.compile(r"^KA = 0\b"), lambda _m: KA_ZERO),
     (om.InfeasibleOperatingPointError, re.compile(r"^internal check failed"),
      lambda _m: UNBALANCED),
     (ValueError, re.compile(r"three-phase fault is not a small disturbance"),

@@ -37,7 +37,8 @@ NUMBER_FIELDS: dict[str, tuple[NumberSpec, float, str]] = {
     "KA": (NumberSpec("KA exciter gain", "KA", "pu", 0.0, 1000.0,
                       reason="an exciter gain is not negative, and static exciters stay "
                              "well below 1000 pu"),
-           om.SystemParams().KA, "Gain of the static exciter, pu/pu (paper: 140)"),
+           om.SystemParams().KA, "Gain of the static exciter, pu/pu (paper: 140; 0 = manual "
+                                  "excitation, the field voltage held constant)"),
     "D": (NumberSpec("D damping", "D", "pu", 0.0, 100.0,
                      reason="damping is not negative, and at D = 100 pu the EM mode is no "
                             "longer an oscillation at the Table 1 points"),

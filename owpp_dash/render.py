@@ -29,6 +29,7 @@ from owpp_dash.result_views import (  # the pure builders, re-exported
     METRIC_UNITS,
     SCENE_DELAY,
     analysis_figures,
+    efd_traces,
     ranking_text,
     status_text,
     sweep_figures,
@@ -40,6 +41,7 @@ from owpp_dash.views import (
     SIM_SIGNALS,
     Views,
     build_views,
+    efd_series,
     run_series,
     sim_scales,
     u_series,
@@ -264,6 +266,9 @@ class Renderer:
             for key, (_label, fn) in SIM_SIGNALS.items():
                 if key == "u":
                     traces, ser = u_traces(runs, present, grid), u_series(labels, present)
+                elif key == "Efd":
+                    traces = efd_traces(runs, present, grid, inputs)
+                    ser = efd_series(labels, present, bool(inputs and inputs.exciter_ceiling))
                 else:
                     traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
                                      else (grid, np.zeros_like(grid)))

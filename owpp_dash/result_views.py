@@ -15,7 +15,7 @@ from owpp_dash import figures as fg
 from owpp_dash import names
 from owpp_dash import pipeline as pl
 from owpp_dash.controls import SLIDERS, SWEEP_TITLES, Display
-from owpp_dash.views import SIM_SIGNALS, U_CMD
+from owpp_dash.views import CEILING_SERIES, SIM_SIGNALS, U_CMD
 from owpp_model.metrics import METRIC_LABELS
 
 __all__ = ["METRIC_UNITS", "SWEEP_MEASURE_UNITS", "SCENE_DELAY", "status_text", "ranking_text",
@@ -141,6 +141,20 @@ def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[
                           extra={f"EM mode over the {var} sweep": sw["em"][ok]})
         f3["layout"]["meta"] = {**meta, "id": "eig_map", "result_inputs": meta["inputs"]}
         out["eig_map"] = f3
+    return out
+
+
+def efd_traces(runs: dict[str, pl.RunRecord], present: set[str], t_grid: np.ndarray,
+               inputs: pl.DashInputs | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The Efd chart's traces in :func:`~owpp_dash.views.efd_series` order: one per controller
+    kind, then the exciter ceiling's upper and lower limit (zeros, hidden, when it is off)."""
+    zero = (t_grid, np.zeros_like(t_grid))
+    out = {kind: (runs[kind].t, SIM_SIGNALS["Efd"][1](runs[kind].y)) if kind in present else zero
+           for kind in pl.CONTROLLER_KINDS}
+    o = inputs.options() if inputs is not None and inputs.exciter_ceiling else None
+    for name in CEILING_SERIES:
+        value = getattr(o, name) if o is not None else None
+        out[name] = zero if value is None else (t_grid, np.full_like(t_grid, float(value)))
     return out
 
 

@@ -6,7 +6,14 @@ __all__ = [
     "TEACH_SIM", "TEACH_NEURAL", "TEACH_SELECTION", "TEACH_MODES", "TEACH_RANKING",
     "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY", "TEACH_DISTURBANCE_TAB",
     "TEACH_MODE_SHAPE", "TEACH_LOCUS", "TEACH_PARAMS", "TEACH_SIM_MODEL", "RESOURCE_LIMITS",
+    "EXCITER_CEILING_HINT",
 ]
+
+EXCITER_CEILING_HINT = ("Limit the field voltage Efd to −6.4 … 7.0 pu (a thyristor exciter's "
+                        "ceiling, Kundur Example 13.2) in nonlinear runs, without wind-up; the "
+                        "Efd chart draws the limits. Small-signal results are the unlimited "
+                        "model's.")
+"""Hint of the exciter-ceiling checkbox (Model tab)."""
 
 TEACH_SIM = """\
 **Time responses of the full nonlinear model** (or its linearisation), computed

@@ -21,7 +21,8 @@ from owpp_dash.control_view import ERR_UNIT
 from owpp_dash.lesson_view import build_lesson_view
 from owpp_dash.teaching_view import build_teaching_tab
 
-__all__ = ["Views", "build_views", "run_series", "u_series", "SIM_SIGNALS", "SIM_UNITS",
+__all__ = ["CEILING_SERIES", "Views", "build_views", "efd_series", "run_series", "u_series",
+           "SIM_SIGNALS", "SIM_UNITS",
            "LEARN_PLOTS", "KIND_COLORS", "U_CMD", "sim_scales"]
 
 KIND_COLORS: dict[str, str] = {**fg.CONTROLLER_COLORS, "PSS": "#2f855a"}
@@ -33,13 +34,16 @@ SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]
     "Pe": ("Pe SG electrical power (pu)", lambda y: y["Pe"]),
     "Vdc": ("Vdc DC-link voltage (pu)", lambda y: y["Vdc"] if "Vdc" in y
             else np.full_like(y["omega"], np.nan)),
+    "Efd": ("Efd field voltage (pu); dotted: the exciter ceiling, when on", lambda y: y["Efd"]),
     "u": ("u damping signal: applied (solid) and commanded (dashed), pu or rad",
           lambda y: y["u"]),
 }
 U_CMD: tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = (
     "u commanded by the controller (pu or rad)", lambda y: y.get("u_cmd", y["u"]))
 """The controller's command before the limits; the ``u`` chart shows it dashed beside the applied u."""
-SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "u": "pu / rad"}
+SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "Efd": "pu", "u": "pu / rad"}
+CEILING_SERIES = ("Efd_max", "Efd_min")
+"""The Efd chart's two extra series after the runs': the exciter ceiling's limits."""
 _W_COLORS = ("#2b6cb0", "#3182ce", "#63b3ed", "#90cdf4", "#c53030", "#e53e3e", "#fc8181",
              "#feb2b2")
 LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
@@ -123,7 +127,8 @@ def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
         # No NaN here: uPlot draws nothing for a series that starts with NaN.
         plots = {}
         for key, (label, _fn) in SIM_SIGNALS.items():
-            series = u_series({}, set()) if key == "u" else run_series({}, set())
+            series = (u_series({}, set()) if key == "u" else
+                      efd_series({}, set(), False) if key == "Efd" else run_series({}, set()))
             empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in series[1:]))
             plots[key] = gui.add_uplot(empty, series, title=label,
                                        axes=({"label": "t (s)", "size": 36},
@@ -195,6 +200,15 @@ def run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any
         out.append({"label": labels.get(kind, kind), "stroke": KIND_COLORS[kind],
                     "width": 1.6 if kind != "none" else 1.2, "show": kind in present})
     return tuple(out)
+
+
+def efd_series(labels: dict[str, str], present: set[str], ceiling: bool
+               ) -> tuple[dict[str, Any], ...]:
+    """uPlot series of the Efd chart: :func:`run_series`, then the exciter ceiling's upper and
+    lower limit (dotted grey, shown only when the ceiling is on)."""
+    lines = tuple({"label": f"ceiling {name}", "stroke": "#718096", "width": 1.0,
+                   "dash": (2, 3), "show": ceiling} for name in CEILING_SERIES)
+    return (*run_series(labels, present), *lines)
 
 
 def u_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any], ...]:

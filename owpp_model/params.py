@@ -97,9 +97,9 @@ class ExciterSettingError(ParameterError):
 
 
 EXCITER_MEANING: dict[str, str] = {
-    "KA": "the exciter gain KA (pu/pu; 0 = manual excitation, the field voltage held at its "
+    "KA": "the exciter gain KA, pu/pu, 0 for manual excitation (the field voltage held at its "
           "operating value)",
-    "TA": "the exciter time constant TA (s)",
+    "TA": "the exciter time constant TA, s",
 }
 """What the exciter fields are, for the sentence of an :class:`ExciterSettingError`."""
 
@@ -124,12 +124,12 @@ def check_range(owner: str, name: str, value: object, lo: float, hi: float) -> N
     """Raise :class:`ParameterError` unless ``value`` is a finite real in [lo, hi]."""
     ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
     err = ExciterSettingError if name in EXCITER_MEANING else ParameterError
-    what = f" ({EXCITER_MEANING[name]})" if name in EXCITER_MEANING else ""
     if not ok_type or not math.isfinite(value):  # type: ignore[arg-type]
-        raise err(f"{owner}.{name}{what} must be a finite number, got {value!r}")
+        raise err(f"{owner}.{name} must be a finite number, got {value!r}")
     if not lo <= value <= hi:  # type: ignore[operator]
-        raise err(f"{owner}.{name}{what} = {value!r} is outside its physical range "
-                  f"[{lo:g}, {hi:g}]")
+        what = f": {EXCITER_MEANING[name]}" if name in EXCITER_MEANING else ""
+        raise err(f"{owner}.{name} = {value!r} is outside its physical range "
+                  f"[{lo:g}, {hi:g}]{what}")
 
 
 @dataclass(frozen=True)
@@ -304,8 +304,8 @@ class ModelOptions:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool)
             if not ok or not math.isfinite(value) or not lo <= value <= hi:
                 raise ExciterSettingError(
-                    f"the exciter ceiling ModelOptions.{name} = {value!r} must be a finite field "
-                    f"voltage in [{lo:g}, {hi:g}] pu, or None for no limit")
+                    f"the exciter ceiling {name} = {value!r} must be a finite field voltage in "
+                    f"[{lo:g}, {hi:g}] pu (or none, for no limit on that side)")
         if self.Efd_min is not None and self.Efd_max is not None and self.Efd_min >= self.Efd_max:
             raise ExciterSettingError(
                 f"the exciter's lower field-voltage limit Efd_min = {self.Efd_min:g} pu must lie "
