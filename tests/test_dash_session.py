@@ -608,14 +608,15 @@ def test_typed_1e_minus_3_in_x3_is_read_as_0_001(client: Any) -> None:
     assert ctl.read_inputs(k).X3 == 0.001
 
 
-def test_ka_zero_and_a_fault_on_the_linear_model_are_sentences_not_exceptions(
+def test_ka_zero_is_manual_excitation_and_a_fault_on_the_linear_model_is_a_sentence(
         client: Any) -> None:
     from owpp_dash import messages as msg
     k = client.controls
     client.set(k.KA, "0")
     r = client.settle()
-    assert isinstance(r, pl.Infeasible)
-    assert msg.KA_ZERO in k.status.content
+    assert isinstance(r, pl.Analysis) and r.params.KA == 0.0
+    zeta = r.modes.damping[r.modes.em_index]
+    assert "EM mode" in k.status.content and f"ζ = {zeta * 100:.2f} %" in k.status.content
     client.set(k.KA, "140")
     client.set(k.sim_model, "linear (small-signal)")
     client.set(k.dist, pl.DISTURBANCES["fault"])
@@ -628,6 +629,34 @@ def test_ka_zero_and_a_fault_on_the_linear_model_are_sentences_not_exceptions(
     for text in _shown_texts(client):
         assert not any(w in text for w in _FORBIDDEN), text
         assert msg.is_for_a_person(text), text
+
+
+def test_the_exciter_ceiling_holds_efd_in_a_fault_run_and_its_chart_draws_the_limits(
+        client: Any) -> None:
+    k = client.controls
+    lo, hi = om.params.EXCITER_CEILING_EXAMPLE
+    client.set(k.ceiling, True)
+    client.set(k.ctrl_kind, "lead-lag")
+    client.set(k.dist, pl.DISTURBANCES["fault"])
+    r = client.settle()
+    assert isinstance(r, pl.Analysis) and (r.options.Efd_min, r.options.Efd_max) == (lo, hi)
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    rec = client.session.model.runs_copy()["lead-lag"]
+    assert rec.status == "ok"
+    assert lo <= rec.y["Efd"].min() and rec.y["Efd"].max() == hi        # the fault reaches it
+    h = client.views.sim_plots["Efd"]
+    n_kinds = len(pl.CONTROLLER_KINDS)
+    assert [s["show"] for s in h.series[1 + n_kinds:]] == [True, True]
+    np.testing.assert_array_equal(h.data[1 + n_kinds], hi)
+    np.testing.assert_array_equal(h.data[2 + n_kinds], lo)
+    col = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
+    assert np.nanmax(h.data[col]) <= hi
+    md = client.views.metrics_md.content
+    assert om.metrics.METRIC_LABELS["time_at_exciter_limit_s"][0] in md
+    assert rec.metrics["time_at_exciter_limit_s"] > 0.0
+    client.set(k.ceiling, False)
+    client.settle()
 
 
 def test_the_feasibility_line_follows_pw_and_the_hints_name_the_dead_inputs(

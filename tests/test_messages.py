@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import re
 
 import pytest
 
@@ -12,25 +13,38 @@ from owpp_dash import messages as msg
 from owpp_dash import pipeline as pl
 
 
-def test_ka_zero_says_why_there_is_no_operating_point() -> None:
+def test_ka_zero_is_manual_excitation_not_an_error() -> None:
     r = pl.analyse(pl.DashInputs(KA=0.0))
-    assert isinstance(r, pl.Infeasible) and r.stage == "operating point"
-    assert r.message == msg.KA_ZERO
-    assert msg.is_for_a_person(r.text())
+    assert isinstance(r, pl.Analysis) and r.op.u["Efd_ref"] == r.op.x["Efd"]
+    assert "manual excitation" in r.inputs.describe()
 
 
-def test_the_ka_zero_sentence_is_true_of_the_model() -> None:
-    """In steady state Efd = KA (Vref − Vt): with KA = 0 the exciter's rate is −Efd/TA
-    whatever Vref, so the field the point needs (Efd > 0) cannot be held."""
-    op = om.solve_operating_point(om.SystemParams(), om.LIGHT)
-    efd = op.x["Efd"]
-    assert efd > 0.5                                        # the point needs a field
+def test_with_ka_zero_the_field_voltage_rests_at_its_setpoint_whatever_vref() -> None:
+    """TA dEfd/dt = Efd_ref + KA (Vref − Vt + Upss) − Efd: with KA = 0 only Efd_ref counts."""
     p0 = dataclasses.replace(om.SystemParams(), KA=0.0)
+    op = om.solve_operating_point(p0, om.LIGHT)
     i = om.STATES.index("Efd")
     for vref in (0.0, 1.0, 10.0, 1e3):
         u = dict(op.u, Vref=vref)
         f = om.derivatives(tuple(op.x0), tuple(u[k] for k in om.INPUTS), p0, op.options)
-        assert f[i] == pytest.approx(-efd / p0.TA, rel=1e-12)   # never at rest
+        assert f[i] == 0.0
+        u["Efd_ref"] += 0.1
+        f = om.derivatives(tuple(op.x0), tuple(u[k] for k in om.INPUTS), p0, op.options)
+        assert f[i] == pytest.approx(0.1 / p0.TA, rel=1e-12)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: dataclasses.replace(om.SystemParams(), KA=-1.0),
+    lambda: dataclasses.replace(om.SystemParams(), TA=0.0),
+    lambda: om.ModelOptions(Efd_min=3.0, Efd_max=2.0),
+    lambda: om.solve_operating_point(om.SystemParams(), om.LIGHT, om.ModelOptions(Efd_max=1.0)),
+])
+def test_a_bad_exciter_setting_is_a_sentence_naming_its_limit(make) -> None:
+    with pytest.raises(om.params.ExciterSettingError) as err:
+        make()
+    shown = msg.user_message(err.value)
+    assert msg.is_for_a_person(shown) and "failed unexpectedly" not in shown
+    assert re.search(r"\d", shown)                       # it names the limit
 
 
 def test_a_fault_on_the_linear_model_is_a_sentence_with_the_way_out() -> None:
@@ -93,7 +107,7 @@ def test_what_the_page_never_shows(text: str) -> None:
     assert not msg.is_for_a_person(text)
 
 
-@pytest.mark.parametrize("text", [msg.KA_ZERO, msg.LINEAR_FAULT, msg.UNBALANCED,
+@pytest.mark.parametrize("text", [msg.LINEAR_FAULT, msg.UNBALANCED,
                                   "SG power P = 0.6 pu cannot pass the transformer Xt: P must "
                                   "stay below Vt*Vm/Xt = 5.56 pu",
                                   "inverter modulation index M2 = 1.155 is outside (0, M_max = "
@@ -102,9 +116,11 @@ def test_sentences_for_a_person_pass(text: str) -> None:
     assert msg.is_for_a_person(text)
 
 
-def test_a_ka_so_small_that_the_point_cannot_balance_says_so() -> None:
+def test_a_ka_as_small_as_a_float_can_be_is_as_good_as_manual_excitation() -> None:
     r = pl.analyse(pl.DashInputs(KA=5e-324))           # accepted by the box (KA ≥ 0)
-    assert isinstance(r, pl.Infeasible) and r.message == msg.UNBALANCED
+    m = pl.analyse(pl.DashInputs(KA=0.0))
+    assert isinstance(r, pl.Analysis) and isinstance(m, pl.Analysis)
+    assert r.em == pytest.approx(m.em, abs=1e-12)
 
 
 @pytest.mark.parametrize("spec,words", [
