@@ -20,7 +20,8 @@ delta1/2    op value +/- I_MARGIN X / (0.5 M Vdc) rad                   converte
 Pw          [0, available]; available = the current wind power          curtailment only (MPPT)
 Qw          +/- sqrt(S_WIND^2 - Pw^2), S_WIND = 1.5 pu                  PQ circle of the farm
 Upss        [UPSS_MIN, UPSS_MAX] = [-0.05, +0.1] pu                     Kundur (1994) sec. 12.5
-Pm, Vref    unlimited (disturbances, not control inputs)                --
+Pm, Vref,   unlimited (setpoints, stepped as disturbances)              --
+Efd_ref
 ==========  ==========================================================  ==========================
 """
 
@@ -46,7 +47,7 @@ UPSS_MIN = -0.05
 down during a back-swing)."""
 UPSS_MAX = 0.1
 """Positive PSS output limit, pu (Kundur 1994, sec. 12.5: +0.1 ... +0.2 pu)."""
-UNLIMITED = ("Pm", "Vref")
+UNLIMITED = ("Pm", "Vref", "Efd_ref")
 NEAR_ZERO = 0.5
 """Fraction of a controller's own limit below which the headroom counts as "almost none"
 (the actuator, not the controller, then decides what reaches the plant)."""

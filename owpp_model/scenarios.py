@@ -12,7 +12,8 @@ from .params import INPUTS
 class ScenarioError(ValueError):
     """A scenario, step or fault that cannot be simulated (the message says why)."""
 
-STEP_INPUTS: tuple[str, ...] = ("Pm", "Pw", "Qw", "M1", "delta1", "M2", "delta2", "Vref", "Upss")
+STEP_INPUTS: tuple[str, ...] = ("Pm", "Pw", "Qw", "M1", "delta1", "M2", "delta2", "Vref", "Upss",
+                               "Efd_ref")
 """Inputs a :class:`Step` may change (additive change, input units)."""
 
 

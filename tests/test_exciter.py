@@ -166,3 +166,16 @@ def test_the_linear_model_is_the_unlimited_one_and_old_cache_keys_stay() -> None
     # the ceiling fields are absent from a key while off, present once set
     assert "Efd_max" not in canonical(om.ModelOptions())
     assert cache_key({"o": om.ModelOptions()}) != cache_key({"o": CEILING})
+
+
+def test_a_step_of_the_manual_field_voltage_setpoint_moves_efd_by_the_step() -> None:
+    op = _manual(om.HEAVY)
+    sc = om.Scenario((om.scenarios.Step(0.0, "Efd_ref", 0.05),), t_end=1.0, name="dEfd_ref")
+    r = om.simulate(op, sc)
+    # TA dEfd/dt = Efd_ref - Efd: a first-order lag to the new setpoint, which RK4 steps
+    # exactly by its stability polynomial R(z), z = -dt/TA, per step
+    z = -sc.dt / op.params.TA
+    R = 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+    k = np.round(r.t / sc.dt)
+    want = op.x["Efd"] + 0.05 * (1.0 - R**k)
+    np.testing.assert_allclose(r.y["Efd"], want, rtol=0, atol=1e-12)

@@ -49,7 +49,7 @@ def test_operating_point_is_a_steady_state_with_power_balance(opts, cond):
     assert y["Pe"] == pytest.approx(op.u["Pm"], abs=1e-12)       # Pm = Pe
     assert y["Pe"] == pytest.approx(cond.P, abs=1e-12)
     assert y["Vt"] == pytest.approx(cond.Vt, abs=1e-12)
-    assert op.u["Vref"] == pytest.approx(cond.Vt + op.x["Efd"] / P0.KA, abs=1e-12)
+    assert op.u["Vref"] == cond.Vt and op.u["Efd_ref"] == op.x["Efd"]   # the exciter's setpoints
     if opts.hvdc:
         n = network(op.x["delta"], op.x["Eq_prime"], op.x["Vdc"], op.u["M1"], op.u["M2"],
                     op.u["delta2"], cond.Pw, cond.Qw, P0, opts)
@@ -289,9 +289,9 @@ def test_named_indices_match_the_names():
     assert op.u0[I_M2] == op.u["M2"]
 
 
-def test_ka_zero_is_rejected_with_its_reason():
-    with pytest.raises(om.InfeasibleOperatingPointError, match="KA = 0"):
-        om.solve_operating_point(dataclasses.replace(P0, KA=0.0), om.LIGHT)
+def test_ka_zero_is_manual_excitation_with_a_steady_state():
+    op = om.solve_operating_point(dataclasses.replace(P0, KA=0.0), om.LIGHT)
+    assert op.residual() <= 1e-10 and op.u["Efd_ref"] == op.x["Efd"]
 
 
 def test_public_names_exist_and_internals_stay_in_their_modules():
