@@ -39,6 +39,7 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "Upss": ("Upss", "pu", "PSS input"),
     "Pm": ("Pm", "pu", ""),
     "Vref": ("Vref", "pu", ""),
+    "Efd_ref": ("Efd ref", "pu", "field setpoint"),
     # outputs
     "Pe": ("Pe", "pu", "SG power"),
     "Qe": ("Qe", "pu", "SG Q"),

@@ -79,6 +79,8 @@ class DashSettings:
         Converter-angle frame, inverter target, wind-farm model (model keys).
     KA, D, X3 : float
         Exciter gain, SG damping, line reactance, pu.
+    ceiling : bool
+        The exciter ceiling on (nonlinear runs).
     dc_link : str
         A key of ``owpp_model.DC_LINK_PRESETS``.
     measure, sweep_var : str
@@ -104,6 +106,7 @@ class DashSettings:
     KA: float = _IN.KA
     D: float = _IN.D
     X3: float = _IN.X3
+    ceiling: bool = _IN.exciter_ceiling
     dc_link: str = _IN.dc_link
     measure: str = _first(ct.MEASURE_CHOICES)
     sweep_var: str = _first(ct.SWEEP_CHOICES)

@@ -148,6 +148,7 @@ def _fields() -> tuple[Field, ...]:
             F("ka", "KA", "KA exciter gain (pu)", "float", 0.0, 1000.0),  # the number box's range
             F("d", "D", "D damping (pu)", "float", 0.0, 100.0),           # the number box's range
             F("x3", "X3", "X3 line reactance (pu)", "float", 0.0, 5.0, lo_open=True),  # box range
+            F("ceiling", "ceiling", "Exciter ceiling", "bool"),
             F("dc", "dc_link", "DC-link capacitance", C, choices=inverse(ct.DC_LINK_CHOICES)),
             F("measure", "measure", "Bar measure", C, choices=inverse(ct.MEASURE_CHOICES)),
             F("sweep", "sweep_var", "Sweep over", C, choices=inverse(ct.SWEEP_CHOICES)),

@@ -453,7 +453,7 @@ def test_the_readme_links_are_valid_and_each_sets_what_it_says() -> None:
 def test_a_link_of_every_value_is_about_as_long_as_the_readme_says() -> None:
     s = st.DashSettings(Pw=1.23, Qw=-0.37, P=0.62, Vt=1.035, hvdc=True, frame="network",
                         target="unity_pf", wind="constant_impedance", KA=120.0, D=2.5, X3=0.55,
-                        dc_link="base admittance", measure="residue", sweep_var="Qw",
+                        ceiling=True, dc_link="base admittance", measure="residue", sweep_var="Qw",
                         ctrl_kind="neural", pss_signal="Pe", ll_design="optimised",
                         ctrl_input="delta2", ctrl_output="Vt", zeta=0.25, dist="custom",
                         sim_model="linear", dPm=0.03, fault_loc="pcc", fault_t=2.0,

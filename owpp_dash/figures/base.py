@@ -40,7 +40,8 @@ FigureSpec = dict[str, Any]
 """``{"data": [trace dict, ...], "layout": {...}}`` in plotly's schema."""
 
 INPUT_LABELS: dict[str, str] = {
-    k: names.describe(k) for k in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref")}
+    k: names.describe(k) for k in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref",
+                                          "Efd_ref")}
 """Input key -> bar/legend label, e.g. ``"δ2 (inverter angle)"`` (:mod:`owpp_dash.names`)."""
 OUTPUT_LABELS: dict[str, str] = {
     k: names.describe(k) for k in ("delta", "omega", "Pe", "Vt", "Vm", "V1", "Vdc", "Phvdc", "Qhvdc")}

@@ -16,7 +16,8 @@ and sqrt agree here), at worst to rounding elsewhere (tests/test_batched.py).
 
 Cost (benchmarks/bench_batched.py): four network solutions per step for the
 whole batch (the record's solve is the next step's first RK4 stage), and the
-traces themselves, 17 signals x 8 B per sample and run (``signals=`` keeps fewer).
+traces themselves, 17 signals (18 with an exciter ceiling) x 8 B per sample and run
+(``signals=`` keeps fewer).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from .batched_result import (
     record_signals,
     signal_names,
 )
-from .exciter import at_limit, ceiling, clamp_state, limit_rates
+from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
 from .nonlinear import event_times, rk4
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
 
@@ -79,13 +80,6 @@ def _rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
     return faults.over(lambda f: derivatives(x, u, p, o, f, np))
 
 
-def _limited_rhs(lo: float, hi: float) -> Callable[..., tuple]:
-    """:func:`_rhs` with the exciter's non-windup ceiling ``[lo, hi]`` on dEfd/dt."""
-    def rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
-        return limit_rates(x, _rhs(x, u, p, o, faults), lo, hi, np)
-    return rhs
-
-
 class _Batch:
     """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
 
@@ -95,7 +89,7 @@ class _Batch:
         self.dt, self.t_end = sc.dt, sc.t_end
         self.limits = bool(actuator_limits) and self.o.hvdc
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
-        self.rhs = _rhs if self.ceil is None else _limited_rhs(*self.ceil)
+        self.rhs = _rhs if self.ceil is None else limited(_rhs, *self.ceil, np)
         S = len(ops)
         self.events = [event_times(s, self.p.f0) for s in scs]
         E = max(len(e) for e in self.events)

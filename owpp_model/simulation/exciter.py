@@ -42,7 +42,8 @@ def ceiling(o: ModelOptions) -> tuple[float, float] | None:
 
 def limited(f: Callable[..., tuple], lo: float, hi: float, xp: ModuleType = math
             ) -> Callable[..., tuple]:
-    """The right-hand side ``f(x, u, p, o, fault)`` with the exciter's non-windup limit on dEfd/dt."""
+    """The right-hand side ``f(x, u, p, o, fault)`` with the exciter's non-windup limit on dEfd/dt
+    (``fault``: whatever ``f`` takes, e.g. the batched simulator's per-scenario faults)."""
     def rhs(x: tuple, u: tuple, p: Any, o: Any, fault: Any) -> tuple:
         return limit_rates(x, f(x, u, p, o, fault), lo, hi, xp)
     return rhs
