@@ -237,7 +237,7 @@ def client(server: Any) -> Iterator[Any]:
 def _inputs(s: st.DashSettings) -> pl.DashInputs:
     return pl.DashInputs(Pw=s.Pw, Qw=s.Qw, P=s.P, Vt=s.Vt, hvdc=s.hvdc, converter_frame=s.frame,
                          inverter_target=s.target, wind_model=s.wind, KA=s.KA, D=s.D, X3=s.X3,
-                         dc_link=s.dc_link)
+                         dc_link=s.dc_link, exciter_ceiling=s.ceiling)
 
 
 def _applied(c: Any, s: st.DashSettings) -> None:
