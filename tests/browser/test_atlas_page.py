@@ -54,3 +54,44 @@ def test_the_atlas_is_drawn_and_a_click_moves_the_point(browser: Any, dash_serve
         _helpers.assert_no_page_errors(page)
     finally:
         page.close()
+
+
+CCT_JS = f"""() => {{
+  const el = ({_helpers.FIND_PLOT_JS})('atlas');
+  if (!el || !el._fullData || !el._fullLayout || !el.layout.meta) return null;
+  const cells = el._fullData[0], bar = el.querySelector('.colorbar .cbtitle');
+  return {{map: el.layout.meta.map, n: cells.x.length,
+          drawn: el.querySelectorAll('.scatterlayer .trace:first-child .point').length,
+          bar: bar ? bar.textContent : '', cmax: cells.marker.cmax}};
+}}"""
+
+
+def test_the_cct_map_is_computed_on_request_with_progress(browser: Any, dash_server: Any) -> None:
+    """Compute the CCT map: the progress bar shows while it runs, then the chosen CCT map is
+    drawn: 12 x 12 cells (the feasible ones as squares), the colour bar in seconds up to the
+    search's 1 s bound."""
+    page = _helpers.open_dashboard(browser, dash_server.url, width=1600, height=1000)
+    page.set_default_timeout(180_000)
+    try:
+        _helpers.click_tab(page, "Atlas")
+        visible_bars = ("() => [...document.querySelectorAll('.mantine-Progress-root')]"
+                        ".filter(e => e.offsetParent !== null).length")
+        before = page.evaluate(visible_bars)
+        page.get_by_role("button", name="Compute the CCT map").click()
+        page.wait_for_function(f"() => ({visible_bars})() > {before}", timeout=60_000)
+        page.wait_for_function("() => /CCT map: [0-9,]+ of [0-9,]+ simulations/"
+                               ".test(document.body.innerText)", timeout=120_000)
+        page.locator("input[value^='ζ_min']").first.click()
+        page.get_by_role("option", name="CCT with the lead-lag designed at ◆").click()
+        page.wait_for_function(f"() => {{ const d = ({CCT_JS})(); return d && d.map.startsWith('CCT')"
+                               " && d.drawn > 100; }", timeout=240_000)
+        d = page.evaluate(CCT_JS)
+        assert d["map"] == "CCT with the lead-lag designed at ◆"
+        assert 100 < d["drawn"] == d["n"] <= 144
+        assert d["bar"].startswith("CCT (s)") and d["cmax"] == 1.0
+        page.wait_for_function(f"() => ({visible_bars})() == {before}", timeout=30_000)
+        assert "median CCT" in page.inner_text("body")
+        assert "simulations…" not in page.inner_text("body")
+        _helpers.assert_no_page_errors(page)
+    finally:
+        page.close()
