@@ -24,6 +24,7 @@ __all__ = [
     "RunRecord", "DisturbanceSpec", "ControllerSpec", "make_scenario", "make_controller",
     "run_simulation", "neural_controller", "scene_state_kwargs", "scene_run_arrays",
     "DISTURBANCES", "CONTROLLER_KINDS", "LEAD_LAG_DESIGNS", "PSS_SIGNALS", "actuator_limits",
+    "LIMIT_STATION", "limit_series",
 ]
 
 DISTURBANCES: dict[str, str] = {
@@ -346,4 +347,32 @@ def scene_run_arrays(a: Analysis, dist: DisturbanceSpec, rec: RunRecord) -> dict
     out["fault"] = [location if f else None for f in on]
     if a.options.hvdc:
         out.setdefault("Pw", np.full(rec.t.shape, a.op.u["Pw"]))
+    out.update(limit_series(rec))
+    return out
+
+
+LIMIT_STATION = {"Upss": "limit_generator", "M1": "limit_rectifier", "delta1": "limit_rectifier",
+                 "M2": "limit_inverter", "delta2": "limit_inverter", "Pw": "limit_wind",
+                 "Qw": "limit_wind"}
+"""The diagram's equipment (a ``SceneState`` limit field) each actuator belongs to."""
+
+
+def limit_series(rec: RunRecord) -> dict[str, np.ndarray]:
+    """Per sample, 1.0 where a limit acts on a piece of equipment, keyed by ``SceneState`` field.
+
+    The controller's command clipped (``u`` differs from ``u_cmd``) lights its
+    actuator's equipment (:data:`LIMIT_STATION`); the exciter at its ceiling
+    (``Efd_limit`` ≠ 0) lights the generator. Equipment without a limit acting is
+    not in the result (the scene draws it unlit).
+    """
+    out: dict[str, np.ndarray] = {}
+    u, u_cmd = rec.y.get("u"), rec.y.get("u_cmd")
+    station = LIMIT_STATION.get(rec.spec.input) if rec.spec.kind != "none" else None
+    if station is not None and u is not None and u_cmd is not None:
+        u, u_cmd = np.asarray(u, dtype=float), np.asarray(u_cmd, dtype=float)
+        out[station] = (np.abs(u - u_cmd) > 1e-9 * np.maximum(1.0, np.abs(u_cmd))).astype(float)
+    efd = rec.y.get("Efd_limit")
+    if efd is not None:
+        on = (np.asarray(efd, dtype=float) != 0).astype(float)
+        out["limit_generator"] = np.maximum(out.get("limit_generator", 0.0), on)
     return out

@@ -214,6 +214,45 @@ def test_scene_run_arrays_name_the_faulted_bus() -> None:
     assert np.all(arr["VB"][on] == 0.0) and np.all(arr["VB"][~on] == a.params.VB)
 
 
+def test_scene_run_arrays_light_the_equipment_whose_limit_acts() -> None:
+    """The M2 lead-lag's command clipped at the light point lights the inverter exactly where
+    u differs from u_cmd; with the exciter ceiling on, Efd at its limit lights the generator;
+    the diagram's SceneState carries both into the glow and the label."""
+    from owpp_dash.scene.diagram import label_texts, node_colors
+    from owpp_dash.scene.state import COLOR_LIMIT, Run
+
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    dist = pl.DisturbanceSpec()
+    spec = pl.ControllerSpec(kind="lead-lag")
+    res = pl.run_simulation(a, dist, pl.make_controller(spec, a))
+    rec = pl.RunRecord(spec, res.t, res.y, res.status, res.message, res.metrics, {})
+    arr = pl.scene_run_arrays(a, dist, rec)
+    clipped = np.abs(res.y["u"] - res.y["u_cmd"]) > 1e-9
+    assert clipped.any() and not clipped.all()
+    np.testing.assert_array_equal(arr["limit_inverter"] > 0.5, clipped)
+    assert "limit_generator" not in arr                       # no ceiling, no PSS
+    k = int(np.flatnonzero(clipped)[0])
+    run = Run(res.t, arr)
+    s_on, s_off = run.at(float(res.t[k])), run.at(0.0)
+    assert node_colors(s_on)["inverter"] == COLOR_LIMIT != node_colors(s_off)["inverter"]
+    assert "at its limit" in label_texts(s_on)["label_inverter"]
+    assert "limit" not in label_texts(s_off)["label_inverter"]
+    ceiling = pl.analyse(pl.DashInputs(exciter_ceiling=True))
+    assert isinstance(ceiling, pl.Analysis)
+    fault = pl.DisturbanceSpec(preset="custom", fault_location="pcc", fault_t=1.0, fault_cycles=5.0)
+    res2 = pl.run_simulation(ceiling, fault, None)
+    rec2 = pl.RunRecord(pl.ControllerSpec(), res2.t, res2.y, res2.status, res2.message,
+                        res2.metrics, {})
+    arr2 = pl.scene_run_arrays(ceiling, fault, rec2)
+    at = np.asarray(res2.y["Efd_limit"]) != 0
+    assert at.any()
+    np.testing.assert_array_equal(arr2["limit_generator"] > 0.5, at)
+    s_lim = Run(res2.t, arr2).at(float(res2.t[int(np.flatnonzero(at)[0])]))
+    assert node_colors(s_lim)["sg_stator"] == COLOR_LIMIT
+    assert "exciter at its limit" in label_texts(s_lim)["label_sg"]
+
+
 def test_a_set_cancel_event_stops_the_simulation() -> None:
     import threading
 

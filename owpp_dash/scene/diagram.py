@@ -21,13 +21,18 @@ from owpp_dash.scene import geometry as g
 from owpp_dash.scene.geometry import FlowPath, quat_axis_angle, quat_z_to
 from owpp_dash.scene.labels import LABELS, LEGEND_FLOW_XY, LEGEND_SWATCH_X, LEGEND_Y
 from owpp_dash.scene.motion import Frame
-from owpp_dash.scene.state import COLOR_NOMINAL, VDC_NOMINAL, SceneState, voltage_color
+from owpp_dash.scene.state import COLOR_LIMIT, COLOR_NOMINAL, VDC_NOMINAL, SceneState, voltage_color
 
 __all__ = ["MISSING", "SG_DIAL_TILT_DEG", "Diagram", "label_texts", "node_colors"]
 
 #: Tilt (deg) of the generator's dial towards the camera.
 SG_DIAL_TILT_DEG: float = 35.0
 _LINE_COLOR = (70, 74, 84)
+#: Colour of a converter station when no limit acts on it.
+CONVERTER_COLOR = (52, 62, 80)
+#: Line a label gets while a limit acts on its equipment.
+AT_LIMIT = "at its limit \u26a0"
+
 _MARKER_COLOR = (255, 176, 0)
 _FLAT = {"cast_shadow": False, "receive_shadow": False}
 _FAULT_SPOTS = (("pcc", (g.X_PCC, -2.2, 0.3)), ("infinite_bus", (g.X_INF, g.Y_LINE, 0.3)))
@@ -49,29 +54,46 @@ def label_texts(s: SceneState) -> dict[str, str]:
     :data:`MISSING` rather than a number.
     """
     return {
-        "label_wind": f"Wind farm\nPw {_num(s.Pw, 2)}  Qw {_num(s.Qw, 2)}\nV1 {_num(s.V1, 3)}",
-        "label_dc": f"DC cable\nVdc {_num(s.Vdc, 3)}",
-        "label_inverter": f"Inverter\nP {_num(s.Phvdc, 2)}  Q {_num(s.Qhvdc, 2)}",
+        "label_wind": f"Wind farm\nPw {_num(s.Pw, 2)}  Qw {_num(s.Qw, 2)}\nV1 {_num(s.V1, 3)}"
+                      + _limit_line(s.limit_wind),
+        "label_dc": f"DC cable\nVdc {_num(s.Vdc, 3)}" + _limit_line(s.limit_rectifier, "rectifier"),
+        "label_inverter": f"Inverter\nP {_num(s.Phvdc, 2)}  Q {_num(s.Qhvdc, 2)}"
+                          + _limit_line(s.limit_inverter),
         "label_pcc": f"PCC\nVm {_num(s.Vm, 3)}",
         "label_sg": (
             f"Generator  \u03b4 {_num(math.degrees(s.delta), 1)}\u00b0\n"
             f"Pe {_num(s.Pe, 2)}  Qe {_num(s.Qe, 2)}\nVt {_num(s.Vt, 3)}"
+            + _limit_line(s.limit_generator, "exciter")
         ),
         "label_inf": f"Infinite bus\nVB {_num(s.VB, 3)}\nP {_num(s.Pline, 2)}",
     }
+
+
+def _limit_line(flag: float, what: str = "") -> str:
+    """The label's extra line while a limit acts (``flag`` 1), else nothing."""
+    if not flag > 0.5:
+        return ""
+    return "\n" + (f"{what} {AT_LIMIT}" if what else AT_LIMIT)
 
 
 def node_colors(s: SceneState) -> dict[str, tuple[int, int, int]]:
     """RGB of each voltage-coloured node (keyed by node name) for the state ``s``.
 
     Buses by their voltage magnitude, the generator's stator ring by ``Vt``
-    and the DC cable by ``Vdc`` relative to :data:`VDC_NOMINAL`.
+    and the DC cable by ``Vdc`` relative to :data:`VDC_NOMINAL`; the stator
+    ring and the converter stations glow in :data:`COLOR_LIMIT` while a limit
+    acts on them (the exciter's ceiling or a clipped command).
     """
+    def glow(flag: float, rgb: tuple[int, int, int]) -> tuple[int, int, int]:
+        return COLOR_LIMIT if flag > 0.5 else rgb
+
     return {
+        "rectifier": glow(s.limit_rectifier, CONVERTER_COLOR),
+        "inverter": glow(s.limit_inverter, CONVERTER_COLOR),
         "bus_v1": voltage_color(s.V1),
         "bus_pcc": voltage_color(s.Vm),
         "bus_sg": voltage_color(s.Vt),
-        "sg_stator": voltage_color(s.Vt),
+        "sg_stator": glow(s.limit_generator, voltage_color(s.Vt)),
         "bus_inf": voltage_color(s.VB),
         "dc_cable": voltage_color(s.Vdc / VDC_NOMINAL),
     }
@@ -146,8 +168,8 @@ def _add_hvdc_link(b: _Builder) -> None:
     """The two converter stations (a box with the VSC diagonal), the DC cable and X2."""
     api, hv = b.api, b.hv
     for name, (x, y) in (("rectifier", g.RECT), ("inverter", g.INV)):
-        api.add_box(f"{hv}/{name}", color=(52, 62, 80), dimensions=(0.9, 0.9, 0.9),
-                    position=(x, y, 0.45))
+        b.keep(name, api.add_box(f"{hv}/{name}", color=CONVERTER_COLOR, dimensions=(0.9, 0.9, 0.9),
+                                 position=(x, y, 0.45)))
         api.add_line_segments(
             f"{hv}/{name}_diag",
             points=np.array([[[x - 0.42, y - 0.46, 0.03], [x + 0.42, y - 0.46, 0.87]]]),

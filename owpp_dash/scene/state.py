@@ -17,6 +17,7 @@ import numpy as np
 
 __all__ = [
     "COLOR_HIGH",
+    "COLOR_LIMIT",
     "COLOR_LOW",
     "COLOR_NOMINAL",
     "DEFAULT_STATE",
@@ -42,6 +43,9 @@ FAULT_LOCATIONS: tuple[str, ...] = ("pcc", "infinite_bus")
 COLOR_NOMINAL: tuple[int, int, int] = (96, 104, 118)
 COLOR_LOW: tuple[int, int, int] = (24, 92, 230)
 COLOR_HIGH: tuple[int, int, int] = (226, 36, 36)
+
+#: Colour of equipment at a limit (a glow).
+COLOR_LIMIT: tuple[int, int, int] = (255, 120, 0)
 
 #: Nominal DC voltage (pu) used to colour the cable.
 VDC_NOMINAL: float = 2.0
@@ -92,6 +96,10 @@ class SceneState:
     hvdc : bool
         Whether the HVDC link and the wind farm exist (the SG-only system
         otherwise; the offshore part is hidden).
+    limit_generator, limit_rectifier, limit_inverter, limit_wind : float
+        1 while a limit acts on that equipment at this instant (the exciter's
+        ceiling, or a damping controller's command clipped at that actuator),
+        else 0: the diagram makes the equipment glow and names the limit.
     """
 
     delta: float
@@ -107,6 +115,10 @@ class SceneState:
     Phvdc: float
     Qhvdc: float
     Pline: float
+    limit_generator: float = 0.0
+    limit_rectifier: float = 0.0
+    limit_inverter: float = 0.0
+    limit_wind: float = 0.0
     fault: str | None = None
     hvdc: bool = True
 
