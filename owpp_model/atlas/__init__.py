@@ -3,6 +3,8 @@
 - :mod:`.grid`: the grid over two of Pw, Qw, P, Vt, infeasible cells kept with their limit;
 - :mod:`.loop`: batched plant pairs, lead-lag state spaces, closed loops and their modes;
 - :mod:`.redesign`: the lead-lag re-designed at every cell, batched;
+- :mod:`.neural_frozen`: the pre-trained neural controller, weights frozen, linearised and
+  closed with the sampled plant (the optional ``neural_frozen`` controller);
 - :mod:`.small_signal`: ζ_min and the EM eigenvalue per controller and cell;
 - :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time, many
   runs at once through the batched simulator (:func:`run_batched`) or a loop (:func:`run_each`);
@@ -27,7 +29,10 @@ from .grid import (
     solve_cells,
 )
 from .maps import AtlasMap, small_signal_atlas
+from .neural_frozen import FrozenNeural, frozen_neural
 from .small_signal import (
+    KNOWN_CONTROLLERS,
+    OPTIONAL_CONTROLLERS,
     SMALL_SIGNAL_CONTROLLERS,
     AtlasDesign,
     SmallSignalMap,
@@ -44,7 +49,8 @@ from .transient import (
 )
 from .transient_map import TRANSIENT_MAP_CONTROLLERS, TransientMap, transient_atlas
 
-__all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "SMALL_SIGNAL_CONTROLLERS",
+__all__ = ["ATLAS_AXES", "KNOWN_CONTROLLERS", "LIMITS", "OPTIONAL_CONTROLLERS", "SEARCH_RANGES",
+           "SMALL_SIGNAL_CONTROLLERS", "FrozenNeural", "frozen_neural",
            "TRANSIENT_MAP_CONTROLLERS", "AtlasDesign",
            "AtlasError", "AtlasGrid", "AtlasMap", "CellStates", "FaultSpec", "SmallSignalMap", "atlas_grid",
            "axis_range", "critical_clearing_time", "critical_clearing_times", "design_controllers",

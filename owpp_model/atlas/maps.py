@@ -78,7 +78,9 @@ def small_signal_atlas(params: SystemParams, base: OperatingConditions,
         Controllers designed earlier (kept while the base point moves); default:
         designed at ``base`` with target ``zeta``.
     controllers : tuple of str
-        Of :data:`SMALL_SIGNAL_CONTROLLERS`.
+        Of :data:`~owpp_model.atlas.small_signal.KNOWN_CONTROLLERS`; with ``neural_frozen``
+        the design made here includes the frozen neural controller (a given
+        ``design`` must have it).
 
     Returns
     -------
@@ -91,7 +93,8 @@ def small_signal_atlas(params: SystemParams, base: OperatingConditions,
     """
     o = options or ModelOptions()
     grid = atlas_grid(params, base, o, x=x, y=y, n_x=n_x, n_y=n_y, x_range=x_range, y_range=y_range)
-    design = design or design_controllers(params, base, o, zeta=zeta)
+    design = design or design_controllers(params, base, o, zeta=zeta,
+                                          neural="neural_frozen" in controllers)
     states = solve_cells(params, o, grid.conditions())
     m = small_signal_map(params, o, states, design, controllers)
     shape = grid.shape

@@ -10,9 +10,15 @@ Controllers (:data:`SMALL_SIGNAL_CONTROLLERS`):
 - ``lead_lag_redesigned``: the same design repeated at every cell, the best
   this fixed structure can do at each operating point.
 
-The neural controller is not part of the small-signal map: it is nonlinear
-and adapts online, so it has no closed-loop eigenvalues; its place is the
-transient part of a study (time-domain metrics and the critical clearing time).
+Optional (:data:`OPTIONAL_CONTROLLERS`, not in the default tuple: it needs
+pre-trained weights at the design point, shipped for the Table 1 points only):
+
+- ``neural_frozen``: the neural damping controller pre-trained at the design
+  point, its weights frozen, linearised at its rest state and closed with the
+  plant sampled at its ``Ts`` (:mod:`owpp_model.atlas.neural_frozen`). It is
+  the controller's linear behaviour *before* any online learning; the
+  learning controller itself is nonlinear and time-varying and has no
+  eigenvalues (its place is the transient part of a study).
 
 Everything after the steady states is batched: one complex-step evaluation
 for all plant matrices, then per controller one stack of closed-loop matrices
@@ -33,13 +39,21 @@ from ..linear import linearize
 from ..params import ModelOptions, OperatingConditions, SystemParams
 from .grid import AtlasError, CellStates
 from .loop import lead_lag_ss, loop_matrices, loop_modes, plant_pairs
+from .neural_frozen import FrozenNeural, frozen_loop_modes, frozen_neural
 from .redesign import Redesign, redesign_lead_lag
 
-__all__ = ["SMALL_SIGNAL_CONTROLLERS", "AtlasDesign", "SmallSignalMap", "design_controllers",
+__all__ = ["KNOWN_CONTROLLERS", "OPTIONAL_CONTROLLERS", "SMALL_SIGNAL_CONTROLLERS",
+           "AtlasDesign", "SmallSignalMap", "design_controllers",
            "small_signal_map"]
 
 SMALL_SIGNAL_CONTROLLERS: tuple[str, ...] = ("none", "pss", "lead_lag_fixed", "lead_lag_redesigned")
-"""The controllers of the small-signal map, in the order of the result arrays."""
+"""The default controllers of the small-signal map, in the order of the result arrays."""
+
+OPTIONAL_CONTROLLERS: tuple[str, ...] = ("neural_frozen",)
+"""Controllers a map computes only when asked for (the design needs ``neural=True``)."""
+
+KNOWN_CONTROLLERS: tuple[str, ...] = SMALL_SIGNAL_CONTROLLERS + OPTIONAL_CONTROLLERS
+"""Every name :func:`small_signal_map` accepts."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +73,9 @@ class AtlasDesign:
     pss : PSSController
     lead_lag : LeadLagController
         The fixed lead-lag (``design["reached"]`` says whether it met ``zeta``).
+    neural : FrozenNeural or None
+        The neural controller pre-trained at the design point, frozen and
+        linearised (``design_controllers(..., neural=True)``); None otherwise.
     """
 
     conditions: OperatingConditions
@@ -70,6 +87,7 @@ class AtlasDesign:
     Ts: float
     pss: PSSController
     lead_lag: LeadLagController
+    neural: FrozenNeural | None = None
 
     def lead_lag_at(self, K: float, T1: float, T2: float) -> LeadLagController:
         """A lead-lag of this design's structure with gain ``K`` and stages T1/T2 (a re-design)."""
@@ -110,9 +128,15 @@ def _operating_point(params: SystemParams, cond: OperatingConditions, options: M
 def design_controllers(params: SystemParams, conditions: OperatingConditions,
                        options: ModelOptions | None = None, *, input: str = "M2",
                        output: str = "delta", zeta: float = 0.15, Tw: float = 10.0,
-                       u_max: float = 0.1, Ts: float = 0.01, pss_signal: str = "omega"
-                       ) -> AtlasDesign:
+                       u_max: float = 0.1, Ts: float = 0.01, pss_signal: str = "omega",
+                       neural: bool = False) -> AtlasDesign:
     """Design the fixed controllers of an atlas at one operating point.
+
+    With ``neural=True`` also the frozen neural controller: the one
+    :func:`owpp_model.controllers.pretrain.pretrained_controller` gives for the
+    pair and ``u_max`` at this point (shipped weights at the Table 1 points;
+    elsewhere the per-user cache, else a pre-training of some tens of seconds
+    whose weights go to that cache), linearised by :func:`frozen_neural`.
 
     Raises
     ------
@@ -141,7 +165,21 @@ def design_controllers(params: SystemParams, conditions: OperatingConditions,
     ll = LeadLagController(input, output, float(rd.K[0]), Tw, float(rd.T1[0]), float(rd.T2[0]),
                            u_max, Ts)
     ll.design = {"method": "atlas residue", "target_zeta": zeta, "reached": bool(rd.reached[0])}
-    return AtlasDesign(conditions, input, output, zeta, Tw, u_max, Ts, pss, ll)
+    fz = _frozen(params, op, input, output, u_max) if neural else None
+    return AtlasDesign(conditions, input, output, zeta, Tw, u_max, Ts, pss, ll, fz)
+
+
+def _frozen(params: SystemParams, op: OperatingPoint, input: str, output: str, u_max: float
+            ) -> FrozenNeural:
+    """The pre-trained neural controller at ``op``, frozen and linearised."""
+    from ..controllers.pretrain import pretrained_controller  # torch: only when asked for
+
+    try:
+        ctrl = pretrained_controller(params, op, output=output, input=input, u_max=u_max)
+    except ValueError as exc:
+        raise AtlasError(f"no neural controller {input} -> {output} can be pre-trained at the "
+                         f"design point: {exc}") from None
+    return frozen_neural(ctrl)
 
 
 def _fixed(ctrl) -> tuple[np.ndarray, ...]:
@@ -161,16 +199,19 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
         The cells' steady states (:func:`owpp_model.atlas.grid.solve_cells`).
     design : AtlasDesign
     controllers : tuple of str
-        A subset of :data:`SMALL_SIGNAL_CONTROLLERS`.
+        Names of :data:`KNOWN_CONTROLLERS` (``neural_frozen`` needs ``design.neural``).
 
     Returns
     -------
     SmallSignalMap
     """
-    bad = [c for c in controllers if c not in SMALL_SIGNAL_CONTROLLERS]
+    bad = [c for c in controllers if c not in KNOWN_CONTROLLERS]
     if bad:
         raise AtlasError(f"unknown controller {bad[0]!r}; the small-signal map knows "
-                         f"{', '.join(SMALL_SIGNAL_CONTROLLERS)}")
+                         f"{', '.join(KNOWN_CONTROLLERS)}")
+    if "neural_frozen" in controllers and design.neural is None:
+        raise AtlasError("the controller 'neural_frozen' needs a design with the neural controller: "
+                         "design_controllers(..., neural=True)")
     N = states.ok.size
     zeta_min = np.full((len(controllers), N), np.nan)
     em = np.full((len(controllers), N), complex(np.nan, np.nan))
@@ -198,6 +239,8 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
             modes = loop_modes(loop_matrices(A, *plant.pairs[(pss.input, pss.output)], *_fixed(pss)))
         elif name == "lead_lag_fixed":
             modes = loop_modes(loop_matrices(A, b, c, d, *_fixed(design.lead_lag)))
+        elif name == "neural_frozen":
+            modes = frozen_loop_modes(A, b, c, d, design.neural, open_loop)
         else:
             stages = np.stack([np.stack([rd.T1, rd.T2], -1)] * 2, axis=1)
             ok = np.isfinite(rd.K)

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..atlas.grid import ATLAS_AXES, AtlasError
-from ..atlas.small_signal import SMALL_SIGNAL_CONTROLLERS
+from ..atlas.small_signal import KNOWN_CONTROLLERS, SMALL_SIGNAL_CONTROLLERS
 from ..atlas.transient import CCT_TOL_S, CCT_UPPER_S, FaultSpec
 from ..dynamics import FAULTS
 from ..params import HEAVY, LIGHT, OperatingConditions
@@ -77,7 +77,8 @@ def _parser() -> argparse.ArgumentParser:
         g.add_argument(f"--{name}", type=_number("pu"), help=f"base {name}, pu (overrides --base)")
     c = p.add_argument_group("controllers")
     c.add_argument("--controllers", default=",".join(SMALL_SIGNAL_CONTROLLERS),
-                   help="comma-separated subset of " + ", ".join(SMALL_SIGNAL_CONTROLLERS))
+                   help="comma-separated subset of " + ", ".join(KNOWN_CONTROLLERS)
+                   + " (default: all but neural_frozen)")
     c.add_argument("--design", choices=["base", *sorted(PRESETS)], default="base",
                    help="where the fixed PSS and lead-lag are designed (default: the base point)")
     c.add_argument("--zeta", type=_number("in (0, 1)"), default=0.15, help="target damping ratio, (0, 1)")

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..atlas.grid import ATLAS_AXES
-from ..atlas.small_signal import SMALL_SIGNAL_CONTROLLERS
+from ..atlas.small_signal import KNOWN_CONTROLLERS, SMALL_SIGNAL_CONTROLLERS
 from ..atlas.transient import CCT_TOL_S, CCT_UPPER_S, FaultSpec
 from ..dynamics import FAULTS
 from ..params import LIGHT, ModelOptions, OperatingConditions, SystemParams
@@ -60,7 +60,8 @@ class StudySpec:
     design : OperatingConditions or None
         Where the fixed PSS and lead-lag are designed; None: ``base``.
     controllers : tuple of str
-        Of :data:`owpp_model.atlas.SMALL_SIGNAL_CONTROLLERS`.
+        Of :data:`owpp_model.atlas.KNOWN_CONTROLLERS` (default the four of
+        :data:`~owpp_model.atlas.SMALL_SIGNAL_CONTROLLERS`; ``neural_frozen`` is optional).
     zeta : float
         Target damping ratio of the designs, in (0, 1).
     input, output : str
@@ -132,10 +133,10 @@ class StudySpec:
                                              f"{getattr(cond, name)!r}")
 
     def _check_design(self) -> None:
-        bad = [c for c in self.controllers if c not in SMALL_SIGNAL_CONTROLLERS]
+        bad = [c for c in self.controllers if c not in KNOWN_CONTROLLERS]
         if bad or not self.controllers or len(set(self.controllers)) != len(self.controllers):
             raise StudyArgumentError("--controllers", "must be distinct names of "
-                                     f"{', '.join(SMALL_SIGNAL_CONTROLLERS)}, got "
+                                     f"{', '.join(KNOWN_CONTROLLERS)}, got "
                                      f"{','.join(self.controllers) or 'nothing'}")
         if not (_finite(self.zeta) and 0 < self.zeta < 1):
             raise StudyArgumentError("--zeta", f"must lie in (0, 1), got {self.zeta!r}")

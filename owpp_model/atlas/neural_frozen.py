@@ -1,0 +1,272 @@
+"""The neural damping controller frozen at its pre-trained weights and linearised: ``neural_frozen``.
+
+What the controller does at one sample ``k`` (:mod:`owpp_model.controllers.neural`)
+with learning off: it reads ``y(k)`` (the deviation of its output from the
+operating value), feeds the network
+
+``x(k) = [T (y(k), ..., y(k-n_y+1)) / y_scale,  v(k-1), ..., v(k-n_u)]``
+
+(``T`` the difference basis of :func:`~owpp_model.controllers.neural.features.difference_basis`:
+the newest sample and scaled first differences), computes ``v(k) = tanh(w2 · tanh(W1 x + b1) + b2)``
+and commands ``u(k) = clip(u_scale v(k))`` to ``[u_min, u_max]``, held over the next ``Ts``.
+The fed-back ``v`` is the network output before the limit.
+
+**The equilibrium.** At a steady state every difference feature is zero,
+but the network is not zero at zero input: its biases give a constant output.
+The controller does *not* subtract it. Started from rest it settles (if the
+recurrence is stable) at the fixed point ``v* = f(0, ..., 0, v*, ..., v*)``
+and commands a constant ``u* = u_scale v*`` (for the shipped weights
+about -0.0044 in M2 at the heavy Table 1 point and +0.0070 at the light one):
+the operating point moves by that input step. This module linearises the
+network at ``x* = (0, ..., 0, v*, ..., v*)``, i.e. it neglects the shift of
+the plant's operating point that ``u*`` causes (and the resulting non-zero
+``y*`` in the network's first feature): an error of order ``|u*|``,
+which ``tests/test_atlas_neural.py`` bounds against a simulation.
+
+**The limits.** ``tanh`` keeps ``|u_scale v| < u_scale``, so with symmetric
+limits the clip is never active at small signal. With asymmetric limits
+``v*`` may sit beyond ``u_min / u_scale`` (or ``u_max / u_scale``): there the
+output is pinned at the limit, a small signal does not move it, the loop is
+open (``FrozenNeural.clipped``) and the map reports the open loop's modes.
+
+**The linear filter.** To first order
+
+``Δv(k) = Σ_j a_j Δy(k-j) + Σ_j b_j Δv(k-1-j)``, ``Δu(k) = u_scale Δv(k)``
+
+with ``(a, b)`` from the network's Jacobian at ``x*`` (:func:`frozen_neural`).
+Closed with the plant discretised by a zero-order hold at ``Ts`` (one
+``expm`` of the stacked augmented matrices ``[[A, b], [0, 0]] Ts``), the
+loop is a discrete state space on ``[x(k), y(k-1..), v(k-1..)]``; its
+eigenvalues ``z`` map to ``s = ln(z) / Ts`` (principal branch, so
+``|Im s| <= π / Ts``). The sampled loop is exact at the sample instants,
+including the hold's delay, which the continuous lead-lag maps do not model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..eigen import damping_ratio, eigen, em_index
+from .grid import AtlasError
+from .loop import LoopModes
+
+__all__ = ["FrozenNeural", "discrete_loop", "frozen_loop_modes", "frozen_neural",
+           "network_equilibrium", "zoh"]
+
+#: |z| below which a discrete eigenvalue counts as z = 0 (a dead-beat mode, ζ = 1).
+Z_TINY = 1e-300
+
+
+@dataclass(frozen=True)
+class FrozenNeural:
+    """A pre-trained neural controller, weights frozen, linearised at its equilibrium.
+
+    Attributes
+    ----------
+    Ts : float
+        Sample period, s.
+    u_scale, u_min, u_max : float
+        Output scale and limits, input unit.
+    a : ndarray, shape (n_y,)
+        ``∂v(k)/∂y(k-j)``, j = 0..n_y-1, per unit of the measured output
+        (rad for δ); ``Δu = u_scale Δv``.
+    b : ndarray, shape (n_u,)
+        ``∂v(k)/∂v(k-1-j)``, j = 0..n_u-1.
+    v_eq : float
+        Equilibrium network output v* (normalised, before the limit).
+    u_eq : float
+        The constant command at rest, ``clip(u_scale v*)``, input unit: the
+        controller does not subtract it; it shifts the operating point.
+    clipped : bool
+        The equilibrium command sits at a limit: a small signal does not move
+        the output and the loop is open.
+    state : dict
+        The controller's state dict (config, options, weights), to rebuild it.
+    """
+
+    Ts: float
+    u_scale: float
+    u_min: float
+    u_max: float
+    a: np.ndarray
+    b: np.ndarray
+    v_eq: float
+    u_eq: float
+    clipped: bool
+    state: dict[str, Any] = field(repr=False, compare=False)
+
+    def controller(self):
+        """A fresh :class:`~owpp_model.controllers.neural.NeuralDampingController` with these
+        weights and learning off (``adapt_identifier = adapt_controller = False``)."""
+        from ..controllers.pretrain.weights import controller_from_state
+
+        return controller_from_state(self.state, adapt_identifier=False, adapt_controller=False)
+
+
+def _weights(net) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(W1 (h, n_in), b1 (h,), w2 (h,), b2) of a controller network, as float64 copies."""
+    W1 = net.W1.detach().numpy().copy()
+    return W1, net.b1.detach().numpy().copy(), net.W2.detach().numpy()[0].copy(), \
+        float(net.b2.detach().numpy()[0])
+
+
+def network_equilibrium(net, *, tol: float = 1e-14, max_iter: int = 100) -> float:
+    """The fixed point ``v* = f(0, ..., 0, v*, ..., v*)`` of a :class:`NeuralController` at rest.
+
+    Newton's method on ``v - f(v)`` from ``f(0)`` (the first output after a reset).
+
+    Raises
+    ------
+    AtlasError
+        Newton did not converge (no rest state the linearisation could use).
+    """
+    W1, b1, w2, b2 = _weights(net)
+    wv = W1[:, net.n_y:].sum(axis=1)        # every past-output slot holds v*
+    v = math.tanh(float(w2 @ np.tanh(b1)) + b2)
+    for _ in range(max_iter):
+        h = np.tanh(wv * v + b1)
+        f = math.tanh(float(w2 @ h) + b2)
+        df = (1 - f * f) * float(w2 @ ((1 - h * h) * wv))
+        step = (v - f) / (1 - df)
+        v -= step
+        if abs(step) <= tol:
+            return v
+    raise AtlasError(f"the neural controller's rest output did not converge in {max_iter} Newton "
+                     "steps; it has no equilibrium to linearise at")
+
+
+def frozen_neural(ctrl) -> FrozenNeural:
+    """Linearise a neural damping controller (weights frozen) at its rest state.
+
+    Parameters
+    ----------
+    ctrl : NeuralDampingController
+        E.g. :func:`owpp_model.controllers.pretrain.pretrained_controller` at the design point;
+        its present (reset) weights are used.
+
+    Returns
+    -------
+    FrozenNeural
+    """
+    from ..controllers.neural.features import difference_basis  # torch: only when asked for
+
+    net = ctrl.controller
+    W1, b1, w2, b2 = _weights(net)
+    v = network_equilibrium(net)
+    x = np.concatenate([np.zeros(net.n_y), np.full(net.n_u, v)])
+    h = np.tanh(W1 @ x + b1)
+    grad = (1 - v * v) * ((w2 * (1 - h * h)) @ W1)      # ∂v/∂x, shape (n_in,)
+    Ty = difference_basis(net.n_y, ctrl.Ts, ctrl.f_mode, ctrl.y_features)
+    a = grad[:net.n_y] @ Ty / ctrl.y_scale
+    lo, hi = ctrl.u_min / ctrl.u_scale, ctrl.u_max / ctrl.u_scale
+    clipped = not lo < v < hi
+    u_eq = min(max(ctrl.u_scale * min(hi, max(lo, v)), ctrl.u_min), ctrl.u_max)
+    return FrozenNeural(float(ctrl.Ts), float(ctrl.u_scale), float(ctrl.u_min), float(ctrl.u_max),
+                        a, grad[net.n_y:].copy(), float(v), float(u_eq), bool(clipped),
+                        ctrl.state_dict())
+
+
+def zoh(A: np.ndarray, b: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of ``N`` single-input plants in one ``expm``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (N, n, n), 1/s
+    b : ndarray, shape (N, n, 1)
+    Ts : float, s
+
+    Returns
+    -------
+    Phi (N, n, n), Gamma (N, n, 1)
+        ``x(k+1) = Phi x(k) + Gamma u(k)``.
+    """
+    N, n = A.shape[0], A.shape[1]
+    M = np.zeros((N, n + 1, n + 1))
+    M[:, :n, :n], M[:, :n, n:] = A * Ts, b * Ts
+    E = expm(M)
+    return E[:, :n, :n], E[:, :n, n:]
+
+
+def discrete_loop(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: np.ndarray,
+                  fz: FrozenNeural) -> np.ndarray:
+    """Discrete closed-loop matrices of ``N`` sampled plants with the frozen controller.
+
+    State ``[x(k) (n), y(k-1), ..., y(k-n_y+1), v(k-1), ..., v(k-m)]`` with
+    ``m = max(n_u, 1)``. The controller samples ``y(k) = c x(k) + d u(k-1)`` (the
+    simulators measure before the new command is applied).
+
+    Returns
+    -------
+    ndarray, shape (N, n + n_y - 1 + m, n + n_y - 1 + m)
+    """
+    N, n = Phi.shape[0], Phi.shape[1]
+    ny, nu = fz.a.size, fz.b.size
+    m = max(nu, 1)
+    py, pv = n, n + ny - 1                 # first y-history and v-history columns
+    size = pv + m
+    ry = np.zeros((N, size))              # y(k) as a row over the state
+    ry[:, :n] = c[:, 0, :]
+    ry[:, pv] = d * fz.u_scale
+    rv = fz.a[0] * ry                     # v(k)
+    rv[:, py:pv] += fz.a[1:]
+    rv[:, pv:pv + nu] += fz.b
+    M = np.zeros((N, size, size))
+    M[:, :n, :n] = Phi
+    M[:, :n, :] += fz.u_scale * Gamma * rv[:, None, :]
+    if ny > 1:
+        M[:, py, :] = ry
+        M[:, py + 1:pv, py:pv - 1] = np.eye(ny - 2)
+    M[:, pv, :] = rv
+    M[:, pv + 1:, pv:size - 1] = np.eye(m - 1)
+    return M
+
+
+def s_plane(z: np.ndarray, Ts: float) -> np.ndarray:
+    """``s = ln(z) / Ts`` (principal branch); ``|z| <= Z_TINY`` gives a large real negative s."""
+    return (np.log(np.maximum(np.abs(z), Z_TINY)) + 1j * np.angle(z)) / Ts
+
+
+def frozen_loop_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
+                      fz: FrozenNeural, open_loop: LoopModes) -> LoopModes:
+    """ζ_min and the EM eigenvalue of ``N`` plants under the frozen neural controller.
+
+    Parameters
+    ----------
+    A, b, c, d
+        Plant and pair as :class:`~owpp_model.atlas.loop.PlantPairs` (plant states first,
+        δ and ω in rows 0 and 1).
+    fz : FrozenNeural
+    open_loop : LoopModes
+        The plants' own modes, returned as they are when ``fz.clipped``.
+
+    Returns
+    -------
+    LoopModes
+        Eigenvalues in 1/s (``ln z / Ts``); eigenvectors those of the discrete loop.
+    """
+    if fz.clipped:
+        return open_loop
+    Phi, Gamma = zoh(A, b, fz.Ts)
+    M = discrete_loop(Phi, Gamma, c, d, fz)
+    N, size = M.shape[0], M.shape[1]
+    good = np.isfinite(M).all(axis=(1, 2))
+    lam = np.full((N, size), complex(np.nan, np.nan))
+    V = np.full((N, size, size), complex(np.nan, np.nan))
+    W = V.copy()
+    e = np.zeros(N, dtype=int)
+    em = np.full(N, complex(np.nan, np.nan))
+    zmin = np.full(N, np.nan)
+    if good.any():
+        modes = eigen(M[good])
+        s = s_plane(modes.eigenvalues, fz.Ts)
+        eg = em_index(s, modes.participation, 0, 1)
+        emg = s[np.arange(eg.size), eg]
+        emg[modes.defective] = complex(np.nan, np.nan)
+        lam[good], V[good], W[good], e[good], em[good] = s, modes.right, modes.left, eg, emg
+        zmin[good] = damping_ratio(s).min(axis=-1)
+    return LoopModes(zmin, em, lam, V, W, e)
