@@ -1,9 +1,12 @@
 """Benchmark: the robustness atlas (owpp_model.atlas, owpp_model.study).
 
 1. The small-signal map of 1,600 cells (40 x 40, Pw x P over the feasible range at the light
-   point) x the four small-signal controllers (none, PSS, fixed lead-lag, lead-lag
-   re-designed at every cell): the operating points, the batched plant matrices, the
-   re-design and one eigen call per controller. Budget: <= 1 s median.
+   point) x the five small-signal controllers (none, PSS, fixed lead-lag, lead-lag
+   re-designed at every cell, and the optional neural_frozen: the pre-trained neural
+   controller frozen and closed with the sampled plant): the operating points, the batched
+   plant matrices, the re-design, one ZOH expm and one eigen call per controller. Budget:
+   <= 1 s median (the issue's "1,600 cells x 5 controllers"). The design (shipped weights,
+   linearised once) is not timed: it is made once per design point.
 2. The Dask path's overhead over the local one on the same small transient study
    (8 x 6 cells, 8 chunks, two processes each way): ``run_study(workers=2)`` against
    ``run_study(scheduler=...)`` on a running two-worker ``LocalCluster`` (its start is not
@@ -42,17 +45,20 @@ def median_s(fn: Callable[[], object], runs: int = RUNS) -> tuple[float, list[fl
 def bench_map() -> None:
     p, o = om.SystemParams(), om.ModelOptions()
     grid = atlas.atlas_grid(p, om.LIGHT, o)
-    design = atlas.design_controllers(p, om.LIGHT, o)
+    design = atlas.design_controllers(p, om.LIGHT, o, neural=True)
     conds = grid.conditions()
+    five = atlas.KNOWN_CONTROLLERS
 
     def whole():
-        return atlas.small_signal_map(p, o, atlas.solve_cells(p, o, conds), design)
+        return atlas.small_signal_map(p, o, atlas.solve_cells(p, o, conds), design, five)
 
     states = atlas.solve_cells(p, o, conds)
     m = whole()
-    t_all, ts = median_s(whole)
+    t_all, ts = median_s(whole, 5)
     t_solve, _ = median_s(lambda: atlas.solve_cells(p, o, conds))
-    t_map, _ = median_s(lambda: atlas.small_signal_map(p, o, states, design))
+    t_map, _ = median_s(lambda: atlas.small_signal_map(p, o, states, design, five))
+    t_four, _ = median_s(lambda: atlas.small_signal_map(p, o, states, design))
+    t_neural, _ = median_s(lambda: atlas.small_signal_map(p, o, states, design, ("neural_frozen",)))
     t_fixed, _ = median_s(lambda: atlas.small_signal_map(p, o, states, design,
                                                          ("none", "pss", "lead_lag_fixed")))
     n_ok = int(states.ok.sum())
@@ -61,8 +67,10 @@ def bench_map() -> None:
           f"{', '.join(f'{t * 1e3:.0f}' for t in ts)} ms)  budget {MAP_BUDGET_S * 1e3:.0f} ms "
           f"{'OK' if t_all <= MAP_BUDGET_S else 'OVER'}")
     print(f"  operating points alone           {t_solve * 1e3:7.0f} ms")
-    print(f"  map alone, 4 controllers         {t_map * 1e3:7.0f} ms  "
+    print(f"  map alone, 5 controllers         {t_map * 1e3:7.0f} ms  "
           f"(re-design reached its target at {int(m.redesign.reached.sum())} cells)")
+    print(f"  map alone, the 4 default ones    {t_four * 1e3:7.0f} ms")
+    print(f"  map alone, neural_frozen only    {t_neural * 1e3:7.0f} ms  (plant matrices + ZOH + eig)")
     print(f"  map alone, the 3 fixed ones      {t_fixed * 1e3:7.0f} ms")
 
 

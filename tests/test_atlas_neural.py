@@ -1,0 +1,205 @@
+"""The fifth small-signal controller, ``neural_frozen``: the batched map against a per-cell loop
+built by hand, the linearisation against finite differences of the network, the predicted EM
+decay against simulations with the frozen controller, the limit, and the wiring."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.linalg import expm
+from scipy.signal import cont2discrete, find_peaks
+
+import owpp_model as om
+from owpp_model import atlas
+from owpp_model.atlas.loop import loop_modes, plant_pairs
+from owpp_model.atlas.neural_frozen import expm_stack, frozen_loop_modes, frozen_neural
+from owpp_model.controllers.neural import NeuralDampingController
+from owpp_model.controllers.neural.features import difference_basis
+from owpp_model.controllers.pretrain import pretrained_controller
+from owpp_model.study import StudyArgumentError, StudySpec
+
+P = om.SystemParams()
+O = om.ModelOptions()
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """The per-user cache in a temporary directory (the shipped weights are only read)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("OWPP_CACHE_DIR", str(tmp_path_factory.mktemp("owpp_cache")))
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def heavy_map(cache):
+    """A 6 x 5 Pw x P grid around the heavy Table 1 point, all five controllers."""
+    grid = atlas.AtlasGrid("Pw", np.array([0.4, 0.6, 0.9, 1.2, 1.35, 1.5]), "P",
+                           np.array([0.1, 0.2, 0.3, 0.4, 0.5]), om.HEAVY)
+    design = atlas.design_controllers(P, om.HEAVY, O, neural=True)
+    states = atlas.solve_cells(P, O, grid.conditions())
+    return grid, design, states, atlas.small_signal_map(P, O, states, design, atlas.KNOWN_CONTROLLERS)
+
+
+def _by_hand(cond: om.OperatingConditions, fz: atlas.FrozenNeural) -> tuple[float, complex]:
+    """ζ_min and the EM eigenvalue of one cell's sampled loop, written out directly.
+
+    State order [x, v(k-1), v(k-2), y(k-1), y(k-2)] (not the library's), the plant
+    discretised by scipy.signal.cont2discrete.
+    """
+    lin = om.linearize(om.solve_operating_point(P, cond, O))
+    b = lin.B[:, [lin.input_index("M2")]]
+    c = lin.C[[lin.output_index("delta")], :]
+    Phi, Gam, *_ = cont2discrete((lin.A, b, c, np.zeros((1, 1))), fz.Ts, method="zoh")
+    n, us = lin.A.shape[0], fz.u_scale
+    a, bb = fz.a, fz.b
+    M = np.zeros((n + 4, n + 4))
+    # v(k) = a0 c x + a1 y(k-1) + a2 y(k-2) + b0 v(k-1) + b1 v(k-2)
+    rv = np.concatenate([a[0] * c[0], bb, a[1:]])
+    M[:n, :n] = Phi
+    M[:n] += us * Gam @ rv[None, :]
+    M[n] = rv                                   # v(k)
+    M[n + 1, n] = 1.0                           # v(k-1)
+    M[n + 2, :n] = c[0]                         # y(k)
+    M[n + 3, n + 2] = 1.0                       # y(k-1)
+    z, V = np.linalg.eig(M)
+    W = np.linalg.inv(V)
+    part = np.abs(V * W.T)
+    part /= part.sum(axis=1, keepdims=True)
+    s = np.log(z.astype(complex)) / fz.Ts
+    score = np.where(s.imag >= -1e-9, part[0] + part[1], -np.inf)
+    zeta = -s.real / np.abs(s)
+    return float(zeta.min()), complex(s[np.argmax(score)])
+
+
+def test_batched_map_equals_the_loop_built_by_hand(heavy_map) -> None:
+    grid, design, states, m = heavy_map
+    i = m.controllers.index("neural_frozen")
+    cells = np.flatnonzero(states.ok)[[0, 5, 11, -1]]
+    for k, cond in zip(cells, grid.conditions(cells), strict=True):
+        zmin, em = _by_hand(cond, design.neural)
+        assert abs(m.zeta_min[i, k] - zmin) <= 1e-9, k
+        assert abs(m.em[i, k] - em) <= 1e-9 * abs(em), k
+    assert np.isnan(m.zeta_min[i, ~states.ok]).all()
+
+
+def test_the_stacked_exponential_equals_scipy(heavy_map) -> None:
+    _, design, states, _ = heavy_map
+    idx = np.flatnonzero(states.ok)
+    pp = plant_pairs(P, O, states.x0[idx], states.u0[idx], [("M2", "delta")])
+    b = pp.pairs[("M2", "delta")][0]
+    M = np.zeros((idx.size, 6, 6))
+    M[:, :5, :5], M[:, :5, 5:] = pp.A * 0.01, b * 0.01
+    want = np.stack([expm(x) for x in M])
+    np.testing.assert_allclose(expm_stack(M), want, rtol=1e-12, atol=1e-14)
+    big = M * 40                                   # 0.4 s steps: several squarings
+    got, want = expm_stack(big), np.stack([expm(x) for x in big])
+    err = np.abs(got - want).max(axis=(1, 2)) / np.abs(want).max(axis=(1, 2))
+    assert err.max() <= 2e-12                      # relative to each matrix size (squarings)
+
+
+def _step_map(ctrl: NeuralDampingController, y: np.ndarray, v_past: np.ndarray) -> float:
+    """The network's output v(k) from the raw samples y(k), y(k-1), ... and its past outputs."""
+    Ty = difference_basis(ctrl.controller.n_y, ctrl.Ts, ctrl.f_mode, ctrl.y_features)
+    x = np.concatenate([Ty @ y / ctrl.y_scale, v_past])
+    with torch.no_grad():
+        return float(ctrl.controller(torch.from_numpy(x)))
+
+
+@pytest.mark.parametrize("cond", [om.HEAVY, om.LIGHT], ids=["heavy", "light"])
+def test_the_linearisation_is_the_network_s_jacobian_at_rest(cache, cond) -> None:
+    ctrl = pretrained_controller(P, om.solve_operating_point(P, cond), save=False)
+    ctrl.adapt_identifier = ctrl.adapt_controller = False   # (the call's own flags are not kept)
+    fz = frozen_neural(ctrl)
+    ny, nu = ctrl.controller.n_y, ctrl.controller.n_u
+    y0, v0 = np.zeros(ny), np.full(nu, fz.v_eq)
+    assert _step_map(ctrl, y0, v0) == pytest.approx(fz.v_eq, abs=1e-14)      # a fixed point
+    assert fz.v_eq != 0 and not fz.clipped                                   # an offset, not clipped
+    h = 1e-6
+    for j in range(ny):
+        e = np.zeros(ny)
+        e[j] = h
+        fd = (_step_map(ctrl, y0 + e, v0) - _step_map(ctrl, y0 - e, v0)) / (2 * h)
+        assert fd == pytest.approx(fz.a[j], rel=1e-7, abs=1e-9), j
+    for j in range(nu):
+        e = np.zeros(nu)
+        e[j] = h
+        fd = (_step_map(ctrl, y0, v0 + e) - _step_map(ctrl, y0, v0 - e)) / (2 * h)
+        assert fd == pytest.approx(fz.b[j], rel=1e-7, abs=1e-9), j
+    # through the controller's own step(): at rest it commands u_eq (not subtracted), and a
+    # small y(k) moves the command by u_scale a0 y
+    ctrl.reset()
+    for _ in range(400):
+        u = ctrl.step(0.0, 0.0)
+    assert u == pytest.approx(fz.u_eq, abs=1e-12)
+    twin = copy.deepcopy(ctrl)
+    du = (twin.step(1e-6, 0.0) - ctrl.step(-1e-6, 0.0)) / 2e-6
+    assert du == pytest.approx(fz.u_scale * fz.a[0], rel=1e-6)
+
+
+def _decay_rate(t: np.ndarray, w: np.ndarray, t0: float) -> float:
+    """Slope (1/s) of ln|Δω| through the peaks of |Δω| after t0."""
+    m = t >= t0
+    a, tt = np.abs(w[m]), t[m]                    # Δω returns to 0 (the bus holds the speed)
+    pk, _ = find_peaks(a)
+    assert pk.size >= 8
+    return float(np.polyfit(tt[pk], np.log(a[pk]), 1)[0])
+
+
+@pytest.mark.parametrize("cond", [om.HEAVY, om.LIGHT], ids=["heavy", "light"])
+def test_the_em_mode_predicts_the_decay_of_a_frozen_simulation(cache, cond) -> None:
+    """A tiny Pm pulse (1e-3 pu for 0.1 s), the pre-trained controller with learning off."""
+    design = atlas.design_controllers(P, cond, O, neural=True)
+    states = atlas.solve_cells(P, O, [cond])
+    m = atlas.small_signal_map(P, O, states, design, ("none", "neural_frozen"))
+    sigma, sigma_open = float(m.em[1, 0].real), float(m.em[0, 0].real)
+    op = om.solve_operating_point(P, cond)
+    sc = om.Scenario(events=[om.Step(0.5, "Pm", 1e-3), om.Step(0.6, "Pm", -1e-3)], t_end=15.0)
+    res = om.simulate(op, sc, controller=design.neural.controller())
+    assert res.status == "ok"
+    got = _decay_rate(res.t, res.y["omega"], 3.0)
+    print(f"EM real part {sigma:+.4f} 1/s predicted, {got:+.4f} 1/s from the run")
+    assert abs(got - sigma) <= 0.02, (got, sigma)
+    assert abs(got - sigma) < 0.2 * abs(sigma - sigma_open)   # far closer than the open loop's
+    assert np.sign(got) == np.sign(sigma)
+
+
+def test_an_equilibrium_output_at_a_limit_opens_the_loop(heavy_map) -> None:
+    _, design, states, _ = heavy_map
+    c = NeuralDampingController("M2", "delta", 0.01, 0.1, u_min=-0.002,
+                                f_mode=design.neural.state["config"]["f_mode"])
+    c.controller.load_state_dict(design.neural.state["controller"])   # in place: same storage
+    fz = frozen_neural(c)
+    assert fz.v_eq < -0.02 and fz.clipped and fz.u_eq == -0.002
+    idx = np.flatnonzero(states.ok)
+    pp = plant_pairs(P, O, states.x0[idx], states.u0[idx], [("M2", "delta")])
+    open_loop = loop_modes(pp.A)
+    got = frozen_loop_modes(pp.A, *pp.pairs[("M2", "delta")], fz, open_loop)
+    np.testing.assert_array_equal(got.em, open_loop.em)
+
+
+def test_the_controller_needs_a_design_with_it_and_the_study_accepts_it(heavy_map) -> None:
+    _, _, states, m = heavy_map
+    plain = atlas.design_controllers(P, om.HEAVY, O)
+    with pytest.raises(atlas.AtlasError, match="neural=True"):
+        atlas.small_signal_map(P, O, states, plain, ("neural_frozen",))
+    assert "neural_frozen" not in atlas.SMALL_SIGNAL_CONTROLLERS     # the default stays four
+    StudySpec(controllers=("none", "neural_frozen")).check()
+    with pytest.raises(StudyArgumentError, match="neural_frozen"):
+        StudySpec(controllers=("neural",)).check()
+    # the other controllers' rows do not depend on whether neural_frozen is asked for too
+    four = atlas.small_signal_map(P, O, states, heavy_map[1])
+    np.testing.assert_array_equal(four.zeta_min, m.zeta_min[:4])
+
+
+def test_the_in_memory_atlas_designs_the_neural_controller_when_asked(cache) -> None:
+    amap = atlas.small_signal_atlas(P, om.HEAVY, O, n_x=4, n_y=3,
+                                    controllers=("lead_lag_fixed", "neural_frozen"))
+    assert amap.design.neural is not None and amap.zeta_min.shape == (2, 4, 3)
+    d = amap.difference("neural_frozen", "lead_lag_fixed")
+    assert np.isfinite(d[amap.feasible]).all()
+    assert math.isnan(float(np.nan if amap.feasible.all() else d[~amap.feasible][0]))
