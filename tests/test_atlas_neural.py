@@ -203,3 +203,19 @@ def test_the_in_memory_atlas_designs_the_neural_controller_when_asked(cache) -> 
     d = amap.difference("neural_frozen", "lead_lag_fixed")
     assert np.isfinite(d[amap.feasible]).all()
     assert math.isnan(float(np.nan if amap.feasible.all() else d[~amap.feasible][0]))
+
+
+def test_a_study_chunk_computes_it_and_its_transient_runs_are_frozen(cache) -> None:
+    from owpp_model.study.chunk import ChunkTask, _controller, compute_chunk
+    from owpp_model.study.runner import plan_study
+
+    spec = StudySpec(n_x=3, n_y=2, base=om.HEAVY, controllers=("none", "neural_frozen"))
+    grid, design, chunks = plan_study(spec)
+    assert design.neural is not None
+    _, out = compute_chunk(ChunkTask(spec, grid, design, 0, chunks[0]))
+    states = atlas.solve_cells(P, O, grid.conditions(chunks[0]))
+    want = atlas.small_signal_map(P, O, states, design, spec.controllers)
+    np.testing.assert_array_equal(out["zeta_min"], want.zeta_min)
+    ctrl = _controller("neural_frozen", design, want, 0)
+    assert isinstance(ctrl, NeuralDampingController)
+    assert not ctrl.adapt_identifier and not ctrl.adapt_controller
