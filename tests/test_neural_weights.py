@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import torch
 
+import owpp_model as om
 from owpp_model.controllers import NeuralDampingController
 from owpp_model.controllers.pretrain import (
     CACHE_ENV,
@@ -267,3 +268,18 @@ def test_the_key_ignores_last_bit_differences_but_not_real_changes():
     x = 0.3459433921887531
     assert cache_key({"f_mode": x}) == cache_key({"f_mode": float(np.nextafter(x, 1.0))})
     assert cache_key({"Pw": 1.2}) != cache_key({"Pw": 1.20000000001})
+
+
+def test_run_time_switches_reach_the_controller_from_the_shipped_weights(tmp_path) -> None:
+    """pretrained_controller(..., adapt_identifier=False, adapt_controller=False) returns a
+    controller that does not learn, also when its weights come from the shipped files (the
+    switches are not part of the weights; they were dropped on load before)."""
+    from owpp_model.controllers.pretrain import pretrained_controller
+
+    op = om.solve_operating_point(om.SystemParams(), om.LIGHT)
+    c = pretrained_controller(op.params, op, cache_dir=tmp_path, save=False,
+                              adapt_identifier=False, adapt_controller=False)
+    assert c.pretrain_info["source"] == "shipped"
+    assert (c.adapt_identifier, c.adapt_controller) == (False, False)
+    on = pretrained_controller(op.params, op, cache_dir=tmp_path, save=False)
+    assert (on.adapt_identifier, on.adapt_controller) == (True, True)

@@ -29,6 +29,7 @@ from owpp_model.controllers.pretrain.training import (
     train_identifier_offline,
 )
 from owpp_model.controllers.pretrain.weights import (
+    WEIGHT_FIXED,
     CorruptWeightsError,
     StaleWeightsError,
     cache_key,
@@ -200,7 +201,8 @@ def pretrain_key(problem: PretrainProblem, *, seed: int = 0, n_record: int = 2,
 
 def _from_cache(key: str, key_params: Mapping[str, Any], cls: type[NeuralDampingController],
                 cache_dir: str | Path | None, shipped: bool,
-                may_delete: bool) -> tuple[NeuralDampingController, Path, bool] | None:
+                may_delete: bool, overrides: Mapping[str, Any] | None = None
+                ) -> tuple[NeuralDampingController, Path, bool] | None:
     """The first cached file for ``key`` that verifies: (controller, path, writable), or None.
 
     A file that fails verification (truncated, damaged, a 16-digit name
@@ -209,7 +211,8 @@ def _from_cache(key: str, key_params: Mapping[str, Any], cls: type[NeuralDamping
     """
     for path, writable in candidate_paths(key, cache_dir, shipped=shipped):
         try:
-            return load_controller(path, key, expected_params=key_params, cls=cls), path, writable
+            return (load_controller(path, key, expected_params=key_params, cls=cls,
+                                    **(overrides or {})), path, writable)
         except (CorruptWeightsError, StaleWeightsError) as exc:
             _log.warning("ignoring cached neural weights: %s", exc)
             if writable and may_delete:
@@ -279,8 +282,12 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
                             u_min=u_min)
     key, key_params = pretrain_key(problem, seed=seed, **controller_kwargs)
     info: dict[str, Any] = {"key": key, "version": PRETRAIN_VERSION, "linear": bool(linear)}
+    # what the weights do not fix (run-time options and switches such as adapt_identifier)
+    # applies to the returned controller whichever way its weights came
+    runtime = {k: v for k, v in controller_kwargs.items() if k not in (*WEIGHT_FIXED, "hidden")}
     if not retrain:
-        hit = _from_cache(key, key_params, cls, cache_dir, shipped, may_delete=save)
+        hit = _from_cache(key, key_params, cls, cache_dir, shipped, may_delete=save,
+                          overrides=runtime)
         if hit is not None:
             ctrl, path, writable = hit
             ctrl.pretrain_info = {"source": "cache" if writable else "shipped",  # type: ignore[attr-defined]
@@ -293,7 +300,7 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
     if save:
         path = default_weights_path(key, cache_dir)
         save_weights(path, res.controller, key=key, params=key_params, meta=summary(res))
-    ctrl = controller_from_state(res.controller.state_dict(), cls=cls)
+    ctrl = controller_from_state(res.controller.state_dict(), cls=cls, **runtime)
     ctrl.pretrain_info = {"source": "trained", "file": None if path is None  # type: ignore[attr-defined]
                           else path.name, **info}
     return ctrl

@@ -344,7 +344,7 @@ def load_controller(path: str | Path, expected_key: str | None, *,
 
 
 #: Configuration entries fixed by the weights (``u_min`` only when stored).
-_FIXED = ("input", "output", "Ts", "u_max", "u_min", "n", "m", "n_y", "n_u", "residual",
+WEIGHT_FIXED = ("input", "output", "Ts", "u_max", "u_min", "n", "m", "n_y", "n_u", "residual",
           "omega_scale", "y_scale", "features", "y_features", "f_mode", "seed")
 
 
@@ -361,11 +361,11 @@ def controller_from_state(state: Mapping[str, Any], *,
     stored options are defaults that ``overrides`` may change.
     """
     cfg = dict(state["config"])
-    fixed = {k: cfg[k] for k in _FIXED if k in cfg}
+    fixed = {k: cfg[k] for k in WEIGHT_FIXED if k in cfg}
     if cfg["id_hidden"] != cfg["co_hidden"]:
         raise WeightsOverrideError("differing hidden sizes are not supported by "
                                    "controller_from_state")
-    clash = sorted(set(overrides) & (set(_FIXED) | {"hidden"}))
+    clash = sorted(set(overrides) & (set(WEIGHT_FIXED) | {"hidden"}))
     if clash:
         raise WeightsOverrideError(f"{clash} are fixed by the weights and cannot be overridden")
     kwargs = {**state.get("options", {}), **overrides}
