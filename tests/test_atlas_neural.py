@@ -189,8 +189,12 @@ def test_the_controller_needs_a_design_with_it_and_the_study_accepts_it(heavy_ma
         atlas.small_signal_map(P, O, states, plain, ("neural_frozen",))
     assert "neural_frozen" not in atlas.SMALL_SIGNAL_CONTROLLERS     # the default stays four
     StudySpec(controllers=("none", "neural_frozen")).check()
+    StudySpec(controllers=("none", "neural")).check()              # learning online: transient
     with pytest.raises(StudyArgumentError, match="neural_frozen"):
-        StudySpec(controllers=("neural",)).check()
+        StudySpec(controllers=("neural_online",)).check()
+    online = atlas.small_signal_map(P, O, states, heavy_map[1], ("none", "neural"))
+    assert np.isnan(online.zeta_min[1]).all()                       # no eigenvalues
+    np.testing.assert_array_equal(online.zeta_min[0], m.zeta_min[0])
     # the other controllers' rows do not depend on whether neural_frozen is asked for too
     four = atlas.small_signal_map(P, O, states, heavy_map[1])
     np.testing.assert_array_equal(four.zeta_min, m.zeta_min[:4])

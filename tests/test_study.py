@@ -114,7 +114,7 @@ def test_parts_of_another_study_are_not_mixed_in(tmp_path) -> None:
     (["--nx", "1"], ["--nx", "[2, 1000]"]),
     (["--x", "P", "--y", "P"], ["--y", "differ"]),
     (["--zeta", "1.5"], ["--zeta", "(0, 1)"]),
-    (["--controllers", "none,neural"], ["--controllers", "lead_lag_redesigned"]),
+    (["--controllers", "none,neural_online"], ["--controllers", "lead_lag_redesigned"]),
     (["--cct-tol", "0"], ["--cct-tol", "(0, 0.1]"]),
     (["--dt", "0.003"], ["--dt", "0.005"]),
     (["--chunk", "0"], ["--chunk", "[1, 100000]"]),

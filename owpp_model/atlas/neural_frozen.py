@@ -106,6 +106,13 @@ class FrozenNeural:
 
         return controller_from_state(self.state, adapt_identifier=False, adapt_controller=False)
 
+    def online(self):
+        """A fresh controller with these weights learning online (the paper's adaptive
+        controller: the atlas' ``neural``)."""
+        from ..controllers.pretrain.weights import controller_from_state
+
+        return controller_from_state(self.state)
+
 
 def _weights(net) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """(W1 (h, n_in), b1 (h,), w2 (h,), b2) of a controller network, as float64 copies."""

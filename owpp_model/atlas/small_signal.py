@@ -28,6 +28,7 @@ iteration). No Python loop runs over the cells.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,14 +44,19 @@ from .neural_frozen import FrozenNeural, frozen_loop_modes, frozen_neural
 from .redesign import Redesign, redesign_lead_lag
 
 __all__ = ["KNOWN_CONTROLLERS", "OPTIONAL_CONTROLLERS", "SMALL_SIGNAL_CONTROLLERS",
-           "AtlasDesign", "SmallSignalMap", "design_controllers",
+           "AtlasDesign", "SmallSignalMap", "design_controllers", "with_neural",
            "small_signal_map"]
 
 SMALL_SIGNAL_CONTROLLERS: tuple[str, ...] = ("none", "pss", "lead_lag_fixed", "lead_lag_redesigned")
 """The default controllers of the small-signal map, in the order of the result arrays."""
 
-OPTIONAL_CONTROLLERS: tuple[str, ...] = ("neural_frozen",)
-"""Controllers a map computes only when asked for (the design needs ``neural=True``)."""
+OPTIONAL_CONTROLLERS: tuple[str, ...] = ("neural_frozen", "neural")
+"""Controllers a map computes only when asked for (the design needs ``neural=True``).
+``neural`` is the same pre-trained controller learning online: it has no eigenvalues, so its
+small-signal entries are NaN (its linear behaviour before learning is ``neural_frozen``); it
+is for the transient part (fault runs and CCT)."""
+NEURAL_CONTROLLERS = frozenset(OPTIONAL_CONTROLLERS)
+"""The names that need ``AtlasDesign.neural``."""
 
 KNOWN_CONTROLLERS: tuple[str, ...] = SMALL_SIGNAL_CONTROLLERS + OPTIONAL_CONTROLLERS
 """Every name :func:`small_signal_map` accepts."""
@@ -182,6 +188,22 @@ def _frozen(params: SystemParams, op: OperatingPoint, input: str, output: str, u
     return frozen_neural(ctrl)
 
 
+def with_neural(design: AtlasDesign, params: SystemParams, options: ModelOptions | None = None
+                ) -> AtlasDesign:
+    """``design`` with its neural controller (pre-trained at its design point if not cached).
+
+    Raises
+    ------
+    AtlasError
+        The design point has no steady state or no neural controller can be pre-trained there.
+    """
+    if design.neural is not None:
+        return design
+    op = _operating_point(params, design.conditions, options or ModelOptions())
+    return dataclasses.replace(design, neural=_frozen(params, op, design.input, design.output,
+                                                      design.u_max))
+
+
 def _fixed(ctrl) -> tuple[np.ndarray, ...]:
     Ac, Bc, Cc, Dc = ctrl.continuous_ss()
     return Ac, Bc, Cc, Dc.reshape(1)
@@ -209,9 +231,10 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
     if bad:
         raise AtlasError(f"unknown controller {bad[0]!r}; the small-signal map knows "
                          f"{', '.join(KNOWN_CONTROLLERS)}")
-    if "neural_frozen" in controllers and design.neural is None:
-        raise AtlasError("the controller 'neural_frozen' needs a design with the neural controller: "
-                         "design_controllers(..., neural=True)")
+    wanted = sorted(NEURAL_CONTROLLERS.intersection(controllers))
+    if wanted and design.neural is None:
+        raise AtlasError(f"the controller {wanted[0]!r} needs a design with the neural controller: "
+                         "design_controllers(..., neural=True) or with_neural(design, ...)")
     N = states.ok.size
     zeta_min = np.full((len(controllers), N), np.nan)
     em = np.full((len(controllers), N), complex(np.nan, np.nan))
@@ -226,6 +249,7 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
     A = plant.A
     open_loop = loop_modes(A)
     b, c, d = plant.pairs[pair]
+    rd = None
     if "lead_lag_redesigned" in controllers:
         rd = redesign_lead_lag(A, b, c, d, open_loop, design.zeta, design.Tw)
         K[idx], T1[idx], T2[idx], reached[idx] = rd.K, rd.T1, rd.T2, rd.reached
@@ -233,22 +257,34 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
             errors[k] = e
     rd_all = Redesign(K, T1, T2, reached, tuple(errors))
     for i, name in enumerate(controllers):
-        if name == "none":
-            modes = open_loop
-        elif name == "pss":
-            modes = loop_modes(loop_matrices(A, *plant.pairs[(pss.input, pss.output)], *_fixed(pss)))
-        elif name == "lead_lag_fixed":
-            modes = loop_modes(loop_matrices(A, b, c, d, *_fixed(design.lead_lag)))
-        elif name == "neural_frozen":
-            modes = frozen_loop_modes(A, b, c, d, design.neural, open_loop)
-        else:
-            stages = np.stack([np.stack([rd.T1, rd.T2], -1)] * 2, axis=1)
-            ok = np.isfinite(rd.K)
-            Acl = np.full((A.shape[0], A.shape[1] + 3, A.shape[1] + 3), np.nan)
-            if ok.any():
-                Acl[ok] = loop_matrices(A[ok], b[ok], c[ok], d[ok],
-                                        *lead_lag_ss(rd.K[ok], design.Tw, stages[ok]))
-            modes = loop_modes(Acl)
-        zeta_min[i, idx], em[i, idx] = modes.zeta_min, modes.em
+        modes = _modes(name, plant, pair, design, open_loop, rd)
+        if modes is not None:
+            zeta_min[i, idx], em[i, idx] = modes.zeta_min, modes.em
     return SmallSignalMap(tuple(controllers), zeta_min, em, rd_all)
 
+
+def _modes(name: str, plant, pair: tuple[str, str], design: AtlasDesign, open_loop,
+           rd: Redesign | None):
+    """The closed-loop modes of controller ``name`` at every cell of ``plant`` (None: no
+    eigenvalues, the online-learning ``neural``)."""
+    A = plant.A
+    b, c, d = plant.pairs[pair]
+    pss = design.pss
+    if name == "none":
+        return open_loop
+    if name == "pss":
+        return loop_modes(loop_matrices(A, *plant.pairs[(pss.input, pss.output)], *_fixed(pss)))
+    if name == "lead_lag_fixed":
+        return loop_modes(loop_matrices(A, b, c, d, *_fixed(design.lead_lag)))
+    if name == "neural_frozen":
+        return frozen_loop_modes(A, b, c, d, design.neural, open_loop)
+    if name == "neural":               # learning online: no eigenvalues (NaN stays)
+        return None
+    assert rd is not None
+    stages = np.stack([np.stack([rd.T1, rd.T2], -1)] * 2, axis=1)
+    ok = np.isfinite(rd.K)
+    Acl = np.full((A.shape[0], A.shape[1] + 3, A.shape[1] + 3), np.nan)
+    if ok.any():
+        Acl[ok] = loop_matrices(A[ok], b[ok], c[ok], d[ok],
+                                *lead_lag_ss(rd.K[ok], design.Tw, stages[ok]))
+    return loop_modes(Acl)

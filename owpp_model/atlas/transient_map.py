@@ -25,7 +25,7 @@ import numpy as np
 from ..params import ModelOptions, OperatingConditions, SystemParams
 from ..simulation.result import Cancelled
 from .grid import AtlasError, AtlasGrid, atlas_grid
-from .small_signal import AtlasDesign, design_controllers
+from .small_signal import NEURAL_CONTROLLERS, AtlasDesign, design_controllers, with_neural
 from .transient import CCT_TOL_S, CCT_UPPER_S, FaultSpec, Job, RunMany, run_batched
 
 __all__ = ["TRANSIENT_MAP_CONTROLLERS", "TransientMap", "cancellable_runs", "expected_runs",
@@ -169,8 +169,12 @@ def transient_atlas(params: SystemParams, base: OperatingConditions,
     design : AtlasDesign, optional
         The fixed controllers (e.g. those of a small-signal map); default
         designed at ``base`` with target ``zeta`` (M2 → δ lead-lag, Δω PSS).
+        With ``neural`` or ``neural_frozen`` among ``controllers`` the neural
+        controller is added to it (pre-trained at its design point, shipped
+        or cached weights, else trained: tens of seconds).
     controllers : tuple of str
-        Of :data:`TRANSIENT_MAP_CONTROLLERS`.
+        Of :data:`TRANSIENT_MAP_CONTROLLERS`, and ``neural`` (pre-trained at the
+        design point, learning online) or ``neural_frozen`` (learning off).
     fault : FaultSpec, optional
         Default :class:`FaultSpec()`: 7 cycles at the infinite bus at 1 s, 10 s runs.
     tol, upper : float
@@ -205,6 +209,8 @@ def transient_atlas(params: SystemParams, base: OperatingConditions,
                      cct_tol=tol, cct_upper=upper, chunk_cells=grid.x.size * grid.y.size,
                      params=params, options=o).check()
     design = design or design_controllers(params, base, o, zeta=zeta)
+    if NEURAL_CONTROLLERS.intersection(spec.controllers):
+        design = with_neural(design, params, o)
     cells = np.arange(grid.x.size * grid.y.size)
     runner = cancellable_runs(cells.size * len(spec.controllers), tol, upper, part=part,
                               progress=progress, cancel=cancel)

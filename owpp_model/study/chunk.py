@@ -76,6 +76,8 @@ def _controller(name: str, design: AtlasDesign, ss: SmallSignalMap, k: int):
         return design.lead_lag
     if name == "neural_frozen":   # the pre-trained weights, learning off
         return design.neural.controller()
+    if name == "neural":          # the same weights, learning online (the paper's controller)
+        return design.neural.online()
     if name == "lead_lag_redesigned":
         rd = ss.redesign
         return design.lead_lag_at(rd.K[k], rd.T1[k], rd.T2[k]) if math.isfinite(rd.K[k]) else False

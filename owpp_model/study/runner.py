@@ -23,7 +23,7 @@ from typing import TextIO
 import numpy as np
 
 from ..atlas.grid import AtlasGrid, atlas_grid
-from ..atlas.small_signal import AtlasDesign, design_controllers
+from ..atlas.small_signal import NEURAL_CONTROLLERS, AtlasDesign, design_controllers
 from .backends import dask_chunks, local_chunks
 from .chunk import ChunkTask
 from .dataset import assemble, load_study, study_attrs, write_dataset
@@ -85,7 +85,8 @@ def plan_study(spec: StudySpec) -> tuple[AtlasGrid, AtlasDesign, list[np.ndarray
                       n_y=spec.n_y, x_range=spec.x_range, y_range=spec.y_range)
     design = design_controllers(spec.params, spec.design_point, spec.options, input=spec.input,
                                 output=spec.output, zeta=spec.zeta, pss_signal=spec.pss_signal,
-                                Ts=CONTROLLER_TS, neural="neural_frozen" in spec.controllers)
+                                Ts=CONTROLLER_TS,
+                                neural=bool(NEURAL_CONTROLLERS.intersection(spec.controllers)))
     cells = np.arange(grid.size)
     chunks = [cells[i:i + spec.chunk_cells] for i in range(0, grid.size, spec.chunk_cells)]
     return grid, design, chunks

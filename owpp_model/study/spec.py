@@ -61,7 +61,8 @@ class StudySpec:
         Where the fixed PSS and lead-lag are designed; None: ``base``.
     controllers : tuple of str
         Of :data:`owpp_model.atlas.KNOWN_CONTROLLERS` (default the four of
-        :data:`~owpp_model.atlas.SMALL_SIGNAL_CONTROLLERS`; ``neural_frozen`` is optional).
+        :data:`~owpp_model.atlas.SMALL_SIGNAL_CONTROLLERS`; ``neural_frozen`` and ``neural``,
+        learning online, are optional: :data:`~owpp_model.atlas.small_signal.OPTIONAL_CONTROLLERS`).
     zeta : float
         Target damping ratio of the designs, in (0, 1).
     input, output : str
