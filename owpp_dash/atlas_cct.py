@@ -38,7 +38,7 @@ from owpp_model.simulation.result import Cancelled
 log = logging.getLogger(__name__)
 
 __all__ = ["CCT_GRID_N", "CCT_MAPS", "CCT_TOL", "CCT_UPPER", "CctJob", "compute_cct", "cct_figure",
-           "cct_summary", "cct_values", "is_stale"]
+           "cct_summary", "cct_values", "has_map", "is_stale"]
 
 CCT_GRID_N = 12
 """Cells per axis of the CCT map (144 cells: 10-30 s of simulation on one core)."""
@@ -57,18 +57,31 @@ CCT_MAPS: dict[str, tuple[str, ...]] = {
     "CCT: re-designed minus fixed lead-lag (what adapting gains)": ("lead_lag_redesigned",
                                                                     "lead_lag_fixed"),
     "CCT: PSS minus fixed lead-lag": ("pss", "lead_lag_fixed"),
+    "CCT with the neural controller (pre-trained at ◆, learning online)": ("neural",),
+    "CCT: neural minus fixed lead-lag (what the paper's adaptation gains)": ("neural",
+                                                                           "lead_lag_fixed"),
 }
 """The CCT maps offered: label -> the controller (or the pair whose difference is shown)."""
 
 
 def compute_cct(inputs: DashInputs, x: str, y: str, design: AtlasDesign | None, *,
-                progress: Callable[[int, int], object] | None = None,
+                neural: bool = False, progress: Callable[[int, int], object] | None = None,
                 cancel: Any = None) -> TransientMap:
-    """The CCT map around ``inputs`` (pure; raises ``AtlasError``, ``Cancelled``)."""
+    """The CCT map around ``inputs`` (pure; raises ``AtlasError``, ``Cancelled``).
+
+    With ``neural`` also the neural controller pre-trained at the design point
+    (shipped weights at the Table 1 points, else cached or trained first) learning online.
+    """
+    controllers = TRANSIENT_MAP_CONTROLLERS + (("neural",) if neural else ())
     return transient_atlas(inputs.params(), inputs.conditions(), inputs.options(), x=x, y=y,
                            n_x=CCT_GRID_N, n_y=CCT_GRID_N, design=design,
-                           controllers=TRANSIENT_MAP_CONTROLLERS, fault=FAULT, tol=CCT_TOL,
+                           controllers=controllers, fault=FAULT, tol=CCT_TOL,
                            upper=CCT_UPPER, progress=progress, cancel=cancel)
+
+
+def has_map(tm: TransientMap, label: str) -> bool:
+    """Whether ``tm`` has the controllers map ``label`` needs (the neural ones are optional)."""
+    return all(k in tm.controllers for k in CCT_MAPS[label])
 
 
 def cct_values(tm: TransientMap, label: str) -> np.ndarray:
@@ -137,6 +150,7 @@ class CctHandles:
     progress: Any
     stop: Any
     compute: Any
+    neural: Any
 
 
 class CctJob:
@@ -160,8 +174,10 @@ class CctJob:
         self._lock = threading.Lock()
 
     def request(self, inputs: DashInputs, x: str, y: str, design: AtlasDesign | None) -> None:
-        """Compute the CCT map around ``inputs`` on the worker (a running one is cancelled)."""
-        pairs = CCT_GRID_N * CCT_GRID_N * len(TRANSIENT_MAP_CONTROLLERS)
+        """Compute the CCT map around ``inputs`` on the worker (a running one is cancelled);
+        with the neural controller if its box is ticked."""
+        neural = bool(self.h.neural.value)
+        pairs = CCT_GRID_N * CCT_GRID_N * (len(TRANSIENT_MAP_CONTROLLERS) + neural)
         self.h.status.content = (f"_CCT map around {inputs.describe()} queued: up to "
                                  f"{expected_runs(pairs, CCT_TOL, CCT_UPPER):,} simulations…_")
 
@@ -175,7 +191,11 @@ class CctJob:
             self.h.progress.value, self.h.progress.visible = 0.0, True
             self.h.stop.disabled = False
             try:
-                tm = compute_cct(inputs, x, y, design, progress=progress, cancel=cancel)
+                if neural:
+                    self.h.status.content = ("_CCT map: the neural controller pre-trained at ◆ "
+                                             "(shipped or cached weights, else trained first)…_")
+                tm = compute_cct(inputs, x, y, design, neural=neural, progress=progress,
+                                 cancel=cancel)
             except Cancelled:
                 self.h.status.content = "_CCT map stopped; the last complete map (if any) is kept._"
                 return

@@ -103,6 +103,8 @@ def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
         compute = gui.add_button("Compute the atlas here")
         cct_compute = gui.add_button(f"Compute the CCT map ({cct.CCT_GRID_N} × {cct.CCT_GRID_N}, "
                                      "10-60 s)", hint="Transient maps: the critical clearing time")
+        cct_neural = gui.add_checkbox("CCT map with the neural controller", False,
+                                      hint="Pre-trained at ◆, learning online: several times slower (minutes)")
         cct_stop = gui.add_button("Stop the CCT map", disabled=True)
         cct_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
         cct_status = gui.add_markdown("")
@@ -113,7 +115,8 @@ def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
         summary = gui.add_markdown("")
         gui.add_markdown(texts.TEACH_CCT)
     return AtlasView(map_choice, axes, follow, compute, cell, status, fig, summary,
-                     cct.CctHandles(cct_status, cct_progress, cct_stop, cct_compute))
+                     cct.CctHandles(cct_status, cct_progress, cct_stop, cct_compute,
+                                    cct_neural))
 
 
 def install_click(client: Any) -> None:
@@ -232,10 +235,12 @@ class AtlasJob:
     def _show_cct(self, label: str, now: DashInputs) -> None:
         """Draw CCT map ``label``, or say how to get one."""
         tm, at = self.cct.latest() if self.cct is not None else (None, None)
-        if tm is None or at is None:
+        if tm is None or at is None or not cct.has_map(tm, label):
+            hint = ("tick “CCT map with the neural controller” and press “Compute the CCT map”"
+                    if tm is not None else "press “Compute the CCT map” above")
             self.view.summary.content = ""
             self.view.fig.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
-                fg.empty_figure(label, "press “Compute the CCT map” above"))
+                fg.empty_figure(label, hint))
             return
         g = tm.grid
         self.view.summary.content = cct.cct_summary(tm)

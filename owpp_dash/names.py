@@ -56,8 +56,10 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
 """Key -> (display name, unit in the model, what it is in a few words, ``""``: the name says it)."""
 
 ATLAS_CONTROLLERS = {"none": "none", "pss": "PSS (fixed)", "lead_lag_fixed": "lead-lag (fixed)",
-                     "lead_lag_redesigned": "lead-lag (re-designed per cell)"}
-"""Display names of the atlas' controllers (``owpp_model.atlas.SMALL_SIGNAL_CONTROLLERS``)."""
+                     "lead_lag_redesigned": "lead-lag (re-designed per cell)",
+                     "neural_frozen": "neural (pre-trained at ◆, frozen)",
+                     "neural": "neural (pre-trained at ◆, learning online)"}
+"""Display names of the atlas' controllers (``owpp_model.atlas.KNOWN_CONTROLLERS``)."""
 
 ARROW = " → "
 """The one pair arrow: input → output."""

@@ -113,7 +113,9 @@ def test_the_cct_teaching_text_is_true_of_the_default_map(default_cct) -> None:
 
 def test_every_cct_map_is_a_page_figure_with_units_and_bounds(default_cct) -> None:
     now = pl.DashInputs()
-    for label in cct.CCT_MAPS:
+    neural = [label for label in cct.CCT_MAPS if "neural" in cct.CCT_MAPS[label]]
+    assert len(neural) == 2 and not any(cct.has_map(default_cct, label) for label in neural)
+    for label in (label for label in cct.CCT_MAPS if label not in neural):
         spec = cct.cct_figure(default_cct, label, now, x_label="Pw", y_label="P")
         PrebuiltFigure(spec)
         cells = spec["data"][0]

@@ -27,7 +27,10 @@ GAIN = 0.05
 """A change of ζ_min counted as a gain or a loss (absolute, dimensionless)."""
 CONTROLLER_NAMES = {"none": "none", "pss": "PSS Δω→Upss (fixed)",
                     "lead_lag_fixed": "lead-lag δ→M2 (fixed)",
-                    "lead_lag_redesigned": "lead-lag δ→M2 (re-designed per cell)"}
+                    "lead_lag_redesigned": "lead-lag δ→M2 (re-designed per cell)",
+                    "neural": "neural δ→M2 (pre-trained at the point, learning online)"}
+CCT_CONTROLLERS = ("none", "pss", "lead_lag_fixed", "lead_lag_redesigned", "neural")
+"""The controllers of the CCT maps: the small-signal ones and the paper's adaptive one."""
 """Names of the controllers in the tables."""
 
 Table = tuple[tuple[str, ...], list[tuple[str, ...]]]
@@ -63,7 +66,9 @@ def atlas_verdict(params: SystemParams | None = None, *, n_ss: int = 40, n_cct: 
     n_ss, n_cct : int
         Cells per axis of the two maps.
     cct : bool
-        Also compute the CCT maps (about 15 s each on one core, against 0.5 s).
+        Also compute the CCT maps of :data:`CCT_CONTROLLERS` (the neural controller
+        pre-trained at each point: shipped weights; 1-2 min each on one core, against 0.5 s
+        for the small-signal maps).
     upper : float
         Upper bound of the CCT search, s.
     """
@@ -76,7 +81,8 @@ def atlas_verdict(params: SystemParams | None = None, *, n_ss: int = 40, n_cct: 
         if cct:
             t0 = time.perf_counter()
             tr[name] = transient_atlas(p, base, x="Pw", y="P", n_x=n_cct, n_y=n_cct,
-                                       design=ss[name].design, upper=upper)
+                                       design=ss[name].design, upper=upper,
+                                       controllers=CCT_CONTROLLERS)
             secs[f"CCT {name}"] = time.perf_counter() - t0
     return AtlasVerdict(ss, tr, secs)
 
