@@ -104,7 +104,7 @@ def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
         cct_compute = gui.add_button(f"Compute the CCT map ({cct.CCT_GRID_N} × {cct.CCT_GRID_N}, "
                                      "10-60 s)", hint="Transient maps: the critical clearing time")
         cct_neural = gui.add_checkbox("CCT map with the neural controller", False,
-                                      hint="Pre-trained at ◆, learning online: several times slower (minutes)")
+                                      hint="Pre-trained at ◆, learning online: minutes, not seconds")
         cct_stop = gui.add_button("Stop the CCT map", disabled=True)
         cct_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
         cct_status = gui.add_markdown("")
