@@ -88,7 +88,14 @@ def test_the_cct_statements(verdict, text) -> None:
         assert not np.any(fixed < none)                            # never shortens
         assert abs(np.nanmedian(rd) - np.median(fixed)) <= 0.005           # as the table: finite cells
         assert np.mean(rd > fixed) < 0.3
+    assert "allows a shorter fault than the fixed lead-lag in 85.0 % (light)" in prose
+    for tm in verdict.cct.values():
+        neural, fixed = _c(tm, "neural"), _c(tm, "lead_lag_fixed")
+        ok = np.isfinite(neural) & np.isfinite(fixed)
+        assert np.mean(neural[ok] < fixed[ok]) > 0.6 and np.mean(neural[ok] > fixed[ok]) < 0.01
     light, heavy = verdict.cct["light"], verdict.cct["heavy"]
+    med = {n: np.nanmedian(_c(light, n)) for n in ("none", "neural", "lead_lag_fixed")}
+    assert abs(med["neural"] - med["none"]) < abs(med["neural"] - med["lead_lag_fixed"])
     assert np.mean(_c(light, "pss") > _c(light, "lead_lag_fixed")) > 0.5
     assert np.mean(_c(heavy, "pss") < _c(heavy, "lead_lag_fixed")) > np.mean(
         _c(heavy, "pss") > _c(heavy, "lead_lag_fixed"))
