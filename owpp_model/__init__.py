@@ -56,11 +56,13 @@ from .simulation.batched import simulate_batch
 from .simulation.batched_result import BatchInputError, BatchResult
 from .sweep import SweepResult, fig3_sweep, sweep
 from .sweep_ranges import SweepRangeError
+from .vector_control import VectorControl
 
 __all__ = [
     # names and parameters
     "CONTROL_INPUTS", "DC_LINK_PRESETS", "FAULTS", "HEAVY", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
     "ModelOptions", "OperatingConditions", "SystemParams", "ParameterError", "PARAM_RANGES",
+    "VectorControl",
     # steady state, model equations, linearisation
     "InfeasibleOperatingPointError", "OperatingPoint", "OperatingPointMismatchError",
     "solve_operating_point", "derivatives", "outputs", "LinearModel", "linearize",

@@ -20,6 +20,8 @@ delta1/2    op value +/- I_MARGIN X / (0.5 M Vdc) rad                   converte
 Pw          [0, available]; available = the current wind power          curtailment only (MPPT)
 Qw          +/- sqrt(S_WIND^2 - Pw^2), S_WIND = 1.5 pu                  PQ circle of the farm
 Upss        [UPSS_MIN, UPSS_MAX] = [-0.05, +0.1] pu                     Kundur (1994) sec. 12.5
+id_sup,     +/- I_MARGIN = 0.3 pu (vector control only)                 converter current margin
+iq_sup                                                                  (choice, as for delta1/2)
 Pm, Vref,   unlimited (setpoints, stepped as disturbances)              --
 Efd_ref
 ==========  ==========================================================  ==========================
@@ -30,7 +32,7 @@ from __future__ import annotations
 import math
 
 from .equilibrium import OperatingPoint
-from .params import HVDC_ONLY_INPUTS
+from .params import HVDC_ONLY_INPUTS, VECTOR_INPUTS
 
 M_MIN = 0.5
 """Floor of a modulation index (pu). Below it the converter's AC voltage is
@@ -63,6 +65,10 @@ def _check(op: OperatingPoint, name: str) -> None:
     if not op.options.hvdc and name in HVDC_ONLY_INPUTS:
         raise UnknownActuatorError(f"{name} is a converter input and the HVDC link is off in this "
                                    "model: it is not an actuator here")
+    if op.options.vector_control and name in ("M2", "delta2"):
+        raise UnknownActuatorError(f"{name} is not an actuator under vector control: the inverter's "
+                                   "voltage follows from its current controller (use id_sup or "
+                                   "iq_sup)")
 
 
 def actuator_range(op: OperatingPoint, name: str, base: float | None = None) -> tuple[float, float]:
@@ -101,6 +107,8 @@ def actuator_range(op: OperatingPoint, name: str, base: float | None = None) -> 
         return -q, q
     if name == "Upss":
         return UPSS_MIN, UPSS_MAX
+    if name in VECTOR_INPUTS:
+        return -I_MARGIN, I_MARGIN
     return -math.inf, math.inf
 
 

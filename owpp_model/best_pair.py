@@ -45,7 +45,7 @@ from .controllers.tuning import screen_lead_lag
 from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
 from .linear import LinearModel, linearize
 from .modal import modal_analysis
-from .params import CONTROL_INPUTS
+from .params import CANDIDATE_INPUTS
 from .scenarios import Scenario
 from .simulation.nonlinear import simulate
 from .simulation.result import Cancelled
@@ -259,7 +259,7 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
     """
     t0 = time.perf_counter()
     lin = lin or linearize(op.params, op)
-    inputs = inputs or tuple(i for i in CONTROL_INPUTS if i in lin.inputs)
+    inputs = inputs or tuple(i for i in CANDIDATE_INPUTS if i in lin.inputs)
     outputs = outputs or lin.outputs
     require_oscillatory(modal_analysis(lin).em)   # else every pair "fails" for that reason
     acting, dead = _screen(lin, inputs, outputs, u_max)

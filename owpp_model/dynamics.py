@@ -16,10 +16,12 @@ from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
 
+from . import vector_control as _vc
+from .circuit import infinite_bus_voltage, line_power, offshore
 from .params import I_M1, I_M2, ModelOptions, SystemParams
 
-__all__ = ["FAULTS", "derivatives", "evaluate_model", "exciter_limit", "network", "offshore",
-           "outputs", "saturate_modulation"]
+__all__ = ["FAULTS", "derivatives", "evaluate_model", "exciter_limit", "infinite_bus_voltage",
+           "line_power", "network", "offshore", "outputs", "saturate_modulation"]
 
 FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
 """Fault locations: a bolted three-phase fault at the PCC (``Vm = 0``) or at the
@@ -113,50 +115,6 @@ def network(
     return out
 
 
-def infinite_bus_voltage(p: SystemParams, fault: str | None) -> float:
-    """|VB| in pu: 0 while a three-phase fault is on the infinite bus, else ``p.VB``."""
-    return 0.0 if fault == "infinite_bus" else p.VB
-
-
-def line_power(Pe: Any, Phvdc: Any) -> Any:
-    """Active power over X3 from the PCC into the infinite bus, pu.
-
-    The network is lossless, so it is what the SG and the inverter deliver to
-    the PCC: ``Pe + Phvdc`` (``Phvdc = 0`` without the HVDC link).
-    """
-    return Pe + Phvdc
-
-
-def offshore(M1: Any, Vdc: Any, Pw: Any, Qw: Any, p: SystemParams, o: ModelOptions,
-             xp: ModuleType = math) -> tuple[Any, Any]:
-    """Wind-farm terminal voltage and the power entering the DC link.
-
-    The rectifier voltage ``0.5 M1 Vdc`` feeds the wind-farm bus through
-    ``jX1``; the farm injects ``Pw + jQw`` (constant power) or
-    ``(Pw + jQw)(|V1|/V1_ref)^2`` (constant impedance).
-
-    Returns
-    -------
-    V1 : float or ndarray
-        |V1|, pu (the high-voltage power-flow solution for constant power).
-    Pdc_in : float or ndarray
-        Active power entering the rectifier = the farm's injection (lossless), pu.
-    """
-    a1 = 0.5 * M1 * Vdc
-    X1 = p.X1
-    if o.wind_model == "constant_power":
-        # u = |V1|^2 solves u^2 - (2 Qw X1 + a1^2) u + X1^2 (Pw^2 + Qw^2) = 0.
-        b = 2.0 * Qw * X1 + a1 * a1
-        disc = b * b - 4.0 * X1 * X1 * (Pw * Pw + Qw * Qw)
-        u = 0.5 * (b + xp.sqrt(disc))
-        return xp.sqrt(u), Pw + 0.0 * u
-    # constant impedance: V1 = Vr / (1 - j X1 Y), Y = (Pw - jQw) / V1_ref^2
-    r = 1.0 - X1 * Qw / o.V1_ref**2
-    i = X1 * Pw / o.V1_ref**2
-    V1sq = a1 * a1 / (r * r + i * i)
-    return xp.sqrt(V1sq), Pw * V1sq / o.V1_ref**2
-
-
 def _rates(omega: Any, Eq: Any, Efd: Any, Vdc: Any, Upss: Any, Pm: Any, Vref: Any, Efd_ref: Any,
            n: dict[str, Any], p: SystemParams, o: ModelOptions) -> tuple:
     """dx/dt of the five states given the network solution ``n`` (see :func:`derivatives`).
@@ -189,7 +147,8 @@ def _outputs(delta: Any, omega: Any, Vdc: Any, n: dict[str, Any], o: ModelOption
 
 def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
                 fault: str | None = None, xp: ModuleType = math) -> tuple:
-    """Right-hand side dx/dt of the five state equations.
+    """Right-hand side dx/dt of the five state equations (eleven under vector control,
+    :mod:`owpp_model.vector_control`, which this dispatches to).
 
     Parameters
     ----------
@@ -206,6 +165,8 @@ def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
         ``(ddelta, domega, dEq_prime, dEfd, dVdc)`` in units of state per second.
         Without the HVDC link ``dVdc`` is zero.
     """
+    if o.converter_control == "vector":
+        return _vc.derivatives(x, u, p, o, fault, xp)
     delta, omega, Eq, Efd, Vdc = x
     M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref, Efd_ref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
@@ -221,6 +182,8 @@ def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     dict
         Output name -> value (float or ndarray), in the order of ``o.outputs()``.
     """
+    if o.converter_control == "vector":
+        return _vc.outputs(x, u, p, o, fault, xp)
     delta, omega, Eq, _Efd, Vdc = x
     M1, _d1, M2, d2, Pw, Qw, _Upss, _Pm, _Vref, _Efd_ref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
@@ -241,6 +204,8 @@ def evaluate_model(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     outputs : dict
         As :func:`outputs`.
     """
+    if o.converter_control == "vector":
+        return _vc.evaluate_model(x, u, p, o, fault, xp)
     delta, omega, Eq, Efd, Vdc = x
     M1, _d1, M2, d2, Pw, Qw, Upss, Pm, Vref, Efd_ref = u
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
@@ -283,3 +248,4 @@ def saturate_modulation(u: Sequence[float], M_max: float) -> list[float]:
     u[I_M1] = min(max(u[I_M1], 0.0), M_max)
     u[I_M2] = min(max(u[I_M2], 0.0), M_max)
     return u
+

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .dynamics import derivatives, evaluate_model
-from .params import INPUTS, STATES, ExciterSettingError, ModelOptions, OperatingConditions, SystemParams
+from .params import ExciterSettingError, ModelOptions, OperatingConditions, SystemParams
+from .vector_control import steady_state
 
 __all__ = ["RESIDUAL_TOL", "ExciterCeilingError", "InfeasibleOperatingPointError", "OperatingPoint",
            "OperatingPointMismatchError", "check_ceiling", "solve_operating_point"]
@@ -61,10 +62,13 @@ class OperatingPoint:
     params, conditions, options
         What it was solved for.
     x : dict[str, float]
-        Steady-state values of all five states (``Vdc`` = ``Vdc_ref``).
+        Steady-state values of all five states (``Vdc`` = ``Vdc_ref``; eleven under vector
+        control, :data:`~owpp_model.params.VECTOR_STATES`).
     u : dict[str, float]
         Steady-state values of all ten inputs (converter settings, Pm, the exciter's
-        setpoints ``Vref`` = the terminal voltage and ``Efd_ref`` = the field voltage).
+        setpoints ``Vref`` = the terminal voltage and ``Efd_ref`` = the field voltage);
+        under vector control also ``id_sup = iq_sup = 0``, and M2, δ2 (inert) the
+        modulation index and network-frame angle the converter voltage has.
     y : dict[str, float]
         Outputs at the operating point.
     extra : dict[str, float]
@@ -82,13 +86,15 @@ class OperatingPoint:
 
     @property
     def x0(self) -> np.ndarray:
-        """States as an array in :data:`STATES` order, shape (5,)."""
-        return np.array([self.x[s] for s in STATES])
+        """States as an array in ``options.state_vector()`` order: shape (5,) (:data:`STATES`),
+        (11,) under vector control."""
+        return np.array([self.x[s] for s in self.options.state_vector()])
 
     @property
     def u0(self) -> np.ndarray:
-        """Inputs as an array in :data:`INPUTS` order, shape (10,)."""
-        return np.array([self.u[s] for s in INPUTS])
+        """Inputs as an array in ``options.input_vector()`` order: shape (10,)
+        (:data:`INPUTS`), (12,) under vector control."""
+        return np.array([self.u[s] for s in self.options.input_vector()])
 
     def check_solved_with(self, params: SystemParams, options: ModelOptions | None = None,
                           caller: str = "this function") -> None:
@@ -122,7 +128,7 @@ class OperatingPoint:
 def _largest_rate(f: tuple, o: ModelOptions) -> float:
     """max |dx/dt| over the states present with options ``o``."""
     present = o.states()
-    return max(abs(v) for s, v in zip(STATES, f, strict=True) if s in present)
+    return max(abs(v) for s, v in zip(o.state_vector(), f, strict=True) if s in present)
 
 
 def _check_finite(cond: OperatingConditions) -> None:
@@ -224,7 +230,9 @@ def _hvdc_settings(p: SystemParams, c: OperatingConditions, o: ModelOptions,
         Vm = _unity_pf_Vm(p, c, Vm0)
     g = _inverter_side(p, c, Vm)
     M2 = 2.0 * abs(g["V2"]) / p.Vdc_ref
-    d2 = cmath.phase(g["V2"] * g["rot"]) if o.converter_frame == "machine" else cmath.phase(g["V2"])
+    # (under vector control M2, δ2 are inert: the converter voltage the current needs)
+    machine = o.converter_frame == "machine" and not o.vector_control
+    d2 = cmath.phase(g["V2"] * g["rot"]) if machine else cmath.phase(g["V2"])
     # Rectifier: hold |V1| = V1_ref with the offshore phase set by the rectifier (δ1 = 0).
     V1 = o.V1_ref
     Vr = V1 - 1j * p.X1 * complex(c.Pw, -c.Qw) / V1
@@ -297,7 +305,11 @@ def solve_operating_point(
     u.update(Upss=0.0, Pm=c.P, Vref=c.Vt, Efd_ref=g["Efd"])
     x = {"delta": g["delta"], "omega": 0.0, "Eq_prime": g["Eq"], "Efd": g["Efd"],
          "Vdc": p.Vdc_ref}
-    n, f, y = evaluate_model(tuple(x[s] for s in STATES), tuple(u[s] for s in INPUTS), p, o)
+    if o.vector_control:
+        x.update(steady_state(g["Vm_c"], g["I2"]))
+        u.update(id_sup=0.0, iq_sup=0.0)
+    n, f, y = evaluate_model(tuple(x[s] for s in o.state_vector()),
+                             tuple(u[s] for s in o.input_vector()), p, o)
     extra.update(Qe=n["Qe"], Pline=n["Pline"])
     res = _largest_rate(f, o)                   # = OperatingPoint.residual()
     if not res <= RESIDUAL_TOL:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .dynamics import evaluate_model
 from .equilibrium import OperatingPoint
-from .params import INPUTS, OUTPUTS, STATES, ModelOptions, SystemParams
+from .params import ModelOptions, SystemParams
 
 __all__ = ["H_CS", "LinearModel", "UnknownSignalError", "batched_jacobians", "jacobians",
            "linearize"]
@@ -90,25 +90,27 @@ def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarra
     ----------
     params : SystemParams
     options : ModelOptions
-    z0 : ndarray, shape (K, 15)
-        States (``STATES``) then inputs (``INPUTS``) at each point.
+    z0 : ndarray, shape (K, nx + nu)
+        States (``options.state_vector()``: 5, 11 under vector control) then inputs
+        (``options.input_vector()``: 10 or 12) at each point.
 
     Returns
     -------
-    J : ndarray, shape (K, 5, 15)
+    J : ndarray, shape (K, nx, nx + nu)
         d(dx/dt)/d(x, u).
-    Y : ndarray, shape (K, 9, 15)
-        d(y)/d(x, u), rows in ``OUTPUTS`` order, zero for absent outputs.
+    Y : ndarray, shape (K, ny, nx + nu)
+        d(y)/d(x, u), rows in ``options.output_vector()`` order, zero for absent outputs.
     """
     K, nz = z0.shape
-    nx = len(STATES)
+    nx = len(options.state_vector())
+    out_names = options.output_vector()
     Z = z0[:, :, None] + (1j * H_CS) * np.eye(nz)                  # (K, variable, perturbation)
     _, f, y = evaluate_model(tuple(Z[:, :nx].transpose(1, 0, 2)),
                              tuple(Z[:, nx:].transpose(1, 0, 2)), params, options, None, xp=np)
     J = np.array(f).imag                                             # (5, K, nz)
-    present = [j for j, name in enumerate(OUTPUTS) if name in y]
-    Y = np.zeros((len(OUTPUTS), K, nz))
-    Y[present] = np.array([y[OUTPUTS[j]] for j in present]).imag
+    present = [j for j, name in enumerate(out_names) if name in y]
+    Y = np.zeros((len(out_names), K, nz))
+    Y[present] = np.array([y[out_names[j]] for j in present]).imag
     return J.transpose(1, 0, 2) / H_CS, Y.transpose(1, 0, 2) / H_CS
 
 
@@ -129,7 +131,8 @@ def _operating_point(first: OperatingPoint | SystemParams, op: OperatingPoint | 
 def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
               options: ModelOptions | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Full Jacobians over all 5 states and 10 inputs at one point (complex step).
+    """Full Jacobians over all 5 states and 10 inputs (11 and 12 under vector control) at
+    one point (complex step).
 
     Call as ``jacobians(op)``; the old form ``jacobians(params, op, options=None)``
     still works and raises :class:`OperatingPointMismatchError` when ``params`` or
@@ -138,11 +141,12 @@ def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | Non
     Returns
     -------
     A : (5, 5), B : (5, 10), C : (9, 5), D : (9, 10) ndarrays
-        Rows/columns in :data:`STATES`, :data:`INPUTS`, :data:`OUTPUTS` order;
+        Rows/columns in :data:`STATES`, :data:`INPUTS`, :data:`OUTPUTS` order
+        (``options.state_vector()``, ``.input_vector()``, ``.output_vector()``);
         rows of absent outputs (no HVDC) are zero.
     """
     op = _operating_point(op, legacy_op, options, "jacobians")
-    nx = len(STATES)
+    nx = len(op.options.state_vector())
     J, Y = batched_jacobians(op.params, op.options, np.concatenate([op.x0, op.u0])[None, :])
     return tuple(np.ascontiguousarray(M) for M in (J[0, :, :nx], J[0, :, nx:], Y[0, :, :nx], Y[0, :, nx:]))
 
@@ -179,9 +183,10 @@ def linearize(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | Non
     A, B, C, D = jacobians(op)
     o = op.options
     s, i, y = o.states(), o.inputs(), o.outputs()
-    if (s, i, y) != (STATES, INPUTS, OUTPUTS):
-        si = [STATES.index(k) for k in s]
-        ii = [INPUTS.index(k) for k in i]
-        yi = [OUTPUTS.index(k) for k in y]
+    sv, iv, yv = o.state_vector(), o.input_vector(), o.output_vector()
+    if (s, i, y) != (sv, iv, yv):
+        si = [sv.index(k) for k in s]
+        ii = [iv.index(k) for k in i]
+        yi = [yv.index(k) for k in y]
         A, B, C, D = A[np.ix_(si, si)], B[np.ix_(si, ii)], C[np.ix_(yi, si)], D[np.ix_(yi, ii)]
     return LinearModel(A, B, C, D, s, i, y, op)

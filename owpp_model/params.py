@@ -21,7 +21,10 @@ __all__ = [
     "KEY_OMIT_DEFAULT", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
     "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EFD_REF", "I_EQ", "I_M1", "I_M2", "I_OMEGA",
     "I_PM", "I_PW", "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
-    "ConverterFrame", "ExciterSettingError", "InverterTarget", "ModelOptions", "OperatingConditions",
+    "CANDIDATE_INPUTS", "ConverterControl", "ConverterFrame", "ExciterSettingError",
+    "VECTOR_INPUTS", "VECTOR_OUTPUTS", "VECTOR_RANGES", "VECTOR_STATES", "VectorControl",
+    "InverterTarget", "ModelOptions",
+    "OperatingConditions",
     "PARAM_INFO", "SystemParams",
     "WindModel", "ParameterError", "PARAM_RANGES", "check_range",
 ]
@@ -50,6 +53,27 @@ magnitude Vt, PCC voltage magnitude Vm, wind-farm terminal voltage magnitude
 V1, DC voltage Vdc, and the active/reactive power Phvdc/Qhvdc the inverter
 delivers to the PCC (all pu)."""
 
+VECTOR_STATES: tuple[str, ...] = ("theta_pll", "x_pll", "i2d", "i2q", "x_dc", "x_ac")
+"""States added after :data:`STATES` by the vector-controlled inverter
+(``ModelOptions(converter_control="vector")``, docs/model.md section "Vector control"):
+the PLL angle θ_pll (rad, from the infinite bus) and its integrator x_pll (pu
+frequency deviation), the inverter current in the PLL frame i2d (active), i2q
+(reactive, positive delivers Q) in pu, and the integrators of the DC-voltage
+(x_dc) and AC-voltage / Q (x_ac) controllers, pu current."""
+
+VECTOR_INPUTS: tuple[str, ...] = ("id_sup", "iq_sup")
+"""Inputs added after :data:`INPUTS` by vector control: the supplementary
+active- and reactive-current references (pu) where a damping controller acts."""
+
+VECTOR_OUTPUTS: tuple[str, ...] = ("I2", "vq_pll")
+"""Outputs added after :data:`OUTPUTS` by vector control: the inverter current
+magnitude |I2| (pu) and the PCC voltage's quadrature component in the PLL frame
+(pu; zero when the PLL is locked)."""
+
+CANDIDATE_INPUTS: tuple[str, ...] = INPUTS[:7] + VECTOR_INPUTS
+"""Every candidate damping input of any model: the paper's seven and the two
+supplementary current references of vector control (a model ranks those it has)."""
+
 I_DELTA, I_OMEGA, I_EQ, I_EFD, I_VDC = (
     STATES.index(s) for s in ("delta", "omega", "Eq_prime", "Efd", "Vdc"))
 """Positions of the states in :data:`STATES` (and in ``OperatingPoint.x0``, the
@@ -68,6 +92,7 @@ HVDC_ONLY_INPUTS = frozenset({"M1", "delta1", "M2", "delta2", "Pw", "Qw"})
 HVDC_ONLY_OUTPUTS = frozenset({"V1", "Vdc", "Phvdc", "Qhvdc"})
 
 ConverterFrame = Literal["machine", "network"]
+ConverterControl = Literal["open_loop", "vector"]
 InverterTarget = Literal["pcc_voltage", "unity_pf"]
 WindModel = Literal["constant_power", "constant_impedance"]
 
@@ -232,6 +257,48 @@ PARAM_INFO: dict[str, tuple[str, str]] = {
 for views and reports); ``"–"`` marks a dimensionless ratio."""
 
 
+VECTOR_RANGES: dict[str, tuple[float, float]] = {
+    "f_pll": (0.1, 1e3), "zeta_pll": (0.05, 5.0), "T_i": (1e-6, 1.0),
+    "f_dc": (0.01, 1e3), "zeta_dc": (0.05, 5.0), "Kp_ac": (0.0, 1e3), "Ki_ac": (0.0, 1e5),
+}
+"""Closed range of each :class:`VectorControl` field, in its unit."""
+
+
+@dataclass(frozen=True)
+class VectorControl:
+    """Tuning of the vector-controlled inverter (defaults: docs/model.md, "Vector control").
+
+    Attributes
+    ----------
+    f_pll, zeta_pll : float
+        Natural frequency (Hz) and damping ratio of the linearised PLL,
+        ``s^2 + 2 ζ ωn s + ωn^2`` with ``ωn = 2π f_pll`` (10 Hz, 0.7: a PLL
+        well below the current loop, for a strong grid).
+    T_i : float
+        Time constant of the closed inner current loop, s (5 ms: Yazdani &
+        Iravani tune the current PI for a first-order response of 0.5–5 ms).
+    f_dc, zeta_dc : float
+        Natural frequency (Hz) and damping ratio of the closed DC-voltage loop;
+        its PI gains follow from ``Cdc`` (3 Hz, 0.7: a decade below the current loop).
+    Kp_ac, Ki_ac : float
+        Proportional (pu current / pu voltage) and integral (1/s) gains of the
+        AC-voltage controller (of the reactive-power controller with the
+        ``unity_pf`` target, pu current / pu power).
+    """
+
+    f_pll: float = 10.0
+    zeta_pll: float = 0.7
+    T_i: float = 0.005
+    f_dc: float = 3.0
+    zeta_dc: float = 0.7
+    Kp_ac: float = 1.0
+    Ki_ac: float = 30.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            check_range("VectorControl", f.name, getattr(self, f.name), *VECTOR_RANGES[f.name])
+
+
 @dataclass(frozen=True)
 class ModelOptions:
     """Structural choices of the model.
@@ -253,6 +320,18 @@ class ModelOptions:
         voltage-dependent injection ``S = (Pw + jQw) (|V1| / V1_ref)^2``.
     Vm_ref, V1_ref : float
         PCC and wind-farm terminal voltage targets at the operating point, pu.
+    converter_control : {"open_loop", "vector"}
+        ``"open_loop"`` (default): the paper's voltage-source inverter whose
+        modulation index M2 and angle δ2 are inputs (in the frame
+        ``converter_frame``). ``"vector"``: a PLL-synchronised, current-controlled
+        inverter with DC-voltage and AC-voltage (or, with ``inverter_target =
+        "unity_pf"``, reactive-power) control; it adds :data:`VECTOR_STATES`,
+        :data:`VECTOR_INPUTS` and :data:`VECTOR_OUTPUTS`, M2 and δ2 are no
+        longer inputs and ``converter_frame`` does not apply (docs/model.md,
+        "Vector control").
+    vector : VectorControl or None
+        Tuning of the vector control (:class:`VectorControl`);
+        ``None``: its defaults. Only used with ``converter_control="vector"``.
     Efd_min, Efd_max : float or None
         Exciter ceiling: the field voltage's lower and upper limit, pu, a
         non-windup limit on the exciter's lag (IEEE Std 421.5-2016, Annex E),
@@ -277,6 +356,9 @@ class ModelOptions:
     V1_ref: float = 1.0
     Efd_min: float | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
     Efd_max: float | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
+    converter_control: ConverterControl = field(default="open_loop",
+                                                metadata={KEY_OMIT_DEFAULT: True})
+    vector: VectorControl | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
 
     def __post_init__(self) -> None:
         if self.converter_frame not in ("machine", "network"):
@@ -293,6 +375,41 @@ class ModelOptions:
             if not (math.isfinite(value) and 0.5 <= value <= 1.5):
                 raise ParameterError(f"ModelOptions.{name} must lie in [0.5, 1.5] pu, got {value}")
         self._check_ceiling()
+        self._check_control()
+
+    def _check_control(self) -> None:
+        """Raise :class:`ParameterError` for a converter control that does not exist or cannot
+        apply."""
+        if self.converter_control not in ("open_loop", "vector"):
+            raise ParameterError(f"converter_control must be 'open_loop' or 'vector', got "
+                                 f"{self.converter_control!r}")
+        if self.converter_control == "vector" and not self.hvdc:
+            raise ParameterError("converter_control='vector' controls the HVDC link's inverter: "
+                                 "it needs hvdc=True")
+        if self.vector is not None:
+            if not isinstance(self.vector, VectorControl):
+                raise ParameterError(f"ModelOptions.vector must be a VectorControl or None, got "
+                                     f"{type(self.vector).__name__}")
+
+    @property
+    def vector_control(self) -> bool:
+        """True for the vector-controlled inverter (``converter_control == "vector"``)."""
+        return self.converter_control == "vector"
+
+    def state_vector(self) -> tuple[str, ...]:
+        """Names of the simulator's full state vector (``OperatingPoint.x0``): :data:`STATES`,
+        then :data:`VECTOR_STATES` under vector control."""
+        return STATES + VECTOR_STATES if self.vector_control else STATES
+
+    def input_vector(self) -> tuple[str, ...]:
+        """Names of the full input vector (``OperatingPoint.u0``): :data:`INPUTS`, then
+        :data:`VECTOR_INPUTS` under vector control (M2 and δ2 stay in it, inert)."""
+        return INPUTS + VECTOR_INPUTS if self.vector_control else INPUTS
+
+    def output_vector(self) -> tuple[str, ...]:
+        """Names of every output row of the full Jacobians: :data:`OUTPUTS`, then
+        :data:`VECTOR_OUTPUTS` under vector control."""
+        return OUTPUTS + VECTOR_OUTPUTS if self.vector_control else OUTPUTS
 
     def _check_ceiling(self) -> None:
         """Raise :class:`ExciterSettingError` for a ceiling an exciter cannot have."""
@@ -318,14 +435,21 @@ class ModelOptions:
 
     def states(self) -> tuple[str, ...]:
         """State names present with these options."""
+        if self.vector_control:
+            return self.state_vector()
         return STATES if self.hvdc else tuple(s for s in STATES if s not in HVDC_ONLY_STATES)
 
     def inputs(self) -> tuple[str, ...]:
-        """Input names present with these options."""
+        """Input names present with these options (under vector control without the inert
+        M2 and δ2, with ``id_sup, iq_sup``)."""
+        if self.vector_control:
+            return tuple(s for s in self.input_vector() if s not in ("M2", "delta2"))
         return INPUTS if self.hvdc else tuple(s for s in INPUTS if s not in HVDC_ONLY_INPUTS)
 
     def outputs(self) -> tuple[str, ...]:
         """Output names present with these options."""
+        if self.vector_control:
+            return self.output_vector()
         return OUTPUTS if self.hvdc else tuple(s for s in OUTPUTS if s not in HVDC_ONLY_OUTPUTS)
 
 

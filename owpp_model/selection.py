@@ -30,7 +30,7 @@ import numpy as np
 from .eigen import mode_measures
 from .linear import LinearModel, UnknownSignalError
 from .modal import ModalAnalysis, modal_analysis
-from .params import CONTROL_INPUTS
+from .params import CANDIDATE_INPUTS
 
 __all__ = ["RANK_BY", "SelectionError", "PBHMeasures", "PairRanking", "ScalingRow", "pbh_measures",
            "rank_pairs",
@@ -107,8 +107,9 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     modes : ModalAnalysis, optional
         Reused for the eigenvectors when given (saves an eigen-decomposition).
     inputs, outputs : tuple of str, optional
-        Subsets to evaluate; default: the model's control inputs (the paper's
-        seven that are present) and all its outputs.
+        Subsets to evaluate; default: the model's control inputs (those of
+        :data:`~owpp_model.params.CANDIDATE_INPUTS` present: the paper's seven, under vector
+        control without M2, δ2 and with id_sup, iq_sup) and all its outputs.
 
     Returns
     -------
@@ -116,7 +117,7 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     """
     if not np.isfinite(mode):
         raise SelectionError(f"mode must be a finite complex number, got {mode!r}")
-    inputs = inputs or tuple(i for i in lin.inputs if i in CONTROL_INPUTS)
+    inputs = inputs or tuple(i for i in lin.inputs if i in CANDIDATE_INPUTS)
     outputs = outputs or lin.outputs
     ii = [lin.input_index(i) for i in inputs]
     jj = [lin.output_index(j) for j in outputs]

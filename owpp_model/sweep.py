@@ -28,13 +28,10 @@ from .equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_op
 from .jsonsafe import json_safe
 from .linear import UnknownSignalError, batched_jacobians
 from .params import (
-    CONTROL_INPUTS,
+    CANDIDATE_INPUTS,
     I_DELTA2,
     I_M1,
     I_M2,
-    INPUTS,
-    OUTPUTS,
-    STATES,
     ModelOptions,
     OperatingConditions,
     SystemParams,
@@ -153,7 +150,7 @@ def _evaluated_names(o: ModelOptions, inputs: Sequence[str] | None,
                      outputs: Sequence[str] | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The inputs and outputs to evaluate (default: control inputs, all outputs), checked."""
     in_names, out_names = o.inputs(), o.outputs()
-    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CONTROL_INPUTS)
+    inputs = tuple(inputs) if inputs else tuple(i for i in in_names if i in CANDIDATE_INPUTS)
     outputs = tuple(outputs) if outputs else out_names
     for name in inputs:
         if name not in in_names:
@@ -170,8 +167,10 @@ def _solve_points(params: SystemParams, conds: list[OperatingConditions], o: Mod
 
     Returns
     -------
-    x0 : ndarray, shape (N, 5)
-    u0 : ndarray, shape (N, 9)
+    x0 : ndarray, shape (N, nx)
+        ``nx = len(o.state_vector())`` (5; 11 under vector control).
+    u0 : ndarray, shape (N, nu)
+        ``nu = len(o.input_vector())`` (10; 12 under vector control).
         NaN rows where infeasible.
     ok : ndarray of bool, shape (N,)
     errors : list of str, length N
@@ -179,8 +178,8 @@ def _solve_points(params: SystemParams, conds: list[OperatingConditions], o: Mod
     """
     N = len(conds)
     errors = [""] * N
-    x0 = np.full((N, len(STATES)), np.nan)
-    u0 = np.full((N, len(INPUTS)), np.nan)
+    x0 = np.full((N, len(o.state_vector())), np.nan)
+    u0 = np.full((N, len(o.input_vector())), np.nan)
     ok = np.zeros(N, dtype=bool)
     warm: OperatingPoint | None = None
     for k, c in enumerate(conds):
@@ -199,9 +198,10 @@ def _state_space(params: SystemParams, o: ModelOptions, x0: np.ndarray, u0: np.n
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A (K, n, n), B (K, n, m), C (K, p, n) at K points in one complex-step evaluation."""
     J, Y = batched_jacobians(params, o, np.concatenate([x0, u0], axis=1))
-    si = [STATES.index(s) for s in o.states()]
-    bi = [len(STATES) + INPUTS.index(i) for i in inputs]
-    yi = [OUTPUTS.index(j) for j in outputs]
+    sv, iv, yv = o.state_vector(), o.input_vector(), o.output_vector()
+    si = [sv.index(s) for s in o.states()]
+    bi = [len(sv) + iv.index(i) for i in inputs]
+    yi = [yv.index(j) for j in outputs]
     return J[:, si][:, :, si], J[:, si][:, :, bi], Y[:, yi][:, :, si]
 
 

@@ -53,6 +53,10 @@ _FAULT_OF = (None, *FAULTS)
 """Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
 
 
+class VectorControlBatchError(ValueError):
+    """The batched simulator does not integrate the vector-controlled inverter."""
+
+
 class _Faults:
     """Per-scenario fault state: codes (S,) and, per code present, its mask."""
 
@@ -386,6 +390,9 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         (a ValueError) for sequences of different lengths, an empty batch,
         operating points of different models, scenarios with different
         ``dt``/``t_end``, or an unknown signal name.
+    VectorControlBatchError
+        (a ValueError) for operating points with the vector-controlled inverter (not
+        batched yet: use ``simulate``).
     UnsupportedBatchControllerError
         (a ValueError) for a controller other than a lead-lag, a PSS or a
         neural controller with the numpy backend and the SGD or Adam optimiser.
@@ -402,6 +409,11 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     ends ``"diverged"``; the others are not affected.
     """
     ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
+    if ops_l[0].options.vector_control:
+        raise VectorControlBatchError(
+            "the batched simulator integrates the paper's open-loop converter model only; run "
+            "vector-controlled points (ModelOptions(converter_control='vector')) one by one with "
+            "owpp_model.simulate")
     check_controllers(ctrls_l)            # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
@@ -418,4 +430,4 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
 
 
 __all__ = ["BatchInputError", "BatchResult", "SimResult", "UnsupportedBatchControllerError",
-           "simulate_batch"]
+           "VectorControlBatchError", "simulate_batch"]

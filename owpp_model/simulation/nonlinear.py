@@ -18,8 +18,9 @@ from ..actuators import actuator_range
 from ..dynamics import derivatives, infinite_bus_voltage, line_power, outputs
 from ..equilibrium import OperatingPoint
 from ..linear import linearize
-from ..params import INPUTS, ModelOptions, SystemParams
-from ..scenarios import Fault, Scenario, Step
+from ..params import ModelOptions, SystemParams
+from ..scenarios import Fault, Scenario, ScenarioError, Step
+from ..vector_control import VectorControl
 from .exciter import EXCITER_SIGNAL, at_limit, ceiling, clamp_state, limited
 from .result import (
     BLOWUP,
@@ -72,6 +73,42 @@ def rk4(x: tuple, u: tuple, hh: Any, p: SystemParams, o: ModelOptions, fault: An
             v + r * (e1 + 2 * (e2 + e3) + e4))
 
 
+def rk4_n(x: tuple, u: tuple, hh: Any, p: SystemParams, o: ModelOptions, fault: Any,
+          f: Callable[..., tuple] = derivatives) -> tuple:
+    """:func:`rk4` for a state vector of any length (the vector-controlled model's 11
+    states); the same arithmetic per component."""
+    k1 = f(x, u, p, o, fault)
+    q = 0.5 * hh
+    k2 = f(tuple(a + q * b for a, b in zip(x, k1, strict=True)), u, p, o, fault)
+    k3 = f(tuple(a + q * b for a, b in zip(x, k2, strict=True)), u, p, o, fault)
+    k4 = f(tuple(a + hh * b for a, b in zip(x, k3, strict=True)), u, p, o, fault)
+    r = hh / 6.0
+    return tuple(a + r * (b1 + 2 * (b2 + b3) + b4)
+                 for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True))
+
+
+def check_vector_steps(sc: Scenario, o: ModelOptions) -> None:
+    """Raise :class:`ScenarioError` for a step on M2 or δ2 under vector control (there the
+    inverter's voltage follows from its current controller: they are not inputs)."""
+    if not o.vector_control:
+        return
+    for ev in sc.events:
+        if isinstance(ev, Step) and ev.input in ("M2", "delta2"):
+            raise ScenarioError(
+                f"a step on {ev.input} has no effect under vector control: the inverter's voltage "
+                "follows from its current controller; step Pw, Qw, Pm, Vref or Upss instead")
+
+
+def substeps(o: ModelOptions) -> float:
+    """Longest RK4 sub-step (s) the model's fastest loop allows: ``inf`` for the open-loop
+    converter; under vector control the current loop's ``T_i`` and a tenth of the PLL's
+    period (RK4 on a lag of time constant T is stable up to 2.8 T, accurate at T)."""
+    if not o.vector_control:
+        return math.inf
+    vc = o.vector if o.vector is not None else VectorControl()
+    return min(vc.T_i, 0.1 / vc.f_pll)
+
+
 class _Run:
     """The state of one nonlinear run (buffers, inputs, events, controller)."""
 
@@ -82,7 +119,8 @@ class _Run:
         self.ctrl = controller
         self.act = Actuation(controller, op, actuator_limits) if controller else None
         self.actuator_limits = bool(actuator_limits)
-        self.k_ctrl = INPUTS.index(controller.input) if controller else -1
+        self.k_ctrl = self.o.input_vector().index(controller.input) if controller else -1
+        self.h_max = substeps(self.o)
         self.y_ref = op.y[controller.output] if controller else 0.0
         self.events = event_times(sc, self.p.f0)
         self.n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
@@ -98,7 +136,8 @@ class _Run:
         self.n_rec = 0
         self.ie = 0
         self.t = 0.0
-        self.m_range = ((actuator_range(op, "M1"), actuator_range(op, "M2")) if self.o.hvdc
+        m2 = (-math.inf, math.inf) if self.o.vector_control else None   # M2 inert there
+        self.m_range = ((actuator_range(op, "M1"), m2 or actuator_range(op, "M2")) if self.o.hvdc
                         else None)
         if controller:
             controller.reset()
@@ -141,7 +180,7 @@ class _Run:
         while self.ie < len(ev) and ev[self.ie][0] <= self.t + 1e-12:
             act = ev[self.ie][2]
             if isinstance(act, Step):
-                self.base[INPUTS.index(act.input)] += act.value
+                self.base[self.o.input_vector().index(act.input)] += act.value
             else:
                 self.fault = act[1] if act[0] == "on" else None
             self.ie += 1
@@ -155,7 +194,13 @@ class _Run:
 
     def step(self, hh: float) -> None:
         """One RK4 step of ``hh`` s from the present state (Efd kept inside its ceiling, if any)."""
-        x = rk4(self.x, self.u, hh, self.p, self.o, self.fault, self.rhs)
+        if self.h_max == math.inf:
+            x = rk4(self.x, self.u, hh, self.p, self.o, self.fault, self.rhs)
+        else:
+            n = max(1, math.ceil(hh / self.h_max - 1e-9))
+            x = self.x
+            for _ in range(n):
+                x = rk4_n(x, self.u, hh / n, self.p, self.o, self.fault, self.rhs)
         self.x = x if self.ceil is None else clamp_state(x, *self.ceil)
 
     def advance(self, k: int) -> None:
@@ -175,9 +220,10 @@ class _Run:
 
     def check(self) -> tuple[str, str] | None:
         """(status, message) when the state is invalid or out of step, else None."""
-        d, w, e, fd, v = self.x
+        d, w, e, fd, v = self.x[:5]
         B = BLOWUP
-        if not (-B < d < B and -B < w < B and -B < e < B and -B < fd < B and -B < v < B):
+        if not (-B < d < B and -B < w < B and -B < e < B and -B < fd < B and -B < v < B
+                and all(-B < z < B for z in self.x[5:])):
             return "diverged", f"the state became non-finite or > {B:g} at t = {self.t:.3f} s"
         if d > POLE_SLIP_RAD or d < -POLE_SLIP_RAD:
             self.record()
@@ -273,6 +319,7 @@ def simulate(*args: Any, controller: DampingController | None = None,
     op, sc, pos_ctrl = _resolve(args, options)
     controller = controller if controller is not None else pos_ctrl
     sc.check_faults(op.params.f0)
+    check_vector_steps(sc, op.options)
     run = _Run(op, sc, controller, actuator_limits)
     try:
         status, message = run.loop(progress, cancel, progress_every)
@@ -289,4 +336,4 @@ def simulate(*args: Any, controller: DampingController | None = None,
     return res
 
 
-__all__ = ["event_times", "rk4", "simulate"]
+__all__ = ["event_times", "rk4", "rk4_n", "simulate", "substeps"]

@@ -1,0 +1,209 @@
+"""The vector-controlled (PLL-synchronised, current-controlled) inverter.
+
+``ModelOptions(converter_control="vector")`` replaces the paper's open-loop
+voltage-source inverter (M2, δ2 as inputs) by the converter control of
+standard practice (Yazdani & Iravani, *Voltage-Sourced Converters in Power
+Systems*, 2010, ch. 8; the WECC generic REGC_A/REEC models): a synchronous-
+reference-frame PLL locked to the PCC voltage, an inner current loop (a
+first-order lag of time constant ``T_i``: the inverter is a controlled current
+source), an outer DC-voltage PI giving the active-current reference and an
+AC-voltage (or Q) PI giving the reactive-current reference; a damping
+controller adds ``id_sup``/``iq_sup`` to the references. docs/model.md,
+section "Vector control", derives the equations.
+
+Like :mod:`owpp_model.dynamics`, everything is written once over a math
+namespace ``xp`` without ``abs``/``atan2``/``conj`` (complex step stays exact).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from types import ModuleType
+from typing import Any
+
+from .circuit import infinite_bus_voltage, line_power, offshore
+from .params import ModelOptions, ParameterError, SystemParams, VectorControl
+
+__all__ = ["VectorControl", "VectorGains", "derivatives", "evaluate_model",
+           "gains", "network", "outputs", "steady_state"]
+
+
+@dataclass(frozen=True)
+class VectorGains:
+    """The controller gains in the form the equations use (see :func:`gains`)."""
+
+    Kp_pll: float
+    Ki_pll: float
+    T_i: float
+    Kp_dc: float
+    Ki_dc: float
+    Kp_ac: float
+    Ki_ac: float
+
+
+@lru_cache(maxsize=64)
+def gains(p: SystemParams, o: ModelOptions) -> VectorGains:
+    """PI gains from the bandwidths of :class:`VectorControl` (pole placement).
+
+    PLL: ``vq ≈ Vm (θm − θ)``, so ``s^2 + ω0 Vm Kp s + ω0 Vm Ki`` has
+    ``ωn^2 = ω0 Vm_ref Ki``, ``2 ζ ωn = ω0 Vm_ref Kp``. DC link: the DC equation
+    linearised in i2d, ``dΔVdc/dt = −a Δi2d`` with ``a = 1.5 Vm_ref / (Cdc Vdc_ref)``,
+    gives ``s^2 + a Kp s + a Ki``, so ``Kp = 2 ζ ω / a``, ``Ki = ω^2 / a``.
+    """
+    vc = o.vector if o.vector is not None else VectorControl()
+    if not isinstance(vc, VectorControl):
+        raise ParameterError("ModelOptions.vector must be a VectorControl")
+    wn = 2.0 * math.pi * vc.f_pll
+    k = 1.0 / (p.omega0 * o.Vm_ref)
+    wd = 2.0 * math.pi * vc.f_dc
+    a = 1.5 * o.Vm_ref / (p.Cdc * p.Vdc_ref)
+    return VectorGains(Kp_pll=2.0 * vc.zeta_pll * wn * k, Ki_pll=wn * wn * k, T_i=vc.T_i,
+                       Kp_dc=2.0 * vc.zeta_dc * wd / a, Ki_dc=wd * wd / a,
+                       Kp_ac=vc.Kp_ac, Ki_ac=vc.Ki_ac)
+
+
+def network(delta: Any, Eq: Any, Vdc: Any, theta: Any, i2d: Any, i2q: Any, M1: Any, Pw: Any,
+            Qw: Any, p: SystemParams, o: ModelOptions, fault: str | None = None,
+            xp: ModuleType = math) -> dict[str, Any]:
+    """Network solution with the inverter as a current source at the PCC.
+
+    The inverter injects ``I2 = (i2d − j i2q) e^{jθ}`` (network frame) into the
+    PCC. Seen from the generator, the PCC is then the Thevenin source
+    ``VB + j X3 I2`` behind ``X3`` (the current flows through X3 into the
+    infinite bus); the generator side is the same as in
+    :func:`owpp_model.dynamics.network`. The converter voltage behind X2,
+    ``V2 = Vm + j X2 I2``, follows from the current.
+
+    Parameters
+    ----------
+    delta, Eq, Vdc : float or ndarray
+        Rotor angle (rad), E'q (pu), DC voltage (pu).
+    theta, i2d, i2q : float or ndarray
+        PLL angle (rad, network frame) and the inverter current in the PLL frame (pu).
+    M1, Pw, Qw, p, o, fault, xp
+        As in :func:`owpp_model.dynamics.network`.
+
+    Returns
+    -------
+    dict
+        The keys of :func:`owpp_model.dynamics.network` and ``vd, vq`` (PCC voltage in
+        the PLL frame), ``I2`` (|I2|), ``M2`` (the modulation index the current needs), pu.
+    """
+    sin, cos, sqrt = xp.sin, xp.cos, xp.sqrt
+    phi = delta - theta
+    c, s = cos(phi), sin(phi)
+    # I2 in the rotor d-q frame: (i2d - j i2q) j e^{-j phi}
+    I2d = i2q * c + i2d * s
+    I2q = i2d * c - i2q * s
+    VB = infinite_bus_voltage(p, fault)
+    if fault == "pcc":
+        Xp = 0.0
+        Vthd = Vthq = 0.0 * delta
+    else:
+        Xp = p.X3
+        Vthd = VB * sin(delta) - p.X3 * I2q
+        Vthq = VB * cos(delta) + p.X3 * I2d
+    Xe = p.Xt + Xp
+    Iq = Vthd / (p.Xq + Xe)
+    Id = (Eq - Vthq) / (p.Xd_prime + Xe)
+    Vtd = p.Xq * Iq
+    Vtq = Eq - p.Xd_prime * Id
+    Vmd = Vtd + p.Xt * Iq
+    Vmq = Vtq - p.Xt * Id
+    # PCC voltage in the PLL frame: Vm_dq (-j) e^{j phi}
+    vd = Vmq * c + Vmd * s
+    vq = Vmq * s - Vmd * c
+    Phvdc = vd * i2d - vq * i2q
+    Qhvdc = vd * i2q + vq * i2d
+    # converter voltage in the PLL frame: v + j X2 (i2d - j i2q)
+    v2d = vd + p.X2 * i2q
+    v2q = vq + p.X2 * i2d
+    V1, Pdc_in = offshore(M1, Vdc, Pw, Qw, p, o, xp)
+    Pe = Vtd * Id + Vtq * Iq
+    return {
+        "Id": Id, "Iq": Iq, "Vtd": Vtd, "Vtq": Vtq, "Vmd": Vmd, "Vmq": Vmq, "I2d": I2d, "I2q": I2q,
+        "Pe": Pe, "Qe": Vtq * Id - Vtd * Iq,
+        "Vt": sqrt(Vtd * Vtd + Vtq * Vtq), "Vm": sqrt(Vmd * Vmd + Vmq * Vmq),
+        "vd": vd, "vq": vq, "Phvdc": Phvdc, "Qhvdc": Qhvdc, "V1": V1, "Pdc_in": Pdc_in,
+        "I2": sqrt(i2d * i2d + i2q * i2q), "M2": 2.0 * sqrt(v2d * v2d + v2q * v2q) / Vdc,
+        "Pline": line_power(Pe, Phvdc),
+    }
+
+
+def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions) -> tuple:
+    """dx/dt of the eleven states given the network solution ``n``."""
+    delta, omega, Eq, Efd, Vdc, _th, x_pll, i2d, i2q, x_dc, x_ac = x
+    Upss, Pm, Vref, Efd_ref, id_sup, iq_sup = u[6], u[7], u[8], u[9], u[10], u[11]
+    g = gains(p, o)
+    ddelta = p.omega0 * omega
+    domega = (Pm - n["Pe"] - p.D * omega) / p.M
+    dEq = (Efd - Eq - (p.Xd - p.Xd_prime) * n["Id"]) / p.Td0_prime
+    dEfd = (Efd_ref + p.KA * (Vref - n["Vt"] + Upss) - Efd) / p.TA
+    dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"]) / (p.Cdc * Vdc)
+    vq = n["vq"]
+    dth = p.omega0 * (g.Kp_pll * vq + x_pll)
+    dx_pll = g.Ki_pll * vq
+    e_dc = Vdc - p.Vdc_ref
+    e_ac = (o.Vm_ref - n["Vm"]) if o.inverter_target == "pcc_voltage" else -n["Qhvdc"]
+    di2d = (g.Kp_dc * e_dc + x_dc + id_sup - i2d) / g.T_i
+    di2q = (g.Kp_ac * e_ac + x_ac + iq_sup - i2q) / g.T_i
+    return (ddelta, domega, dEq, dEfd, dVdc, dth, dx_pll, di2d, di2q, g.Ki_dc * e_dc,
+            g.Ki_ac * e_ac)
+
+
+def _net(x: tuple, u: tuple, p: SystemParams, o: ModelOptions, fault: str | None,
+         xp: ModuleType) -> dict[str, Any]:
+    return network(x[0], x[2], x[4], x[5], x[7], x[8], u[0], u[4], u[5], p, o, fault, xp)
+
+
+def _outputs(x: tuple, n: dict[str, Any]) -> dict[str, Any]:
+    delta, omega, Vdc = x[0], x[1], x[4]
+    return {"delta": delta + 0.0 * omega, "omega": omega + 0.0 * delta, "Pe": n["Pe"],
+            "Vt": n["Vt"], "Vm": n["Vm"], "V1": n["V1"], "Vdc": Vdc + 0.0 * delta,
+            "Phvdc": n["Phvdc"], "Qhvdc": n["Qhvdc"], "I2": n["I2"], "vq_pll": n["vq"]}
+
+
+def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                fault: str | None = None, xp: ModuleType = math) -> tuple:
+    """dx/dt of the states ``o.state_vector()`` for inputs ``o.input_vector()`` (as
+    :func:`owpp_model.dynamics.derivatives`)."""
+    return _rates(x, u, _net(x, u, p, o, fault, xp), p, o)
+
+
+def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+            fault: str | None = None, xp: ModuleType = math) -> dict[str, Any]:
+    """The outputs ``o.output_vector()`` (as :func:`owpp_model.dynamics.outputs`)."""
+    return _outputs(x, _net(x, u, p, o, fault, xp))
+
+
+def evaluate_model(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                   fault: str | None = None, xp: ModuleType = math
+                   ) -> tuple[dict[str, Any], tuple, dict[str, Any]]:
+    """Network, rates and outputs from one network solve (as
+    :func:`owpp_model.dynamics.evaluate_model`)."""
+    n = _net(x, u, p, o, fault, xp)
+    return n, _rates(x, u, n, p, o), _outputs(x, n)
+
+
+def steady_state(Vm_c: complex, I2: complex) -> dict[str, float]:
+    """The vector-control states at an operating point.
+
+    Parameters
+    ----------
+    Vm_c, I2 : complex
+        PCC voltage and inverter current in the network frame, pu.
+
+    Returns
+    -------
+    dict
+        ``theta_pll`` = the PCC angle (PLL locked, ``vq = 0``), ``x_pll = 0`` (no
+        frequency deviation), ``i2d, i2q`` the current in that frame and the outer
+        integrators at the references' values (``x_dc = i2d``, ``x_ac = i2q``: the
+        errors are zero at steady state).
+    """
+    th = math.atan2(Vm_c.imag, Vm_c.real)
+    i = I2 * complex(math.cos(th), -math.sin(th))
+    return {"theta_pll": th, "x_pll": 0.0, "i2d": i.real, "i2q": -i.imag,
+            "x_dc": i.real, "x_ac": -i.imag}
