@@ -307,6 +307,11 @@ def solve_operating_point(
          "Vdc": p.Vdc_ref}
     if o.vector_control:
         x.update(steady_state(g["Vm_c"], g["I2"]))
+        if o.I_max is not None and abs(g["I2"]) > o.I_max:
+            raise InfeasibleOperatingPointError(
+                f"this operating point needs an inverter current |I2| = {abs(g['I2']):.3g} pu, "
+                f"above the current limit I_max = {o.I_max:g} pu: raise the limit or lower "
+                "Pw or the reactive power the PCC needs")
         u.update(id_sup=0.0, iq_sup=0.0)
     n, f, y = evaluate_model(tuple(x[s] for s in o.state_vector()),
                              tuple(u[s] for s in o.input_vector()), p, o)

@@ -30,6 +30,7 @@ METRIC_LABELS: dict[str, tuple[str, str, str]] = {
     "time_at_limit_s": ("time at the actuator/controller limit", "s", "lower"),
     "time_at_limit_pct": ("time at the limit", "% of run", "lower"),
     "time_at_exciter_limit_s": ("time at the exciter ceiling", "s", "lower"),
+    "time_at_current_limit_s": ("time at the inverter current limit", "s", "lower"),
 }
 """Metric key -> (human label, unit, ``"lower"`` or ``"higher"`` is better)."""
 

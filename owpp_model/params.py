@@ -21,7 +21,8 @@ __all__ = [
     "KEY_OMIT_DEFAULT", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
     "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EFD_REF", "I_EQ", "I_M1", "I_M2", "I_OMEGA",
     "I_PM", "I_PW", "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
-    "CANDIDATE_INPUTS", "ConverterControl", "ConverterFrame", "ExciterSettingError",
+    "CANDIDATE_INPUTS", "CURRENT_LIMIT_EXAMPLE", "CURRENT_LIMIT_RANGE", "ConverterControl",
+    "ConverterFrame", "ExciterSettingError",
     "VECTOR_INPUTS", "VECTOR_OUTPUTS", "VECTOR_RANGES", "VECTOR_STATES", "VectorControl",
     "InverterTarget", "ModelOptions",
     "OperatingConditions",
@@ -101,6 +102,13 @@ KEY_OMIT_DEFAULT = "owpp_key_omit_default"
 """Dataclass field metadata flag: the field was added after weights were shipped and, at its
 default value, changes nothing the weights depend on, so cache keys leave it out
 (:func:`owpp_model.controllers.pretrain.weights.canonical`)."""
+
+CURRENT_LIMIT_RANGE: tuple[float, float] = (0.1, 10.0)
+"""Range of the inverter current limit ``ModelOptions.I_max``, pu."""
+
+CURRENT_LIMIT_EXAMPLE = 1.5
+"""An inverter current limit, pu: the converter rated like the wind farm (|S| = 1.5 pu,
+:data:`owpp_model.actuators.S_WIND`) at 1 pu voltage; the heavy point needs |I2| = 1.35 pu."""
 
 EFD_CEILING_RANGE: tuple[float, float] = (-100.0, 100.0)
 """Range of an exciter ceiling value, pu (a real ceiling is a few times the rated field
@@ -332,6 +340,11 @@ class ModelOptions:
     vector : VectorControl or None
         Tuning of the vector control (:class:`VectorControl`);
         ``None``: its defaults. Only used with ``converter_control="vector"``.
+    I_max : float or None
+        The inverter's current limit |I2| <= I_max, pu (vector control only; ``None``,
+        default: no limit). Applied by the nonlinear simulation to the current references
+        with reactive-current priority (docs/model.md, "Current limit"); the linear model
+        is the unlimited one. :data:`CURRENT_LIMIT_EXAMPLE` is the dashboard's value.
     Efd_min, Efd_max : float or None
         Exciter ceiling: the field voltage's lower and upper limit, pu, a
         non-windup limit on the exciter's lag (IEEE Std 421.5-2016, Annex E),
@@ -359,6 +372,7 @@ class ModelOptions:
     converter_control: ConverterControl = field(default="open_loop",
                                                 metadata={KEY_OMIT_DEFAULT: True})
     vector: VectorControl | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
+    I_max: float | None = field(default=None, metadata={KEY_OMIT_DEFAULT: True})
 
     def __post_init__(self) -> None:
         if self.converter_frame not in ("machine", "network"):
@@ -386,10 +400,25 @@ class ModelOptions:
         if self.converter_control == "vector" and not self.hvdc:
             raise ParameterError("converter_control='vector' controls the HVDC link's inverter: "
                                  "it needs hvdc=True")
+        if self.I_max is not None:
+            ok = isinstance(self.I_max, (int, float)) and not isinstance(self.I_max, bool)
+            lo, hi = CURRENT_LIMIT_RANGE
+            if not ok or not math.isfinite(self.I_max) or not lo <= self.I_max <= hi:
+                raise ParameterError(f"the inverter current limit I_max = {self.I_max!r} must be a "
+                                     f"finite current in [{lo:g}, {hi:g}] pu (or none)")
+            if self.converter_control != "vector":
+                raise ParameterError("the inverter current limit I_max needs "
+                                     "converter_control='vector': the paper's open-loop converter "
+                                     "does not control its current")
         if self.vector is not None:
             if not isinstance(self.vector, VectorControl):
                 raise ParameterError(f"ModelOptions.vector must be a VectorControl or None, got "
                                      f"{type(self.vector).__name__}")
+
+    @property
+    def current_limit(self) -> bool:
+        """True when the inverter current is limited (``I_max`` set)."""
+        return self.I_max is not None
 
     @property
     def vector_control(self) -> bool:

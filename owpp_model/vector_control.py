@@ -26,8 +26,9 @@ from typing import Any
 from .circuit import infinite_bus_voltage, line_power, offshore
 from .params import ModelOptions, ParameterError, SystemParams, VectorControl
 
-__all__ = ["VectorControl", "VectorGains", "derivatives", "evaluate_model",
-           "gains", "network", "outputs", "steady_state"]
+__all__ = ["VectorControl", "VectorGains", "at_current_limit", "clamp_current", "derivatives",
+           "evaluate_model", "gains", "limit_references", "limited_derivatives", "network", "outputs",
+           "steady_state"]
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,25 @@ class VectorGains:
     Ki_ac: float
 
 
-@lru_cache(maxsize=64)
+_LAST: tuple = (None, None, None)
+"""The last (params, options, gains) of :func:`gains`, one tuple (threads read and replace it
+whole): an identity check is cheaper than hashing two dataclasses in the inner loop."""
+
+
 def gains(p: SystemParams, o: ModelOptions) -> VectorGains:
+    """PI gains from the bandwidths of :class:`VectorControl` (see :func:`_solve_gains`),
+    remembered for the last ``(p, o)`` seen."""
+    global _LAST
+    last = _LAST
+    if last[0] is p and last[1] is o:
+        return last[2]
+    g = _solve_gains(p, o)
+    _LAST = (p, o, g)
+    return g
+
+
+@lru_cache(maxsize=64)
+def _solve_gains(p: SystemParams, o: ModelOptions) -> VectorGains:
     """PI gains from the bandwidths of :class:`VectorControl` (pole placement).
 
     PLL: ``vq ≈ Vm (θm − θ)``, so ``s^2 + ω0 Vm Kp s + ω0 Vm Ki`` has
@@ -132,10 +150,21 @@ def network(delta: Any, Eq: Any, Vdc: Any, theta: Any, i2d: Any, i2q: Any, M1: A
     }
 
 
-def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions) -> tuple:
-    """dx/dt of the eleven states given the network solution ``n``."""
-    delta, omega, Eq, Efd, Vdc, _th, x_pll, i2d, i2q, x_dc, x_ac = x
-    Upss, Pm, Vref, Efd_ref, id_sup, iq_sup = u[6], u[7], u[8], u[9], u[10], u[11]
+def _references(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions,
+                g: VectorGains) -> tuple:
+    """The unlimited current references ``(id_ref, iq_ref)`` and the outer loops' errors
+    ``(e_dc, e_ac)``, pu."""
+    e_dc = x[4] - p.Vdc_ref
+    e_ac = (o.Vm_ref - n["Vm"]) if o.inverter_target == "pcc_voltage" else -n["Qhvdc"]
+    return g.Kp_dc * e_dc + x[9] + u[10], g.Kp_ac * e_ac + x[10] + u[11], e_dc, e_ac
+
+
+def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions,
+           limit: float | None = None) -> tuple:
+    """dx/dt of the eleven states given the network solution ``n``; ``limit``: the current
+    limit I_max (pu) applied to the references (floats only, see :func:`limit_references`)."""
+    delta, omega, Eq, Efd, Vdc, _th, x_pll, i2d, i2q, _x_dc, _x_ac = x
+    Upss, Pm, Vref, Efd_ref = u[6], u[7], u[8], u[9]
     g = gains(p, o)
     ddelta = p.omega0 * omega
     domega = (Pm - n["Pe"] - p.D * omega) / p.M
@@ -145,12 +174,64 @@ def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptio
     vq = n["vq"]
     dth = p.omega0 * (g.Kp_pll * vq + x_pll)
     dx_pll = g.Ki_pll * vq
-    e_dc = Vdc - p.Vdc_ref
-    e_ac = (o.Vm_ref - n["Vm"]) if o.inverter_target == "pcc_voltage" else -n["Qhvdc"]
-    di2d = (g.Kp_dc * e_dc + x_dc + id_sup - i2d) / g.T_i
-    di2q = (g.Kp_ac * e_ac + x_ac + iq_sup - i2q) / g.T_i
-    return (ddelta, domega, dEq, dEfd, dVdc, dth, dx_pll, di2d, di2q, g.Ki_dc * e_dc,
-            g.Ki_ac * e_ac)
+    id_ref, iq_ref, e_dc, e_ac = _references(x, u, n, p, o, g)
+    dx_dc, dx_ac = g.Ki_dc * e_dc, g.Ki_ac * e_ac
+    if limit is not None:
+        id_lim, iq_lim, _ = limit_references(id_ref, iq_ref, limit)
+        # non-windup: an integrator whose reference is clipped stops pushing it further out
+        if (id_ref > id_lim and e_dc > 0.0) or (id_ref < id_lim and e_dc < 0.0):
+            dx_dc = 0.0
+        if (iq_ref > iq_lim and e_ac > 0.0) or (iq_ref < iq_lim and e_ac < 0.0):
+            dx_ac = 0.0
+        id_ref, iq_ref = id_lim, iq_lim
+    di2d = (id_ref - i2d) / g.T_i
+    di2q = (iq_ref - i2q) / g.T_i
+    return ddelta, domega, dEq, dEfd, dVdc, dth, dx_pll, di2d, di2q, dx_dc, dx_ac
+
+
+def limit_references(id_ref: float, iq_ref: float, I_max: float) -> tuple[float, float, bool]:
+    """Current references inside the circle ``|i| <= I_max`` with reactive-current priority.
+
+    The reactive reference is clipped to ``±I_max`` first, the active one to what is left,
+    ``±sqrt(I_max^2 − iq^2)`` (the Q-priority mode of the WECC REEC_A model, as grid codes ask
+    for reactive current during a fault).
+
+    Returns
+    -------
+    (float, float, bool)
+        The limited ``id_ref, iq_ref`` (pu) and whether either was clipped.
+    """
+    iq = min(max(iq_ref, -I_max), I_max)
+    room = math.sqrt(max(I_max * I_max - iq * iq, 0.0))
+    i_d = min(max(id_ref, -room), room)
+    return i_d, iq, (i_d != id_ref or iq != iq_ref)
+
+
+def limited_derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                        fault: str | None = None) -> tuple:
+    """:func:`derivatives` with the current limit ``o.I_max`` (floats only: the nonlinear
+    simulation's right-hand side when the limit is set)."""
+    return _rates(x, u, _net(x, u, p, o, fault, math), p, o, o.I_max)
+
+
+def at_current_limit(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                     fault: str | None = None) -> float:
+    """1.0 while the current limit clips a reference at state ``x``, else 0.0."""
+    n = _net(x, u, p, o, fault, math)
+    id_ref, iq_ref, _, _ = _references(x, u, n, p, o, gains(p, o))
+    return 1.0 if limit_references(id_ref, iq_ref, o.I_max)[2] else 0.0
+
+
+def clamp_current(x: tuple, I_max: float) -> tuple:
+    """The state with the inverter current ``(i2d, i2q)`` scaled back onto ``|i| <= I_max``
+    (after an integration step: the lag of a limited reference stays inside the circle
+    exactly, an RK4 step to round-off)."""
+    m = math.hypot(x[7], x[8])
+    if m <= I_max:
+        return x
+    v = list(x)
+    v[7], v[8] = x[7] * I_max / m, x[8] * I_max / m
+    return tuple(v)
 
 
 def _net(x: tuple, u: tuple, p: SystemParams, o: ModelOptions, fault: str | None,

@@ -226,3 +226,37 @@ def test_default_options_are_the_open_loop_model() -> None:
     assert om.ModelOptions(converter_control="open_loop") == o
     assert math.isinf(__import__("owpp_model.simulation.nonlinear",
                                  fromlist=["substeps"]).substeps(o))
+
+
+def test_current_limit_priority_is_reactive_first() -> None:
+    assert vcm.limit_references(0.5, 0.3, 1.5) == (0.5, 0.3, False)
+    i_d, iq, hit = vcm.limit_references(2.0, 1.0, 1.5)
+    assert hit and iq == 1.0 and i_d == pytest.approx(math.sqrt(1.5**2 - 1.0))
+    assert vcm.limit_references(1.0, -2.0, 1.5) == (0.0, -1.5, True)
+
+
+def test_current_limit_holds_through_a_pcc_fault_and_is_reported() -> None:
+    sc = om.Scenario(events=[om.Fault(t=1.0, location="pcc", cycles=5.0)], t_end=6.0)
+    free = om.simulate(_op(params=DAMPED), sc)
+    lim = om.ModelOptions(converter_control="vector", I_max=1.5)
+    res = om.simulate(_op(params=DAMPED, options=lim), sc)
+    assert free.status == res.status == "ok"
+    assert free.y["I2"].max() > 5.0              # 6.4 pu without a limit
+    assert res.y["I2"].max() <= 1.5 * (1 + 1e-12)
+    on = res.y["fault"] > 0
+    # at the limit during the fault, once the current loop (T_i = 5 ms) has followed
+    assert np.allclose(res.y["I2"][on][4:], 1.5, atol=1e-3)
+    assert (res.y["I2_limit"][on][1:] == 1.0).all()
+    t_lim = res.metrics["time_at_current_limit_s"]
+    assert 0.1 <= t_lim < 1.0                     # the fault (0.1 s) and the recovery
+    assert free.metrics["time_at_current_limit_s"] == 0.0 and "I2_limit" not in free.y
+
+
+def test_current_limit_errors() -> None:
+    with pytest.raises(ParameterError, match="needs converter_control='vector'"):
+        om.ModelOptions(I_max=1.5)
+    with pytest.raises(ParameterError, match="I_max"):
+        om.ModelOptions(converter_control="vector", I_max=-1.0)
+    lim = om.ModelOptions(converter_control="vector", I_max=1.2)
+    with pytest.raises(om.InfeasibleOperatingPointError, match="current limit"):
+        _op(HEAVY, options=lim)                   # the heavy point needs |I2| = 1.36 pu

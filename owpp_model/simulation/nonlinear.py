@@ -20,10 +20,11 @@ from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import ModelOptions, SystemParams
 from ..scenarios import Fault, Scenario, ScenarioError, Step
-from ..vector_control import VectorControl
+from ..vector_control import VectorControl, at_current_limit, clamp_current, limited_derivatives
 from .exciter import EXCITER_SIGNAL, at_limit, ceiling, clamp_state, limited
 from .result import (
     BLOWUP,
+    CURRENT_SIGNAL,
     POLE_SLIP_RAD,
     Actuation,
     Cancelled,
@@ -126,7 +127,9 @@ class _Run:
         self.n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
         cap = self.n_steps + 2 * len(self.events) + 2
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
-        self.rhs = derivatives if self.ceil is None else limited(derivatives, *self.ceil)
+        self.I_max = self.o.I_max                  # the inverter current limit, or None
+        base_rhs = derivatives if self.I_max is None else limited_derivatives
+        self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil)
         self.names = signal_names(self.o)
         self.buf = {k: np.empty(cap) for k in self.names}
         self.tbuf = np.empty(cap)
@@ -170,6 +173,8 @@ class _Run:
         b["Pline"][i] = line_power(yv["Pe"], yv.get("Phvdc", 0.0))
         if self.ceil is not None:
             b[EXCITER_SIGNAL][i] = at_limit(self.x[3], *self.ceil)
+        if self.I_max is not None:
+            b[CURRENT_SIGNAL][i] = at_current_limit(self.x, self.u, self.p, self.o, self.fault)
         self.n_rec += 1
 
     def apply_events(self) -> None:
@@ -201,7 +206,8 @@ class _Run:
             x = self.x
             for _ in range(n):
                 x = rk4_n(x, self.u, hh / n, self.p, self.o, self.fault, self.rhs)
-        self.x = x if self.ceil is None else clamp_state(x, *self.ceil)
+        x = x if self.ceil is None else clamp_state(x, *self.ceil)
+        self.x = x if self.I_max is None else clamp_current(x, self.I_max)
 
     def advance(self, k: int) -> None:
         """Integrate from t to the next grid point, splitting at events inside the step."""

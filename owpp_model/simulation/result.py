@@ -323,17 +323,24 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
     m = response_metrics(res.t, res.y["delta"], res.y["omega"], res.y["u"],
                          last_event_time(sc, lin.op.params.f0), u_cmd=res.y["u_cmd"])
     m["time_at_exciter_limit_s"] = time_at_limit(res.t, res.y.get(EXCITER_SIGNAL))
+    m["time_at_current_limit_s"] = time_at_limit(res.t, res.y.get(CURRENT_SIGNAL))
     m.update(eigen_damping(lin, controller) if damping is None else damping)
     return m
 
 
+CURRENT_SIGNAL = "I2_limit"
+"""Name of the recorded signal of a run with the inverter current limit: 1 while the limit
+clips a current reference, 0 otherwise."""
+
+
 def signal_names(o: ModelOptions) -> list[str]:
     """Every signal a nonlinear run records with model options ``o``, in :attr:`SimResult.y` order."""
-    extra = [EXCITER_SIGNAL] if o.exciter_ceiling else []
+    extra = ([EXCITER_SIGNAL] if o.exciter_ceiling else []) + (
+        [CURRENT_SIGNAL] if o.current_limit else [])
     return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline", *extra]
 
 
-__all__ = ["BLOWUP", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
+__all__ = ["BLOWUP", "CURRENT_SIGNAL", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
            "DampingController", "Learning", "ProgressFn", "SimResult", "check_controller",
            "controller_name", "drive", "learning_of",
            "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics", "signal_names"]
