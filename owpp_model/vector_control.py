@@ -160,9 +160,10 @@ def _references(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: Model
 
 
 def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions,
-           limit: float | None = None) -> tuple:
+           limit: float | None = None, xp: ModuleType = math) -> tuple:
     """dx/dt of the eleven states given the network solution ``n``; ``limit``: the current
-    limit I_max (pu) applied to the references (floats only, see :func:`limit_references`)."""
+    limit I_max (pu) applied to the references (real values only, see
+    :func:`limit_references`)."""
     delta, omega, Eq, Efd, Vdc, _th, x_pll, i2d, i2q, _x_dc, _x_ac = x
     Upss, Pm, Vref, Efd_ref = u[6], u[7], u[8], u[9]
     g = gains(p, o)
@@ -177,60 +178,93 @@ def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptio
     id_ref, iq_ref, e_dc, e_ac = _references(x, u, n, p, o, g)
     dx_dc, dx_ac = g.Ki_dc * e_dc, g.Ki_ac * e_ac
     if limit is not None:
-        id_lim, iq_lim, _ = limit_references(id_ref, iq_ref, limit)
+        id_lim, iq_lim, _ = limit_references(id_ref, iq_ref, limit, xp)
         # non-windup: an integrator whose reference is clipped stops pushing it further out
-        if (id_ref > id_lim and e_dc > 0.0) or (id_ref < id_lim and e_dc < 0.0):
-            dx_dc = 0.0
-        if (iq_ref > iq_lim and e_ac > 0.0) or (iq_ref < iq_lim and e_ac < 0.0):
-            dx_ac = 0.0
+        dx_dc = _unless_wound(dx_dc, id_ref, id_lim, e_dc, xp)
+        dx_ac = _unless_wound(dx_ac, iq_ref, iq_lim, e_ac, xp)
         id_ref, iq_ref = id_lim, iq_lim
     di2d = (id_ref - i2d) / g.T_i
     di2q = (iq_ref - i2q) / g.T_i
     return ddelta, domega, dEq, dEfd, dVdc, dth, dx_pll, di2d, di2q, dx_dc, dx_ac
 
 
-def limit_references(id_ref: float, iq_ref: float, I_max: float) -> tuple[float, float, bool]:
+def _unless_wound(rate: Any, ref: Any, lim: Any, err: Any, xp: ModuleType) -> Any:
+    """An integrator's ``rate``, zero where its reference ``ref`` was clipped to ``lim`` and its
+    error ``err`` would push it further out (conditional integration)."""
+    if xp is math:
+        wound = (ref > lim and err > 0.0) or (ref < lim and err < 0.0)
+        return 0.0 if wound else rate
+    wound = ((ref > lim) & (err > 0.0)) | ((ref < lim) & (err < 0.0))
+    return xp.where(wound, 0.0, rate)
+
+
+def _clip(v: Any, lo: Any, hi: Any, xp: ModuleType) -> Any:
+    """``v`` clipped to ``[lo, hi]`` (the same bits for floats and arrays)."""
+    if xp is math:
+        return min(max(v, lo), hi)
+    return xp.minimum(xp.maximum(v, lo), hi)
+
+
+def limit_references(id_ref: Any, iq_ref: Any, I_max: float, xp: ModuleType = math
+                     ) -> tuple[Any, Any, Any]:
     """Current references inside the circle ``|i| <= I_max`` with reactive-current priority.
 
     The reactive reference is clipped to ``±I_max`` first, the active one to what is left,
     ``±sqrt(I_max^2 − iq^2)`` (the Q-priority mode of the WECC REEC_A model, as grid codes ask
     for reactive current during a fault).
 
+    Parameters
+    ----------
+    id_ref, iq_ref : float or ndarray
+        Unlimited references, pu (real).
+    I_max : float
+        The limit, pu.
+    xp : module
+        ``math`` for floats, ``numpy`` for arrays (the same bits).
+
     Returns
     -------
-    (float, float, bool)
-        The limited ``id_ref, iq_ref`` (pu) and whether either was clipped.
+    (id, iq, clipped)
+        The limited references (pu) and whether either was clipped (bool or bool array).
     """
-    iq = min(max(iq_ref, -I_max), I_max)
-    room = math.sqrt(max(I_max * I_max - iq * iq, 0.0))
-    i_d = min(max(id_ref, -room), room)
-    return i_d, iq, (i_d != id_ref or iq != iq_ref)
+    iq = _clip(iq_ref, -I_max, I_max, xp)
+    room = xp.sqrt(_clip(I_max * I_max - iq * iq, 0.0, math.inf, xp))
+    i_d = _clip(id_ref, -room, room, xp)
+    if xp is math:
+        return i_d, iq, (i_d != id_ref or iq != iq_ref)
+    return i_d, iq, (i_d != id_ref) | (iq != iq_ref)
 
 
 def limited_derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
-                        fault: str | None = None) -> tuple:
-    """:func:`derivatives` with the current limit ``o.I_max`` (floats only: the nonlinear
-    simulation's right-hand side when the limit is set)."""
-    return _rates(x, u, _net(x, u, p, o, fault, math), p, o, o.I_max)
+                        fault: str | None = None, xp: ModuleType = math) -> tuple:
+    """:func:`derivatives` with the current limit ``o.I_max`` (real values only: the nonlinear
+    simulations' right-hand side when the limit is set)."""
+    return _rates(x, u, _net(x, u, p, o, fault, xp), p, o, o.I_max, xp)
 
 
 def at_current_limit(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
-                     fault: str | None = None) -> float:
-    """1.0 while the current limit clips a reference at state ``x``, else 0.0."""
-    n = _net(x, u, p, o, fault, math)
+                     fault: str | None = None, xp: ModuleType = math) -> Any:
+    """1.0 while the current limit clips a reference at state ``x``, else 0.0 (float or array)."""
+    n = _net(x, u, p, o, fault, xp)
     id_ref, iq_ref, _, _ = _references(x, u, n, p, o, gains(p, o))
-    return 1.0 if limit_references(id_ref, iq_ref, o.I_max)[2] else 0.0
+    hit = limit_references(id_ref, iq_ref, o.I_max, xp)[2]
+    return (1.0 if hit else 0.0) if xp is math else hit.astype(float)
 
 
-def clamp_current(x: tuple, I_max: float) -> tuple:
+def clamp_current(x: tuple, I_max: float, xp: ModuleType = math) -> tuple:
     """The state with the inverter current ``(i2d, i2q)`` scaled back onto ``|i| <= I_max``
     (after an integration step: the lag of a limited reference stays inside the circle
     exactly, an RK4 step to round-off)."""
-    m = math.hypot(x[7], x[8])
-    if m <= I_max:
-        return x
+    m = xp.sqrt(x[7] * x[7] + x[8] * x[8])
     v = list(x)
-    v[7], v[8] = x[7] * I_max / m, x[8] * I_max / m
+    if xp is math:
+        if m <= I_max:
+            return x
+        v[7], v[8] = x[7] * I_max / m, x[8] * I_max / m
+        return tuple(v)
+    over = m > I_max
+    v[7] = xp.where(over, x[7] * I_max / m, x[7])
+    v[8] = xp.where(over, x[8] * I_max / m, x[8])
     return tuple(v)
 
 

@@ -27,7 +27,6 @@ from owpp_model.params import (
     ParameterError,
     VectorControl,
 )
-from owpp_model.simulation.batched import VectorControlBatchError
 
 P0 = om.SystemParams()
 VEC = om.ModelOptions(converter_control="vector")
@@ -38,9 +37,20 @@ def _op(cond=LIGHT, params=P0, options=VEC):
     return om.solve_operating_point(params, cond, options)
 
 
+OPTION_SETS = {
+    "defaults": VEC,
+    "unity_pf": om.ModelOptions(converter_control="vector", inverter_target="unity_pf"),
+    "constant_impedance": om.ModelOptions(converter_control="vector",
+                                          wind_model="constant_impedance"),
+    "fast_loops": om.ModelOptions(converter_control="vector",
+                                  vector=VectorControl(f_pll=50.0, T_i=1e-3, f_dc=10.0)),
+}
+
+
 @pytest.mark.parametrize("cond", [LIGHT, HEAVY], ids=["light", "heavy"])
-def test_jacobians_match_finite_differences(cond) -> None:
-    op = _op(cond)
+@pytest.mark.parametrize("opts", list(OPTION_SETS))
+def test_jacobians_match_finite_differences(cond, opts) -> None:
+    op = _op(cond, options=OPTION_SETS[opts])
     A, B, _C, _D = jacobians(op)
     x0, u0 = list(op.x0), list(op.u0)
     h = 1e-6
@@ -215,8 +225,9 @@ def test_named_errors() -> None:
     op = _op()
     with pytest.raises(om.ScenarioError, match="vector control"):
         om.simulate(op, om.Scenario(events=[om.Step(t=0.1, input="M2", value=0.01)], t_end=1.0))
-    with pytest.raises(VectorControlBatchError, match="one by one"):
-        om.simulate_batch([op], [om.Scenario(events=[], t_end=1.0)])
+    with pytest.raises(om.ScenarioError, match="vector control"):
+        om.simulate_batch([op], [om.Scenario(events=[om.Step(t=0.1, input="delta2", value=0.01)],
+                                             t_end=1.0)])
 
 
 def test_default_options_are_the_open_loop_model() -> None:
@@ -260,3 +271,40 @@ def test_current_limit_errors() -> None:
     lim = om.ModelOptions(converter_control="vector", I_max=1.2)
     with pytest.raises(om.InfeasibleOperatingPointError, match="current limit"):
         _op(HEAVY, options=lim)                   # the heavy point needs |I2| = 1.36 pu
+
+
+def test_batched_runs_equal_single_runs_bit_for_bit() -> None:
+    """Vector control with and without the current limit, steps, faults and a controller on a
+    supplementary current: ``simulate_batch`` gives what ``simulate`` gives, bit for bit."""
+    for o in (VEC, om.ModelOptions(converter_control="vector", I_max=1.5, Efd_max=4.0)):
+        ops = [_op(LIGHT, DAMPED, o), _op(replace(LIGHT, Pw=0.7), DAMPED, o)]
+        lin = om.linearize(ops[0])
+        ll = om.design_lead_lag(lin, input="iq_sup", output="omega", zeta=0.1)
+        scs = [om.Scenario(events=[om.Fault(t=0.503, location="pcc", cycles=5.0)], t_end=3.0),
+               om.Scenario(events=[om.Step(t=0.2, input="Pw", value=-0.1),
+                                   om.Fault(t=1.0, location="infinite_bus", cycles=3.0)],
+                           t_end=3.0)]
+        ctrls = [ll, None]
+        batch = om.simulate_batch(ops, scs, ctrls)
+        for k in range(2):
+            single = om.simulate(ops[k], scs[k], ctrls[k])
+            run = batch.run(k)
+            assert run.status == single.status == "ok"
+            assert np.array_equal(run.t, single.t)
+            for name, v in single.y.items():
+                assert np.array_equal(run.y[name], v), (o, k, name)
+            assert run.metrics == single.metrics
+        if o.current_limit:
+            assert batch.run(0).y["I2_limit"].max() == 1.0     # the limit acted in the fault
+
+
+def test_unity_pf_target_is_held_by_reactive_power_control() -> None:
+    o = om.ModelOptions(converter_control="vector", inverter_target="unity_pf")
+    op = _op(params=DAMPED, options=o)
+    assert op.residual() <= 1e-10 and abs(op.y["Qhvdc"]) < 1e-12
+    res = om.simulate(op, om.Scenario(events=[om.Step(t=0.5, input="Pw", value=-0.2)],
+                                      t_end=15.0))
+    assert res.status == "ok"
+    assert np.abs(res.y["Qhvdc"]).max() > 1e-3          # the step disturbs Q ...
+    assert abs(res.y["Qhvdc"][-1]) < 1e-4                # ... the Q controller brings it back
+    assert abs(res.y["Vm"][-1] - op.y["Vm"]) > 1e-3      # while |Vm| is free to move

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..eigen import Modes, damping_ratio, eigen, em_index, participation_factors
 from ..linear import UnknownSignalError, batched_jacobians
-from ..params import INPUTS, OUTPUTS, STATES, ModelOptions, SystemParams
+from ..params import ModelOptions, SystemParams
 
 __all__ = ["LoopModes", "PlantPairs", "lead_lag_ss", "loop_matrices", "loop_modes", "plant_pairs"]
 
@@ -66,8 +66,9 @@ def plant_pairs(params: SystemParams, options: ModelOptions, x0: np.ndarray, u0:
     Parameters
     ----------
     params, options
-    x0 : ndarray, shape (N, 5)
-    u0 : ndarray, shape (N, 9)
+    x0 : ndarray, shape (N, nx)
+    u0 : ndarray, shape (N, nu)
+        ``options.state_vector()`` / ``options.input_vector()`` order.
         Feasible steady states only.
     pairs : list of (input, output)
 
@@ -82,12 +83,13 @@ def plant_pairs(params: SystemParams, options: ModelOptions, x0: np.ndarray, u0:
         if o not in options.outputs():
             raise UnknownSignalError(f"unknown output {o!r}; this model has outputs {options.outputs()}")
     J, Y = batched_jacobians(params, options, np.concatenate([x0, u0], axis=1))
-    si = [STATES.index(s) for s in options.states()]
-    nx = len(STATES)
+    sv = options.state_vector()
+    si = [sv.index(s) for s in options.states()]
+    nx = len(sv)
     A = np.ascontiguousarray(J[:, si][:, :, si])
     out = {}
     for i, o in pairs:
-        ki, ko = nx + INPUTS.index(i), OUTPUTS.index(o)
+        ki, ko = nx + options.input_vector().index(i), options.output_vector().index(o)
         out[(i, o)] = (np.ascontiguousarray(J[:, si, ki][:, :, None]),
                        np.ascontiguousarray(Y[:, ko, si][:, None, :]), Y[:, ko, ki].copy())
     return PlantPairs(A, out)

@@ -36,6 +36,7 @@ from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
+from ..vector_control import at_current_limit, clamp_current, limited_derivatives
 from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
 from .batched_result import (
     BatchInputError,
@@ -46,15 +47,11 @@ from .batched_result import (
     signal_names,
 )
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
-from .nonlinear import event_times, rk4
+from .nonlinear import check_vector_steps, event_times, rk4, rk4_n, substeps
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
 
 _FAULT_OF = (None, *FAULTS)
 """Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
-
-
-class VectorControlBatchError(ValueError):
-    """The batched simulator does not integrate the vector-controlled inverter."""
 
 
 class _Faults:
@@ -87,6 +84,11 @@ def _rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
     return faults.over(lambda f: derivatives(x, u, p, o, f, np))
 
 
+def _rhs_current_limited(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
+    """:func:`_rhs` with the inverter current limit (vector control with ``I_max``)."""
+    return faults.over(lambda f: limited_derivatives(x, u, p, o, f, np))
+
+
 class _Batch:
     """The state of S runs advanced together (live scenarios only; stopped ones leave)."""
 
@@ -96,7 +98,10 @@ class _Batch:
         self.dt, self.t_end = sc.dt, sc.t_end
         self.limits = bool(actuator_limits) and self.o.hvdc
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
-        self.rhs = _rhs if self.ceil is None else limited(_rhs, *self.ceil, np)
+        self.I_max = self.o.I_max              # the inverter current limit, or None
+        self.h_max = substeps(self.o)          # RK4 sub-steps of the vector control, or inf
+        base_rhs = _rhs if self.I_max is None else _rhs_current_limited
+        self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil, np)
         S = len(ops)
         self.events = [event_times(s, self.p.f0) for s in scs]
         E = max(len(e) for e in self.events)
@@ -123,7 +128,8 @@ class _Batch:
         self.faults = _Faults(np.zeros(S, dtype=int))
         self.k1: tuple | None = None        # derivatives at the present (x, U, faults), when known
         if self.o.hvdc:       # the modulation indices' range depends on the params only
-            self.m_range = (actuator_range(ops[0], "M1"), actuator_range(ops[0], "M2"))
+            m2 = (-math.inf, math.inf) if self.o.vector_control else actuator_range(ops[0], "M2")
+            self.m_range = (actuator_range(ops[0], "M1"), m2)
         self._set_y_sources()
         self.U = self.inputs_now()
 
@@ -158,6 +164,9 @@ class _Batch:
         every = [*y.values(), self.x[2], self.x[3], self.act.u, self.act.u_cmd, fault, vb, pline]
         if self.ceil is not None:
             every.append(at_limit(self.x[3], *self.ceil))
+        if self.I_max is not None:
+            x, u, p, o = self.x, tuple(self.U), self.p, self.o
+            every.append(self.faults.over(lambda f: at_current_limit(x, u, p, o, f, np)))
         vals = np.stack([every[i] for i in self.pick], axis=1)
         ids = self.live if rows is None else self.live[rows]
         if rows is not None:
@@ -218,8 +227,16 @@ class _Batch:
     def _rk4(self, hh: np.ndarray) -> tuple:
         """One RK4 step of lengths ``hh`` (S,) from the present state (x itself is not changed),
         Efd kept inside its ceiling, if any."""
-        x = rk4(self.x, tuple(self.U), hh, self.p, self.o, self.faults, self.rhs, self.k1)
-        return x if self.ceil is None else clamp_state(x, *self.ceil, np)
+        if self.h_max == math.inf:
+            x = rk4(self.x, tuple(self.U), hh, self.p, self.o, self.faults, self.rhs, self.k1)
+        else:   # each run its own number of sub-steps, as simulate() takes them
+            n = np.maximum(1, np.ceil(hh / self.h_max - 1e-9))
+            x, u, h = self.x, tuple(self.U), hh / n
+            for j in range(int(n.max())):
+                xn = rk4_n(x, u, h, self.p, self.o, self.faults, self.rhs)
+                x = tuple(np.where(j < n, a, b) for a, b in zip(xn, x, strict=True))
+        x = x if self.ceil is None else clamp_state(x, *self.ceil, np)
+        return x if self.I_max is None else clamp_current(x, self.I_max, np)
 
     def advance(self, k: int) -> None:
         """Integrate every live scenario to the next grid point, splitting at its own events."""
@@ -390,9 +407,6 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
         (a ValueError) for sequences of different lengths, an empty batch,
         operating points of different models, scenarios with different
         ``dt``/``t_end``, or an unknown signal name.
-    VectorControlBatchError
-        (a ValueError) for operating points with the vector-controlled inverter (not
-        batched yet: use ``simulate``).
     UnsupportedBatchControllerError
         (a ValueError) for a controller other than a lead-lag, a PSS or a
         neural controller with the numpy backend and the SGD or Adam optimiser.
@@ -409,14 +423,10 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
     ends ``"diverged"``; the others are not affected.
     """
     ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
-    if ops_l[0].options.vector_control:
-        raise VectorControlBatchError(
-            "the batched simulator integrates the paper's open-loop converter model only; run "
-            "vector-controlled points (ModelOptions(converter_control='vector')) one by one with "
-            "owpp_model.simulate")
     check_controllers(ctrls_l)            # refuses other controller types before any work
     for sc in scs_l:
         sc.check_faults(ops_l[0].params.f0)
+        check_vector_steps(sc, ops_l[0].options)
     run = _Batch(ops_l, scs_l, ctrls_l, actuator_limits, record_signals(ops_l[0].options, signals, metrics),
                  learning)
     run.loop(progress, cancel, progress_every)
@@ -430,4 +440,4 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
 
 
 __all__ = ["BatchInputError", "BatchResult", "SimResult", "UnsupportedBatchControllerError",
-           "VectorControlBatchError", "simulate_batch"]
+           "simulate_batch"]

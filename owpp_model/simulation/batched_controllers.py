@@ -168,7 +168,8 @@ class BatchActuation:
     u, u_cmd : ndarray, shape (S,)
         Applied and commanded increments (input units), 0 without a controller.
     k_in : ndarray of int, shape (S,)
-        Position of each controller's input in :data:`~owpp_model.params.INPUTS`.
+        Position of each controller's input in the input vector (:data:`~owpp_model.params.INPUTS`,
+        then the vector control's ``id_sup, iq_sup``: ``options.input_vector()``).
     neural : NeuralRows
         The neural controllers (falsy when there are none).
     """
@@ -184,7 +185,8 @@ class BatchActuation:
         self.has = np.array([c is not None for c in controllers])
         self.names = [c.input if c is not None else "" for c in controllers]
         self.output = [c.output if c is not None else "" for c in controllers]
-        self.k_in = np.array([INPUTS.index(c.input) if c is not None else 0 for c in controllers])
+        names = ops[0].options.input_vector() if ops else INPUTS
+        self.k_in = np.array([names.index(c.input) if c is not None else 0 for c in controllers])
         self.y_ref = np.array([op.y[c.output] if c is not None else 0.0
                                for c, op in zip(controllers, ops, strict=True)])
         self.own = [(float(c.u_min), float(c.u_max)) if c is not None else (0.0, 0.0)
