@@ -81,7 +81,7 @@ def test_a_bad_search_is_a_named_error() -> None:
     with pytest.raises(ValueError, match="--cct-upper"):
         transient_atlas(om.SystemParams(), om.LIGHT, n_x=2, n_y=2, upper=5.0)
     with pytest.raises(ValueError, match="--controllers"):
-        transient_atlas(om.SystemParams(), om.LIGHT, n_x=2, n_y=2, controllers=("neural",))
+        transient_atlas(om.SystemParams(), om.LIGHT, n_x=2, n_y=2, controllers=("neural_online",))
 
 
 @pytest.fixture(scope="module")
