@@ -23,6 +23,10 @@ from owpp_dash.messages import user_message
 from owpp_model.selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
 from owpp_model.sweep import sweep as om_sweep
 
+CURRENT_LIMIT_PU = om.params.CURRENT_LIMIT_EXAMPLE
+"""The inverter current limit the page offers, pu (the converter rated like the wind farm,
+``owpp_model.params.CURRENT_LIMIT_EXAMPLE``; docs/model.md, "Current limit")."""
+
 __all__ = [
     "DashInputs", "Analysis", "Infeasible", "WarmStart", "analyse", "PRESETS",
     "MeasureKind", "bar_values", "dominant_labels", "operating_point_summary", "sweep",
@@ -52,8 +56,14 @@ class DashInputs:
         SG terminal voltage, pu.
     hvdc : bool
         VSC-HVDC link and wind farm connected.
-    converter_frame : {"machine", "network"}
-        Frame of the converter angles.
+    converter_frame : {"machine", "network", "vector"}
+        The converter model: the paper's open-loop inverter with its angle held in the
+        rotor frame (``machine``) or from the infinite bus (``network``), or the
+        vector-controlled inverter (``vector``: PLL, current loop, DC- and AC-voltage PI;
+        ``ModelOptions.converter_control``). Without the HVDC link there is no converter.
+    current_limit : bool
+        The vector-controlled inverter's current limited to :data:`CURRENT_LIMIT_PU`
+        (reactive current first) in the nonlinear simulations; ignored otherwise.
     inverter_target : {"pcc_voltage", "unity_pf"}
         What fixes the inverter's modulation at the operating point.
     wind_model : {"constant_power", "constant_impedance"}
@@ -85,6 +95,7 @@ class DashInputs:
     X3: float = om.SystemParams().X3
     dc_link: str = "paper"
     exciter_ceiling: bool = False
+    current_limit: bool = False
 
     def params(self) -> om.SystemParams:
         """The system parameters (paper defaults with KA, D, X3 and Cdc replaced).
@@ -103,7 +114,11 @@ class DashInputs:
     def options(self) -> om.ModelOptions:
         """The model options (raises ``ValueError`` for an unknown choice)."""
         lo, hi = om.params.EXCITER_CEILING_EXAMPLE if self.exciter_ceiling else (None, None)
-        return om.ModelOptions(hvdc=bool(self.hvdc), converter_frame=self.converter_frame,
+        vector = self.converter_frame == "vector" and bool(self.hvdc)   # no HVDC: no converter
+        frame = "machine" if self.converter_frame == "vector" else self.converter_frame
+        return om.ModelOptions(hvdc=bool(self.hvdc), converter_frame=frame,
+                               converter_control="vector" if vector else "open_loop",
+                               I_max=CURRENT_LIMIT_PU if vector and self.current_limit else None,
                                inverter_target=self.inverter_target,
                                wind_model=self.wind_model, Efd_min=lo, Efd_max=hi)
 
@@ -121,6 +136,8 @@ class DashInputs:
             s += ", manual excitation"
         if self.exciter_ceiling:
             s += ", exciter ceiling"
+        if self.converter_frame == "vector" and self.hvdc:
+            s += ", vector control" + (f", |I2| ≤ {CURRENT_LIMIT_PU:g}" if self.current_limit else "")
         return s
 
 

@@ -171,6 +171,7 @@ class CctJob:
         self.on_done = on_done
         self.map: TransientMap | None = None
         self.inputs: DashInputs | None = None
+        self.running = False
         self._lock = threading.Lock()
 
     def request(self, inputs: DashInputs, x: str, y: str, design: AtlasDesign | None) -> None:
@@ -187,9 +188,11 @@ class CctJob:
 
         def job(cancel: threading.Event) -> None:
             # the UI state is set here, not at the request: a job being replaced runs its
-            # ``finally`` before the next job starts (LatestWinsWorker's ordering)
-            self.h.progress.value, self.h.progress.visible = 0.0, True
-            self.h.stop.disabled = False
+            # ``finally`` before the next job starts (LatestWinsWorker's ordering). Only
+            # values change (the bar's, the text's), never a control's properties: the page's
+            # Stop stays enabled and the bar visible (tests/test_ws_fuzz.py holds them fixed)
+            self.h.progress.value = 0.0
+            self.running = True
             try:
                 if neural:
                     self.h.status.content = ("_CCT map: the neural controller pre-trained at ◆ "
@@ -204,8 +207,7 @@ class CctJob:
                 self.h.status.content = f"**No CCT map here:** {exc}"
                 return
             finally:
-                self.h.progress.visible = False
-                self.h.stop.disabled = True
+                self.running = False
             with self._lock:
                 self.map, self.inputs = tm, inputs
             self.h.status.content = ""

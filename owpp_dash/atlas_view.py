@@ -105,8 +105,8 @@ def build_atlas_tab(gui: viser.GuiApi, panel: Any) -> AtlasView:
                                      "10-60 s)", hint="Transient maps: the critical clearing time")
         cct_neural = gui.add_checkbox("CCT map with the neural controller", False,
                                       hint="Pre-trained at ◆, learning online: minutes, not seconds")
-        cct_stop = gui.add_button("Stop the CCT map", disabled=True)
-        cct_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
+        cct_stop = gui.add_button("Stop the CCT map")
+        cct_progress = gui.add_progress_bar(0.0)
         cct_status = gui.add_markdown("")
         cell = gui.add_text("Move to cell", "", hint="Click a cell, or type 'x, y' in the axes' units")
         status = gui.add_markdown("")

@@ -41,7 +41,7 @@ ANGLE_SIGNALS = ("delta", "delta1", "delta2")
 """Signals measured in rad (every other input and output is in pu)."""
 METRIC_ROWS = ("itae_omega", "peak_domega", "peak_ddelta_deg", "overshoot_pct", "settling_time_s",
                "zeta_est", "zeta_em_cl", "zeta_min_cl", "peak_u", "peak_u_cmd", "time_at_limit_pct",
-               "time_at_exciter_limit_s")
+               "time_at_exciter_limit_s", "time_at_current_limit_s")
 """The metrics the table shows, in order (keys of :data:`owpp_model.metrics.METRIC_LABELS`);
 the response's damping estimate sits beside the closed-loop eigenvalues' one."""
 N_MODES = 3

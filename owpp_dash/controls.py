@@ -40,7 +40,10 @@ MEASURE_CHOICES: dict[str, pl.MeasureKind] = {
     "Scale-aware (eigenvector angle)": "geometric",
     "Residue |R| with the chosen pair": "residue",
 }
-FRAME_CHOICES = {"rotor d-q frame (paper)": "machine", "network frame (PLL)": "network"}
+FRAME_CHOICES = {"rotor d-q frame (paper)": "machine", "infinite-bus frame": "network",
+                 "vector control (PLL, current loop)": "vector"}
+"""The converter models: the paper's two open-loop angle references and the vector-controlled
+inverter (``DashInputs.converter_frame``; docs/model.md)."""
 TARGET_CHOICES = {"hold PCC voltage |Vm| = 1": "pcc_voltage", "unity power factor": "unity_pf"}
 WIND_CHOICES = {"constant power (paper)": "constant_power",
                 "voltage-dependent (const. impedance)": "constant_impedance"}
@@ -81,6 +84,7 @@ class Controls:
     target: viser.GuiDropdownHandle[str]
     wind: viser.GuiDropdownHandle[str]
     ceiling: viser.GuiCheckboxHandle
+    current_limit: viser.GuiCheckboxHandle
     KA: viser.GuiTextHandle
     D: viser.GuiTextHandle
     X3: viser.GuiTextHandle
@@ -203,7 +207,7 @@ def _controller_tab(gui: viser.GuiApi) -> dict[str, Any]:
     h["ll_design"] = gui.add_dropdown("Lead-lag design", tuple(DESIGN_CHOICES))
     # display names (δ2, P HVDC); read_controller maps them back to the keys
     h["ctrl_input"] = gui.add_dropdown("Input (actuator)",
-                                       tuple(names.display(n) for n in om.CONTROL_INPUTS),
+                                       tuple(names.display(n) for n in om.CANDIDATE_INPUTS),
                                        initial_value=names.display("M2"))
     h["ctrl_output"] = gui.add_dropdown("Output (measured)",
                                         tuple(names.display(n) for n in om.OUTPUTS),
@@ -236,12 +240,15 @@ def _model_tab(gui: viser.GuiApi) -> dict[str, Any]:
     h: dict[str, Any] = {}
     h["hvdc"] = gui.add_checkbox("HVDC link + wind farm", True,
                                  hint="Off: the classical single machine on an infinite bus")
-    h["frame"] = gui.add_dropdown("Converter angles", tuple(FRAME_CHOICES),
-                                  hint="Frame in which δ1, δ2 are held constant")
+    h["frame"] = gui.add_dropdown("Converter model", tuple(FRAME_CHOICES),
+                                  hint="How the inverter is controlled (see the text below)")
+    gui.add_markdown(texts.TEACH_CONVERTER_MODEL)
     h["target"] = gui.add_dropdown("Inverter target", tuple(TARGET_CHOICES))
     h["wind"] = gui.add_dropdown("Wind farm model", tuple(WIND_CHOICES))
     h["numbers"] = {k: _number(gui, k) for k in ("KA", "D", "X3")}
     h["ceiling"] = gui.add_checkbox("Exciter ceiling", False, hint=texts.EXCITER_CEILING_HINT)
+    h["current_limit"] = gui.add_checkbox("Converter current limit", False,
+                                          hint=texts.CURRENT_LIMIT_HINT)
     h["dc_link"] = gui.add_dropdown("DC-link capacitance", tuple(DC_LINK_CHOICES),
                                     hint="Two readings of the paper's Cdc = 1 pu (docs/model.md)")
     h["measure"] = gui.add_dropdown("Bar measure", tuple(MEASURE_CHOICES))
@@ -304,8 +311,8 @@ def analysis_handles(c: Controls) -> tuple[Any, ...]:
     """
     n = c.numbers
     return (*c.sliders.values(), c.hvdc, c.frame, c.target, c.wind, n["KA"], n["D"], n["X3"],
-            c.ceiling, c.dc_link, c.measure, c.sweep_var, c.ctrl_input, c.ctrl_output, c.ctrl_kind,
-            c.pss_signal, c.ll_design, n["zeta"])
+            c.ceiling, c.current_limit, c.dc_link, c.measure, c.sweep_var, c.ctrl_input,
+            c.ctrl_output, c.ctrl_kind, c.pss_signal, c.ll_design, n["zeta"])
 
 
 def read_inputs(c: Controls) -> pl.DashInputs:
@@ -319,7 +326,8 @@ def read_inputs(c: Controls) -> pl.DashInputs:
         wind_model=WIND_CHOICES[c.wind.value],
         KA=c.numbers["KA"].current(), D=c.numbers["D"].current(),
         X3=c.numbers["X3"].current(),
-        dc_link=DC_LINK_CHOICES[c.dc_link.value], exciter_ceiling=bool(c.ceiling.value))
+        dc_link=DC_LINK_CHOICES[c.dc_link.value], exciter_ceiling=bool(c.ceiling.value),
+        current_limit=bool(c.current_limit.value))
 
 
 def read_display(c: Controls) -> Display:

@@ -29,6 +29,12 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "Eq_prime": ("E'q", "pu", "transient EMF"),
     "Efd": ("Efd", "pu", "field voltage"),
     "Vdc": ("Vdc", "pu", "DC voltage"),
+    "theta_pll": ("θ PLL", "rad", "PLL angle"),
+    "x_pll": ("x PLL", "pu", "PLL integrator"),
+    "i2d": ("i2d", "pu", "inverter active current"),
+    "i2q": ("i2q", "pu", "inverter reactive current"),
+    "x_dc": ("x dc", "pu", "DC-voltage PI integrator"),
+    "x_ac": ("x ac", "pu", "AC-voltage PI integrator"),
     # inputs
     "M1": ("M1", "pu", "rectifier index"),
     "delta1": ("δ1", "rad", "rectifier angle"),
@@ -40,6 +46,8 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "Pm": ("Pm", "pu", ""),
     "Vref": ("Vref", "pu", ""),
     "Efd_ref": ("Efd ref", "pu", "field setpoint"),
+    "id_sup": ("id sup", "pu", "inverter active-current ref."),
+    "iq_sup": ("iq sup", "pu", "inverter reactive-current ref."),
     # outputs
     "Pe": ("Pe", "pu", "SG power"),
     "Qe": ("Qe", "pu", "SG Q"),
@@ -50,6 +58,8 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "Phvdc": ("P HVDC", "pu", ""),
     "Qhvdc": ("Q HVDC", "pu", ""),
     "Pline": ("P line", "pu", "to the infinite bus"),
+    "I2": ("|I2|", "pu", "inverter current"),
+    "vq_pll": ("vq PLL", "pu", "PLL error"),
     "u": ("u", "pu or rad", "damping signal applied"),
     "u_cmd": ("u commanded", "pu or rad", "damping signal commanded"),
 }

@@ -215,7 +215,7 @@ class Renderer:
 
     def _pair_options(self, a: pl.Analysis) -> None:
         """Offer only the inputs and outputs this model has (display names)."""
-        ins = tuple(names.display(i) for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+        ins = tuple(names.display(i) for i in a.lin.inputs if i in om.CANDIDATE_INPUTS)
         outs = tuple(names.display(o) for o in a.lin.outputs)
         if self._options != (ins, outs):
             self._options = (ins, outs)

@@ -214,7 +214,7 @@ def make_controller(spec: ControllerSpec, a: Analysis, *, progress: Any = None,
     """
     if spec.kind == "none":
         return None
-    actuators = tuple(i for i in a.lin.inputs if i in om.CONTROL_INPUTS)
+    actuators = tuple(i for i in a.lin.inputs if i in om.CANDIDATE_INPUTS)
     if spec.input not in actuators:
         raise ValueError(f"the control input {names.display(spec.input)} does not exist in this "
                          f"model (its control inputs: {', '.join(map(names.display, actuators))})")
@@ -362,7 +362,8 @@ def limit_series(rec: RunRecord) -> dict[str, np.ndarray]:
 
     The controller's command clipped (``u`` differs from ``u_cmd``) lights its
     actuator's equipment (:data:`LIMIT_STATION`); the exciter at its ceiling
-    (``Efd_limit`` ≠ 0) lights the generator. Equipment without a limit acting is
+    (``Efd_limit`` ≠ 0) lights the generator, the vector-controlled inverter at its
+    current limit (``I2_limit`` ≠ 0) the inverter. Equipment without a limit acting is
     not in the result (the scene draws it unlit).
     """
     out: dict[str, np.ndarray] = {}
@@ -371,8 +372,9 @@ def limit_series(rec: RunRecord) -> dict[str, np.ndarray]:
     if station is not None and u is not None and u_cmd is not None:
         u, u_cmd = np.asarray(u, dtype=float), np.asarray(u_cmd, dtype=float)
         out[station] = (np.abs(u - u_cmd) > 1e-9 * np.maximum(1.0, np.abs(u_cmd))).astype(float)
-    efd = rec.y.get("Efd_limit")
-    if efd is not None:
-        on = (np.asarray(efd, dtype=float) != 0).astype(float)
-        out["limit_generator"] = np.maximum(out.get("limit_generator", 0.0), on)
+    for signal, station in (("Efd_limit", "limit_generator"), ("I2_limit", "limit_inverter")):
+        flag = rec.y.get(signal)
+        if flag is not None:
+            on = (np.asarray(flag, dtype=float) != 0).astype(float)
+            out[station] = np.maximum(out.get(station, 0.0), on)
     return out

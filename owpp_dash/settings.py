@@ -81,6 +81,8 @@ class DashSettings:
         Exciter gain, SG damping, line reactance, pu.
     ceiling : bool
         The exciter ceiling on (nonlinear runs).
+    current_limit : bool
+        The vector-controlled inverter's current limit on (nonlinear runs).
     dc_link : str
         A key of ``owpp_model.DC_LINK_PRESETS``.
     measure, sweep_var : str
@@ -107,6 +109,7 @@ class DashSettings:
     D: float = _IN.D
     X3: float = _IN.X3
     ceiling: bool = _IN.exciter_ceiling
+    current_limit: bool = _IN.current_limit
     dc_link: str = _IN.dc_link
     measure: str = _first(ct.MEASURE_CHOICES)
     sweep_var: str = _first(ct.SWEEP_CHOICES)

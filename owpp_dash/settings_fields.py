@@ -142,20 +142,21 @@ def _fields() -> tuple[Field, ...]:
                     for k, (label, lo, hi, _step, _hint) in ct.SLIDERS.items())
     return (*sliders,
             F("hvdc", "hvdc", "HVDC link + wind farm", "bool"),
-            F("frame", "frame", "Converter angles", C, choices=inverse(ct.FRAME_CHOICES)),
+            F("frame", "frame", "Converter model", C, choices=inverse(ct.FRAME_CHOICES)),
             F("target", "target", "Inverter target", C, choices=inverse(ct.TARGET_CHOICES)),
             F("wind", "wind", "Wind farm model", C, choices=inverse(ct.WIND_CHOICES)),
             F("ka", "KA", "KA exciter gain (pu)", "float", 0.0, 1000.0),  # the number box's range
             F("d", "D", "D damping (pu)", "float", 0.0, 100.0),           # the number box's range
             F("x3", "X3", "X3 line reactance (pu)", "float", 0.0, 5.0, lo_open=True),  # box range
             F("ceiling", "ceiling", "Exciter ceiling", "bool"),
+            F("ilimit", "current_limit", "Converter current limit", "bool"),
             F("dc", "dc_link", "DC-link capacitance", C, choices=inverse(ct.DC_LINK_CHOICES)),
             F("measure", "measure", "Bar measure", C, choices=inverse(ct.MEASURE_CHOICES)),
             F("sweep", "sweep_var", "Sweep over", C, choices=inverse(ct.SWEEP_CHOICES)),
             F("ctrl", "ctrl_kind", "Controller", C, choices={k: k for k in pl.CONTROLLER_KINDS}),
             F("pss", "pss_signal", "PSS input", C, choices=inverse(ct.PSS_CHOICES)),
             F("design", "ll_design", "Lead-lag design", C, choices=inverse(ct.DESIGN_CHOICES)),
-            F("in", "ctrl_input", "Input (actuator)", C, choices=_signals(om.CONTROL_INPUTS)),
+            F("in", "ctrl_input", "Input (actuator)", C, choices=_signals(om.CANDIDATE_INPUTS)),
             F("out", "ctrl_output", "Output (measured)", C, choices=_signals(om.OUTPUTS)),
             F("zeta", "zeta", "Design target ζ", "float", 0.01, 0.9),     # the number box's range
             F("dist", "dist", "Disturbance", C, choices=dict(pl.DISTURBANCES)),

@@ -7,6 +7,8 @@ __all__ = [
     "TEACH_SWEEP", "TEACH_OP", "TEACH_BEST_PAIR", "MODES_WHY", "TEACH_DISTURBANCE_TAB",
     "TEACH_MODE_SHAPE", "TEACH_LOCUS", "TEACH_PARAMS", "TEACH_SIM_MODEL", "RESOURCE_LIMITS",
     "EXCITER_CEILING_HINT",
+    "CURRENT_LIMIT_HINT",
+    "TEACH_CONVERTER_MODEL",
 ]
 
 EXCITER_CEILING_HINT = ("Limit the field voltage Efd to −6.4 … 7.0 pu (a thyristor exciter's "
@@ -14,6 +16,23 @@ EXCITER_CEILING_HINT = ("Limit the field voltage Efd to −6.4 … 7.0 pu (a thy
                         "Efd chart draws the limits. Small-signal results are the unlimited "
                         "model's.")
 """Hint of the exciter-ceiling checkbox (Model tab)."""
+
+CURRENT_LIMIT_HINT = ("Vector control only: limit the inverter current |I2| to 1.5 pu in "
+                      "nonlinear runs, reactive current first (its share goes to the PCC "
+                      "voltage); the inverter glows in the 3D diagram while the limit acts.")
+"""Hint of the converter-current-limit checkbox (Model tab)."""
+
+TEACH_CONVERTER_MODEL = """\
+**Converter model.** The paper's inverter is an open-loop voltage source: its
+index M2 and angle δ2 are held, δ2 in the rotor's d-q frame (the paper) or
+from the infinite bus. A real inverter is vector-controlled: a PLL locks to
+the PCC voltage and a current loop follows references from a DC-voltage PI
+(Vdc held) and an AC-voltage PI (|Vm| held); a damping controller then acts
+through a supplementary current reference (id sup, iq sup), and M2, δ2 are no
+longer inputs. The choice moves the EM mode: at the light point it swings at
+0.39 Hz in the rotor frame, 0.88 Hz from the infinite bus and 0.62 Hz under
+vector control.
+"""
 
 TEACH_SIM = """\
 **Time responses of the full nonlinear model** (or its linearisation), computed

@@ -36,6 +36,7 @@ from .feasibility import FeasibleSet, feasible_box, feasible_interval, feasible_
 from .linear import LinearModel, UnknownSignalError, linearize
 from .modal import ModalAnalysis, modal_analysis
 from .params import (
+    CANDIDATE_INPUTS,
     CONTROL_INPUTS,
     DC_LINK_PRESETS,
     HEAVY,
@@ -60,6 +61,7 @@ from .vector_control import VectorControl
 
 __all__ = [
     # names and parameters
+    "CANDIDATE_INPUTS",
     "CONTROL_INPUTS", "DC_LINK_PRESETS", "FAULTS", "HEAVY", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
     "ModelOptions", "OperatingConditions", "SystemParams", "ParameterError", "PARAM_RANGES",
     "VectorControl",

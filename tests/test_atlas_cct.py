@@ -154,14 +154,13 @@ def test_the_tab_computes_shows_and_stops_the_cct_map(client: Any, monkeypatch) 
     client.wait_for(lambda: view.fig.figure.spec["layout"].get("meta", {}).get("map")
                     == "CCT with the PSS (designed at ◆)", timeout=120.0, what="the CCT map drawn")
     assert len(view.fig.figure.spec["data"][0]["x"]) + len(view.fig.figure.spec["data"][1]["x"]) == 9
-    assert "median CCT" in view.summary.content and view.cct.stop.disabled
-    assert not view.cct.progress.visible
+    assert "median CCT" in view.summary.content
+    assert view.cct.progress.value == pytest.approx(100.0)
     drawn = view.fig.figure.spec
     monkeypatch.setattr(cct, "CCT_GRID_N", 12)
     client.click(view.cct.compute)
-    client.wait_for(lambda: "simulations" in view.cct.status.content and not view.cct.stop.disabled,
-                    what="the second map running")
+    client.wait_for(lambda: "simulations" in view.cct.status.content and 0 < view.cct.progress.value
+                    < 100, what="the second map running")
     client.click(view.cct.stop)
-    client.wait_for(lambda: "stopped" in view.cct.status.content and view.cct.stop.disabled,
-                    timeout=30.0, what="stopped")
+    client.wait_for(lambda: "stopped" in view.cct.status.content, timeout=30.0, what="stopped")
     assert view.fig.figure.spec == drawn

@@ -56,12 +56,20 @@ def _value(f: st.Field, *, wide: bool) -> hst.SearchStrategy[Any]:
 
 @hst.composite
 def valid_settings(draw: Any, wide: bool = True) -> st.DashSettings:
-    """Any settings the page can hold (without HVDC the pair is one the model then has)."""
+    """Any settings the page can hold (the pair is one the model then has: without HVDC, or
+    with or without vector control, whose inputs differ)."""
     values = {f.attr: draw(_value(f, wide=wide)) for f in st.FIELDS}
     if not values["hvdc"]:
         values["ctrl_input"] = draw(hst.sampled_from(
             [i for i in om.CONTROL_INPUTS if i in NO_HVDC.inputs()]))
         values["ctrl_output"] = draw(hst.sampled_from(NO_HVDC.outputs()))
+    else:
+        o = om.ModelOptions(converter_control="vector" if values["frame"] == "vector" else "open_loop")
+        if values["ctrl_input"] not in o.inputs():
+            values["ctrl_input"] = draw(hst.sampled_from(
+                [i for i in om.CANDIDATE_INPUTS if i in o.inputs()]))
+        if values["ctrl_output"] not in o.outputs():
+            values["ctrl_output"] = draw(hst.sampled_from(o.outputs()))
     return st.DashSettings(**values)
 
 
@@ -237,7 +245,8 @@ def client(server: Any) -> Iterator[Any]:
 def _inputs(s: st.DashSettings) -> pl.DashInputs:
     return pl.DashInputs(Pw=s.Pw, Qw=s.Qw, P=s.P, Vt=s.Vt, hvdc=s.hvdc, converter_frame=s.frame,
                          inverter_target=s.target, wind_model=s.wind, KA=s.KA, D=s.D, X3=s.X3,
-                         dc_link=s.dc_link, exciter_ceiling=s.ceiling)
+                         dc_link=s.dc_link, exciter_ceiling=s.ceiling,
+                         current_limit=s.current_limit)
 
 
 def _applied(c: Any, s: st.DashSettings) -> None:
@@ -274,6 +283,8 @@ def test_the_page_defaults_are_the_settings_defaults(server: Any) -> None:
             assert h.label == f.label, f.key
             if f.slider:
                 assert (h.min, h.max) == (f.lo, f.hi)
+            elif f.kind == "choice" and f.key == "in":   # the inputs this model has, of all
+                assert set(h.options) < set(f.choices.values())   # (id/iq sup: vector control)
             elif f.kind == "choice":
                 assert tuple(h.options) == tuple(f.choices.values()), f.key
     finally:
@@ -453,7 +464,8 @@ def test_the_readme_links_are_valid_and_each_sets_what_it_says() -> None:
 def test_a_link_of_every_value_is_about_as_long_as_the_readme_says() -> None:
     s = st.DashSettings(Pw=1.23, Qw=-0.37, P=0.62, Vt=1.035, hvdc=True, frame="network",
                         target="unity_pf", wind="constant_impedance", KA=120.0, D=2.5, X3=0.55,
-                        ceiling=True, dc_link="base admittance", measure="residue", sweep_var="Qw",
+                        ceiling=True, current_limit=True, dc_link="base admittance",
+                        measure="residue", sweep_var="Qw",
                         ctrl_kind="neural", pss_signal="Pe", ll_design="optimised",
                         ctrl_input="delta2", ctrl_output="Vt", zeta=0.25, dist="custom",
                         sim_model="linear", dPm=0.03, fault_loc="pcc", fault_t=2.0,

@@ -67,18 +67,14 @@ CCT_JS = f"""() => {{
 
 
 def test_the_cct_map_is_computed_on_request_with_progress(browser: Any, dash_server: Any) -> None:
-    """Compute the CCT map: the progress bar shows while it runs, then the chosen CCT map is
+    """Compute the CCT map: its progress is written while it runs, then the chosen CCT map is
     drawn: 12 x 12 cells (the feasible ones as squares), the colour bar in seconds up to the
     search's 1 s bound."""
     page = _helpers.open_dashboard(browser, dash_server.url, width=1600, height=1000)
     page.set_default_timeout(180_000)
     try:
         _helpers.click_tab(page, "Atlas")
-        visible_bars = ("() => [...document.querySelectorAll('.mantine-Progress-root')]"
-                        ".filter(e => e.offsetParent !== null).length")
-        before = page.evaluate(visible_bars)
         page.get_by_role("button", name="Compute the CCT map").click()
-        page.wait_for_function(f"() => ({visible_bars})() > {before}", timeout=60_000)
         page.wait_for_function("() => /CCT map: [0-9,]+ of [0-9,]+ simulations/"
                                ".test(document.body.innerText)", timeout=120_000)
         page.locator("input[value^='ζ_min']").first.click()
@@ -89,7 +85,6 @@ def test_the_cct_map_is_computed_on_request_with_progress(browser: Any, dash_ser
         assert d["map"] == "CCT with the lead-lag designed at ◆"
         assert 100 < d["drawn"] == d["n"] <= 144
         assert d["bar"].startswith("CCT (s)") and d["cmax"] == 1.0
-        page.wait_for_function(f"() => ({visible_bars})() == {before}", timeout=30_000)
         assert "median CCT" in page.inner_text("body")
         assert "simulations…" not in page.inner_text("body")
         _helpers.assert_no_page_errors(page)
