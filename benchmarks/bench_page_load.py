@@ -22,9 +22,15 @@ clock (ms since the navigation started):
 The first page after the server starts is reported on its own (it pays
 whatever the server does once); the median is over the pages after it.
 
+``--compare-stock`` also starts a second server that serves viser's own
+single-file page (``owpp-dash --stock-client``) and loads pages from the two
+alternately (A/B interleaved, so that both see the same machine load); the
+budget applies to the dashboard's default (the unpacked client,
+:mod:`owpp_dash.served_client`).
+
 Usage::
 
-    python benchmarks/bench_page_load.py [--pages 6] [--json out.json]
+    python benchmarks/bench_page_load.py [--pages 6] [--compare-stock] [--json out.json]
 
 Budget: median <= 2 s (design.md). Exit code 1 if the median exceeds it.
 """
@@ -109,28 +115,7 @@ def load_once(browser: Any, url: str, want: list[float], server_pid: int,
     return out
 
 
-def measure(pages: int) -> dict[str, Any]:
-    """Start a server, load ``pages`` fresh pages one after the other, summarise."""
-    from playwright.sync_api import sync_playwright
-
-    want = expected_bars()
-    load0 = os.getloadavg()
-    srv = bp.conftest.DashServer()
-    runs: list[dict[str, Any]] = []
-    try:
-        with sync_playwright() as pw:
-            browser = bp.launch(pw)
-            for k in range(pages):
-                r = load_once(browser, srv.url, want, srv.proc.pid)
-                runs.append(r)
-                print(f"  page {k}: bars {r['bars_s']:.2f} s, at width "
-                      f"{r['bars_full_width_s']:.2f} s, plotly.js {r['plotly_js_s']:.2f} s, "
-                      f"{r['bar_drawings']} drawings; CPU browser {r['browser_cpu_s']:.1f} s, "
-                      f"server {r['server_cpu_s']:.2f} s; load {r['load']:.1f}", flush=True)
-                time.sleep(1.0)      # let the closed page's session go
-            browser.close()
-    finally:
-        srv.stop()
+def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     rest = runs[1:] or runs
 
     def med(key: str) -> float:
@@ -140,11 +125,47 @@ def measure(pages: int) -> dict[str, Any]:
         "runs": runs, "first_page": runs[0], "pages": len(rest),
         "median_bars_s": med("bars_s"), "median_bars_full_width_s": med("bars_full_width_s"),
         "median_plotly_js_s": med("plotly_js_s"), "median_browser_cpu_s": med("browser_cpu_s"),
-        "median_server_cpu_s": med("server_cpu_s"), "load_before": load0,
-        "load_after": os.getloadavg(), "budget_s": BUDGET_S,
-        "startup_s": srv.startup_seconds,
+        "median_server_cpu_s": med("server_cpu_s"),
         "page_errors": [e for r in runs for e in r["page_errors"]],
     }
+
+
+def measure(pages: int, *, compare_stock: bool = False) -> dict[str, Any]:
+    """Start a server (two with ``compare_stock``), load ``pages`` fresh pages from each,
+    one after the other (alternating between the servers), summarise."""
+    from playwright.sync_api import sync_playwright
+
+    want = expected_bars()
+    load0 = os.getloadavg()
+    variants = {"served": ()}
+    if compare_stock:
+        variants["stock"] = ("--stock-client",)
+    servers: dict[str, Any] = {}
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in variants}
+    try:
+        for name, args in variants.items():
+            servers[name] = bp.conftest.DashServer(args=args)
+        with sync_playwright() as pw:
+            browser = bp.launch(pw)
+            for k in range(pages):
+                for name, srv in servers.items():
+                    r = load_once(browser, srv.url, want, srv.proc.pid)
+                    runs[name].append(r)
+                    print(f"  {name} page {k}: bars {r['bars_s']:.2f} s, at width "
+                          f"{r['bars_full_width_s']:.2f} s, plotly.js {r['plotly_js_s']:.2f} s, "
+                          f"{r['bar_drawings']} drawings; CPU browser {r['browser_cpu_s']:.1f} s, "
+                          f"server {r['server_cpu_s']:.2f} s; load {r['load']:.1f}", flush=True)
+                    time.sleep(1.0)      # let the closed page's session go
+            browser.close()
+    finally:
+        for srv in servers.values():
+            srv.stop()
+    out = _summary(runs["served"])
+    out.update({"load_before": load0, "load_after": os.getloadavg(), "budget_s": BUDGET_S,
+                "startup_s": servers["served"].startup_seconds})
+    if compare_stock:
+        out["stock"] = _summary(runs["stock"])
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -152,11 +173,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pages", type=int, default=6,
                     help="fresh pages loaded (the first is reported apart; >= 6 for a median of 5)")
+    ap.add_argument("--compare-stock", action="store_true",
+                    help="also load pages, alternately, from a server serving viser's own page")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args(argv)
     print("page load -> bars drawn: plotly_afterplot of the ctrl_bars plot with y equal to the "
           "analysis of the defaults, then one animation frame; times from navigation start")
-    r = measure(max(2, args.pages))
+    r = measure(max(2, args.pages), compare_stock=args.compare_stock)
     f = r["first_page"]
     print(f"first page after server start: bars {f['bars_s']:.2f} s "
           f"(at width {f['bars_full_width_s']:.2f} s)")
@@ -165,6 +188,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{r['median_plotly_js_s']:.2f} s; CPU browser {r['median_browser_cpu_s']:.1f} s, "
           f"server {r['median_server_cpu_s']:.2f} s (budget {BUDGET_S:.0f} s); load average "
           f"{r['load_before'][0]:.1f} before, {r['load_after'][0]:.1f} after")
+    if "stock" in r:
+        st = r["stock"]
+        print(f"viser's own page, interleaved: median of {st['pages']} fresh pages: bars drawn "
+              f"{st['median_bars_s']:.2f} s, plotly.js evaluated {st['median_plotly_js_s']:.2f} s; "
+              f"CPU browser {st['median_browser_cpu_s']:.1f} s, server "
+              f"{st['median_server_cpu_s']:.2f} s")
     if r["page_errors"]:
         print(f"page errors: {r['page_errors']}")
     if args.json is not None:

@@ -44,7 +44,16 @@ from typing import Any
 import numpy as np
 import viser
 
-from owpp_dash import atlas_view, client_input, export, fold_keys, origin, plotly_bundle, warmup
+from owpp_dash import (
+    atlas_view,
+    client_input,
+    export,
+    fold_keys,
+    origin,
+    plotly_bundle,
+    served_client,
+    warmup,
+)
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
@@ -104,16 +113,29 @@ class DashboardApp:
         Web origins besides this server's own whose pages may open a session
         (``--allow-origin``; same-origin only by default, see
         :mod:`owpp_dash.origin`).
+    stock_client : bool
+        Serve viser's own single-file page instead of the unpacked copy in the
+        per-user cache (:mod:`owpp_dash.served_client`; ``--stock-client``).
+
+    Attributes
+    ----------
+    client_dir : Path or None
+        The directory of the client pages get (None: viser's own build).
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, *,
                  verbose: bool = False, animate_idle: bool = False,
-                 allow_origins: tuple[str, ...] = ()) -> None:
+                 allow_origins: tuple[str, ...] = (), stock_client: bool = False) -> None:
         self.animate_idle = animate_idle
         self.allow_origins = tuple(origin.normalise_origin(o) for o in allow_origins)
         warmup.start()          # viser's icon cache, before the first page needs it
-        self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
-                                        verbose=verbose)
+        root = None if stock_client else served_client.prepare()
+        with served_client.serving(root) as served:
+            self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
+                                            verbose=verbose)
+        self.client_dir = root if served.served else None
+        if self.client_dir is not None:
+            served_client.warm(host, self.server.get_port(), self.client_dir)
         origin.disable_share_tunnel(self.server)
         client_input.guard_server(self.server)    # message shapes checked from the first one
         self._sessions: dict[int, Session] = {}

@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also accept browser sessions from pages served by this origin, "
                         "e.g. https://lab.example.org (repeatable; for deliberate embedding "
                         "only: by default only pages served by this server may connect)")
+    p.add_argument("--stock-client", action="store_true",
+                   help="serve viser's own single-file page instead of the unpacked copy in "
+                        "the per-user cache (slower to start; see owpp_dash.served_client)")
     p.add_argument("--verbose", action="store_true", help="viser's own log output")
     return p
 
@@ -179,7 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         app = DashboardApp(host=args.host, port=port, verbose=args.verbose,
                            animate_idle=args.animate_idle,
-                           allow_origins=tuple(args.allow_origin))
+                           allow_origins=tuple(args.allow_origin),
+                           stock_client=args.stock_client)
     except OSError as exc:
         print(f"owpp-dash: cannot start the server on {args.host}:{port}: {exc}",
               file=sys.stderr)

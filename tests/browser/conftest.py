@@ -51,15 +51,22 @@ class DashServer:
         Every line the server printed so far (stdout and stderr merged).
     startup_seconds : float
         Time from launch to the "serving at" line.
+
+    Parameters
+    ----------
+    timeout : float
+        Seconds to wait for the "serving at" line.
+    args : tuple of str
+        Further command-line arguments of ``owpp-dash`` (e.g. ``("--stock-client",)``).
     """
 
-    def __init__(self, timeout: float = 30.0) -> None:
+    def __init__(self, timeout: float = 30.0, args: tuple[str, ...] = ()) -> None:
         exe = Path(sys.executable).with_name("owpp-dash")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "owpp_dash.cli"]
         port = free_port()
         t0 = time.perf_counter()
         self.proc = subprocess.Popen(
-            [*cmd, "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            [*cmd, "--port", str(port), *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             text=True, bufsize=1, cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.output: list[str] = []
         found = threading.Event()

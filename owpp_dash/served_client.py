@@ -1,0 +1,270 @@
+"""viser's browser client served as plain files instead of one self-decompressing page.
+
+viser 1.1.1 serves its client as one ``index.html`` (818 kB) whose inline
+loader decodes a base-88 text, inflates a zstd decoder (WebAssembly) and
+decompresses 2.5 MB of JavaScript and 146 kB of CSS in the page, on the
+page's main thread, before the app can start and connect. :func:`prepare`
+does that once, in Python, into the per-user cache
+(``<cache>/viser-client/<viser version>-<hash>/``):
+
+* ``app.js`` and ``app.css``: the bundle, loaded with ``<link rel=modulepreload>``
+  and ``<link rel=stylesheet>`` (fetched and compiled while the page parses);
+* ``zstd.wasm``: the decoder viser's app needs for its websocket messages,
+  compiled and published as ``globalThis.__viserZstdWasm`` before the app
+  runs, as viser's own loader does;
+* ``index.html``: viser's page with its loader replaced by those links.
+
+viser's server gzips each file on its first request and keeps the result
+(0.26 s for ``app.js``, on the server's event loop); :func:`warm` requests
+the files once when the server starts, so that the first page does not wait.
+
+:func:`serving` makes a ``viser.ViserServer`` built inside it serve that
+directory instead of viser's build. viser has no option for it, so the server
+class viser instantiates is swapped for the time of the call; if viser no
+longer passes its build directory that way, the stock client is served and a
+warning logged. If the cache cannot be written the stock client is served.
+
+The page's plotly.js still comes through the websocket
+(:mod:`owpp_dash.plotly_bundle`): loading it with the page made the first
+bars later, not sooner (it delays the app's start; measured A/B, see
+``benchmarks/bench_page_load.py --compare-stock``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gzip
+import hashlib
+import logging
+import os
+import re
+import shutil
+import tempfile
+import threading
+from collections.abc import Iterator
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["CLIENT_DIR_NAME", "UnpackError", "prepare", "Serving", "serving", "stock_index",
+           "unpack", "warm"]
+
+log = logging.getLogger(__name__)
+
+CLIENT_DIR_NAME = "viser-client"
+"""Subdirectory of the per-user cache holding unpacked clients."""
+_B88 = "".join(chr(c) for c in range(0x21, 0x7F) if chr(c) not in "\"&<>'`")
+_B88_LUT = np.full(256, -1, dtype=np.int16)
+_B88_LUT[np.frombuffer(_B88.encode("ascii"), dtype=np.uint8)] = np.arange(88)
+_LOADER_RE = re.compile(
+    r'<script data-p="(?P<p>[^"]*)" data-ss="(?P<ss>\d+)" data-cs="(?P<cs>\d+)">'
+    r'(?P<loader>.*?)</script>', re.S)
+_WASM_RE = re.compile(r'const gzWasm="(?P<w>(?:[^"\\]|\\.)*)"')
+_LOCK = threading.Lock()
+
+
+class UnpackError(ValueError):
+    """viser's ``index.html`` is not laid out as this module expects."""
+
+
+def stock_index() -> Path:
+    """viser's own ``client/build/index.html``."""
+    import viser
+
+    return Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
+
+
+def _from_base88(text: str) -> bytes:
+    """Decode viser's base-88 text (4 bytes per 5 characters, a shorter last group)."""
+    codes = np.frombuffer(text.encode("ascii", errors="replace"), dtype=np.uint8)
+    vals = _B88_LUT[codes]
+    if (vals < 0).any():
+        bad = text[int(np.argmax(vals < 0))]
+        raise UnpackError(f"character {bad!r} is not in viser's base-88 alphabet")
+    full = len(vals) // 5 * 5
+    groups = vals[:full].reshape(-1, 5).astype(np.uint64)
+    v = np.zeros(len(groups), dtype=np.uint64)
+    for k in range(5):
+        v = v * np.uint64(88) + groups[:, k]
+    out = (v & np.uint64(0xFFFFFFFF)).astype(">u4").tobytes()
+    rest = [int(x) for x in vals[full:]]
+    if rest:
+        r = 0
+        for x in rest:
+            r = r * 88 + x
+        out += (r % (256 ** (len(rest) - 1))).to_bytes(len(rest) - 1, "big")
+    return out
+
+
+def _js_string(text: str) -> str:
+    """The value of a JavaScript string literal body that escapes only ``\\\\`` and ``\\"``."""
+    return re.sub(r'\\(.)', lambda m: m.group(1), text)
+
+
+def unpack(html: str) -> tuple[bytes, bytes, bytes, str]:
+    """Split viser's single-file client into CSS, JavaScript, the zstd WebAssembly and the
+    rest of the page.
+
+    Returns
+    -------
+    css, js, wasm : bytes
+    page : str
+        The HTML with the loader script cut out (``{{HEAD}}`` marks where it was).
+
+    Raises
+    ------
+    UnpackError
+        If the page has no loader script of the expected shape or it does not decode.
+    """
+    import zstandard
+
+    m = _LOADER_RE.search(html)
+    if m is None:
+        raise UnpackError("viser's index.html has no <script data-p data-ss data-cs> loader")
+    w = _WASM_RE.search(m.group("loader"))
+    if w is None:
+        raise UnpackError("viser's loader script has no gzWasm string")
+    ss, cs = int(m.group("ss")), int(m.group("cs"))
+    try:
+        body = zstandard.ZstdDecompressor().decompress(_from_base88(m.group("p")),
+                                                       max_output_size=ss + cs)
+        wasm = gzip.decompress(_from_base88(_js_string(w.group("w"))))
+    except (zstandard.ZstdError, OSError, EOFError) as exc:
+        raise UnpackError(f"viser's client does not decompress: {exc}") from None
+    if len(body) != ss + cs or not wasm.startswith(b"\0asm"):
+        raise UnpackError(f"viser's client decompressed to {len(body)} bytes, not {ss + cs}, "
+                          "or its decoder is not WebAssembly")
+    page = html[:m.start()] + "{{HEAD}}" + html[m.end():]
+    return body[:ss], body[ss:], wasm, page
+
+
+_HEAD = """<link rel="stylesheet" href="app.css" />
+    <link rel="modulepreload" href="app.js" />
+    <script type="module">
+      globalThis.__viserZstdWasm = await WebAssembly.compileStreaming(fetch("zstd.wasm"));
+      const app = document.createElement("script");
+      app.type = "module";
+      app.src = "app.js";
+      document.head.appendChild(app);
+    </script>"""
+
+
+def _key(html: bytes) -> str:
+    try:
+        version = metadata.version("viser")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    digest = hashlib.sha256(html + _HEAD.encode()).hexdigest()[:16]
+    return f"{version}-{digest}"
+
+
+def _write(target: Path, html: str) -> None:
+    css, js, wasm, page = unpack(html)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
+    try:
+        (tmp / "app.css").write_bytes(css)
+        (tmp / "app.js").write_bytes(js)
+        (tmp / "zstd.wasm").write_bytes(wasm)
+        (tmp / "index.html").write_text(page.replace("{{HEAD}}", _HEAD), encoding="utf-8")
+        try:
+            os.rename(tmp, target)
+        except OSError:
+            if not (target / "index.html").is_file():   # not another process's copy
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def prepare(cache_dir: Path | None = None) -> Path | None:
+    """The directory of the unpacked client (made on first use), or None if it cannot be made.
+
+    Parameters
+    ----------
+    cache_dir : Path, optional
+        Default: the per-user cache (``$OWPP_CACHE_DIR``, ...).
+    """
+    from owpp_model.controllers.pretrain.cache import user_cache_dir
+
+    base = (cache_dir if cache_dir is not None else user_cache_dir()) / CLIENT_DIR_NAME
+    try:
+        raw = stock_index().read_bytes()
+        target = base / _key(raw)
+        if not (target / "index.html").is_file():
+            _write(target, raw.decode("utf-8"))
+    except (OSError, UnpackError, UnicodeDecodeError) as exc:
+        log.warning("serving viser's own client (could not unpack it into %s: %s)", base, exc)
+        return None
+    return target
+
+
+class Serving:
+    """What :func:`serving` did: ``served`` is True once a server was built serving ``root``."""
+
+    def __init__(self, root: Path | None) -> None:
+        self.root = root
+        self.served = False
+
+
+@contextlib.contextmanager
+def serving(root: Path | None) -> Iterator[Serving]:
+    """Within this block a new ``viser.ViserServer`` serves ``root`` instead of viser's build.
+
+    Yields a :class:`Serving` whose ``served`` tells, after the server is built,
+    whether it serves ``root`` (not if ``root`` is None or viser no longer builds
+    its server the way this expects: the stock client is then served).
+    """
+    import viser.infra as infra
+
+    state = Serving(root)
+    base = getattr(infra, "WebsockServer", None)
+    if root is None or not isinstance(base, type):
+        yield state
+        return
+
+    class _Served(base):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            if kwargs.get("http_server_root") is not None:
+                kwargs["http_server_root"] = root
+                state.served = True
+            super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
+    with _LOCK:
+        infra.WebsockServer = _Served  # type: ignore[misc]
+        try:
+            yield state
+        finally:
+            infra.WebsockServer = base  # type: ignore[misc]
+    if not state.served:
+        log.warning("viser no longer passes http_server_root to infra.WebsockServer; "
+                    "serving viser's own client")
+
+
+def warm(host: str, port: int, root: Path) -> threading.Thread:
+    """Request every file of ``root`` once from the server at ``host:port`` (gzip), in a
+    daemon thread, so that viser's server has compressed them before the first page.
+
+    Returns the thread (started). Failures are logged, not raised.
+    """
+    import urllib.request
+
+    loopback = {"0.0.0.0": "127.0.0.1", "::": "::1", "localhost": "127.0.0.1"}
+    addr = loopback.get(host, host)
+    netloc = f"[{addr}]:{port}" if ":" in addr else f"{addr}:{port}"
+    names = sorted(p.name for p in root.iterdir() if p.is_file())
+
+    def run() -> None:
+        for name in names:
+            req = urllib.request.Request(f"http://{netloc}/{name}",
+                                         headers={"Accept-Encoding": "gzip"})
+            try:
+                with urllib.request.urlopen(req, timeout=30) as resp:
+                    resp.read()
+            except OSError as exc:
+                log.info("warming %s failed: %s", name, exc)
+                return
+
+    t = threading.Thread(target=run, name="owpp-client-warm", daemon=True)
+    t.start()
+    return t

@@ -1,0 +1,146 @@
+"""viser's client unpacked into the cache and served by the dashboard's server."""
+
+from __future__ import annotations
+
+import gzip
+import re
+import urllib.request
+from pathlib import Path
+
+import pytest
+import viser
+
+from owpp_dash import served_client as scl
+
+
+def _loader_sizes(html: str) -> tuple[int, int]:
+    m = re.search(r'data-ss="(\d+)" data-cs="(\d+)"', html)
+    assert m is not None
+    return int(m.group(1)), int(m.group(2))
+
+
+def test_unpacking_gives_viser_s_css_js_and_decoder() -> None:
+    html = scl.stock_index().read_text(encoding="utf-8")
+    css, js, wasm, page = scl.unpack(html)
+    ss, cs = _loader_sizes(html)
+    assert (len(css), len(js)) == (ss, cs)
+    assert wasm.startswith(b"\0asm")
+    assert b"__viserZstdWasm" in js                  # the app reads the decoder the loader publishes
+    assert page.count("{{HEAD}}") == 1 and "data-p=" not in page
+    assert '<div id="root"></div>' in page
+
+
+def test_base88_round_trip_matches_viser_s_encoder() -> None:
+    alphabet = scl._B88
+
+    def encode(data: bytes) -> str:                  # viser's toBase88 (vite-plugin-compress-html)
+        out = []
+        for i in range(0, len(data) - len(data) % 4, 4):
+            v = int.from_bytes(data[i:i + 4], "big")
+            g = []
+            for _ in range(5):
+                g.append(alphabet[v % 88])
+                v //= 88
+            out.append("".join(reversed(g)))
+        r = len(data) % 4
+        if r:
+            v = int.from_bytes(data[-r:], "big")
+            g = []
+            for _ in range(r + 1):
+                g.append(alphabet[v % 88])
+                v //= 88
+            out.append("".join(reversed(g)))
+        return "".join(out)
+
+    for data in (b"", b"\x00", b"\xff\xfe", b"abc", b"\x00\xff\x10\x80", bytes(range(256)) * 3 + b"xy"):
+        assert scl._from_base88(encode(data)) == data
+
+
+def test_a_page_without_viser_s_loader_is_refused_by_name() -> None:
+    with pytest.raises(scl.UnpackError, match="no <script data-p"):
+        scl.unpack("<html><head><script>1</script></head></html>")
+    good = scl.stock_index().read_text(encoding="utf-8")
+    broken = re.sub(r'data-p="[^"]{40}', 'data-p="' + "!" * 40, good, count=1)
+    with pytest.raises(scl.UnpackError, match="does not decompress"):
+        scl.unpack(broken)
+
+
+def test_prepare_writes_the_client_under_the_cache_only(tmp_path: Path) -> None:
+    root = scl.prepare(tmp_path)
+    assert root is not None and root.parent == tmp_path / scl.CLIENT_DIR_NAME
+    assert {p.name for p in root.iterdir()} == {"index.html", "app.js", "app.css", "zstd.wasm"}
+    index = (root / "index.html").read_text(encoding="utf-8")
+    assert 'href="app.js"' in index and 'href="app.css"' in index and "zstd.wasm" in index
+    html = scl.stock_index().read_text(encoding="utf-8")
+    ss, cs = _loader_sizes(html)
+    assert (root / "app.js").stat().st_size == cs and (root / "app.css").stat().st_size == ss
+    assert [p.name for p in (tmp_path / scl.CLIENT_DIR_NAME).iterdir()] == [root.name]   # no temp left
+    mtime = (root / "app.js").stat().st_mtime_ns
+    assert scl.prepare(tmp_path) == root and (root / "app.js").stat().st_mtime_ns == mtime
+
+
+def test_an_unwritable_cache_serves_the_stock_client(tmp_path: Path,
+                                                     caplog: pytest.LogCaptureFixture) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    assert scl.prepare(blocker) is None
+    assert "serving viser's own client" in caplog.text
+
+
+def _get(url: str) -> bytes:
+    req = urllib.request.Request(url, headers={"Accept-Encoding": "gzip"})
+    with urllib.request.urlopen(req, timeout=30) as resp:
+        body = resp.read()
+        return gzip.decompress(body) if resp.headers.get("Content-Encoding") == "gzip" else body
+
+
+def test_a_server_built_in_serving_serves_the_unpacked_client(tmp_path: Path) -> None:
+    root = scl.prepare(tmp_path)
+    assert root is not None
+    with scl.serving(root) as state:
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    other = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)   # after: stock again
+    try:
+        assert state.served
+        base = f"http://127.0.0.1:{server.get_port()}/"
+        assert _get(base) == (root / "index.html").read_bytes()
+        assert _get(base + "app.js") == (root / "app.js").read_bytes()
+        stock = _get(f"http://127.0.0.1:{other.get_port()}/")
+        assert stock == scl.stock_index().read_bytes()
+    finally:
+        server.stop()
+        other.stop()
+
+
+def test_without_a_root_nothing_is_swapped() -> None:
+    import viser.infra as infra
+
+    before = infra.WebsockServer
+    with scl.serving(None) as state:
+        assert infra.WebsockServer is before
+    assert not state.served and infra.WebsockServer is before
+
+
+
+def test_warm_has_the_server_compress_every_file_before_a_page_asks(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    root = scl.prepare(tmp_path)
+    assert root is not None
+    with scl.serving(root):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        seen: list[str] = []
+        real = urllib.request.urlopen
+
+        def spy(req: urllib.request.Request, *a: object, **k: object) -> object:
+            seen.append(req.full_url)
+            assert req.get_header("Accept-encoding") == "gzip"
+            return real(req, *a, **k)   # type: ignore[arg-type]
+
+        monkeypatch.setattr(urllib.request, "urlopen", spy)
+        scl.warm("0.0.0.0", server.get_port(), root).join(30)
+        base = f"http://127.0.0.1:{server.get_port()}/"
+        assert sorted(seen) == sorted(base + n for n in ("app.css", "app.js", "index.html",
+                                                         "zstd.wasm"))
+    finally:
+        server.stop()
