@@ -106,9 +106,15 @@ class Renderer:
 
     def show_analysis(self, result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None,
                       display: Display) -> None:
-        """Status line, bars, eigenvalue map and tables (STALE if infeasible)."""
+        """Status line, bars, eigenvalue map and tables (STALE if infeasible).
+
+        The status line and the bars go out at once (``client.flush()``: not at
+        the end of viser's 1/60 s message window), in one batch; the views of the
+        other tabs follow in a second one, the 3D diagram after SCENE_DELAY.
+        """
         if self.closed:
             return
+        v = self.views
         with self.client.atomic():
             self.status.content = status_text(result, valid)
             self._now_inputs = result.inputs
@@ -119,17 +125,19 @@ class Renderer:
                 self.views.teaching.set_stale(isinstance(result, pl.Infeasible))
             if isinstance(result, pl.Analysis):
                 self._pair_options(result)
-                self.scene_later(sc.SceneState(**pl.scene_state_kwargs(result)))
             f = analysis_figures(result, valid, display)
-            v = self.views
             v.fig_ctrl.figure = fg.PrebuiltFigure(f["ctrl_bars"])  # type: ignore[assignment]
             v.fig_obs.figure = fg.PrebuiltFigure(f["obs_bars"])  # type: ignore[assignment]
+        self.client.flush()
+        with self.client.atomic():
             v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
             v.modes_md.content = f["modes_md"]
             self._ranking = (valid, isinstance(result, pl.Infeasible))
             v.ranking_md.content = ranking_text(valid, stale=self._ranking[1],
                                                 sort=self._rank_sort)
             v.op_md.content = f["op_md"]
+        if isinstance(result, pl.Analysis):
+            self.scene_later(sc.SceneState(**pl.scene_state_kwargs(result)))
 
     def sort_ranking(self, sort: str) -> None:
         """Redraw the Ranking table in another order (a value of ``fg.RANKING_SORTS``)."""
