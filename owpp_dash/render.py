@@ -38,6 +38,7 @@ from owpp_dash.result_views import (  # the pure builders, re-exported
 from owpp_dash.views import (
     LEARN_PLOTS,
     SIM_SIGNALS,
+    STATIC_PLOT,
     Views,
     build_views,
     run_series,
@@ -126,8 +127,10 @@ class Renderer:
             if isinstance(result, pl.Analysis):
                 self._pair_options(result)
             f = analysis_figures(result, valid, display)
-            v.fig_ctrl.figure = fg.PrebuiltFigure(f["ctrl_bars"])  # type: ignore[assignment]
-            v.fig_obs.figure = fg.PrebuiltFigure(f["obs_bars"])  # type: ignore[assignment]
+            v.fig_ctrl.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
+                f["ctrl_bars"], config=STATIC_PLOT)
+            v.fig_obs.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
+                f["obs_bars"], config=STATIC_PLOT)
         self.client.flush()
         with self.client.atomic():
             v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]

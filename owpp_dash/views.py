@@ -108,13 +108,20 @@ class Views:
 
 STATIC_PLOT = {"staticPlot": True}
 """plotly config of the selection bars: no hover, zoom or mode bar (each bar carries its
-value as text). A static plot redraws faster (they redraw on every slider step)."""
+value as text). A static plot redraws faster (they redraw on every slider step).
+Sent with each figure (``PrebuiltFigure(spec, config=STATIC_PLOT)``)."""
 
 
-def _plotly(gui: viser.GuiApi, title: str, aspect: float,
-            config: dict[str, Any] | None = None) -> viser.GuiPlotlyHandle:
+def _plotly(gui: viser.GuiApi, title: str, aspect: float) -> viser.GuiPlotlyHandle:
     return gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
-        fg.empty_figure(title, "computing…")), aspect=aspect, config=config)
+        fg.empty_figure(title, "computing…")), aspect=aspect)
+
+
+def _bars(gui: viser.GuiApi, aspect: float) -> viser.GuiPlotlyHandle:
+    """A Selection bar chart: nothing drawn until the first analysis (the tab shown when a
+    page opens; :class:`~owpp_dash.figures.PendingFigure`), then figures with
+    :data:`STATIC_PLOT` (set by the renderer)."""
+    return gui.add_plotly(fg.PendingFigure(), aspect=aspect)  # type: ignore[arg-type]
 
 
 def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
@@ -156,8 +163,8 @@ def build_views(gui: viser.GuiApi) -> Views:
     h: dict[str, Any] = {"panel": panel}
     with panel.add_tab("Selection", viser.Icon.CHART_BAR):
         gui.add_markdown(texts.TEACH_SELECTION)
-        h["fig_ctrl"] = _plotly(gui, "Controllability of the EM mode", 0.55, STATIC_PLOT)
-        h["fig_obs"] = _plotly(gui, "Observability of the EM mode", 0.55, STATIC_PLOT)
+        h["fig_ctrl"] = _bars(gui, 0.55)
+        h["fig_obs"] = _bars(gui, 0.55)
     with panel.add_tab("Modes", viser.Icon.CHART_DOTS):
         gui.add_markdown(texts.TEACH_MODES)
         h["fig_eig"] = _plotly(gui, "Eigenvalues", 0.75)

@@ -41,6 +41,18 @@ def test_measure_bars_length_mismatch() -> None:
         fg.measure_bars(("a",), [1.0, 2.0], title="t", y_title="y")
 
 
+def test_prebuilt_figure_sends_its_config_and_keeps_the_spec() -> None:
+    spec = {"data": [{"type": "bar", "y": [1.0]}], "layout": {}, "config": {"responsive": False}}
+    sent = json.loads(fg.PrebuiltFigure(spec, config={"staticPlot": True}).to_json())
+    assert sent["config"] == {"responsive": False, "staticPlot": True}
+    assert sent["data"] == spec["data"] and spec["config"] == {"responsive": False}
+
+
+def test_a_pending_figure_is_viser_s_draw_nothing() -> None:
+    assert fg.PendingFigure().to_json() == ""       # viser's page renders an empty <div>
+    assert not isinstance(fg.PendingFigure(), fg.PrebuiltFigure)     # exports skip it
+
+
 def test_prebuilt_figure_refuses_nan() -> None:
     with pytest.raises(ValueError):
         fg.PrebuiltFigure({"data": [{"type": "bar", "y": [float("nan")]}], "layout": {}})

@@ -74,6 +74,8 @@ def test_first_page_shows_the_analysis_of_the_defaults(client: Any) -> None:
     _assert_bars_of(client, a, ctl.Display())
     _, _, meta = client.bars()
     assert meta["stale"] is False and meta["inputs"]["Pw"] == pytest.approx(0.9)
+    for h in (client.views.fig_ctrl, client.views.fig_obs):     # static plots, as before
+        assert json.loads(h._plotly_json_str)["config"] == {"staticPlot": True}
     status = client.controls.status.content
     zeta = a.modes.damping[a.modes.em_index]           # owpp_model's ζ, not recomputed
     assert "EM mode" in status and f"ζ = {zeta * 100:.2f} %" in status

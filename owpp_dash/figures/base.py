@@ -29,6 +29,7 @@ __all__ = [
     "CONTROLLER_COLORS",
     "PALETTE",
     "PrebuiltFigure",
+    "PendingFigure",
     "to_go",
     "finite_list",
     "base_layout",
@@ -73,16 +74,38 @@ class PrebuiltFigure:
     ----------
     spec : dict
         ``{"data": [...], "layout": {...}}`` as built by this package.
+    config : dict, optional
+        plotly config sent with it (e.g. ``{"staticPlot": True}``), for a plot
+        added without viser's own ``config`` (which re-parses the JSON of every
+        figure to merge it in, and cannot take a :class:`PendingFigure`).
     """
 
-    def __init__(self, spec: FigureSpec) -> None:
+    def __init__(self, spec: FigureSpec, config: dict[str, Any] | None = None) -> None:
         require_page_traces(spec.get("data", ()))
         self.spec = spec
-        self._json = json.dumps(spec, allow_nan=False, default=_json_default)
+        payload = spec if config is None else {**spec, "config": {**spec.get("config", {}),
+                                                                  **config}}
+        self._json = json.dumps(payload, allow_nan=False, default=_json_default)
 
     def to_json(self) -> str:
         """Return the JSON text of the spec (what viser sends to the browser)."""
         return self._json
+
+
+class PendingFigure:
+    """A plot's place before its first figure: viser's page draws nothing for it.
+
+    viser sends an empty figure text as "render nothing", so the page spends
+    no plotly drawing on a placeholder that the first analysis replaces a
+    moment later (two bar charts, 50-130 ms each while a page loads). Not a
+    :class:`PrebuiltFigure`: exports skip it.
+    """
+
+    spec = None
+
+    def to_json(self) -> str:
+        """The empty text (viser: draw nothing)."""
+        return ""
 
 
 def _json_default(obj: Any) -> Any:
