@@ -1,22 +1,17 @@
-"""viser's browser client served as plain files instead of one self-decompressing page.
+"""viser's browser client served as a plain page instead of one that decompresses itself.
 
 viser 1.1.1 serves its client as one ``index.html`` (818 kB) whose inline
 loader decodes a base-88 text, inflates a zstd decoder (WebAssembly) and
 decompresses 2.5 MB of JavaScript and 146 kB of CSS in the page, on the
 page's main thread, before the app can start and connect. :func:`prepare`
 does that once, in Python, into the per-user cache
-(``<cache>/viser-client/<viser version>-<hash>/``):
-
-* ``app.js`` and ``app.css``: the bundle, loaded with ``<link rel=modulepreload>``
-  and ``<link rel=stylesheet>`` (fetched and compiled while the page parses);
-* ``zstd.wasm``: the decoder viser's app needs for its websocket messages,
-  compiled and published as ``globalThis.__viserZstdWasm`` before the app
-  runs, as viser's own loader does;
-* ``index.html``: viser's page with its loader replaced by those links.
-
-viser's server gzips each file on its first request and keeps the result
-(0.26 s for ``app.js``, on the server's event loop); :func:`warm` requests
-the files once when the server starts, so that the first page does not wait.
+(``<cache>/viser-client/<viser version>-<hash>/index.html``): the same page
+with the CSS in a ``<style>``, the JavaScript and the decoder as plain text,
+and a small loader that compiles the decoder, publishes it as
+``globalThis.__viserZstdWasm`` (the app decodes its websocket messages with
+it) and runs the app, as viser's loader does, minus the decompression. Still
+one request (3.3 MB, about 0.9 MB gzipped on the wire): files fetched apart
+made the page wait for the server on a loaded machine.
 
 :func:`serving` makes a ``viser.ViserServer`` built inside it serve that
 directory instead of viser's build. viser has no option for it, so the server
@@ -24,14 +19,19 @@ class viser instantiates is swapped for the time of the call; if viser no
 longer passes its build directory that way, the stock client is served and a
 warning logged. If the cache cannot be written the stock client is served.
 
+viser's server gzips each file on its first request and keeps the result
+(0.3 s for this page, on the server's event loop); :func:`warm` requests the
+page once when the server starts, so that the first browser does not wait.
+
 The page's plotly.js still comes through the websocket
 (:mod:`owpp_dash.plotly_bundle`): loading it with the page made the first
-bars later, not sooner (it delays the app's start; measured A/B, see
-``benchmarks/bench_page_load.py --compare-stock``).
+bars later, not sooner (measured A/B with ``benchmarks/bench_page_load.py
+--compare-stock``).
 """
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import gzip
 import hashlib
@@ -47,8 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CLIENT_DIR_NAME", "UnpackError", "prepare", "Serving", "serving", "stock_index",
-           "unpack", "warm"]
+__all__ = ["CLIENT_DIR_NAME", "UnpackError", "plain_page", "prepare", "Serving", "serving",
+           "stock_index", "unpack", "warm"]
 
 log = logging.getLogger(__name__)
 
@@ -139,15 +139,37 @@ def unpack(html: str) -> tuple[bytes, bytes, bytes, str]:
     return body[:ss], body[ss:], wasm, page
 
 
-_HEAD = """<link rel="stylesheet" href="app.css" />
-    <link rel="modulepreload" href="app.js" />
-    <script type="module">
-      globalThis.__viserZstdWasm = await WebAssembly.compileStreaming(fetch("zstd.wasm"));
+_LOADER = """<script type="module">
+      const w = atob(document.getElementById("viser-zstd").textContent.trim());
+      globalThis.__viserZstdWasm = await WebAssembly.compile(
+        Uint8Array.from(w, (c) => c.charCodeAt(0)));
       const app = document.createElement("script");
       app.type = "module";
-      app.src = "app.js";
+      app.textContent = document.getElementById("viser-app").textContent;
       document.head.appendChild(app);
     </script>"""
+"""Publishes the zstd decoder (as viser's loader does), then runs the app's module."""
+_UNSAFE = re.compile(r"</script|</style|<!--", re.I)
+
+
+def plain_page(css: bytes, js: bytes, wasm: bytes, page: str) -> str:
+    """viser's page with its CSS, JavaScript and decoder inline as plain text.
+
+    Raises
+    ------
+    UnpackError
+        If the CSS or JavaScript holds text that would end (or change how the
+        browser reads) the element it is put in: ``</script``, ``</style``, ``<!--``.
+    """
+    css_t, js_t = css.decode("utf-8"), js.decode("utf-8")
+    if _UNSAFE.search(css_t) or _UNSAFE.search(js_t):
+        raise UnpackError("viser's client holds </script, </style or <!--; "
+                          "it cannot be put in the page as it is")
+    head = (f"<style>{css_t}</style>\n"
+            f'    <script type="text/plain" id="viser-zstd">{base64.b64encode(wasm).decode()}'
+            "</script>\n"
+            f'    <script type="text/plain" id="viser-app">{js_t}</script>\n    {_LOADER}')
+    return page.replace("{{HEAD}}", head)
 
 
 def _key(html: bytes) -> str:
@@ -155,7 +177,7 @@ def _key(html: bytes) -> str:
         version = metadata.version("viser")
     except metadata.PackageNotFoundError:
         version = "unknown"
-    digest = hashlib.sha256(html + _HEAD.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(html + _LOADER.encode()).hexdigest()[:16]
     return f"{version}-{digest}"
 
 
@@ -164,10 +186,7 @@ def _write(target: Path, html: str) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
     try:
-        (tmp / "app.css").write_bytes(css)
-        (tmp / "app.js").write_bytes(js)
-        (tmp / "zstd.wasm").write_bytes(wasm)
-        (tmp / "index.html").write_text(page.replace("{{HEAD}}", _HEAD), encoding="utf-8")
+        (tmp / "index.html").write_text(plain_page(css, js, wasm, page), encoding="utf-8")
         try:
             os.rename(tmp, target)
         except OSError:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import gzip
 import re
 import urllib.request
@@ -65,18 +66,25 @@ def test_a_page_without_viser_s_loader_is_refused_by_name() -> None:
         scl.unpack(broken)
 
 
-def test_prepare_writes_the_client_under_the_cache_only(tmp_path: Path) -> None:
+def test_prepare_writes_the_plain_page_under_the_cache_only(tmp_path: Path) -> None:
     root = scl.prepare(tmp_path)
     assert root is not None and root.parent == tmp_path / scl.CLIENT_DIR_NAME
-    assert {p.name for p in root.iterdir()} == {"index.html", "app.js", "app.css", "zstd.wasm"}
+    assert [p.name for p in root.iterdir()] == ["index.html"]
     index = (root / "index.html").read_text(encoding="utf-8")
-    assert 'href="app.js"' in index and 'href="app.css"' in index and "zstd.wasm" in index
-    html = scl.stock_index().read_text(encoding="utf-8")
-    ss, cs = _loader_sizes(html)
-    assert (root / "app.js").stat().st_size == cs and (root / "app.css").stat().st_size == ss
+    css, js, wasm, _page = scl.unpack(scl.stock_index().read_text(encoding="utf-8"))
+    assert f"<style>{css.decode()}</style>" in index
+    assert f'<script type="text/plain" id="viser-app">{js.decode()}</script>' in index
+    assert base64.b64encode(wasm).decode() in index and "__viserZstdWasm" in index
+    assert "data-p=" not in index and '<div id="root"></div>' in index
     assert [p.name for p in (tmp_path / scl.CLIENT_DIR_NAME).iterdir()] == [root.name]   # no temp left
-    mtime = (root / "app.js").stat().st_mtime_ns
-    assert scl.prepare(tmp_path) == root and (root / "app.js").stat().st_mtime_ns == mtime
+    mtime = (root / "index.html").stat().st_mtime_ns
+    assert scl.prepare(tmp_path) == root and (root / "index.html").stat().st_mtime_ns == mtime
+
+
+def test_text_that_would_end_its_element_is_refused_by_name() -> None:
+    for css, js in ((b"a{}", b"x='</script>'"), (b"</style>", b"1"), (b"a{}", b"<!-- x")):
+        with pytest.raises(scl.UnpackError, match="cannot be put in the page"):
+            scl.plain_page(css, js, b"\0asm", "{{HEAD}}")
 
 
 def test_an_unwritable_cache_serves_the_stock_client(tmp_path: Path,
@@ -104,7 +112,6 @@ def test_a_server_built_in_serving_serves_the_unpacked_client(tmp_path: Path) ->
         assert state.served
         base = f"http://127.0.0.1:{server.get_port()}/"
         assert _get(base) == (root / "index.html").read_bytes()
-        assert _get(base + "app.js") == (root / "app.js").read_bytes()
         stock = _get(f"http://127.0.0.1:{other.get_port()}/")
         assert stock == scl.stock_index().read_bytes()
     finally:
@@ -140,7 +147,6 @@ def test_warm_has_the_server_compress_every_file_before_a_page_asks(
         monkeypatch.setattr(urllib.request, "urlopen", spy)
         scl.warm("0.0.0.0", server.get_port(), root).join(30)
         base = f"http://127.0.0.1:{server.get_port()}/"
-        assert sorted(seen) == sorted(base + n for n in ("app.css", "app.js", "index.html",
-                                                         "zstd.wasm"))
+        assert seen == [base + "index.html"]
     finally:
         server.stop()
