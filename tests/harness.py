@@ -241,7 +241,8 @@ class Harness:
     """A dashboard server in this process, with helpers to connect clients."""
 
     def __init__(self) -> None:
-        self.app = DashboardApp(host="127.0.0.1", port=0)
+        # No browser here: viser's own page, nothing unpacked into the user's cache.
+        self.app = DashboardApp(host="127.0.0.1", port=0, stock_client=True)
         self.url = f"ws://127.0.0.1:{self.app.port}"
         self._lock = threading.Lock()
         self._clients: list[Client] = []

@@ -47,7 +47,7 @@ def _connect(port: int, origin: str | None) -> websockets.sync.client.ClientConn
 
 
 def test_another_sites_page_is_refused_and_the_share_tunnel_never_opens(caplog) -> None:
-    app = DashboardApp(host="127.0.0.1", port=0)
+    app = DashboardApp(host="127.0.0.1", port=0, stock_client=True)   # nothing unpacked
     try:
         port = app.port
         caplog.set_level(logging.WARNING)

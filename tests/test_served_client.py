@@ -150,3 +150,21 @@ def test_warm_has_the_server_compress_every_file_before_a_page_asks(
         assert seen == [base + "index.html"]
     finally:
         server.stop()
+
+
+def test_the_dashboard_serves_the_plain_page_from_the_user_cache(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from owpp_dash.app import DashboardApp
+
+    monkeypatch.setenv("OWPP_CACHE_DIR", str(tmp_path))
+    app = DashboardApp(host="127.0.0.1", port=0)
+    stock = DashboardApp(host="127.0.0.1", port=0, stock_client=True)
+    try:
+        assert app.client_dir is not None and app.client_dir.parent == tmp_path / scl.CLIENT_DIR_NAME
+        page = _get(f"http://127.0.0.1:{app.port}/")
+        assert page == (app.client_dir / "index.html").read_bytes() and b"viser-app" in page
+        assert stock.client_dir is None
+        assert _get(f"http://127.0.0.1:{stock.port}/") == scl.stock_index().read_bytes()
+    finally:
+        app.close()
+        stock.close()
