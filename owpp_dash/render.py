@@ -29,6 +29,7 @@ from owpp_dash.result_views import (  # the pure builders, re-exported
     METRIC_UNITS,
     SCENE_DELAY,
     analysis_figures,
+    current_traces,
     efd_traces,
     ranking_text,
     status_text,
@@ -43,6 +44,7 @@ from owpp_dash.views import (
     Views,
     build_views,
     efd_series,
+    limit_series,
     run_series,
     sim_scales,
     u_series,
@@ -280,6 +282,10 @@ class Renderer:
                 elif key == "Efd":
                     traces = efd_traces(runs, present, grid, inputs)
                     ser = efd_series(labels, present, bool(inputs and inputs.exciter_ceiling))
+                elif key == "I2":
+                    traces = current_traces(runs, present, grid, inputs)
+                    ser = limit_series("I2", labels, present,
+                                       bool(inputs and inputs.options().I_max is not None))
                 else:
                     traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
                                      else (grid, np.zeros_like(grid)))

@@ -19,7 +19,8 @@ from owpp_dash.views import CEILING_SERIES, SIM_SIGNALS, U_CMD
 from owpp_model.metrics import METRIC_LABELS
 
 __all__ = ["METRIC_UNITS", "SWEEP_MEASURE_UNITS", "SCENE_DELAY", "status_text", "ranking_text",
-           "analysis_figures", "sweep_grid", "sweep_figures", "u_traces"]
+           "analysis_figures", "sweep_grid", "sweep_figures", "u_traces", "efd_traces",
+           "current_traces"]
 
 METRIC_UNITS = {k: unit for k, (_name, unit, _better) in METRIC_LABELS.items()}
 """Metric key -> unit (from ``owpp_model.metrics.METRIC_LABELS``)."""
@@ -155,6 +156,18 @@ def efd_traces(runs: dict[str, pl.RunRecord], present: set[str], t_grid: np.ndar
     for name in CEILING_SERIES:
         value = getattr(o, name) if o is not None else None
         out[name] = zero if value is None else (t_grid, np.full_like(t_grid, float(value)))
+    return out
+
+
+def current_traces(runs: dict[str, pl.RunRecord], present: set[str], t_grid: np.ndarray,
+                   inputs: pl.DashInputs | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The |I2| chart's traces: one per controller kind (NaN, not drawn, for a model without
+    the vector-controlled inverter), then the current limit (zeros, hidden, when it is off)."""
+    zero = (t_grid, np.zeros_like(t_grid))
+    out = {kind: (runs[kind].t, SIM_SIGNALS["I2"][1](runs[kind].y)) if kind in present else zero
+           for kind in pl.CONTROLLER_KINDS}
+    i_max = inputs.options().I_max if inputs is not None else None
+    out["I_max"] = zero if i_max is None else (t_grid, np.full_like(t_grid, float(i_max)))
     return out
 
 

@@ -21,7 +21,8 @@ from owpp_dash.control_view import ERR_UNIT
 from owpp_dash.lesson_view import build_lesson_view
 from owpp_dash.teaching_view import build_teaching_tab
 
-__all__ = ["CEILING_SERIES", "Views", "build_views", "efd_series", "run_series", "u_series",
+__all__ = ["CEILING_SERIES", "LIMIT_SERIES", "Views", "build_views", "efd_series",
+           "limit_series", "run_series", "u_series",
            "SIM_SIGNALS", "SIM_UNITS",
            "LEARN_PLOTS", "KIND_COLORS", "U_CMD", "sim_scales"]
 
@@ -35,15 +36,20 @@ SIM_SIGNALS: dict[str, tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]]
     "Vdc": ("Vdc DC-link voltage (pu)", lambda y: y["Vdc"] if "Vdc" in y
             else np.full_like(y["omega"], np.nan)),
     "Efd": ("Efd field voltage (pu); dotted: the exciter ceiling, when on", lambda y: y["Efd"]),
+    "I2": ("|I2| inverter current (pu), vector control only; dotted: the current limit, when on",
+           lambda y: y["I2"] if "I2" in y else np.full_like(y["omega"], np.nan)),
     "u": ("u damping signal: applied (solid) and commanded (dashed), pu or rad",
           lambda y: y["u"]),
 }
 U_CMD: tuple[str, Callable[[dict[str, np.ndarray]], np.ndarray]] = (
     "u commanded by the controller (pu or rad)", lambda y: y.get("u_cmd", y["u"]))
 """The controller's command before the limits; the ``u`` chart shows it dashed beside the applied u."""
-SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "Efd": "pu", "u": "pu / rad"}
+SIM_UNITS = {"delta": "deg", "omega": "pu", "Pe": "pu", "Vdc": "pu", "Efd": "pu", "I2": "pu",
+             "u": "pu / rad"}
 CEILING_SERIES = ("Efd_max", "Efd_min")
 """The Efd chart's two extra series after the runs': the exciter ceiling's limits."""
+LIMIT_SERIES = {"Efd": CEILING_SERIES, "I2": ("I_max",)}
+"""Each limited chart's extra series after the runs' (dotted limit lines)."""
 _W_COLORS = ("#2b6cb0", "#3182ce", "#63b3ed", "#90cdf4", "#c53030", "#e53e3e", "#fc8181",
              "#feb2b2")
 LEARN_PLOTS: dict[str, tuple[str, tuple[dict[str, Any], ...]]] = {
@@ -135,7 +141,8 @@ def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
         plots = {}
         for key, (label, _fn) in SIM_SIGNALS.items():
             series = (u_series({}, set()) if key == "u" else
-                      efd_series({}, set(), False) if key == "Efd" else run_series({}, set()))
+                      limit_series(key, {}, set(), False) if key in LIMIT_SERIES
+                      else run_series({}, set()))
             empty = (np.array([0.0, 20.0]), *(np.zeros(2) for _ in series[1:]))
             plots[key] = gui.add_uplot(empty, series, title=label,
                                        axes=({"label": "t (s)", "size": 36},
@@ -209,13 +216,20 @@ def run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any
     return tuple(out)
 
 
+def limit_series(key: str, labels: dict[str, str], present: set[str], on: bool
+                 ) -> tuple[dict[str, Any], ...]:
+    """uPlot series of a limited chart (:data:`LIMIT_SERIES`): :func:`run_series`, then its
+    limit lines (dotted grey, shown only when the limit is on): the exciter ceiling's upper
+    and lower limit on the Efd chart, the current limit on the |I2| chart."""
+    lines = tuple({"label": f"limit {name}", "stroke": "#718096", "width": 1.0,
+                   "dash": (2, 3), "show": on} for name in LIMIT_SERIES[key])
+    return (*run_series(labels, present), *lines)
+
+
 def efd_series(labels: dict[str, str], present: set[str], ceiling: bool
                ) -> tuple[dict[str, Any], ...]:
-    """uPlot series of the Efd chart: :func:`run_series`, then the exciter ceiling's upper and
-    lower limit (dotted grey, shown only when the ceiling is on)."""
-    lines = tuple({"label": f"ceiling {name}", "stroke": "#718096", "width": 1.0,
-                   "dash": (2, 3), "show": ceiling} for name in CEILING_SERIES)
-    return (*run_series(labels, present), *lines)
+    """uPlot series of the Efd chart (:func:`limit_series` of ``"Efd"``)."""
+    return limit_series("Efd", labels, present, ceiling)
 
 
 def u_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any], ...]:

@@ -75,3 +75,36 @@ def test_the_page_runs_vector_control_and_shows_the_current_limit(client: Any) -
     np.testing.assert_array_equal(arr["limit_inverter"] > 0.5, np.asarray(res.y["I2_limit"]) != 0)
     assert inputs.describe().endswith(f"vector control, |I2| ≤ {CURRENT_LIMIT_PU:g}")
     assert om.params.CURRENT_LIMIT_EXAMPLE == CURRENT_LIMIT_PU
+
+
+def test_a_fault_run_under_vector_control_draws_i2_and_its_limit(client: Any) -> None:
+    """The |I2| chart shows the vector-controlled inverter's current, never above the limit,
+    with the limit's dotted line; the metrics table names the time at the limit."""
+    k = client.controls
+    client.set(k.frame, VECTOR)
+    client.set(k.current_limit, True)
+    client.set(k.ctrl_kind, "none")
+    client.set(k.dist, pl.DISTURBANCES["fault"])
+    r = client.settle()
+    assert isinstance(r, pl.Analysis) and r.options.I_max == CURRENT_LIMIT_PU
+    client.click(k.run_group, "Run")
+    client.wait_sim("Finished")
+    rec = client.session.model.runs_copy()["none"]
+    h = client.views.sim_plots["I2"]
+    n_kinds = len(pl.CONTROLLER_KINDS)
+    assert [s["show"] for s in h.series[1 + n_kinds:]] == [True]
+    np.testing.assert_array_equal(h.data[1 + n_kinds], CURRENT_LIMIT_PU)
+    col = 1 + pl.CONTROLLER_KINDS.index("none")
+    drawn = np.asarray(h.data[col], dtype=float)
+    assert np.nanmax(drawn) <= CURRENT_LIMIT_PU * (1 + 1e-9) and np.nanmax(drawn) > 0.5
+    if rec.metrics.get("time_at_current_limit_s", 0.0) > 0:   # metrics of a run that kept step
+        assert om.metrics.METRIC_LABELS["time_at_current_limit_s"][0] in client.views.metrics_md.content
+    client.set(k.frame, "rotor d-q frame (paper)")             # open loop: no |I2| drawn
+    client.settle()
+    client.click(k.run_group, "Run")
+    client.wait_for(lambda: "I2" not in client.session.model.runs_copy()["none"].y
+                    and "Finished" in k.run_status.content, timeout=60.0, what="the open-loop run")
+    h = client.views.sim_plots["I2"]
+    client.wait_for(lambda: np.all(np.isnan(np.asarray(h.data[col], dtype=float))),
+                    what="nothing drawn for |I2|")
+    assert [s["show"] for s in h.series[1 + n_kinds:]] == [False]
