@@ -362,3 +362,14 @@ def test_an_unwritable_out_is_a_message_and_exit_1_not_a_traceback(tmp_path, cap
     assert len(err.strip().splitlines()) == 1
     assert f"{blocker} is a file, not a directory" in err
     assert [p.name for p in tmp_path.iterdir()] == ["a-file"]          # nothing written
+
+
+def test_the_vector_controlled_inverter_report_skips_the_paper_m2_studies_and_says_why(tmp_path):
+    out = tmp_path / "vec"
+    assert report.main(["--out", str(out), "--quick", "--frame", "vector",
+                        "--only", "fig9,fig10,time_domain"]) == 0
+    s = strict_json(out / "summary.json")
+    assert s["options"]["converter_control"] == "vector" and s["failed"] == []
+    assert set(s["not_applicable"]) == {"fig10", "time_domain"}
+    assert "not inputs of the vector-controlled inverter" in s["not_applicable"]["fig10"]
+    assert "iq_sup" in json.dumps(s["sections"]["fig9"])            # its inputs are ranked

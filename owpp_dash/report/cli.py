@@ -43,8 +43,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--only", type=str, default=None,
                     help="comma-separated section keys to run (see --list)")
     ap.add_argument("--list", action="store_true", help="list the sections and exit")
-    ap.add_argument("--frame", choices=("machine", "network"), default="machine",
-                    help="converter angle reference (default: machine, as in the paper)")
+    ap.add_argument("--frame", choices=("machine", "network", "vector"), default="machine",
+                    help="converter model: the paper's open-loop inverter with its angle in the "
+                    "rotor frame (machine, default) or from the infinite bus (network), or the "
+                    "vector-controlled inverter (vector: PLL, current loop; docs/model.md)")
     ap.add_argument("--wind", choices=("constant_power", "constant_impedance"),
                     default="constant_power", help="wind-farm model (default: constant_power)")
     ap.add_argument("--plotlyjs", choices=("inline", "directory"), default="inline",
@@ -93,8 +95,11 @@ def main(argv: Sequence[str] | None = None, sections: Sequence[Section] = SECTIO
     n = args.points if args.points is not None else (21 if args.quick else 101)
     if not 2 <= n <= 2001:
         ap.error(f"--points must be between 2 and 2001, got {n}")
-    ctx = ReportContext(out=args.out, options=ModelOptions(converter_frame=args.frame,
-                                                           wind_model=args.wind),
+    vector = args.frame == "vector"
+    ctx = ReportContext(out=args.out, options=ModelOptions(
+                            converter_frame="machine" if vector else args.frame,
+                            converter_control="vector" if vector else "open_loop",
+                            wind_model=args.wind),
                         quick=args.quick, n_sweep=n, plotlyjs=args.plotlyjs)
     try:
         summary = run_report(ctx, only, sections=sections)

@@ -122,11 +122,17 @@ class SectionResult:
 
 @dataclass(frozen=True)
 class Section:
-    """A report section: a key (``--only``), a title and ``func(ctx) -> SectionResult``."""
+    """A report section: a key (``--only``), a title and ``func(ctx) -> SectionResult``.
+
+    ``open_loop_only``: the section reproduces a study of the paper's open-loop inverter
+    inputs (M2, δ2); with the vector-controlled inverter (``--frame vector``), where they are
+    not inputs, it is skipped and the summary says why.
+    """
 
     key: str
     title: str
     func: Callable[[ReportContext], SectionResult]
+    open_loop_only: bool = False
 
 
 class DuplicateSectionError(ValueError):

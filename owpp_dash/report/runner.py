@@ -118,11 +118,17 @@ def _run_all(ctx: ReportContext, chosen: Sequence[Section], stream: TextIO) -> d
         "generated_by": "owpp-report", "quick": ctx.quick, "n_sweep": ctx.n_sweep,
         "params": dataclasses.asdict(ctx.params), "options": dataclasses.asdict(ctx.options),
         "conditions": {c: dataclasses.asdict(v) for c, v in CONDITIONS.items()},
-        "sections": {}, "failed": [], "errors": {},
+        "sections": {}, "failed": [], "errors": {}, "not_applicable": {},
     }
     done: list[Done] = []
     t_all = time.perf_counter()
     for n, sec in enumerate(chosen, start=1):
+        if sec.open_loop_only and ctx.options.converter_control == "vector":
+            why = ("the paper's study of the open-loop inverter's M2 and δ2, which are not "
+                   "inputs of the vector-controlled inverter")
+            summary["not_applicable"][sec.key] = why
+            print(f"[{n}/{len(chosen)}] {sec.key}: not applicable ({why})", file=stream, flush=True)
+            continue
         done.append(_run_one(ctx, sec, f"[{n}/{len(chosen)}]", stream))
         res, err = done[-1][1], done[-1][2]
         if res is None:
