@@ -11,6 +11,7 @@ per-user cache -- never in the package).
 from __future__ import annotations
 
 import contextlib
+import inspect
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -284,7 +285,9 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
     info: dict[str, Any] = {"key": key, "version": PRETRAIN_VERSION, "linear": bool(linear)}
     # what the weights do not fix (run-time options and switches such as adapt_identifier)
     # applies to the returned controller whichever way its weights came
-    runtime = {k: v for k, v in controller_kwargs.items() if k not in (*WEIGHT_FIXED, "hidden")}
+    ctor = inspect.signature(cls.__init__).parameters          # not the pre-training options
+    runtime = {k: v for k, v in controller_kwargs.items()
+               if k in ctor and k not in (*WEIGHT_FIXED, "hidden")}
     if not retrain:
         hit = _from_cache(key, key_params, cls, cache_dir, shipped, may_delete=save,
                           overrides=runtime)
