@@ -47,7 +47,7 @@ def bench_map() -> None:
     grid = atlas.atlas_grid(p, om.LIGHT, o)
     design = atlas.design_controllers(p, om.LIGHT, o, neural=True)
     conds = grid.conditions()
-    five = atlas.KNOWN_CONTROLLERS
+    five = (*atlas.SMALL_SIGNAL_CONTROLLERS, "neural_frozen")       # "neural" learns: no eigenvalues
 
     def whole():
         return atlas.small_signal_map(p, o, atlas.solve_cells(p, o, conds), design, five)
