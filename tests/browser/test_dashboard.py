@@ -162,7 +162,8 @@ def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -
     page.get_by_role("button", name="Compare all", exact=True).click()
     page.wait_for_function("() => document.body.innerText.includes('Finished')",
                            timeout=180_000)
-    titles = [label for label, _fn in SIM_SIGNALS.values()]
+    # every chart with data in this model: the |I2| chart has data under vector control only
+    titles = [label for key, (label, _fn) in SIM_SIGNALS.items() if key != "I2"]
     drawn_js = """(titles) => {
         const reg = (window.__viserTestpoints || {}).uplots || {};
         const out = {};
