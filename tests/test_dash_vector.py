@@ -102,8 +102,11 @@ def test_a_fault_run_under_vector_control_draws_i2_and_its_limit(client: Any) ->
     client.set(k.frame, "rotor d-q frame (paper)")             # open loop: no |I2| drawn
     client.settle()
     client.click(k.run_group, "Run")
-    client.wait_for(lambda: "I2" not in client.session.model.runs_copy()["none"].y
-                    and "Finished" in k.run_status.content, timeout=60.0, what="the open-loop run")
+    def open_loop_run_done() -> bool:      # the runs are cleared when the model changes
+        r = client.session.model.runs_copy().get("none")
+        return r is not None and "I2" not in r.y and "Finished" in k.run_status.content
+
+    client.wait_for(open_loop_run_done, timeout=60.0, what="the open-loop run")
     h = client.views.sim_plots["I2"]
     client.wait_for(lambda: np.all(np.isnan(np.asarray(h.data[col], dtype=float))),
                     what="nothing drawn for |I2|")
