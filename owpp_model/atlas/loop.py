@@ -12,6 +12,7 @@ participation factors, so ``eigvals`` alone would not do).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -168,8 +169,8 @@ def _quick_eigen(A: np.ndarray) -> Modes:
     return Modes(lam, V, W, participation_factors(V, W), np.zeros(A.shape[0], dtype=bool))
 
 
-def loop_modes(Acl: np.ndarray, k_delta: int = 0, k_omega: int = 1, *, quick: bool = False
-               ) -> LoopModes:
+def loop_modes(Acl: np.ndarray, k_delta: int = 0, k_omega: int = 1, *, quick: bool = False,
+               to_s: Callable[[np.ndarray], np.ndarray] | None = None) -> LoopModes:
     """ζ_min and the EM eigenvalue of every matrix of a stack (one eigen call; NaN rows stay NaN).
 
     Parameters
@@ -181,6 +182,9 @@ def loop_modes(Acl: np.ndarray, k_delta: int = 0, k_omega: int = 1, *, quick: bo
     quick : bool
         Skip the sorting and the test for defective matrices (the gain
         iteration of the re-design; the reported results never use it).
+    to_s : callable, optional
+        Maps the eigenvalues of ``Acl`` to the s-plane before the EM rule and ζ (a
+        discrete loop's ``z -> ln z / Ts``); default: they are already in 1/s.
     """
     N, n = Acl.shape[0], Acl.shape[-1]
     good = np.isfinite(Acl).all(axis=(1, 2))
@@ -192,10 +196,11 @@ def loop_modes(Acl: np.ndarray, k_delta: int = 0, k_omega: int = 1, *, quick: bo
     zmin = np.full(N, np.nan)
     if good.any():
         modes = _quick_eigen(Acl[good]) if quick else eigen(Acl[good])
-        lam[good], V[good], W[good] = modes.eigenvalues, modes.right, modes.left
-        eg = em_index(modes.eigenvalues, modes.participation, k_delta, k_omega)
-        emg = modes.eigenvalues[np.arange(eg.size), eg]
+        s = modes.eigenvalues if to_s is None else to_s(modes.eigenvalues)
+        lam[good], V[good], W[good] = s, modes.right, modes.left
+        eg = em_index(s, modes.participation, k_delta, k_omega)
+        emg = s[np.arange(eg.size), eg]
         emg[modes.defective] = complex(np.nan, np.nan)
         e[good], em[good] = eg, emg
-        zmin[good] = damping_ratio(modes.eigenvalues).min(axis=-1)
+        zmin[good] = damping_ratio(s).min(axis=-1)
     return LoopModes(zmin, em, lam, V, W, e)

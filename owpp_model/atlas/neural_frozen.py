@@ -50,9 +50,8 @@ from typing import Any
 
 import numpy as np
 
-from ..eigen import damping_ratio, eigen, em_index
 from .grid import AtlasError
-from .loop import LoopModes
+from .loop import LoopModes, loop_modes
 
 __all__ = ["FrozenNeural", "discrete_loop", "expm_stack", "frozen_loop_modes", "frozen_neural",
            "network_equilibrium", "s_plane", "zoh"]
@@ -287,20 +286,4 @@ def frozen_loop_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
         return open_loop
     Phi, Gamma = zoh(A, b, fz.Ts)
     M = discrete_loop(Phi, Gamma, c, d, fz)
-    N, size = M.shape[0], M.shape[1]
-    good = np.isfinite(M).all(axis=(1, 2))
-    lam = np.full((N, size), complex(np.nan, np.nan))
-    V = np.full((N, size, size), complex(np.nan, np.nan))
-    W = V.copy()
-    e = np.zeros(N, dtype=int)
-    em = np.full(N, complex(np.nan, np.nan))
-    zmin = np.full(N, np.nan)
-    if good.any():
-        modes = eigen(M[good])
-        s = s_plane(modes.eigenvalues, fz.Ts)
-        eg = em_index(s, modes.participation, 0, 1)
-        emg = s[np.arange(eg.size), eg]
-        emg[modes.defective] = complex(np.nan, np.nan)
-        lam[good], V[good], W[good], e[good], em[good] = s, modes.right, modes.left, eg, emg
-        zmin[good] = damping_ratio(s).min(axis=-1)
-    return LoopModes(zmin, em, lam, V, W, e)
+    return loop_modes(M, to_s=lambda z: s_plane(z, fz.Ts))
