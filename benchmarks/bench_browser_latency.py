@@ -7,12 +7,13 @@ slider's thumb, moves it in five steps of 6 px with the button held and
 releases it (alternately to the left and to the right, so that Pw stays near
 its default). The latency of a drag runs from the last ``pointermove`` (the
 event that set the final value) to the bars of that value being *drawn*:
-plotly finished a drawing of the ``ctrl_bars`` plot (``plotly_afterplot``)
-whose ``layout.meta`` carries the slider's final Pw (``aria-valuenow``) and
-whose ``_fullData[0].y`` equals the analysis of that Pw computed here
-(relative tolerance 1e-9), and an animation frame has passed since. It covers
-viser's throttled sender (50 ms), the browser -> server message, the
-analysis, the figure build, the server -> browser message and plotly's draw.
+the SVG of the ``ctrl_bars`` chart (:mod:`owpp_dash.figures.svg_bars`) whose
+``data-meta`` carries the slider's final Pw (``aria-valuenow``) entered the
+page with the values its bars carry (``data-y``) equal to the analysis of
+that Pw computed here (relative tolerance 1e-9), and an animation frame has
+passed since. It covers viser's throttled sender (50 ms), the browser ->
+server message, the analysis, the figure build, the server -> browser
+message and the page's drawing.
 
 **Arrow keys** (``--keys``, for comparison): ArrowRight / ArrowLeft on the
 focused thumb, from the ``keydown`` to the bars of the new value drawn, the
@@ -178,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settle", type=float, default=0.5, help="pause between moves, s")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args(argv)
-    print("slider -> bars drawn: plotly_afterplot of the ctrl_bars plot with the final Pw in its "
+    print("slider -> bars drawn: the ctrl_bars SVG with the final Pw in its "
           "meta and y equal to that Pw's analysis, then one animation frame; from the last "
           "pointermove of a drag (or the keydown)")
     r = measure(args.runs, args.keys, settle=args.settle)

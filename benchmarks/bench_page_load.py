@@ -6,15 +6,17 @@ session), one after the other. For each page it reports, on the page's own
 clock (ms since the navigation started):
 
 * **bars drawn**: the controllability bars of the default setting are drawn:
-  plotly finished a drawing of the ``ctrl_bars`` plot (``plotly_afterplot``)
-  whose ``_fullData[0].y`` equals the analysis of the defaults (computed here,
+  the SVG of the ``ctrl_bars`` chart entered the page with the values its bars
+  carry (``data-y``) equal to the analysis of the defaults (computed here,
   relative tolerance 1e-9), and an animation frame has passed since (the
   frame that shows it). The headline figure.
-* **at its width**: the same, for a drawing at the plot's final width (within
-  4 px of the plot element's; the first drawing can come before viser
-  measured the container, at plotly's default width).
-* **plotly.js**: when viser's copy of plotly.js had been evaluated (the bars
-  cannot be drawn before);
+* **at its width**: the same, for a drawing at the width of its container
+  (within 4 px).
+* **page complete**: the frame after the rest of the page (the controls and
+  the other view tabs) appeared; the dashboard sends it once the page has
+  painted the bars (:mod:`owpp_dash.first_paint`).
+* **plotly.js**: when the page's plotly.js was evaluated (after the bars; the
+  Selection bars do not need it);
 * the browser's and the server's CPU seconds from the navigation to the bars,
   and the load average (the machine is shared: CPU seconds vary less with
   the load than wall time does).
@@ -99,12 +101,15 @@ def load_once(browser: Any, url: str, want: list[float], server_pid: int,
                            f"{errors}; drawings {probe and probe['drawn']}; want {want}") from None
     browser_cpu = bp.cpu_seconds(bp.tree(me, exclude={server_pid})) - b0
     server_cpu = bp.cpu_seconds(bp.tree(server_pid)) - s0
+    complete = _complete_s(page)
+    page.wait_for_function("() => window.__owppProbe.plotlyAt !== null", timeout=60_000)
     probe = page.evaluate("() => window.__owppProbe")
     drawn = [d for d in probe["drawn"] if d["id"] == "ctrl_bars" and d["frame"] is not None]
     out = {
         "bars_s": (_first(drawn, want, full_width=False) or float("nan")) / 1e3,
         "bars_full_width_s": (_first(drawn, want, full_width=True) or float("nan")) / 1e3,
         "plotly_js_s": (probe["plotlyAt"] or float("nan")) / 1e3,
+        "complete_s": complete,
         "bar_drawings": len(drawn),
         "browser_cpu_s": browser_cpu,
         "server_cpu_s": server_cpu,
@@ -113,6 +118,13 @@ def load_once(browser: Any, url: str, want: list[float], server_pid: int,
     }
     ctx.close()
     return out
+
+
+def _complete_s(page: Any, timeout_s: float = 120.0) -> float:
+    """Seconds from navigation to the frame after the whole page appeared."""
+    page.wait_for_function("() => window.__owppProbe.completeAt > 0", timeout=timeout_s * 1000,
+                           polling=50)
+    return float(page.evaluate("() => window.__owppProbe.completeAt")) / 1e3
 
 
 def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -125,6 +137,7 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "runs": runs, "first_page": runs[0], "pages": len(rest),
         "median_bars_s": med("bars_s"), "median_bars_full_width_s": med("bars_full_width_s"),
         "median_plotly_js_s": med("plotly_js_s"), "median_browser_cpu_s": med("browser_cpu_s"),
+        "median_complete_s": med("complete_s"),
         "median_server_cpu_s": med("server_cpu_s"),
         "page_errors": [e for r in runs for e in r["page_errors"]],
     }
@@ -152,7 +165,8 @@ def measure(pages: int, *, compare_stock: bool = False) -> dict[str, Any]:
                     r = load_once(browser, srv.url, want, srv.proc.pid)
                     runs[name].append(r)
                     print(f"  {name} page {k}: bars {r['bars_s']:.2f} s, at width "
-                          f"{r['bars_full_width_s']:.2f} s, plotly.js {r['plotly_js_s']:.2f} s, "
+                          f"{r['bars_full_width_s']:.2f} s, page complete {r['complete_s']:.2f} s, "
+                          f"plotly.js {r['plotly_js_s']:.2f} s, "
                           f"{r['bar_drawings']} drawings; CPU browser {r['browser_cpu_s']:.1f} s, "
                           f"server {r['server_cpu_s']:.2f} s; load {r['load']:.1f}", flush=True)
                     time.sleep(1.0)      # let the closed page's session go
@@ -177,14 +191,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="also load pages, alternately, from a server serving viser's own page")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args(argv)
-    print("page load -> bars drawn: plotly_afterplot of the ctrl_bars plot with y equal to the "
+    print("page load -> bars drawn: the ctrl_bars SVG in the page with the values of the "
           "analysis of the defaults, then one animation frame; times from navigation start")
     r = measure(max(2, args.pages), compare_stock=args.compare_stock)
     f = r["first_page"]
     print(f"first page after server start: bars {f['bars_s']:.2f} s "
           f"(at width {f['bars_full_width_s']:.2f} s)")
     print(f"median of {r['pages']} fresh pages: bars drawn {r['median_bars_s']:.2f} s, at its "
-          f"width {r['median_bars_full_width_s']:.2f} s, plotly.js evaluated "
+          f"width {r['median_bars_full_width_s']:.2f} s, page complete "
+          f"{r['median_complete_s']:.2f} s, plotly.js evaluated "
           f"{r['median_plotly_js_s']:.2f} s; CPU browser {r['median_browser_cpu_s']:.1f} s, "
           f"server {r['median_server_cpu_s']:.2f} s (budget {BUDGET_S:.0f} s); load average "
           f"{r['load_before'][0]:.1f} before, {r['load_after'][0]:.1f} after")

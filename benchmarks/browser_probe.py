@@ -4,14 +4,18 @@ The two browser benchmarks (:mod:`bench_page_load`, :mod:`bench_browser_latency`
 start ``owpp-dash`` with the browser tests' :class:`DashServer` and measure
 inside the page on its own clock (``performance.now()``, milliseconds since
 the navigation started). :data:`HOOK_JS` is installed before any page script
-runs: it wraps ``Plotly.react`` when viser loads plotly.js, and records every
-``plotly_afterplot`` of every plot with the plot's ``layout.meta``, its first
-trace's ``y``, its drawn width and the time of the next animation frame (the
-frame that shows the drawing).
+runs: it records every drawing of a Selection bar chart (the page draws them
+as SVG, :mod:`owpp_dash.figures.svg_bars`): each new ``svg[data-plot-id]``
+element with its ``data-meta``, the values its bars carry (``data-y``), when
+it entered the page, and the time of the next animation frame (the frame that
+shows it) with its drawn width and its container's. It also notes when the
+page's plotly.js was evaluated (``plotlyAt``, from
+:data:`owpp_dash.plotly_bundle.LOADER_JS`) and when the whole page was there
+(``completeAt``: the frame after the four operating-point sliders and the last
+view tab appeared; the bars come first, :mod:`owpp_dash.first_paint`).
 
-A drawing counts as *drawn* when plotly has finished it (``plotly_afterplot``)
-and an animation frame has passed since; the benchmarks then compare the
-drawn ``y`` (``el._fullData[0].y``) with the analysis they expect.
+A drawing counts as *drawn* once that animation frame has passed; the
+benchmarks then compare the drawn ``y`` with the analysis they expect.
 
 The machine is shared: besides wall time the benchmarks report the load
 average and the CPU seconds the browser's and the server's processes used
@@ -40,37 +44,36 @@ __all__ = ["ROOT", "conftest", "HOOK_JS", "DRAWN_JS", "cpu_seconds", "tree", "la
 HOOK_JS = """
 (() => {
   if (window.__owppProbe) return;
-  const probe = window.__owppProbe = {plotlyAt: null, reacts: [], drawn: []};
+  const probe = window.__owppProbe = {plotlyAt: null, completeAt: null, drawn: []};
   const seen = new WeakSet();
-  const watch = (gd) => {
-    if (seen.has(gd) || typeof gd.on !== 'function') return;
-    seen.add(gd);
-    gd.on('plotly_afterplot', () => {
-      const m = gd.layout && gd.layout.meta;
-      const fd = gd._fullData && gd._fullData[0];
-      const rec = {id: m ? m.id : null, meta: m || null, t: performance.now(), frame: null,
-                   y: fd && fd.y ? Array.from(fd.y) : null,
-                   width: gd._fullLayout ? gd._fullLayout.width : null,
-                   box: gd.getBoundingClientRect().width};
+  const scan = () => {
+    const p = window.__owppPlotly;
+    if (probe.plotlyAt === null && p && p.loadedAt > 0) probe.plotlyAt = p.loadedAt;
+    if (probe.completeAt === null && document.querySelectorAll('[role=slider]').length >= 4
+        && [...document.querySelectorAll('[role=tab]')].some(t => t.title === 'Lessons')) {
+      probe.completeAt = -1;
+      requestAnimationFrame(() => { probe.completeAt = performance.now(); });
+    }
+    for (const svg of document.querySelectorAll('svg[data-plot-id]')) {
+      if (seen.has(svg)) continue;
+      seen.add(svg);
+      const rec = {id: svg.dataset.plotId, meta: JSON.parse(svg.dataset.meta || 'null'),
+                   t: performance.now(), frame: null, width: null, box: null,
+                   y: Array.from(svg.querySelectorAll('rect.owpp-bar'),
+                                 r => r.dataset.y === '' ? null : Number(r.dataset.y))};
       probe.drawn.push(rec);
-      requestAnimationFrame(() => { rec.frame = performance.now(); });
-    });
+      requestAnimationFrame(() => {
+        rec.frame = performance.now();
+        rec.width = svg.getBoundingClientRect().width;
+        rec.box = svg.parentElement ? svg.parentElement.clientWidth : null;
+      });
+    }
   };
-  let P;
-  Object.defineProperty(window, 'Plotly', {configurable: true, get() { return P; }, set(v) {
-    P = v;
-    probe.plotlyAt = performance.now();
-    const react = v.react;
-    v.react = function (gd, ...rest) {
-      probe.reacts.push(performance.now());
-      const out = react.call(this, gd, ...rest);
-      watch(gd);
-      return out;
-    };
-  }});
+  new MutationObserver(scan).observe(document, {childList: true, subtree: true});
+  const poll = setInterval(() => { scan(); if (probe.plotlyAt !== null) clearInterval(poll); }, 50);
 })();
 """
-"""Page hook (an init script): records plotly's drawings in ``window.__owppProbe``."""
+"""Page hook (an init script): records the bar charts' drawings in ``window.__owppProbe``."""
 
 DRAWN_JS = """([id, since]) => (window.__owppProbe ? window.__owppProbe.drawn : [])
   .filter(d => d.id === id && d.t >= since && d.frame !== null)"""

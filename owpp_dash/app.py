@@ -48,6 +48,7 @@ from owpp_dash import (
     atlas_view,
     client_input,
     export,
+    first_paint,
     fold_keys,
     origin,
     plotly_bundle,
@@ -68,8 +69,10 @@ from owpp_dash.controls import (  # noqa: F401  (re-exported: the old public nam
     TARGET_CHOICES,
     WIND_CHOICES,
     Controls,
+    Display,
     analysis_handles,
     build_controls,
+    build_header,
     read_controller,
     read_display,
     read_disturbance,
@@ -80,8 +83,10 @@ from owpp_dash.jobs import Jobs
 from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
 from owpp_dash.render import Renderer, Views, build_views
+from owpp_dash.result_views import analysis_figures, status_text
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
 from owpp_dash.share_view import ShareView, build_share_view
+from owpp_dash.views import Selection, build_selection
 
 __all__ = ["DashboardApp", "Session", "Note"]
 
@@ -245,6 +250,7 @@ class Session(DiagramLayout):
         self._last_notes: dict[tuple[str, str], float] = {}
         self._framed: tuple[float, np.ndarray] | None = None
         self._diagram_shown = True
+        status, first = self._first_picture()
         plotly_bundle.install(client)        # before the first plot: the small plotly.js
         fold_keys.install(client)            # folds open from the keyboard too
         # The 3D single-line diagram in this client's own scene.
@@ -254,12 +260,13 @@ class Session(DiagramLayout):
         self.scene = sc.SystemScene(client, idle_motion=animate_idle, label_size="screen",
                                     defer_build=True)
         self.controls: Controls = build_controls(
-            client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder))
+            client.gui, lambda gui, folder: self.scene.add_playback_gui(gui, container=folder),
+            status)
         # A folder, not a tab: viser unmounts hidden tabs, and the page script needs
         # the link box in the page to report the page's address.
         with client.gui.add_folder("Share this view", expand_by_default=False):
             self.share: ShareView = build_share_view(client.gui)
-        self.views: Views = build_views(client.gui)
+        self.views: Views = build_views(client.gui, first)
         client_input.guard(client.gui)     # only values, and only values the page offers
         c = self.controls
         self.render = Renderer(client, self.views, status=c.status, run_status=c.run_status,
@@ -278,6 +285,27 @@ class Session(DiagramLayout):
                                      self.request_analysis)
         # link and settings file: a page opened with ?pw=...&ctrl=... is set from it
         self.share.bind(c, self.request_analysis, self.notify)
+
+    def _first_picture(self) -> tuple[viser.GuiMarkdownHandle, Selection]:
+        """The status line and the Selection bars of the default setting, painted
+        before the rest of the page is sent (:mod:`owpp_dash.first_paint`).
+
+        The analysis is the one the first job then shows again (the controls
+        start at the defaults, ``DashInputs()`` and ``Display()``).
+        """
+        status = build_header(self.client.gui)
+        first = build_selection(self.client.gui)
+        result = pl.analyse(pl.DashInputs(), self.model.warm)
+        valid = self.model.record_result(result)
+        status.content = status_text(result, valid)
+        if valid is not None:
+            f = analysis_figures(result, valid, Display())
+            first.fig_ctrl.show(f["ctrl_bars"])
+            first.fig_obs.show(f["obs_bars"])
+        painted = first_paint.request(self.client)
+        self.client.flush()
+        painted.wait()
+        return status, first
 
     def _bind(self) -> None:
         c = self.controls

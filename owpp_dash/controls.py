@@ -27,7 +27,7 @@ from owpp_dash.number_field import NUMBER_FIELDS, T_END_MAX, NumberField, set_nu
 from owpp_dash.number_field import add_number_field as _number
 
 __all__ = [
-    "Controls", "Display", "build_controls", "read_inputs", "read_display",
+    "Controls", "Display", "build_controls", "build_header", "read_inputs", "read_display",
     "read_disturbance", "read_controller", "analysis_handles",
     "SLIDERS", "MEASURE_CHOICES", "FRAME_CHOICES", "TARGET_CHOICES", "WIND_CHOICES",
     "SWEEP_CHOICES", "SWEEP_TITLES", "SIM_MODELS", "FAULT_CHOICES", "DIST_KEYS", "PSS_CHOICES",
@@ -278,8 +278,24 @@ def _detail_tabs(gui: viser.GuiApi, add_playback: Any) -> dict[str, Any]:
     return h
 
 
-def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
-    """Build one browser's control panel (left dock).
+def build_header(gui: viser.GuiApi) -> viser.GuiMarkdownHandle:
+    """The control panel's theme, place and first line: the status of the analysis.
+
+    Sent with the first picture of a page (:mod:`owpp_dash.first_paint`),
+    before :func:`build_controls` adds the controls below it.
+
+    Returns
+    -------
+    viser.GuiMarkdownHandle
+        The status line (``Controls.status``).
+    """
+    _theme(gui)
+    return gui.add_markdown("_Computing…_")
+
+
+def build_controls(gui: viser.GuiApi, add_playback: Any,
+                   status: viser.GuiMarkdownHandle) -> Controls:
+    """Build one browser's control panel (left dock) below its status line.
 
     The operating point, the controller choice, the disturbance and Run /
     Compare come first and fit above the fold of a 1280×720 projector; the
@@ -292,13 +308,13 @@ def build_controls(gui: viser.GuiApi, add_playback: Any) -> Controls:
     add_playback : callable
         ``add_playback(gui, container)`` adds the 3D diagram's playback
         controls into a container and returns their handle(s).
+    status : viser.GuiMarkdownHandle
+        The status line made by :func:`build_header`.
 
     Returns
     -------
     Controls
     """
-    _theme(gui)
-    status = gui.add_markdown("_Computing…_")
     h = {**_operating_point(gui), **_run(gui), **_detail_tabs(gui, add_playback)}
     return Controls(status=status, **h)
 

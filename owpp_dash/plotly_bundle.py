@@ -17,6 +17,7 @@ full bundle.
 from __future__ import annotations
 
 import functools
+import json
 import re
 from collections.abc import Iterable
 from pathlib import Path
@@ -64,11 +65,44 @@ def require_page_traces(data: Iterable[dict[str, Any]]) -> None:
                 f"({', '.join(sorted(PAGE_TRACES))}); draw it with those or vendor a larger bundle")
 
 
+LOADER_JS = """(() => {
+  if (window.__owppPlotly) return;
+  const src = %s;
+  const st = window.__owppPlotly = {loadedAt: null, hooks: []};
+  st.load = () => {
+    if (st.loadedAt !== null) return;
+    st.loadedAt = -1;
+    delete window.Plotly;
+    new Function(src)();
+    st.loadedAt = performance.now();
+    for (const hook of st.hooks) hook();
+  };
+  st.later = () => requestAnimationFrame(() => setTimeout(st.load, 0));
+  Object.defineProperty(window, 'Plotly', {configurable: true,
+                                            get() { st.load(); return window.Plotly; }});
+})();"""
+"""The page script :func:`install` sends (``%s``: the bundle as a JavaScript string).
+
+It keeps the bundle as text and evaluates it (``load``) on the first read of
+``window.Plotly`` (a plot about to be drawn) or when :func:`release` asks,
+after the next paint, whichever comes first. ``loadedAt`` is the page time
+(ms) the evaluation ended; ``hooks`` run then (page scripts that wrap the
+library, :mod:`owpp_dash.plotly_guard`, wait there instead of reading
+``window.Plotly``)."""
+
+RELEASE_JS = "window.__owppPlotly && window.__owppPlotly.later();"
+"""Evaluate the bundle after the page's next paint (sent by :func:`release`)."""
+
+
 def install(client: Any) -> None:
-    """Send the basic bundle to one browser before its first plot (a ``viser.ClientHandle``).
+    """Send the basic bundle to one browser, to be evaluated when first needed.
 
     Sets viser's per-GUI flag that the library was sent, so that viser does
-    not send its full copy.
+    not send its full copy. The bundle (1.2 MB) takes the page 0.3-0.6 s to
+    evaluate; the page's first picture (the Selection bars, drawn as SVG)
+    does not need it, so it is evaluated after that picture is painted
+    (:func:`release`) or when a plot first reads ``window.Plotly``
+    (:data:`LOADER_JS`), whichever is first: a plot never finds it missing.
 
     Raises
     ------
@@ -82,5 +116,10 @@ def install(client: Any) -> None:
                            "owpp_dash.plotly_bundle must follow how it loads plotly.js")
     if gui._setup_plotly_js:
         return
-    run_script(client, bundle_source())
+    run_script(client, LOADER_JS % json.dumps(bundle_source()))
     gui._setup_plotly_js = True
+
+
+def release(client: Any) -> None:
+    """Ask one browser to evaluate the bundle after its next paint (see :func:`install`)."""
+    run_script(client, RELEASE_JS)

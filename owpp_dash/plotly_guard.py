@@ -52,7 +52,10 @@ PLOTLY_PURGE_GUARD_JS: str = """
       return purge.call(this, gd, ...rest);
     };
   };
-  if (window.Plotly) {
+  const lazy = window.__owppPlotly;
+  if (lazy && lazy.loadedAt === null) {
+    lazy.hooks.push(() => guard(window.Plotly));    // reading window.Plotly would load it
+  } else if (window.Plotly) {
     guard(window.Plotly);
   } else if (!Object.getOwnPropertyDescriptor(window, "Plotly")) {
     let P;
@@ -61,7 +64,9 @@ PLOTLY_PURGE_GUARD_JS: str = """
   }
 })();
 """
-"""The page script (idempotent; also waits for plotly.js if it is not loaded yet)."""
+"""The page script (idempotent; also waits for plotly.js if it is not loaded yet: with
+:mod:`owpp_dash.plotly_bundle`'s loader it guards the library as soon as it is evaluated,
+without reading ``window.Plotly``, which would evaluate it at once)."""
 
 
 def install(client: Any) -> None:

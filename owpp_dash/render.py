@@ -20,7 +20,7 @@ import viser
 import owpp_model as om
 from owpp_dash import control_view as cv
 from owpp_dash import figures as fg
-from owpp_dash import names, plotly_guard
+from owpp_dash import names, plotly_bundle, plotly_guard
 from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
 from owpp_dash.control_view import best_pair_table, learning_data
@@ -40,7 +40,6 @@ from owpp_dash.result_views import (  # the pure builders, re-exported
 from owpp_dash.views import (
     LEARN_PLOTS,
     SIM_SIGNALS,
-    STATIC_PLOT,
     Views,
     build_views,
     efd_series,
@@ -105,6 +104,7 @@ class Renderer:
         self._metrics = fg.metrics_table({}, {})
         self._ranking: tuple[pl.Analysis, bool] | None = None   # shown analysis, stale
         self._rank_sort = "joint"
+        self._plotly_released = False
         # After the views' plots were added (plotly.js is loaded first): a purge of a
         # plot waits for its last drawing (see owpp_dash.plotly_guard).
         plotly_guard.install(client)
@@ -131,11 +131,12 @@ class Renderer:
             if isinstance(result, pl.Analysis):
                 self._pair_options(result)
             f = analysis_figures(result, valid, display)
-            v.fig_ctrl.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
-                f["ctrl_bars"], config=STATIC_PLOT)
-            v.fig_obs.figure = fg.PrebuiltFigure(  # type: ignore[assignment]
-                f["obs_bars"], config=STATIC_PLOT)
+            v.fig_ctrl.show(f["ctrl_bars"])
+            v.fig_obs.show(f["obs_bars"])
         self.client.flush()
+        if not self._plotly_released:        # the bars are SVG: plotly.js can wait for them
+            self._plotly_released = True
+            plotly_bundle.release(self.client)
         with self.client.atomic():
             v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
             v.modes_md.content = f["modes_md"]

@@ -22,7 +22,8 @@ from owpp_dash.lesson_view import build_lesson_view
 from owpp_dash.teaching_view import build_teaching_tab
 
 __all__ = ["CEILING_SERIES", "LIMIT_SERIES", "Views", "build_views", "efd_series",
-           "limit_series", "run_series", "u_series",
+           "limit_series", "run_series", "u_series", "BarsView", "BARS_FRAME", "Selection",
+           "build_selection",
            "SIM_SIGNALS", "SIM_UNITS",
            "LEARN_PLOTS", "KIND_COLORS", "U_CMD", "sim_scales"]
 
@@ -79,13 +80,44 @@ def sim_scales(t_end: float) -> dict[str, Any]:
     return {"x": {"time": False, "range": (0.0, float(t_end))}, "y": {"auto": True}}
 
 
+BARS_FRAME = ('<div class="owpp-bars" style="border:1px solid var(--mantine-color-default-border,'
+              '#dee2e6);border-radius:var(--mantine-radius-default,4px);'
+              'margin:var(--mantine-spacing-xs,10px);padding:2px 0;background:#fff">{}</div>')
+"""The box around a Selection bar chart (viser's frame of a plot: its border and margins)."""
+
+
+class BarsView:
+    """A Selection bar chart: the spec it shows, drawn as SVG in an HTML element.
+
+    Parameters
+    ----------
+    html : viser.GuiHtmlHandle
+        The element the SVG goes into (empty until the first analysis).
+    """
+
+    def __init__(self, html: viser.GuiHtmlHandle) -> None:
+        self.html = html
+        self._spec: dict[str, Any] | None = None
+
+    def show(self, spec: dict[str, Any]) -> None:
+        """Draw a single-set :func:`~owpp_dash.figures.measure_bars` spec."""
+        content = BARS_FRAME.format(fg.bars_svg(spec))
+        self._spec = spec
+        self.html.content = content
+
+    @property
+    def figure(self) -> fg.PrebuiltFigure | None:
+        """The spec shown (as the plotly views hold theirs), ``None`` before the first."""
+        return None if self._spec is None else fg.PrebuiltFigure(self._spec)
+
+
 @dataclass
 class Views:
     """The output elements of one browser's view panel (viser handles)."""
 
     panel: Any
-    fig_ctrl: viser.GuiPlotlyHandle
-    fig_obs: viser.GuiPlotlyHandle
+    fig_ctrl: BarsView
+    fig_obs: BarsView
     fig_eig: viser.GuiPlotlyHandle
     modes_md: viser.GuiMarkdownHandle
     ranking_md: viser.GuiMarkdownHandle
@@ -116,22 +148,15 @@ class Views:
         return out
 
 
-STATIC_PLOT = {"staticPlot": True}
-"""plotly config of the selection bars: no hover, zoom or mode bar (each bar carries its
-value as text). A static plot redraws faster (they redraw on every slider step).
-Sent with each figure (``PrebuiltFigure(spec, config=STATIC_PLOT)``)."""
-
-
 def _plotly(gui: viser.GuiApi, title: str, aspect: float) -> viser.GuiPlotlyHandle:
     return gui.add_plotly(fg.PrebuiltFigure(  # type: ignore[arg-type]
         fg.empty_figure(title, "computing…")), aspect=aspect)
 
 
-def _bars(gui: viser.GuiApi, aspect: float) -> viser.GuiPlotlyHandle:
+def _bars(gui: viser.GuiApi) -> BarsView:
     """A Selection bar chart: nothing drawn until the first analysis (the tab shown when a
-    page opens; :class:`~owpp_dash.figures.PendingFigure`), then figures with
-    :data:`STATIC_PLOT` (set by the renderer)."""
-    return gui.add_plotly(fg.PendingFigure(), aspect=aspect)  # type: ignore[arg-type]
+    page opens), then SVG (:func:`~owpp_dash.figures.bars_svg`, set by the renderer)."""
+    return BarsView(gui.add_html(""))
 
 
 def _sim_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
@@ -165,18 +190,31 @@ def _learn_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
     return {"learn_plots": plots, "learn_md": md}
 
 
-def build_views(gui: viser.GuiApi) -> Views:
-    """Build the tabbed view panel (right dock) of one browser."""
+@dataclass
+class Selection:
+    """The view panel with its first tab, *Selection*: the page's first picture."""
+
+    panel: Any
+    fig_ctrl: BarsView
+    fig_obs: BarsView
+
+
+def build_selection(gui: viser.GuiApi) -> Selection:
+    """The view panel (right dock) and its Selection tab (sent before the other tabs)."""
     panel = gui.add_panel()
     # Dock before adding content: docking later re-mounts the plots, and plotly
     # then throws on a pending auto-margin redraw of the purged plot.
     panel.dock_right()
     panel.set_width(760)
-    h: dict[str, Any] = {"panel": panel}
     with panel.add_tab("Selection", viser.Icon.CHART_BAR):
         gui.add_markdown(texts.TEACH_SELECTION)
-        h["fig_ctrl"] = _bars(gui, 0.55)
-        h["fig_obs"] = _bars(gui, 0.55)
+        return Selection(panel, _bars(gui), _bars(gui))
+
+
+def build_views(gui: viser.GuiApi, first: Selection) -> Views:
+    """Add the other tabs of the view panel after ``first`` (:func:`build_selection`)."""
+    panel = first.panel
+    h: dict[str, Any] = {"panel": panel, "fig_ctrl": first.fig_ctrl, "fig_obs": first.fig_obs}
     with panel.add_tab("Modes", viser.Icon.CHART_DOTS):
         gui.add_markdown(texts.TEACH_MODES)
         h["fig_eig"] = _plotly(gui, "Eigenvalues", 0.75)

@@ -31,6 +31,7 @@ import zstandard
 
 from owpp_dash import controls as ctl
 from owpp_dash import figures as fg
+from owpp_dash import first_paint
 from owpp_dash import pipeline as pl
 from owpp_dash.app import DashboardApp, Session
 
@@ -107,6 +108,10 @@ class Client:
                     self._ws.send(msgspec.msgpack.encode({
                         "type": "LocalStorageGetItemResponseMessage", "value": None,
                         "error": None, "request_uuid": m["request_uuid"]}))
+                elif t == "RunJavascriptMessage" and first_paint.ack_uuid(m["source"]):
+                    self._ws.send(msgspec.msgpack.encode({   # as the page says it painted
+                        "type": "GuiUpdateMessage", "uuid": first_paint.ack_uuid(m["source"]),
+                        "updates": {"value": first_paint.PAINTED}}))
                 elif t == "NotificationShowMessage":
                     self.notifications.append((m["props"]["title"], m["props"]["body"]))
                 elif t == "FileTransferStartDownload":

@@ -11,7 +11,6 @@ carries the new Pw and is not stale (what a browser would draw).
 from __future__ import annotations
 
 import dataclasses
-import json
 import resource
 import sys
 import threading
@@ -21,6 +20,8 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).parent))
 from harness import Client, Harness  # noqa: E402  (the tests' in-process harness)
+
+from owpp_dash.figures.svg_bars import read_meta  # noqa: E402
 
 __all__ = ["ProbeClient", "LoadResult", "run_load", "cpu_seconds"]
 
@@ -48,7 +49,7 @@ class ProbeClient(Client):
         self.arrivals: list[tuple[float, float, bool]] = []
         self._arrived = threading.Condition()
         super().__init__(url, session_of)
-        self.fig_uuid = self.views.fig_ctrl._impl.uuid
+        self.fig_uuid = self.views.fig_ctrl.html._impl.uuid
 
     def _on_messages(self, messages: list[dict[str, Any]]) -> None:
         now = time.perf_counter()
@@ -56,8 +57,8 @@ class ProbeClient(Client):
             if m.get("type") != "GuiUpdateMessage" or m.get("uuid") != self.fig_uuid:
                 continue
             for v in m.get("updates", {}).values():
-                if isinstance(v, str) and v.startswith("{"):
-                    meta = json.loads(v).get("layout", {}).get("meta", {})
+                meta = read_meta(v) if isinstance(v, str) else None
+                if meta is not None:
                     pw = meta.get("inputs", {}).get("Pw")
                     with self._arrived:
                         self.arrivals.append((now, pw, bool(meta.get("stale"))))

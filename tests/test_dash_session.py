@@ -29,6 +29,7 @@ from owpp_dash import control_view as cv
 from owpp_dash import controls as ctl
 from owpp_dash import names
 from owpp_dash import pipeline as pl
+from owpp_dash.figures.svg_bars import read_meta
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness",
                                                Path(__file__).with_name("harness.py"))
@@ -74,8 +75,8 @@ def test_first_page_shows_the_analysis_of_the_defaults(client: Any) -> None:
     _assert_bars_of(client, a, ctl.Display())
     _, _, meta = client.bars()
     assert meta["stale"] is False and meta["inputs"]["Pw"] == pytest.approx(0.9)
-    for h in (client.views.fig_ctrl, client.views.fig_obs):     # static plots, as before
-        assert json.loads(h._plotly_json_str)["config"] == {"staticPlot": True}
+    for h in (client.views.fig_ctrl, client.views.fig_obs):     # drawn as SVG, carrying the meta
+        assert '<svg' in h.html.content and read_meta(h.html.content) == h.figure.spec["layout"]["meta"]
     status = client.controls.status.content
     zeta = a.modes.damping[a.modes.em_index]           # owpp_model's ζ, not recomputed
     assert "EM mode" in status and f"ζ = {zeta * 100:.2f} %" in status

@@ -13,6 +13,7 @@ Modules, one kind of figure each:
 
 - :mod:`.base`: the spec type, labels, colours, layout, JSON, :func:`to_go`;
 - :mod:`.bars`: :func:`measure_bars` (controllability / observability);
+- :mod:`.svg_bars`: :func:`bars_svg` (the page's single-set bars, as SVG);
 - :mod:`.eigen`: :func:`eigen_map` and :func:`em_locus` (complex plane);
 - :mod:`.sweep`: :func:`sweep_figure` (the Fig. 3 sweep);
 - :mod:`.timeseries`: :func:`align_runs`, :func:`time_series_figure`, :func:`line_figure`;
@@ -39,6 +40,7 @@ from .base import (
 from .base import _json_default as _json_default  # used by owpp_dash.app; not public
 from .eigen import eigen_map, em_locus
 from .layout import panels
+from .svg_bars import bars_svg
 from .sweep import infeasible_runs, sweep_figure
 from .tables import (
     RANKING_SORTS,
@@ -63,6 +65,7 @@ __all__ = [
     "finite_list",
     "empty_figure",
     "measure_bars",
+    "bars_svg",
     "eigen_map",
     "em_locus",
     "sweep_figure",

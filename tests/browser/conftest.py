@@ -163,9 +163,16 @@ def open_dashboard(browser: Any, url: str, *, width: int = 1680, height: int = 1
     page.goto(url)
     page.wait_for_function("() => !document.body.innerText.includes('Connecting')",
                            timeout=timeout * 1000)
-    page.wait_for_function(f"() => ({FIND_PLOT_JS})('ctrl_bars') !== null",
+    page.wait_for_function(f"() => ({PLOT_DATA_JS})('ctrl_bars') !== null",
                            timeout=timeout * 1000)
+    # the bars are painted before the rest of the page is sent (owpp_dash.first_paint)
+    page.wait_for_function(PAGE_COMPLETE_JS, timeout=timeout * 1000)
     return page
+
+
+PAGE_COMPLETE_JS = """() => document.querySelectorAll('[role=slider]').length >= 4
+  && [...document.querySelectorAll('[role=tab]')].some(t => t.getAttribute('title') === 'Lessons')"""
+"""True once the whole page is there: the operating-point sliders and the last view tab."""
 
 
 # JS returning the plotly div whose layout.meta.id is the given id (or null).
@@ -177,17 +184,80 @@ FIND_PLOT_JS = """(id) => {
   return null;
 }"""
 
-BARS_JS = f"""(id) => {{
+BAR_SVG_JS = """(id) => document.querySelector(`svg[data-plot-id="${id}"]`)"""
+"""JS returning the Selection bar chart (SVG, :mod:`owpp_dash.figures.svg_bars`) of an id."""
+
+PLOT_DATA_JS = f"""(id) => {{
+  const svg = ({BAR_SVG_JS})(id);
+  if (svg) {{
+    const bars = [...svg.querySelectorAll('rect.owpp-bar')];
+    return {{x: bars.map(r => r.dataset.label),
+            y: bars.map(r => r.dataset.y === '' ? null : Number(r.dataset.y)),
+            meta: JSON.parse(svg.dataset.meta), title: svg.querySelector('title').textContent}};
+  }}
   const el = ({FIND_PLOT_JS})(id);
   if (!el || !el._fullData || !el._fullData.length) return null;
   return {{y: Array.from(el._fullData[0].y), x: Array.from(el._fullData[0].x),
           meta: el.layout.meta, title: el.layout.title.text}};
 }}"""
+"""``{x, y, meta, title}`` of a drawn chart by id: a bar chart's SVG (the values its bars
+carry) or a plotly plot's first trace; null before it is drawn."""
+
+
+BAR_GEOMETRY_JS = f"""(id) => {{
+  const svg = ({BAR_SVG_JS})(id);
+  if (!svg) return null;
+  const box = (e) => {{ const b = e.getBoundingClientRect();
+    return {{left: b.left, right: b.right, top: b.top, bottom: b.bottom, width: b.width,
+            height: b.height}}; }};
+  return {{svg: box(svg),
+          bars: [...svg.querySelectorAll('rect.owpp-bar')].map(r => ({{
+            ...box(r), y: r.dataset.y === '' ? null : Number(r.dataset.y),
+            fill: r.getAttribute('fill'), name: r.dataset.name}})),
+          values: [...svg.querySelectorAll('text.owpp-bar-text')].map(t => ({{
+            ...box(t), text: t.textContent}})),
+          ticks: [...svg.querySelectorAll('text.owpp-tick')].map(t => {{
+            const b = t.getBBox(), m = t.getScreenCTM();
+            const corner = (x, y) => {{ const p = new DOMPoint(x, y).matrixTransform(m);
+                                       return [p.x, p.y]; }};
+            return {{...box(t), text: t.textContent,
+                    corners: [corner(b.x, b.y), corner(b.x + b.width, b.y),
+                              corner(b.x + b.width, b.y + b.height), corner(b.x, b.y + b.height)]}};
+          }})}};
+}}"""
+"""What a Selection bar chart draws, in page px: the SVG's box, each bar's box, value and
+fill, the value texts' and the slanted labels' boxes (null before it is drawn)."""
+
+
+def read_bar_geometry(page: Any, plot_id: str) -> dict | None:
+    """:data:`BAR_GEOMETRY_JS` of a bar chart."""
+    return page.evaluate(BAR_GEOMETRY_JS, plot_id)
+
+
+def overlaps(a: dict, b: dict, pad: float = 0.0) -> bool:
+    """Whether two page boxes overlap (by more than ``pad`` px)."""
+    return (min(a["right"], b["right"]) - max(a["left"], b["left"]) > pad
+            and min(a["bottom"], b["bottom"]) - max(a["top"], b["top"]) > pad)
+
+
+def quads_overlap(p: list, q: list, pad: float = 0.0) -> bool:
+    """Whether two convex quadrilaterals (4 page points each, e.g. slanted text) overlap
+    by more than ``pad`` px (separating-axis test)."""
+    for poly in (p, q):
+        for k in range(4):
+            (x0, y0), (x1, y1) = poly[k], poly[(k + 1) % 4]
+            nx, ny = y0 - y1, x1 - x0
+            norm = (nx * nx + ny * ny) ** 0.5 or 1.0
+            a = [(x * nx + y * ny) / norm for x, y in p]
+            b = [(x * nx + y * ny) / norm for x, y in q]
+            if min(max(a), max(b)) - max(min(a), min(b)) <= pad:
+                return False
+    return True
 
 
 def read_plot(page: Any, plot_id: str) -> dict | None:
-    """``{"x", "y", "meta", "title"}`` of the first trace of a plotly plot by meta id."""
-    return page.evaluate(BARS_JS, plot_id)
+    """``{"x", "y", "meta", "title"}`` of a chart by id (:data:`PLOT_DATA_JS`)."""
+    return page.evaluate(PLOT_DATA_JS, plot_id)
 
 
 def assert_no_page_errors(page: Any) -> None:
@@ -262,9 +332,9 @@ def wait_plot(page: Any, plot_id: str, condition_js: str, *, timeout: float = 15
     """Wait until ``condition_js`` (a JS expression over ``m``, the plot's
     layout.meta, and ``y``, its first trace's y) holds; return the plot."""
     page.wait_for_function(
-        f"""() => {{ const el = ({FIND_PLOT_JS})({plot_id!r});
-             if (!el || !el._fullData || !el._fullData.length) return false;
-             const m = el.layout.meta; const y = Array.from(el._fullData[0].y);
+        f"""() => {{ const d = ({PLOT_DATA_JS})({plot_id!r});
+             if (!d) return false;
+             const m = d.meta; const y = d.y;
              return ({condition_js}); }}""", timeout=timeout * 1000)
     d = read_plot(page, plot_id)
     assert d is not None

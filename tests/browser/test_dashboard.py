@@ -64,10 +64,24 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
     ctrl = read_plot(page, "ctrl_bars")
     assert ctrl is not None and ctrl["meta"]["stale"] is False
     np.testing.assert_allclose(ctrl["y"], _expected_bars(), rtol=1e-9, atol=1e-15)
-    # plotly drew one bar per input (SVG paths in the plot), not only received data
-    n_bars = page.evaluate(f"""() => {{ const el = ({_helpers.FIND_PLOT_JS})('ctrl_bars');
-        return el.querySelectorAll('g.trace.bars path').length; }}""")
-    assert n_bars == len(ctrl["y"])
+    # what is drawn: one bar per input, each as tall as its value on one linear scale,
+    # the largest in the accent colour, its value written above it, the labels apart
+    for plot, values in (("ctrl_bars", ctrl["y"]), ("obs_bars", read_plot(page, "obs_bars")["y"])):
+        g = _helpers.read_bar_geometry(page, plot)
+        assert g is not None and len(g["bars"]) == len(values)
+        scale = [b["height"] / b["y"] for b in g["bars"] if b["y"] > 1e-6 * max(values)]
+        assert len(scale) >= 2 and max(scale) / min(scale) < 1.01, (plot, scale)
+        best = int(np.argmax(values))
+        assert g["bars"][best]["fill"] != g["bars"][(best + 1) % len(values)]["fill"]
+        for b, v in zip(g["bars"], g["values"], strict=True):
+            assert v["bottom"] <= b["top"] + 1 and abs((v["left"] + v["right"]) / 2
+                                                      - (b["left"] + b["right"]) / 2) < 1
+        assert g["values"][best]["text"] == f"{values[best]:.3g}"
+        assert _helpers.quads_overlap(g["ticks"][0]["corners"], g["ticks"][0]["corners"])
+        for k, t in enumerate(g["ticks"]):
+            assert g["svg"]["left"] - 0.5 <= t["left"] and t["bottom"] <= g["svg"]["bottom"] + 0.5
+            assert not any(_helpers.quads_overlap(t["corners"], u["corners"], pad=0.5)
+                           for u in g["ticks"][k + 1:]), (plot, t["text"])
     tabs = page.evaluate("() => Array.from(document.querySelectorAll('[role=tab]'))"
                          ".map(t => t.getAttribute('title'))")
     from owpp_dash.controls import DETAIL_TABS

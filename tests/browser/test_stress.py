@@ -70,13 +70,12 @@ def test_a_burst_of_key_presses_ends_with_the_bars_of_the_final_value(
 N_PAGES = 4
 N_ROUNDS = 4
 
-LABELS_INSIDE_JS = f"""(id) => {{
-  const el = ({_helpers.FIND_PLOT_JS})(id);
-  const svg = el.querySelector('svg.main-svg').getBoundingClientRect();
-  const ticks = [...el.querySelectorAll('g.xtick text')].map(t => t.getBoundingClientRect());
-  return ticks.length > 0 && ticks.every(b => b.bottom <= svg.bottom + 0.5 && b.left >= svg.left - 0.5);
-}}"""
-"""True if every category label of a bar plot lies inside the plot (none clipped)."""
+def _labels_inside(page: Any, plot_id: str) -> bool:
+    """True if every slanted label of a bar chart lies inside its SVG (none clipped)."""
+    g = _helpers.read_bar_geometry(page, plot_id)
+    return (g is not None and len(g["ticks"]) > 0
+            and all(t["bottom"] <= g["svg"]["bottom"] + 0.5 and t["left"] >= g["svg"]["left"] - 0.5
+                    for t in g["ticks"]))
 
 
 RACE_JS = """() => new Promise((resolve) => {
@@ -105,8 +104,9 @@ def _open_pages(browser: Any, url: str, n: int) -> list[Any]:
     for p in pages:
         p.wait_for_function("() => !document.body.innerText.includes('Connecting')",
                             timeout=300_000)
-        p.wait_for_function(f"() => ({_helpers.FIND_PLOT_JS})('ctrl_bars') !== null",
+        p.wait_for_function(f"() => ({_helpers.PLOT_DATA_JS})('ctrl_bars') !== null",
                             timeout=300_000)
+        p.wait_for_function(_helpers.PAGE_COMPLETE_JS, timeout=300_000)
     return pages
 
 
@@ -147,7 +147,7 @@ def test_four_browsers_moving_sliders_raise_no_page_error(browser: Any, dash_ser
             np.testing.assert_allclose(final["y"], expected.measures.controllability,
                                        rtol=1e-9, atol=1e-15)
             for plot in ("ctrl_bars", "obs_bars"):
-                assert p.evaluate(LABELS_INSIDE_JS, plot), f"{plot}: a label is clipped"
+                assert _labels_inside(p, plot), f"{plot}: a label is clipped"
         # The race itself, on purpose (owpp_dash.plotly_guard), then let every page
         # finish its frames before reading the errors.
         for p in pages:
