@@ -1,6 +1,6 @@
 """Where the 3D diagram goes in a session's page: framed for its viewport, hidden where narrow.
 
-A mixin of :class:`owpp_dash.app.Session` (it provides ``client``, ``scene``,
+A mixin of :class:`owpp_dash.browser_session.Session` (it provides ``client``, ``scene``,
 ``views``, ``_closed``, ``_framed`` and ``_diagram_shown``).
 """
 

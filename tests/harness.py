@@ -3,7 +3,7 @@
 :class:`Harness` starts :class:`owpp_dash.app.DashboardApp` on a free port of
 127.0.0.1 in this process. :meth:`Harness.connect` opens a websocket
 connection the way the browser does (viser's ``viser-v<version>`` subprotocol),
-so the server builds a real :class:`owpp_dash.app.Session` for it on
+so the server builds a real :class:`owpp_dash.browser_session.Session` for it on
 ``client.gui``. The returned :class:`Client`:
 
 * **sets controls** by sending the browser's own ``GuiUpdateMessage``; viser
@@ -57,7 +57,7 @@ class Client:
 
     Attributes
     ----------
-    session : owpp_dash.app.Session
+    session : owpp_dash.browser_session.Session
     types : dict of str to int
         How many messages of each type the server sent to this connection.
     notifications : list of (title, body)
@@ -65,6 +65,9 @@ class Client:
     downloads : dict of str to bytes
         Files received, by file name (complete transfers only).
     """
+
+    answers_first_paint = True
+    """Say "painted" when the server asks (:mod:`owpp_dash.first_paint`), as a page does."""
 
     def __init__(self, url: str, session_of: Callable[[], Session]) -> None:
         self._ws = websockets.sync.client.connect(
@@ -108,7 +111,8 @@ class Client:
                     self._ws.send(msgspec.msgpack.encode({
                         "type": "LocalStorageGetItemResponseMessage", "value": None,
                         "error": None, "request_uuid": m["request_uuid"]}))
-                elif t == "RunJavascriptMessage" and first_paint.ack_uuid(m["source"]):
+                elif (t == "RunJavascriptMessage" and self.answers_first_paint
+                      and first_paint.ack_uuid(m["source"])):
                     self._ws.send(msgspec.msgpack.encode({   # as the page says it painted
                         "type": "GuiUpdateMessage", "uuid": first_paint.ack_uuid(m["source"]),
                         "updates": {"value": first_paint.PAINTED}}))

@@ -90,6 +90,43 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
                     "Atlas", "Simulation", "Neural learning", "Operating point", "Lessons"]
 
 
+FIRST_SEEN_JS = """(() => {
+  const seen = window.__firstSeen = {bars: null, slider: null};
+  new MutationObserver(() => {
+    const now = performance.now();
+    if (seen.bars === null && document.querySelector('svg[data-plot-id="ctrl_bars"]')) seen.bars = now;
+    if (seen.slider === null && document.querySelector('[role=slider]')) seen.slider = now;
+  }).observe(document, {childList: true, subtree: true});
+})();"""
+
+
+def test_a_new_page_paints_the_bars_before_the_controls_and_plotly_after(
+        browser: Any, dash_server: Any) -> None:
+    """owpp_dash.first_paint: the bars (SVG) are in the page before any control, the page
+    says so at once (the controls follow well inside the server's 3 s wait for a page that
+    does not answer) and plotly.js is evaluated only after the bars."""
+    from owpp_dash.first_paint import FIRST_PAINT_TIMEOUT_S
+
+    ctx = browser.new_context(viewport={"width": 1280, "height": 720})
+    ctx.add_init_script(FIRST_SEEN_JS)
+    p = ctx.new_page()
+    errors: list[str] = []
+    p.on("pageerror", lambda exc: errors.append(str(exc)))
+    try:
+        p.goto(dash_server.url)
+        p.wait_for_function(_helpers.PAGE_COMPLETE_JS, timeout=120_000)
+        p.wait_for_function("() => window.__owppPlotly && window.__owppPlotly.loadedAt > 0",
+                            timeout=120_000)
+        seen = p.evaluate("() => window.__firstSeen")
+        plotly_at = p.evaluate("() => window.__owppPlotly.loadedAt")
+        assert seen["bars"] is not None and seen["slider"] is not None
+        assert seen["bars"] < seen["slider"] < seen["bars"] + 0.8 * FIRST_PAINT_TIMEOUT_S * 1e3
+        assert plotly_at > seen["bars"]
+        assert not errors, errors
+    finally:
+        ctx.close()
+
+
 def test_dragging_the_pw_slider_redraws_the_bars(page: Any) -> None:
     before = read_plot(page, "ctrl_bars")
     assert before is not None

@@ -1,0 +1,113 @@
+"""A new page gets its first picture first (:mod:`owpp_dash.first_paint`), checked in-process.
+
+The status line and the Selection bars of the defaults are sent, then a
+request to say when they are painted; the controls and the other views follow
+only after the answer (or after :data:`~owpp_dash.first_paint.FIRST_PAINT_TIMEOUT_S`
+from a page that never answers). plotly.js follows the first picture too.
+The browser's side is ``tests/browser/test_dashboard.py``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import re
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from owpp_dash import first_paint
+from owpp_dash import pipeline as pl
+from owpp_dash.figures.svg_bars import read_meta
+
+_spec = importlib.util.spec_from_file_location("owpp_dash_harness_first_paint",
+                                               Path(__file__).with_name("harness.py"))
+assert _spec is not None and _spec.loader is not None
+_harness = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_harness)
+
+_Y_RE = re.compile(r'data-y="([^"]*)"')
+
+
+class Recorder(_harness.Client):
+    """A client that notes every message it receives, with its arrival time."""
+
+    def __init__(self, url: str, session_of: Any) -> None:
+        self.log: list[tuple[float, dict[str, Any]]] = []
+        super().__init__(url, session_of)
+
+    def _on_messages(self, messages: list[dict[str, Any]]) -> None:
+        now = time.perf_counter()
+        self.log.extend((now, m) for m in messages)
+        super()._on_messages(messages)
+
+
+class Silent(Recorder):
+    """A client that never says it painted (a page without the hook)."""
+
+    answers_first_paint = False
+
+
+@pytest.fixture
+def h() -> Iterator[Any]:
+    with _harness.harness() as hh:
+        yield hh
+
+
+def _first(log: list[tuple[float, dict[str, Any]]], pred: Any) -> int:
+    return next(k for k, (_t, m) in enumerate(log) if pred(m))
+
+
+def _is_bars(m: dict[str, Any], plot_id: str) -> bool:
+    text = str(m.get("props", {}).get("content", "")) + str(m.get("updates", {}))
+    return f'data-plot-id="{plot_id}"' in text
+
+
+def _is_ask(m: dict[str, Any]) -> bool:
+    return m.get("type") == "RunJavascriptMessage" and first_paint.ack_uuid(m["source"]) is not None
+
+
+def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any) -> None:
+    c = h.connect(Recorder)
+    log = c.log
+    status = _first(log, lambda m: "EM mode" in str(m.get("updates", {}).get("content", "")))
+    bars = [_first(log, lambda m, p=p: _is_bars(m, p)) for p in ("ctrl_bars", "obs_bars")]
+    ask = _first(log, _is_ask)
+    slider = _first(log, lambda m: m.get("type") == "GuiSliderMessage")
+    plotly = _first(log, lambda m: m.get("type") == "RunJavascriptMessage"
+                    and "__owppPlotly" in m["source"] and "new Function(src)" in m["source"])
+    assert max(status, *bars) < ask < min(slider, plotly)
+    # what the first picture shows is the analysis of the defaults the controls start at
+    a = pl.analyse(pl.DashInputs())
+    assert isinstance(a, pl.Analysis)
+    m = log[bars[0]][1]
+    markup = m.get("props", {}).get("content") or m["updates"]["content"]
+    drawn = [float(v) for v in _Y_RE.findall(markup)]
+    np.testing.assert_allclose(drawn, a.measures.controllability, rtol=1e-12, atol=0)
+    assert read_meta(markup)["inputs"]["Pw"] == pytest.approx(pl.DashInputs().Pw)
+    # and the first job shows the same again
+    _, y, _ = c.bars()
+    np.testing.assert_allclose(y, drawn, rtol=1e-12, atol=0)
+
+
+def test_a_page_that_never_answers_is_built_after_the_timeout(
+        h: Any, caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.INFO, logger="owpp_dash.first_paint"):
+        c = h.connect(Silent)
+    log = c.log
+    t_ask = log[_first(log, _is_ask)][0]
+    t_slider = log[_first(log, lambda m: m.get("type") == "GuiSliderMessage")][0]
+    assert t_slider - t_ask >= 0.9 * first_paint.FIRST_PAINT_TIMEOUT_S
+    assert any("did not report its first paint" in r.getMessage() for r in caplog.records)
+    c.wait_for(lambda: c.session.model.snapshot().result is not None, what="the first analysis")
+
+
+def test_the_answer_is_matched_to_its_own_box() -> None:
+    src = first_paint._JS.format(uuid="abc-123", painted=first_paint.PAINTED)
+    assert first_paint.ack_uuid(src) == "abc-123"
+    assert "'abc-123'" in src and f"'{first_paint.PAINTED}'" in src
+    assert first_paint.ack_uuid("console.log(1)") is None
