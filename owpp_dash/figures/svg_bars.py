@@ -78,9 +78,9 @@ def tick_text(v: float) -> str:
 
 
 def _t(x: float, y: float, text: str, *, size: float = 12, anchor: str = "middle",
-       extra: str = "") -> str:
+       color: str = _TEXT, extra: str = "") -> str:
     return (f'<text x="{x:.1f}" y="{y:.1f}" font-size="{size}" text-anchor="{anchor}" '
-            f'fill="{_TEXT}"{extra}>{html.escape(text)}</text>')
+            f'fill="{html.escape(color)}"{extra}>{html.escape(text)}</text>')
 
 
 def _single_set(spec: FigureSpec) -> dict[str, Any]:
@@ -89,6 +89,53 @@ def _single_set(spec: FigureSpec) -> dict[str, Any]:
         raise ValueError(f"bars_svg draws one set of bars; the spec has {len(data)} traces "
                          "(grouped bars are drawn by plotly, in the report)")
     return data[0]
+
+
+def _root(lay: dict[str, Any], title: str, y_top: float, y0: float, y1: float) -> str:
+    """The ``<svg>`` tag: size, accessible name and the data a test reads back."""
+    meta = lay.get("meta")
+    tag = (f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {VIEW_W} {VIEW_H}" '
+           f'width="100%" role="img" aria-label="{html.escape(title)}" '
+           f'font-family="{_FONT}" style="display:block;height:auto"')
+    if meta:
+        tag += (f' data-plot-id="{html.escape(str(meta.get("id", "")))}" '
+                f"data-meta='{html.escape(json.dumps(meta), quote=True)}'")
+    return tag + f' data-y-top="{y_top!r}" data-plot-top="{y0}" data-plot-bottom="{y1}">'
+
+
+def _notes(lay: dict[str, Any], x_mid: float, y0: float) -> list[str]:
+    """The spec's notes above the plot area (e.g. the STALE line), in their colour."""
+    return [_t(x_mid, y0 - 4, str(a.get("text", "")), size=11,
+               color=str(a.get("font", {}).get("color", _TEXT)))
+            for a in lay.get("annotations", []) if a.get("yref") == "paper"]
+
+
+def _y_axis(ticks: list[float], y_title: str, y_top: float, x0: float, x1: float,
+            y0: float, y1: float) -> list[str]:
+    """Grid lines, tick values and the (rotated) axis title."""
+    out = []
+    for tv in ticks:
+        ty = y1 - tv / y_top * (y1 - y0)
+        out.append(f'<line x1="{x0}" x2="{x1}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="{GRID}"/>')
+        out.append(_t(x0 - 6, ty + 4, tick_text(tv), anchor="end"))
+    ym = (y0 + y1) / 2
+    out.append(_t(16, ym, y_title, extra=f' transform="rotate(-90 16 {ym:.1f})"'))
+    return out
+
+
+def _bar(cx: float, band: float, v: float | None, h: float, y1: float, *, label: str,
+         name: str, text: str, color: str) -> list[str]:
+    """One bar (with its value as a tooltip), its value text above it, its slanted label."""
+    tip = f"{label}: {'n/a' if v is None else f'{v:.4g}'}"
+    return [
+        f'<rect class="owpp-bar" x="{cx - 0.4 * band:.2f}" y="{y1 - h:.3f}" '
+        f'width="{0.8 * band:.2f}" height="{h:.3f}" fill="{html.escape(color)}" '
+        f'data-name="{html.escape(name)}" data-label="{html.escape(label)}" '
+        f'data-y="{"" if v is None else repr(v)}"><title>{html.escape(tip)}</title></rect>',
+        _t(cx, y1 - h - 5, text, extra=' class="owpp-bar-text"'),
+        _t(cx, y1 + 16, label, anchor="end",
+           extra=f' class="owpp-tick" transform="rotate(-30 {cx:.1f} {y1 + 16:.1f})"'),
+    ]
 
 
 def bars_svg(spec: FigureSpec) -> str:
@@ -119,56 +166,31 @@ def bars_svg(spec: FigureSpec) -> str:
     ys = [None if v is None or not math.isfinite(float(v)) else float(v) for v in tr["y"]]
     if any(v is not None and v < 0 for v in ys):
         raise ValueError("bars_svg draws non-negative measures; a value is negative")
-    texts = list(tr.get("text") or ["" for _ in ys])
-    names = list(tr.get("customdata") or labels)
+    texts = [str(t) for t in (tr.get("text") or ["" for _ in ys])]
+    names = [str(n) for n in (tr.get("customdata") or labels)]
     colors = tr.get("marker", {}).get("color", "#2b6cb0")
     colors = list(colors) if isinstance(colors, list) else [colors] * len(ys)
     title = str(lay.get("title", {}).get("text", ""))
-    y_title = str(lay.get("yaxis", {}).get("title", {}).get("text", ""))
-    m_bottom = int(lay.get("margin", {}).get("b", 80))
-    stale = "STALE" in title
-    band = (VIEW_W - _M_LEFT - _M_RIGHT) / max(len(ys), 1)
-    # the first slanted label reaches left of its bar by its width × cos 30°
-    reach = _CHAR_W * len(labels[0]) * math.cos(math.radians(30)) - band / 2 if labels else 0.0
+    n = max(len(ys), 1)
+    # the first slanted label reaches left of its bar's centre by its width × cos 30°
+    reach = (_CHAR_W * len(labels[0]) * math.cos(math.radians(30))
+             - (VIEW_W - _M_LEFT - _M_RIGHT) / n / 2) if labels else 0.0
     x0, x1 = max(_M_LEFT, math.ceil(reach) + 4), VIEW_W - _M_RIGHT
-    y0, y1 = _M_TOP, VIEW_H - m_bottom          # plot area: top y0, axis line y1
-    plot_h = y1 - y0
+    y0, y1 = _M_TOP, VIEW_H - int(lay.get("margin", {}).get("b", 80))   # plot top, axis line
     vmax = max((v for v in ys if v is not None), default=0.0)
     ticks = nice_ticks(vmax * _HEADROOM) if vmax > 0 else [0.0, 1.0]
     y_top = max(vmax * _HEADROOM, ticks[-1]) if vmax > 0 else 1.0
-    meta = lay.get("meta")
-    root = (f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {VIEW_W} {VIEW_H}" '
-            f'width="100%" role="img" aria-label="{html.escape(title)}" '
-            f'font-family="{_FONT}" style="display:block;height:auto"'
-            + (f' data-plot-id="{html.escape(str(meta.get("id", "")))}" '
-               f"data-meta='{html.escape(json.dumps(meta), quote=True)}'" if meta else "")
-            + f' data-y-top="{y_top!r}" data-plot-top="{y0}" data-plot-bottom="{y1}">')
-    out = [root, f"<title>{html.escape(title)}</title>",
-           f'<rect x="{x0}" y="{y0}" width="{x1 - x0}" height="{plot_h}" '
-           f'fill="{"#edf0f4" if stale else "#f7f9fc"}"/>',
-           _t(14, 24, title, size=14, anchor="start")]
-    if stale:
-        out.append(_t((x0 + x1) / 2, y0 - 4, "STALE: last valid result, the current setting "
-                      "is infeasible", size=11, extra=' fill-opacity="1" style="fill:#c53030"'))
-    for tv in ticks:
-        ty = y1 - tv / y_top * plot_h
-        out.append(f'<line x1="{x0}" x2="{x1}" y1="{ty:.1f}" y2="{ty:.1f}" stroke="{GRID}"/>')
-        out.append(_t(x0 - 6, ty + 4, tick_text(tv), anchor="end"))
-    out.append(_t(16, (y0 + y1) / 2, y_title,
-                  extra=f' transform="rotate(-90 16 {(y0 + y1) / 2:.1f})"'))
-    band = (x1 - x0) / max(len(ys), 1)
-    for k, (v, label) in enumerate(zip(ys, labels, strict=True)):
-        cx = x0 + (k + 0.5) * band
-        h = 0.0 if v is None else v / y_top * plot_h
-        tip = f"{label}: {'n/a' if v is None else f'{v:.4g}'}"
-        out.append(f'<rect class="owpp-bar" x="{cx - 0.4 * band:.2f}" y="{y1 - h:.3f}" '
-                   f'width="{0.8 * band:.2f}" height="{h:.3f}" fill="{html.escape(colors[k])}" '
-                   f'data-name="{html.escape(str(names[k]))}" data-label="{html.escape(label)}" '
-                   f'data-y="{"" if v is None else repr(v)}"><title>{html.escape(tip)}</title>'
-                   "</rect>")
-        out.append(_t(cx, y1 - h - 5, str(texts[k]), extra=' class="owpp-bar-text"'))
-        out.append(_t(cx, y1 + 16, label, anchor="end",
-                      extra=f' class="owpp-tick" transform="rotate(-30 {cx:.1f} {y1 + 16:.1f})"'))
+    out = [_root(lay, title, y_top, y0, y1), f"<title>{html.escape(title)}</title>",
+           f'<rect x="{x0}" y="{y0}" width="{x1 - x0}" height="{y1 - y0}" '
+           f'fill="{html.escape(str(lay.get("plot_bgcolor", "#f7f9fc")))}"/>',
+           _t(14, 24, title, size=14, anchor="start"), *_notes(lay, (x0 + x1) / 2, y0),
+           *_y_axis(ticks, str(lay.get("yaxis", {}).get("title", {}).get("text", "")), y_top,
+                    x0, x1, y0, y1)]
+    band = (x1 - x0) / n
+    for k, v in enumerate(ys):
+        h = 0.0 if v is None else v / y_top * (y1 - y0)
+        out += _bar(x0 + (k + 0.5) * band, band, v, h, y1, label=labels[k], name=names[k],
+                    text=texts[k], color=str(colors[k]))
     out.append(f'<line x1="{x0}" x2="{x1}" y1="{y1}" y2="{y1}" stroke="#444"/>')
     out.append("</svg>")
     return "".join(out)
