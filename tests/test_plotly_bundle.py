@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +47,13 @@ def test_viser_sends_the_basic_bundle_and_not_its_own(monkeypatch: pytest.Monkey
         server.gui.add_plotly(PrebuiltFigure({"data": [{"type": "bar", "y": np.ones(3)}],
                                               "layout": {}}))  # type: ignore[arg-type]
         js = [m.source for m in sent if type(m).__name__ == "RunJavascriptMessage"]
-        assert len(js) == 1 and js[0] is pb.bundle_source()
+        assert len(js) == 1                     # the loader, carrying the basic bundle as text
+        m = re.search(r"const src = (\".*?\");\n  const st = ", js[0], re.S)
+        assert m is not None and json.loads(m.group(1)) == pb.bundle_source()
+        assert js[0] == pb.LOADER_JS % m.group(1)
+        pb.release(_Client(server.gui))          # evaluate it after the next paint
+        js = [m.source for m in sent if type(m).__name__ == "RunJavascriptMessage"]
+        assert js[1:] == [pb.RELEASE_JS]
     finally:
         server.stop()
 
