@@ -24,6 +24,11 @@ clock (ms since the navigation started):
 The first page after the server starts is reported on its own (it pays
 whatever the server does once); the median is over the pages after it.
 
+``--floor`` also loads, alternately, viser's client showing nothing but the
+two bar charts (:mod:`floor_page`): what viser's client itself costs on the
+machine at that moment (the same code measured 1.84 s and 2.41 s an hour
+apart); the dashboard's own part is the difference.
+
 ``--compare-stock`` also starts a second server that serves viser's own
 single-file page (``owpp-dash --stock-client``) and loads pages from the two
 alternately (A/B interleaved, so that both see the same machine load); the
@@ -32,7 +37,7 @@ budget applies to the dashboard's default (the unpacked client,
 
 Usage::
 
-    python benchmarks/bench_page_load.py [--pages 6] [--compare-stock] [--json out.json]
+    python benchmarks/bench_page_load.py [--pages 6] [--compare-stock] [--floor] [--json out.json]
 
 Budget: median <= 2 s (design.md). Exit code 1 if the median exceeds it.
 """
@@ -120,6 +125,19 @@ def load_once(browser: Any, url: str, want: list[float], server_pid: int,
     return out
 
 
+def load_floor_once(browser: Any, url: str, want: list[float], timeout_s: float = 300.0) -> float:
+    """Seconds from navigation to the floor page's bars drawn (:mod:`floor_page`)."""
+    ctx = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT})
+    page = ctx.new_page()
+    page.add_init_script(bp.HOOK_JS)
+    page.goto(url)
+    page.wait_for_function(WAIT_JS, arg=[want, 1e-9], timeout=timeout_s * 1000, polling=100)
+    drawn = [d for d in page.evaluate("() => window.__owppProbe.drawn")
+             if d["id"] == "ctrl_bars" and d["frame"] is not None]
+    ctx.close()
+    return (_first(drawn, want, full_width=True) or float("nan")) / 1e3
+
+
 def _complete_s(page: Any, timeout_s: float = 120.0) -> float:
     """Seconds from navigation to the frame after the whole page appeared."""
     page.wait_for_function("() => window.__owppProbe.completeAt > 0", timeout=timeout_s * 1000,
@@ -143,9 +161,11 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def measure(pages: int, *, compare_stock: bool = False) -> dict[str, Any]:
+def measure(pages: int, *, compare_stock: bool = False, floor: bool = False) -> dict[str, Any]:
     """Start a server (two with ``compare_stock``), load ``pages`` fresh pages from each,
-    one after the other (alternating between the servers), summarise."""
+    one after the other (alternating between the servers; with ``floor`` also the
+    :mod:`floor_page`), summarise."""
+    from floor_page import FloorServer
     from playwright.sync_api import sync_playwright
 
     want = expected_bars()
@@ -155,9 +175,13 @@ def measure(pages: int, *, compare_stock: bool = False) -> dict[str, Any]:
         variants["stock"] = ("--stock-client",)
     servers: dict[str, Any] = {}
     runs: dict[str, list[dict[str, Any]]] = {name: [] for name in variants}
+    floor_s: list[float] = []
+    floor_srv = None
     try:
         for name, args in variants.items():
             servers[name] = bp.conftest.DashServer(args=args)
+        if floor:
+            floor_srv = FloorServer(bp.conftest.free_port())
         with sync_playwright() as pw:
             browser = bp.launch(pw)
             for k in range(pages):
@@ -170,15 +194,23 @@ def measure(pages: int, *, compare_stock: bool = False) -> dict[str, Any]:
                           f"{r['bar_drawings']} drawings; CPU browser {r['browser_cpu_s']:.1f} s, "
                           f"server {r['server_cpu_s']:.2f} s; load {r['load']:.1f}", flush=True)
                     time.sleep(1.0)      # let the closed page's session go
+                if floor_srv is not None:
+                    floor_s.append(load_floor_once(browser, floor_srv.url, want))
+                    print(f"  floor page {k}: bars {floor_s[-1]:.2f} s", flush=True)
             browser.close()
     finally:
         for srv in servers.values():
             srv.stop()
+        if floor_srv is not None:
+            floor_srv.stop()
     out = _summary(runs["served"])
     out.update({"load_before": load0, "load_after": os.getloadavg(), "budget_s": BUDGET_S,
                 "startup_s": servers["served"].startup_seconds})
     if compare_stock:
         out["stock"] = _summary(runs["stock"])
+    if floor:
+        out["floor_runs_s"] = floor_s
+        out["median_floor_s"] = float(statistics.median(floor_s[1:] or floor_s))
     return out
 
 
@@ -189,11 +221,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="fresh pages loaded (the first is reported apart; >= 6 for a median of 5)")
     ap.add_argument("--compare-stock", action="store_true",
                     help="also load pages, alternately, from a server serving viser's own page")
+    ap.add_argument("--floor", action="store_true",
+                    help="also load, alternately, viser's client showing only the bars "
+                         "(floor_page.py): what the machine costs at the moment")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args(argv)
     print("page load -> bars drawn: the ctrl_bars SVG in the page with the values of the "
           "analysis of the defaults, then one animation frame; times from navigation start")
-    r = measure(max(2, args.pages), compare_stock=args.compare_stock)
+    r = measure(max(2, args.pages), compare_stock=args.compare_stock, floor=args.floor)
     f = r["first_page"]
     print(f"first page after server start: bars {f['bars_s']:.2f} s "
           f"(at width {f['bars_full_width_s']:.2f} s)")
@@ -209,6 +244,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{st['median_bars_s']:.2f} s, plotly.js evaluated {st['median_plotly_js_s']:.2f} s; "
               f"CPU browser {st['median_browser_cpu_s']:.1f} s, server "
               f"{st['median_server_cpu_s']:.2f} s")
+    if "median_floor_s" in r:
+        print(f"viser's client showing only the bars (floor_page.py), interleaved: median "
+              f"{r['median_floor_s']:.2f} s; the dashboard's own part "
+              f"{r['median_bars_s'] - r['median_floor_s']:+.2f} s")
     if r["page_errors"]:
         print(f"page errors: {r['page_errors']}")
     if args.json is not None:
