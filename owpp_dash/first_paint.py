@@ -5,8 +5,9 @@ all of them at once, and paints after. A new page receives about 300 messages
 (every control and view); applying them takes it about half a second on this
 machine, and the first bars wait for all of it. The dashboard therefore sends
 the status line and the Selection bars first, waits until the page has
-*painted* them, and only then builds the rest of the page (measured with
-``benchmarks/bench_page_load.py``: the bars about 0.6 s sooner).
+*painted* them, and only then builds the rest of the page. Measured A/B
+(interleaved, 8 fresh pages each, load average about 3) against the page
+before this and the SVG bars: first bars 2.23 s against 3.10 s.
 
 :func:`request` adds a hidden text box and sends a page script that, after the
 next paint (an animation frame, then a task), sets that box through the
