@@ -33,12 +33,12 @@ def serve(port: int) -> None:
     from owpp_dash import pipeline as pl
     from owpp_dash import served_client
     from owpp_dash.controls import Display
-    from owpp_dash.result_views import analysis_figures
+    from owpp_dash.result_views import bar_figures
     from owpp_dash.views import BARS_FRAME
 
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
-    figs = analysis_figures(a, a, Display())
+    figs = bar_figures(a, a, Display())
     with served_client.serving(served_client.prepare()):
         server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
 

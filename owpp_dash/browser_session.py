@@ -45,7 +45,7 @@ from owpp_dash.jobs import Jobs
 from owpp_dash.lesson_view import apply_setup
 from owpp_dash.lessons import Lesson
 from owpp_dash.render import Renderer, Views, build_views
-from owpp_dash.result_views import analysis_figures, status_text
+from owpp_dash.result_views import bar_figures, status_text
 from owpp_dash.session import PairRequest, SessionModel, SimRequest
 from owpp_dash.share_view import ShareView, build_share_view
 from owpp_dash.views import Selection, build_selection
@@ -141,7 +141,7 @@ class Session(DiagramLayout):
         valid = self.model.record_result(result)
         status.content = status_text(result, valid)
         if valid is not None:
-            f = analysis_figures(result, valid, Display())
+            f = bar_figures(result, valid, Display())
             first.fig_ctrl.show(f["ctrl_bars"])
             first.fig_obs.show(f["obs_bars"])
         painted = first_paint.request(self.client)

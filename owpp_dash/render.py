@@ -29,8 +29,10 @@ from owpp_dash.result_views import (  # the pure builders, re-exported
     METRIC_UNITS,
     SCENE_DELAY,
     analysis_figures,
+    bar_figures,
     current_traces,
     efd_traces,
+    mode_views,
     ranking_text,
     status_text,
     sweep_figures,
@@ -130,13 +132,14 @@ class Renderer:
                 self.views.teaching.set_stale(isinstance(result, pl.Infeasible))
             if isinstance(result, pl.Analysis):
                 self._pair_options(result)
-            f = analysis_figures(result, valid, display)
+            f = bar_figures(result, valid, display)
             v.fig_ctrl.show(f["ctrl_bars"])
             v.fig_obs.show(f["obs_bars"])
         self.client.flush()
         if not self._plotly_released:        # the bars are SVG: plotly.js can wait for them
             self._plotly_released = True
             plotly_bundle.release(self.client)
+        f = mode_views(result, valid)            # after the bars are on their way
         with self.client.atomic():
             v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
             v.modes_md.content = f["modes_md"]

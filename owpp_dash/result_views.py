@@ -19,8 +19,8 @@ from owpp_dash.views import CEILING_SERIES, SIM_SIGNALS, U_CMD
 from owpp_model.metrics import METRIC_LABELS
 
 __all__ = ["METRIC_UNITS", "SWEEP_MEASURE_UNITS", "SCENE_DELAY", "status_text", "ranking_text",
-           "analysis_figures", "sweep_grid", "sweep_figures", "u_traces", "efd_traces",
-           "current_traces"]
+           "analysis_figures", "bar_figures", "mode_views", "sweep_grid", "sweep_figures",
+           "u_traces", "efd_traces", "current_traces"]
 
 METRIC_UNITS = {k: unit for k, (_name, unit, _better) in METRIC_LABELS.items()}
 """Metric key -> unit (from ``owpp_model.metrics.METRIC_LABELS``)."""
@@ -71,23 +71,24 @@ def ranking_text(a: pl.Analysis, *, stale: bool = False, sort: str = "joint") ->
                             sort=sort)
 
 
-def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
-                     display: Display) -> dict[str, Any]:
-    """Bars, eigenvalue map and tables of the last valid analysis ``a``.
+def _request_meta(result: pl.Analysis | pl.Infeasible, a: pl.Analysis) -> dict[str, Any]:
+    stale = isinstance(result, pl.Infeasible)
+    meta = _meta(result.inputs if stale else a.inputs, stale)
+    meta["result_inputs"] = _meta(a.inputs, False)["inputs"]
+    return meta
 
-    ``layout.meta`` of each figure names the inputs of the request
-    (``inputs``), those of the shown result (``result_inputs``), ``stale``
-    (``result`` is infeasible), the figure ``id`` and the measure ``kind``.
+
+def bar_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
+                display: Display) -> dict[str, Any]:
+    """The Selection bars of the last valid analysis ``a`` (see :func:`analysis_figures`).
 
     Returns
     -------
     dict
-        ``ctrl_bars, obs_bars, eig_map`` (plotly specs) and ``modes_md,
-        ranking_md, op_md`` (markdown).
+        ``ctrl_bars, obs_bars`` (plotly specs).
     """
     stale = isinstance(result, pl.Infeasible)
-    meta = _meta(result.inputs if stale else a.inputs, stale)
-    meta["result_inputs"] = _meta(a.inputs, False)["inputs"]
+    meta = _request_meta(result, a)
     kind = display.kind
     ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind, pair_input=display.pair_input,
                                              pair_output=display.pair_output)
@@ -100,19 +101,49 @@ def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
                          y_title=ot, kind="output", stale=stale,
                          highlight=outs[int(np.argmax(ov))] if len(ov) else None)
     f2["layout"]["meta"] = {**meta, "id": "obs_bars", "kind": kind}
+    return {"ctrl_bars": f1, "obs_bars": f2}
+
+
+def mode_views(result: pl.Analysis | pl.Infeasible, a: pl.Analysis) -> dict[str, Any]:
+    """The eigenvalue map and the tables of ``a`` (see :func:`analysis_figures`).
+
+    Returns
+    -------
+    dict
+        ``eig_map`` (plotly spec) and ``modes_md, op_md`` (markdown).
+    """
+    stale = isinstance(result, pl.Infeasible)
     dom = names.dominant_labels(a.modes.states, a.modes.participation)
     f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index, state_labels=dom,
                       stale=stale)
-    f3["layout"]["meta"] = {**meta, "id": "eig_map"}
+    f3["layout"]["meta"] = {**_request_meta(result, a), "id": "eig_map"}
     vals, units = pl.operating_point_summary(a)
     return {
-        "ctrl_bars": f1, "obs_bars": f2, "eig_map": f3,
+        "eig_map": f3,
         "modes_md": fg.modes_table(a.modes.eigenvalues, a.modes.damping, a.modes.freq_hz, dom,
                                    em_index=a.modes.em_index, stale=stale),
-        "ranking_md": ranking_text(a, stale=stale),
         "op_md": (("**STALE** (last valid result)\n\n" if stale else "")
                   + fg.operating_point_table(vals, units)),
     }
+
+
+def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
+                     display: Display) -> dict[str, Any]:
+    """Bars, eigenvalue map and tables of the last valid analysis ``a``.
+
+    ``layout.meta`` of each figure names the inputs of the request
+    (``inputs``), those of the shown result (``result_inputs``), ``stale``
+    (``result`` is infeasible), the figure ``id`` and the measure ``kind``.
+
+    Returns
+    -------
+    dict
+        ``ctrl_bars, obs_bars, eig_map`` (plotly specs) and ``modes_md,
+        ranking_md, op_md`` (markdown): :func:`bar_figures`, :func:`mode_views` and
+        :func:`ranking_text`.
+    """
+    return {**bar_figures(result, a, display), **mode_views(result, a),
+            "ranking_md": ranking_text(a, stale=isinstance(result, pl.Infeasible))}
 
 
 def sweep_grid(a: pl.Analysis, var: str, n: int = 41) -> np.ndarray:
