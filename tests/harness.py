@@ -78,7 +78,6 @@ class Client:
         self.notifications: list[tuple[str, str]] = []
         self.downloads: dict[str, bytes] = {}
         self._transfers: dict[str, dict[str, Any]] = {}
-        self._sent: dict[str, Any] = {}
         self._fence = 0
         self._closed = False
         self._reader = threading.Thread(target=self._read, name="harness-client", daemon=True)
@@ -92,6 +91,8 @@ class Client:
         self.session = session_of()
         self.controls = self.session.controls
         self.views = self.session.views
+        self.fence_box = self.session.client.gui.add_text("harness fence", "", visible=False)
+        """The hidden text box :meth:`sync` uses as fence (the dashboard never touches it)."""
 
     # ------------------------------------------------------------ receiving
     def _read(self) -> None:
@@ -137,7 +138,6 @@ class Client:
         """
         msg = {"type": "GuiUpdateMessage", "uuid": handle._impl.uuid,
                "updates": {"value": value}}
-        self._sent[handle._impl.uuid] = value
         self._ws.send(msgspec.msgpack.encode(msg))
 
     def sync(self, *, timeout: float = 30.0) -> None:
@@ -145,18 +145,18 @@ class Client:
 
         The server handles one connection's messages in order; so once a
         unique value sent last has arrived, so has everything before it. The
-        fence is the simulated time's text box ``t_end``: set to a unique text,
-        then back to the text it had. The unique text is outside the field's
-        range, so the value in force never changes (the field only re-parses
-        it; nothing is computed).
+        fence is a hidden text box of the harness's own (:attr:`fence_box`),
+        which no code of the dashboard reads or writes: a control as fence
+        (it was the simulated time's box) could be rewritten by the server
+        (a link, a file or a lesson being applied in viser's callback pool)
+        after the fence text arrived, and the fence then never closed.
         """
-        h = self.controls.t_end
-        original = self._sent.get(h._impl.uuid, h.value)
+        h = self.fence_box
         self._fence += 1
-        for v in (f"{1e6 + self._fence:.0f}", original):
-            self.send(h, v)
-            self.wait_for(lambda v=v: h.value == type(h.value)(v), timeout=timeout,
-                          what="the server to apply the messages sent")
+        v = f"fence {self._fence}"
+        self.send(h, v)
+        self.wait_for(lambda: h.value == v, timeout=timeout,
+                      what="the server to apply the messages sent")
 
     def set(self, handle: Any, value: Any, *, timeout: float = 10.0) -> None:
         """:meth:`send`, then wait until the server holds the value."""

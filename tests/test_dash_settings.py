@@ -250,13 +250,8 @@ def _inputs(s: st.DashSettings) -> pl.DashInputs:
 
 
 def _applied(c: Any, s: st.DashSettings) -> None:
-    """Wait until the controls hold ``s``.
-
-    The harness's sync fence is the simulated time: it restores the value this
-    client last *sent*; the link set it on the server, so tell the client.
-    """
+    """Wait until the controls hold ``s``."""
     c.wait_for(lambda: st.settings_from_controls(c.controls) == s, what="the settings applied")
-    c._sent[c.controls.t_end._impl.uuid] = c.controls.t_end.value
 
 
 def _open_link(c: Any, base: str, s: st.DashSettings) -> Any:

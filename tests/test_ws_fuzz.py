@@ -59,8 +59,11 @@ N_DECODED = 1400         # decodable hostile messages on the attacker's session
 VICTIM_EVERY = 200       # the victim moves its slider after this many attack messages
 
 
-def _inputs_of(gui: Any) -> list[Any]:
-    return [h for h in gui._gui_input_handle_from_uuid.values() if not h._impl.removed]
+def _inputs_of(client: Any) -> list[Any]:
+    """The dashboard's input handles of a harness client (not the harness's own fence box)."""
+    gui = client.session.client.gui
+    return [h for h in gui._gui_input_handle_from_uuid.values()
+            if not h._impl.removed and h is not client.fence_box]
 
 
 def _state(handles: list[Any]) -> dict[str, tuple]:
@@ -135,11 +138,11 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
     with _harness.harness() as h:
         victim = h.connect()
         victim.settle()
-        v_handles = _inputs_of(victim.session.client.gui)
+        v_handles = _inputs_of(victim)
         v_before = _state(v_handles)
         attacker = h.connect()
         attacker.settle()
-        own = _inputs_of(attacker.session.client.gui)
+        own = _inputs_of(attacker)
         a_before = _state(own)
         nodes = list(getattr(attacker.session.client.scene, "_handle_from_node_name", {})) or ["/"]
         sent = closed = 0
@@ -177,7 +180,7 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
                 victim_step()
         attacker.sync(timeout=60)
         # the attacker's own controls hold what the page can offer; a legitimate change works
-        after = _state(_inputs_of(attacker.session.client.gui))
+        after = _state(_inputs_of(attacker))
         for uuid, (*_v, label) in a_before.items():
             assert after[uuid][1:] == a_before[uuid][1:], label       # properties untouched
         for hd in own:
