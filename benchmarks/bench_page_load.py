@@ -9,7 +9,10 @@ clock (ms since the navigation started):
   the SVG of the ``ctrl_bars`` chart entered the page with the values its bars
   carry (``data-y``) equal to the analysis of the defaults (computed here,
   relative tolerance 1e-9), and an animation frame has passed since (the
-  frame that shows it). The headline figure.
+  frame that shows it). The headline figure. The first such drawing is the
+  page's splash (:mod:`owpp_dash.splash`: the bars in the served HTML).
+* **by viser's client**: the same bars drawn by viser's client (inside its
+  ``#root``), at their width: when the splash gives way to the dashboard.
 * **at its width**: the same, for a drawing at the width of its container
   (within 4 px).
 * **page complete**: the frame after the rest of the page (the controls and
@@ -69,9 +72,11 @@ def expected_bars() -> list[float]:
     return [float(v) for v in a.measures.controllability]
 
 
-def _first(drawn: list[dict[str, Any]], want: list[float], *, full_width: bool) -> float | None:
+def _first(drawn: list[dict[str, Any]], want: list[float], *, full_width: bool,
+           app: bool = False) -> float | None:
+    """Frame time (ms) of the first drawing of ``want`` (with ``app``: by viser's client)."""
     for d in drawn:
-        if not bp.close_enough(d["y"], want):
+        if not bp.close_enough(d["y"], want) or (app and not d.get("app")):
             continue
         if full_width and abs(float(d["width"] or 0) - float(d["box"] or -1)) > 4:
             continue
@@ -80,10 +85,10 @@ def _first(drawn: list[dict[str, Any]], want: list[float], *, full_width: bool) 
 
 
 WAIT_JS = """([want, tol]) => (window.__owppProbe ? window.__owppProbe.drawn : []).some(d =>
-  d.id === 'ctrl_bars' && d.frame !== null && d.y && d.y.length === want.length
+  d.id === 'ctrl_bars' && d.app && d.frame !== null && d.y && d.y.length === want.length
   && d.y.every((v, k) => v !== null && Math.abs(v - want[k]) <= tol * Math.abs(want[k]) + 1e-15)
   && Math.abs(d.width - d.box) <= 4)"""
-"""True once the default bars are drawn at the plot's width (see the module docstring)."""
+"""True once viser's client drew the default bars at the plot's width (module docstring)."""
 
 
 def load_once(browser: Any, url: str, want: list[float], server_pid: int,
@@ -113,6 +118,7 @@ def load_once(browser: Any, url: str, want: list[float], server_pid: int,
     out = {
         "bars_s": (_first(drawn, want, full_width=False) or float("nan")) / 1e3,
         "bars_full_width_s": (_first(drawn, want, full_width=True) or float("nan")) / 1e3,
+        "app_bars_s": (_first(drawn, want, full_width=True, app=True) or float("nan")) / 1e3,
         "plotly_js_s": (probe["plotlyAt"] or float("nan")) / 1e3,
         "complete_s": complete,
         "bar_drawings": len(drawn),
@@ -135,7 +141,7 @@ def load_floor_once(browser: Any, url: str, want: list[float], timeout_s: float 
     drawn = [d for d in page.evaluate("() => window.__owppProbe.drawn")
              if d["id"] == "ctrl_bars" and d["frame"] is not None]
     ctx.close()
-    return (_first(drawn, want, full_width=True) or float("nan")) / 1e3
+    return (_first(drawn, want, full_width=True, app=True) or float("nan")) / 1e3
 
 
 def _complete_s(page: Any, timeout_s: float = 120.0) -> float:
@@ -154,7 +160,8 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         "runs": runs, "first_page": runs[0], "pages": len(rest),
         "median_bars_s": med("bars_s"), "median_bars_full_width_s": med("bars_full_width_s"),
-        "median_plotly_js_s": med("plotly_js_s"), "median_browser_cpu_s": med("browser_cpu_s"),
+        "median_app_bars_s": med("app_bars_s"), "median_plotly_js_s": med("plotly_js_s"),
+        "median_browser_cpu_s": med("browser_cpu_s"),
         "median_complete_s": med("complete_s"),
         "median_server_cpu_s": med("server_cpu_s"),
         "page_errors": [e for r in runs for e in r["page_errors"]],
@@ -189,7 +196,8 @@ def measure(pages: int, *, compare_stock: bool = False, floor: bool = False) -> 
                     r = load_once(browser, srv.url, want, srv.proc.pid)
                     runs[name].append(r)
                     print(f"  {name} page {k}: bars {r['bars_s']:.2f} s, at width "
-                          f"{r['bars_full_width_s']:.2f} s, page complete {r['complete_s']:.2f} s, "
+                          f"{r['bars_full_width_s']:.2f} s, by viser's client "
+                          f"{r['app_bars_s']:.2f} s, page complete {r['complete_s']:.2f} s, "
                           f"plotly.js {r['plotly_js_s']:.2f} s, "
                           f"{r['bar_drawings']} drawings; CPU browser {r['browser_cpu_s']:.1f} s, "
                           f"server {r['server_cpu_s']:.2f} s; load {r['load']:.1f}", flush=True)
@@ -233,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"first page after server start: bars {f['bars_s']:.2f} s "
           f"(at width {f['bars_full_width_s']:.2f} s)")
     print(f"median of {r['pages']} fresh pages: bars drawn {r['median_bars_s']:.2f} s, at its "
-          f"width {r['median_bars_full_width_s']:.2f} s, page complete "
+          f"width {r['median_bars_full_width_s']:.2f} s, by viser's client (after the splash) "
+          f"{r['median_app_bars_s']:.2f} s, page complete "
           f"{r['median_complete_s']:.2f} s, plotly.js evaluated "
           f"{r['median_plotly_js_s']:.2f} s; CPU browser {r['median_browser_cpu_s']:.1f} s, "
           f"server {r['median_server_cpu_s']:.2f} s (budget {BUDGET_S:.0f} s); load average "
@@ -247,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     if "median_floor_s" in r:
         print(f"viser's client showing only the bars (floor_page.py), interleaved: median "
               f"{r['median_floor_s']:.2f} s; the dashboard's own part "
-              f"{r['median_bars_s'] - r['median_floor_s']:+.2f} s")
+              f"{r['median_app_bars_s'] - r['median_floor_s']:+.2f} s (its client's bars)")
     if r["page_errors"]:
         print(f"page errors: {r['page_errors']}")
     if args.json is not None:

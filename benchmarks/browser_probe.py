@@ -58,6 +58,7 @@ HOOK_JS = """
       if (seen.has(svg)) continue;
       seen.add(svg);
       const rec = {id: svg.dataset.plotId, meta: JSON.parse(svg.dataset.meta || 'null'),
+                   app: svg.closest('#root') !== null,
                    t: performance.now(), frame: null, width: null, box: null,
                    y: Array.from(svg.querySelectorAll('rect.owpp-bar'),
                                  r => r.dataset.y === '' ? null : Number(r.dataset.y))};

@@ -44,6 +44,7 @@ from owpp_dash import (
     client_input,
     origin,
     served_client,
+    splash,
     warmup,
 )
 from owpp_dash import scene as sc
@@ -110,7 +111,7 @@ class DashboardApp:
         self.animate_idle = animate_idle
         self.allow_origins = tuple(origin.normalise_origin(o) for o in allow_origins)
         warmup.start()          # viser's icon cache, before the first page needs it
-        root = None if stock_client else served_client.prepare()
+        root = None if stock_client else served_client.prepare(splash=splash.splash_html())
         with served_client.serving(root) as served:
             self.server = viser.ViserServer(host=host, port=port, label="owpp-dash",
                                             verbose=verbose)

@@ -24,6 +24,7 @@ from owpp_dash import (
     first_paint,
     fold_keys,
     plotly_bundle,
+    splash,
 )
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
@@ -144,7 +145,7 @@ class Session(DiagramLayout):
             f = bar_figures(result, valid, Display())
             first.fig_ctrl.show(f["ctrl_bars"])
             first.fig_obs.show(f["obs_bars"])
-        painted = first_paint.request(self.client)
+        painted = first_paint.request(self.client, after_paint=splash.REMOVE_JS)
         self.client.flush()
         painted.wait()
         return status, first

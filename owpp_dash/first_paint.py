@@ -35,6 +35,7 @@ FIRST_PAINT_TIMEOUT_S = 3.0
 PAINTED = "painted"
 """The value the page sets the hidden box to."""
 _JS = """/*owpp-first-paint:{uuid}*/ requestAnimationFrame(() => setTimeout(() => {{
+  {after_paint}
   const m = window.__viserMutable;
   if (m && typeof m.sendMessage === 'function')
     m.sendMessage({{type: 'GuiUpdateMessage', uuid: '{uuid}', updates: {{value: '{painted}'}}}});
@@ -72,13 +73,20 @@ class FirstPaint:
         return ok
 
 
-def request(client: Any) -> FirstPaint:
+def request(client: Any, after_paint: str = "") -> FirstPaint:
     """Ask one browser (a ``viser.ClientHandle``) to say when it has painted what it got.
 
     Call it after the messages to be painted first, then flush and
     :meth:`FirstPaint.wait`.
+
+    Parameters
+    ----------
+    client : viser.ClientHandle
+    after_paint : str, optional
+        JavaScript statements the page runs once it has painted, before it
+        answers (the session removes the page's splash, :mod:`owpp_dash.splash`).
     """
     box = client.gui.add_text("first paint", "", visible=False)
     pending = FirstPaint(box)
-    run_script(client, _JS.format(uuid=box._impl.uuid, painted=PAINTED))
+    run_script(client, _JS.format(uuid=box._impl.uuid, painted=PAINTED, after_paint=after_paint))
     return pending

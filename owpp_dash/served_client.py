@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["CLIENT_DIR_NAME", "UnpackError", "plain_page", "prepare", "Serving", "serving",
-           "stock_index", "unpack", "warm"]
+           "stock_index", "unpack", "warm", "with_splash"]
 
 log = logging.getLogger(__name__)
 
@@ -172,21 +172,37 @@ def plain_page(css: bytes, js: bytes, wasm: bytes, page: str) -> str:
     return page.replace("{{HEAD}}", head)
 
 
-def _key(html: bytes) -> str:
+def with_splash(page: str, splash: str) -> str:
+    """``page`` with ``splash`` (HTML, :mod:`owpp_dash.splash`) first in its ``<body>``.
+
+    Raises
+    ------
+    UnpackError
+        If the page has no ``<body>`` tag.
+    """
+    m = re.search(r"<body[^>]*>", page)
+    if m is None:
+        raise UnpackError("viser's page has no <body> to put the splash in")
+    return page[:m.end()] + splash + page[m.end():]
+
+
+def _key(html: bytes, splash: str) -> str:
     try:
         version = metadata.version("viser")
     except metadata.PackageNotFoundError:
         version = "unknown"
-    digest = hashlib.sha256(html + _LOADER.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(html + _LOADER.encode() + splash.encode()).hexdigest()[:16]
     return f"{version}-{digest}"
 
 
-def _write(target: Path, html: str) -> None:
+def _write(target: Path, html: str, splash: str) -> None:
     css, js, wasm, page = unpack(html)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
     try:
-        (tmp / "index.html").write_text(plain_page(css, js, wasm, page), encoding="utf-8")
+        served = plain_page(css, js, wasm, page)
+        (tmp / "index.html").write_text(with_splash(served, splash) if splash else served,
+                                        encoding="utf-8")
         try:
             os.rename(tmp, target)
         except OSError:
@@ -196,22 +212,25 @@ def _write(target: Path, html: str) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def prepare(cache_dir: Path | None = None) -> Path | None:
+def prepare(cache_dir: Path | None = None, *, splash: str = "") -> Path | None:
     """The directory of the unpacked client (made on first use), or None if it cannot be made.
 
     Parameters
     ----------
     cache_dir : Path, optional
         Default: the per-user cache (``$OWPP_CACHE_DIR``, ...).
+    splash : str, optional
+        HTML put first in the page's body (:func:`owpp_dash.splash.splash_html`);
+        each splash has its own directory (the key hashes it too).
     """
     from owpp_model.controllers.pretrain.cache import user_cache_dir
 
     base = (cache_dir if cache_dir is not None else user_cache_dir()) / CLIENT_DIR_NAME
     try:
         raw = stock_index().read_bytes()
-        target = base / _key(raw)
+        target = base / _key(raw, splash)
         if not (target / "index.html").is_file():
-            _write(target, raw.decode("utf-8"))
+            _write(target, raw.decode("utf-8"), splash)
     except (OSError, UnpackError, UnicodeDecodeError) as exc:
         log.warning("serving viser's own client (could not unpack it into %s: %s)", base, exc)
         return None

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import first_paint
+from owpp_dash import first_paint, splash
 from owpp_dash import pipeline as pl
 from owpp_dash.figures.svg_bars import read_meta
 
@@ -81,6 +81,8 @@ def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any
     plotly = _first(log, lambda m: m.get("type") == "RunJavascriptMessage"
                     and "__owppPlotly" in m["source"] and "new Function(src)" in m["source"])
     assert max(status, *bars) < ask < min(slider, plotly)
+    # the page removes its splash once it has painted these bars (owpp_dash.splash)
+    assert splash.REMOVE_JS in log[ask][1]["source"]
     # what the first picture shows is the analysis of the defaults the controls start at
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
@@ -107,7 +109,9 @@ def test_a_page_that_never_answers_is_built_after_the_timeout(
 
 
 def test_the_answer_is_matched_to_its_own_box() -> None:
-    src = first_paint._JS.format(uuid="abc-123", painted=first_paint.PAINTED)
+    src = first_paint._JS.format(uuid="abc-123", painted=first_paint.PAINTED,
+                                 after_paint="window.__x = 1;")
     assert first_paint.ack_uuid(src) == "abc-123"
     assert "'abc-123'" in src and f"'{first_paint.PAINTED}'" in src
+    assert src.index("window.__x = 1;") < src.index("sendMessage(")   # run, then answer
     assert first_paint.ack_uuid("console.log(1)") is None

@@ -184,8 +184,9 @@ FIND_PLOT_JS = """(id) => {
   return null;
 }"""
 
-BAR_SVG_JS = """(id) => document.querySelector(`svg[data-plot-id="${id}"]`)"""
-"""JS returning the Selection bar chart (SVG, :mod:`owpp_dash.figures.svg_bars`) of an id."""
+BAR_SVG_JS = """(id) => document.querySelector(`#root svg[data-plot-id="${id}"]`)"""
+"""JS returning the Selection bar chart (SVG, :mod:`owpp_dash.figures.svg_bars`) of an id, as
+viser's client draws it (not the splash's, :mod:`owpp_dash.splash`, outside viser's ``#root``)."""
 
 PLOT_DATA_JS = f"""(id) => {{
   const svg = ({BAR_SVG_JS})(id);

@@ -94,7 +94,8 @@ FIRST_SEEN_JS = """(() => {
   const seen = window.__firstSeen = {bars: null, slider: null};
   new MutationObserver(() => {
     const now = performance.now();
-    if (seen.bars === null && document.querySelector('svg[data-plot-id="ctrl_bars"]')) seen.bars = now;
+    if (seen.bars === null && document.querySelector('#root svg[data-plot-id="ctrl_bars"]'))
+      seen.bars = now;                                  // viser's client's bars, not the splash's
     if (seen.slider === null && document.querySelector('[role=slider]')) seen.slider = now;
   }).observe(document, {childList: true, subtree: true});
 })();"""
@@ -123,6 +124,75 @@ def test_a_new_page_paints_the_bars_before_the_controls_and_plotly_after(
         assert seen["bars"] < seen["slider"] < seen["bars"] + 0.8 * FIRST_PAINT_TIMEOUT_S * 1e3
         assert plotly_at > seen["bars"]
         assert not errors, errors
+    finally:
+        ctx.close()
+
+
+SPLASH_JS = """(() => {
+  const r = window.__splash = {seen: false, shownAt: null, rootEmpty: null, y: null,
+                               barsEverShown: false, linked: null, goneAt: null, appBarsAt: null};
+  const tick = () => {
+    const now = performance.now(), s = document.getElementById('owpp-splash');
+    if (s) {
+      r.seen = true;
+      r.linked = s.classList.contains('owpp-linked');
+      const bars = s.querySelector('.owpp-splash-bars');
+      if (bars && getComputedStyle(bars).display !== 'none'
+          && bars.getBoundingClientRect().height > 100) {
+        r.barsEverShown = true;
+        if (r.shownAt === null) {
+          r.shownAt = now;
+          r.rootEmpty = !document.querySelector('#root *');
+          r.y = Array.from(bars.querySelectorAll('svg[data-plot-id="ctrl_bars"] rect.owpp-bar'),
+                           e => Number(e.dataset.y));
+        }
+      }
+    } else if (r.seen && r.goneAt === null) r.goneAt = now;
+    if (r.appBarsAt === null && document.querySelector('#root svg[data-plot-id="ctrl_bars"]'))
+      r.appBarsAt = now;
+    requestAnimationFrame(tick);
+  };
+  requestAnimationFrame(tick);
+})();"""
+
+
+def _load_recording_splash(browser: Any, url: str) -> tuple[dict[str, Any], Any, Any]:
+    ctx = browser.new_context(viewport={"width": 1280, "height": 720})
+    ctx.add_init_script(SPLASH_JS)
+    p = ctx.new_page()
+    errors: list[str] = []
+    p.on("pageerror", lambda exc: errors.append(str(exc)))
+    p.goto(url)
+    p.wait_for_function(_helpers.PAGE_COMPLETE_JS, timeout=120_000)
+    p.wait_for_function("() => window.__splash.goneAt !== null", timeout=30_000)
+    assert not errors, errors
+    return p.evaluate("() => window.__splash"), p, ctx
+
+
+def test_the_splash_paints_the_defaults_bars_before_viser_and_leaves_for_its_bars(
+        browser: Any, dash_server: Any) -> None:
+    """owpp_dash.splash: the served page's own bars are on screen before viser's client has
+    drawn anything, they are the analysis of the defaults, and the splash is removed only
+    once viser's client has drawn its bars (the two are never both missing)."""
+    r, p, ctx = _load_recording_splash(browser, dash_server.url)
+    try:
+        assert r["shownAt"] is not None and r["rootEmpty"] is True and r["linked"] is False
+        np.testing.assert_allclose(r["y"], _expected_bars(), rtol=1e-9, atol=1e-15)
+        assert r["appBarsAt"] is not None and r["shownAt"] < r["appBarsAt"] <= r["goneAt"]
+        assert p.evaluate("() => document.getElementById('owpp-splash')") is None
+        assert read_plot(p, "ctrl_bars") is not None
+    finally:
+        ctx.close()
+
+
+def test_a_page_opened_with_a_link_shows_no_splash_bars(browser: Any, dash_server: Any) -> None:
+    """The splash's bars are the defaults'; a link with settings must not show them."""
+    r, p, ctx = _load_recording_splash(browser, dash_server.url + "/?pw=0.6")
+    try:
+        assert r["seen"] and r["linked"] is True and r["barsEverShown"] is False
+        p.wait_for_function("""() => { const s = document.querySelector(
+            '#root svg[data-plot-id="ctrl_bars"]'); return s && JSON.parse(s.dataset.meta)
+            .inputs.Pw === 0.6; }""", timeout=60_000)
     finally:
         ctx.close()
 
