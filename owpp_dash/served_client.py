@@ -19,6 +19,11 @@ class viser instantiates is swapped for the time of the call; if viser no
 longer passes its build directory that way, the stock client is served and a
 warning logged. If the cache cannot be written the stock client is served.
 
+The served client sends GUI changes at most every :data:`GUI_SEND_INTERVAL_MS`
+(16 ms) instead of viser's 50 ms (:func:`patch_gui_sender`, one number in
+viser's code); if viser's code is not as expected, its own interval stays and
+a warning is logged.
+
 viser's server gzips each file on its first request and keeps the result
 (0.3 s for this page, on the server's event loop); :func:`warm` requests the
 page once when the server starts, so that the first browser does not wait.
@@ -48,7 +53,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["CLIENT_DIR_NAME", "UnpackError", "plain_page", "prepare", "Serving", "serving",
-           "stock_index", "unpack", "warm", "with_splash"]
+           "stock_index", "unpack", "warm", "with_splash", "patch_gui_sender",
+           "GUI_SEND_INTERVAL_MS"]
 
 log = logging.getLogger(__name__)
 
@@ -139,6 +145,36 @@ def unpack(html: str) -> tuple[bytes, bytes, bytes, str]:
     return body[:ss], body[ss:], wasm, page
 
 
+GUI_SEND_INTERVAL_MS = 16
+"""Shortest interval (ms) between two GUI messages of the served client (viser's: 50 ms).
+
+viser's client sends a control's changes through one throttled sender: the
+first at once, then at most one per 50 ms, the latest value when the interval
+ends. A slider's final value therefore waited up to 50 ms, and longer when the
+page was busy (the timer fired 20-100 ms after a drag's last move here). One
+frame (16 ms) instead: mouse drags to redrawn bars, median of 30, 66.5 and
+60.4 ms against 98.5 and 87.8 ms for viser's 50 ms, interleaved A/B
+(2026-12-21). The server takes the extra messages in its stride: the analysis
+is latest-wins."""
+_SENDER_RE = re.compile(r"(\.guiActions\.updateGuiProps,[\w$]+=[\w$]+\()50(\)\.send,)")
+
+
+def patch_gui_sender(js: str, interval_ms: int = GUI_SEND_INTERVAL_MS) -> str:
+    """viser's client JavaScript with its GUI sender's interval set to ``interval_ms``.
+
+    Raises
+    ------
+    UnpackError
+        If the sender is not found exactly once where viser 1.1.1 has it (the
+        GUI context's ``updateGuiProps, n = throttledSender(50).send``).
+    """
+    found = _SENDER_RE.findall(js)
+    if len(found) != 1:
+        raise UnpackError(f"viser's GUI message sender (throttled at 50 ms) was found "
+                          f"{len(found)} times, not once")
+    return _SENDER_RE.sub(lambda m: f"{m.group(1)}{int(interval_ms)}{m.group(2)}", js)
+
+
 _LOADER = """<script type="module">
       const w = atob(document.getElementById("viser-zstd").textContent.trim());
       globalThis.__viserZstdWasm = await WebAssembly.compile(
@@ -191,12 +227,17 @@ def _key(html: bytes, splash: str) -> str:
         version = metadata.version("viser")
     except metadata.PackageNotFoundError:
         version = "unknown"
-    digest = hashlib.sha256(html + _LOADER.encode() + splash.encode()).hexdigest()[:16]
+    extra = f"{_LOADER}{GUI_SEND_INTERVAL_MS}{splash}".encode()
+    digest = hashlib.sha256(html + extra).hexdigest()[:16]
     return f"{version}-{digest}"
 
 
 def _write(target: Path, html: str, splash: str) -> None:
     css, js, wasm, page = unpack(html)
+    try:
+        js = patch_gui_sender(js.decode("utf-8")).encode("utf-8")
+    except UnpackError as exc:
+        log.warning("the served client keeps viser's 50 ms GUI sender: %s", exc)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
     try:

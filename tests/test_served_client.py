@@ -73,7 +73,8 @@ def test_prepare_writes_the_plain_page_under_the_cache_only(tmp_path: Path) -> N
     index = (root / "index.html").read_text(encoding="utf-8")
     css, js, wasm, _page = scl.unpack(scl.stock_index().read_text(encoding="utf-8"))
     assert f"<style>{css.decode()}</style>" in index
-    assert f'<script type="text/plain" id="viser-app">{js.decode()}</script>' in index
+    assert (f'<script type="text/plain" id="viser-app">{scl.patch_gui_sender(js.decode())}</script>'
+            in index)                                  # (its GUI sender's interval set, below)
     assert base64.b64encode(wasm).decode() in index and "__viserZstdWasm" in index
     assert "data-p=" not in index and '<div id="root"></div>' in index
     assert [p.name for p in (tmp_path / scl.CLIENT_DIR_NAME).iterdir()] == [root.name]   # no temp left
@@ -168,3 +169,37 @@ def test_the_dashboard_serves_the_plain_page_from_the_user_cache(
     finally:
         app.close()
         stock.close()
+
+
+_SENDER = re.compile(r"\.guiActions\.updateGuiProps,[\w$]+=[\w$]+\((\d+)\)\.send,")
+
+
+def test_the_served_client_sends_gui_changes_every_frame_not_every_50_ms(tmp_path: Path) -> None:
+    _css, js_b, _wasm, _page = scl.unpack(scl.stock_index().read_text(encoding="utf-8"))
+    js = js_b.decode("utf-8")
+    sender = _SENDER
+    assert sender.findall(js) == ["50"]                       # viser's own
+    patched = scl.patch_gui_sender(js)
+    assert sender.findall(patched) == [str(scl.GUI_SEND_INTERVAL_MS)]
+    # nothing else changed: the scene's and the camera's senders keep their intervals
+    assert re.sub(sender, "", patched) == re.sub(sender, "", js)
+    root = scl.prepare(tmp_path)
+    assert root is not None
+    assert sender.findall((root / "index.html").read_text(encoding="utf-8")) == ["16"]
+
+
+def test_a_client_whose_sender_is_not_found_is_served_as_viser_made_it(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
+    with pytest.raises(scl.UnpackError, match="found 0 times"):
+        scl.patch_gui_sender("let x = 1;")
+    twice = ".guiActions.updateGuiProps,n=LL(50).send,;.guiActions.updateGuiProps,m=LL(50).send,"
+    with pytest.raises(scl.UnpackError, match="found 2 times"):
+        scl.patch_gui_sender(twice)
+
+    def refuse(js: str, interval_ms: int = 16) -> str:
+        raise scl.UnpackError("not here")
+
+    monkeypatch.setattr(scl, "patch_gui_sender", refuse)
+    root = scl.prepare(tmp_path)
+    assert root is not None and "keeps viser's 50 ms GUI sender: not here" in caplog.text
+    assert _SENDER.findall((root / "index.html").read_text(encoding="utf-8")) == ["50"]
