@@ -23,6 +23,7 @@ from owpp_dash import (
     export,
     first_paint,
     fold_keys,
+    page_script,
     plotly_bundle,
     splash,
 )
@@ -127,7 +128,7 @@ class Session(DiagramLayout):
                                      lambda: read_inputs(self.controls), c.sliders,
                                      self.request_analysis)
         # link and settings file: a page opened with ?pw=...&ctrl=... is set from it
-        self.share.bind(c, self.request_analysis, self.notify)
+        self.share.bind(c, self._analyse_loaded, self.notify, on_refused=self._remove_splash)
 
     def _first_picture(self) -> tuple[viser.GuiMarkdownHandle, Selection]:
         """The status line and the Selection bars of the default setting, painted
@@ -145,7 +146,7 @@ class Session(DiagramLayout):
             f = bar_figures(result, valid, Display())
             first.fig_ctrl.show(f["ctrl_bars"])
             first.fig_obs.show(f["obs_bars"])
-        painted = first_paint.request(self.client, after_paint=splash.REMOVE_JS)
+        painted = first_paint.request(self.client, after_paint=splash.AFTER_FIRST_PAINT_JS)
         self.client.flush()
         painted.wait()
         return status, first
@@ -235,6 +236,18 @@ class Session(DiagramLayout):
             req = self.model.new_request(read_inputs(self.controls),
                                          read_display(self.controls))
             self.jobs.analyse(req)
+
+    def _analyse_loaded(self) -> None:
+        """Analyse the settings a link or a file just set; the page's splash
+        (:mod:`owpp_dash.splash`), which waits on a page opened with a link, goes once
+        their bars are sent."""
+        self.render.when_shown(read_inputs(self.controls), read_display(self.controls),
+                               self._remove_splash)
+        self.request_analysis()
+
+    def _remove_splash(self) -> None:
+        if not self._closed:
+            page_script.run_script(self.client, splash.REMOVE_JS)
 
     def apply_preset(self, name: str) -> None:
         """Set the sliders to a Table 1 preset ("light" or "heavy")."""

@@ -12,6 +12,7 @@ control's value, so the workers that call it never see the GUI.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -107,6 +108,8 @@ class Renderer:
         self._ranking: tuple[pl.Analysis, bool] | None = None   # shown analysis, stale
         self._rank_sort = "joint"
         self._plotly_released = False
+        self._when_shown: tuple[pl.DashInputs, Display, Callable[[], None]] | None = None
+        self._when_lock = threading.Lock()
         # After the views' plots were added (plotly.js is loaded first): a purge of a
         # plot waits for its last drawing (see owpp_dash.plotly_guard).
         plotly_guard.install(client)
@@ -136,6 +139,7 @@ class Renderer:
             v.fig_ctrl.show(f["ctrl_bars"])
             v.fig_obs.show(f["obs_bars"])
         self.client.flush()
+        self._shown(result.inputs, display)
         if not self._plotly_released:        # the bars are SVG: plotly.js can wait for them
             self._plotly_released = True
             plotly_bundle.release(self.client)
@@ -149,6 +153,21 @@ class Renderer:
             v.op_md.content = f["op_md"]
         if isinstance(result, pl.Analysis):
             self.scene_later(sc.SceneState(**pl.scene_state_kwargs(result)))
+
+    def when_shown(self, inputs: pl.DashInputs, display: Display,
+                   fn: Callable[[], None]) -> None:
+        """Call ``fn()`` once the bars of ``inputs`` shown as ``display`` have been sent
+        (replaces an earlier wish)."""
+        with self._when_lock:
+            self._when_shown = (inputs, display, fn)
+
+    def _shown(self, inputs: pl.DashInputs, display: Display) -> None:
+        with self._when_lock:
+            wish = self._when_shown
+            if wish is None or (wish[0], wish[1]) != (inputs, display):
+                return
+            self._when_shown = None
+        wish[2]()
 
     def sort_ranking(self, sort: str) -> None:
         """Redraw the Ranking table in another order (a value of ``fg.RANKING_SORTS``)."""

@@ -156,17 +156,20 @@ class ShareView:
     _read: Callable[[], st.DashSettings] | None = None
     _apply: Callable[[st.DashSettings], None] | None = None
     _notify: Callable[..., None] | None = None
+    _on_refused: Callable[[], None] | None = None
 
     # ------------------------------------------------------------ wiring
     def bind(self, controls: ct.Controls, request_analysis: Callable[[], None],
-             notify: Callable[..., None]) -> None:
-        """Wire to a session: read/apply its controls, analyse after a load, notify on errors."""
+             notify: Callable[..., None], *,
+             on_refused: Callable[[], None] | None = None) -> None:
+        """Wire to a session: read/apply its controls, analyse after a load, notify on errors;
+        ``on_refused()`` after the page's own address was refused (its settings not applied)."""
         def apply(s: st.DashSettings) -> None:
             st.apply_settings(controls, s)
             request_analysis()
 
         self._read = lambda: st.settings_from_controls(controls)
-        self._apply, self._notify = apply, notify
+        self._apply, self._notify, self._on_refused = apply, notify, on_refused
         for h in st.settings_handles(controls):
             h.on_update(lambda _e: self.refresh())
         self.link.on_update(self._on_link)
@@ -248,6 +251,8 @@ class ShareView:
         except st.SettingsError as exc:
             self._error(exc, source, notify=first)
             self.refresh(address=False)   # the box shows the page; the address keeps the link
+            if first and self._on_refused is not None:
+                self._on_refused()
             return
         if first and not query:
             self.refresh()

@@ -13,10 +13,13 @@ parsed, before viser's client has started.
 
 The splash covers the page until viser's client has painted its own bars: the
 first-paint script (:mod:`owpp_dash.first_paint`) removes it then, so the two
-never show together. It shows no bars for a page opened with a link that
-carries settings (its own inline script, before the first paint): they would
-be the defaults' bars, not the link's. If viser's client never comes (the
-server went away), a line says so after :data:`STALLED_AFTER_S`.
+never show together. A page opened with a link that carries settings gets a
+splash without bars (its own inline script, before the first paint: they
+would be the defaults' bars, not the link's), and it stays until the session
+has sent the bars of the link's settings (or refused the link), so that the
+defaults' bars of viser's first picture are never seen either. If viser's
+client never comes (the server went away), a line says so after
+:data:`STALLED_AFTER_S`.
 """
 
 from __future__ import annotations
@@ -31,7 +34,8 @@ from owpp_dash.result_views import bar_figures
 from owpp_dash.settings_fields import FIELDS
 from owpp_dash.views import BARS_FRAME
 
-__all__ = ["SPLASH_ID", "LINKED_CLASS", "REMOVE_JS", "STALLED_AFTER_S", "default_caption",
+__all__ = ["SPLASH_ID", "LINKED_CLASS", "REMOVE_JS", "AFTER_FIRST_PAINT_JS", "LINK_WAIT_S",
+           "STALLED_AFTER_S", "default_caption",
            "splash_markup", "splash_html"]
 
 SPLASH_ID = "owpp-splash"
@@ -40,8 +44,17 @@ LINKED_CLASS = "owpp-linked"
 """The class the splash gets when the page's address carries settings (no bars are shown)."""
 STALLED_AFTER_S = 20.0
 """After this long (s) without viser's client, the splash says the server may be unreachable."""
+LINK_WAIT_S = 5.0
+"""Longest time (s) a linked page's splash stays after viser's client painted (a fallback)."""
 REMOVE_JS = f"document.getElementById('{SPLASH_ID}')?.remove();"
-"""Removes the splash (run by the page once viser's client has painted its own bars)."""
+"""Removes the splash (the session runs it once the bars of a link's settings are sent)."""
+AFTER_FIRST_PAINT_JS = (
+    f"(() => {{ const s = document.getElementById('{SPLASH_ID}'); if (!s) return;"
+    f" if (!s.classList.contains('{LINKED_CLASS}')) s.remove();"
+    f" else setTimeout(() => s.remove(), {int(LINK_WAIT_S * 1000)}); }})();")
+"""Run by the page once viser's client has painted its first picture (the defaults' bars):
+removes the splash, except on a page opened with a link, whose splash waits for the link's
+bars (:data:`REMOVE_JS`), at most :data:`LINK_WAIT_S`."""
 
 _STYLE = f"""<style>
 #{SPLASH_ID} {{ position: fixed; inset: 0; z-index: 10000; background: #fff; display: flex;

@@ -81,8 +81,10 @@ def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any
     plotly = _first(log, lambda m: m.get("type") == "RunJavascriptMessage"
                     and "__owppPlotly" in m["source"] and "new Function(src)" in m["source"])
     assert max(status, *bars) < ask < min(slider, plotly)
-    # the page removes its splash once it has painted these bars (owpp_dash.splash)
-    assert splash.REMOVE_JS in log[ask][1]["source"]
+    # the page removes its splash once it has painted these bars (owpp_dash.splash),
+    # unless it was opened with a link: then the session removes it (next test)
+    assert splash.AFTER_FIRST_PAINT_JS in log[ask][1]["source"]
+    assert not any(_is_removal(m) for _t, m in log)
     # what the first picture shows is the analysis of the defaults the controls start at
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
@@ -115,3 +117,37 @@ def test_the_answer_is_matched_to_its_own_box() -> None:
     assert "'abc-123'" in src and f"'{first_paint.PAINTED}'" in src
     assert src.index("window.__x = 1;") < src.index("sendMessage(")   # run, then answer
     assert first_paint.ack_uuid("console.log(1)") is None
+
+
+def _is_removal(m: dict[str, Any]) -> bool:
+    return m.get("type") == "RunJavascriptMessage" and m["source"] == splash.REMOVE_JS
+
+
+def _bars_pw(m: dict[str, Any]) -> float | None:
+    if not _is_bars(m, "ctrl_bars"):
+        return None
+    markup = m.get("props", {}).get("content") or m["updates"]["content"]
+    return float(read_meta(markup)["inputs"]["Pw"])
+
+
+def test_a_linked_page_s_splash_goes_after_the_bars_of_the_link_not_before(h: Any) -> None:
+    c = h.connect(Recorder)
+    c.settle()
+    c.send(c.session.share.link, "http://h/?pw=0.6&measure=residue")   # as the page script does
+    c.wait_for(lambda: any(_is_removal(m) for _t, m in c.log), what="the splash removed")
+    log = [m for _t, m in c.log]
+    gone = next(k for k, m in enumerate(log) if _is_removal(m))
+    # what the page shows when its splash goes: the bars of the link's Pw, in its measure
+    last = max(k for k, m in enumerate(log[:gone]) if _bars_pw(m) is not None)
+    assert _bars_pw(log[last]) == pytest.approx(0.6)
+    markup = log[last].get("props", {}).get("content") or log[last]["updates"]["content"]
+    assert read_meta(markup)["kind"] == "residue"
+    assert sum(_is_removal(m) for m in log) == 1
+
+
+def test_a_refused_link_removes_the_splash_at_once(h: Any) -> None:
+    c = h.connect(Recorder)
+    c.settle()
+    c.send(c.session.share.link, "http://h/?pw=abc")
+    c.wait_for(lambda: any(_is_removal(m) for _t, m in c.log), what="the splash removed")
+    assert "pw" in c.session.share.status.content

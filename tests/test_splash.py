@@ -59,6 +59,10 @@ def test_the_link_check_knows_every_settings_key_and_the_caption_is_escaped() ->
     assert "a &lt;b&gt; &amp; c" in markup and "a <b>" not in markup
     assert f'id="{splash.SPLASH_ID}"' in markup and splash.SPLASH_ID in splash.REMOVE_JS
     assert f"{int(splash.STALLED_AFTER_S * 1000)}" in markup
+    # after viser's first picture: gone, unless linked; a linked one waits at most LINK_WAIT_S
+    js = splash.AFTER_FIRST_PAINT_JS
+    assert splash.SPLASH_ID in js and splash.LINKED_CLASS in js
+    assert f"setTimeout(() => s.remove(), {int(splash.LINK_WAIT_S * 1000)})" in js
 
 
 def test_infeasible_defaults_give_no_splash(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -130,7 +130,8 @@ def test_a_new_page_paints_the_bars_before_the_controls_and_plotly_after(
 
 SPLASH_JS = """(() => {
   const r = window.__splash = {seen: false, shownAt: null, rootEmpty: null, y: null,
-                               barsEverShown: false, linked: null, goneAt: null, appBarsAt: null};
+                               barsEverShown: false, linked: null, goneAt: null, appBarsAt: null,
+                               metaAtGone: null};
   const tick = () => {
     const now = performance.now(), s = document.getElementById('owpp-splash');
     if (s) {
@@ -147,7 +148,11 @@ SPLASH_JS = """(() => {
                            e => Number(e.dataset.y));
         }
       }
-    } else if (r.seen && r.goneAt === null) r.goneAt = now;
+    } else if (r.seen && r.goneAt === null) {
+      r.goneAt = now;                          // what the page shows as the splash goes:
+      const app = document.querySelector('#root svg[data-plot-id="ctrl_bars"]');
+      r.metaAtGone = app ? JSON.parse(app.dataset.meta) : null;
+    }
     if (r.appBarsAt === null && document.querySelector('#root svg[data-plot-id="ctrl_bars"]'))
       r.appBarsAt = now;
     requestAnimationFrame(tick);
@@ -186,13 +191,12 @@ def test_the_splash_paints_the_defaults_bars_before_viser_and_leaves_for_its_bar
 
 
 def test_a_page_opened_with_a_link_shows_no_splash_bars(browser: Any, dash_server: Any) -> None:
-    """The splash's bars are the defaults'; a link with settings must not show them."""
+    """The splash's bars are the defaults'; a link with settings must not show them, and the
+    splash stays until viser's client shows the link's bars (not its first picture's)."""
     r, p, ctx = _load_recording_splash(browser, dash_server.url + "/?pw=0.6")
     try:
         assert r["seen"] and r["linked"] is True and r["barsEverShown"] is False
-        p.wait_for_function("""() => { const s = document.querySelector(
-            '#root svg[data-plot-id="ctrl_bars"]'); return s && JSON.parse(s.dataset.meta)
-            .inputs.Pw === 0.6; }""", timeout=60_000)
+        assert r["metaAtGone"] is not None and r["metaAtGone"]["inputs"]["Pw"] == 0.6
     finally:
         ctx.close()
 
