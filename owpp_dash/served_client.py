@@ -264,7 +264,7 @@ def prepare(cache_dir: Path | None = None, *, splash: str = "") -> Path | None:
         HTML put first in the page's body (:func:`owpp_dash.splash.splash_html`);
         each splash has its own directory (the key hashes it too).
     """
-    from owpp_model.controllers.pretrain.cache import user_cache_dir
+    from owpp_model.cache_dir import user_cache_dir
 
     base = (cache_dir if cache_dir is not None else user_cache_dir()) / CLIENT_DIR_NAME
     try:

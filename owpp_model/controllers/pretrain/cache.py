@@ -14,9 +14,10 @@ and carries the whole key, so a name collision is detected on load.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
+
+from owpp_model.cache_dir import CACHE_ENV, user_cache_dir
 
 __all__ = [
     "CACHE_ENV",
@@ -27,25 +28,8 @@ __all__ = [
     "weights_file_name",
 ]
 
-#: Environment variable that overrides the cache directory.
-CACHE_ENV = "OWPP_CACHE_DIR"
 #: The package's own, read-only weights.
 SHIPPED_DIR = Path(__file__).resolve().parents[2] / "data"
-
-
-def user_cache_dir() -> Path:
-    """The per-user cache directory (not created here).
-
-    ``$OWPP_CACHE_DIR``, else ``$XDG_CACHE_HOME/owpp-dash``, else
-    ``~/.cache/owpp-dash``.
-    """
-    env = os.environ.get(CACHE_ENV, "")
-    if env:
-        return Path(env).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    if xdg and os.path.isabs(xdg):
-        return Path(xdg) / "owpp-dash"
-    return Path.home() / ".cache" / "owpp-dash"
 
 
 def weights_file_name(key: str) -> str:
