@@ -241,9 +241,10 @@ def _write(target: Path, html: str, splash: str) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
     try:
-        served = plain_page(css, js, wasm, page)
-        (tmp / "index.html").write_text(with_splash(served, splash) if splash else served,
-                                        encoding="utf-8")
+        # the splash goes into viser's page before the client's code is put into it:
+        # the first "<body" is then the page's, never a text inside that code
+        page = with_splash(page, splash) if splash else page
+        (tmp / "index.html").write_text(plain_page(css, js, wasm, page), encoding="utf-8")
         try:
             os.rename(tmp, target)
         except OSError:
