@@ -358,10 +358,11 @@ class Renderer:
         """Update the run status line and the progress bar (0-100)."""
         if self.closed:
             return
-        if text is not None:
-            self.run_status.content = text
+        # the bar first: whoever sees the new text then sees the bar of the same moment
         if progress is not None:
             self.progress.value = float(np.clip(progress, 0.0, 100.0))
+        if text is not None:
+            self.run_status.content = text
         if animated is not None:
             self.progress.animated = animated
 

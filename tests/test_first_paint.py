@@ -58,8 +58,16 @@ def h() -> Iterator[Any]:
         yield hh
 
 
-def _first(log: list[tuple[float, dict[str, Any]]], pred: Any) -> int:
-    return next(k for k, (_t, m) in enumerate(log) if pred(m))
+def _arrived(c: Any, pred: Any, what: str) -> int:
+    """Index of the first message matching ``pred``, once it has arrived.
+
+    The session exists (and ``connect`` returns) while viser is still sending
+    the page's messages, so a test waits for the ones it reads.
+    """
+    def found() -> int | None:
+        k = next((k for k, (_t, m) in enumerate(list(c.log)) if pred(m)), None)
+        return None if k is None else k + 1     # 0 is a valid index, wait_for needs truthy
+    return c.wait_for(found, what=what) - 1
 
 
 def _is_bars(m: dict[str, Any], plot_id: str) -> bool:
@@ -73,13 +81,15 @@ def _is_ask(m: dict[str, Any]) -> bool:
 
 def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any) -> None:
     c = h.connect(Recorder)
+    status = _arrived(c, lambda m: "EM mode" in str(m.get("updates", {}).get("content", "")),
+                      "the status line")
+    bars = [_arrived(c, lambda m, p=p: _is_bars(m, p), p) for p in ("ctrl_bars", "obs_bars")]
+    ask = _arrived(c, _is_ask, "the first-paint question")
+    slider = _arrived(c, lambda m: m.get("type") == "GuiSliderMessage", "a slider")
+    plotly = _arrived(c, lambda m: m.get("type") == "RunJavascriptMessage"
+                      and "__owppPlotly" in m["source"] and "new Function(src)" in m["source"],
+                      "plotly.js")
     log = c.log
-    status = _first(log, lambda m: "EM mode" in str(m.get("updates", {}).get("content", "")))
-    bars = [_first(log, lambda m, p=p: _is_bars(m, p)) for p in ("ctrl_bars", "obs_bars")]
-    ask = _first(log, _is_ask)
-    slider = _first(log, lambda m: m.get("type") == "GuiSliderMessage")
-    plotly = _first(log, lambda m: m.get("type") == "RunJavascriptMessage"
-                    and "__owppPlotly" in m["source"] and "new Function(src)" in m["source"])
     assert max(status, *bars) < ask < min(slider, plotly)
     # the page removes its splash once it has painted these bars (owpp_dash.splash),
     # unless it was opened with a link: then the session removes it (next test)
@@ -102,9 +112,9 @@ def test_a_page_that_never_answers_is_built_after_the_timeout(
         h: Any, caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.INFO, logger="owpp_dash.first_paint"):
         c = h.connect(Silent)
-    log = c.log
-    t_ask = log[_first(log, _is_ask)][0]
-    t_slider = log[_first(log, lambda m: m.get("type") == "GuiSliderMessage")][0]
+        ask = _arrived(c, _is_ask, "the first-paint question")
+        slider = _arrived(c, lambda m: m.get("type") == "GuiSliderMessage", "a slider")
+    t_ask, t_slider = c.log[ask][0], c.log[slider][0]
     assert t_slider - t_ask >= 0.9 * first_paint.FIRST_PAINT_TIMEOUT_S
     assert any("did not report its first paint" in r.getMessage() for r in caplog.records)
     c.wait_for(lambda: c.session.model.snapshot().result is not None, what="the first analysis")
