@@ -52,6 +52,8 @@ from pathlib import Path
 
 import numpy as np
 
+from owpp_dash import client_cache
+
 __all__ = ["CLIENT_DIR_NAME", "UnpackError", "plain_page", "prepare", "Serving", "serving",
            "stock_index", "unpack", "warm", "with_splash", "patch_gui_sender",
            "GUI_SEND_INTERVAL_MS"]
@@ -264,6 +266,9 @@ def prepare(cache_dir: Path | None = None, *, splash: str = "") -> Path | None:
     splash : str, optional
         HTML put first in the page's body (:func:`owpp_dash.splash.splash_html`);
         each splash has its own directory (the key hashes it too).
+
+    The directory is marked as used now and old ones are pruned
+    (:mod:`owpp_dash.client_cache`).
     """
     from owpp_model.cache_dir import user_cache_dir
 
@@ -273,9 +278,14 @@ def prepare(cache_dir: Path | None = None, *, splash: str = "") -> Path | None:
         target = base / _key(raw, splash)
         if not (target / "index.html").is_file():
             _write(target, raw.decode("utf-8"), splash)
+        client_cache.mark_used(target)
     except (OSError, UnpackError, UnicodeDecodeError) as exc:
         log.warning("serving viser's own client (could not unpack it into %s: %s)", base, exc)
         return None
+    try:
+        client_cache.prune(base, target)
+    except OSError as exc:
+        log.warning("could not prune the old unpacked clients in %s: %s", base, exc)
     return target
 
 

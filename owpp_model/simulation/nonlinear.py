@@ -15,13 +15,13 @@ from typing import Any
 import numpy as np
 
 from ..actuators import actuator_range
-from ..dynamics import derivatives, infinite_bus_voltage, line_power, outputs
+from ..dynamics import derivatives, evaluate_model, infinite_bus_voltage, line_power, outputs
 from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import ModelOptions, SystemParams
 from ..scenarios import Fault, Scenario, ScenarioError, Step
 from ..vector_control import VectorControl, at_current_limit, clamp_current, limited_derivatives
-from .exciter import EXCITER_SIGNAL, at_limit, ceiling, clamp_state, limited
+from .exciter import EXCITER_SIGNAL, at_limit, ceiling, clamp_state, limit_rates, limited
 from .result import (
     BLOWUP,
     CURRENT_SIGNAL,
@@ -139,6 +139,8 @@ class _Run:
         self.n_rec = 0
         self.ie = 0
         self.t = 0.0
+        # dx/dt at (x, u, fault) as record() found it: the next RK4 step's first stage
+        self.k1: tuple[tuple, tuple, str | None, tuple] | None = None
         m2 = (-math.inf, math.inf) if self.o.vector_control else None   # M2 inert there
         self.m_range = ((actuator_range(op, "M1"), m2 or actuator_range(op, "M2")) if self.o.hvdc
                         else None)
@@ -159,7 +161,12 @@ class _Run:
         return tuple(u)
 
     def record(self) -> None:
-        yv = outputs(self.x, self.u, self.p, self.o, self.fault)
+        if self.h_max == math.inf:      # one network solve gives the outputs and the next k1
+            _n, rates, yv = evaluate_model(self.x, self.u, self.p, self.o, self.fault)
+            k1 = rates if self.ceil is None else limit_rates(self.x, rates, *self.ceil)
+            self.k1 = (self.x, self.u, self.fault, k1)
+        else:
+            yv = outputs(self.x, self.u, self.p, self.o, self.fault)
         i, b = self.n_rec, self.buf
         self.tbuf[i] = self.t
         for k, v in yv.items():
@@ -200,7 +207,10 @@ class _Run:
     def step(self, hh: float) -> None:
         """One RK4 step of ``hh`` s from the present state (Efd kept inside its ceiling, if any)."""
         if self.h_max == math.inf:
-            x = rk4(self.x, self.u, hh, self.p, self.o, self.fault, self.rhs)
+            c = self.k1
+            k1 = (c[3] if c is not None and c[0] is self.x and c[1] is self.u
+                  and c[2] == self.fault else None)
+            x = rk4(self.x, self.u, hh, self.p, self.o, self.fault, self.rhs, k1)
         else:
             n = max(1, math.ceil(hh / self.h_max - 1e-9))
             x = self.x
