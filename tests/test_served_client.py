@@ -78,8 +78,11 @@ def test_prepare_writes_the_plain_page_under_the_cache_only(tmp_path: Path) -> N
     assert base64.b64encode(wasm).decode() in index and "__viserZstdWasm" in index
     assert "data-p=" not in index and '<div id="root"></div>' in index
     assert [p.name for p in (tmp_path / scl.CLIENT_DIR_NAME).iterdir()] == [root.name]   # no temp left
-    mtime = (root / "index.html").stat().st_mtime_ns
-    assert scl.prepare(tmp_path) == root and (root / "index.html").stat().st_mtime_ns == mtime
+    # a second start serves the same file, not a rewritten one (its mtime marks the use)
+    before = (root / "index.html").stat()
+    assert scl.prepare(tmp_path) == root
+    after = (root / "index.html").stat()
+    assert (after.st_ino, after.st_size) == (before.st_ino, before.st_size)
 
 
 def test_text_that_would_end_its_element_is_refused_by_name() -> None:

@@ -21,10 +21,9 @@ from ..linear import linearize
 from ..params import ModelOptions, SystemParams
 from ..scenarios import Fault, Scenario, ScenarioError, Step
 from ..vector_control import VectorControl, at_current_limit, clamp_current, limited_derivatives
-from .exciter import EXCITER_SIGNAL, at_limit, ceiling, clamp_state, limit_rates, limited
+from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
 from .result import (
     BLOWUP,
-    CURRENT_SIGNAL,
     POLE_SLIP_RAD,
     Actuation,
     Cancelled,
@@ -131,8 +130,8 @@ class _Run:
         base_rhs = derivatives if self.I_max is None else limited_derivatives
         self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil)
         self.names = signal_names(self.o)
-        self.buf = {k: np.empty(cap) for k in self.names}
-        self.tbuf = np.empty(cap)
+        self.out_names = list(self.o.outputs())
+        self.rows = np.empty((cap, 1 + len(self.names)))   # one row per sample: t, then names
         self.base = list(op.u0)
         self.x = tuple(float(v) for v in op.x0)
         self.fault: str | None = None
@@ -167,21 +166,16 @@ class _Run:
             self.k1 = (self.x, self.u, self.fault, k1)
         else:
             yv = outputs(self.x, self.u, self.p, self.o, self.fault)
-        i, b = self.n_rec, self.buf
-        self.tbuf[i] = self.t
-        for k, v in yv.items():
-            b[k][i] = v
-        b["Eq_prime"][i] = self.x[2]
-        b["Efd"][i] = self.x[3]
-        b["u"][i] = self.act.u if self.act else 0.0
-        b["u_cmd"][i] = self.act.u_cmd if self.act else 0.0
-        b["fault"][i] = 1.0 if self.fault else 0.0
-        b["VB"][i] = infinite_bus_voltage(self.p, self.fault)
-        b["Pline"][i] = line_power(yv["Pe"], yv.get("Phvdc", 0.0))
+        act = self.act
+        row = [self.t, *[yv[k] for k in self.out_names],       # in signal_names' order
+               self.x[2], self.x[3], act.u if act else 0.0, act.u_cmd if act else 0.0,
+               1.0 if self.fault else 0.0, infinite_bus_voltage(self.p, self.fault),
+               line_power(yv["Pe"], yv.get("Phvdc", 0.0))]
         if self.ceil is not None:
-            b[EXCITER_SIGNAL][i] = at_limit(self.x[3], *self.ceil)
+            row.append(at_limit(self.x[3], *self.ceil))
         if self.I_max is not None:
-            b[CURRENT_SIGNAL][i] = at_current_limit(self.x, self.u, self.p, self.o, self.fault)
+            row.append(at_current_limit(self.x, self.u, self.p, self.o, self.fault))
+        self.rows[self.n_rec] = row
         self.n_rec += 1
 
     def apply_events(self) -> None:
@@ -248,7 +242,8 @@ class _Run:
 
     def views(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         n = self.n_rec
-        return self.tbuf[:n], {k: v[:n] for k, v in self.buf.items()}
+        r = self.rows[:n]
+        return r[:, 0], {k: r[:, j] for j, k in enumerate(self.names, start=1)}
 
     def loop(self, progress: ProgressFn | None, cancel: Any, every: float) -> tuple[str, str]:
         """Run all steps; returns (status, message)."""
