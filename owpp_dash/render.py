@@ -285,7 +285,8 @@ class Renderer:
         """Every run's traces on the common grid, the metrics and the learning plots.
 
         The x axis is static (:func:`~owpp_dash.views.sim_scales`) and ends
-        where the runs' data does (:func:`~owpp_dash.control_view.data_end`);
+        where the runs' data does (:func:`~owpp_dash.control_view.data_end`),
+        the neural learning plots' too, so both tabs share one time axis;
         ``inputs`` (the setting the runs were computed for) lets the charts be
         marked STALE once the setting moves on.
         """
@@ -326,7 +327,7 @@ class Renderer:
             self._mark_stale()
             nr = runs.get("neural")
             if nr is not None and nr.history:
-                self._show_learning(nr)
+                self._show_learning(nr, x_end)
 
     def _mark_stale(self) -> None:
         """Title the simulation and learning charts and the metrics STALE while the setting
@@ -344,12 +345,17 @@ class Renderer:
             if self.views.metrics_md.content != md:
                 self.views.metrics_md.content = md
 
-    def _show_learning(self, r: pl.RunRecord) -> None:
+    def _show_learning(self, r: pl.RunRecord, x_end: float) -> None:
+        """The neural run's learning plots, on the Simulation charts' time axis [0, x_end] s."""
         d = learning_data(r)
         if d is None:
             return
+        scales = sim_scales(x_end)
         for key in LEARN_PLOTS:
-            self.views.learn_plots[key].data = d[key]
+            h = self.views.learn_plots[key]
+            if h.scales != scales:
+                h.scales = scales  # type: ignore[assignment]
+            h.data = d[key]
         if d["text"] is not None:
             self.views.learn_md.content = d["text"]
 

@@ -70,7 +70,8 @@ _UPLOT = {"scales": {"x": {"time": False}, "y": {"auto": True}}, "height": 190,
 
 
 def sim_scales(t_end: float) -> dict[str, Any]:
-    """uPlot scales of a simulation chart: x fixed to [0, t_end] s, y automatic.
+    """uPlot scales of a simulation (and a neural learning) chart: x fixed to [0, t_end] s,
+    y automatic.
 
     A static x range, not viser's automatic one: viser keeps the x bounds
     *relative* to the data across updates, and when a chart is rebuilt (its
@@ -184,7 +185,7 @@ def _learn_tab(gui: viser.GuiApi, panel: Any) -> dict[str, Any]:
         plots = {key: gui.add_uplot((np.array([0.0, 20.0]), *(np.zeros(2) for _ in series)),
                                     ({"label": "t (s)"}, *series), title=label,
                                     axes=({"label": "t (s)", "size": 36}, {"size": 64}),
-                                    **_UPLOT)
+                                    **{**_UPLOT, "scales": sim_scales(20.0)})
                  for key, (label, series) in LEARN_PLOTS.items()}
         md = gui.add_markdown("_Run the neural controller to see it learn._")
     return {"learn_plots": plots, "learn_md": md}

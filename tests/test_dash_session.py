@@ -426,6 +426,11 @@ def _check_the_neural_learning_plots(client: Any, run: pl.RunRecord) -> None:
     np.testing.assert_allclose(0.5 * (err[ok] * 1e-3) ** 2, e[ok], rtol=1e-6, atol=1e-18)
     np.testing.assert_allclose(t, h["t"][k0:])
     assert "Identifier error" in client.views.learn_md.content
+    # the learning plots share the Simulation charts' time axis: 0 to where the runs end
+    sim_x = client.views.sim_plots["delta"].scales["x"]["range"]
+    assert sim_x[0] == 0.0 and sim_x[1] == max(r.t[-1] for r in client.session.model.runs_copy().values())
+    for key, plot in client.views.learn_plots.items():
+        assert plot.scales["x"]["range"] == sim_x, key
 
 
 # ------------------------------------------------ results that read themselves (issue 12, 3)

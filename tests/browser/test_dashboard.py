@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from owpp_dash import pipeline as pl
-from owpp_dash.views import SIM_SIGNALS
+from owpp_dash.views import LEARN_PLOTS, SIM_SIGNALS
 
 # The helpers live in this directory's conftest.py; load it under its own name so
 # that a tests/conftest.py elsewhere can never shadow it.
@@ -316,6 +316,15 @@ def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -
         assert d["min"] == pytest.approx(0.0), title
         assert d["max"] == pytest.approx(d["last"], rel=1e-6), (
             f"{title}: drawn 0–{d['max']} s, the runs' data end at {d['last']} s")
+    # the neural learning charts are drawn on the same time axis as the Simulation charts
+    x_end = max(d["max"] for d in drawn.values())
+    click_tab(page, "Neural learning")
+    learn = [label for label, _series in LEARN_PLOTS.values()]
+    page.wait_for_function(f"""(titles) => {{ const d = ({drawn_js})(titles);
+        return titles.every(t => d[t] && d[t].n_shown >= 1 && d[t].max > 1.5); }}""",
+                           arg=learn, timeout=60_000)
+    for title, d in page.evaluate(drawn_js, learn).items():
+        assert (d["min"], d["max"]) == pytest.approx((0.0, x_end), rel=1e-9), title
 
 
 def test_a_typed_number_reaches_the_server_as_typed_and_a_refusal_is_shown(page: Any) -> None:
