@@ -32,12 +32,13 @@ from typing import Any
 import numpy as np
 
 from ..actuators import actuator_range
-from ..dynamics import FAULTS, derivatives, evaluate_model, infinite_bus_voltage
+from ..dynamics import evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
-from ..vector_control import at_current_limit, clamp_current, limited_derivatives
+from ..vector_control import at_current_limit, clamp_current
 from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
+from .batched_faults import FAULT_OF, Faults, rhs, rhs_current_limited
 from .batched_result import (
     BatchInputError,
     BatchResult,
@@ -49,44 +50,6 @@ from .batched_result import (
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
 from .nonlinear import check_vector_steps, event_times, rk4, rk4_n, substeps
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
-
-_FAULT_OF = (None, *FAULTS)
-"""Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
-
-
-class _Faults:
-    """Per-scenario fault state: codes (S,) and, per code present, its mask."""
-
-    def __init__(self, codes: np.ndarray) -> None:
-        self.codes = codes
-        present = np.unique(codes) if codes.size else np.zeros(1, dtype=int)
-        self.groups = [(_FAULT_OF[c], codes == c) for c in present]
-
-    def over(self, fn: Callable[[str | None], Any]) -> Any:
-        """``fn(fault)`` over the whole batch for each fault present, each scenario taking its own."""
-        out = fn(self.groups[0][0])
-        for f, m in self.groups[1:]:
-            out = _select(m, fn(f), out)
-        return out
-
-
-def _select(m: np.ndarray, a: Any, b: Any) -> Any:
-    """``np.where(m, a, b)`` through nested tuples and dicts of arrays."""
-    if isinstance(b, dict):
-        return {k: _select(m, a[k], v) for k, v in b.items()}
-    if isinstance(b, tuple):
-        return tuple(_select(m, ai, bi) for ai, bi in zip(a, b, strict=True))
-    return np.where(m, a, b)
-
-
-def _rhs(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
-    """:func:`derivatives` over arrays with a fault per scenario (the RK4 stages' right-hand side)."""
-    return faults.over(lambda f: derivatives(x, u, p, o, f, np))
-
-
-def _rhs_current_limited(x: tuple, u: tuple, p: Any, o: Any, faults: _Faults) -> tuple:
-    """:func:`_rhs` with the inverter current limit (vector control with ``I_max``)."""
-    return faults.over(lambda f: limited_derivatives(x, u, p, o, f, np))
 
 
 class _Batch:
@@ -100,7 +63,7 @@ class _Batch:
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
         self.I_max = self.o.I_max              # the inverter current limit, or None
         self.h_max = substeps(self.o)          # RK4 sub-steps of the vector control, or inf
-        base_rhs = _rhs if self.I_max is None else _rhs_current_limited
+        base_rhs = rhs if self.I_max is None else rhs_current_limited
         self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil, np)
         S = len(ops)
         self.events = [event_times(s, self.p.f0) for s in scs]
@@ -125,7 +88,7 @@ class _Batch:
         self.ie = np.zeros(S, dtype=int)
         self.nxt = self.ev_t[:, 0].copy()
         self.t = np.zeros(S)
-        self.faults = _Faults(np.zeros(S, dtype=int))
+        self.faults = Faults(np.zeros(S, dtype=int))
         self.k1: tuple | None = None        # derivatives at the present (x, U, faults), when known
         if self.o.hvdc:       # the modulation indices' range depends on the params only
             m2 = (-math.inf, math.inf) if self.o.vector_control else actuator_range(ops[0], "M2")
@@ -158,7 +121,7 @@ class _Batch:
         """Append the present sample of the live scenarios ``rows`` (local indices; all if None)."""
         y = self.outputs()
         fault = (self.faults.codes != 0).astype(float)
-        vb = np.where(self.faults.codes == _FAULT_OF.index("infinite_bus"),
+        vb = np.where(self.faults.codes == FAULT_OF.index("infinite_bus"),
                       infinite_bus_voltage(self.p, "infinite_bus"), infinite_bus_voltage(self.p, None))
         pline = y["Pe"] + (y["Phvdc"] if "Phvdc" in y else 0.0)
         every = [*y.values(), self.x[2], self.x[3], self.act.u, self.act.u_cmd, fault, vb, pline]
@@ -191,10 +154,10 @@ class _Batch:
                 if isinstance(act, Step):
                     self.base[INPUTS.index(act.input), r] += act.value
                 else:
-                    codes[r] = _FAULT_OF.index(act[1]) if act[0] == "on" else 0
+                    codes[r] = FAULT_OF.index(act[1]) if act[0] == "on" else 0
                 self.ie[r] += 1
             self.nxt[r] = self.ev_t[s, self.ie[r]]
-        self.faults = _Faults(codes)
+        self.faults = Faults(codes)
         self.U = self.inputs_now()
         self.k1 = None
 
@@ -295,7 +258,7 @@ class _Batch:
         self.x = tuple(v[rows] for v in self.x)
         self.base, self.U = self.base[:, rows], self.U[:, rows]
         self.ie, self.nxt, self.t = self.ie[rows], self.nxt[rows], self.t[rows]
-        self.faults = _Faults(self.faults.codes[rows])
+        self.faults = Faults(self.faults.codes[rows])
         self.act.keep(rows)
         self._set_y_sources()
         self.k1 = None
