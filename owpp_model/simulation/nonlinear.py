@@ -4,6 +4,12 @@ Fixed-step classical Runge-Kutta (RK4) on the state equations, the network
 re-solved at every stage (so through a fault), steps split exactly at event
 times, and the damping controller sampled every ``Ts`` with a zero-order hold
 through its actuator (:class:`~owpp_model.simulation.result.Actuation`).
+
+Cost: four network solutions per step (five with a damping controller, which
+measures before its command is applied): a sample's record solves the network
+once for the outputs and the derivatives, and those are the next step's first
+RK4 stage, as in the batched simulator. A sample is written as one row of a
+(samples, 1 + signals) array.
 """
 
 from __future__ import annotations
