@@ -5,7 +5,7 @@ re-solved at every stage (so through a fault), steps split exactly at event
 times, and the damping controller sampled every ``Ts`` with a zero-order hold
 through its actuator (:class:`~owpp_model.simulation.result.Actuation`).
 
-Cost: four network solutions per step (five with a damping controller, which
+Cost: four network solutions per step (and one per controller sample: a damping controller
 measures before its command is applied): a sample's record solves the network
 once for the outputs and the derivatives, and those are the next step's first
 RK4 stage, as in the batched simulator. A sample is written as one row of a
