@@ -5,8 +5,9 @@
   can (almost) not move, shown before any run;
 * :func:`controller_summary`: the designed controller's parameters, its
   closed-loop eigenvalues and whether the target was reached;
-* :func:`metrics_table`: the runs' metrics with ``owpp_model.metrics``'
-  labels and units, the best value of each row marked, the status in words;
+* :func:`metrics_table` (from :mod:`owpp_dash.metrics_view`): the runs'
+  metrics with ``owpp_model.metrics``' labels and units, the best value of
+  each row marked, the status in words;
 * :func:`best_pair_table`, :func:`pair_reason`: the Best pair ranking in the
   dashboard's pair notation; :func:`stale_note`, :func:`data_end`: when the
   simulation charts are STALE and where their x axis ends;
@@ -29,8 +30,8 @@ import owpp_model as om
 from owpp_dash import names
 from owpp_dash.analysis import Analysis
 from owpp_dash.messages import user_message
+from owpp_dash.metrics_view import METRIC_ROWS, MetricsData, metrics_data, metrics_table, status_words
 from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator_limits, make_controller
-from owpp_model.metrics import METRIC_LABELS, best_runs
 
 __all__ = ["ANGLE_SIGNALS", "ERR_SCALE", "ERR_UNIT", "METRIC_ROWS", "MetricsData",
            "best_pair_table", "controller_summary", "data_end", "headroom_text", "learning_data",
@@ -39,11 +40,6 @@ __all__ = ["ANGLE_SIGNALS", "ERR_SCALE", "ERR_UNIT", "METRIC_ROWS", "MetricsData
 
 ANGLE_SIGNALS = ("delta", "delta1", "delta2")
 """Signals measured in rad (every other input and output is in pu)."""
-METRIC_ROWS = ("itae_omega", "peak_domega", "peak_ddelta_deg", "overshoot_pct", "settling_time_s",
-               "zeta_est", "zeta_em_cl", "zeta_min_cl", "peak_u", "peak_u_cmd", "time_at_limit_pct",
-               "time_at_exciter_limit_s", "time_at_current_limit_s")
-"""The metrics the table shows, in order (keys of :data:`owpp_model.metrics.METRIC_LABELS`);
-the response's damping estimate sits beside the closed-loop eigenvalues' one."""
 N_MODES = 3
 """Least damped closed-loop modes listed in the controller summary."""
 ERR_SCALE = 1e-3
@@ -155,100 +151,6 @@ def controller_summary(a: Analysis, spec: ControllerSpec, ctrl: Any = None) -> s
     lines = [f"| **{title}** | |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in _rows(ctrl, spec)]
     return "\n".join(lines)
-
-
-def status_words(rec: RunRecord) -> str:
-    """A run's status for a person: ``"pole slip at t = 8.8 s"``, ``"unstable (…)"``, ..."""
-    t_end = float(rec.t[-1]) if rec.t.size else 0.0
-    words = {
-        "ok": "ok",
-        "running": f"running (t = {t_end:.1f} s)",
-        "pole_slip": f"pole slip at t = {t_end:.1f} s",
-        "unstable": "unstable: the oscillation still grows at the end",
-        "cancelled": f"stopped at t = {t_end:.1f} s",
-        "diverged": f"diverged at t = {t_end:.1f} s",
-        "controller_fault": f"controller fault at t = {t_end:.1f} s",
-    }
-    z = rec.metrics.get("zeta_est", math.nan) if rec.status == "ok" else math.nan
-    if z < 0:    # no pole slip (yet), but a nonlinear run's swing grows: never just "ok"
-        return f"no pole slip by t = {t_end:.1f} s, but the swing grows (ζ ≈ {z:.2f})"
-    return words.get(rec.status, f"{rec.status}: {rec.message}")
-
-
-def _cell(v: Any) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "–"
-    if isinstance(v, float) and math.isinf(v):
-        return "∞"
-    return f"{v:.3g}"
-
-
-@dataclasses.dataclass(frozen=True)
-class MetricsData:
-    """The metrics table of the finished runs, as the page shows it (cells already formatted).
-
-    Attributes
-    ----------
-    labels : tuple of str
-        The runs' labels (one column each).
-    status : tuple of str
-        Each run's status in words (:func:`status_words`).
-    rows : tuple of (str, str, tuple of str, tuple of bool)
-        Per metric: its name, ``"<unit>; lower is better"`` (or higher), the
-        cells (``"–"`` for none) and which cells are the best of the row.
-    """
-
-    labels: tuple[str, ...]
-    status: tuple[str, ...]
-    rows: tuple[tuple[str, str, tuple[str, ...], tuple[bool, ...]], ...]
-
-
-def metrics_data(runs: Mapping[str, RunRecord]) -> MetricsData | None:
-    """The metrics of the finished runs (None when none has finished).
-
-    The best of each row among the runs that finished ``"ok"`` is marked
-    (:func:`owpp_model.metrics.best_runs` knows if lower or higher is better;
-    ties as shown all marked; none with one ok run). Runs that lost
-    synchronism or were stopped show no metrics.
-    """
-    done = {r.spec.label(): r for r in runs.values() if r.status != "running"}
-    if not done:
-        return None
-    ok = {lab: r.metrics for lab, r in done.items() if r.status == "ok" and r.metrics}
-    best = best_runs(ok)
-    labels = tuple(done)
-    rows = []
-    for key in METRIC_ROWS:
-        name, unit, better = METRIC_LABELS[key]
-        top = _cell(ok[best[key]][key]) if key in best and len(ok) > 1 else None
-        cells = tuple(_cell((done[lab].metrics if done[lab].status in ("ok", "unstable")
-                             else {}).get(key)) for lab in labels)
-        marks = tuple(top is not None and lab in ok and c == top
-                      for lab, c in zip(labels, cells, strict=True))
-        what = f"{unit}; {better} is better" if unit not in ("", "–") else f"{better} is better"
-        rows.append((name, what, cells, marks))
-    return MetricsData(labels, tuple(status_words(done[lab]) for lab in labels), tuple(rows))
-
-
-def metrics_table(runs: Mapping[str, RunRecord]) -> str:
-    """Markdown: one column per finished run, one row per metric (label and unit).
-
-    The data of :func:`metrics_data`; the best of each row bold with a ★.
-    """
-    d = metrics_data(runs)
-    if d is None:
-        return "_No finished run yet._"
-    lines = ["| metric | " + " | ".join(_esc(x) for x in d.labels) + " |",
-             "|---" * (len(d.labels) + 1) + "|", "| status | " + " | ".join(d.status) + " |"]
-    for name, what, cells, marks in d.rows:
-        shown = [f"**{c} ★**" if m else c for c, m in zip(cells, marks, strict=True)]
-        lines.append(f"| {_esc(name)} ({what}) | " + " | ".join(shown) + " |")
-    return "\n".join(lines)
-
-
-def _esc(text: str) -> str:
-    """Escape ``|`` for a markdown table cell."""
-    return text.replace("|", "\\|")
 
 
 def _num(v: float, fmt: str = ".3g") -> str:
