@@ -320,11 +320,14 @@ def test_compare_all_draws_every_time_chart_over_the_simulated_time(page: Any) -
     x_end = max(d["max"] for d in drawn.values())
     click_tab(page, "Neural learning")
     learn = [label for label, _series in LEARN_PLOTS.values()]
-    page.wait_for_function(f"""(titles) => {{ const d = ({drawn_js})(titles);
-        return titles.every(t => d[t] && d[t].n_shown >= 1 && d[t].max > 1.5); }}""",
-                           arg=learn, timeout=60_000)
-    for title, d in page.evaluate(drawn_js, learn).items():
-        assert (d["min"], d["max"]) == pytest.approx((0.0, x_end), rel=1e-9), title
+    same_axis = f"""([titles, x_end]) => {{ const d = ({drawn_js})(titles);
+        return titles.every(t => d[t] && d[t].n_shown >= 1 && d[t].min === 0
+                                 && Math.abs(d[t].max - x_end) <= 1e-9 * x_end); }}"""
+    try:
+        page.wait_for_function(same_axis, arg=[learn, x_end], timeout=60_000)
+    except Exception as exc:          # say what was drawn instead
+        raise AssertionError(f"learning charts not on 0–{x_end} s: "
+                             f"{page.evaluate(drawn_js, learn)}") from exc
 
 
 def test_a_typed_number_reaches_the_server_as_typed_and_a_refusal_is_shown(page: Any) -> None:
