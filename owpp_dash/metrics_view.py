@@ -91,9 +91,9 @@ class MetricsData:
 
 
 def _marks(key: str, labels: tuple[str, ...], cells: tuple[str, ...],
-           ok: Mapping[str, Mapping[str, float]]) -> tuple[bool, ...]:
-    """The best cells of a row among the ``ok`` runs (ties as shown all marked; none with one)."""
-    best = best_runs(ok)
+           ok: Mapping[str, Mapping[str, float]], best: Mapping[str, str]) -> tuple[bool, ...]:
+    """The best cells of a row among the ``ok`` runs (ties as shown all marked; none with one);
+    ``best`` is :func:`~owpp_model.metrics.best_runs` of ``ok``."""
     top = _cell(ok[best[key]][key]) if key in best and len(ok) > 1 else None
     return tuple(top is not None and lab in ok and c == top
                  for lab, c in zip(labels, cells, strict=True))
@@ -111,7 +111,7 @@ def _input_row(key: str, labels: tuple[str, ...], done: Mapping[str, RunRecord],
     for inp in {done[lab].spec.input for lab in ok if done[lab].spec.kind != "none"}:
         group = {lab: m for lab, m in ok.items()
                  if done[lab].spec.kind != "none" and done[lab].spec.input == inp}
-        for i, m in enumerate(_marks(key, labels, values, group)):
+        for i, m in enumerate(_marks(key, labels, values, group, best_runs(group))):
             marks[i] = marks[i] or m
     cells = tuple(v if v == "–" else f"{v} {names.unit(done[lab].spec.input)}".rstrip()
                   for lab, v in zip(labels, values, strict=True))
@@ -133,6 +133,7 @@ def metrics_data(runs: Mapping[str, RunRecord]) -> MetricsData | None:
         return None
     ok = {lab: r.metrics for lab, r in done.items() if r.status == "ok" and r.metrics}
     labels = tuple(done)
+    best = best_runs(ok)
     rows = []
     for key in METRIC_ROWS:
         if key in LIMIT_ROWS and not any(LIMIT_ROWS[key] in r.y for r in done.values()):
@@ -145,7 +146,7 @@ def metrics_data(runs: Mapping[str, RunRecord]) -> MetricsData | None:
         cells = tuple(_cell((done[lab].metrics if done[lab].status in ("ok", "unstable")
                              else {}).get(key)) for lab in labels)
         what = f"{unit}; {better} is better" if unit not in ("", "–") else f"{better} is better"
-        rows.append((name, what, cells, _marks(key, labels, cells, ok)))
+        rows.append((name, what, cells, _marks(key, labels, cells, ok, best)))
     return MetricsData(labels, tuple(status_words(done[lab]) for lab in labels), tuple(rows))
 
 
