@@ -32,6 +32,7 @@ from owpp_dash.analysis import Analysis
 from owpp_dash.messages import user_message
 from owpp_dash.metrics_view import METRIC_ROWS, MetricsData, metrics_data, metrics_table, status_words
 from owpp_dash.runs import LEAD_LAG_DESIGNS, ControllerSpec, RunRecord, actuator_limits, make_controller
+from owpp_model.controllers.margins import LoopMargins, loop_margins
 
 __all__ = ["ANGLE_SIGNALS", "ERR_SCALE", "ERR_UNIT", "METRIC_ROWS", "MetricsData",
            "best_pair_table", "controller_summary", "data_end", "headroom_text", "learning_data",
@@ -98,7 +99,17 @@ def _least_damped(ev: np.ndarray, n: int = N_MODES) -> list[complex]:
     return [complex(v) for v in ev[np.argsort(z)][:n]]
 
 
-def _rows(ctrl: Any, spec: ControllerSpec) -> list[tuple[str, str]]:
+def margins_text(m: LoopMargins) -> str:
+    """Gain, phase and delay margins in one line, with the floors missed."""
+    def db(v: float) -> str:
+        return "none" if math.isinf(v) else f"{v:+.1f} dB"
+    pm = "no crossover" if math.isinf(m.pm_deg) else f"{m.pm_deg:.0f}°"
+    dm = "∞" if math.isinf(m.dm_s) else f"{m.dm_s * 1e3:.0f} ms"
+    text = f"gain {db(m.gm_up_db)} / {db(m.gm_down_db)}, phase {pm}, delay {dm}"
+    return text + ("; " + "; ".join(m.missed) if m.missed else "; every floor met")
+
+
+def _rows(ctrl: Any, spec: ControllerSpec, lin: om.LinearModel) -> list[tuple[str, str]]:
     d = ctrl.design
     ku = f"{unit_of(spec.input)}/{unit_of(spec.output)}"
     method = d.get("method", "residue")
@@ -110,12 +121,18 @@ def _rows(ctrl: Any, spec: ControllerSpec) -> list[tuple[str, str]]:
         rows.append((f"stage {i} T1 / T2", f"{t1:.3g} s / {t2:.3g} s ({kind})"))
     u = unit_of(spec.input)
     rows.append(("output limits", f"{ctrl.u_min:+.3g} … {ctrl.u_max:+.3g} {u}"))
+    rows.append(("sampling, measurement delay",
+                 f"Ts = {ctrl.Ts * 1e3:g} ms, Td = {getattr(ctrl, 'Td', 0.0) * 1e3:g} ms"))
     target, zmin = float(d.get("target_zeta", spec.zeta)), float(d["zeta_min"])
     reached = zmin >= target - 1e-9
-    rows.append(("ζ_min, all closed-loop modes",
+    rows.append(("ζ_min, all modes of the sampled loop",
                  f"{zmin:.3f} — target {target:g} {'reached' if reached else '**not reached**'}"))
+    if "continuous_zeta_min" in d:
+        rows.append(("ζ_min if it ran in continuous time (not what runs)",
+                     f"{float(d['continuous_zeta_min']):.3f}"))
     em = complex(d["em_closed_loop"])
-    rows.append(("EM mode, closed loop", _fmt_eig(em)))
+    rows.append(("EM mode, sampled closed loop", _fmt_eig(em)))
+    rows.append(("margins (loop broken at the actuator)", margins_text(loop_margins(lin, ctrl))))
     tol = 1e-9 * max(1.0, abs(em))
     others = [lam for lam in _least_damped(d["closed_loop_eigenvalues"], N_MODES + 1)
               if min(abs(lam - em), abs(lam - em.conjugate())) > tol]
@@ -149,7 +166,7 @@ def controller_summary(a: Analysis, spec: ControllerSpec, ctrl: Any = None) -> s
                 f"{user_message(exc, action='The design')}")
     title = spec.label() + (f" — {LEAD_LAG_DESIGNS[spec.design]}" if spec.kind == "lead-lag" else "")
     lines = [f"| **{title}** | |", "|---|---|"]
-    lines += [f"| {k} | {v} |" for k, v in _rows(ctrl, spec)]
+    lines += [f"| {k} | {v} |" for k, v in _rows(ctrl, spec, a.lin)]
     return "\n".join(lines)
 
 

@@ -30,14 +30,17 @@ def test_pick_keeps_synchronism_in_its_own_run(heavy_run):
 def test_a_pair_that_loses_synchronism_never_ranks_above_one_that_keeps_it(heavy_run):
     op, r = heavy_run
     few = best_pair(op, S.paper_nonlinear_heavy(), n_simulate=2)     # simulate fewer designed pairs
-    for res in (r, few):
+    # a 14-cycle fault at the infinite bus makes one designed pair slip (the paper run no longer
+    # does since the designs are made for the sampled loop that runs)
+    slip = best_pair(op, S.fault("infinite_bus", 14.0))
+    for res in (r, few, slip):
         sim = [p for p in res.ranking if p.stage == "simulated"]
         lost = [p for p in sim if p.status != "ok"]
         kept = [p for p in sim if p.status == "ok"]
         assert kept and max(p.place for p in kept) < min((p.place for p in lost), default=10**6)
         assert all("loses synchronism" in p.reason for p in lost)
         assert [p.t_end for p in lost] == sorted((p.t_end for p in lost), reverse=True)
-    assert any(p.status == "pole_slip" for p in r.ranking), "the heavy paper run makes a pair slip"
+    assert any(p.status == "pole_slip" for p in slip.ranking), "the long fault makes a pair slip"
     assert few.pick.status == "ok"
     # simulating more candidates can only find a pick at least as good (lower cost)
     assert r.pick.cost <= few.pick.cost + 1e-12

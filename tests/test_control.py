@@ -152,9 +152,24 @@ def test_new_and_legacy_calls_agree_and_mismatch_is_refused(light):
 # ---------------------------------------------------------------- optimised lead-lag
 
 def _zmin_of(lin, ctrl):
-    from owpp_model.controllers.lead_lag import closed_loop_A
+    """ζ_min and eigenvalues (ln z / Ts, 1/s) of the sampled, delayed loop, built independently
+    with python-control: the plant held by c2d(zoh), its output measured with the previous
+    input (the feed-through one sample late, as the simulators measure), z^-n of delay, the
+    controller's Tustin c2d, positive feedback."""
+    import control
 
-    ev = np.linalg.eigvals(closed_loop_A(lin, ctrl))
+    i, j = lin.input_index(ctrl.input), lin.output_index(ctrl.output)
+    n = lin.A.shape[0]
+    P = control.c2d(control.ss(lin.A, lin.B[:, [i]], lin.C[[j], :], 0.0), ctrl.Ts, "zoh")
+    hold = control.ss([[0.0]], [[1.0]], [[lin.D[j, i]]], 0.0, ctrl.Ts)      # d u(k-1)
+    G = control.parallel(P, hold)
+    H = control.c2d(control.ss(*ctrl.continuous_ss()), ctrl.Ts, "tustin")
+    nd = round(ctrl.Td / ctrl.Ts)
+    if nd:
+        H = H * control.tf([1.0], [1.0] + [0.0] * nd, ctrl.Ts)
+    z = control.feedback(G, H, sign=+1).poles().astype(complex)
+    ev = (np.log(np.maximum(np.abs(z), 1e-300)) + 1j * np.angle(z)) / ctrl.Ts   # z = 0: ζ = 1
+    assert G.nstates == n + 1
     return float(np.min(-ev.real / np.abs(ev))), ev
 
 
@@ -165,10 +180,16 @@ def test_closed_loop_evaluation_reproduces_the_issue_check(light, heavy):
     computed independently here with python-control's feedback)."""
     import control
 
+    from owpp_model.controllers.lead_lag import closed_loop_A
+
     ll = om.LeadLagController("M2", "Vt", 20.0, 10.0, 0.1, 0.316)
     for (_, lin), expect in ((light, 0.257), (heavy, 0.137)):
-        z, _ = _zmin_of(lin, ll)
+        ev = np.linalg.eigvals(closed_loop_A(lin, ll))      # the continuous idealisation
+        z = float(np.min(-ev.real / np.abs(ev)))
         assert z == pytest.approx(expect, abs=5e-4)
+        # the loop that runs (sampled at 10 ms, Vt fed back one sample late) is weaker,
+        # far weaker at light (0.197 against 0.257)
+        assert _zmin_of(lin, ll)[0] < z - (0.05 if lin is light[1] else 0.0)
         i, j = lin.input_index("M2"), lin.output_index("Vt")
         P = control.ss(lin.A, lin.B[:, [i]], lin.C[[j], :], lin.D[[j]][:, [i]])
         s = control.tf("s")
@@ -185,14 +206,18 @@ def test_optimiser_damps_vt_m2_and_reports_the_eigenvalues_zeta(point, request):
     c = tune_lead_lag(lin, "M2", "Vt", zeta=0.15)   # its time: benchmarks/bench_recompute.py
     z, ev = _zmin_of(lin, c)
     assert c.design["reached"] and z >= 0.15
-    assert c.design["zeta_min"] == pytest.approx(z, abs=1e-12)
-    np.testing.assert_allclose(np.sort_complex(c.design["closed_loop_eigenvalues"]),
-                               np.sort_complex(ev), atol=1e-9)
+    assert c.design["zeta_min"] == pytest.approx(z, abs=1e-8)
+    big = np.abs(ev) < 1e3           # python-control's and ours agree on all but the dead-beat modes
+    np.testing.assert_allclose(np.sort_complex(c.design["closed_loop_eigenvalues"][
+        np.abs(c.design["closed_loop_eigenvalues"]) < 1e3]), np.sort_complex(ev[big]), atol=1e-6)
     assert c.design["peak_gain"] <= c.design["gain_max"] * (1 + 1e-9)
     assert 1 <= len(c.stage_list) <= 3
     # design_lead_lag hands over to the optimiser when the residue design misses
-    d = om.design_lead_lag(lin, "M2", "Vt", zeta=0.15)
+    d = om.design_lead_lag(lin, "M2", "Vt", zeta=0.15, Td=0.0)
     assert d.design["method"] == "optimised" and d.design["reached"]
+    # with the default 20 ms of delay of a remote Vt it says honestly whether it reaches it
+    d = om.design_lead_lag(lin, "M2", "Vt", zeta=0.15)
+    assert d.Td == 0.02 and d.design["reached"] == (d.design["zeta_min"] >= 0.15)
 
 
 def test_robust_design_covers_both_points(light, heavy):
@@ -201,7 +226,7 @@ def test_robust_design_covers_both_points(light, heavy):
     c = tune_lead_lag([light[1], heavy[1]], "M2", "Vt", zeta=0.15)
     per = c.design["zeta_min_per_point"]
     for (_, lin), z in zip((light, heavy), per, strict=True):
-        assert _zmin_of(lin, c)[0] == pytest.approx(z, abs=1e-12)
+        assert _zmin_of(lin, c)[0] == pytest.approx(z, abs=1e-8)
     assert c.design["zeta_min"] == min(per) >= 0.15
 
 
@@ -319,7 +344,7 @@ def test_every_acting_pair_gets_its_best_achievable_damping(light, out):
         lo, hi = (act.UPSS_MIN, act.UPSS_MAX) if inp == "Upss" else (-0.1, 0.1)
         c = tune_lead_lag(lin, inp, out, u_min=lo, u_max=hi)
         z, _ = _zmin_of(lin, c)
-        assert c.design["zeta_min"] == pytest.approx(z, abs=1e-12)
+        assert c.design["zeta_min"] == pytest.approx(z, abs=1e-8)
         assert z >= screen_lead_lag(lin, inp, out, u_min=lo, u_max=hi) - 1e-12
         assert (c.u_min, c.u_max) == (lo, hi)
 

@@ -10,7 +10,8 @@ import pytest
 
 import owpp_model as om
 from owpp_model import scenarios as S
-from owpp_model.controllers.lead_lag import closed_loop_A
+from owpp_model.controllers.lead_lag import pair_matrices
+from owpp_model.controllers.sampled_loop import s_plane, sampled_loop_matrix, zoh
 
 P0 = om.SystemParams()
 
@@ -34,11 +35,18 @@ def test_lead_lag_reaches_target_damping_on_the_linear_model(light, out):
     op, lin = light
     ll = om.design_lead_lag(lin, "M2", out, zeta=0.15)
     assert ll.design["reached"]
-    ev = np.linalg.eigvals(closed_loop_A(lin, ll))
-    assert np.all(ev.real < 0)
-    # the closed-loop mode nearest the designed EM eigenvalue has the target damping
+    # the sampled, delayed loop that runs: its transition matrix's eigenvalues inside |z| < 1,
+    # and the mode nearest the designed EM eigenvalue at the target damping (or above, by a
+    # design that moves on to the optimiser, which aims a little higher)
+    A, b, c, d = pair_matrices(lin, "M2", out)
+    Phi, Gamma = zoh(A, b, ll.Ts)
+    M = sampled_loop_matrix(Phi, Gamma, c, d, *ll.discrete_ss(), round(ll.Td / ll.Ts))
+    mu = np.linalg.eigvals(M)
+    assert np.all(np.abs(mu) < 1)
+    ev = s_plane(mu, ll.Ts)
     em = ev[np.argmin(np.abs(ev - ll.design["em_closed_loop"]))]
-    assert -em.real / abs(em) == pytest.approx(0.15, abs=1e-6)
+    assert -em.real / abs(em) == pytest.approx(ll.design["achieved_zeta"], abs=1e-9)
+    assert 0.15 - 1e-6 <= ll.design["achieved_zeta"] <= 0.16
     if out == "Pe":
         return  # the Pe design also moves a second oscillatory mode, which pollutes a peak estimate
     # the sampled (Tustin) controller in a linear simulation shows it in the response
@@ -155,7 +163,7 @@ def test_faults_that_overlap_or_outlast_the_run_are_refused(light):
 
 def test_controller_sample_period_must_fit_the_step(light):
     op, lin = light
-    ll = dataclasses.replace(om.design_lead_lag(lin, "M2", "delta"), Ts=0.015)
+    ll = dataclasses.replace(om.design_lead_lag(lin, "M2", "delta"), Ts=0.015, Td=0.0)
     with pytest.raises(ValueError, match="multiple"):
         om.simulate(P0, op, S.step_Pm(), controller=ll)
 

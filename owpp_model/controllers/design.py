@@ -18,7 +18,8 @@ __all__ = ["design_lead_lag"]
 def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", zeta: float = 0.15,
                     Tw: float = 10.0, u_max: float = 0.1, Ts: float = 0.01,
                     modes: ModalAnalysis | None = None, *, u_min: float | None = None,
-                    optimise: bool = True, gain_max: float | None = None) -> LeadLagController:
+                    optimise: bool = True, gain_max: float | None = None,
+                    Td: float | None = None) -> LeadLagController:
     """Design a lead-lag damping controller for one input-output pair.
 
     First by residue phase compensation (two identical stages) and a gain
@@ -47,6 +48,13 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
     gain_max : float, optional
         The optimiser's bound on the peak gain |H(jω)| (default
         :func:`owpp_model.controllers.tuning.default_gain_max`).
+    Td : float, optional
+        Measurement delay, s (default the pair's
+        :func:`~owpp_model.controllers.sampled_loop.default_delay`).
+
+    Every damping ratio is that of the sampled, delayed loop that runs
+    (:mod:`owpp_model.controllers.sampled_loop`); ``design["continuous_*"]`` gives the
+    continuous idealisation beside it.
 
     Returns
     -------
@@ -64,9 +72,9 @@ def design_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", 
         EM mode is zero (the input cannot move the mode or the output cannot
         see it).
     """
-    ctrl = residue_lead_lag(lin, input, output, zeta, Tw, u_max, Ts, modes, u_min=u_min)
+    ctrl = residue_lead_lag(lin, input, output, zeta, Tw, u_max, Ts, modes, u_min=u_min, Td=Td)
     if ctrl.design["reached"] or not optimise:
         return ctrl
     tuned = tune_lead_lag([lin], input, output, zeta=zeta, Tw=Tw, u_min=ctrl.u_min, u_max=u_max, Ts=Ts,
-                          gain_max=gain_max, start=ctrl, zeta_cap=zeta)
+                          gain_max=gain_max, start=ctrl, zeta_cap=zeta, Td=ctrl.Td)
     return tuned if tuned.design["zeta_min"] > ctrl.design["zeta_min"] else ctrl

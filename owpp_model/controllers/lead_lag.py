@@ -33,9 +33,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..eigen import damping_ratio, em_mode, mode_measures
+from ..eigen import damping_ratio, mode_measures
 from ..linear import LinearModel
 from ..modal import ModalAnalysis, modal_analysis
+from .sampled_loop import default_delay, delay_samples, follow_branch, sampled_loop, tustin
 
 
 class ControllerParameterError(ValueError):
@@ -95,6 +96,11 @@ class LeadLagController:
         a naive clip.
     Tt : float
         Tracking time constant of the anti-windup, s.
+    Td : float
+        Measurement delay, s, a whole number of samples ``Ts`` (default 0; the design
+        functions give :func:`~owpp_model.controllers.sampled_loop.default_delay`). The
+        simulators hand the controller the measurement ``Td`` late
+        (:class:`~owpp_model.simulation.result.Actuation`).
     """
 
     input: str
@@ -110,6 +116,7 @@ class LeadLagController:
     stages: tuple = ()
     anti_windup: bool = True
     Tt: float = 0.5
+    Td: float = 0.0
 
     def __post_init__(self) -> None:
         self.stages = tuple((float(a), float(b)) for a, b in self.stages)
@@ -117,13 +124,9 @@ class LeadLagController:
             self.u_min = -self.u_max
         self._check()
         Ac, Bc, Cc, Dc = self.continuous_ss()
-        n = Ac.shape[0]
-        a = 0.5 * self.Ts
-        inv = np.linalg.inv(np.eye(n) - a * Ac)       # Tustin, done once
-        self._Ad_l = (inv @ (np.eye(n) + a * Ac)).tolist()
-        self._Bd_l = (inv @ Bc * self.Ts)[:, 0].tolist()
-        self._Cd_l = (Cc @ inv)[0].tolist()
-        self._Dd = float(Dc[0, 0] + (Cc @ inv @ Bc)[0, 0] * a)
+        Ad, Bd, Cd, self._Dd = tustin(Ac, Bc, Cc, Dc, self.Ts)    # done once
+        self._Ad_l, self._Bd_l, self._Cd_l = Ad.tolist(), Bd.tolist(), Cd.tolist()
+        self.n_delay = delay_samples(self.Td, self.Ts)
         self.reset()
 
     def _check(self) -> None:
@@ -329,12 +332,12 @@ def compensation(lam: complex, R: complex, Tw: float, n: int = 2) -> tuple[float
 
 
 def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float, bool]:
-    """Smallest gain reaching EM damping ``zeta`` with all modes stable, else the best (K, False)."""
-    kd, kw = lin.states.index("delta"), lin.states.index("omega")
+    """Smallest gain reaching EM damping ``zeta`` with every mode of the sampled loop stable,
+    else the best (K, False)."""
 
     def evaluate(K: float) -> tuple[float, float]:
-        em, ev = em_mode(closed_loop_A(lin, make(K)), kd, kw)
-        return float(damping_ratio(em)), float(damping_ratio(ev).min())
+        loop = sampled_loop(lin, make(K))
+        return loop.zeta_em, loop.zeta_min
 
     def good(K: float) -> bool:
         z_em, z_min = evaluate(K)
@@ -347,7 +350,7 @@ def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float,
         return float(grid[int(np.argmax(scores))]), False
     k = ok.index(True)
     lo, hi = (grid[k - 1], grid[k]) if k > 0 else (0.0, grid[0])
-    for _ in range(60):
+    for _ in range(40):
         mid = 0.5 * (lo + hi)
         if good(mid):
             hi = mid
@@ -356,18 +359,56 @@ def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float,
     return float(hi), True
 
 
+def continuous_loop(lin: LinearModel, ctrl) -> tuple[complex, np.ndarray]:
+    """(EM eigenvalue, all eigenvalues) of the continuous, undelayed loop, 1/s: the idealisation
+    the sampled loop is compared with; the EM mode followed from the open loop's
+    (:func:`~owpp_model.controllers.sampled_loop.follow_branch`)."""
+    A, b, c, d = pair_matrices(lin, ctrl.input, ctrl.output)
+    Ac, Bc, Cc, Dc = ctrl.continuous_ss()
+
+    def at(kappas: np.ndarray) -> np.ndarray:
+        return np.stack([loop_matrix(A, b, c, d, Ac, Bc, k * Cc, k * Dc) for k in kappas])
+
+    lam0 = complex(modal_analysis(lin).em)
+    em, _ = follow_branch(at, lam0, discrete=False)
+    return em, np.linalg.eigvals(at(np.array([1.0]))[0])
+
+
 def describe_loop(lin: LinearModel, ctrl) -> dict:
-    """Closed-loop eigenvalues of a controller on the linear model and their damping."""
-    kd, kw = lin.states.index("delta"), lin.states.index("omega")
-    em, ev = em_mode(closed_loop_A(lin, ctrl), kd, kw)
-    return {"em_closed_loop": em, "closed_loop_eigenvalues": ev, "achieved_zeta": float(damping_ratio(em)),
-            "zeta_min": float(damping_ratio(ev).min()), "max_closed_loop_real": float(np.max(ev.real))}
+    """What a lead-lag or PSS does on the linear model: the modes of the sampled, delayed loop
+    that runs (:func:`~owpp_model.controllers.sampled_loop.sampled_loop`), and beside them,
+    labelled ``continuous_*``, those of the continuous idealisation.
+
+    Returns
+    -------
+    dict
+        ``em_closed_loop`` (complex, 1/s), ``closed_loop_eigenvalues`` (N,), ``achieved_zeta``
+        (the EM mode's ζ), ``zeta_min`` (every mode's smallest), ``max_closed_loop_real`` (1/s),
+        ``stable``, ``em_crossing``, ``Ts``, ``Td`` (s): the sampled loop's;
+        ``continuous_em``, ``continuous_achieved_zeta``, ``continuous_zeta_min``: the
+        continuous loop's; ``loop = "sampled"``.
+    """
+    loop = sampled_loop(lin, ctrl)
+    em_c, ev_c = continuous_loop(lin, ctrl)
+    return {"loop": "sampled", "Ts": loop.Ts, "Td": loop.Td,
+            "em_closed_loop": loop.em, "closed_loop_eigenvalues": loop.eigenvalues,
+            "achieved_zeta": loop.zeta_em, "zeta_min": loop.zeta_min,
+            "max_closed_loop_real": float(np.max(loop.eigenvalues.real)),
+            "stable": loop.stable, "em_crossing": loop.em_crossing,
+            "continuous_em": em_c, "continuous_achieved_zeta": float(damping_ratio(em_c)),
+            "continuous_zeta_min": float(damping_ratio(ev_c).min())}
+
+
+def loop_lag(lam: complex, Ts: float, Td: float) -> complex:
+    """``exp(-λ (Td + Ts/2))``: to first order what the hold (half a sample) and the measurement
+    delay do to the loop gain at the mode ``λ`` (1/s), dimensionless."""
+    return cmath.exp(-lam * (Td + 0.5 * Ts))
 
 
 def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta", zeta: float = 0.15,
                      Tw: float = 10.0, u_max: float = 0.1, Ts: float = 0.01,
-                     modes: ModalAnalysis | None = None, *, u_min: float | None = None
-                     ) -> LeadLagController:
+                     modes: ModalAnalysis | None = None, *, u_min: float | None = None,
+                     Td: float | None = None) -> LeadLagController:
     """Lead-lag by residue phase compensation (two identical stages) and a gain search.
 
     The classical design; :func:`owpp_model.controllers.design.design_lead_lag`
@@ -387,14 +428,18 @@ def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta",
     Ts : float
         Sample period of the discrete implementation, s.
     modes : ModalAnalysis, optional
+    Td : float, optional
+        Measurement delay, s (default
+        :func:`~owpp_model.controllers.sampled_loop.default_delay` of the pair).
 
     Returns
     -------
     LeadLagController
-        ``design["achieved_zeta"]`` is the closed-loop EM damping of the linear
-        model, ``design["zeta_min"]`` the smallest of all modes,
-        ``design["method"]`` ``"residue"``; ``design["reached"]``: the EM mode
-        has ``zeta`` and every mode is stable.
+        ``design`` is :func:`describe_loop`'s record of the sampled, delayed loop
+        (``achieved_zeta``: the EM mode's ζ, ``zeta_min``: the smallest of all modes)
+        with ``method = "residue"`` and ``reached``: the EM mode has ``zeta`` and every
+        mode of the sampled loop is stable. The compensated phase includes the hold's
+        half sample and the delay (:func:`loop_lag`).
 
     Raises
     ------
@@ -406,11 +451,12 @@ def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta",
     if not 0 < zeta < 1:
         raise ControllerParameterError(f"target damping ratio must lie in (0, 1), got {zeta}")
     lam, R = em_residue(lin, input, output, modes)
-    sign, T1, T2, phi = compensation(lam, R, Tw)
+    Td = default_delay(input, output) if Td is None else float(Td)
+    sign, T1, T2, phi = compensation(lam, R * loop_lag(lam, Ts, Td), Tw)
     u_min = -u_max if u_min is None else u_min
 
     def make(K: float) -> LeadLagController:
-        return LeadLagController(input, output, sign * K, Tw, T1, T2, u_max, Ts, u_min=u_min)
+        return LeadLagController(input, output, sign * K, Tw, T1, T2, u_max, Ts, u_min=u_min, Td=Td)
 
     sigma_t = -zeta * abs(lam.imag) / math.sqrt(1 - zeta**2)
     K0 = max(abs(sigma_t - lam.real) / abs(R * make(1.0).transfer(lam)), 1e-12)

@@ -71,7 +71,7 @@ def design_pss(lin: LinearModel, signal: str = "omega", zeta: float = 0.15, *, T
                                        f"not {signal!r}")
     ll = design_lead_lag(lin, "Upss", signal, zeta, Tw, u_max, Ts, u_min=u_min, gain_max=gain_max)
     pss = PSSController("Upss", signal, ll.K, ll.Tw, ll.T1, ll.T2, ll.u_max, ll.Ts,
-                        u_min=ll.u_min, stages=ll.stages)
+                        u_min=ll.u_min, stages=ll.stages, Td=ll.Td)
     pss.design = {**ll.design, "kind": "PSS"}
     return pss
 

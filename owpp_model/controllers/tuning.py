@@ -35,10 +35,11 @@ from .lead_lag import (
     LeadLagController,
     describe_loop,
     em_residue,
-    loop_matrix,
+    loop_lag,
     pair_matrices,
     series_ss,
 )
+from .sampled_loop import default_delay, delay_samples, s_plane, sampled_loop_matrix, tustin, zoh
 
 T_MIN, T_MAX = 0.01, 5.0
 """Range of the stage time constants, s (faster than 10 ms is beyond Ts; slower than
@@ -81,6 +82,31 @@ def _unpack(p: np.ndarray, sign: float, n: int) -> tuple[float, tuple[tuple[floa
     return K, tuple(st)
 
 
+def at_bounds(K: float, stages: tuple[tuple[float, float], ...], Tw: float, gain_max: float
+              ) -> list[str]:
+    """A sentence for each parameter of a design that sits on a bound of the optimiser.
+
+    Examples
+    --------
+    >>> at_bounds(1.0, ((1.0, 0.05),), 10.0, 100.0)
+    ['stage 1: lead ratio T1/T2 = 20.0, the maximum']
+    """
+    out = []
+    for i, (T1, T2) in enumerate(stages, start=1):
+        r = max(T1 / T2, T2 / T1)
+        if r >= ALPHA_MAX * (1 - 1e-3):
+            kind = "lead ratio T1/T2" if T1 > T2 else "lag ratio T2/T1"
+            out.append(f"stage {i}: {kind} = {r:.1f}, the maximum")
+        for name, T in (("T1", T1), ("T2", T2)):
+            if T <= T_MIN * (1 + 1e-6) or T >= T_MAX * (1 - 1e-6):
+                which = "lower" if T <= T_MIN * (1 + 1e-6) else "upper"
+                out.append(f"stage {i}: {name} = {T:.3g} s, the {which} bound")
+    g = peak_gain(K, stages, Tw)
+    if g >= 0.98 * gain_max:
+        out.append(f"peak gain {g:.3g} of the bound {gain_max:.3g}")
+    return out
+
+
 def peak_gain(K: float, stages: tuple[tuple[float, float], ...], Tw: float) -> float:
     """max |H(jω)| over :data:`W_GRID` (input unit per output unit)."""
     s = 1j * W_GRID
@@ -90,53 +116,81 @@ def peak_gain(K: float, stages: tuple[tuple[float, float], ...], Tw: float) -> f
     return float(np.max(np.abs(h)))
 
 
+ROBUST_GAINS = (0.5, 2.0)
+"""Gain multiples the optimised loop should survive: a ±6 dB gain margin (the margin floor,
+:mod:`owpp_model.controllers.margins`)."""
+ROBUST_DELAY_S = 0.05
+"""Extra measurement delay the optimised loop should survive: the 50 ms delay-margin floor."""
+ROBUST_WEIGHT = 0.2
+"""Cost per unit of negative ζ_min of a robustness variant (a loop at ROBUST_GAINS or with
+ROBUST_DELAY_S more delay that is unstable)."""
+
+
 class _Problem:
-    """The objective over a set of linear models for one pair."""
+    """The objective over a set of linear models for one pair: their sampled, delayed loops."""
 
     def __init__(self, lins: list[LinearModel], input: str, output: str, Tw: float, gain_max: float,
-                 cap: float = math.inf):
-        self.pairs = [pair_matrices(lin, input, output) for lin in lins]
-        self.Tw, self.gain_max, self.cap = Tw, gain_max, cap
+                 cap: float = math.inf, *, Ts: float = 0.01, Td: float = 0.0, robust: bool = True):
+        self.plants = []
+        for lin in lins:
+            A, b, c, d = pair_matrices(lin, input, output)
+            Phi, Gamma = zoh(A, b, Ts)
+            self.plants.append((Phi, Gamma, c, d))
+        self.Tw, self.gain_max, self.cap, self.Ts = Tw, gain_max, cap, Ts
+        self.nd = delay_samples(Td, Ts)
+        self.nd_robust = self.nd + delay_samples(ROBUST_DELAY_S, Ts)
+        self.robust = robust
         self.n_eval = 0
 
-    def zeta_min(self, K: float, stages: tuple) -> float:
-        """Smallest damping ratio over all points and all closed-loop modes."""
-        ss = series_ss(stages, self.Tw, K)
-        z = math.inf
-        for A, b, c, d in self.pairs:
-            try:
-                ev = np.linalg.eigvals(loop_matrix(A, b, c, d, *ss))
-            except (ValueError, np.linalg.LinAlgError):
-                return -1.0
-            z = min(z, float(damping_ratio(ev).min()))
+    def _variants(self) -> list[tuple[float, int]]:
+        """(gain multiple, delay samples) of the nominal loop, then of the robustness variants."""
+        v = [(1.0, self.nd)]
+        if self.robust:
+            v += [(g, self.nd) for g in ROBUST_GAINS] + [(1.0, self.nd_robust)]
+        return v
+
+    def zetas(self, stages: tuple, gains: np.ndarray) -> np.ndarray:
+        """ζ_min over all points and modes of each variant (:meth:`_variants`) at each signed gain,
+        shape (V, G); -1 where a loop cannot be built."""
+        Ad, Bd, Cd, Dd = tustin(*series_ss(stages, self.Tw, 1.0), self.Ts)
+        var = self._variants()
+        z = np.full((len(var), len(gains)), np.inf)
+        for Phi, Gamma, c, d in self.plants:
+            for i, (g, nd) in enumerate(var):
+                M = np.stack([sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, g * K * Cd, g * K * Dd, nd)
+                              for K in gains])
+                try:
+                    mu = np.linalg.eigvals(M)
+                except np.linalg.LinAlgError:
+                    z[i] = -1.0
+                    continue
+                z[i] = np.minimum(z[i], damping_ratio(s_plane(mu, self.Ts)).min(axis=-1))
         return z
 
-    def cost_gains(self, stages: tuple, gains: np.ndarray) -> list[float]:
-        """:meth:`cost` of one stage shape at several signed gains (one batched eigvals per point)."""
-        self.n_eval += len(gains)
-        Ac, Bc, Cc, Dc = series_ss(stages, self.Tw, 1.0)
-        g1 = peak_gain(1.0, stages, self.Tw)
-        z = np.full(len(gains), np.inf)
-        for A, b, c, d in self.pairs:
-            try:
-                M = np.stack([loop_matrix(A, b, c, d, Ac, Bc, K * Cc, K * Dc) for K in gains])
-                ev = np.linalg.eigvals(M)
-            except (ValueError, np.linalg.LinAlgError):
-                return [1.0] * len(gains)
-            z = np.minimum(z, damping_ratio(ev).min(axis=-1))
-        return [self._score(float(zi), g1 * abs(K)) for zi, K in zip(z, gains, strict=True)]
+    def zeta_min(self, K: float, stages: tuple) -> float:
+        """Smallest damping ratio over all points and all modes of the nominal sampled loop."""
+        return float(self.zetas(stages, np.array([K]))[0, 0])
 
-    def _score(self, z: float, g: float) -> float:
-        """Cost of smallest damping ``z`` at peak gain ``g``: -min(z, cap), effort penalties."""
+    def cost_gains(self, stages: tuple, gains: np.ndarray) -> list[float]:
+        """:meth:`cost` of one stage shape at several signed gains (one batched eigvals per variant)."""
+        self.n_eval += len(gains)
+        g1 = peak_gain(1.0, stages, self.Tw)
+        z = self.zetas(stages, np.asarray(gains, float))
+        return [self._score(z[:, k], g1 * abs(K)) for k, K in enumerate(gains)]
+
+    def _score(self, z: np.ndarray, g: float) -> float:
+        """Cost of the variants' smallest dampings ``z`` (nominal first) at peak gain ``g``:
+        -min(z_nominal, cap), plus the robustness and effort penalties."""
         pen = 0.0 if g <= self.gain_max else 1.0 + 10.0 * math.log(g / self.gain_max)
+        pen += ROBUST_WEIGHT * float(np.sum(np.maximum(0.0, -z[1:])))
         if math.isinf(self.cap):
-            return -z + pen
-        return -min(z, self.cap) + EFFORT_WEIGHT * g / self.gain_max + pen
+            return -float(z[0]) + pen
+        return -min(float(z[0]), self.cap) + EFFORT_WEIGHT * g / self.gain_max + pen
 
     def cost(self, p: np.ndarray, sign: float, n: int) -> float:
         self.n_eval += 1
         K, st = _unpack(p, sign, n)
-        return self._score(self.zeta_min(K, st), peak_gain(K, st, self.Tw))
+        return self._score(self.zetas(st, np.array([K]))[:, 0], peak_gain(K, st, self.Tw))
 
 
 def _stage_phase(lam: complex, R: complex, Tw: float, sign: float, n: int) -> tuple[float, float]:
@@ -170,18 +224,21 @@ def _screen(prob: _Problem, lam: complex, R: complex, stage_counts=(1, 2, 3), al
 
 
 def screen_lead_lag(lin: LinearModel, input: str, output: str, *, Tw: float = 10.0,
-                    u_min: float = -0.1, u_max: float = 0.1, gain_max: float | None = None) -> float:
-    """A quick estimate of the smallest closed-loop damping a lead-lag can reach on this pair.
+                    u_min: float = -0.1, u_max: float = 0.1, gain_max: float | None = None,
+                    Ts: float = 0.01, Td: float | None = None) -> float:
+    """A quick estimate of the smallest damping a lead-lag can give this pair's sampled loop.
 
     The best of a small grid (both signs, one or two stages with the residue
-    phase, six gains up to the bound): 24 closed-loop eigenvalue
-    evaluations, a few ms. A lower bound of what :func:`tune_lead_lag` finds.
+    phase, six gains up to the bound): 24 sampled-loop eigenvalue
+    evaluations, a few ms. ``Td`` defaults to the pair's
+    :func:`~owpp_model.controllers.sampled_loop.default_delay`.
     ValueError for a zero-residue pair.
     """
     lam, R = em_residue(lin, input, output)
+    Td = default_delay(input, output) if Td is None else float(Td)
     gmax = default_gain_max(output, u_min, u_max) if gain_max is None else float(gain_max)
-    prob = _Problem([lin], input, output, Tw, gmax)
-    return -min(c[0] for c in _screen(prob, lam, R, (1, 2), {}))
+    prob = _Problem([lin], input, output, Tw, gmax, Ts=Ts, Td=Td, robust=False)
+    return -min(c[0] for c in _screen(prob, lam, R * loop_lag(lam, Ts, Td), (1, 2), {}))
 
 
 def _starts(prob: _Problem, lam: complex, R: complex, start: LeadLagController | None,
@@ -207,7 +264,8 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
                   zeta: float = 0.15, Tw: float = 10.0, u_min: float | None = None,
                   u_max: float = 0.1, Ts: float = 0.01, gain_max: float | None = None,
                   start: LeadLagController | None = None, max_evals: int = 400,
-                  zeta_cap: float | None = None) -> LeadLagController:
+                  zeta_cap: float | None = None, Td: float | None = None,
+                  robust: bool = True) -> LeadLagController:
     """Optimise a lead-lag for one pair at one or several operating points.
 
     Parameters
@@ -235,6 +293,20 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
         gain / gain_max, i.e. it reaches the cap with the least gain
         (``design_lead_lag`` uses the target). None (default): maximise
         ``zeta_min`` itself.
+    Td : float, optional
+        Measurement delay, s (default the pair's
+        :func:`~owpp_model.controllers.sampled_loop.default_delay`).
+    robust : bool
+        After the nominal optimisation, a second one from its result that also penalises
+        a sampled loop that does not survive the margin floor's gain change
+        (:data:`ROBUST_GAINS`) or extra delay (:data:`ROBUST_DELAY_S`), by
+        :data:`ROBUST_WEIGHT` per unit of their negative ζ_min; its result is kept when it
+        costs less and the nominal loop stays stable (``design["robust_stage"]``: True
+        kept, False not kept, None not run). Default True.
+
+    Every damping ratio is that of the sampled, delayed loop (plant held over ``Ts``,
+    the controller's Tustin realisation, ``Td`` of delay:
+    :mod:`owpp_model.controllers.sampled_loop`).
 
     Returns
     -------
@@ -243,7 +315,10 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
         points, equal to the closed-loop eigenvalues' at those points),
         ``zeta_min_per_point``, ``target_zeta``, ``reached`` (``zeta_min >=
         zeta``), ``peak_gain``, ``gain_max``, ``stages``, ``evaluations``,
-        ``seconds`` and, for the first point, the closed-loop eigenvalues.
+        ``seconds``, ``at_bounds`` (a sentence per parameter that ends on a bound of the
+        optimiser: a stage ratio at :data:`ALPHA_MAX`, a time constant at :data:`T_MIN` or
+        :data:`T_MAX`, the peak gain within 2 % of ``gain_max``) and, for the first point,
+        :func:`describe_loop`'s record.
 
     Raises
     ------
@@ -260,24 +335,37 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
     t0 = time.perf_counter()
     u_min = -u_max if u_min is None else u_min
     lam, R = em_residue(lins[0], input, output)
+    Td = default_delay(input, output) if Td is None else float(Td)
     gmax = default_gain_max(output, u_min, u_max) if gain_max is None else float(gain_max)
     cap = math.inf if zeta_cap is None else float(zeta_cap) + CAP_MARGIN
-    prob = _Problem(lins, input, output, Tw, gmax, cap)
+    prob = _Problem(lins, input, output, Tw, gmax, cap, Ts=Ts, Td=Td, robust=False)
     best = None
-    for sg, n, p0 in _starts(prob, lam, R, start):
+    for sg, n, p0 in _starts(prob, lam, R * loop_lag(lam, Ts, Td), start):
         r = minimize(prob.cost, p0, args=(sg, n), method="Nelder-Mead",
                      options={"maxfev": max_evals, "xatol": 1e-3, "fatol": 1e-5})
         if best is None or r.fun < best[0] - 1e-3:
             best = (float(r.fun), sg, n, r.x)
     _, sg, n, x = best
+    robust_run = None
+    if robust:   # second stage: from the nominal optimum, with the margin penalties
+        rob = _Problem(lins, input, output, Tw, gmax, cap, Ts=Ts, Td=Td, robust=True)
+        r = minimize(rob.cost, x, args=(sg, n), method="Nelder-Mead",
+                     options={"maxfev": max_evals, "xatol": 1e-3, "fatol": 1e-5})
+        prob.n_eval += rob.n_eval
+        Kr, str_ = _unpack(r.x, sg, n)
+        kept = rob.cost(r.x, sg, n) < rob.cost(x, sg, n) and rob.zeta_min(Kr, str_) > 0
+        robust_run = bool(kept)
+        x = r.x if kept else x
     K, st = _unpack(x, sg, n)
     ctrl = LeadLagController(input, output, K, Tw, st[0][0], st[0][1], u_max, Ts, u_min=u_min,
-                             stages=st)
-    per_point = [_Problem([lin], input, output, Tw, gmax).zeta_min(K, st) for lin in lins]
+                             stages=st, Td=Td)
+    per_point = [_Problem([lin], input, output, Tw, gmax, Ts=Ts, Td=Td, robust=False).zeta_min(K, st)
+                 for lin in lins]
     ctrl.design = {"method": "optimised", "mode": lam, "residue": R, "target_zeta": zeta,
                    "zeta_min": min(per_point), "zeta_min_per_point": per_point,
                    "reached": min(per_point) >= zeta, "peak_gain": peak_gain(K, st, Tw),
                    "gain_max": gmax, "stages": st, "evaluations": prob.n_eval,
+                   "at_bounds": at_bounds(K, st, Tw, gmax), "robust_stage": robust_run,
                    "seconds": time.perf_counter() - t0}
     loop = describe_loop(lins[0], ctrl)
     loop.pop("zeta_min")      # the worst over all points is the design's figure
@@ -285,5 +373,6 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
     return ctrl
 
 
-__all__ = ["ALPHA_MAX", "T_MAX", "T_MIN", "TuningError", "Y_REF", "default_gain_max", "peak_gain",
+__all__ = ["ROBUST_DELAY_S", "ROBUST_GAINS", "ROBUST_WEIGHT", "at_bounds",
+           "ALPHA_MAX", "T_MAX", "T_MIN", "TuningError", "Y_REF", "default_gain_max", "peak_gain",
            "screen_lead_lag", "tune_lead_lag", "CAP_MARGIN", "EFFORT_WEIGHT"]

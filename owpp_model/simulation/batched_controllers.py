@@ -26,6 +26,7 @@ import numpy as np
 
 from ..actuators import increment_range
 from ..controllers.lead_lag import LeadLagController
+from ..controllers.sampled_loop import delay_samples
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from .batched_neural import NeuralRows, is_neural
@@ -193,6 +194,12 @@ class BatchActuation:
                     for c in controllers]
         self.nps = np.array([max(int(n), 1) for n in n_per_sample])
         S = len(controllers)
+        # measurement delays (whole samples) and their queues, newest first (Actuation's)
+        self.n_delay = np.array([0 if c is None else
+                                 delay_samples(float(getattr(c, "Td", 0.0)), float(c.Ts))
+                                 for c in controllers], dtype=int)
+        depth = int(self.n_delay.max(initial=0))
+        self.queue_y, self.queue_w = np.zeros((depth, S)), np.zeros((depth, S))
         self.u, self.u_cmd = np.zeros(S), np.zeros(S)
         self.lo, self.hi = np.zeros(S), np.zeros(S)
         self.range_base = np.full(S, math.nan)
@@ -212,8 +219,9 @@ class BatchActuation:
         self.names = [self.names[r] for r in rows]
         self.output = [self.output[r] for r in rows]
         self.own = [self.own[r] for r in rows]
-        for a in ("has", "k_in", "y_ref", "nps", "u", "u_cmd", "lo", "hi", "range_base"):
+        for a in ("has", "k_in", "y_ref", "nps", "u", "u_cmd", "lo", "hi", "range_base", "n_delay"):
             setattr(self, a, getattr(self, a)[rows])
+        self.queue_y, self.queue_w = self.queue_y[:, rows], self.queue_w[:, rows]
         self._index()
 
     def due(self, k: int) -> np.ndarray:
@@ -245,6 +253,8 @@ class BatchActuation:
                                       if self.limits else (lo, hi))
         z, raw = self.ctrl.z, self.ctrl.raw
         dy = y - self.y_ref
+        if self.queue_y.shape[0]:
+            dy, omega = self._delayed(dy, omega, mask)
         cmd = self.ctrl.step(dy)
         if self.neural:
             self.neural.step(k, dy, omega, cmd)
@@ -261,6 +271,19 @@ class BatchActuation:
             u, cmd = np.where(mask, u, self.u), np.where(mask, cmd, self.u_cmd)
         self.u, self.u_cmd = u, cmd
         return bad
+
+    def _delayed(self, dy: np.ndarray, omega: np.ndarray, mask: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """The measurements each row's controller receives: ``n_delay`` samples old (the rows in
+        ``mask`` push this sample's into their queues)."""
+        nd, cols = self.n_delay, self.cols
+        late = np.maximum(nd - 1, 0)
+        out_y = np.where(nd > 0, self.queue_y[late, cols], dy)
+        out_w = np.where(nd > 0, self.queue_w[late, cols], omega)
+        push = mask[None, :]
+        self.queue_y = np.where(push, np.concatenate([dy[None], self.queue_y[:-1]]), self.queue_y)
+        self.queue_w = np.where(push, np.concatenate([omega[None], self.queue_w[:-1]]), self.queue_w)
+        return out_y, out_w
 
     def add_to(self, U: np.ndarray) -> None:
         """Add the applied increments to the inputs ``U`` (10, S) in place."""

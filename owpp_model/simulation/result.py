@@ -24,8 +24,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..actuators import increment_range
-from ..controllers.lead_lag import closed_loop_A
-from ..eigen import damping_ratio, eigen, em_index, em_mode
+from ..controllers.sampled_loop import delay_samples, sampled_loop
+from ..eigen import damping_ratio, em_mode
 from ..equilibrium import OperatingPoint
 from ..linear import LinearModel
 from ..metrics import response_metrics
@@ -163,6 +163,11 @@ class Actuation:
 
     Notes
     -----
+    A controller with a measurement delay ``Td`` (an attribute, a whole number
+    ``n`` of samples) receives at sample ``k`` the measurement of sample ``k - n``
+    (its output deviation and Δω together, zero before the run starts, as at rest):
+    the loop :func:`owpp_model.controllers.sampled_loop.sampled_loop` analyses.
+
     Legacy (protocol v1) controllers without ``u_min`` get ``-u_max``; without
     ``applied`` they are simply not told the applied value (``hasattr``
     check). Both are accepted only so that v1 controllers keep running until
@@ -182,6 +187,8 @@ class Actuation:
         self.u = 0.0
         self._base = math.nan
         self._range = (-math.inf, math.inf)
+        self.n_delay = delay_samples(float(getattr(controller, "Td", 0.0)), float(controller.Ts))
+        self._queue: list[tuple[float, float]] = [(0.0, 0.0)] * self.n_delay
 
     def sample(self, y: float, omega: float, base: float) -> float:
         """Step the controller and return the applied increment (also kept in ``self.u``).
@@ -195,6 +202,9 @@ class Actuation:
             self._range = (increment_range(self.op, self.name, self.u_min, self.u_max, base)
                            if self.actuator_limits else (self.u_min, self.u_max))
         lo, hi = self._range
+        if self.n_delay:
+            self._queue.append((y, omega))
+            y, omega = self._queue.pop(0)
         cmd = float(self.c.step(y, omega))
         if not math.isfinite(cmd):
             raise ControllerFault(f"controller returned {cmd}")
@@ -256,54 +266,24 @@ def controller_name(controller: DampingController | None) -> str:
 def eigen_damping(lin: LinearModel, controller: DampingController | None) -> dict[str, float]:
     """Closed-loop damping from eigenvalues: ``zeta_em_cl`` (EM mode) and ``zeta_min_cl`` (all modes).
 
-    The loop is the linear model with the controller's continuous, unlimited
-    transfer function (any controller with ``continuous_ss()``: lead-lag,
-    PSS); without a controller the open loop. NaN for a controller that is not
+    The loop is the one that runs: the linear model held over the controller's
+    ``Ts`` with its discrete realisation and measurement delay
+    (:func:`~owpp_model.controllers.sampled_loop.sampled_loop`; lead-lag, PSS);
+    without a controller the open loop. NaN for a controller that is not
     linear time-invariant (the neural one).
     """
     if controller is None:
-        A = lin.A
-    elif hasattr(controller, "continuous_ss"):
-        A = closed_loop_A(lin, controller)
-    else:
+        em, ev = em_mode(lin.A, lin.states.index("delta"), lin.states.index("omega"))
+        return {"zeta_em_cl": float(damping_ratio(em)), "zeta_min_cl": float(damping_ratio(ev).min())}
+    if not hasattr(controller, "discrete_ss"):
         return {"zeta_em_cl": math.nan, "zeta_min_cl": math.nan}
-    em, ev = em_mode(A, lin.states.index("delta"), lin.states.index("omega"))
-    return {"zeta_em_cl": float(damping_ratio(em)), "zeta_min_cl": float(damping_ratio(ev).min())}
+    loop = sampled_loop(lin, controller)
+    return {"zeta_em_cl": loop.zeta_em, "zeta_min_cl": loop.zeta_min}
 
 
 def eigen_damping_many(lins: list[LinearModel], controllers: list) -> list[dict[str, float]]:
-    """:func:`eigen_damping` of many loops, the eigenvalue problems solved as stacks (one per size).
-
-    Parameters
-    ----------
-    lins : list of LinearModel, length S
-    controllers : list of DampingController or None, length S
-
-    Returns
-    -------
-    list of dict, length S
-        Each as :func:`eigen_damping` returns it (a loop with a defective
-        matrix is handed to :func:`eigen_damping`, which raises as it would).
-    """
-    out: list[dict[str, float] | None] = [None] * len(lins)
-    groups: dict[int, list[tuple[int, np.ndarray, int, int]]] = {}
-    for k, (lin, c) in enumerate(zip(lins, controllers, strict=True)):
-        if c is not None and not hasattr(c, "continuous_ss"):
-            out[k] = {"zeta_em_cl": math.nan, "zeta_min_cl": math.nan}
-            continue
-        A = lin.A if c is None else closed_loop_A(lin, c)
-        groups.setdefault(A.shape[0], []).append(
-            (k, A, lin.states.index("delta"), lin.states.index("omega")))
-    for items in groups.values():
-        modes = eigen(np.array([a for _, a, _, _ in items]))
-        zeta = damping_ratio(modes.eigenvalues)
-        for j, (k, _, kd, kw) in enumerate(items):
-            if modes.defective[j]:
-                out[k] = eigen_damping(lins[k], controllers[k])
-                continue
-            i = int(em_index(modes.eigenvalues[j], modes.participation[j], kd, kw))
-            out[k] = {"zeta_em_cl": float(zeta[j, i]), "zeta_min_cl": float(zeta[j].min())}
-    return out
+    """:func:`eigen_damping` of many loops (the batched simulator's runs), length S."""
+    return [eigen_damping(lin, c) for lin, c in zip(lins, controllers, strict=True)]
 
 
 def last_event_time(sc: Scenario, f0: float) -> float:

@@ -77,6 +77,9 @@ def reference(params: SystemParams, op: OperatingPoint, sc: Scenario, controller
     ki = controller.input if controller else None
     if controller:
         controller.reset()
+    # the measurement delay, written out here as a list of the samples not yet delivered
+    n_late = int(round(float(getattr(controller, "Td", 0.0)) / controller.Ts)) if controller else 0
+    late: list[tuple[float, float]] = [(0.0, 0.0)] * n_late
     out: list[tuple[float, float, float]] = []
     for t0, t1 in zip(brk[:-1], brk[1:], strict=True):
         for ta, act in acts:
@@ -90,8 +93,9 @@ def reference(params: SystemParams, op: OperatingPoint, sc: Scenario, controller
             y = outputs(tuple(x), tuple(u_now), p, o, fault)
             k = INPUTS.index(ki)
             lo, hi = increment_range(op, ki, -math.inf, math.inf, base[k])
-            _, u_ctrl = drive(controller, y[controller.output] - op.y[controller.output], x[I_OMEGA],
-                              lo, hi)
+            late.append((y[controller.output] - op.y[controller.output], x[I_OMEGA]))
+            y_seen, w_seen = late.pop(0)
+            _, u_ctrl = drive(controller, y_seen, w_seen, lo, hi)
         ut = tuple(saturate_modulation(_with_ctrl(base, ki, u_ctrl) if controller else base, p.M_max))
         if _on_grid(t0, h, grid_end):
             out.append((t0, x[I_DELTA], x[I_OMEGA]))
