@@ -103,7 +103,7 @@ def test_the_stacked_exponential_equals_scipy(heavy_map) -> None:
 
 
 def _step_map(ctrl: NeuralDampingController, y: np.ndarray, v_past: np.ndarray) -> float:
-    """The network's output v(k) from the raw samples y(k), y(k-1), ... and its past outputs."""
+    """The controller's output v(k) from the raw samples y(k), y(k-1), ... and its past outputs."""
     Ty = difference_basis(ctrl.controller.n_y, ctrl.Ts, ctrl.f_mode, ctrl.y_features)
     x = np.concatenate([Ty @ y / ctrl.y_scale, v_past])
     with torch.no_grad():
@@ -116,9 +116,9 @@ def test_the_linearisation_is_the_network_s_jacobian_at_rest(cache, cond) -> Non
     ctrl.adapt_identifier = ctrl.adapt_controller = False   # (the call's own flags are not kept)
     fz = frozen_neural(ctrl)
     ny, nu = ctrl.controller.n_y, ctrl.controller.n_u
-    y0, v0 = np.zeros(ny), np.full(nu, fz.v_eq)
-    assert _step_map(ctrl, y0, v0) == pytest.approx(fz.v_eq, abs=1e-14)      # a fixed point
-    assert fz.v_eq != 0 and not fz.clipped                                   # an offset, not clipped
+    y0, v0 = np.zeros(ny), np.zeros(nu)
+    assert _step_map(ctrl, y0, v0) == 0.0                   # zero at rest, exactly
+    assert abs(fz.g_rest) > 0.01                             # though the network itself is not
     h = 1e-6
     for j in range(ny):
         e = np.zeros(ny)
@@ -130,12 +130,10 @@ def test_the_linearisation_is_the_network_s_jacobian_at_rest(cache, cond) -> Non
         e[j] = h
         fd = (_step_map(ctrl, y0, v0 + e) - _step_map(ctrl, y0, v0 - e)) / (2 * h)
         assert fd == pytest.approx(fz.b[j], rel=1e-7, abs=1e-9), j
-    # through the controller's own step(): at rest it commands u_eq (not subtracted), and a
-    # small y(k) moves the command by u_scale a0 y
+    # through the controller's own step(): at rest it commands nothing, and a small y(k)
+    # moves the command by u_scale a0 y
     ctrl.reset()
-    for _ in range(400):
-        u = ctrl.step(0.0, 0.0)
-    assert u == pytest.approx(fz.u_eq, abs=1e-12)
+    assert all(ctrl.step(0.0, 0.0) == 0.0 for _ in range(400))
     twin = copy.deepcopy(ctrl)
     du = (twin.step(1e-6, 0.0) - ctrl.step(-1e-6, 0.0)) / 2e-6
     assert du == pytest.approx(fz.u_scale * fz.a[0], rel=1e-6)
@@ -168,18 +166,25 @@ def test_the_em_mode_predicts_the_decay_of_a_frozen_simulation(cache, cond) -> N
     assert np.sign(got) == np.sign(sigma)
 
 
-def test_an_equilibrium_output_at_a_limit_opens_the_loop(heavy_map) -> None:
+def test_a_tight_limit_does_not_open_the_loop_at_rest(heavy_map) -> None:
+    """The rest command is 0, inside any limits u_min < 0 < u_max: the loop stays closed."""
     _, design, states, _ = heavy_map
     c = NeuralDampingController("M2", "delta", 0.01, 0.1, u_min=-0.002,
                                 f_mode=design.neural.state["config"]["f_mode"])
     c.controller.load_state_dict(design.neural.state["controller"])   # in place: same storage
+    c.adapt_identifier = c.adapt_controller = False
+    c.adopt_weights()
+    c.reset()
+    assert all(c.step(0.0, 0.0) == 0.0 for _ in range(50))
     fz = frozen_neural(c)
-    assert fz.v_eq < -0.02 and fz.clipped and fz.u_eq == -0.002
     idx = np.flatnonzero(states.ok)
     pp = plant_pairs(P, O, states.x0[idx], states.u0[idx], [("M2", "delta")])
     open_loop = loop_modes(pp.A)
-    got = frozen_loop_modes(pp.A, *pp.pairs[("M2", "delta")], fz, open_loop)
-    np.testing.assert_array_equal(got.em, open_loop.em)
+    got = frozen_loop_modes(pp.A, *pp.pairs[("M2", "delta")], fz)
+    symmetric = frozen_loop_modes(pp.A, *pp.pairs[("M2", "delta")], design.neural)
+    np.testing.assert_array_equal(got.em, symmetric.em)       # the same small-signal loop
+    moved = np.abs(got.em - open_loop.em)
+    assert np.isfinite(moved).sum() >= 10 and np.all(moved[np.isfinite(moved)] > 0.01)  # closed
 
 
 def test_the_controller_needs_a_design_with_it_and_the_study_accepts_it(heavy_map) -> None:

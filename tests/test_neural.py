@@ -110,16 +110,21 @@ def test_fast_controller_gradient_through_identifier_equals_autograd(effort):
         xid = rng.normal(size=n + m)
         fid, fco = FastNet(ident), FastNet(ctrl)
         zc, hc = fco.forward(xco)
-        v = math.tanh(zc)
+        z0, h0 = fco.rest()
+        g, g0 = math.tanh(zc), math.tanh(z0)
+        v = g - g0                                  # the output minus the output at rest
         xid[n] = v
         z, h = fid.forward(xid)
         yhat = z + xid[0]
         gain = fid.dz_dx(h, n)
-        fco.backward(xco, hc, (yhat * gain + effort * v) * (1.0 - v * v))
+        dv = yhat * gain + effort * v
+        fco.backward(xco, hc, dv * (1.0 - g * g))
+        fco.subtract_rest(h0, dv * (1.0 - g0 * g0))
 
         # autograd: controller -> identifier (weights frozen), cost ½ŷ² + ½ρv²
         xco_t = torch.from_numpy(xco.copy())
         vt = ctrl(xco_t)
+        assert vt.item() == pytest.approx(v, abs=1e-14)
         xin = torch.from_numpy(xid.copy())
         x = torch.cat([xin[:n], vt.reshape(1), xin[n + 1:]])
         for p in ident.parameters():
@@ -220,6 +225,56 @@ def test_difference_basis_is_invertible_and_differences_a_ramp():
     np.testing.assert_array_equal(difference_basis(4, 0.01, features="raw"), np.eye(4))
     with pytest.raises(ValueError):
         difference_basis(3, 0.01, features="bogus")
+
+
+# --------------------------------------------------------------------------
+# the controller is a deviation: zero at rest whatever its weights
+# --------------------------------------------------------------------------
+def _biased(seed: int, **kw) -> NeuralDampingController:
+    """A controller whose network alone is far from zero at zero input (large biases)."""
+    c = NeuralDampingController(seed=seed, **kw)
+    rng = np.random.default_rng(seed)
+    with torch.no_grad():
+        c.controller.b1.copy_(torch.from_numpy(rng.uniform(-1.5, 1.5, c.controller.hidden)))
+        c.controller.W2.copy_(torch.from_numpy(rng.uniform(-2, 2, (1, c.controller.hidden))))
+        c.controller.b2.fill_(0.8)
+    c.adopt_weights()
+    c.reset()
+    return c
+
+
+@pytest.mark.parametrize("backend", ["numpy", "autograd"])
+@pytest.mark.parametrize("optimizer", ["sgd", "adam"])
+def test_the_output_at_rest_is_zero_whatever_the_weights(backend, optimizer):
+    """At rest (y = 0, Δω = 0) every command is exactly 0 and the controller does not learn,
+    though its network alone gives g(0) = tanh(w2 tanh(b1) + b2), far from 0."""
+    for seed in range(4):
+        c = _biased(seed, backend=backend, optimizer=optimizer, eta_co=0.5)
+        with torch.no_grad():
+            g0 = c.controller.rest_output().item()
+        assert abs(g0) > 0.2                                   # the network's own offset
+        with torch.no_grad():
+            assert c.controller(torch.zeros(c.controller.n_in, dtype=torch.float64)).item() == 0.0
+        before = c.controller.flat_numpy().copy()
+        assert all(c.step(0.0, 0.0) == 0.0 for _ in range(300))
+        np.testing.assert_array_equal(c.controller.flat_numpy(), before)   # zero gradient at rest
+
+
+def test_the_rest_output_follows_the_weights_as_they_learn():
+    """After online learning has changed every weight the output at rest is still 0:
+    g(0) is recomputed from the present weights, not frozen at its start value."""
+    c = _biased(1, eta_co=0.5, eta_id=0.05)
+    with torch.no_grad():
+        g_start = c.controller.rest_output().item()
+        r = _run_toy(c, 300)
+        g_now = c.controller.rest_output().item()
+    assert np.abs(r["u"]).max() > 1e-3
+    assert abs(g_now - g_start) > 1e-3                         # learning moved the offset
+    c.adapt_identifier = c.adapt_controller = False            # the learnt weights, at rest:
+    u = [c.step(0.0, 0.0) for _ in range(300)]                 # the past outputs die out
+    assert max(abs(x) for x in u[-50:]) < 1e-12               # (a stale g(0): u_scale |Δg| > 1e-4)
+    twin = NeuralDampingController(seed=1, weights=c.state_dict())   # these weights, empty history
+    assert all(twin.step(0.0, 0.0) == 0.0 for _ in range(50))
 
 
 # --------------------------------------------------------------------------

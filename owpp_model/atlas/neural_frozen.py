@@ -7,33 +7,26 @@ operating value), feeds the network
 ``x(k) = [T (y(k), ..., y(k-n_y+1)) / y_scale,  v(k-1), ..., v(k-n_u)]``
 
 (``T`` the difference basis of :func:`~owpp_model.controllers.neural.features.difference_basis`:
-the newest sample and scaled first differences), computes ``v(k) = tanh(w2 · tanh(W1 x + b1) + b2)``
-and commands ``u(k) = clip(u_scale v(k))`` to ``[u_min, u_max]``, held over the next ``Ts``.
-The fed-back ``v`` is the network output before the limit.
+the newest sample and scaled first differences), computes
+``v(k) = g(x(k)) - g(0)`` with ``g(x) = tanh(w2 · tanh(W1 x + b1) + b2)`` (the
+network minus its output at rest) and commands ``u(k) = clip(u_scale v(k))``
+to ``[u_min, u_max]``, held over the next ``Ts``. The fed-back ``v`` is the
+output before the limit.
 
-**The equilibrium.** At a steady state every difference feature is zero,
-but the network is not zero at zero input: its biases give a constant output.
-The controller does *not* subtract it. Started from rest it settles (if the
-recurrence is stable) at the fixed point ``v* = f(0, ..., 0, v*, ..., v*)``
-and commands a constant ``u* = u_scale v*`` (for the shipped weights
-about -0.0044 in M2 at the heavy Table 1 point and +0.0070 at the light one):
-the operating point moves by that input step. This module linearises the
-network at ``x* = (0, ..., 0, v*, ..., v*)``, i.e. it neglects the shift of
-the plant's operating point that ``u*`` causes (and the resulting non-zero
-``y*`` in the network's first feature): an error of order ``|u*|``,
-which ``tests/test_atlas_neural.py`` bounds against a simulation.
-
-**The limits.** ``tanh`` keeps ``|u_scale v| < u_scale``, so with symmetric
-limits the clip is never active at small signal. With asymmetric limits
-``v*`` may sit beyond ``u_min / u_scale`` (or ``u_max / u_scale``): there the
-output is pinned at the limit, a small signal does not move it, the loop is
-open (``FrozenNeural.clipped``) and the map reports the open loop's modes.
+**The equilibrium.** At a steady state every input of the network is zero
+(the difference features, the newest deviation of ``y`` and the past outputs),
+and ``v(0) = 0`` by construction: the operating point is the closed loop's
+equilibrium, with the controller commanding nothing. This module linearises
+the network there, at ``x = 0``; nothing is neglected. Since ``u_min < 0 < u_max``
+the output limits are never active at small signal (nor is the actuator's
+headroom, which the simulators apply and this map does not model, as for the
+other controllers).
 
 **The linear filter.** To first order
 
 ``Δv(k) = Σ_j a_j Δy(k-j) + Σ_j b_j Δv(k-1-j)``, ``Δu(k) = u_scale Δv(k)``
 
-with ``(a, b)`` from the network's Jacobian at ``x*`` (:func:`frozen_neural`).
+with ``(a, b)`` from the network's Jacobian at ``x = 0`` (:func:`frozen_neural`).
 Closed with the plant discretised by a zero-order hold at ``Ts`` (one
 ``expm`` of the stacked augmented matrices ``[[A, b], [0, 0]] Ts``), the
 loop is a discrete state space on ``[x(k), y(k-1..), v(k-1..)]``; its
@@ -50,11 +43,10 @@ from typing import Any
 
 import numpy as np
 
-from .grid import AtlasError
 from .loop import LoopModes, loop_modes
 
 __all__ = ["FrozenNeural", "discrete_loop", "expm_stack", "frozen_loop_modes", "frozen_neural",
-           "network_equilibrium", "s_plane", "zoh"]
+           "s_plane", "zoh"]
 
 #: |z| below which a discrete eigenvalue counts as z = 0 (a dead-beat mode, ζ = 1).
 Z_TINY = 1e-300
@@ -62,7 +54,7 @@ Z_TINY = 1e-300
 
 @dataclass(frozen=True)
 class FrozenNeural:
-    """A pre-trained neural controller, weights frozen, linearised at its equilibrium.
+    """A pre-trained neural controller, weights frozen, linearised at rest (``x = 0``).
 
     Attributes
     ----------
@@ -75,14 +67,9 @@ class FrozenNeural:
         (rad for δ); ``Δu = u_scale Δv``.
     b : ndarray, shape (n_u,)
         ``∂v(k)/∂v(k-1-j)``, j = 0..n_u-1.
-    v_eq : float
-        Equilibrium network output v* (normalised, before the limit).
-    u_eq : float
-        The constant command at rest, ``clip(u_scale v*)``, input unit: the
-        controller does not subtract it; it shifts the operating point.
-    clipped : bool
-        The equilibrium command sits at a limit: a small signal does not move
-        the output and the loop is open.
+    g_rest : float
+        The network's own output at zero input, ``g(0)`` (normalised), which the
+        controller subtracts; its output at rest is 0.
     state : dict
         The controller's state dict (config, options, weights), to rebuild it.
     """
@@ -93,9 +80,7 @@ class FrozenNeural:
     u_max: float
     a: np.ndarray
     b: np.ndarray
-    v_eq: float
-    u_eq: float
-    clipped: bool
+    g_rest: float
     state: dict[str, Any] = field(repr=False, compare=False)
 
     def controller(self):
@@ -120,33 +105,8 @@ def _weights(net) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         float(net.b2.detach().numpy()[0])
 
 
-def network_equilibrium(net, *, tol: float = 1e-14, max_iter: int = 100) -> float:
-    """The fixed point ``v* = f(0, ..., 0, v*, ..., v*)`` of a :class:`NeuralController` at rest.
-
-    Newton's method on ``v - f(v)`` from ``f(0)`` (the first output after a reset).
-
-    Raises
-    ------
-    AtlasError
-        Newton did not converge (no rest state the linearisation could use).
-    """
-    W1, b1, w2, b2 = _weights(net)
-    wv = W1[:, net.n_y:].sum(axis=1)        # every past-output slot holds v*
-    v = math.tanh(float(w2 @ np.tanh(b1)) + b2)
-    for _ in range(max_iter):
-        h = np.tanh(wv * v + b1)
-        f = math.tanh(float(w2 @ h) + b2)
-        df = (1 - f * f) * float(w2 @ ((1 - h * h) * wv))
-        step = (v - f) / (1 - df)
-        v -= step
-        if abs(step) <= tol:
-            return v
-    raise AtlasError(f"the neural controller's rest output did not converge in {max_iter} Newton "
-                     "steps; it has no equilibrium to linearise at")
-
-
 def frozen_neural(ctrl) -> FrozenNeural:
-    """Linearise a neural damping controller (weights frozen) at its rest state.
+    """Linearise a neural damping controller (weights frozen) at rest, ``x = 0``.
 
     Parameters
     ----------
@@ -162,18 +122,13 @@ def frozen_neural(ctrl) -> FrozenNeural:
 
     net = ctrl.controller
     W1, b1, w2, b2 = _weights(net)
-    v = network_equilibrium(net)
-    x = np.concatenate([np.zeros(net.n_y), np.full(net.n_u, v)])
-    h = np.tanh(W1 @ x + b1)
-    grad = (1 - v * v) * ((w2 * (1 - h * h)) @ W1)      # ∂v/∂x, shape (n_in,)
+    h = np.tanh(b1)                                     # the hidden layer at x = 0
+    g = math.tanh(float(w2 @ h) + b2)                   # g(0), subtracted by the controller
+    grad = (1 - g * g) * ((w2 * (1 - h * h)) @ W1)      # ∂v/∂x at x = 0, shape (n_in,)
     Ty = difference_basis(net.n_y, ctrl.Ts, ctrl.f_mode, ctrl.y_features)
     a = grad[:net.n_y] @ Ty / ctrl.y_scale
-    lo, hi = ctrl.u_min / ctrl.u_scale, ctrl.u_max / ctrl.u_scale
-    clipped = not lo < v < hi
-    u_eq = min(max(ctrl.u_scale * min(hi, max(lo, v)), ctrl.u_min), ctrl.u_max)
     return FrozenNeural(float(ctrl.Ts), float(ctrl.u_scale), float(ctrl.u_min), float(ctrl.u_max),
-                        a, grad[net.n_y:].copy(), float(v), float(u_eq), bool(clipped),
-                        ctrl.state_dict())
+                        a, grad[net.n_y:].copy(), float(g), ctrl.state_dict())
 
 
 #: Taylor order of :func:`expm_stack` (after scaling to a 1-norm <= 1/2 the remainder is
@@ -265,7 +220,7 @@ def s_plane(z: np.ndarray, Ts: float) -> np.ndarray:
 
 
 def frozen_loop_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
-                      fz: FrozenNeural, open_loop: LoopModes) -> LoopModes:
+                      fz: FrozenNeural) -> LoopModes:
     """ζ_min and the EM eigenvalue of ``N`` plants under the frozen neural controller.
 
     Parameters
@@ -274,16 +229,12 @@ def frozen_loop_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
         Plant and pair as :class:`~owpp_model.atlas.loop.PlantPairs` (plant states first,
         δ and ω in rows 0 and 1).
     fz : FrozenNeural
-    open_loop : LoopModes
-        The plants' own modes, returned as they are when ``fz.clipped``.
 
     Returns
     -------
     LoopModes
         Eigenvalues in 1/s (``ln z / Ts``); eigenvectors those of the discrete loop.
     """
-    if fz.clipped:
-        return open_loop
     Phi, Gamma = zoh(A, b, fz.Ts)
     M = discrete_loop(Phi, Gamma, c, d, fz)
     return loop_modes(M, to_s=lambda z: s_plane(z, fz.Ts))

@@ -277,7 +277,7 @@ def _modes(name: str, plant, pair: tuple[str, str], design: AtlasDesign, open_lo
     if name == "lead_lag_fixed":
         return loop_modes(loop_matrices(A, b, c, d, *_fixed(design.lead_lag)))
     if name == "neural_frozen":
-        return frozen_loop_modes(A, b, c, d, design.neural, open_loop)
+        return frozen_loop_modes(A, b, c, d, design.neural)
     if name == "neural":               # learning online: no eigenvalues (NaN stays)
         return None
     assert rd is not None

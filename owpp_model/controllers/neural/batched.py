@@ -269,7 +269,9 @@ class NeuralBatch:
         gain = np.full_like(w, math.nan)
         if fwd.any():
             zc, hc = fco.forward(self.xco)
-            v = np.where(fwd, tanh_scalar(zc), 0.0)
+            z0, h0 = fco.rest()
+            g, g0 = tanh_scalar(zc), tanh_scalar(z0)
+            v = np.where(fwd, g - g0, 0.0)     # the output minus the output at rest
             upd = fwd & self.adapt_controller & self.inrange & live
             if upd.any():   # the controller through the frozen identifier, straight through the limit
                 self.xid[:, n] = np.where(acting, _pmin(self._hi, _pmax(self._lo, v + xi)), v)
@@ -277,10 +279,13 @@ class NeuralBatch:
                 if self.residual:
                     z = z + self.xid[:, 0]
                 gu = fid.dz_dx(h, n)
-                fco.backward(self.xco, hc, (z * gu + self.effort * v) * (1.0 - v * v))
+                dv = z * gu + self.effort * v
+                fco.backward(self.xco, hc, dv * (1.0 - g * g))
+                fco.subtract_rest(h0, dv * (1.0 - g0 * g0))
                 self.opt_co.step(upd)
                 zc, _ = fco.forward(self.xco)
-                v = np.where(upd, tanh_scalar(zc), v)
+                z0, _ = fco.rest()                 # the rest output of the new weights
+                v = np.where(upd, tanh_scalar(zc) - tanh_scalar(z0), v)
                 gain = np.where(upd, gu, gain)
         a = self._finish(v, xi, acting)
         gain = np.where(np.isfinite(gain), gain, fid.dz_dx(self.hid, n))

@@ -71,6 +71,11 @@ class NetStack:
         h = np.tanh(np.matmul(self.W1, x[:, :, None])[:, :, 0] + self.b1)
         return rowdot(self.w2, h) + self.b2, h
 
+    def rest(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`forward` at zero input: ``z(0)`` (G,) and ``h(0) = tanh(b1)`` (G, hidden)."""
+        h = np.tanh(self.b1)
+        return rowdot(self.w2, h) + self.b2, h
+
     def backward(self, x: np.ndarray, h: np.ndarray, dz: np.ndarray) -> None:
         """Write dL/dθ into ``grad`` given dL/dz (G,) at the point (``x``, ``h``) of :meth:`forward`."""
         self.gb2[:] = dz
@@ -78,6 +83,13 @@ class NetStack:
         da = (dz[:, None] * self.w2) * (1.0 - h * h)
         np.multiply(da[:, :, None], x[:, None, :], out=self.gW1)
         self.gb1[:] = da
+
+    def subtract_rest(self, h0: np.ndarray, dz0: np.ndarray) -> None:
+        """:meth:`~.fastpath.FastNet.subtract_rest` per row: ``grad`` minus ``dz0`` (G,) times the
+        gradient of ``z(0)`` (``h0`` (G, hidden) from :meth:`rest`)."""
+        self.gb2 -= dz0
+        self.gw2 -= h0 * dz0[:, None]
+        self.gb1 -= (dz0[:, None] * self.w2) * (1.0 - h0 * h0)
 
     def dz_dx(self, h: np.ndarray, col: int) -> np.ndarray:
         """∂z/∂x[col] (G,) at the points whose hidden activations are ``h`` (G, hidden)."""

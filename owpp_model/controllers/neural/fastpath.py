@@ -41,6 +41,15 @@ class FastNet:
         h = np.tanh(self.W1 @ x + self.b1)
         return float(self.w2 @ h) + float(self.b2[0]), h
 
+    def rest(self) -> tuple[float, np.ndarray]:
+        """``forward`` at zero input: ``z(0)`` (float) and ``h(0) = tanh(b1)`` (hidden,).
+
+        The same numbers as ``forward(np.zeros(n_in))`` to the last bit
+        (``W1 @ 0 + b1`` is ``b1``).
+        """
+        h = np.tanh(self.b1)
+        return float(self.w2 @ h) + float(self.b2[0]), h
+
     def backward(self, x: np.ndarray, h: np.ndarray, dz: float) -> None:
         """Write dL/dθ into ``grad`` given dL/dz."""
         self.gb2[0] = dz
@@ -48,6 +57,17 @@ class FastNet:
         da = (dz * self.w2) * (1.0 - h * h)
         np.multiply(da[:, None], x, out=self.gW1)
         self.gb1[:] = da
+
+    def subtract_rest(self, h0: np.ndarray, dz0: float) -> None:
+        """Subtract from ``grad`` the gradient of ``z(0)`` times ``dz0`` (``h0`` from :meth:`rest`).
+
+        After :meth:`backward` at ``x`` with ``dz``, ``grad`` is then the gradient of
+        ``dz z(x) - dz0 z(0)`` (``W1`` gets nothing from the zero input): the
+        controller's output is ``tanh z(x) - tanh z(0)``.
+        """
+        self.gb2[0] -= dz0
+        self.gw2 -= h0 * dz0
+        self.gb1 -= (dz0 * self.w2) * (1.0 - h0 * h0)
 
     def dz_dx(self, h: np.ndarray, col: int) -> float:
         """∂z/∂x[col] at the point whose hidden activations are ``h``."""

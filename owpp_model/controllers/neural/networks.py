@@ -11,7 +11,8 @@ gradients on the modules' storage, :mod:`.adaptive` for the online loop,
   (``tanh`` hidden layer, linear output).
 * :class:`NeuralController` -- a recurrent network fed the last ``n_y``
   samples of the measured signal ``y`` and its own last ``n_u`` outputs
-  (``tanh`` hidden layer, ``tanh`` output).
+  (``tanh`` hidden layer, ``tanh`` output), minus its output at rest, so that
+  it is zero at the operating point (a deviation, like every signal it sees).
 
 Both keep all their parameters in one flat float64 buffer (``W1``, ``b1``,
 ``W2``, ``b2`` are views of it) so that the fast path can update and check
@@ -174,13 +175,25 @@ class NeuralIdentifier(TinyMLP):
 
 
 class NeuralController(TinyMLP):
-    """Recurrent neural damping controller.
+    """Recurrent neural damping controller, zero at rest.
 
-    Input ``[features of y(k), ..., y(k-n_y+1) (n_y), v(k-1), ..., v(k-n_u) (n_u)]``
+    Input ``x = [features of y(k), ..., y(k-n_y+1) (n_y), v(k-1), ..., v(k-n_u) (n_u)]``
     where ``v = u / u_scale`` are its own past (normalised) outputs; ``tanh``
-    hidden layer and ``tanh`` output, so the output ``v`` lies in (-1, 1) and
-    the physical control is ``u = u_scale v`` (``u_scale = max(u_max, -u_min)``,
-    see :class:`~owpp_model.controllers.neural.adaptive.NeuralDampingController`).
+    hidden layer and ``tanh`` output ``g(x) = tanh(w2 · tanh(W1 x + b1) + b2)``.
+    The output is the deviation from the output at rest,
+
+    ``v(x) = g(x) - g(0)``,
+
+    so that ``v(0) = 0`` exactly for any weights: every input is a deviation
+    from the operating point (the features of ``y``, the past outputs), and so
+    is the output; a controller that settles at rest commands no step of its
+    input. ``g(0) = tanh(w2 · tanh(b1) + b2)`` is recomputed from the present
+    weights at every call (it moves as they learn), and the gradient is that
+    of the difference. ``v`` lies in ``(-1 - g(0), 1 - g(0))``; the physical
+    control is ``u = u_scale v`` clipped to ``[u_min, u_max]``
+    (``u_scale = max(u_max, -u_min)``, see
+    :class:`~owpp_model.controllers.neural.adaptive.NeuralDampingController`).
+    Why the rest output is subtracted and not washed out: ``docs/control.md``.
 
     Parameters
     ----------
@@ -195,7 +208,7 @@ class NeuralController(TinyMLP):
         Seed of the weight initialisation.
     out_init : float
         Scale of the output-layer initialisation relative to ±1/sqrt(hidden);
-        small (0.1) so that an untrained controller starts near zero output.
+        small (0.1) so that an untrained controller has a small gain.
     """
 
     out_tanh = True
@@ -210,3 +223,23 @@ class NeuralController(TinyMLP):
         self.n_y = int(n_y)
         self.n_u = int(n_u)
 
+    def rest_output(self) -> torch.Tensor:
+        """``g(0) = tanh(w2 · tanh(b1) + b2)``, the uncorrected output at zero input, shape ().
+
+        Computed by the same operations as ``g(x)``, so ``forward(0)`` is 0 to the last bit.
+        """
+        return super().forward(torch.zeros(self.n_in, dtype=_DTYPE))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The controller output ``v(x) = g(x) - g(0)``.
+
+        Parameters
+        ----------
+        x : torch.Tensor, shape (..., n_y + n_u), float64
+
+        Returns
+        -------
+        torch.Tensor, shape (...,)
+            Normalised output, 0 at ``x = 0``.
+        """
+        return super().forward(x) - self.rest_output()

@@ -12,6 +12,11 @@ Every sample (the post-control phase of the paper) a rule
    controller, straight through the output limit;
 3. recomputes the controller output with the new weights.
 
+The controller's output is its network's output minus the network's output at
+zero input, both with the present weights (:class:`~.networks.NeuralController`),
+so it is zero at rest whatever the weights; step 2 back-propagates through
+that difference and step 3 recomputes both terms.
+
 Learning is plain gradient descent (the paper's delta rule) or Adam. The
 gradient is truncated at the recurrent inputs: the controller's past outputs
 are treated as given inputs, as in the paper's delta rule (no
@@ -65,7 +70,9 @@ class NumpyRule:
         gain = math.nan
         if on and (c.act or c.adapt_controller):
             zc, hc = fco.forward(c._xco)
-            v = math.tanh(zc)
+            z0, h0 = fco.rest()
+            g, g0 = math.tanh(zc), math.tanh(z0)
+            v = g - g0                      # the output minus the output at rest
             if c.adapt_controller and c._inrange:
                 # 2. controller through the frozen identifier; straight-through
                 # gradient at the output limit
@@ -75,10 +82,13 @@ class NumpyRule:
                 if c.identifier.residual:
                     z += c._xid[0]
                 gain = fid.dz_dx(h, n)
-                fco.backward(c._xco, hc, (z * gain + c.effort * v) * (1.0 - v * v))
+                dv = z * gain + c.effort * v
+                fco.backward(c._xco, hc, dv * (1.0 - g * g))
+                fco.subtract_rest(h0, dv * (1.0 - g0 * g0))
                 self.opt_co.step()
                 zc, _ = fco.forward(c._xco)
-                v = math.tanh(zc)
+                z0, _ = fco.rest()          # the rest output of the new weights
+                v = math.tanh(zc) - math.tanh(z0)
         a = c._finish(v, xi, acting)
         if not math.isfinite(gain):
             gain = fid.dz_dx(c._hid, n)
