@@ -1,15 +1,18 @@
 """The fifth small-signal controller, ``neural_frozen``: the batched map against a per-cell loop
 built by hand, the linearisation against finite differences of the network, the predicted EM
-decay against simulations with the frozen controller, the limit, and the wiring."""
+decay against simulations with the frozen controller, the limits, the wiring, and the numbers
+that docs/atlas.md states about it."""
 
 from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from doc_tables import marked_table
 from scipy.linalg import expm
 from scipy.signal import cont2discrete, find_peaks
 
@@ -24,6 +27,12 @@ from owpp_model.study import StudyArgumentError, StudySpec
 
 P = om.SystemParams()
 O = om.ModelOptions()
+DOC = Path(__file__).resolve().parents[1] / "docs" / "atlas.md"
+
+
+def _doc() -> str:
+    """docs/atlas.md with its lines joined (a sentence may wrap) and − as -."""
+    return " ".join(DOC.read_text(encoding="utf-8").split()).replace("−", "-")
 
 
 @pytest.fixture(scope="module")
@@ -164,6 +173,8 @@ def test_the_em_mode_predicts_the_decay_of_a_frozen_simulation(cache, cond) -> N
     assert abs(got - sigma) <= 0.02, (got, sigma)
     assert abs(got - sigma) < 0.2 * abs(sigma - sigma_open)   # far closer than the open loop's
     assert np.sign(got) == np.sign(sigma)
+    where = "heavy" if cond is om.HEAVY else "light"
+    assert f"{sigma:+.3f} predicted, {got:+.3f} measured at the {where} point" in _doc()  # atlas.md
 
 
 def test_a_tight_limit_does_not_open_the_loop_at_rest(heavy_map) -> None:
@@ -228,3 +239,52 @@ def test_a_study_chunk_computes_it_and_its_transient_runs_are_frozen(cache) -> N
     ctrl = _controller("neural_frozen", design, want, 0)
     assert isinstance(ctrl, NeuralDampingController)
     assert not ctrl.adapt_identifier and not ctrl.adapt_controller
+
+
+def _z_em(zeta: float, em: complex) -> str:
+    """A cell of the design-point table: ``ζ_min; re ± im j``."""
+    return f"{zeta:.3f}; {em.real:.3f} ± {abs(em.imag):.3f}j"
+
+
+def test_the_atlas_doc_states_the_model_s_neural_numbers(cache) -> None:
+    """docs/atlas.md, "What neural (frozen) means": the filter, both tables and their prose."""
+    text = _doc()
+    _, rows = marked_table(DOC.read_text(encoding="utf-8"), "At the design points (ζ_min; EM eigenvalue")
+    _, grid_rows = marked_table(DOC.read_text(encoding="utf-8"), "Over the default 40 × 40 grid")
+    for cond, name in ((om.HEAVY, "heavy"), (om.LIGHT, "light")):
+        design = atlas.design_controllers(P, cond, O, neural=True)
+        fz = design.neural
+        if cond is om.HEAVY:
+            a = ", ".join(f"{x:.1f}" for x in fz.a)
+            b = ", ".join(f"{x:.3f}" for x in fz.b)
+            assert f"At the heavy point a = ({a}) per rad, b = ({b})" in text
+        m = atlas.small_signal_map(P, O, atlas.solve_cells(P, O, [cond]), design,
+                                   ("none", "lead_lag_fixed", "neural_frozen"))
+        row = next(r for r in rows if r[0].startswith(name))
+        assert [c.replace("−", "-") for c in row[1:]] == [
+            _z_em(m.zeta_min[i, 0], m.em[i, 0]) for i in range(3)], name
+        if cond is om.LIGHT:   # "reduces the growth rate from 0.28 to 0.08 1/s only"
+            assert f"from {m.em[0, 0].real:.2f} to {m.em[2, 0].real:.2f} 1/s only" in text
+            assert m.zeta_min[2, 0] < 0 < m.zeta_min[1, 0]
+        else:                  # "damps small signals better than the fixed lead-lag there"
+            assert m.zeta_min[2, 0] > m.zeta_min[1, 0]
+        am = atlas.small_signal_atlas(P, cond, O, n_x=40, n_y=40,
+                                      controllers=("lead_lag_fixed", "neural_frozen"))
+        share = {}
+        for c in am.controllers:
+            v = am.zeta_min[am.controllers.index(c)][am.feasible]
+            v = v[np.isfinite(v)]
+            share[c] = (f"{100 * np.mean(v > 0):.1f} %", f"{100 * np.mean(v >= 0.1):.1f} %",
+                        f"{np.median(v):.3f}")
+        d = am.difference("neural_frozen", "lead_lag_fixed")[am.feasible]
+        d = d[np.isfinite(d)]
+        grow = next(r for r in grid_rows if r[0] == name)
+        assert [c.replace("−", "-") for c in grow[1:4]] == list(share["neural_frozen"]), name
+        assert grow[4].replace("−", "-").startswith(f"{np.median(d):+.3f} ")
+        if cond is om.HEAVY:
+            assert "above at every cell" in grow[4] and np.all(d > 0)
+        else:                  # "below at every cell but one, a tie to 1e-15"
+            assert "below at every cell but one, a tie to 1e-15" in grow[4]
+            assert np.sum(d >= 0) == 1 and d.max() < 1e-15
+        ll = " / ".join(share["lead_lag_fixed"])
+        assert f"{ll} at {name}" in text

@@ -49,9 +49,12 @@ __all__ = [
 ]
 
 #: Bump when the pre-training procedure changes, so that cached weights are retrained.
-PRETRAIN_VERSION = 2
+PRETRAIN_VERSION = 3
 """2: the simulators clip the controller's command to the actuator's headroom
-(protocol v2), so the recorded pre-training data and the weights changed."""
+(protocol v2), so the recorded pre-training data and the weights changed.
+3: the controller's output is its network's minus the network's output at rest
+(zero at the operating point); the closed-loop (cascade) episodes, and so the
+weights, changed."""
 
 _log = logging.getLogger(__name__)
 
