@@ -5,7 +5,8 @@ Laid out like torch's ``nn/modules``: the modules hold the weights and
 
 * :mod:`.networks` -- :class:`NeuralIdentifier` (series-parallel NARMA
   perceptron predicting Δω(k+1)) and :class:`NeuralController` (recurrent
-  ``tanh`` network), weights and forward only;
+  ``tanh`` network minus its output at rest, so zero at the operating
+  point), weights and forward only;
 * :mod:`.features` -- regressors, the difference basis and the normalisation
   shared by the online loop and the offline training;
 * :mod:`.fastpath` -- hand-written forward/backward/SGD/Adam on numpy views

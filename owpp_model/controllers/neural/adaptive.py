@@ -80,8 +80,10 @@ class NeuralDampingController(ConfigState):
         Upper output limit in the input's unit (> 0); ``u <= u_max`` always.
     u_min : float, optional
         Lower output limit (< 0); default ``-u_max``. ``u_min <= u`` always.
-        The network output is scaled by ``u_scale = max(u_max, -u_min)``
-        (``u_max`` for symmetric limits) and then clipped to the limits.
+        The network output (minus its output at rest, so 0 at the operating
+        point: :class:`~.networks.NeuralController`) is scaled by
+        ``u_scale = max(u_max, -u_min)`` (``u_max`` for symmetric limits) and
+        then clipped to the limits.
     eta_id, eta_co : float
         Learning rates of the identifier and controller (on normalised
         signals, per sample). The defaults suit *pre-trained* networks

@@ -6,7 +6,8 @@ Normalisation (all learning happens on numbers of order one):
 * measured signal: ``y / y_scale`` (default from :data:`OUTPUT_SCALES`, e.g.
   0.1 rad for ``delta``, 0.01 pu for voltages);
 * control: ``u / u_scale`` (``u_scale = max(u_max, -u_min)``, ``u_max`` for
-  symmetric limits) so that the network output lies in ``(-1, 1)``.
+  symmetric limits) so that the network's ``tanh`` output lies in ``(-1, 1)``
+  (the controller's output, that minus its value at rest, within 1 + |g(0)| of 0).
 
 Sample histories are fed to the networks in a *difference basis* by default
 (:func:`difference_basis`): the samples ``s(k), s(k-1), ..., s(k-n+1)`` become
