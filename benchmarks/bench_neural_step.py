@@ -95,14 +95,23 @@ class TorchManualStep:
             W1c, b1c, W2c, b2c = self.co_p
             W1, b1, W2, b2 = self.id_p
             hc = torch.tanh(W1c @ self.xco + b1c)
-            v = math.tanh(float(W2c[0] @ hc) + float(b2c[0]))
+            h0 = torch.tanh(b1c)                   # the controller at rest (zero input)
+            g = math.tanh(float(W2c[0] @ hc) + float(b2c[0]))
+            g0 = math.tanh(float(W2c[0] @ h0) + float(b2c[0]))
+            v = g - g0                             # its output minus its output at rest
             self.xid[n] = v
             h = torch.tanh(W1 @ self.xid + b1)
             z = float(W2[0] @ h) + float(b2[0]) + float(self.xid[0])
             gain = float(W2[0] @ ((1.0 - h * h) * W1[:, n]))
-            self._backward_sgd(self.co_p, self.xco, hc, z * gain * (1.0 - v * v), c.eta_co)
+            dz0 = z * gain * (1.0 - g0 * g0)
+            da0 = (dz0 * W2c[0]) * (1.0 - h0 * h0)  # the rest term's gradient, before the update
+            self._backward_sgd(self.co_p, self.xco, hc, z * gain * (1.0 - g * g), c.eta_co)
+            W2c.add_(c.eta_co * dz0 * h0.unsqueeze(0))
+            b2c.add_(c.eta_co * dz0)
+            b1c.add_(c.eta_co * da0)
             hc = torch.tanh(W1c @ self.xco + b1c)
-            v = math.tanh(float(W2c[0] @ hc) + float(b2c[0]))
+            v = (math.tanh(float(W2c[0] @ hc) + float(b2c[0]))
+                 - math.tanh(float(W2c[0] @ torch.tanh(b1c)) + float(b2c[0])))
             self.xid[n] = v
             self.hid = torch.tanh(W1 @ self.xid + b1)
             self.yhat = float(W2[0] @ self.hid) + float(b2[0]) + float(self.xid[0])
