@@ -19,10 +19,11 @@ from scipy.signal import cont2discrete, find_peaks
 import owpp_model as om
 from owpp_model import atlas
 from owpp_model.atlas.loop import loop_modes, plant_pairs
-from owpp_model.atlas.neural_frozen import expm_stack, frozen_loop_modes, frozen_neural
+from owpp_model.atlas.neural_frozen import frozen_loop_modes, frozen_neural
 from owpp_model.controllers.neural import NeuralDampingController
 from owpp_model.controllers.neural.features import difference_basis
 from owpp_model.controllers.pretrain import pretrained_controller
+from owpp_model.controllers.sampled_loop import expm_stack
 from owpp_model.study import StudyArgumentError, StudySpec
 
 P = om.SystemParams()

@@ -43,13 +43,11 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers.sampled_loop import s_plane, zoh
 from .loop import LoopModes, loop_modes
 
-__all__ = ["FrozenNeural", "discrete_loop", "expm_stack", "frozen_loop_modes", "frozen_neural",
-           "s_plane", "zoh"]
+__all__ = ["FrozenNeural", "discrete_loop", "frozen_loop_modes", "frozen_neural"]
 
-#: |z| below which a discrete eigenvalue counts as z = 0 (a dead-beat mode, ζ = 1).
-Z_TINY = 1e-300
 
 
 @dataclass(frozen=True)
@@ -131,55 +129,6 @@ def frozen_neural(ctrl) -> FrozenNeural:
                         a, grad[net.n_y:].copy(), float(g), ctrl.state_dict())
 
 
-#: Taylor order of :func:`expm_stack` (after scaling to a 1-norm <= 1/2 the remainder is
-#: below 0.5**15 / 15! ≈ 2e-17).
-TAYLOR_ORDER = 14
-
-
-def expm_stack(M: np.ndarray) -> np.ndarray:
-    """Matrix exponentials of a stack ``(N, n, n)`` by scaling, Taylor series and squaring.
-
-    One scaling for the whole stack (by the largest 1-norm), so every step is one
-    batched product: about five times faster than ``scipy.linalg.expm`` on a stack of
-    small matrices, and equal to it to round-off (``tests/test_atlas_neural.py``).
-    """
-    nrm = float(np.abs(M).sum(axis=-2).max()) if M.size else 0.0
-    if not math.isfinite(nrm):
-        return np.full_like(M, np.nan)
-    j = max(0, math.ceil(math.log2(nrm / 0.5))) if nrm > 0 else 0
-    X = M / 2.0 ** j
-    eye = np.eye(M.shape[-1])
-    E = eye + X / TAYLOR_ORDER
-    for k in range(TAYLOR_ORDER - 1, 0, -1):
-        E = eye + (X @ E) / k
-    for _ in range(j):
-        E = E @ E
-    return E
-
-
-def zoh(A: np.ndarray, b: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation of ``N`` single-input plants: one exponential of the stack.
-
-    ``exp([[A, b], [0, 0]] Ts) = [[Phi, Gamma], [0, 1]]`` (:func:`expm_stack`).
-
-    Parameters
-    ----------
-    A : ndarray, shape (N, n, n), 1/s
-    b : ndarray, shape (N, n, 1)
-    Ts : float, s
-
-    Returns
-    -------
-    Phi (N, n, n), Gamma (N, n, 1)
-        ``x(k+1) = Phi x(k) + Gamma u(k)``.
-    """
-    N, n = A.shape[0], A.shape[1]
-    M = np.zeros((N, n + 1, n + 1))
-    M[:, :n, :n], M[:, :n, n:] = A * Ts, b * Ts
-    E = expm_stack(M)
-    return E[:, :n, :n], E[:, :n, n:]
-
-
 def discrete_loop(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: np.ndarray,
                   fz: FrozenNeural) -> np.ndarray:
     """Discrete closed-loop matrices of ``N`` sampled plants with the frozen controller.
@@ -212,11 +161,6 @@ def discrete_loop(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: np.ndarr
     M[:, pv, :] = rv
     M[:, pv + 1:, pv:size - 1] = np.eye(m - 1)
     return M
-
-
-def s_plane(z: np.ndarray, Ts: float) -> np.ndarray:
-    """``s = ln(z) / Ts`` (principal branch); ``|z| <= Z_TINY`` gives a large real negative s."""
-    return (np.log(np.maximum(np.abs(z), Z_TINY)) + 1j * np.angle(z)) / Ts
 
 
 def frozen_loop_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
