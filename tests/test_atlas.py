@@ -13,6 +13,7 @@ import owpp_model as om
 from owpp_model import atlas
 from owpp_model.atlas.loop import lead_lag_ss, loop_matrices
 from owpp_model.controllers.lead_lag import closed_loop_A, compensation, residue_lead_lag, series_ss
+from owpp_model.controllers.sampled_loop import sampled_loop
 from owpp_model.eigen import damping_ratio, em_mode
 
 P = om.SystemParams()
@@ -30,11 +31,14 @@ def small_map():
 
 
 def _one_cell(cond: om.OperatingConditions, ctrl) -> tuple[float, complex]:
-    """ζ_min and the EM eigenvalue of one cell, computed as the one-point pipeline does."""
+    """ζ_min and the EM eigenvalue of one cell, computed as the one-point pipeline does: the
+    sampled, delayed loop (its EM mode followed from the open loop's)."""
     lin = om.linearize(om.solve_operating_point(P, cond, O))
-    A = lin.A if ctrl is None else closed_loop_A(lin, ctrl)
-    em, ev = em_mode(A, lin.states.index("delta"), lin.states.index("omega"))
-    return float(damping_ratio(ev).min()), em
+    if ctrl is None:
+        em, ev = em_mode(lin.A, lin.states.index("delta"), lin.states.index("omega"))
+        return float(damping_ratio(ev).min()), em
+    loop = sampled_loop(lin, ctrl)
+    return loop.zeta_min, loop.em
 
 
 def test_the_grid_holds_the_design_point_and_an_infeasible_corner(small_map) -> None:

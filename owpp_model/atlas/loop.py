@@ -17,11 +17,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..controllers.sampled_loop import sampled_loop_matrix, tustin
 from ..eigen import Modes, damping_ratio, eigen, em_index, participation_factors
 from ..linear import UnknownSignalError, batched_jacobians
 from ..params import ModelOptions, SystemParams
 
-__all__ = ["LoopModes", "PlantPairs", "lead_lag_ss", "loop_matrices", "loop_modes", "plant_pairs"]
+__all__ = ["LoopModes", "PlantPairs", "lead_lag_ss", "loop_matrices", "loop_modes", "plant_pairs",
+           "sampled_loops"]
 
 
 class PlantPairs(NamedTuple):
@@ -160,6 +162,32 @@ def loop_matrices(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, Ac
     out[:, n:, n:] = Ac + d3 * g * (Bc @ Cc)
     out[singular] = np.nan
     return out
+
+
+def sampled_loops(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: np.ndarray, Ac: np.ndarray,
+                  Bc: np.ndarray, Cc: np.ndarray, Dc: np.ndarray, Ts: float, n_delay: int
+                  ) -> np.ndarray:
+    """Sampled, delayed loops of ``N`` held plants with lead-lags (one shared, or one per cell).
+
+    Parameters
+    ----------
+    Phi (N, n, n), Gamma (N, n, 1) : ndarray
+        The plants held over ``Ts`` (:func:`owpp_model.controllers.sampled_loop.zoh` of a stack).
+    c (N, 1, n), d (N,) : ndarray
+    Ac (m, m) or (N, m, m), Bc (.., m, 1), Cc (.., 1, m), Dc : ndarray
+        Continuous controllers (:func:`lead_lag_ss`), discretised here by Tustin at ``Ts``.
+    Ts : float
+    n_delay : int
+        Samples of measurement delay.
+
+    Returns
+    -------
+    ndarray, shape (N, n + m + 1 + n_delay, n + m + 1 + n_delay)
+        :func:`owpp_model.controllers.sampled_loop.sampled_loop_matrix` cell by cell; eigenvalues
+        are z (map them with ``s_plane``).
+    """
+    Ad, Bd, Cd, Dd = tustin(Ac, Bc, Cc, np.asarray(Dc, float), Ts)
+    return sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, Cd, Dd, n_delay)
 
 
 def _quick_eigen(A: np.ndarray) -> Modes:

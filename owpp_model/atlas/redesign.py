@@ -1,7 +1,8 @@
 """The lead-lag re-designed at every cell, batched: residue compensation and a gain iteration.
 
 The design is the classical one of
-:func:`owpp_model.controllers.lead_lag.residue_lead_lag`: two identical
+:func:`owpp_model.controllers.lead_lag.residue_lead_lag`, on the sampled, delayed loop that
+runs (plants held over ``Ts``, the lead-lag's Tustin realisation, ``Td`` of delay): two identical
 stages give ``R H(λ)`` a phase of 180° (the gain's sign flipped when that
 needs less compensation), and the gain is the one at which the closed-loop
 EM mode reaches the target damping ratio. ``residue_lead_lag`` finds that
@@ -31,8 +32,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ..controllers.lead_lag import OSCILLATORY_MIN_IMAG
+from ..controllers.sampled_loop import delay_samples, s_plane, zoh
 from ..eigen import damping_ratio
-from .loop import LoopModes, lead_lag_ss, loop_matrices, loop_modes
+from .loop import LoopModes, lead_lag_ss, loop_modes, sampled_loops
 
 __all__ = ["Redesign", "compensation_batched", "redesign_lead_lag"]
 
@@ -98,10 +100,11 @@ def compensation_batched(lam: np.ndarray, R: np.ndarray, Tw: float, n: int = 2
     return sign, T1, T2
 
 
-def _evaluate(A, b, c, d, K, T1, T2, Tw) -> tuple[np.ndarray, np.ndarray]:
-    """(ζ_EM, ζ_min) of the closed loops with gains K (one quick eigen call)."""
+def _evaluate(Phi, Gamma, c, d, K, T1, T2, Tw, Ts, nd) -> tuple[np.ndarray, np.ndarray]:
+    """(ζ_EM, ζ_min) of the sampled, delayed loops with gains K (one quick eigen call)."""
     stages = np.stack([np.stack([T1, T2], -1)] * 2, axis=1)
-    modes = loop_modes(loop_matrices(A, b, c, d, *lead_lag_ss(K, Tw, stages)), quick=True)
+    M = sampled_loops(Phi, Gamma, c, d, *lead_lag_ss(K, Tw, stages), Ts, nd)
+    modes = loop_modes(M, quick=True, to_s=lambda z: s_plane(z, Ts))
     return damping_ratio(modes.em), modes.zeta_min
 
 
@@ -131,7 +134,8 @@ def _residues(A, b, c, open_loop: LoopModes) -> tuple[np.ndarray, np.ndarray, li
 
 
 def redesign_lead_lag(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray,
-                      open_loop: LoopModes, zeta: float, Tw: float) -> Redesign:
+                      open_loop: LoopModes, zeta: float, Tw: float, *, Ts: float = 0.01,
+                      Td: float = 0.0) -> Redesign:
     """Residue lead-lag designs at ``N`` cells at once (see the module docstring).
 
     Parameters
@@ -147,6 +151,10 @@ def redesign_lead_lag(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
         Target damping ratio of the EM mode, in (0, 1).
     Tw : float
         Washout, s.
+    Ts, Td : float
+        Sample period and measurement delay, s: the damping ratios are the sampled, delayed
+        loop's (:mod:`owpp_model.controllers.sampled_loop`), and the compensated phase includes
+        the hold's half sample and the delay (:func:`~owpp_model.controllers.lead_lag.loop_lag`).
 
     Returns
     -------
@@ -161,23 +169,24 @@ def redesign_lead_lag(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
         return Redesign(K, T1, T2, reached, tuple(errors))
     idx = np.flatnonzero(ok)
     lm, Rm = lam[idx], R[idx]
-    sign, t1, t2 = compensation_batched(lm, Rm, Tw)
+    sign, t1, t2 = compensation_batched(lm, Rm * np.exp(-lm * (Td + 0.5 * Ts)), Tw)
     h1 = sign * (lm * Tw / (1 + lm * Tw)) * ((1 + lm * t1) / (1 + lm * t2)) ** 2
     sigma_t = -zeta * np.abs(lm.imag) / math.sqrt(1 - zeta**2)
     K0 = np.maximum(np.abs(sigma_t - lm.real) / np.abs(Rm * h1), 1e-12)
-    s = _secant(A[idx], b[idx], c[idx], d[idx], K0, sign, t1, t2, zeta, Tw)
+    Phi, Gamma = zoh(A[idx], b[idx], Ts)
+    s = _secant(Phi, Gamma, c[idx], d[idx], K0, sign, t1, t2, zeta, Tw, Ts, delay_samples(Td, Ts))
     K[idx], T1[idx], T2[idx] = sign * np.exp(s[0]), t1, t2
     reached[idx] = s[1]
     return Redesign(K, T1, T2, reached, tuple(errors))
 
 
-def _secant(A, b, c, d, K0, sign, T1, T2, zeta, Tw) -> tuple[np.ndarray, np.ndarray]:
+def _secant(Phi, Gamma, c, d, K0, sign, T1, T2, zeta, Tw, Ts, nd) -> tuple[np.ndarray, np.ndarray]:
     """ln|K| with ζ_EM = zeta per cell, and whether the target is reached with all modes stable."""
     lo, hi = np.log(K0) - LOG_SPAN, np.log(K0) + LOG_SPAN
 
     def f(idx, s):
-        z_em, z_min = _evaluate(A[idx], b[idx], c[idx], d[idx], sign[idx] * np.exp(s),
-                                   T1[idx], T2[idx], Tw)
+        z_em, z_min = _evaluate(Phi[idx], Gamma[idx], c[idx], d[idx], sign[idx] * np.exp(s),
+                                T1[idx], T2[idx], Tw, Ts, nd)
         return z_em - zeta, np.minimum(z_em, z_min), z_min
 
     s0 = np.log(K0)

@@ -35,11 +35,12 @@ import numpy as np
 
 from ..controllers.lead_lag import LeadLagController
 from ..controllers.pss import PSSController, design_pss
+from ..controllers.sampled_loop import default_delay, delay_samples, s_plane, sampled_loop_matrix, zoh
 from ..equilibrium import OperatingPoint, solve_operating_point
 from ..linear import linearize
 from ..params import ModelOptions, OperatingConditions, SystemParams
 from .grid import AtlasError, CellStates
-from .loop import lead_lag_ss, loop_matrices, loop_modes, plant_pairs
+from .loop import lead_lag_ss, loop_modes, plant_pairs, sampled_loops
 from .neural_frozen import FrozenNeural, frozen_loop_modes, frozen_neural
 from .redesign import Redesign, redesign_lead_lag
 
@@ -98,7 +99,7 @@ class AtlasDesign:
     def lead_lag_at(self, K: float, T1: float, T2: float) -> LeadLagController:
         """A lead-lag of this design's structure with gain ``K`` and stages T1/T2 (a re-design)."""
         return LeadLagController(self.input, self.output, float(K), self.Tw, float(T1), float(T2),
-                                 self.u_max, self.Ts)
+                                 self.u_max, self.Ts, Td=self.lead_lag.Td)
 
 
 @dataclass(frozen=True)
@@ -164,12 +165,13 @@ def design_controllers(params: SystemParams, conditions: OperatingConditions,
     except ValueError as exc:
         raise AtlasError(f"the lead-lag pair {input} -> {output}: {exc}") from None
     b, c, d = plant.pairs[(input, output)]
-    rd = redesign_lead_lag(plant.A, b, c, d, loop_modes(plant.A), zeta, Tw)
+    Td = default_delay(input, output)
+    rd = redesign_lead_lag(plant.A, b, c, d, loop_modes(plant.A), zeta, Tw, Ts=Ts, Td=Td)
     if rd.errors[0]:
         raise AtlasError(f"no lead-lag {input} -> {output} can be designed at the design point: "
                          f"{rd.errors[0]}")
     ll = LeadLagController(input, output, float(rd.K[0]), Tw, float(rd.T1[0]), float(rd.T2[0]),
-                           u_max, Ts)
+                           u_max, Ts, Td=Td)
     ll.design = {"method": "atlas residue", "target_zeta": zeta, "reached": bool(rd.reached[0])}
     fz = _frozen(params, op, input, output, u_max) if neural else None
     return AtlasDesign(conditions, input, output, zeta, Tw, u_max, Ts, pss, ll, fz)
@@ -204,9 +206,12 @@ def with_neural(design: AtlasDesign, params: SystemParams, options: ModelOptions
                                                       design.u_max))
 
 
-def _fixed(ctrl) -> tuple[np.ndarray, ...]:
-    Ac, Bc, Cc, Dc = ctrl.continuous_ss()
-    return Ac, Bc, Cc, Dc.reshape(1)
+def _sampled(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, ctrl):
+    """The modes of the sampled, delayed loops of one fixed lead-lag or PSS at every cell."""
+    Phi, Gamma = zoh(A, b, ctrl.Ts)
+    Ad, Bd, Cd, Dd = ctrl.discrete_ss()
+    M = sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, Cd, Dd, delay_samples(ctrl.Td, ctrl.Ts))
+    return loop_modes(M, to_s=lambda z: s_plane(z, ctrl.Ts))
 
 
 def small_signal_map(params: SystemParams, options: ModelOptions, states: CellStates,
@@ -251,7 +256,8 @@ def small_signal_map(params: SystemParams, options: ModelOptions, states: CellSt
     b, c, d = plant.pairs[pair]
     rd = None
     if "lead_lag_redesigned" in controllers:
-        rd = redesign_lead_lag(A, b, c, d, open_loop, design.zeta, design.Tw)
+        rd = redesign_lead_lag(A, b, c, d, open_loop, design.zeta, design.Tw, Ts=design.Ts,
+                               Td=design.lead_lag.Td)
         K[idx], T1[idx], T2[idx], reached[idx] = rd.K, rd.T1, rd.T2, rd.reached
         for k, e in zip(idx, rd.errors, strict=True):
             errors[k] = e
@@ -273,9 +279,9 @@ def _modes(name: str, plant, pair: tuple[str, str], design: AtlasDesign, open_lo
     if name == "none":
         return open_loop
     if name == "pss":
-        return loop_modes(loop_matrices(A, *plant.pairs[(pss.input, pss.output)], *_fixed(pss)))
+        return _sampled(A, *plant.pairs[(pss.input, pss.output)], pss)
     if name == "lead_lag_fixed":
-        return loop_modes(loop_matrices(A, b, c, d, *_fixed(design.lead_lag)))
+        return _sampled(A, b, c, d, design.lead_lag)
     if name == "neural_frozen":
         return frozen_loop_modes(A, b, c, d, design.neural)
     if name == "neural":               # learning online: no eigenvalues (NaN stays)
@@ -283,8 +289,11 @@ def _modes(name: str, plant, pair: tuple[str, str], design: AtlasDesign, open_lo
     assert rd is not None
     stages = np.stack([np.stack([rd.T1, rd.T2], -1)] * 2, axis=1)
     ok = np.isfinite(rd.K)
-    Acl = np.full((A.shape[0], A.shape[1] + 3, A.shape[1] + 3), np.nan)
+    nd = delay_samples(design.lead_lag.Td, design.Ts)
+    size = A.shape[1] + 3 + 1 + nd
+    M = np.full((A.shape[0], size, size), np.nan)
     if ok.any():
-        Acl[ok] = loop_matrices(A[ok], b[ok], c[ok], d[ok],
-                                *lead_lag_ss(rd.K[ok], design.Tw, stages[ok]))
-    return loop_modes(Acl)
+        Phi, Gamma = zoh(A[ok], b[ok], design.Ts)
+        M[ok] = sampled_loops(Phi, Gamma, c[ok], d[ok], *lead_lag_ss(rd.K[ok], design.Tw, stages[ok]),
+                              design.Ts, nd)
+    return loop_modes(M, to_s=lambda z: s_plane(z, design.Ts))
