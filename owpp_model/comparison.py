@@ -1,6 +1,8 @@
 """Claim 3 redone: none / PSS / lead-lag (residue, optimised) / neural (online, frozen) compared.
 
-The paper's heavy nonlinear scenario (``scenarios.paper_nonlinear_heavy``:
+Two tests, as the paper has them: the paper's linear test (``scenarios.paper_linear``:
+ΔM2 = 0.01 at 0 s, ΔPw = 0.1 pu at 5 s, 10 s, on the linear model, table (f)) and the
+paper's heavy nonlinear scenario (``scenarios.paper_nonlinear_heavy``:
 ΔPm = 0.05 pu at 0 s, a 7-cycle fault at the infinite bus at 10 s, 20 s) on
 the nonlinear model, at both Table 1 points and at points between them
 (P, Pw and Qw interpolated linearly from LIGHT to HEAVY). Pure computation:
@@ -16,6 +18,12 @@ Controllers (:data:`KINDS`), each designed or pre-trained at one point:
   the target when the residue design misses: ``method`` says which);
 * ``lead-lag optimised`` -- :func:`~owpp_model.controllers.tuning.tune_lead_lag`
   (maximises the smallest closed-loop damping within its gain bound);
+* ``lead-lag robust`` -- one fixed controller for the whole range: ``tune_lead_lag``
+  over the study's five points from LIGHT to HEAVY and the neighbours of the two
+  Table 1 points (P ± 0.05, Pw ± 0.1, :func:`owpp_model.best_pair.neighbours`),
+  the worst point counting (:func:`robust_design`); the benchmark an adaptive
+  controller must beat, since adapting is worth something only where one fixed
+  design cannot cover the range;
 * ``neural online`` -- ``pretrained_controller`` (shipped weights, never
   written), learning online;
 * ``neural frozen`` -- the same weights with learning switched off
@@ -37,15 +45,16 @@ from .actuators import headroom
 from .equilibrium import OperatingPoint, solve_operating_point
 from .linear import LinearModel, linearize
 from .params import HEAVY, LIGHT, OperatingConditions, SystemParams
-from .scenarios import Scenario, paper_nonlinear_heavy
-from .simulation import simulate
+from .scenarios import Scenario, paper_linear, paper_nonlinear_heavy
+from .simulation import simulate, simulate_linear
 from .simulation.result import eigen_damping
 
-__all__ = ["BETWEEN", "KINDS", "OUTPUTS", "ZETA_TARGETS", "Claim3Study", "Point", "Run",
-           "StudyInputError", "conditions_at", "design", "run_one", "run_study", "tables",
-           "to_markdown"]
+__all__ = ["BETWEEN", "KINDS", "OUTPUTS", "RANGE", "ZETA_TARGETS", "Claim3Study", "Point", "Run",
+           "StudyInputError", "conditions_at", "design", "robust_design", "run_one", "run_study",
+           "tables", "to_markdown"]
 
-KINDS = ("none", "PSS", "lead-lag residue", "lead-lag optimised", "neural online", "neural frozen")
+KINDS = ("none", "PSS", "lead-lag residue", "lead-lag optimised", "lead-lag robust", "neural online",
+         "neural frozen")
 """Controllers compared, in table order."""
 PAIR_FREE = ("none", "PSS")
 """Controllers that do not depend on the M2 pair (one row each)."""
@@ -58,6 +67,8 @@ BETWEEN = (0.25, 0.5, 0.75)
 ZETA = 0.15
 """The design target of tables (a), (c), (d), (e)."""
 _PAIR_NAME = {"delta": "δ→M2", "Vt": "Vt→M2"}
+RANGE = "light–heavy"
+"""The "designed at" of the robust fixed design: the whole range of the study."""
 
 
 class StudyInputError(ValueError):
@@ -132,6 +143,8 @@ def design(kind: str, output: str, point: Point, zeta: float = ZETA) -> Any:
         from .controllers.tuning import tune_lead_lag
 
         return tune_lead_lag([point.lin], "M2", output, zeta=zeta)
+    if kind == "lead-lag robust":
+        return robust_design(output, point.op.params, zeta)
     from .controllers.pretrain import pretrained_controller
 
     nn = pretrained_controller(point.op.params, point.op, output=output, input="M2", save=False)
@@ -139,6 +152,28 @@ def design(kind: str, output: str, point: Point, zeta: float = ZETA) -> Any:
         nn.adapt_identifier = False
         nn.adapt_controller = False
     return nn
+
+
+_ROBUST: dict[tuple[str, SystemParams, float], Any] = {}
+
+
+def robust_design(output: str, params: SystemParams | None = None, zeta: float = ZETA) -> Any:
+    """One lead-lag ``output -> M2`` for the whole range: :func:`tune_lead_lag` on the linear
+    models of the five study points (LIGHT, :data:`BETWEEN`, HEAVY) and of the feasible
+    neighbours of LIGHT and HEAVY (P ± 0.05, Pw ± 0.1), the worst point counting.
+    Computed once per (output, params, zeta) in a process (it is a pure function)."""
+    from .best_pair import neighbours
+    from .controllers.tuning import tune_lead_lag
+
+    p = params or SystemParams()
+    key = (output, p, float(zeta))
+    if key not in _ROBUST:
+        pts = [Point.at(f, p) for f in (0.0, *BETWEEN, 1.0)]
+        lins = [pt.lin for pt in pts] + neighbours(pts[0].op) + neighbours(pts[-1].op)
+        _ROBUST[key] = tune_lead_lag(lins, "M2", output, zeta=zeta)
+    c = _ROBUST[key]
+    c.reset()
+    return c
 
 
 @dataclass(frozen=True)
@@ -186,11 +221,13 @@ class Run:
 
 def run_one(ctrl: Any, kind: str, output: str, point: Point, designed_at: str, *,
             zeta_target: float = ZETA, limits: bool = True,
-            scenario: Callable[[], Scenario] = paper_nonlinear_heavy) -> Run:
-    """Simulate one controller at one point and collect its :class:`Run`."""
+            scenario: Callable[[], Scenario] = paper_nonlinear_heavy, linear: bool = False) -> Run:
+    """Simulate one controller at one point and collect its :class:`Run` (``linear``: on the
+    point's linear model with :func:`owpp_model.simulate_linear`)."""
     if ctrl is not None:
         ctrl.reset()
-    res = simulate(point.op, scenario(), ctrl, actuator_limits=limits)
+    res = (simulate_linear(point.lin, scenario(), ctrl, actuator_limits=limits) if linear
+           else simulate(point.op, scenario(), ctrl, actuator_limits=limits))
     m = res.metrics if res.status == "ok" else {}
 
     def g(k: str) -> float:
@@ -209,7 +246,8 @@ class Claim3Study:
 
     ``main`` (a), ``zeta`` (b), ``off_design`` (d: designed at light or
     heavy, run at the others), ``no_limits`` (e: table (a)'s controllers
-    without the headroom clip); (c) is drawn from ``main``. ``headroom`` maps
+    without the headroom clip), ``linear`` (f: the paper's linear test, table (a)'s
+    controllers on the linear model); (c) is drawn from ``main``. ``headroom`` maps
     a point name to M2's (value, down, up); ``seconds`` the wall time per part.
     """
 
@@ -217,6 +255,7 @@ class Claim3Study:
     zeta: list[Run] = field(default_factory=list)
     off_design: list[Run] = field(default_factory=list)
     no_limits: list[Run] = field(default_factory=list)
+    linear: list[Run] = field(default_factory=list)
     headroom: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     seconds: dict[str, float] = field(default_factory=dict)
 
@@ -228,7 +267,7 @@ def _controllers(kinds: Sequence[str], outputs: Sequence[str]) -> list[tuple[str
     return rows
 
 
-def run_study(params: SystemParams | None = None, *, parts: str = "abde",
+def run_study(params: SystemParams | None = None, *, parts: str = "abdef",
               kinds: Sequence[str] = KINDS, outputs: Sequence[str] = OUTPUTS,
               between: Sequence[float] = BETWEEN, zetas: Sequence[float] = ZETA_TARGETS,
               log: Callable[[str], Any] | None = None) -> Claim3Study:
@@ -239,7 +278,8 @@ def run_study(params: SystemParams | None = None, *, parts: str = "abde",
     params : SystemParams, optional
     parts : str
         Letters of the tables to compute: ``a`` main, ``b`` ζ targets, ``d``
-        off-design, ``e`` without the headroom clip ((c) comes from ``a``).
+        off-design, ``e`` without the headroom clip, ``f`` the paper's linear test
+        ((c) comes from ``a``).
     kinds, outputs : sequence of str
         Controllers and M2 pairs (subsets of :data:`KINDS`, :data:`OUTPUTS`).
     between : sequence of float
@@ -258,9 +298,11 @@ def run_study(params: SystemParams | None = None, *, parts: str = "abde",
     designs = {(k, y, e.name): design(k, y, e) for k, y in rows for e in ends}
     t0 = time.perf_counter()
     if "a" in parts or "d" in parts:
-        study.main = [run_one(designs[k, y, e.name], k, y, e, e.name) for e in ends for k, y in rows]
+        study.main = [run_one(designs[k, y, e.name], k, y, e, _designed_at(k, e))
+                      for e in ends for k, y in rows]
     study.seconds["a"] = time.perf_counter() - t0
-    for part, fn in (("b", _zeta_part), ("d", _off_design_part), ("e", _no_limits_part)):
+    for part, fn in (("b", _zeta_part), ("d", _off_design_part), ("e", _no_limits_part),
+                     ("f", _linear_part)):
         if part in parts:
             t0 = time.perf_counter()
             fn(study, pts, designs, rows, zetas=zetas, outputs=outputs)
@@ -268,6 +310,17 @@ def run_study(params: SystemParams | None = None, *, parts: str = "abde",
         if log is not None and part in study.seconds:
             log(f"claim3 ({part}): {study.seconds[part]:.1f} s")
     return study
+
+
+def _designed_at(kind: str, point: Point) -> str:
+    return RANGE if kind == "lead-lag robust" else point.name
+
+
+def _linear_part(study: Claim3Study, pts, designs, rows, **_: Any) -> None:
+    for e in (pts[0.0], pts[1.0]):
+        for k, y in rows:
+            study.linear.append(run_one(designs[k, y, e.name], k, y, e, _designed_at(k, e),
+                                        scenario=paper_linear, linear=True))
 
 
 def _zeta_part(study: Claim3Study, pts, designs, rows, *, zetas, outputs) -> None:
@@ -284,16 +337,18 @@ def _off_design_part(study: Claim3Study, pts, designs, rows, **_: Any) -> None:
             if pt is e:
                 continue
             for k, y in rows:
-                if k == "none" and e.frac == 1.0:
-                    continue    # nothing designed: one row
+                if k in ("none", "lead-lag robust") and e.frac == 1.0:
+                    continue    # nothing designed, or one design for the range: one row
                 c = designs[k, y, e.name]   # run_one resets it (the neural one to its weights)
-                study.off_design.append(run_one(c, k, y, pt, e.name if k != "none" else "–"))
+                at = "–" if k == "none" else _designed_at(k, e)
+                study.off_design.append(run_one(c, k, y, pt, at))
 
 
 def _no_limits_part(study: Claim3Study, pts, designs, rows, **_: Any) -> None:
     for e in (pts[0.0], pts[1.0]):
         for k, y in rows:
-            study.no_limits.append(run_one(designs[k, y, e.name], k, y, e, e.name, limits=False))
+            study.no_limits.append(run_one(designs[k, y, e.name], k, y, e, _designed_at(k, e),
+                                           limits=False))
 
 
 # ---------------------------------------------------------------------- tables
@@ -382,8 +437,15 @@ def _limits_table(main: list[Run], free: list[Run]) -> Table:
     return cols, rows
 
 
+def _linear_table(runs: list[Run]) -> Table:
+    cols = ("point", "controller", "status", "ITAE Δω", "peak |Δω| pu", "time at limit %",
+            "ζ_min linear")
+    return cols, [(r.point, _name(r), _status(r), _num(r.itae), _num(r.peak_domega),
+                   _num(r.limit_pct), _num(r.zeta_cl)) for r in runs]
+
+
 def tables(study: Claim3Study) -> dict[str, Table]:
-    """The study's tables: ``headroom``, ``a`` … ``e`` (those computed), cells as strings."""
+    """The study's tables: ``headroom``, ``a`` … ``f`` (those computed), cells as strings."""
     out: dict[str, Table] = {"headroom": (
         ("point", "M2", "down-headroom", "up-headroom"),
         [(n, f"{v:.4g}", f"{d:.3g}", f"{u:.3g}") for n, (v, d, u) in study.headroom.items()])}
@@ -399,6 +461,8 @@ def tables(study: Claim3Study) -> dict[str, Table]:
         out["d"] = _off_table(study.main, study.off_design, names)
     if study.no_limits:
         out["e"] = _limits_table(study.main, study.no_limits)
+    if study.linear:
+        out["f"] = _linear_table(study.linear)
     return out
 
 
