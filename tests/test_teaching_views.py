@@ -105,11 +105,16 @@ def test_gain_locus_is_the_open_loop_at_0_and_the_design_at_1(point: str,
     assert loc.at(1.0) == pytest.approx(complex(ctrl.design["em_closed_loop"]), abs=1e-9)
     np.testing.assert_allclose(np.sort_complex(loc.eigenvalues[20]),
                                np.sort_complex(ctrl.design["closed_loop_eigenvalues"]), atol=1e-9)
-    # at 0 the closed-loop matrix holds the plant's modes and the controller's own poles
-    poles = np.concatenate([a.modes.eigenvalues, np.linalg.eigvals(ctrl.continuous_ss()[0])])
-    np.testing.assert_allclose(np.sort_complex(loc.eigenvalues[0]), np.sort_complex(poles),
-                               atol=1e-6)
-    assert closed_loop_stack(a.lin, ctrl, [1.0])[0].tobytes() == closed_loop_A(a.lin, ctrl).tobytes()
+    # at 0 the sampled loop holds the plant's modes (held exactly: ln e^{λTs}/Ts = λ), the
+    # controller's own Tustin poles, and the held command and delayed measurements at z = 0
+    Ad = ctrl.discrete_ss()[0]
+    tustin_poles = np.log(np.linalg.eigvals(Ad).astype(complex)) / ctrl.Ts
+    n_dead = 1 + round(ctrl.Td / ctrl.Ts)
+    ev0 = loc.eigenvalues[0]
+    live = ev0[ev0.real > -1e4]
+    assert np.sum(ev0.real <= -1e4) == n_dead
+    np.testing.assert_allclose(np.sort_complex(live), np.sort_complex(
+        np.concatenate([a.modes.eigenvalues, tustin_poles])), atol=1e-5)
 
 
 def test_the_locus_is_the_design_loop_with_the_gain_really_scaled(light: pl.Analysis,
@@ -119,21 +124,25 @@ def test_the_locus_is_the_design_loop_with_the_gain_really_scaled(light: pl.Anal
         for i in (3, 13, 31, 40):
             g = float(loc.gains[i])
             scaled = dataclasses.replace(ctrl, K=g * ctrl.K)
-            em = describe_loop(light.lin, scaled)["em_closed_loop"]     # the design's own rule
+            em = describe_loop(light.lin, scaled)["em_closed_loop"]     # the design's own branch
             assert loc.em[i] == pytest.approx(em, abs=1e-9), (ctrl.output, g)
-        assert loc.states == (*light.lin.states, "washout", "stage 1", "stage 2")
+        late = tuple(f"measurement {k} samples old" for k in range(1, round(ctrl.Td / ctrl.Ts) + 1))
+        assert loc.states == (*light.lin.states, "washout", "stage 1", "stage 2", "held command",
+                              *late)
 
 
-def test_a_branch_switch_is_where_the_rule_leaves_the_nearest_eigenvalue(light: pl.Analysis,
-                                                                        designs: dict) -> None:
-    loc = gain_locus(light.lin, designs[LL.label()])
-    i = int(np.flatnonzero(loc.switched)[0])
-    step = np.abs(np.diff(loc.em))
-    assert step[i - 1] > 10 * np.median(step[: i - 1])         # a jump, not a step along a branch
-    kd, kw = 0, 1
-    before = loc.participation[i - 1][[kd, kw]].sum(axis=0)
-    assert int(np.argmax(np.where(loc.eigenvalues[i - 1].imag >= 0, before, -1))) == loc.em_index[i - 1]
-    assert not gain_locus(light.lin, designs[PSS_W.label()]).switched.any()
+def test_the_em_branch_is_followed_and_a_switch_is_where_the_rule_disagrees(light: pl.Analysis,
+                                                                          designs: dict) -> None:
+    for ctrl in designs.values():
+        loc = gain_locus(light.lin, ctrl)
+        step = np.abs(np.diff(loc.em))
+        assert step.max() < 0.5, ctrl.output              # a continuous branch: no jumps
+        kd, kw = 0, 1
+        for i in range(1, loc.gains.size):
+            part = loc.participation[i][[kd, kw]].sum(axis=0)
+            rule = int(np.argmax(np.where(loc.eigenvalues[i].imag >= -1e-12, part, -1)))
+            same = abs(loc.eigenvalues[i][rule] - loc.em[i]) <= 1e-9 * max(1.0, abs(loc.em[i]))
+            assert bool(loc.switched[i]) == (not same and not loc.defective[i]), (ctrl.output, i)
 
 
 def test_gain_locus_rejects_bad_gains(light: pl.Analysis, designs: dict) -> None:

@@ -1,25 +1,21 @@
 """Root locus in the controller gain: the closed-loop modes as K goes from 0 to a multiple of its design.
 
-The loop is the one the lead-lag and PSS designs use
-(:func:`~owpp_model.controllers.lead_lag.closed_loop_A`: the linear model with
-the continuous, unlimited controller ``H(s)`` in positive feedback, plant
-states first). Only the gain is scaled, ``K -> g K``, the time constants kept:
-each closed-loop matrix is built by
-:func:`~owpp_model.controllers.lead_lag.loop_matrix` with the controller's
-output matrices scaled by ``g``, and all of them go through the batched
-eigen kernel (:func:`owpp_model.eigen.eigen`) in one call.
+The loop is the one that runs (:mod:`owpp_model.controllers.sampled_loop`: the
+linear model held over ``Ts``, the controller's Tustin realisation, its measurement
+delay ``Td``); each loop matrix is
+:func:`~owpp_model.controllers.sampled_loop.sampled_loop_matrix` with the
+controller's output matrices scaled by ``g`` (the time constants kept), all of them
+through the batched eigen kernel (:func:`owpp_model.eigen.eigen`) in one call, the
+eigenvalues ``μ`` mapped to ``λ = ln μ / Ts`` (1/s).
 
-The EM mode at each gain is chosen by the project's one rule
-(:func:`owpp_model.eigen.em_index`: the largest δ + ω participation), the
-rule the design reports its closed-loop EM eigenvalue by; so at ``g = 1`` the
-locus gives exactly ``ctrl.design["em_closed_loop"]``. At ``g = 0`` the loop
-is open: the closed-loop matrix is block triangular, its eigenvalues are the
-plant's and the controller's, and the EM mode is the plant's own
-(:attr:`owpp_model.ModalAnalysis.em`), used there directly because two
-identical lead-lag stages make that matrix defective (a repeated pole).
-Where the rule's pick is not the eigenvalue nearest the previous gain's EM
-mode, another branch has taken over most of the δ and ω participation:
-``switched`` marks it, so that a figure does not draw the jump as a path.
+The EM mode is **followed**, not picked: at ``g = 0`` the loop is open and the EM
+mode is the plant's own (:attr:`owpp_model.ModalAnalysis.em`); from one gain to the
+next the branch is continued (:func:`~owpp_model.controllers.sampled_loop.follow_branch`,
+the step refined where two modes are close), so at ``g = 1`` the locus gives exactly
+the design's ``em_closed_loop``. ``switched`` marks the gains where the largest-δ+ω-
+participation rule would pick another eigenvalue than the followed branch (another
+mode has taken over most of the δ and ω participation), so a figure or a reader can
+see that the rule and the branch disagree there.
 """
 
 from __future__ import annotations
@@ -31,7 +27,8 @@ import numpy as np
 from ..eigen import eigen, em_index
 from ..linear import LinearModel
 from ..modal import ModalAnalysis, modal_analysis
-from .lead_lag import loop_matrix, pair_matrices
+from .lead_lag import pair_matrices
+from .sampled_loop import delay_samples, follow_branch, s_plane, sampled_loop_matrix, zoh
 
 __all__ = ["DEFAULT_GAINS", "GainLocus", "closed_loop_stack", "controller_states", "gain_locus"]
 
@@ -60,10 +57,10 @@ class GainLocus:
         Closed-loop participation factors (NaN where defective).
     defective : ndarray of bool, shape (G,)
     switched : ndarray of bool, shape (G,)
-        The EM rule picked, at this gain, an eigenvalue other than the one
-        nearest the previous gain's EM eigenvalue (False at the first gain).
+        The participation rule would pick, at this gain, another eigenvalue than
+        the followed EM branch (False at the first gain).
     states : tuple of str
-        Plant states, then the controller's (:func:`controller_states`).
+        Plant states, then the controller's and the loop's (:func:`controller_states`).
     """
 
     gains: np.ndarray
@@ -98,43 +95,35 @@ class GainLocus:
 
 
 def controller_states(ctrl) -> tuple[str, ...]:
-    """Names of a lead-lag's (or PSS's) states in ``continuous_ss`` order: the washout, then each stage."""
-    return ("washout", *(f"stage {i}" for i in range(1, len(ctrl.stage_list) + 1)))
+    """Names of a lead-lag's (or PSS's) states in the sampled loop's order: the washout, each
+    stage, the held command and the delayed measurements."""
+    n = delay_samples(float(getattr(ctrl, "Td", 0.0)), ctrl.Ts)
+    return ("washout", *(f"stage {i}" for i in range(1, len(ctrl.stage_list) + 1)), "held command",
+            *(f"measurement {k} samples old" for k in range(1, n + 1)))
 
 
 def closed_loop_stack(lin: LinearModel, ctrl, gains: np.ndarray) -> np.ndarray:
-    """Closed-loop state matrices with the controller's gain scaled by each of ``gains``.
+    """Sampled-loop transition matrices with the controller's gain scaled by each of ``gains``.
 
     Parameters
     ----------
     lin : LinearModel
     ctrl : LeadLagController or PSSController
-        Anything with ``input``, ``output`` and ``continuous_ss()``.
+        Anything with ``input``, ``output``, ``Ts``, ``Td`` and ``discrete_ss()``.
     gains : ndarray, shape (G,)
         Multiples of the controller's gain.
 
     Returns
     -------
     ndarray, shape (G, N, N)
-        ``closed_loop_A(lin, ctrl)`` at ``g = 1``, bit for bit.
+        Discrete-time (their eigenvalues are μ; ``s_plane`` maps them to 1/s).
     """
     A, b, c, d = pair_matrices(lin, ctrl.input, ctrl.output)
-    Ac, Bc, Cc, Dc = ctrl.continuous_ss()
-    return np.stack([loop_matrix(A, b, c, d, Ac, Bc, g * Cc, g * Dc) for g in np.asarray(gains, float)])
-
-
-def _switches(em: np.ndarray, eigenvalues: np.ndarray) -> np.ndarray:
-    """True where ``em[i]`` is not the eigenvalue of gain i nearest ``em[i-1]`` (upper half plane)."""
-    out = np.zeros(em.shape, bool)
-    if em.size < 2:
-        return out
-    ev = eigenvalues[1:]
-    dist = np.where(ev.imag >= -1e-12, np.abs(ev - em[:-1, None]), np.inf)     # (G-1, N)
-    dist = np.where(np.isnan(dist), np.inf, dist)
-    nearest = ev[np.arange(ev.shape[0]), np.argmin(dist, axis=1)]
-    ok = np.isfinite(em[1:]) & np.isfinite(em[:-1])
-    out[1:] = ok & (np.abs(nearest - em[1:]) > 1e-12 * np.maximum(1.0, np.abs(em[1:])))
-    return out
+    Phi, Gamma = zoh(A, b, ctrl.Ts)
+    Ad, Bd, Cd, Dd = ctrl.discrete_ss()
+    nd = delay_samples(float(getattr(ctrl, "Td", 0.0)), ctrl.Ts)
+    return np.stack([sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, g * Cd, g * Dd, nd)
+                     for g in np.asarray(gains, float)])
 
 
 def gain_locus(lin: LinearModel, ctrl, gains: np.ndarray = DEFAULT_GAINS,
@@ -159,23 +148,30 @@ def gain_locus(lin: LinearModel, ctrl, gains: np.ndarray = DEFAULT_GAINS,
     Raises
     ------
     ValueError
-        Negative or non-finite gain multiples, an empty set of gains, or an
-        algebraic loop (``1 - g Dc D = 0``).
+        Negative or non-finite gain multiples, or an empty set of gains.
     """
     g = np.asarray(gains, dtype=float).ravel()
     if g.size == 0 or not np.all(np.isfinite(g)) or np.any(g < 0):
         raise ValueError(f"gain multiples must be finite numbers >= 0, got {g}")
-    m = eigen(closed_loop_stack(lin, ctrl, g))
+    m = eigen(closed_loop_stack(lin, ctrl, g), strict=False)
+    ev = s_plane(m.eigenvalues, ctrl.Ts)
     kd, kw = lin.states.index("delta"), lin.states.index("omega")
-    idx = np.asarray(em_index(m.eigenvalues, m.participation, kd, kw)).copy()
-    em = m.eigenvalues[np.arange(g.size), idx]
-    open_loop = g == 0.0
-    if open_loop.any():
-        plant = modes if modes is not None else modal_analysis(lin)
-        em[open_loop] = plant.em
-        idx[open_loop] = [int(np.argmin(np.abs(ev - plant.em))) for ev in m.eigenvalues[open_loop]]
-    bad = m.defective & ~open_loop
-    em[bad] = np.nan
-    idx[bad] = -1
-    return GainLocus(g, float(ctrl.K), em, m.eigenvalues, idx, m.participation, m.defective,
-                     _switches(em, m.eigenvalues), (*lin.states, *controller_states(ctrl)))
+    rule = np.asarray(em_index(ev, m.participation, kd, kw)).copy()
+    plant = modes if modes is not None else modal_analysis(lin)
+    em = np.empty(g.size, complex)
+    idx = np.empty(g.size, int)
+    switched = np.zeros(g.size, bool)
+    order = np.argsort(g, kind="stable")
+    mu_prev, g_prev = complex(np.exp(complex(plant.em) * ctrl.Ts)), 0.0
+    for i in order:
+        if g[i] != g_prev:
+            lo, hi = g_prev, g[i]
+            mu_prev, _ = follow_branch(lambda ks, lo=lo, hi=hi: closed_loop_stack(
+                lin, ctrl, lo + ks * (hi - lo)), mu_prev, steps=2)
+            g_prev = g[i]
+        em[i] = complex(plant.em) if g[i] == 0 else complex(s_plane(mu_prev, ctrl.Ts))
+        idx[i] = int(np.argmin(np.abs(ev[i] - em[i])))
+        switched[i] = g[i] > 0 and not m.defective[i] and rule[i] != idx[i] and abs(
+            ev[i][rule[i]] - em[i]) > 1e-9 * max(1.0, abs(em[i]))
+    return GainLocus(g, float(ctrl.K), em, ev, idx, m.participation, m.defective, switched,
+                     (*lin.states, *controller_states(ctrl)))

@@ -255,7 +255,8 @@ def s_plane(mu: np.ndarray, Ts: float) -> np.ndarray:
     """``λ = ln(μ) / Ts`` (principal branch, ``|Im λ| <= π / Ts``), 1/s; ``|μ| <= Z_TINY``
     (a dead-beat mode, μ = 0) gives a large real negative λ, so ζ = 1, not NaN."""
     mu = np.asarray(mu)
-    return (np.log(np.maximum(np.abs(mu), Z_TINY)) + 1j * np.angle(mu)) / Ts
+    r = np.abs(mu)
+    return (np.log(np.maximum(r, Z_TINY)) + 1j * np.where(r > Z_TINY, np.angle(mu), 0.0)) / Ts
 
 
 CONTINUATION_STEPS = 16
