@@ -25,8 +25,8 @@ from owpp_dash import pipeline as pl
 from owpp_dash import teaching_view as tv
 from owpp_dash.figures import teaching as ft
 from owpp_dash.figures import to_go
-from owpp_model.controllers.lead_lag import closed_loop_A, describe_loop
-from owpp_model.controllers.locus import DEFAULT_GAINS, closed_loop_stack, gain_locus
+from owpp_model.controllers.lead_lag import describe_loop
+from owpp_model.controllers.locus import DEFAULT_GAINS, gain_locus
 from owpp_model.mode_shape import mode_shape, normalise_shape
 from owpp_model.params import PARAM_INFO
 
