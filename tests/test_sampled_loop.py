@@ -241,3 +241,31 @@ def test_a_dead_beat_loop_state_is_damped_not_nan():
     M = sampled_loop_matrix(np.eye(1) * 0.5, np.ones((1, 1)), np.ones((1, 1)), 0.0,
                             np.zeros((1, 1)), np.zeros(1), np.zeros(1), 0.0, 2)
     assert M.shape == (5, 5) and np.all(np.isfinite(M))
+
+
+def test_a_design_is_reached_only_when_no_rival_mode_swings_the_rotor_less_damped():
+    """Issue 21: a participation tie must not let a residue design call itself done while a mode
+    that swings the rotor as much is weaker than the target (then design_lead_lag optimises)."""
+    from owpp_model.controllers import lead_lag as LL
+    from owpp_model.eigen import eigen
+
+    lin = om.linearize(om.solve_operating_point(om.SystemParams(), om.LIGHT, om.ModelOptions()))
+    found = 0
+    for out in ("delta", "omega", "Pe"):
+        c = LL.residue_lead_lag(lin, "M2", out, 0.15)
+        A, b, cc, d = pair_matrices(lin, "M2", out)
+        Phi, Gamma = zoh(A, b, c.Ts)
+        m = eigen(sampled_loop_matrix(Phi, Gamma, cc, d, *c.discrete_ss(), delay_samples(c.Td, c.Ts)))
+        lam = s_plane(m.eigenvalues, c.Ts)
+        share = m.participation[0] + m.participation[1]
+        k_em = int(np.argmin(np.abs(lam - c.design["em_closed_loop"])))
+        for zeta in (0.15, 0.6, 0.9):      # the rule asked about stricter targets too
+            weak = sorted(complex(lam[k]) for k in range(lam.size) if k != k_em
+                          and lam[k].imag > 1e-6 and share[k] >= 0.5 * share[k_em]
+                          and -lam[k].real / abs(lam[k]) < zeta)
+            got = sorted(LL.rival_modes(lin, c, zeta))
+            np.testing.assert_allclose(got, weak, atol=1e-9)
+            found += len(weak)
+        assert c.design["reached"] == (c.design["achieved_zeta"] >= 0.15 - 1e-9
+                                       and c.design["stable"] and not c.design["rival_modes"])
+    assert found >= 1      # the rule finds rivals where they exist

@@ -33,10 +33,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..eigen import damping_ratio, mode_measures
+from ..eigen import damping_ratio, eigen, mode_measures
 from ..linear import LinearModel
 from ..modal import ModalAnalysis, modal_analysis
-from .sampled_loop import default_delay, delay_samples, follow_branch, sampled_loop, tustin
+from .sampled_loop import (
+    default_delay,
+    delay_samples,
+    follow_branch,
+    s_plane,
+    sampled_loop,
+    sampled_loop_matrix,
+    tustin,
+    zoh,
+)
 
 
 class ControllerParameterError(ValueError):
@@ -437,8 +446,9 @@ def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta",
     LeadLagController
         ``design`` is :func:`describe_loop`'s record of the sampled, delayed loop
         (``achieved_zeta``: the EM mode's ζ, ``zeta_min``: the smallest of all modes)
-        with ``method = "residue"`` and ``reached``: the EM mode has ``zeta`` and every
-        mode of the sampled loop is stable. The compensated phase includes the hold's
+        with ``method = "residue"``, ``rival_modes`` (:func:`rival_modes`) and ``reached``:
+        the EM mode has ``zeta``, every mode of the sampled loop is stable and no rival
+        mode is damped less than ``zeta``. The compensated phase includes the hold's
         half sample and the delay (:func:`loop_lag`).
 
     Raises
@@ -462,7 +472,35 @@ def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta",
     K0 = max(abs(sigma_t - lam.real) / abs(R * make(1.0).transfer(lam)), 1e-12)
     K, reached = _gain_search(lin, make, K0, zeta)
     ctrl = make(K)
+    rivals = rival_modes(lin, ctrl, zeta)
     ctrl.design = {"mode": lam, "residue": R, "phase_compensation_deg": math.degrees(phi),
-                   "sign": sign, "target_zeta": zeta, "reached": reached, "method": "residue",
-                   **describe_loop(lin, ctrl)}
+                   "sign": sign, "target_zeta": zeta, "reached": reached and not rivals,
+                   "method": "residue", "rival_modes": rivals, **describe_loop(lin, ctrl)}
     return ctrl
+
+
+RIVAL_SHARE = 0.5
+"""A closed-loop mode whose δ + ω participation is at least this share of the followed EM
+mode's is a rival: it swings the rotor as much, so a design is not done while it is weaker."""
+
+
+def rival_modes(lin: LinearModel, ctrl, zeta: float) -> list[complex]:
+    """Oscillatory modes of the sampled loop, other than the followed EM mode, that swing the
+    rotor nearly as much (δ + ω participation ≥ :data:`RIVAL_SHARE` of the EM mode's) and
+    are damped less than ``zeta`` (1/s, upper half plane)."""
+    A, b, c, d = pair_matrices(lin, ctrl.input, ctrl.output)
+    Phi, Gamma = zoh(A, b, ctrl.Ts)
+    M = sampled_loop_matrix(Phi, Gamma, c, d, *ctrl.discrete_ss(), delay_samples(ctrl.Td, ctrl.Ts))
+    m = eigen(M, strict=False)
+    if m.defective:
+        return []
+    lam = s_plane(m.eigenvalues, ctrl.Ts)
+    kd, kw = lin.states.index("delta"), lin.states.index("omega")
+    share = m.participation[kd] + m.participation[kw]
+    em = sampled_loop(lin, ctrl).em
+    k_em = int(np.argmin(np.abs(lam - em)))
+    out = []
+    for k in np.flatnonzero((lam.imag > OSCILLATORY_MIN_IMAG) & (damping_ratio(lam) < zeta)):
+        if k != k_em and share[k] >= RIVAL_SHARE * share[k_em]:
+            out.append(complex(lam[k]))
+    return out
