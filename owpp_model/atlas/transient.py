@@ -33,19 +33,29 @@ calls, one per group of jobs that can share a batch:
 Definitions (``docs/atlas.md``):
 
 - *synchronism kept*: the run ends with status ``"ok"`` (|δ| stayed below 180°
-  and the state finite up to ``t_end``);
+  and the state finite up to ``t_end``). This depends on the window: where the
+  post-fault equilibrium is small-signal unstable (the open loop, ζ < 0) every
+  fault ends in a pole slip if ``t_end`` is long enough;
+- *transiently stable* (``transient_stable``): the rotor passes the forward
+  swing's and the back swing's extremum after clearing without losing
+  synchronism (:func:`owpp_model.atlas.swing.swing_verdict`); decided within
+  about one swing period after clearing, so independent of ``t_end``;
 - *ITAE of Δω*: ∫ t |Δω| dt over the run, pu·s²; *peak |Δδ|*: the largest
   rotor-angle excursion from its initial value, degrees; *time at the
   actuator limit*: seconds during which the command was clipped. All three
   NaN when synchronism is lost;
-- *CCT*: the longest fault duration for which synchronism is kept, found by
+- *CCT*: the longest fault duration for which the run is transiently stable
+  (first swing and back swing), found by
   bisection on the duration between 0 and an upper bound ``upper`` until the
   bracket is at most ``tol`` wide; the value reported is the bracket's stable
-  end, so a fault ``tol`` longer loses synchronism (if stability is monotone in
+  end, so a fault ``tol`` longer is not transiently stable (if stability is monotone in
   the duration, which bisection assumes). When the machine survives a fault
   of ``upper`` the CCT is reported as ``upper`` with bound ``"upper"`` (it is at
   least that); when it does not survive one of ``tol`` it is 0 with bound
-  ``"lower"``.
+  ``"lower"``. A run the window cannot decide (it ends before the first
+  extremum) counts as not stable and is counted in ``cct_undecided``.
+  Whether the oscillation then decays is the post-fault equilibrium's
+  small-signal question (:mod:`owpp_model.atlas.post_fault`), reported beside it.
 """
 
 from __future__ import annotations
@@ -62,6 +72,7 @@ from ..simulation.batched import simulate_batch
 from ..simulation.batched_controllers import batch_refusal
 from ..simulation.result import last_event_time
 from .grid import AtlasError
+from .swing import swing_verdict
 
 __all__ = ["CCT_TOL_S", "CCT_UPPER_S", "MAX_BATCH", "TRANSIENT_KEYS", "FaultSpec", "Job", "Run",
            "RunMany", "batch_groups", "critical_clearing_time", "critical_clearing_times",
@@ -71,8 +82,11 @@ CCT_TOL_S = 0.005
 """Default CCT tolerance, s (a quarter of a 50 Hz cycle)."""
 CCT_UPPER_S = 0.5
 """Default upper bound of the CCT search, s (25 cycles at 50 Hz)."""
-TRANSIENT_KEYS: tuple[str, ...] = ("synchronism", "itae_omega", "peak_ddelta_deg", "time_at_limit_s")
+TRANSIENT_KEYS: tuple[str, ...] = ("synchronism", "itae_omega", "peak_ddelta_deg", "time_at_limit_s",
+                                   "transient_stable", "swing_t_s")
 """The numeric results of :func:`transient_cell` (``status`` is the run's status string)."""
+_METRIC_KEYS = TRANSIENT_KEYS[1:4]
+"""The run metrics, NaN when synchronism is lost."""
 
 
 @dataclass(frozen=True)
@@ -118,20 +132,28 @@ def transient_cell(op: OperatingPoint, scenario: Scenario, controller) -> dict:
     -------
     dict
         ``status`` (str), ``synchronism`` (1.0 kept, 0.0 lost), ``itae_omega``
-        (pu·s²), ``peak_ddelta_deg`` (°), ``time_at_limit_s`` (s); the metrics
-        NaN when synchronism is lost.
+        (pu·s²), ``peak_ddelta_deg`` (°), ``time_at_limit_s`` (s), the metrics
+        NaN when synchronism is lost; ``transient_stable`` (1.0, 0.0, NaN undecided) and
+        ``swing_t_s`` (s), :func:`owpp_model.atlas.swing.swing_verdict`.
     """
     res = simulate(op, scenario, controller)
     out = {"status": res.status, "synchronism": 1.0 if res.status == "ok" else 0.0}
-    for key in TRANSIENT_KEYS[1:]:
+    for key in _METRIC_KEYS:
         out[key] = float(res.metrics[key]) if res.status == "ok" else math.nan
+    out.update(_swing(res.t, res.y["omega"], last_event_time(scenario, op.params.f0), res.status))
     return out
+
+
+def _swing(t, omega, t_clear: float, status: str) -> dict:
+    """``transient_stable`` and ``swing_t_s`` of a run (:func:`~owpp_model.atlas.swing.swing_verdict`)."""
+    v = swing_verdict(t, omega, t_clear, status)
+    return {"transient_stable": v["transient_stable"], "swing_t_s": v["swing_t_s"]}
 
 
 Job = tuple[OperatingPoint, Scenario, object]
 """One run: ``(operating point, scenario, controller or None)``."""
 Run = Callable[[OperatingPoint, Scenario, object], dict]
-"""``run(op, scenario, controller) -> dict`` with at least ``synchronism`` (:func:`transient_cell`)."""
+"""``run(op, scenario, controller) -> dict`` with at least ``transient_stable`` (:func:`transient_cell`)."""
 RunMany = Callable[[list[Job]], list[dict]]
 """``run_many(jobs) -> results``: many :data:`Run` calls at once (a batched simulator's shape)."""
 
@@ -190,13 +212,15 @@ def _cells(jobs: list[Job]) -> list[dict]:
     for k, (op, sc, _) in enumerate(jobs):
         status = res.status[k]
         cell = {"status": status, "synchronism": 1.0 if status == "ok" else 0.0}
+        run = res.run(k)                     # contiguous copies, as simulate's arrays are
+        t_clear = last_event_time(sc, op.params.f0)
         if status == "ok":
-            run = res.run(k)                 # contiguous copies, as simulate's arrays are
             m = response_metrics(run.t, run.y["delta"], run.y["omega"], run.y["u"],
-                                 last_event_time(sc, op.params.f0), u_cmd=run.y["u_cmd"])
-            cell.update({key: float(m[key]) for key in TRANSIENT_KEYS[1:]})
+                                 t_clear, u_cmd=run.y["u_cmd"])
+            cell.update({key: float(m[key]) for key in _METRIC_KEYS})
         else:
-            cell.update({key: math.nan for key in TRANSIENT_KEYS[1:]})
+            cell.update({key: math.nan for key in _METRIC_KEYS})
+        cell.update(_swing(run.t, run.y["omega"], t_clear, status))
         out.append(cell)
     return out
 
@@ -216,7 +240,7 @@ def run_batched(jobs: Sequence[Job], *, max_batch: int = MAX_BATCH) -> list[dict
     list of dict
         Per job, in order, what :func:`transient_cell` returns:
         ``status``, ``synchronism``, ``itae_omega`` (pu·s²), ``peak_ddelta_deg`` (°),
-        ``time_at_limit_s`` (s).
+        ``time_at_limit_s`` (s), ``transient_stable``, ``swing_t_s`` (s).
 
     Raises
     ------
@@ -254,6 +278,10 @@ def critical_clearing_times(jobs: list[tuple[OperatingPoint, object]], fault: Fa
                             run_many: RunMany = run_batched) -> list[dict]:
     """The critical clearing times of many (operating point, controller) pairs, bisected in lockstep.
 
+    A duration is stable when its run is transiently stable (``transient_stable`` = 1: first
+    swing and back swing, :mod:`owpp_model.atlas.swing`), not when it keeps synchronism to
+    ``t_end``, so the CCT does not depend on the window (``docs/atlas.md``).
+
     Every pair's bracket halves at each step, so all take the same number of
     steps: each step is one ``run_many`` call over the pairs still searching
     (first the upper bound for all, then one midpoint each). With the default
@@ -277,7 +305,9 @@ def critical_clearing_times(jobs: list[tuple[OperatingPoint, object]], fault: Fa
     -------
     list of dict
         Per pair ``cct_s`` (s), ``cct_bound`` (``""``, ``"upper"`` or
-        ``"lower"``, see the module docstring), ``cct_runs`` (simulations used).
+        ``"lower"``, see the module docstring), ``cct_runs`` (simulations used),
+        ``cct_undecided`` (runs of the search the window could not decide: counted as not
+        transiently stable; 0 when ``t_end`` holds every run's back swing).
 
     Raises
     ------
@@ -286,12 +316,16 @@ def critical_clearing_times(jobs: list[tuple[OperatingPoint, object]], fault: Fa
     """
     _check_search(fault, tol, upper)
 
+    n = len(jobs)
+    undecided = [0] * n
+
     def stable(idx: list[int], durations: list[float]) -> list[bool]:
         res = run_many([(jobs[k][0], fault.scenario(jobs[k][0].params.f0, dur), jobs[k][1])
                         for k, dur in zip(idx, durations, strict=True)])
-        return [r["synchronism"] == 1.0 for r in res]
+        for k, r in zip(idx, res, strict=True):
+            undecided[k] += int(math.isnan(r["transient_stable"]))
+        return [r["transient_stable"] == 1.0 for r in res]
 
-    n = len(jobs)
     out = [{"cct_s": float(upper), "cct_bound": "upper", "cct_runs": 1} for _ in range(n)]
     active = [k for k, ok in zip(range(n), stable(list(range(n)), [float(upper)] * n), strict=True)
               if not ok]
@@ -306,6 +340,8 @@ def critical_clearing_times(jobs: list[tuple[OperatingPoint, object]], fault: Fa
     for k in active:
         a = bounds[k][0]
         out[k] = {"cct_s": a, "cct_bound": "lower" if a == 0.0 else "", "cct_runs": runs}
+    for k in range(n):
+        out[k]["cct_undecided"] = undecided[k]
     return out
 
 

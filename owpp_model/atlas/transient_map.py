@@ -51,13 +51,21 @@ class TransientMap:
     limit : ndarray of str, shape (n_x, n_y)
         Short limit name of each infeasible cell (``""`` where feasible).
     cct_s : ndarray, shape (n_c, n_x, n_y)
-        Critical clearing time, s; NaN where infeasible or no design exists.
+        Critical clearing time, s: the longest fault that is transiently stable (first swing
+        and back swing, :mod:`owpp_model.atlas.swing`); NaN where infeasible or no design exists.
     cct_bound : ndarray of str, shape (n_c, n_x, n_y)
         ``"upper"`` where the machine survives a fault of ``upper`` (the CCT is at
         least that), ``"lower"`` where it does not survive one of ``tol``, else ``""``.
     synchronism : ndarray, shape (n_c, n_x, n_y)
         1.0 where the run with the study fault (``fault.cycles`` long) keeps
-        synchronism, 0.0 where not, NaN where not run.
+        synchronism to ``fault.t_end``, 0.0 where not, NaN where not run (window-dependent).
+    transient_stable : ndarray, shape (n_c, n_x, n_y)
+        1.0 where that run is transiently stable, 0.0 where not, NaN where undecided or not run.
+    cct_undecided : ndarray, shape (n_c, n_x, n_y)
+        Runs of the CCT search the window could not decide (0 where the window holds them).
+    post_fault_zeta_min : ndarray, shape (n_c, n_x, n_y)
+        ζ_min of the post-fault equilibrium's closed loop (:mod:`owpp_model.atlas.post_fault`);
+        < 0: every fault is followed by a growing oscillation.
     itae_omega, peak_ddelta_deg, time_at_limit_s : ndarray, shape (n_c, n_x, n_y)
         That run's ITAE of Δω (pu·s²), peak |Δδ| (°) and time at the actuator limit (s).
     runs : int
@@ -79,6 +87,9 @@ class TransientMap:
     peak_ddelta_deg: np.ndarray
     time_at_limit_s: np.ndarray
     runs: int
+    transient_stable: np.ndarray
+    cct_undecided: np.ndarray
+    post_fault_zeta_min: np.ndarray
 
     def difference(self, a: str, b: str) -> np.ndarray:
         """CCT of controller ``a`` minus that of ``b``, s, shape (n_x, n_y)."""
@@ -141,7 +152,7 @@ def cancellable_runs(pairs: int, tol: float, upper: float, *, part: int = 256,
             if progress is not None:
                 progress(state["done"], max(state["total"], state["done"]))
         if state["calls"] == 2 and progress is not None:   # the upper-bound step: now exact
-            searching = sum(r["synchronism"] != 1.0 for r in out)
+            searching = sum(r["transient_stable"] != 1.0 for r in out)
             state["total"] = state["done"] + bisection_steps(tol, upper) * searching
             progress(state["done"], state["total"])
         return out
@@ -228,4 +239,5 @@ def transient_atlas(params: SystemParams, base: OperatingConditions,
                         out["cct_s"].reshape(per), out["cct_bound"].reshape(per),
                         out["synchronism"].reshape(per), out["itae_omega"].reshape(per),
                         out["peak_ddelta_deg"].reshape(per), out["time_at_limit_s"].reshape(per),
-                        calls["runs"])
+                        calls["runs"], out["transient_stable"].reshape(per),
+                        out["cct_undecided"].reshape(per), out["post_fault_zeta_min"].reshape(per))

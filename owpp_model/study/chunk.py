@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..atlas.grid import AtlasGrid, solve_cells
+from ..atlas.post_fault import post_fault_zeta_min
 from ..atlas.small_signal import AtlasDesign, SmallSignalMap, small_signal_map
 from ..atlas.transient import TRANSIENT_KEYS, RunMany, critical_clearing_times, run_batched
 from ..equilibrium import solve_operating_point
@@ -41,20 +42,31 @@ CONTROLLER_VARIABLES: dict[str, tuple[str, str]] = {
     "zeta_min": ("1", "smallest damping ratio of all closed-loop modes"),
     "em_re": ("1/s", "real part of the closed-loop EM eigenvalue"),
     "em_im": ("rad/s", "imaginary part of the closed-loop EM eigenvalue"),
-    "synchronism": ("1", "1 if the machine stays in synchronism through the study fault, 0 if not"),
+    "synchronism": ("1", "1 if the machine stays in synchronism through the study fault to t_end, 0 "
+                         "if not (depends on the window where post_fault_zeta_min < 0)"),
+    "transient_stable": ("1", "1 if the study fault's run passes the first swing and the back swing "
+                              "after clearing, 0 if not, NaN if the window ends before the first"),
+    "swing_t_s": ("s", "when transient_stable was decided (the back swing's extremum, the stop, "
+                       "or the end of the run)"),
     "itae_omega": ("pu s2", "ITAE of the speed deviation, integral of t |dw| dt"),
     "peak_ddelta_deg": ("degree", "peak rotor-angle excursion |d delta|"),
     "time_at_limit_s": ("s", "time the controller's command spent clipped at a limit"),
-    "cct_s": ("s", "critical clearing time of the study fault (bisection, see cct_tol_s)"),
+    "cct_s": ("s", "critical clearing time of the study fault: the longest duration that is "
+                   "transiently stable (first swing and back swing; bisection, see cct_tol_s)"),
+    "cct_undecided": ("1", "runs of the CCT search that the window could not decide (counted as "
+                           "not stable; 0 when t_end holds every back swing)"),
+    "post_fault_zeta_min": ("1", "smallest damping ratio of the post-fault equilibrium's closed loop "
+                                 "(the pre-fault point; for neural: its frozen linearisation)"),
     "cct_bound": ("", "'upper': stable at the search's upper bound (CCT at least cct_s); "
                       "'lower': unstable at the tolerance; '' otherwise"),
     "status": ("", "status of the metrics run (ok, pole_slip, diverged, ...)"),
 }
-"""Per-controller, per-cell variables: name -> (units, long name); the last six only with the
-transient part."""
+"""Per-controller, per-cell variables: name -> (units, long name); those of
+:data:`TRANSIENT_VARIABLES` only with the transient part."""
 
-TRANSIENT_VARIABLES = ("synchronism", "itae_omega", "peak_ddelta_deg", "time_at_limit_s", "cct_s",
-                       "cct_bound", "status")
+TRANSIENT_VARIABLES = ("synchronism", "transient_stable", "swing_t_s", "itae_omega",
+                       "peak_ddelta_deg", "time_at_limit_s", "cct_s", "cct_bound", "cct_undecided",
+                       "post_fault_zeta_min", "status")
 
 
 @dataclass(frozen=True)
@@ -92,7 +104,7 @@ def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap,
     then each bisection step): by default :func:`run_batched`, one integrator call each.
     """
     spec, n_c, N = task.spec, len(task.spec.controllers), task.cells.size
-    out = {k: np.full((n_c, N), np.nan) for k in (*TRANSIENT_KEYS, "cct_s")}
+    out = {k: np.full((n_c, N), np.nan) for k in (*TRANSIENT_KEYS, "cct_s", "cct_undecided")}
     bound = np.full((n_c, N), "", dtype=object)
     status = np.full((n_c, N), "", dtype=object)
     conds = task.grid.conditions(task.cells)
@@ -115,6 +127,7 @@ def _transient(task: ChunkTask, ok: np.ndarray, ss: SmallSignalMap,
             out[key][i, k] = cell[key]
         status[i, k] = cell["status"]
         out["cct_s"][i, k], bound[i, k] = cct["cct_s"], cct["cct_bound"]
+        out["cct_undecided"][i, k] = cct["cct_undecided"]
     out["cct_bound"], out["status"] = bound.astype(str), status.astype(str)
     return out
 
@@ -135,4 +148,6 @@ def compute_chunk(task: ChunkTask, run_many: RunMany = run_batched) -> tuple[int
            "zeta_min": ss.zeta_min, "em_re": ss.em.real.copy(), "em_im": ss.em.imag.copy()}
     if spec.transient:
         out.update(_transient(task, states.ok, ss, run_many))
+        out["post_fault_zeta_min"] = post_fault_zeta_min(spec.params, spec.options, states,
+                                                         task.design, ss)
     return task.index, out

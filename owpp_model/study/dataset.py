@@ -10,7 +10,7 @@ the chunk-wise resumption lives in the parts directory instead
 (:mod:`owpp_model.study.store`). Complex eigenvalues are stored as real and
 imaginary parts (netCDF has no complex type).
 
-Layout (``FORMAT_VERSION`` 1): dimensions ``controller`` and the two axes,
+Layout (``FORMAT_VERSION`` 2): dimensions ``controller`` and the two axes,
 named after the conditions they step (e.g. ``Pw`` and ``P``), each with its
 values as a coordinate; per-cell variables on ``(x, y)``, per-controller ones
 on ``(controller, x, y)``; global attributes listed in ``docs/atlas.md``.
@@ -56,8 +56,13 @@ def study_attrs(spec: StudySpec, grid: AtlasGrid, design: AtlasDesign, code_vers
         "pss_signal": spec.pss_signal, "chunk_cells": spec.chunk_cells,
         "cct_tol_s": spec.cct_tol, "cct_upper_s": spec.cct_upper,
         "zeta_min_definition": "min over all closed-loop eigenvalues of -Re(l)/|l|",
-        "cct_definition": "longest fault duration with synchronism kept, bisection to cct_tol_s on "
-                          "[0, cct_upper_s]; the stable end of the final bracket",
+        "cct_definition": "longest fault duration whose run is transiently stable (passes the "
+                          "first swing and the back swing after clearing without a pole slip), "
+                          "bisection to cct_tol_s on [0, cct_upper_s]; the stable end of the final "
+                          "bracket; independent of t_end",
+        "post_fault_definition": "the post-fault network is the pre-fault one (no line tripped): "
+                                 "post_fault_zeta_min is zeta_min of the cell's closed loop; < 0: "
+                                 "every fault is followed by a growing oscillation",
     }
     for prefix, obj in (("base_", spec.base), ("design_", spec.design_point), ("fault_", spec.fault),
                         ("param_", spec.params), ("option_", spec.options)):

@@ -24,8 +24,10 @@ from ..params import LIGHT, ModelOptions, OperatingConditions, SystemParams
 
 __all__ = ["FORMAT_VERSION", "StudyArgumentError", "StudySpec"]
 
-FORMAT_VERSION = 1
-"""Version of the result file's layout (``docs/atlas.md``)."""
+FORMAT_VERSION = 2
+"""Version of the result file's layout (``docs/atlas.md``; 2: ``cct_s`` is the transient (first and
+back swing) CCT, ``transient_stable``, ``swing_t_s``, ``cct_undecided`` and
+``post_fault_zeta_min`` added)."""
 
 CONTROLLER_TS = 0.01
 """Sample period of the atlas's lead-lags and PSS, s (the integration step must divide it)."""
