@@ -5,7 +5,11 @@ On *Compute the CCT map* the session's ``transient`` worker runs
 :data:`CCT_GRID_N` grid over the same axes and ranges as the ζ_min map, with
 the fixed controllers of that map (designed at its ◆), the study's default
 fault (7 cycles at the infinite bus at 1 s, 10 s runs) and a CCT bisected
-to :data:`CCT_TOL` s up to :data:`CCT_UPPER` s. Progress (simulations done of
+to :data:`CCT_TOL` s up to :data:`CCT_UPPER` s. The CCT is the transient one
+(the longest fault whose run passes the first swing and the back swing after
+clearing, :mod:`owpp_model.atlas.swing`); each square's hover also says when
+its post-fault equilibrium is small-signal unstable with that controller
+(post-fault ζ_min < 0: the oscillation any fault leaves grows). Progress (simulations done of
 the total expected) is shown as it goes; *Stop* (or a newer request) cancels
 it within one part of at most 256 simulations. The map then stays until the
 next request; it is marked STALE when the model or the conditions that are not
@@ -37,12 +41,12 @@ from owpp_model.simulation.result import Cancelled
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CCT_GRID_N", "CCT_MAPS", "CCT_TOL", "CCT_UPPER", "CctJob", "compute_cct", "cct_figure",
+__all__ = ["CCT_GRID_N", "CCT_MAPS", "CCT_TOL", "CCT_UPPER", "GROWS", "CctJob", "compute_cct", "cct_figure",
            "cct_summary", "cct_values", "has_map", "is_stale"]
 
 CCT_GRID_N = 12
 """Cells per axis of the CCT map (144 cells: 10-30 s of simulation on one core)."""
-CCT_UPPER = 1.0
+CCT_UPPER = 2.0
 """Longest fault duration tried, s (50 cycles at 50 Hz); a cell surviving it shows "≥ 1 s"."""
 CCT_TOL = CCT_TOL_S
 """Width of the final CCT bracket, s."""
@@ -91,14 +95,25 @@ def cct_values(tm: TransientMap, label: str) -> np.ndarray:
     return first if len(keys) == 1 else tm.difference(*keys)
 
 
+GROWS = "post-fault ζ_min < 0: the oscillation grows after any fault"
+"""The hover note of a square whose post-fault equilibrium is small-signal unstable."""
+
+
 def _notes(tm: TransientMap, label: str) -> np.ndarray:
-    """Per cell: "(at least: stable at the upper bound)" where a CCT is only a lower bound."""
+    """Per cell: "(at least)" where a CCT is only a lower bound (stable at the upper bound), and
+    :data:`GROWS` where a controller's post-fault equilibrium is small-signal unstable."""
     keys = CCT_MAPS[label]
     at_upper = np.zeros(tm.feasible.shape, dtype=bool)
+    grows = np.zeros(tm.feasible.shape, dtype=bool)
     for k in keys:
-        at_upper |= tm.cct_bound[tm.controllers.index(k)] == "upper"
+        i = tm.controllers.index(k)
+        at_upper |= tm.cct_bound[i] == "upper"
+        grows |= tm.post_fault_zeta_min[i] < 0
     text = "(a bound: stable at the search's upper bound)" if len(keys) > 1 else "(at least)"
-    return np.where(at_upper, text, "")
+    bound = np.where(at_upper, text, "")
+    both = np.char.add(np.char.add(bound.astype(str), np.where(at_upper & grows, "; ", "")),
+                       np.where(grows, GROWS, ""))
+    return both.astype(object)
 
 
 def is_stale(tm_inputs: DashInputs, now: DashInputs, x: str, y: str) -> bool:
@@ -127,18 +142,22 @@ def cct_figure(tm: TransientMap, label: str, now: DashInputs, *, x_label: str, y
 
 def cct_summary(tm: TransientMap) -> str:
     """Per controller: the median and smallest CCT and the share of cells stable at the bound."""
-    rows = [f"| controller | median CCT | smallest CCT | cells stable at {tm.upper:g} s |",
-            "|---|---|---|---|"]
+    rows = [f"| controller | median CCT | smallest CCT | cells stable at {tm.upper:g} s | "
+            "post-fault ζ_min < 0 |", "|---|---|---|---|---|"]
     for k, name in enumerate(tm.controllers):
         v = tm.cct_s[k][tm.feasible]
-        v = v[np.isfinite(v)]
+        ok = np.isfinite(v)
+        v = v[ok]
         share = float(np.mean(tm.cct_bound[k][tm.feasible] == "upper")) if v.size else float("nan")
+        grows = float(np.mean(tm.post_fault_zeta_min[k][tm.feasible][ok] < 0)) if v.size else float("nan")
         med, low = (f"{np.median(v):.3f} s", f"{np.min(v):.3f} s") if v.size else ("—", "—")
-        rows.append(f"| {names.ATLAS_CONTROLLERS[name]} | {med} | {low} | {share:.0%} |")
+        rows.append(f"| {names.ATLAS_CONTROLLERS[name]} | {med} | {low} | {share:.0%} | {grows:.0%} |")
     where = "the infinite bus" if tm.fault.location == "infinite_bus" else "the PCC"
     rows.append(f"\n{tm.feasible.size} cells, {int((~tm.feasible).sum())} infeasible; "
                 f"{tm.runs:,} simulations. Fault: three-phase at {where} at {tm.fault.t:g} s; "
-                f"a CCT is the longest duration survived, to within {tm.tol * 1e3:g} ms.")
+                f"a CCT is the longest duration after which the rotor passes its first swing and "
+                f"its back swing, to within {tm.tol * 1e3:g} ms; where the post-fault ζ_min < 0 "
+                f"the oscillation then grows, whatever the fault.")
     return "\n".join(rows)
 
 

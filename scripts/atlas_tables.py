@@ -12,7 +12,9 @@ from owpp_model.comparison import to_markdown
 
 TITLES = {"ss": "ζ_min over the 40 × 40 map around each Table 1 point",
           "gain": "Re-designing the lead-lag in every cell against the fixed design, and the PSS",
-          "cct": "Critical clearing time over the 12 × 12 map (fault at the infinite bus)"}
+          "cct": "Transient critical clearing time over the 12 × 12 map (fault at the infinite bus), "
+                 "and the post-fault equilibrium's small-signal stability",
+          "window": "The CCT against the simulation window (fault at the infinite bus)"}
 
 
 def main() -> int:

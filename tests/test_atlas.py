@@ -132,18 +132,19 @@ def test_bad_grids_are_refused_with_the_argument_named(kwargs, word) -> None:
 
 
 def test_the_cct_bracket_holds() -> None:
-    """Stable with a fault of CCT, unstable with one of CCT + tol."""
-    op = om.solve_operating_point(P, om.LIGHT, O)
-    fault, tol = atlas.FaultSpec(t=0.2, t_end=2.5), 0.01
-    r = atlas.critical_clearing_time(op, fault, None, tol=tol, upper=0.45)
-    assert r["cct_bound"] == "" and 0 < r["cct_s"] < 0.45
-    assert r["cct_runs"] == 1 + math.ceil(math.log2(0.45 / tol))
+    """Transiently stable with a fault of CCT, not with one of CCT + tol, which slips a pole
+    before its back swing."""
+    op = om.solve_operating_point(P, om.HEAVY, O)
+    fault, tol = atlas.FaultSpec(t=0.2, t_end=5.0), 0.01
+    r = atlas.critical_clearing_time(op, fault, None, tol=tol, upper=1.5)
+    assert r["cct_bound"] == "" and 0 < r["cct_s"] < 1.5 and r["cct_undecided"] == 0
+    assert r["cct_runs"] == 1 + math.ceil(math.log2(1.5 / tol))
     run = atlas.transient_cell
     f0 = P.f0
-    assert run(op, fault.scenario(f0, r["cct_s"]), None)["synchronism"] == 1.0
-    assert run(op, fault.scenario(f0, r["cct_s"] - tol), None)["synchronism"] == 1.0
+    assert run(op, fault.scenario(f0, r["cct_s"]), None)["transient_stable"] == 1.0
+    assert run(op, fault.scenario(f0, r["cct_s"] - tol), None)["transient_stable"] == 1.0
     lost = run(op, fault.scenario(f0, r["cct_s"] + tol), None)
-    assert lost["synchronism"] == 0.0 and lost["status"] == "pole_slip"
+    assert lost["transient_stable"] == 0.0 and lost["status"] == "pole_slip"
     assert math.isnan(lost["itae_omega"]) and math.isnan(lost["peak_ddelta_deg"])
 
 
@@ -152,13 +153,13 @@ def test_the_cct_search_reports_its_bounds() -> None:
     fault = atlas.FaultSpec(t=0.2, t_end=2.5)
 
     def always(_op, _sc, _c):
-        return {"synchronism": 1.0}
+        return {"transient_stable": 1.0}
 
     def never(_op, _sc, _c):
-        return {"synchronism": 0.0}
+        return {"transient_stable": 0.0}
 
     assert atlas.critical_clearing_time(op, fault, None, upper=0.4, run=always) == {
-        "cct_s": 0.4, "cct_bound": "upper", "cct_runs": 1}
+        "cct_s": 0.4, "cct_bound": "upper", "cct_runs": 1, "cct_undecided": 0}
     low = atlas.critical_clearing_time(op, fault, None, tol=0.05, upper=0.4, run=never)
     assert (low["cct_s"], low["cct_bound"]) == (0.0, "lower")
     with pytest.raises(atlas.AtlasError, match="upper bound"):
@@ -173,7 +174,8 @@ def test_a_transient_cell_reports_the_metrics_of_a_kept_synchronism() -> None:
     sc = atlas.FaultSpec(t=0.2, t_end=2.5, cycles=5).scenario(P.f0)
     res = atlas.transient_cell(op, sc, d.lead_lag)
     ref = om.simulate(op, sc, d.lead_lag)
-    assert res["status"] == "ok" and res["synchronism"] == 1.0
+    assert res["status"] == "ok" and res["synchronism"] == 1.0 and res["transient_stable"] == 1.0
+    assert 0.2 + 5 / P.f0 < res["swing_t_s"] < 2.5        # decided after clearing, within the run
     for key in ("itae_omega", "peak_ddelta_deg", "time_at_limit_s"):
         assert res[key] == ref.metrics[key]
 

@@ -67,7 +67,7 @@ def test_progress_reaches_the_total_and_cancel_stops_before_the_next_part() -> N
     def run_many(jobs):
         calls.append(len(jobs))
         stop.set()                                   # cancel during the first part
-        return [{"synchronism": 1.0} for _ in jobs]
+        return [{"transient_stable": 1.0} for _ in jobs]
 
     runner = cancellable_runs(8, 0.02, 0.4, part=3, cancel=stop, run_many=run_many)
     with pytest.raises(Cancelled):

@@ -26,7 +26,9 @@ stopping otherwise. It is decided within about one period of the EM mode
 after clearing (~1.5–3 s here), so it does not depend on the simulation window
 once the window holds those swings; a run that keeps synchronism to the end of
 its window without a second extremum (an aperiodic return: no back swing) is
-also transiently stable, and one that ends ``ok`` before its first extremum is
+also transiently stable, and so is one whose Δω never leaves the band below
+(nothing swings: the unloaded generator, P = 0, is not accelerated by the
+fault); one that ends ``ok`` while still moving away, before its first extremum, is
 *undecided* (NaN; the window is too short for the question).
 
 A sign change of Δω counts only after Δω has left a band of
@@ -73,8 +75,9 @@ def swing_verdict(t: np.ndarray, omega: np.ndarray, t_clear: float, status: str,
     -------
     dict
         ``transient_stable``: 1.0 (the swings passed, or the run kept synchronism to its end
-        after its first extremum), 0.0 (the run stopped before passing them: ``status`` says
-        why), NaN (undecided: the run ended ``ok`` before the first extremum);
+        after its first extremum or without a swing), 0.0 (the run stopped before passing
+        them: ``status`` says why), NaN (undecided: the run ended ``ok`` still moving away,
+        before its first extremum);
         ``swing_t_s``: when it was decided, s (the last extremum counted, the stop, or the
         end of the run); ``extrema``: the extrema of δ counted after clearing (up to ``swings``).
     """
@@ -95,6 +98,6 @@ def swing_verdict(t: np.ndarray, omega: np.ndarray, t_clear: float, status: str,
     end = float(t[-1]) if t.size else math.nan
     if status != "ok":
         return {"transient_stable": 0.0, "swing_t_s": end, "extrema": count}
-    if count >= 1:
+    if count >= 1 or side == 0:       # an aperiodic return, or no swing at all (|Δω| in the band)
         return {"transient_stable": 1.0, "swing_t_s": end, "extrema": count}
     return {"transient_stable": math.nan, "swing_t_s": end, "extrema": count}

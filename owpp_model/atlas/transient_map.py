@@ -61,6 +61,8 @@ class TransientMap:
         synchronism to ``fault.t_end``, 0.0 where not, NaN where not run (window-dependent).
     transient_stable : ndarray, shape (n_c, n_x, n_y)
         1.0 where that run is transiently stable, 0.0 where not, NaN where undecided or not run.
+    swing_t_s : ndarray, shape (n_c, n_x, n_y)
+        When that run's ``transient_stable`` was decided, s (:func:`~owpp_model.atlas.swing.swing_verdict`).
     cct_undecided : ndarray, shape (n_c, n_x, n_y)
         Runs of the CCT search the window could not decide (0 where the window holds them).
     post_fault_zeta_min : ndarray, shape (n_c, n_x, n_y)
@@ -88,6 +90,7 @@ class TransientMap:
     time_at_limit_s: np.ndarray
     runs: int
     transient_stable: np.ndarray
+    swing_t_s: np.ndarray
     cct_undecided: np.ndarray
     post_fault_zeta_min: np.ndarray
 
@@ -106,7 +109,7 @@ def expected_runs(pairs: int, tol: float, upper: float, searching: int | None = 
     """Simulations a map of ``pairs`` (cell, controller) pairs takes.
 
     One metrics run and one upper-bound run per pair, then
-    :func:`bisection_steps` runs per pair that loses synchronism at the upper
+    :func:`bisection_steps` runs per pair that is not transiently stable at the upper
     bound (``searching``; None: all of them, the most it can take).
     """
     searching = pairs if searching is None else searching
@@ -240,4 +243,5 @@ def transient_atlas(params: SystemParams, base: OperatingConditions,
                         out["synchronism"].reshape(per), out["itae_omega"].reshape(per),
                         out["peak_ddelta_deg"].reshape(per), out["time_at_limit_s"].reshape(per),
                         calls["runs"], out["transient_stable"].reshape(per),
-                        out["cct_undecided"].reshape(per), out["post_fault_zeta_min"].reshape(per))
+                        out["swing_t_s"].reshape(per), out["cct_undecided"].reshape(per),
+                        out["post_fault_zeta_min"].reshape(per))
