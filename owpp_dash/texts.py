@@ -232,12 +232,19 @@ computed on request) are the transient side, explained below the map, and `owpp-
 
 TEACH_CCT = """\
 **Transient: the critical clearing time (CCT).** The longest three-phase fault
-at the infinite bus (at 1 s, then cleared) the generator survives without
-slipping a pole, found by bisection to 5 ms and searched up to 1 s (a square
-that survives 1 s is at least that). On the default map (Pw × P around the
-light point) the fixed lead-lag lengthens the CCT over no controller in most
-squares and shortens it in none; the PSS allows a longer fault than the fixed
-lead-lag in most squares; and re-designing the lead-lag in every square
-leaves its CCT unchanged in most squares: adapting a damping design buys
-damping (ζ_min), not first-swing stability.
+at the infinite bus (at 1 s, then cleared) after which the rotor swings back:
+it passes its first swing and its back swing without slipping a pole. Found
+by bisection to 5 ms and searched up to 2 s (a square that survives 2 s is at
+least that); it does not depend on how long the run is. Whether the
+oscillation then dies out is another question, the damping of the point the
+system returns to (the same point: the fault is cleared, no line is lost).
+Without a controller it grows in almost every square (the hover says
+"post-fault ζ_min < 0"), so any fault ends in a pole slip if one waits long
+enough. On the default map (Pw × P around the light point) the fixed
+lead-lag lengthens the CCT over no controller in most squares and shortens it
+in none; the PSS allows a longer fault than the fixed lead-lag in most
+squares; and re-designing the lead-lag in every square leaves its CCT
+unchanged in most squares. The CCT is decided in a swing and a half, a
+damping loop acts over many: damping buys a stable point after the fault
+(ζ_min), hardly a longer CCT.
 """

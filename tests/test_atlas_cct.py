@@ -94,20 +94,28 @@ def default_cct() -> Any:
 def test_the_cct_teaching_text_is_true_of_the_default_map(default_cct) -> None:
     """TEACH_CCT: the fixed lead-lag lengthens the CCT over none in most squares and shortens
     it in none; the PSS allows a longer fault than the fixed lead-lag in most squares; the
-    re-designed lead-lag leaves the CCT unchanged in most squares."""
+    re-designed lead-lag leaves the CCT unchanged in most squares; without a controller the
+    post-fault oscillation grows in almost every square; the CCT does not depend on the run's
+    length (tests/test_atlas_swing.py) and every run of the map was decided."""
     text = " ".join(texts.TEACH_CCT.split())
     for claim in ("lengthens the CCT over no controller in most squares and shortens it in none",
                   "the PSS allows a longer fault than the fixed lead-lag in most squares",
                   "leaves its CCT unchanged in most squares", "bisection to 5 ms",
-                  "searched up to 1 s"):
+                  "searched up to 2 s", "Without a controller it grows in almost every square",
+                  "passes its first swing and its back swing"):
         assert claim in text
     tm, f = default_cct, default_cct.feasible
     c = {n: tm.cct_s[k][f] for k, n in enumerate(tm.controllers)}
+    z = {n: tm.post_fault_zeta_min[k][f] for k, n in enumerate(tm.controllers)}
     assert np.mean(c["lead_lag_fixed"] > c["none"]) > 0.5
     assert not np.any(c["lead_lag_fixed"] < c["none"])
     assert np.mean(c["pss"] > c["lead_lag_fixed"]) > 0.5
     assert np.mean(c["lead_lag_redesigned"] == c["lead_lag_fixed"]) > 0.5
-    assert (cct.CCT_TOL, cct.CCT_UPPER) == (0.005, 1.0)
+    assert np.mean(z["none"] < 0) > 0.9
+    assert (tm.cct_undecided[:, f] == 0).all()
+    for v in c.values():                      # docs/atlas.md: at 0.5 s most would sit at the bound
+        assert np.mean(v[np.isfinite(v)] >= 0.5) > 0.5
+    assert (cct.CCT_TOL, cct.CCT_UPPER) == (0.005, 2.0)
     assert tm.fault.location == "infinite_bus" and tm.fault.t == 1.0
 
 
@@ -123,11 +131,14 @@ def test_every_cct_map_is_a_page_figure_with_units_and_bounds(default_cct) -> No
         assert len(cells["x"]) == int(np.isfinite(values).sum())
         assert cells["marker"]["colorbar"]["title"]["text"].endswith("CCT (s)")
         if len(cct.CCT_MAPS[label]) == 1:        # sequential, 0 .. the search's bound
-            assert (cells["marker"]["cmin"], cells["marker"]["cmax"]) == (0.0, 1.0)
+            assert (cells["marker"]["cmin"], cells["marker"]["cmax"]) == (0.0, 2.0)
             k = default_cct.controllers.index(cct.CCT_MAPS[label][0])
             n_upper = int((default_cct.cct_bound[k] == "upper").sum())
-            assert sum(t == "(at least)" for t in cells["text"]) == n_upper
-    assert "| PSS (fixed) |" in cct.cct_summary(default_cct)
+            assert sum(t.startswith("(at least)") for t in cells["text"]) == n_upper
+            grows = default_cct.post_fault_zeta_min[k] < 0
+            assert sum(cct.GROWS in t for t in cells["text"]) == int(grows.sum())
+    summary = cct.cct_summary(default_cct)
+    assert "| PSS (fixed) |" in summary and "post-fault ζ_min < 0" in summary
     moved = pl.DashInputs(Pw=0.5)                # an axis: the map still holds
     assert not cct.is_stale(now, moved, "Pw", "P")
     assert cct.is_stale(now, pl.DashInputs(Qw=0.2), "Pw", "P")

@@ -26,7 +26,7 @@ def text() -> str:
     return DOC.read_text(encoding="utf-8")
 
 
-@pytest.mark.parametrize("key", ["ss", "gain", "cct"])
+@pytest.mark.parametrize("key", ["ss", "gain", "cct", "window"])
 def test_the_doc_tables_are_the_models(verdict, text, key) -> None:
     cols, rows = marked_table(text, f"<!-- atlas:{key} -->")
     mcols, mrows = verdict_tables(verdict)[key]
@@ -77,25 +77,104 @@ def test_the_pss_is_weak_only_where_the_generator_carries_almost_no_load(verdict
     assert k2[0.02] < 0.2 * k2[0.4]
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
 def test_the_cct_statements(verdict, text) -> None:
     prose = " ".join(text.split())
-    assert "re-designing the lead-lag leaves its median CCT unchanged to 5 ms" in prose
-    for tm in verdict.cct.values():
+    light, heavy = verdict.cct["light"], verdict.cct["heavy"]
+    shares = []
+    for tm in (light, heavy):
         none, fixed, rd, pss = (_c(tm, n) for n in ("none", "lead_lag_fixed", "lead_lag_redesigned",
                                                      "pss"))
-        for ctrl in (fixed, rd, pss):
-            assert np.mean(ctrl > none) > 0.5                      # lengthens in most cells
-        assert not np.any(fixed < none)                            # never shortens
-        assert abs(np.nanmedian(rd) - np.median(fixed)) <= 0.005           # as the table: finite cells
-        assert np.mean(rd > fixed) < 0.3
-    assert "allows a shorter fault than the fixed lead-lag in 85.0 % (light)" in prose
-    for tm in verdict.cct.values():
-        neural, fixed = _c(tm, "neural"), _c(tm, "lead_lag_fixed")
-        ok = np.isfinite(neural) & np.isfinite(fixed)
-        assert np.mean(neural[ok] < fixed[ok]) > 0.6 and np.mean(neural[ok] > fixed[ok]) < 0.01
-    light, heavy = verdict.cct["light"], verdict.cct["heavy"]
-    med = {n: np.nanmedian(_c(light, n)) for n in ("none", "neural", "lead_lag_fixed")}
-    assert abs(med["neural"] - med["none"]) < abs(med["neural"] - med["lead_lag_fixed"])
+        assert np.mean(fixed > none) > 0.5 and not np.any(fixed < none)   # most cells, never shorter
+        shares.append(np.mean(fixed > none))
+        gain = np.nanmedian((fixed - none) / none)
+        assert 0.035 <= gain < 0.045                                        # "by 4 %"
+        assert abs(np.nanmedian(rd) - np.median(fixed)) <= 0.006 + 1e-12    # "at most 6 ms"
+        assert np.nanmean(rd > fixed) < 0.1
+        assert (tm.cct_undecided[:, tm.feasible] == 0).all()                # every run decided
+    assert (f"lengthens it over no controller in most cells ({_pct(shares[0])} at light, "
+            f"{_pct(shares[1])} at heavy) and shortens it in none, by 4 %") in prose
+    assert "changes its median CCT by at most 6 ms" in prose
     assert np.mean(_c(light, "pss") > _c(light, "lead_lag_fixed")) > 0.5
     assert np.mean(_c(heavy, "pss") < _c(heavy, "lead_lag_fixed")) > np.mean(
         _c(heavy, "pss") > _c(heavy, "lead_lag_fixed"))
+
+
+def _z_post(tm, name):
+    return tm.post_fault_zeta_min[list(tm.controllers).index(name)][tm.feasible]
+
+
+def test_the_post_fault_statements(verdict, text) -> None:
+    prose = " ".join(text.split())
+    light, heavy = verdict.cct["light"], verdict.cct["heavy"]
+    grows = {n: np.mean(_z_post(light, "none") < 0) for n in ("light",)}
+    assert np.mean(_z_post(heavy, "none") < 0) == grows["light"]           # "at both points"
+    assert f"small-signal unstable in {_pct(grows['light'])} of the cells at both points" in prose
+    for tm in (light, heavy):
+        assert not np.any(_z_post(tm, "lead_lag_fixed") < 0)
+        assert not np.any(_z_post(tm, "lead_lag_redesigned") < 0)
+    assert (f"unstable in {_pct(np.mean(_z_post(light, 'pss') < -1e-9))} (light) and "
+            f"{_pct(np.mean(_z_post(heavy, 'pss') < -1e-9))} (heavy)") in prose
+    assert (f"unstable in {_pct(np.mean(_z_post(light, 'neural') < 0))} of the light map's cells "
+            "and in none of the heavy map's") in prose
+    assert not np.any(_z_post(heavy, "neural") < 0)
+    for tm in (light, heavy):
+        neural, fixed = _c(tm, "neural"), _c(tm, "lead_lag_fixed")
+        ok = np.isfinite(neural) & np.isfinite(fixed)
+        assert np.mean(neural[ok] < fixed[ok]) > 0.6 and not np.any(neural[ok] > fixed[ok])
+    assert "a longer one nowhere (0.0 % at both)" in prose
+
+
+def test_the_transient_cct_does_not_depend_on_the_window(verdict, text) -> None:
+    """Issue 21's condition: the CCTs with a 10, 20 and 30 s window agree within the CCT
+    tolerance, at the Table 1 points and the reviewed cell, for every controller; the old
+    criterion does not where the post-fault point is unstable."""
+    tol = verdict.cct["light"].tol
+    assert len(verdict.window) == 12
+    for r in verdict.window:
+        tr = [r.cct[("transient", W)] for W in (10.0, 20.0, 30.0)]
+        old = [r.cct[("window", W)] for W in (10.0, 20.0, 30.0)]
+        assert max(tr) - min(tr) <= tol, (r.where, r.controller, tr)
+        assert old[0] >= old[1] >= old[2] and min(tr) >= old[0] - tol
+        if r.post_fault_zeta_min < 0:
+            assert old[0] - old[2] > tol                       # falls with the window
+        if r.post_fault_zeta_min >= 0.1 and r.controller != "neural":
+            assert old == tr                                   # a damped point: they agree
+    reviewed = {r.controller: r for r in verdict.window if r.where == "reviewed cell"}
+    assert [round(reviewed["none"].cct[("window", W)], 3) for W in (10.0, 20.0, 30.0)] == [
+        0.660, 0.258, 0.094]
+    assert "no controller at the reviewed cell: 0.660 / 0.258 / 0.094 s" in " ".join(text.split())
+
+
+def test_the_late_losses_after_the_swings(verdict, text) -> None:
+    """The reviewed cell's fixed lead-lag: a 0.3 s fault decays, a 0.7 s one passes both swings
+    and slips a pole near 20 s with the command clipped most of the run; the heavy point's
+    neural controller (frozen ζ_min 0.229) slips at 7 s after a 0.28 s fault, after its swings."""
+    from owpp_model.atlas import FaultSpec
+    from owpp_model.atlas.swing import swing_verdict
+
+    prose = " ".join(text.split())
+    assert "survives a 0.3 s fault with a decaying oscillation" in prose
+    assert "until a pole slips near 20 s" in prose and "a 0.28 s fault slips a pole at 7 s" in prose
+    p = om.SystemParams()
+    reviewed = {r.controller: r for r in verdict.window if r.where == "reviewed cell"}
+    cond = reviewed["lead_lag_fixed"].conditions
+    op = om.solve_operating_point(p, cond)
+    ll = verdict.cct["light"].design.lead_lag
+    short = om.simulate(op, FaultSpec(t_end=30.0).scenario(p.f0, 0.3), ll)
+    w = short.y["omega"]
+    assert short.status == "ok" and np.max(np.abs(w[short.t > 25])) < 0.2 * np.max(np.abs(w[short.t > 3]))
+    long = om.simulate(op, FaultSpec(t_end=30.0).scenario(p.f0, 0.7), ll)
+    assert long.status == "pole_slip" and 18.0 < long.t[-1] < 22.0
+    assert swing_verdict(long.t, long.y["omega"], 1.7, long.status)["transient_stable"] == 1.0
+    assert np.mean(long.y["u_cmd"] != long.y["u"]) > 0.5                  # clipped most of the run
+    assert f"lead-lag (ζ_min {reviewed['lead_lag_fixed'].post_fault_zeta_min:.3f})" in prose
+    heavy = {r.controller: r for r in verdict.window if r.where == "heavy"}
+    assert f"frozen ζ_min {heavy['neural'].post_fault_zeta_min:.3f}" in prose
+    nn = verdict.cct["heavy"].design.neural.online()
+    run = om.simulate(om.solve_operating_point(p, om.HEAVY), FaultSpec().scenario(p.f0, 0.28), nn)
+    assert run.status == "pole_slip" and abs(run.t[-1] - 7.0) < 0.05
+    assert swing_verdict(run.t, run.y["omega"], 1.28, run.status)["transient_stable"] == 1.0

@@ -48,3 +48,24 @@ def test_the_default_map_sentences(light) -> None:
     none = m.zeta_min[m.controllers.index("none")]
     assert abs(none[0, 0]) < 1e-9 and m.grid.x[0] == 0.0 and m.grid.y[0] == 0.0   # on the axis
     assert not np.isfinite(m.zeta_min[m.controllers.index("lead_lag_redesigned")][0, 0])
+
+
+def test_the_cct_map_counts_of_the_performance_section() -> None:
+    """docs/atlas.md, "The CCT map": the simulations of the 10 × 10 and 40 × 40 default transient
+    studies of none, the PSS and the fixed lead-lag, and the pairs that survive the 0.5 s bound
+    (transient_atlas is the study's chunk computation: tests/test_atlas_cct.py)."""
+    from owpp_model.atlas import transient_atlas
+
+    text = " ".join(DOC.read_text(encoding="utf-8").split())
+    ctrls = ("none", "pss", "lead_lag_fixed")
+    small = transient_atlas(om.SystemParams(), om.LIGHT, n_x=10, n_y=10, controllers=ctrls)
+    assert (small.upper, small.tol) == (0.5, 0.005) and int(small.feasible.sum()) == 98
+    assert f"| 100 (98) | {small.runs:,} |" in text
+    big = transient_atlas(om.SystemParams(), om.LIGHT, n_x=40, n_y=40, controllers=ctrls)
+    assert f"| 1,600 (1,577) | {big.runs:,} | **" in text
+    upper = {c: int((big.cct_bound[k] == "upper").sum()) for k, c in enumerate(ctrls)}
+    assert (f"{upper['none']:,} of the 1,577 feasible cells survive the 0.5 s upper bound without "
+            f"a controller, {upper['pss']:,} with the PSS and {upper['lead_lag_fixed']:,} with the "
+            "fixed lead-lag") in text
+    assert f"in the default map {sum(upper.values()):,} of the 4,731 pairs survive 0.5 s" in text
+    assert (big.cct_undecided[:, big.feasible] == 0).all()

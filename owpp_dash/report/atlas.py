@@ -24,7 +24,10 @@ __all__ = ["TITLES", "section_atlas"]
 
 TITLES = {"ss": "ζ_min over the map around each Table 1 point (share of feasible cells)",
           "gain": "Re-designing the lead-lag in every cell against the fixed design, and the PSS",
-          "cct": "Critical clearing time (three-phase fault at the infinite bus at 1 s)"}
+          "cct": "Transient critical clearing time (first and back swing; three-phase fault at the "
+                 "infinite bus at 1 s) and the post-fault equilibrium's small-signal stability",
+          "window": "The CCT against the simulation window: synchronism to t_end (before issue 21) "
+                    "and the transient CCT"}
 """Heading of each table."""
 
 _INTRO = ("<p>Each controller designed once at a Table 1 point (◆) and run over the Pw × P grid "
@@ -63,7 +66,8 @@ def _cct_figures(tm, label_point: str) -> list[dict]:
 
 def section_atlas(ctx: ReportContext) -> SectionResult:
     """Compute the atlas at both Table 1 points and write its page."""
-    v = atlas_verdict(ctx.params, n_ss=16 if ctx.quick else 40, n_cct=4 if ctx.quick else 12)
+    v = atlas_verdict(ctx.params, n_ss=16 if ctx.quick else 40, n_cct=4 if ctx.quick else 12,
+                      window=not ctx.quick)
     tabs = verdict_tables(v)
     figs = [f for name, m in v.small_signal.items() for f in _ss_figures(m, name)]
     figs += [f for name, tm in v.cct.items() for f in _cct_figures(tm, name)]

@@ -151,8 +151,8 @@ def atlas_verdict(params: SystemParams | None = None, *, n_ss: int = 40, n_cct: 
     upper : float
         Upper bound of the CCT search, s.
     window : bool
-        With ``cct``: also the window table (:func:`window_rows`) at both points and the
-        :data:`REVIEWED_CELL` (needs ``n_cct`` = 12 for that cell).
+        With ``cct``: also the window table (:func:`window_rows`) at both points and, when
+        ``n_cct`` is 12, the :data:`REVIEWED_CELL` (about 40 s).
     """
     p = params or SystemParams()
     ss, tr, secs = {}, {}, {}
@@ -171,10 +171,10 @@ def atlas_verdict(params: SystemParams | None = None, *, n_ss: int = 40, n_cct: 
         t0 = time.perf_counter()
         name, ix, iy = REVIEWED_CELL
         g = tr[name].grid
-        cell = g.conditions([ix * g.y.size + iy])[0]
         designs = {n: tr[n].design for n in POINTS}
         pts = {n: (POINTS[n], designs[n]) for n in POINTS}
-        pts["reviewed cell"] = (cell, designs[name])
+        if g.shape == (12, 12):             # the reviewed cell is one of the 12 x 12 grid's
+            pts["reviewed cell"] = (g.conditions([ix * g.y.size + iy])[0], designs[name])
         rows = window_rows(p, {k: (c, with_neural(d, p)) for k, (c, d) in pts.items()},
                            upper=upper)
         secs["window table"] = time.perf_counter() - t0
