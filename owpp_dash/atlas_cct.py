@@ -37,6 +37,7 @@ from owpp_model.atlas.transient_map import (
     expected_runs,
     transient_atlas,
 )
+from owpp_model.atlas.verdict import ZETA_TOL
 from owpp_model.simulation.result import Cancelled
 
 log = logging.getLogger(__name__)
@@ -108,7 +109,7 @@ def _notes(tm: TransientMap, label: str) -> np.ndarray:
     for k in keys:
         i = tm.controllers.index(k)
         at_upper |= tm.cct_bound[i] == "upper"
-        grows |= tm.post_fault_zeta_min[i] < 0
+        grows |= tm.post_fault_zeta_min[i] < -ZETA_TOL
     text = "(a bound: stable at the search's upper bound)" if len(keys) > 1 else "(at least)"
     bound = np.where(at_upper, text, "")
     both = np.char.add(np.char.add(bound.astype(str), np.where(at_upper & grows, "; ", "")),
@@ -149,7 +150,8 @@ def cct_summary(tm: TransientMap) -> str:
         ok = np.isfinite(v)
         v = v[ok]
         share = float(np.mean(tm.cct_bound[k][tm.feasible] == "upper")) if v.size else float("nan")
-        grows = float(np.mean(tm.post_fault_zeta_min[k][tm.feasible][ok] < 0)) if v.size else float("nan")
+        z = tm.post_fault_zeta_min[k][tm.feasible][ok]
+        grows = float(np.mean(z < -ZETA_TOL)) if v.size else float("nan")
         med, low = (f"{np.median(v):.3f} s", f"{np.min(v):.3f} s") if v.size else ("—", "—")
         rows.append(f"| {names.ATLAS_CONTROLLERS[name]} | {med} | {low} | {share:.0%} | {grows:.0%} |")
     where = "the infinite bus" if tm.fault.location == "infinite_bus" else "the PCC"

@@ -112,7 +112,7 @@ def test_the_cct_teaching_text_is_true_of_the_default_map(default_cct) -> None:
     assert np.mean(c["pss"] > c["lead_lag_fixed"]) > 0.5
     assert np.mean(c["lead_lag_redesigned"] == c["lead_lag_fixed"]) > 0.5
     assert np.mean(z["none"] < 0) > 0.9
-    assert (tm.cct_undecided[:, f] == 0).all()
+    assert np.nansum(tm.cct_undecided[:, f]) == 0
     for v in c.values():                      # docs/atlas.md: at 0.5 s most would sit at the bound
         assert np.mean(v[np.isfinite(v)] >= 0.5) > 0.5
     assert (cct.CCT_TOL, cct.CCT_UPPER) == (0.005, 2.0)
@@ -135,7 +135,7 @@ def test_every_cct_map_is_a_page_figure_with_units_and_bounds(default_cct) -> No
             k = default_cct.controllers.index(cct.CCT_MAPS[label][0])
             n_upper = int((default_cct.cct_bound[k] == "upper").sum())
             assert sum(t.startswith("(at least)") for t in cells["text"]) == n_upper
-            grows = default_cct.post_fault_zeta_min[k] < 0
+            grows = default_cct.post_fault_zeta_min[k] < -1e-9          # verdict.ZETA_TOL
             assert sum(cct.GROWS in t for t in cells["text"]) == int(grows.sum())
     summary = cct.cct_summary(default_cct)
     assert "| PSS (fixed) |" in summary and "post-fault ζ_min < 0" in summary

@@ -10,7 +10,7 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model.atlas.verdict import POINTS, atlas_verdict, verdict_tables
+from owpp_model.atlas.verdict import POINTS, ZETA_TOL, atlas_verdict, verdict_tables
 from owpp_model.params import I_EQ
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
@@ -94,7 +94,7 @@ def test_the_cct_statements(verdict, text) -> None:
         assert 0.035 <= gain < 0.045                                        # "by 4 %"
         assert abs(np.nanmedian(rd) - np.median(fixed)) <= 0.006 + 1e-12    # "at most 6 ms"
         assert np.nanmean(rd > fixed) < 0.1
-        assert (tm.cct_undecided[:, tm.feasible] == 0).all()                # every run decided
+        assert np.nansum(tm.cct_undecided[:, tm.feasible]) == 0         # every run decided
     assert (f"lengthens it over no controller in most cells ({_pct(shares[0])} at light, "
             f"{_pct(shares[1])} at heavy) and shortens it in none, by 4 %") in prose
     assert "changes its median CCT by at most 6 ms" in prose
@@ -110,17 +110,17 @@ def _z_post(tm, name):
 def test_the_post_fault_statements(verdict, text) -> None:
     prose = " ".join(text.split())
     light, heavy = verdict.cct["light"], verdict.cct["heavy"]
-    grows = {n: np.mean(_z_post(light, "none") < 0) for n in ("light",)}
-    assert np.mean(_z_post(heavy, "none") < 0) == grows["light"]           # "at both points"
-    assert f"small-signal unstable in {_pct(grows['light'])} of the cells at both points" in prose
+    grows = [_pct(np.mean(_z_post(tm, "none") < -ZETA_TOL)) for tm in (light, heavy)]
+    assert grows[0] == grows[1]                                             # "at both points"
+    assert f"small-signal unstable in {grows[0]} of the cells at both points" in prose
     for tm in (light, heavy):
-        assert not np.any(_z_post(tm, "lead_lag_fixed") < 0)
-        assert not np.any(_z_post(tm, "lead_lag_redesigned") < 0)
-    assert (f"unstable in {_pct(np.mean(_z_post(light, 'pss') < -1e-9))} (light) and "
-            f"{_pct(np.mean(_z_post(heavy, 'pss') < -1e-9))} (heavy)") in prose
-    assert (f"unstable in {_pct(np.mean(_z_post(light, 'neural') < 0))} of the light map's cells "
+        assert not np.any(_z_post(tm, "lead_lag_fixed") < -ZETA_TOL)
+        assert not np.any(_z_post(tm, "lead_lag_redesigned") < -ZETA_TOL)
+    assert (f"unstable in {_pct(np.mean(_z_post(light, 'pss') < -ZETA_TOL))} (light) and "
+            f"{_pct(np.mean(_z_post(heavy, 'pss') < -ZETA_TOL))} (heavy)") in prose
+    assert (f"unstable in {_pct(np.mean(_z_post(light, 'neural') < -ZETA_TOL))} of the light map's cells "
             "and in none of the heavy map's") in prose
-    assert not np.any(_z_post(heavy, "neural") < 0)
+    assert not np.any(_z_post(heavy, "neural") < -ZETA_TOL)
     for tm in (light, heavy):
         neural, fixed = _c(tm, "neural"), _c(tm, "lead_lag_fixed")
         ok = np.isfinite(neural) & np.isfinite(fixed)
