@@ -14,8 +14,8 @@ infinite bus, t = 1 s, 7 cycles, 10 s run, dt = 10 ms; CCT tolerance 5 ms, upper
    (default 40, the study's default). Budget for 40 x 40: <= 5 min.
 
 Cells, (cell, controller) pairs and simulations (1 metrics run per pair plus the CCT
-search's: 1 when the machine survives the upper bound, else 1 + ceil(log2(upper / tol))
-= 8) are counted from the results.
+search's: 1 when the run of the upper bound is transiently stable, else
+1 + ceil(log2(upper / tol)) = 8) are counted from the results.
 
 Run from the repo root: ``python benchmarks/bench_cct.py [--small 10] [--sizes 20,40] [--chunk 40]``.
 """

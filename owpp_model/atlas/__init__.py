@@ -6,8 +6,15 @@
 - :mod:`.neural_frozen`: the pre-trained neural controller, weights frozen, linearised and
   closed with the sampled plant (the optional ``neural_frozen`` controller);
 - :mod:`.small_signal`: ζ_min and the EM eigenvalue per controller and cell;
-- :mod:`.transient`: per cell, one fault run's metrics and the critical clearing time, many
-  runs at once through the batched simulator (:func:`run_batched`) or a loop (:func:`run_each`);
+- :mod:`.swing`: whether a fault run is transiently stable (first swing and back swing after
+  clearing), decided within the swings, so independent of the simulation window;
+- :mod:`.post_fault`: ζ_min of the post-fault equilibrium's closed loop (small-signal
+  stability after the fault, reported beside the CCT);
+- :mod:`.transient`: per cell, one fault run's metrics and the (transient) critical clearing
+  time, many runs at once through the batched simulator (:func:`run_batched`) or a loop
+  (:func:`run_each`);
+- :mod:`.window`: the CCT against the simulation window, with the transient criterion and
+  with synchronism to ``t_end`` (the criterion before issue 21);
 - :mod:`.maps`: :func:`small_signal_atlas`, the whole small-signal map in one call, in memory;
 - :mod:`.transient_map`: :func:`transient_atlas`, the CCT map in one call, in memory, with
   progress and cancellation (the study's chunk computation on one chunk).

@@ -84,7 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--zeta", type=_number("in (0, 1)"), default=0.15, help="target damping ratio, (0, 1)")
     c.add_argument("--pss-signal", default="omega", help="PSS input signal, omega or Pe")
     t = p.add_argument_group("transient (off unless --transient)")
-    t.add_argument("--transient", action="store_true", help="also the fault metrics and the CCT")
+    t.add_argument("--transient", action="store_true",
+                   help="also the fault metrics, the transient CCT (first and back swing) and the "
+                        "post-fault zeta_min")
     t.add_argument("--fault", default="infinite_bus", help=f"fault location, one of {', '.join(FAULTS)}")
     t.add_argument("--fault-t", type=_number("s, >= 0"), default=1.0, help="fault inception, s")
     t.add_argument("--fault-cycles", type=_number("cycles, > 0"), default=7.0,
