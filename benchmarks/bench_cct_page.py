@@ -2,7 +2,8 @@
 
 ``owpp_dash.atlas_cct.compute_cct`` at the default point (light, Pw x P): a 12 x 12 grid,
 four controllers (none, PSS, fixed and re-designed lead-lag), the study's default fault,
-CCT (the transient one: first and back swing) to 5 ms up to 2 s; the designs of the ζ_min map (computed once, outside the timing).
+CCT (the transient one: first and back swing) to 5 ms up to 2 s; the designs of the ζ_min
+map (computed once, outside the timing).
 Reports the wall time of each of ``--runs`` maps (median), the simulations per map, and
 how long a cancel takes to end the map: another thread sets the cancel event at
 0.5, 1.0, 1.5, ... s into a map (mid-part, as a Stop press is), timed to the raise.

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -116,6 +117,11 @@ def test_the_cct_teaching_text_is_true_of_the_default_map(default_cct) -> None:
     for v in c.values():                      # docs/atlas.md: at 0.5 s most would sit at the bound
         assert np.mean(v[np.isfinite(v)] >= 0.5) > 0.5
     assert (cct.CCT_TOL, cct.CCT_UPPER) == (0.005, 2.0)
+    root = Path(__file__).resolve().parents[1]              # the simulations the docs count
+    readme, arch = (" ".join((root / d).read_text(encoding="utf-8").split())
+                    for d in ("README.md", "docs/architecture.md"))
+    assert f"12 × 12 grid ({tm.runs:,} simulations," in readme and f"({tm.runs:,} runs," in readme
+    assert f"12 × 12 × 4 controllers, {tm.runs:,} simulations" in arch
     assert tm.fault.location == "infinite_bus" and tm.fault.t == 1.0
 
 

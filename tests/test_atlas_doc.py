@@ -113,6 +113,7 @@ def test_the_post_fault_statements(verdict, text) -> None:
     grows = [_pct(np.mean(_z_post(tm, "none") < -ZETA_TOL)) for tm in (light, heavy)]
     assert grows[0] == grows[1]                                             # "at both points"
     assert f"small-signal unstable in {grows[0]} of the cells at both points" in prose
+    assert f"(no controller: ζ_min < 0 in {grows[0]} of the cells)" in prose
     for tm in (light, heavy):
         assert not np.any(_z_post(tm, "lead_lag_fixed") < -ZETA_TOL)
         assert not np.any(_z_post(tm, "lead_lag_redesigned") < -ZETA_TOL)
