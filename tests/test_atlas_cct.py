@@ -49,6 +49,10 @@ def test_the_map_equals_the_study_file_and_the_looped_runs(tmp_path) -> None:
     np.testing.assert_array_equal(tm.cct_s, ds["cct_s"].values)
     np.testing.assert_array_equal(tm.itae_omega, ds["itae_omega"].values)
     assert (tm.cct_bound == ds["cct_bound"].values.astype(str)).all()
+    for key in ("transient_stable", "swing_t_s", "cct_undecided", "post_fault_zeta_min"):
+        np.testing.assert_array_equal(getattr(tm, key), ds[key].values)
+    assert ds.attrs["format_version"] == 2 and "back swing" in ds.attrs["cct_definition"]
+    assert ds["post_fault_zeta_min"].attrs["units"] == "1"
     assert np.isfinite(tm.cct_s[:, tm.feasible]).all() and tm.runs > 12
     whole = transient_atlas(om.SystemParams(), om.LIGHT, fault=FAULT, upper=0.4, tol=0.02,
                              controllers=("none", "lead_lag_fixed"), **kw)
