@@ -179,3 +179,18 @@ def test_the_late_losses_after_the_swings(verdict, text) -> None:
     run = om.simulate(om.solve_operating_point(p, om.HEAVY), FaultSpec().scenario(p.f0, 0.28), nn)
     assert run.status == "pole_slip" and abs(run.t[-1] - 7.0) < 0.05
     assert swing_verdict(run.t, run.y["omega"], 1.28, run.status)["transient_stable"] == 1.0
+
+
+def test_the_swing_verdict_comes_within_a_swing_and_a_half(verdict) -> None:
+    """docs/atlas.md: in the maps, every study-fault run that swings back reaches its back swing
+    within 2.6 s of clearing."""
+    atlas_md = " ".join((DOC.parent / "atlas.md").read_text(encoding="utf-8").split())
+    assert "every study-fault run that swings back reaches its back swing within 2.6 s of clearing" \
+        in atlas_md
+    for tm in verdict.cct.values():
+        f = tm.feasible
+        ok, sw = tm.transient_stable[:, f], tm.swing_t_s[:, f]
+        back = (ok == 1) & (sw < tm.fault.t_end - 1e-9)            # decided at an extremum
+        assert back.sum() > 0.95 * np.isfinite(ok).sum()
+        clear = tm.fault.t + tm.fault.cycles / om.SystemParams().f0
+        assert np.max(sw[back] - clear) < 2.6

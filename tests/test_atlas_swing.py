@@ -114,3 +114,12 @@ def test_the_post_fault_zeta_min_is_the_closed_loop_of_the_point(reviewed) -> No
     assert z[0, 0] < 0                    # the open loop grows: why the old CCT fell with the window
     alone = small_signal_map(P, O, states, d, ("neural",))
     np.testing.assert_array_equal(post_fault_zeta_min(P, O, states, d, alone)[0], z[4])
+
+
+def test_nothing_swings_at_the_unloaded_generator() -> None:
+    """docs/atlas.md: at Pw = P = 0 the fault does not accelerate the rotor (|Δω| stays inside
+    the band), and the run counts as transiently stable."""
+    op = om.solve_operating_point(P, om.OperatingConditions(P=0.0, Vt=1.0, Pw=0.0, Qw=0.1), O)
+    res = om.simulate(op, FaultSpec().scenario(P.f0, 0.5), None)
+    assert res.status == "ok" and np.max(np.abs(res.y["omega"])) < OMEGA_BAND
+    assert swing_verdict(res.t, res.y["omega"], 1.5, res.status)["transient_stable"] == 1.0
