@@ -48,6 +48,7 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "Efd_ref": ("Efd ref", "pu", "field setpoint"),
     "id_sup": ("id sup", "pu", "inverter active-current ref."),
     "iq_sup": ("iq sup", "pu", "inverter reactive-current ref."),
+    "Vdc_sup": ("Vdc sup", "pu", "inverter DC-voltage ref."),
     # outputs
     "Pe": ("Pe", "pu", "SG power"),
     "Qe": ("Qe", "pu", "SG Q"),
@@ -60,6 +61,9 @@ SIGNALS: dict[str, tuple[str, str, str]] = {
     "Pline": ("P line", "pu", "to the infinite bus"),
     "I2": ("|I2|", "pu", "inverter current"),
     "vq_pll": ("vq PLL", "pu", "PLL error"),
+    "M2_limit": ("M2 limit", "0/1", "converter voltage limit acting"),
+    "chopper": ("P chopper", "pu", "DC chopper power"),
+    "P_frt": ("P wind (FRT)", "pu", "wind power after fault ride-through"),
     "u": ("u", "pu or rad", "damping signal applied"),
     "u_cmd": ("u commanded", "pu or rad", "damping signal commanded"),
 }

@@ -22,6 +22,8 @@ Qw          +/- sqrt(S_WIND^2 - Pw^2), S_WIND = 1.5 pu                  PQ circl
 Upss        [UPSS_MIN, UPSS_MAX] = [-0.05, +0.1] pu                     Kundur (1994) sec. 12.5
 id_sup,     +/- I_MARGIN = 0.3 pu (vector control only)                 converter current margin
 iq_sup                                                                  (choice, as for delta1/2)
+Vdc_sup     +/- VDC_MARGIN Vdc_ref = +/- 0.1 pu (vector control only)   half the way to the DC
+                                                                        chopper (choice)
 Pm, Vref,   unlimited (setpoints, stepped as disturbances)              --
 Efd_ref
 ==========  ==========================================================  ==========================
@@ -41,6 +43,10 @@ through. It never binds for damping at the Table 1 points (down-headroom > 0.45)
 I_MARGIN = 0.3
 """Current margin of a converter above its operating current, pu on the system
 base, used to bound its angle: Δδ ≈ ΔI X / |V_conv|."""
+VDC_MARGIN = 0.05
+"""Range of the supplementary DC-voltage reference ``Vdc_sup``, a fraction of ``Vdc_ref``:
+half the way to the DC chopper's threshold (1.1 Vdc_ref), so that a damping controller at its
+limit does not switch the chopper on."""
 S_WIND = 1.5
 """Apparent-power rating of the wind farm, pu (the heavy point 1.2 + j0.4 has |S| = 1.26)."""
 UPSS_MIN = -0.05
@@ -67,8 +73,8 @@ def _check(op: OperatingPoint, name: str) -> None:
                                    "model: it is not an actuator here")
     if op.options.vector_control and name in ("M2", "delta2"):
         raise UnknownActuatorError(f"{name} is not an actuator under vector control: the inverter's "
-                                   "voltage follows from its current controller (use id_sup or "
-                                   "iq_sup)")
+                                   "voltage follows from its current controller (use id_sup, "
+                                   "iq_sup or Vdc_sup)")
 
 
 def actuator_range(op: OperatingPoint, name: str, base: float | None = None) -> tuple[float, float]:
@@ -107,6 +113,8 @@ def actuator_range(op: OperatingPoint, name: str, base: float | None = None) -> 
         return -q, q
     if name == "Upss":
         return UPSS_MIN, UPSS_MAX
+    if name == "Vdc_sup":
+        return -VDC_MARGIN * p.Vdc_ref, VDC_MARGIN * p.Vdc_ref
     if name in VECTOR_INPUTS:
         return -I_MARGIN, I_MARGIN
     return -math.inf, math.inf

@@ -17,10 +17,10 @@ from types import ModuleType
 from typing import Any
 
 from . import vector_control as _vc
-from .circuit import infinite_bus_voltage, line_power, offshore
+from .circuit import infinite_bus_voltage, line_power, offshore, offshore_collapsed
 from .params import I_M1, I_M2, ModelOptions, SystemParams
 
-__all__ = ["FAULTS", "derivatives", "evaluate_model", "exciter_limit", "infinite_bus_voltage",
+__all__ = ["FAULTS", "collapsed", "derivatives", "evaluate_model", "exciter_limit", "infinite_bus_voltage",
            "line_power", "network", "offshore", "outputs", "saturate_modulation"]
 
 FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
@@ -211,6 +211,19 @@ def evaluate_model(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     n = network(delta, Eq, Vdc, M1, M2, d2, Pw, Qw, p, o, fault, xp)
     return (n, _rates(omega, Eq, Efd, Vdc, Upss, Pm, Vref, Efd_ref, n, p, o),
             _outputs(delta, omega, Vdc, n, o))
+
+
+def collapsed(x: tuple, u: tuple, p: SystemParams, o: ModelOptions, xp: ModuleType = math) -> Any:
+    """True where the offshore power flow has no solution at state ``x`` and inputs ``u``
+    (where :func:`owpp_model.circuit.offshore` raises
+    :class:`~owpp_model.circuit.OffshoreVoltageCollapseError` on floats); False without the
+    HVDC link. The batched simulator's test for the status the single run gets from the
+    exception, the same condition on the same numbers."""
+    if not o.hvdc:
+        return False if xp is math else xp.zeros(xp.shape(x[0]), dtype=bool)
+    if o.converter_control == "vector":
+        return _vc.collapsed(x, u, p, o, xp)
+    return offshore_collapsed(u[0], x[4], u[4], u[5], p, o, xp)
 
 
 def exciter_limit(Efd: Any, dEfd: Any, lo: float, hi: float, xp: ModuleType = math) -> Any:

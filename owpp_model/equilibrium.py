@@ -67,7 +67,7 @@ class OperatingPoint:
     u : dict[str, float]
         Steady-state values of all ten inputs (converter settings, Pm, the exciter's
         setpoints ``Vref`` = the terminal voltage and ``Efd_ref`` = the field voltage);
-        under vector control also ``id_sup = iq_sup = 0``, and M2, δ2 (inert) the
+        under vector control also ``id_sup = iq_sup = Vdc_sup = 0``, and M2, δ2 (inert) the
         modulation index and network-frame angle the converter voltage has.
     y : dict[str, float]
         Outputs at the operating point.
@@ -93,7 +93,7 @@ class OperatingPoint:
     @property
     def u0(self) -> np.ndarray:
         """Inputs as an array in ``options.input_vector()`` order: shape (10,)
-        (:data:`INPUTS`), (12,) under vector control."""
+        (:data:`INPUTS`), (13,) under vector control."""
         return np.array([self.u[s] for s in self.options.input_vector()])
 
     def check_solved_with(self, params: SystemParams, options: ModelOptions | None = None,
@@ -312,7 +312,7 @@ def solve_operating_point(
                 f"this operating point needs an inverter current |I2| = {abs(g['I2']):.3g} pu, "
                 f"above the current limit I_max = {o.I_max:g} pu: raise the limit or lower "
                 "Pw or the reactive power the PCC needs")
-        u.update(id_sup=0.0, iq_sup=0.0)
+        u.update(id_sup=0.0, iq_sup=0.0, Vdc_sup=0.0)
     n, f, y = evaluate_model(tuple(x[s] for s in o.state_vector()),
                              tuple(u[s] for s in o.input_vector()), p, o)
     extra.update(Qe=n["Qe"], Pline=n["Pline"])

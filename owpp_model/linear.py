@@ -92,7 +92,7 @@ def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarra
     options : ModelOptions
     z0 : ndarray, shape (K, nx + nu)
         States (``options.state_vector()``: 5, 11 under vector control) then inputs
-        (``options.input_vector()``: 10 or 12) at each point.
+        (``options.input_vector()``: 10 or 13) at each point.
 
     Returns
     -------
@@ -131,7 +131,7 @@ def _operating_point(first: OperatingPoint | SystemParams, op: OperatingPoint | 
 def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
               options: ModelOptions | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Full Jacobians over all 5 states and 10 inputs (11 and 12 under vector control) at
+    """Full Jacobians over all 5 states and 10 inputs (11 and 13 under vector control) at
     one point (complex step).
 
     Call as ``jacobians(op)``; the old form ``jacobians(params, op, options=None)``

@@ -55,6 +55,8 @@ switched on."""
 VECTOR_RANGES: dict[str, tuple[float, float]] = {
     "f_pll": (0.1, 1e3), "zeta_pll": (0.05, 5.0), "T_i": (1e-6, 1.0),
     "f_dc": (0.01, 1e3), "zeta_dc": (0.05, 5.0), "Kp_ac": (0.0, 1e3), "Ki_ac": (0.0, 1e5),
+    "chopper_on": (1.0, 2.0), "chopper_full": (1.0, 2.0), "P_chopper": (0.0, 10.0),
+    "frt_on": (1.0, 2.0), "frt_full": (1.0, 2.0),
 }
 """Closed range of each :class:`VectorControl` field, in its unit."""
 
@@ -79,6 +81,20 @@ class VectorControl:
         Proportional (pu current / pu voltage) and integral (1/s) gains of the
         AC-voltage controller (of the reactive-power controller with the
         ``unity_pf`` target, pu current / pu power).
+    modulation_limit : bool
+        The converter voltage limit ``M2 <= M_max`` on the current controller's output
+        (nonlinear simulation only; docs/model.md, "Fault ride-through").
+    chopper_on, chopper_full : float
+        DC voltage, in units of ``Vdc_ref``, where the DC chopper starts conducting and where
+        it conducts fully (1.1 and 1.2: its duty rises linearly in between).
+    P_chopper : float
+        Power the chopper's braking resistor absorbs at ``chopper_full``, pu (1.5 =
+        :data:`owpp_model.actuators.S_WIND`, the farm's rating; 0: no chopper).
+    frt_on, frt_full : float
+        DC voltage, in units of ``Vdc_ref``, where the wind farm's fault ride-through starts
+        reducing its active power and where the power reaches zero (1.15 and 1.3).
+    frt : bool
+        Whether the wind farm reduces its power at high DC voltage.
     """
 
     f_pll: float = 10.0
@@ -88,10 +104,27 @@ class VectorControl:
     zeta_dc: float = 0.7
     Kp_ac: float = 1.0
     Ki_ac: float = 30.0
+    modulation_limit: bool = field(default=True, metadata={KEY_OMIT_DEFAULT: True})
+    chopper_on: float = field(default=1.1, metadata={KEY_OMIT_DEFAULT: True})
+    chopper_full: float = field(default=1.2, metadata={KEY_OMIT_DEFAULT: True})
+    P_chopper: float = field(default=1.5, metadata={KEY_OMIT_DEFAULT: True})
+    frt: bool = field(default=True, metadata={KEY_OMIT_DEFAULT: True})
+    frt_on: float = field(default=1.15, metadata={KEY_OMIT_DEFAULT: True})
+    frt_full: float = field(default=1.3, metadata={KEY_OMIT_DEFAULT: True})
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            check_range("VectorControl", f.name, getattr(self, f.name), *VECTOR_RANGES[f.name])
+            value = getattr(self, f.name)
+            if f.name in ("modulation_limit", "frt"):
+                if not isinstance(value, bool):
+                    raise ParameterError(f"VectorControl.{f.name} must be True or False, got "
+                                         f"{value!r}")
+                continue
+            check_range("VectorControl", f.name, value, *VECTOR_RANGES[f.name])
+        for lo, hi in (("chopper_on", "chopper_full"), ("frt_on", "frt_full")):
+            if getattr(self, lo) >= getattr(self, hi):
+                raise ParameterError(f"VectorControl.{lo} = {getattr(self, lo)!r} must lie below "
+                                     f"{hi} = {getattr(self, hi)!r} (units of Vdc_ref)")
 
 
 @dataclass(frozen=True)

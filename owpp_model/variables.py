@@ -48,9 +48,11 @@ frequency deviation), the inverter current in the PLL frame i2d (active), i2q
 (reactive, positive delivers Q) in pu, and the integrators of the DC-voltage
 (x_dc) and AC-voltage / Q (x_ac) controllers, pu current."""
 
-VECTOR_INPUTS: tuple[str, ...] = ("id_sup", "iq_sup")
+VECTOR_INPUTS: tuple[str, ...] = ("id_sup", "iq_sup", "Vdc_sup")
 """Inputs added after :data:`INPUTS` by vector control: the supplementary
-active- and reactive-current references (pu) where a damping controller acts."""
+active- and reactive-current references (pu) and the supplementary DC-voltage reference
+``Vdc_sup`` (pu, added to ``Vdc_ref`` of the inverter, the station that controls Vdc), where
+a damping controller acts."""
 
 VECTOR_OUTPUTS: tuple[str, ...] = ("I2", "vq_pll")
 """Outputs added after :data:`OUTPUTS` by vector control: the inverter current

@@ -23,12 +23,14 @@ from functools import lru_cache
 from types import ModuleType
 from typing import Any
 
-from .circuit import infinite_bus_voltage, line_power, offshore
+from .circuit import infinite_bus_voltage, line_power, offshore, offshore_collapsed
 from .params import ModelOptions, ParameterError, SystemParams, VectorControl
 
-__all__ = ["VectorControl", "VectorGains", "at_current_limit", "clamp_current", "derivatives",
-           "evaluate_model", "gains", "limit_references", "limited_derivatives", "network", "outputs",
-           "steady_state"]
+__all__ = ["VectorControl", "VectorGains", "at_current_limit", "at_modulation_limit",
+           "chopper_power", "clamp_current", "collapsed", "derivatives", "evaluate_model",
+           "frt_factor", "gains", "limit_modulation", "limit_references", "limited_derivatives",
+           "network", "outputs", "protection", "steady_state", "vector_signals",
+           "VECTOR_SIGNALS"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,18 @@ class VectorGains:
     Ki_dc: float
     Kp_ac: float
     Ki_ac: float
+    modulation_limit: bool = True
+    """The converter voltage limit on the current controller's output (nonlinear runs)."""
+    V_ch_on: float = math.inf
+    """DC voltage where the chopper starts conducting, pu (inf: no chopper)."""
+    V_ch_full: float = math.inf
+    """DC voltage where it conducts fully, pu."""
+    G_ch: float = 0.0
+    """Conductance of the braking resistor, 1 / R_ch, pu (``P_ch = d Vdc^2 G_ch``)."""
+    V_frt_on: float = math.inf
+    """DC voltage where the farm's fault ride-through starts reducing Pw, pu (inf: none)."""
+    V_frt_full: float = math.inf
+    """DC voltage where the farm's power reaches zero, pu."""
 
 
 _LAST: tuple = (None, None, None)
@@ -77,9 +91,56 @@ def _solve_gains(p: SystemParams, o: ModelOptions) -> VectorGains:
     k = 1.0 / (p.omega0 * o.Vm_ref)
     wd = 2.0 * math.pi * vc.f_dc
     a = 1.5 * o.Vm_ref / (p.Cdc * p.Vdc_ref)
+    ch = vc.P_chopper > 0.0
+    V_full = vc.chopper_full * p.Vdc_ref
     return VectorGains(Kp_pll=2.0 * vc.zeta_pll * wn * k, Ki_pll=wn * wn * k, T_i=vc.T_i,
                        Kp_dc=2.0 * vc.zeta_dc * wd / a, Ki_dc=wd * wd / a,
-                       Kp_ac=vc.Kp_ac, Ki_ac=vc.Ki_ac)
+                       Kp_ac=vc.Kp_ac, Ki_ac=vc.Ki_ac, modulation_limit=vc.modulation_limit,
+                       V_ch_on=vc.chopper_on * p.Vdc_ref if ch else math.inf,
+                       V_ch_full=V_full if ch else math.inf,
+                       G_ch=vc.P_chopper / (V_full * V_full) if ch else 0.0,
+                       V_frt_on=vc.frt_on * p.Vdc_ref if vc.frt else math.inf,
+                       V_frt_full=vc.frt_full * p.Vdc_ref if vc.frt else math.inf)
+
+
+def _ramp(v: Any, lo: float, hi: float, xp: ModuleType) -> Any:
+    """0 below ``lo``, 1 above ``hi``, linear in between (``lo = inf``: always 0)."""
+    if lo == math.inf:
+        return 0.0 * v
+    return _clip((v - lo) / (hi - lo), 0.0, 1.0, xp)
+
+
+def chopper_power(Vdc: Any, g: VectorGains, xp: ModuleType = math) -> Any:
+    """Power the DC chopper's braking resistor absorbs, pu: ``d Vdc^2 / R_ch``.
+
+    The duty ``d`` rises linearly from 0 at ``V_ch_on`` to 1 at ``V_ch_full`` (the average of
+    a hysteresis-switched chopper over its switching period); ``R_ch`` is sized so that the
+    chopper absorbs ``P_chopper`` at ``V_ch_full``.
+    """
+    return _ramp(Vdc, g.V_ch_on, g.V_ch_full, xp) * Vdc * Vdc * g.G_ch
+
+
+def frt_factor(Vdc: Any, g: VectorGains, xp: ModuleType = math) -> Any:
+    """Fraction of its power the wind farm delivers under its fault ride-through: 1 below
+    ``V_frt_on``, falling linearly to 0 at ``V_frt_full`` (the farm told by the DC voltage to
+    reduce its power)."""
+    return 1.0 - _ramp(Vdc, g.V_frt_on, g.V_frt_full, xp)
+
+
+def protection(x: tuple, u: tuple, p: SystemParams, o: ModelOptions, xp: ModuleType = math
+               ) -> tuple[Any, Any]:
+    """``(P_chopper, P_frt)`` at state ``x``: the chopper's power and the wind farm's power
+    after its fault ride-through, pu (the recorded signals ``chopper`` and ``P_frt``)."""
+    g = gains(p, o)
+    return chopper_power(x[4], g, xp) + 0.0 * x[0], u[4] * frt_factor(x[4], g, xp) + 0.0 * x[0]
+
+
+def collapsed(x: tuple, u: tuple, p: SystemParams, o: ModelOptions, xp: ModuleType = math) -> Any:
+    """True where the offshore power flow has no solution at state ``x`` (the condition
+    :func:`owpp_model.circuit.offshore` raises on, with the farm's power after its fault
+    ride-through)."""
+    Pw = u[4] * frt_factor(x[4], gains(p, o), xp)
+    return offshore_collapsed(u[0], x[4], Pw, u[5], p, o, xp)
 
 
 def network(delta: Any, Eq: Any, Vdc: Any, theta: Any, i2d: Any, i2q: Any, M1: Any, Pw: Any,
@@ -107,7 +168,9 @@ def network(delta: Any, Eq: Any, Vdc: Any, theta: Any, i2d: Any, i2q: Any, M1: A
     -------
     dict
         The keys of :func:`owpp_model.dynamics.network` and ``vd, vq`` (PCC voltage in
-        the PLL frame), ``I2`` (|I2|), ``M2`` (the modulation index the current needs), pu.
+        the PLL frame), ``I2`` (|I2|), ``M2`` (the modulation index the current needs),
+        ``P_ch`` (the DC chopper's power) and ``P_frt`` (the farm's power after its fault
+        ride-through), pu.
     """
     sin, cos, sqrt = xp.sin, xp.cos, xp.sqrt
     phi = delta - theta
@@ -138,7 +201,9 @@ def network(delta: Any, Eq: Any, Vdc: Any, theta: Any, i2d: Any, i2q: Any, M1: A
     # converter voltage in the PLL frame: v + j X2 (i2d - j i2q)
     v2d = vd + p.X2 * i2q
     v2q = vq + p.X2 * i2d
-    V1, Pdc_in = offshore(M1, Vdc, Pw, Qw, p, o, xp)
+    g = gains(p, o)
+    P_frt = Pw * frt_factor(Vdc, g, xp)
+    V1, Pdc_in = offshore(M1, Vdc, P_frt, Qw, p, o, xp)
     Pe = Vtd * Id + Vtq * Iq
     return {
         "Id": Id, "Iq": Iq, "Vtd": Vtd, "Vtq": Vtq, "Vmd": Vmd, "Vmq": Vmq, "I2d": I2d, "I2q": I2q,
@@ -146,7 +211,7 @@ def network(delta: Any, Eq: Any, Vdc: Any, theta: Any, i2d: Any, i2q: Any, M1: A
         "Vt": sqrt(Vtd * Vtd + Vtq * Vtq), "Vm": sqrt(Vmd * Vmd + Vmq * Vmq),
         "vd": vd, "vq": vq, "Phvdc": Phvdc, "Qhvdc": Qhvdc, "V1": V1, "Pdc_in": Pdc_in,
         "I2": sqrt(i2d * i2d + i2q * i2q), "M2": 2.0 * sqrt(v2d * v2d + v2q * v2q) / Vdc,
-        "Pline": line_power(Pe, Phvdc),
+        "Pline": line_power(Pe, Phvdc), "P_ch": chopper_power(Vdc, g, xp), "P_frt": P_frt,
     }
 
 
@@ -154,16 +219,17 @@ def _references(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: Model
                 g: VectorGains) -> tuple:
     """The unlimited current references ``(id_ref, iq_ref)`` and the outer loops' errors
     ``(e_dc, e_ac)``, pu."""
-    e_dc = x[4] - p.Vdc_ref
+    e_dc = x[4] - (p.Vdc_ref + u[12])
     e_ac = (o.Vm_ref - n["Vm"]) if o.inverter_target == "pcc_voltage" else -n["Qhvdc"]
     return g.Kp_dc * e_dc + x[9] + u[10], g.Kp_ac * e_ac + x[10] + u[11], e_dc, e_ac
 
 
 def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions,
-           limit: float | None = None, xp: ModuleType = math) -> tuple:
+           limit: float | None = None, xp: ModuleType = math, modulation: bool = False) -> tuple:
     """dx/dt of the eleven states given the network solution ``n``; ``limit``: the current
     limit I_max (pu) applied to the references (real values only, see
-    :func:`limit_references`)."""
+    :func:`limit_references`); ``modulation``: the converter voltage limit applied after it
+    (:func:`limit_modulation`)."""
     delta, omega, Eq, Efd, Vdc, _th, x_pll, i2d, i2q, _x_dc, _x_ac = x
     Upss, Pm, Vref, Efd_ref = u[6], u[7], u[8], u[9]
     g = gains(p, o)
@@ -171,14 +237,18 @@ def _rates(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptio
     domega = (Pm - n["Pe"] - p.D * omega) / p.M
     dEq = (Efd - Eq - (p.Xd - p.Xd_prime) * n["Id"]) / p.Td0_prime
     dEfd = (Efd_ref + p.KA * (Vref - n["Vt"] + Upss) - Efd) / p.TA
-    dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"]) / (p.Cdc * Vdc)
+    dVdc = 1.5 * (n["Pdc_in"] - n["Phvdc"] - n["P_ch"]) / (p.Cdc * Vdc)
     vq = n["vq"]
     dth = p.omega0 * (g.Kp_pll * vq + x_pll)
     dx_pll = g.Ki_pll * vq
     id_ref, iq_ref, e_dc, e_ac = _references(x, u, n, p, o, g)
     dx_dc, dx_ac = g.Ki_dc * e_dc, g.Ki_ac * e_ac
-    if limit is not None:
-        id_lim, iq_lim, _ = limit_references(id_ref, iq_ref, limit, xp)
+    if limit is not None or modulation:
+        id_lim, iq_lim = id_ref, iq_ref
+        if limit is not None:
+            id_lim, iq_lim, _ = limit_references(id_lim, iq_lim, limit, xp)
+        if modulation:
+            id_lim, iq_lim, _ = limit_modulation(id_lim, iq_lim, n["vd"], n["vq"], Vdc, p, xp)
         # non-windup: an integrator whose reference is clipped stops pushing it further out
         dx_dc = _unless_wound(dx_dc, id_ref, id_lim, e_dc, xp)
         dx_ac = _unless_wound(dx_ac, iq_ref, iq_lim, e_ac, xp)
@@ -235,11 +305,54 @@ def limit_references(id_ref: Any, iq_ref: Any, I_max: float, xp: ModuleType = ma
     return i_d, iq, (i_d != id_ref) | (iq != iq_ref)
 
 
+def limit_modulation(id_ref: Any, iq_ref: Any, vd: Any, vq: Any, Vdc: Any, p: SystemParams,
+                     xp: ModuleType = math) -> tuple[Any, Any, Any]:
+    """Current references the converter's voltage can drive: ``M2 <= M_max``.
+
+    The converter voltage a current needs is ``v2 = v + j X2 (id − j iq)`` (PLL frame), so
+    ``|v2| <= 0.5 M_max Vdc`` is the disc of radius ``R = 0.5 M_max Vdc / X2`` centred on
+    ``(id, iq) = (−vq / X2, −vd / X2)`` in the current plane. A reference outside it is moved
+    radially onto its edge (the current controller's output, the converter voltage, scaled
+    back onto ``|v2| = V2_max`` in the steady state of the current loop).
+
+    Parameters
+    ----------
+    id_ref, iq_ref : float or ndarray
+        References, pu (after the current limit, if any).
+    vd, vq : float or ndarray
+        PCC voltage in the PLL frame, pu.
+    Vdc : float or ndarray
+        DC voltage, pu.
+    p : SystemParams
+        ``X2`` and ``M_max``.
+    xp : module
+        ``math`` or ``numpy`` (real values; the same bits).
+
+    Returns
+    -------
+    (id, iq, clipped)
+        The limited references (pu) and whether they were moved (bool or bool array).
+    """
+    R = 0.5 * p.M_max * Vdc / p.X2
+    cd, cq = -vq / p.X2, -vd / p.X2
+    dd, dq = id_ref - cd, iq_ref - cq
+    r2 = dd * dd + dq * dq
+    if xp is math:
+        if not r2 > R * R:
+            return id_ref, iq_ref, False
+        s = R / math.sqrt(r2)
+        return cd + dd * s, cq + dq * s, True
+    over = r2 > R * R
+    s = R / xp.sqrt(xp.where(over, r2, 1.0))
+    return xp.where(over, cd + dd * s, id_ref), xp.where(over, cq + dq * s, iq_ref), over
+
+
 def limited_derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
                         fault: str | None = None, xp: ModuleType = math) -> tuple:
-    """:func:`derivatives` with the current limit ``o.I_max`` (real values only: the nonlinear
-    simulations' right-hand side when the limit is set)."""
-    return _rates(x, u, _net(x, u, p, o, fault, xp), p, o, o.I_max, xp)
+    """:func:`derivatives` with the current limit ``o.I_max`` and the converter voltage limit
+    (real values only: the nonlinear simulations' right-hand side under vector control)."""
+    return _rates(x, u, _net(x, u, p, o, fault, xp), p, o, o.I_max, xp,
+                  gains(p, o).modulation_limit)
 
 
 def at_current_limit(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
@@ -248,6 +361,45 @@ def at_current_limit(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     n = _net(x, u, p, o, fault, xp)
     id_ref, iq_ref, _, _ = _references(x, u, n, p, o, gains(p, o))
     hit = limit_references(id_ref, iq_ref, o.I_max, xp)[2]
+    return (1.0 if hit else 0.0) if xp is math else hit.astype(float)
+
+
+def vector_signals(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                   fault: str | None = None, xp: ModuleType = math) -> tuple:
+    """The signals a nonlinear run records under vector control, in
+    :data:`VECTOR_SIGNALS` order, from one network solve: ``M2`` (the modulation index the
+    converter voltage has), ``M2_limit`` (1.0 while the voltage limit moves a current
+    reference, see :func:`at_modulation_limit`), ``chopper`` (the chopper's power, pu) and
+    ``P_frt`` (the wind farm's power after its fault ride-through, pu)."""
+    g = gains(p, o)
+    n = _net(x, u, p, o, fault, xp)
+    z = 0.0 * x[0]
+    hit = z
+    if g.modulation_limit:
+        id_ref, iq_ref, _, _ = _references(x, u, n, p, o, g)
+        if o.I_max is not None:
+            id_ref, iq_ref, _ = limit_references(id_ref, iq_ref, o.I_max, xp)
+        clip = limit_modulation(id_ref, iq_ref, n["vd"], n["vq"], x[4], p, xp)[2]
+        hit = (1.0 if clip else 0.0) if xp is math else clip.astype(float)
+    return n["M2"] + z, hit, n["P_ch"] + z, n["P_frt"] + z
+
+
+VECTOR_SIGNALS: tuple[str, ...] = ("M2", "M2_limit", "chopper", "P_frt")
+"""Signals recorded under vector control after the others (:func:`vector_signals`)."""
+
+
+def at_modulation_limit(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                        fault: str | None = None, xp: ModuleType = math) -> Any:
+    """1.0 while the converter voltage limit moves a current reference at state ``x`` (after
+    the current limit, if any), else 0.0 (float or array; 0 with the limit switched off)."""
+    g = gains(p, o)
+    if not g.modulation_limit:
+        return 0.0 if xp is math else xp.zeros(xp.shape(x[0]))
+    n = _net(x, u, p, o, fault, xp)
+    id_ref, iq_ref, _, _ = _references(x, u, n, p, o, g)
+    if o.I_max is not None:
+        id_ref, iq_ref, _ = limit_references(id_ref, iq_ref, o.I_max, xp)
+    hit = limit_modulation(id_ref, iq_ref, n["vd"], n["vq"], x[4], p, xp)[2]
     return (1.0 if hit else 0.0) if xp is math else hit.astype(float)
 
 

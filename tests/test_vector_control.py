@@ -190,11 +190,11 @@ def test_fast_pll_and_current_loop_approach_the_ideal_current_source(cond) -> No
 def test_selection_ranks_the_inputs_vector_control_has() -> None:
     lin = om.linearize(_op())
     assert "M2" not in lin.inputs and "delta2" not in lin.inputs
-    assert lin.inputs[-2:] == VECTOR_INPUTS
+    assert lin.inputs[-3:] == VECTOR_INPUTS
     meas = om.pbh_measures(lin, om.modal_analysis(lin).em)
-    assert meas.inputs == ("M1", "delta1", "Pw", "Qw", "Upss", "id_sup", "iq_sup")
+    assert meas.inputs == ("M1", "delta1", "Pw", "Qw", "Upss", "id_sup", "iq_sup", "Vdc_sup")
     ctrl = dict(zip(meas.inputs, meas.controllability, strict=True))
-    assert ctrl["id_sup"] > 1e-4 and ctrl["iq_sup"] > 1e-4
+    assert ctrl["id_sup"] > 1e-4 and ctrl["iq_sup"] > 1e-4 and ctrl["Vdc_sup"] > 1e-4
     ranking = om.rank_pairs(meas)
     assert {i for i, _o in ranking.pairs} <= set(meas.inputs)
 

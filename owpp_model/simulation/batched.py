@@ -32,11 +32,12 @@ from typing import Any
 import numpy as np
 
 from ..actuators import actuator_range
-from ..dynamics import evaluate_model, infinite_bus_voltage
+from ..circuit import OFFSHORE_COLLAPSE
+from ..dynamics import collapsed, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
-from ..vector_control import at_current_limit, clamp_current
+from ..vector_control import at_current_limit, clamp_current, vector_signals
 from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
 from .batched_faults import FAULT_OF, Faults, rhs, rhs_current_limited
 from .batched_result import (
@@ -48,7 +49,7 @@ from .batched_result import (
     signal_names,
 )
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
-from .nonlinear import check_vector_steps, event_times, rk4, rk4_n, substeps
+from .nonlinear import check_vector_steps, collapse_message, event_times, rk4, rk4_n, substeps
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
 
 
@@ -62,9 +63,11 @@ class _Batch:
         self.limits = bool(actuator_limits) and self.o.hvdc
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
         self.I_max = self.o.I_max              # the inverter current limit, or None
-        self.h_max = substeps(self.o)          # RK4 sub-steps of the vector control, or inf
-        base_rhs = rhs if self.I_max is None else rhs_current_limited
-        self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil, np)
+        self.h_max = substeps(self.o, self.p)  # RK4 sub-steps of the vector control, or inf
+        base_rhs = rhs_current_limited if self.o.vector_control else rhs
+        self.rhs = self._flagged(base_rhs if self.ceil is None else limited(base_rhs, *self.ceil, np))
+        self._active: Any = True               # the rows whose evaluations count (see _flagged)
+        self._bad = np.zeros(len(ops), dtype=bool)
         S = len(ops)
         self.events = [event_times(s, self.p.f0) for s in scs]
         E = max(len(e) for e in self.events)
@@ -96,6 +99,30 @@ class _Batch:
         self._set_y_sources()
         self.U = self.inputs_now()
 
+    def _flagged(self, f: Callable[..., tuple]) -> Callable[..., tuple]:
+        """``f`` noting in ``self._bad`` the rows (among ``self._active``) whose offshore power
+        flow has no solution at the stage evaluated: where ``simulate`` gets
+        :class:`~owpp_model.circuit.OffshoreVoltageCollapseError` from the same evaluation."""
+        def rhs_flagged(x: tuple, u: tuple, p: Any, o: Any, faults: Faults) -> tuple:
+            self._bad |= self._active & collapsed(x, u, p, o, np)
+            return f(x, u, p, o, faults)
+        return rhs_flagged
+
+    def _collapse(self, rows: np.ndarray) -> None:
+        """End the live scenarios ``rows`` (local indices) with the offshore collapse status at
+        their present time."""
+        self.stop(rows, OFFSHORE_COLLAPSE, [collapse_message(float(self.t[r])) for r in rows])
+
+    def _drop_collapsed(self, mask: np.ndarray) -> np.ndarray:
+        """Stop the live scenarios in ``mask`` whose offshore power flow has no solution at the
+        present state and inputs; returns the mask of the others, re-indexed."""
+        bad = mask & collapsed(self.x, tuple(self.U), self.p, self.o, np)
+        if not bad.any():
+            return mask
+        keep = ~bad
+        self._collapse(np.nonzero(bad)[0])
+        return mask[keep]
+
     # -- inputs, outputs, records ------------------------------------------------------------
     def inputs_now(self) -> np.ndarray:
         """Inputs (10, S): base plus the applied increments, M1/M2 kept in their range."""
@@ -118,7 +145,17 @@ class _Batch:
         return y
 
     def record(self, rows: np.ndarray | None = None) -> None:
-        """Append the present sample of the live scenarios ``rows`` (local indices; all if None)."""
+        """Append the present sample of the live scenarios ``rows`` (local indices; all if None);
+        a scenario whose offshore power flow has no solution stops instead."""
+        want = np.ones(len(self.live), dtype=bool)
+        if rows is not None:
+            want[:] = False
+            want[rows] = True
+        left = self._drop_collapsed(want)
+        if len(left) != len(want):
+            rows = None if rows is None else np.nonzero(left)[0]
+        if len(self.live) == 0 or (rows is not None and rows.size == 0):
+            return
         y = self.outputs()
         fault = (self.faults.codes != 0).astype(float)
         vb = np.where(self.faults.codes == FAULT_OF.index("infinite_bus"),
@@ -130,6 +167,9 @@ class _Batch:
         if self.I_max is not None:
             x, u, p, o = self.x, tuple(self.U), self.p, self.o
             every.append(self.faults.over(lambda f: at_current_limit(x, u, p, o, f, np)))
+        if self.o.vector_control:
+            x, u, p, o = self.x, tuple(self.U), self.p, self.o
+            every.extend(self.faults.over(lambda f: vector_signals(x, u, p, o, f, np)))
         vals = np.stack([every[i] for i in self.pick], axis=1)
         ids = self.live if rows is None else self.live[rows]
         if rows is not None:
@@ -172,6 +212,10 @@ class _Batch:
         mask = self.act.due(k)
         if not mask.any():
             return
+        if self._drop_collapsed(mask).size != mask.size:    # simulate() solves the network here
+            mask = self.act.due(k)
+            if not mask.any():
+                return
         states = {"delta": self.x[0], "omega": self.x[1], "Vdc": self.x[4]}   # outputs that are states
         need = [n for n, m in self.y_groups if n not in states and (m & mask).any()]
         out = self.outputs() if need else {}
@@ -187,17 +231,22 @@ class _Batch:
                       [f"controller returned {float(self.act.u_cmd[r])} at t = {self.t[r]:.3f} s"
                        for r in rows])
 
-    def _rk4(self, hh: np.ndarray) -> tuple:
+    def _rk4(self, hh: np.ndarray, active: Any = True) -> tuple:
         """One RK4 step of lengths ``hh`` (S,) from the present state (x itself is not changed),
-        Efd kept inside its ceiling, if any."""
+        Efd kept inside its ceiling, if any; ``self._bad`` then marks the rows among ``active``
+        (those ``simulate`` would step) whose offshore power flow lost its solution."""
+        self._bad = np.zeros(len(self.live), dtype=bool)
         if self.h_max == math.inf:
+            self._active = active
             x = rk4(self.x, tuple(self.U), hh, self.p, self.o, self.faults, self.rhs, self.k1)
         else:   # each run its own number of sub-steps, as simulate() takes them
             n = np.maximum(1, np.ceil(hh / self.h_max - 1e-9))
             x, u, h = self.x, tuple(self.U), hh / n
             for j in range(int(n.max())):
+                self._active = active & (j < n)
                 xn = rk4_n(x, u, h, self.p, self.o, self.faults, self.rhs)
                 x = tuple(np.where(j < n, a, b) for a, b in zip(xn, x, strict=True))
+        self._active = True
         x = x if self.ceil is None else clamp_state(x, *self.ceil, np)
         return x if self.I_max is None else clamp_current(x, self.I_max, np)
 
@@ -211,14 +260,26 @@ class _Batch:
             te = np.where(due, self.nxt, self.t)
             move = due & (te > self.t + 1e-12)
             if move.any():
-                xn = self._rk4(np.where(move, te - self.t, 0.0))
+                xn = self._rk4(np.where(move, te - self.t, 0.0), move)
+                if self._bad.any():
+                    keep = ~self._bad
+                    self._collapse(np.nonzero(self._bad)[0])
+                    xn = tuple(a[keep] for a in xn)
+                    due, te, move = due[keep], te[keep], move[keep]
+                    if self.live.size == 0:
+                        return
                 self.x = tuple(np.where(move, a, b) for a, b in zip(xn, self.x, strict=True))
                 self.t = np.where(move, te, self.t)
                 self.k1 = None
             rows = np.nonzero(due)[0]
             self.apply_events(rows)
             self.record(rows)
-        self.x = self._rk4(t_next - self.t)
+        x = self._rk4(t_next - self.t)
+        if self._bad.any():
+            keep = ~self._bad
+            self._collapse(np.nonzero(self._bad)[0])
+            x = tuple(a[keep] for a in x)
+        self.x = x
         self.t = np.full(len(self.live), t_next)
         self.k1 = None
         self.apply_events(np.arange(len(self.live)))
@@ -231,15 +292,18 @@ class _Batch:
             ok &= np.abs(v) < B
         d = self.x[0]
         slip = ok & ((d > POLE_SLIP_RAD) | (d < -POLE_SLIP_RAD))
-        if slip.any():
-            rows = np.nonzero(slip)[0]
-            self.record(rows)
+        col = slip & collapsed(self.x, tuple(self.U), self.p, self.o, np) if slip.any() else slip
+        if slip.any():          # simulate() records the slipped state (its record may collapse)
+            rows = np.nonzero(slip & ~col)[0]
+            if rows.size:
+                self.record(rows)
         dead = ~ok | slip
         if not dead.any():
             return
         for r in np.nonzero(dead)[0]:
             s, t = self.live[r], self.t[r]
             self.status[s], self.message[s] = (
+                (OFFSHORE_COLLAPSE, collapse_message(float(t))) if col[r] else
                 ("pole_slip", f"loss of synchronism: |delta| passed 180 deg at t = {t:.3f} s")
                 if slip[r] else ("diverged", f"the state became non-finite or > {B:g} at t = {t:.3f} s"))
         self.keep(np.nonzero(~dead)[0])
@@ -379,11 +443,11 @@ def simulate_batch(ops: OperatingPoint | Sequence[OperatingPoint],
 
     Notes
     -----
-    Where the single run's scalar maths fails outright (a square root of a
-    negative number in the network solution, e.g. a wild controller without
-    actuator limits collapsing the offshore voltage: ``simulate`` raises
-    ``ValueError: math domain error``), the arrays give NaN and that run
-    ends ``"diverged"``; the others are not affected.
+    Where the offshore power flow loses its solution (e.g. a DC link that
+    drifts down at Pw = 0 under the open-loop converter, or a wild controller
+    without actuator limits), the run ends with status ``"offshore_voltage_collapse"``
+    at the same instant and with the same sentence as ``simulate``; the others are
+    not affected.
     """
     ops_l, scs_l, ctrls_l = check_batch(ops, scenarios, controllers)
     check_controllers(ctrls_l)            # refuses other controller types before any work

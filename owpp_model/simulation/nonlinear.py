@@ -20,13 +20,20 @@ from typing import Any
 
 import numpy as np
 
-from ..actuators import actuator_range
+from ..actuators import S_WIND, actuator_range
+from ..circuit import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError
 from ..dynamics import derivatives, evaluate_model, infinite_bus_voltage, line_power, outputs
 from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import ModelOptions, SystemParams
 from ..scenarios import Fault, Scenario, ScenarioError, Step
-from ..vector_control import VectorControl, at_current_limit, clamp_current, limited_derivatives
+from ..vector_control import (
+    VectorControl,
+    at_current_limit,
+    clamp_current,
+    limited_derivatives,
+    vector_signals,
+)
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
 from .result import (
     BLOWUP,
@@ -105,14 +112,39 @@ def check_vector_steps(sc: Scenario, o: ModelOptions) -> None:
                 "follows from its current controller; step Pw, Qw, Pm, Vref or Upss instead")
 
 
-def substeps(o: ModelOptions) -> float:
+def dc_protection_time_constant(p: SystemParams, o: ModelOptions) -> float:
+    """Shortest time constant of the DC link under its chopper and the farm's fault
+    ride-through, s (``inf`` without either).
+
+    Both take power out of the link as Vdc rises: at most ``G = P_chopper (1 / ΔV_ch +
+    2 / V_ch_full) + S_WIND / ΔV_frt`` pu per pu Vdc (``ΔV``: the width of each band, pu),
+    so ``Cdc Vdc dVdc/dt = 1.5 ΔP`` gives ``τ = Cdc V_ch_on / (1.5 G)``: 0.34 ms with the
+    base-admittance ``Cdc``, 0.11 s with the paper's.
+    """
+    vc = o.vector if o.vector is not None else VectorControl()
+    G = 0.0
+    if vc.P_chopper > 0.0:
+        G += vc.P_chopper * (1.0 / (vc.chopper_full - vc.chopper_on) + 2.0 / vc.chopper_full)
+    if vc.frt:
+        G += S_WIND / (vc.frt_full - vc.frt_on)
+    if G == 0.0:
+        return math.inf
+    v_on = min(vc.chopper_on if vc.P_chopper > 0.0 else math.inf,
+               vc.frt_on if vc.frt else math.inf)
+    return p.Cdc * v_on * p.Vdc_ref / (1.5 * G / p.Vdc_ref)
+
+
+def substeps(o: ModelOptions, p: SystemParams | None = None) -> float:
     """Longest RK4 sub-step (s) the model's fastest loop allows: ``inf`` for the open-loop
-    converter; under vector control the current loop's ``T_i`` and a tenth of the PLL's
-    period (RK4 on a lag of time constant T is stable up to 2.8 T, accurate at T)."""
+    converter; under vector control the current loop's ``T_i``, a tenth of the PLL's
+    period and twice the DC protection's time constant (RK4 on a lag of time constant T is
+    stable up to 2.8 T and, at 2 T, still monotone: its factor 1/3 > 0 against e^-2; without
+    ``p`` the DC protection is left out)."""
     if not o.vector_control:
         return math.inf
     vc = o.vector if o.vector is not None else VectorControl()
-    return min(vc.T_i, 0.1 / vc.f_pll)
+    h = min(vc.T_i, 0.1 / vc.f_pll)
+    return h if p is None else min(h, 2.0 * dc_protection_time_constant(p, o))
 
 
 class _Run:
@@ -126,14 +158,14 @@ class _Run:
         self.act = Actuation(controller, op, actuator_limits) if controller else None
         self.actuator_limits = bool(actuator_limits)
         self.k_ctrl = self.o.input_vector().index(controller.input) if controller else -1
-        self.h_max = substeps(self.o)
+        self.h_max = substeps(self.o, self.p)
         self.y_ref = op.y[controller.output] if controller else 0.0
         self.events = event_times(sc, self.p.f0)
         self.n_steps = int(math.ceil(sc.t_end / sc.dt - 1e-9))
         cap = self.n_steps + 2 * len(self.events) + 2
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
         self.I_max = self.o.I_max                  # the inverter current limit, or None
-        base_rhs = derivatives if self.I_max is None else limited_derivatives
+        base_rhs = limited_derivatives if self.o.vector_control else derivatives
         self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil)
         self.names = signal_names(self.o)
         self.out_names = list(self.o.outputs())
@@ -181,6 +213,8 @@ class _Run:
             row.append(at_limit(self.x[3], *self.ceil))
         if self.I_max is not None:
             row.append(at_current_limit(self.x, self.u, self.p, self.o, self.fault))
+        if self.o.vector_control:
+            row.extend(vector_signals(self.x, self.u, self.p, self.o, self.fault))
         self.rows[self.n_rec] = row
         self.n_rec += 1
 
@@ -276,6 +310,13 @@ class _Run:
         return "ok", "completed"
 
 
+def collapse_message(t: float) -> str:
+    """The sentence of a run that ends with status :data:`~owpp_model.circuit.OFFSHORE_COLLAPSE`."""
+    return ("offshore voltage collapse: the rectifier's AC voltage 0.5 M1 Vdc could no longer "
+            "carry the wind farm's power through X1 (the offshore power flow has no solution) "
+            f"at t = {t:.3f} s")
+
+
 def _resolve(args: tuple, options: ModelOptions | None) -> tuple[OperatingPoint, Scenario, Any]:
     """``(op, scenario[, controller])`` or legacy ``(params, op, scenario[, controller[, options]])``."""
     legacy = bool(args) and isinstance(args[0], SystemParams)
@@ -342,6 +383,8 @@ def simulate(*args: Any, controller: DampingController | None = None,
         status, message = run.loop(progress, cancel, progress_every)
     except Cancelled:
         status, message = "cancelled", f"cancelled at t = {run.t:.3f} s"
+    except OffshoreVoltageCollapseError:
+        status, message = OFFSHORE_COLLAPSE, collapse_message(run.t)
     tt, yy = run.views()
     tt, yy = tt.copy(), {k: v.copy() for k, v in yy.items()}
     res = SimResult(tt, yy, status, message, scenario=sc.name, controller=controller_name(controller),
@@ -353,4 +396,5 @@ def simulate(*args: Any, controller: DampingController | None = None,
     return res
 
 
-__all__ = ["event_times", "rk4", "rk4_n", "simulate", "substeps"]
+__all__ = ["collapse_message", "dc_protection_time_constant", "event_times", "rk4", "rk4_n",
+           "simulate", "substeps"]

@@ -31,6 +31,7 @@ from ..linear import LinearModel
 from ..metrics import response_metrics
 from ..params import ModelOptions
 from ..scenarios import Fault, Scenario, ScenarioError
+from ..vector_control import VECTOR_SIGNALS
 from .exciter import EXCITER_SIGNAL, time_at_limit
 
 POLE_SLIP_RAD = math.pi
@@ -336,7 +337,8 @@ clips a current reference, 0 otherwise."""
 def signal_names(o: ModelOptions) -> list[str]:
     """Every signal a nonlinear run records with model options ``o``, in :attr:`SimResult.y` order."""
     extra = ([EXCITER_SIGNAL] if o.exciter_ceiling else []) + (
-        [CURRENT_SIGNAL] if o.current_limit else [])
+        [CURRENT_SIGNAL] if o.current_limit else []) + (
+        list(VECTOR_SIGNALS) if o.vector_control else [])
     return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline", *extra]
 
 
