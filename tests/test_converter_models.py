@@ -28,6 +28,7 @@ def test_the_doc_table_is_the_models(rows) -> None:
 def test_the_paragraph(rows) -> None:
     text = " ".join(DOC.read_text(encoding="utf-8").split())
     assert "0.35–0.55 Hz in the rotor frame, 0.71–0.88 Hz from the infinite bus, 0.60–0.62 Hz" in text
+    assert "it has almost nothing to release (σ_min 0.0006)" in text
     f = {m: [float(frequency_hz(r.em)) for r in rows if r.model == m] for m in
          ("rotor frame (paper)", "infinite-bus frame", "vector control")}
     for m, (lo, hi) in zip(f, ((0.35, 0.55), (0.71, 0.88), (0.60, 0.62)), strict=True):
@@ -41,7 +42,12 @@ def test_the_paragraph(rows) -> None:
         if r.model == "vector control":
             names = [i for i, _ in r.controllability]
             assert "M2" not in names and "delta2" not in names
-            assert names[0] == "Pw"
+            # the DC link's energy: Vdc_sup first with the paper's Cdc, Pw with the base admittance
+            assert names[0] == ("Vdc_sup" if r.dc_link == "paper" else "Pw"), (r.dc_link, names)
+            ctrl = dict(r.controllability)
+            if r.dc_link != "paper":
+                assert ctrl["Vdc_sup"] < 0.05 * ctrl["Pw"]                    # 0.0006 vs 0.016
+                assert f"{ctrl['Vdc_sup']:.1g}" == "0.0006"                   # the paragraph's
     for point in ("light", "heavy"):                             # Cdc leaves it unchanged
         vec = [r.em for r in rows if r.model == "vector control" and r.point == point]
         assert abs(vec[0] - vec[1]) < 1e-6
