@@ -27,7 +27,7 @@ from .circuit import infinite_bus_voltage, line_power, offshore, offshore_collap
 from .params import ModelOptions, ParameterError, SystemParams, VectorControl
 
 __all__ = ["VectorControl", "VectorGains", "at_current_limit", "at_modulation_limit",
-           "chopper_power", "clamp_current", "collapsed", "derivatives", "evaluate_model",
+           "chopper_power", "clamp_current", "clamp_modulation", "collapsed", "derivatives", "evaluate_model",
            "frt_factor", "gains", "limit_modulation", "limit_references", "limited_derivatives",
            "network", "outputs", "protection", "steady_state", "vector_signals",
            "VECTOR_SIGNALS"]
@@ -310,10 +310,11 @@ def limit_modulation(id_ref: Any, iq_ref: Any, vd: Any, vq: Any, Vdc: Any, p: Sy
     """Current references the converter's voltage can drive: ``M2 <= M_max``.
 
     The converter voltage a current needs is ``v2 = v + j X2 (id − j iq)`` (PLL frame), so
-    ``|v2| <= 0.5 M_max Vdc`` is the disc of radius ``R = 0.5 M_max Vdc / X2`` centred on
+    ``|v2| <= V2_max = 0.5 M_max Vdc`` is the disc of radius ``R = V2_max / X2`` centred on
     ``(id, iq) = (−vq / X2, −vd / X2)`` in the current plane. A reference outside it is moved
-    radially onto its edge (the current controller's output, the converter voltage, scaled
-    back onto ``|v2| = V2_max`` in the steady state of the current loop).
+    radially onto its edge: the converter voltage it needs is scaled onto ``|v2| = V2_max``
+    with its angle kept (the current controller's output saturating as a vector, the usual
+    circular limiter).
 
     Parameters
     ----------
@@ -417,6 +418,52 @@ def clamp_current(x: tuple, I_max: float, xp: ModuleType = math) -> tuple:
     over = m > I_max
     v[7] = xp.where(over, x[7] * I_max / m, x[7])
     v[8] = xp.where(over, x[8] * I_max / m, x[8])
+    return tuple(v)
+
+
+def _converter_voltage(x: tuple, u: tuple, p: SystemParams, o: ModelOptions, fault: str | None,
+                       xp: ModuleType) -> tuple[Any, Any]:
+    """``(v2d, v2q)``, the converter voltage the current ``(x[7], x[8])`` needs (PLL frame)."""
+    n = _net(x, u, p, o, fault, xp)
+    return n["vd"] + p.X2 * x[8], n["vq"] + p.X2 * x[7]
+
+
+def clamp_modulation(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                     fault: str | None = None, xp: ModuleType = math) -> tuple:
+    """The state with the inverter current moved onto ``M2 <= M_max`` (``|v2| <= 0.5 M_max
+    Vdc``) where it needs more converter voltage (after an integration step or an event).
+
+    With δ, E'q and θ held, the network is affine in the current: ``v2 = a + B i``
+    (2 x 2 ``B``, found exactly from two unit perturbations of ``i``). The current is scaled
+    towards ``i_c = −B⁻¹ a`` (where ``v2 = 0``) by ``s = V2_max / |v2|``, which scales ``v2``
+    by ``s`` with its angle kept (as :func:`limit_modulation` does to the references): the
+    current the saturated converter voltage drives, the inductor's own transient
+    (``X2 / (ω0 (X2 + X_sc))`` ≈ 1 ms) taken as instantaneous. Real values only; ``x``
+    itself where the limit does not bind.
+    """
+    V2 = 0.5 * p.M_max * x[4]
+    v2d, v2q = _converter_voltage(x, u, p, o, fault, xp)
+    m2 = v2d * v2d + v2q * v2q
+    over = m2 > V2 * V2
+    if xp is math and not over:
+        return x
+    xd, xq = list(x), list(x)
+    xd[7] = x[7] + 1.0
+    xq[8] = x[8] + 1.0
+    ad, aq = _converter_voltage(tuple(xd), u, p, o, fault, xp)
+    bd, bq = _converter_voltage(tuple(xq), u, p, o, fault, xp)
+    Bdd, Bqd, Bdq, Bqq = ad - v2d, aq - v2q, bd - v2d, bq - v2q
+    det = Bdd * Bqq - Bdq * Bqd
+    di_d = (Bqq * v2d - Bdq * v2q) / det           # i - i_c = B^-1 v2
+    di_q = (Bdd * v2q - Bqd * v2d) / det
+    v = list(x)
+    if xp is math:
+        k = 1.0 - V2 / math.sqrt(m2)
+        v[7], v[8] = x[7] - di_d * k, x[8] - di_q * k
+        return tuple(v)
+    k = 1.0 - V2 / xp.sqrt(xp.where(over, m2, 1.0))
+    v[7] = xp.where(over, x[7] - di_d * k, x[7])
+    v[8] = xp.where(over, x[8] - di_q * k, x[8])
     return tuple(v)
 
 

@@ -37,7 +37,13 @@ from ..dynamics import collapsed, evaluate_model, infinite_bus_voltage
 from ..equilibrium import OperatingPoint
 from ..params import INPUTS
 from ..scenarios import Scenario, Step
-from ..vector_control import at_current_limit, clamp_current, vector_signals
+from ..vector_control import (
+    at_current_limit,
+    clamp_current,
+    clamp_modulation,
+    gains,
+    vector_signals,
+)
 from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
 from .batched_faults import FAULT_OF, Faults, rhs, rhs_current_limited
 from .batched_result import (
@@ -63,6 +69,7 @@ class _Batch:
         self.limits = bool(actuator_limits) and self.o.hvdc
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
         self.I_max = self.o.I_max              # the inverter current limit, or None
+        self.mod = self.o.vector_control and gains(self.p, self.o).modulation_limit
         self.h_max = substeps(self.o, self.p)  # RK4 sub-steps of the vector control, or inf
         base_rhs = rhs_current_limited if self.o.vector_control else rhs
         self.rhs = self._flagged(base_rhs if self.ceil is None else limited(base_rhs, *self.ceil, np))
@@ -200,6 +207,11 @@ class _Batch:
         self.faults = Faults(codes)
         self.U = self.inputs_now()
         self.k1 = None
+        if self.mod:        # as simulate(), on the runs with an event now (a collapsed one is
+            mask = np.zeros(len(self.live), dtype=bool)     # stopped by the next record)
+            mask[rows] = True
+            mask &= ~collapsed(self.x, tuple(self.U), self.p, self.o, np)
+            self.x = self._clamp_modulation(self.x, mask)
 
     # -- one step ----------------------------------------------------------------------------
     def _set_y_sources(self) -> None:
@@ -248,7 +260,17 @@ class _Batch:
                 x = tuple(np.where(j < n, a, b) for a, b in zip(xn, x, strict=True))
         self._active = True
         x = x if self.ceil is None else clamp_state(x, *self.ceil, np)
+        if self.mod:      # simulate() solves the network at the new state here
+            self._bad |= active & collapsed(x, tuple(self.U), self.p, self.o, np)
+            x = self._clamp_modulation(x, ~self._bad)
         return x if self.I_max is None else clamp_current(x, self.I_max, np)
+
+    def _clamp_modulation(self, x: tuple, mask: np.ndarray) -> tuple:
+        """``x`` with the current of the runs in ``mask`` moved onto the converter voltage
+        limit (:func:`~owpp_model.vector_control.clamp_modulation`, each with its fault)."""
+        u, p, o = tuple(self.U), self.p, self.o
+        xc = self.faults.over(lambda f: clamp_modulation(x, u, p, o, f, np))
+        return tuple(np.where(mask, a, b) for a, b in zip(xc, x, strict=True))
 
     def advance(self, k: int) -> None:
         """Integrate every live scenario to the next grid point, splitting at its own events."""

@@ -31,6 +31,8 @@ from ..vector_control import (
     VectorControl,
     at_current_limit,
     clamp_current,
+    clamp_modulation,
+    gains,
     limited_derivatives,
     vector_signals,
 )
@@ -165,6 +167,8 @@ class _Run:
         cap = self.n_steps + 2 * len(self.events) + 2
         self.ceil = ceiling(self.o)          # the exciter ceiling (lo, hi), or None
         self.I_max = self.o.I_max                  # the inverter current limit, or None
+        # the converter voltage limit (vector control): the current kept where M2 <= M_max
+        self.mod = self.o.vector_control and gains(self.p, self.o).modulation_limit
         base_rhs = limited_derivatives if self.o.vector_control else derivatives
         self.rhs = base_rhs if self.ceil is None else limited(base_rhs, *self.ceil)
         self.names = signal_names(self.o)
@@ -231,6 +235,8 @@ class _Run:
                 self.fault = act[1] if act[0] == "on" else None
             self.ie += 1
         self.u = self.inputs_now()
+        if self.mod:        # a fault's start or end moves the PCC voltage at once
+            self.x = clamp_modulation(self.x, self.u, self.p, self.o, self.fault)
 
     def control(self) -> None:
         yv = outputs(self.x, self.u, self.p, self.o, self.fault)
@@ -251,6 +257,7 @@ class _Run:
             for _ in range(n):
                 x = rk4_n(x, self.u, hh / n, self.p, self.o, self.fault, self.rhs)
         x = x if self.ceil is None else clamp_state(x, *self.ceil)
+        x = clamp_modulation(x, self.u, self.p, self.o, self.fault) if self.mod else x
         self.x = x if self.I_max is None else clamp_current(x, self.I_max)
 
     def advance(self, k: int) -> None:
