@@ -252,7 +252,7 @@ def test_current_limit_holds_through_a_pcc_fault_and_is_reported() -> None:
     lim = om.ModelOptions(converter_control="vector", I_max=1.5)
     res = om.simulate(_op(params=DAMPED, options=lim), sc)
     assert free.status == res.status == "ok"
-    assert free.y["I2"].max() > 5.0              # 6.4 pu without a limit
+    assert free.y["I2"].max() > 5.0              # 5.8 pu without a limit
     assert res.y["I2"].max() <= 1.5 * (1 + 1e-12)
     on = res.y["fault"] > 0
     # at the limit during the fault, once the current loop (T_i = 5 ms) has followed

@@ -18,7 +18,8 @@ Neural controllers are batched too, bit for bit as well
 
 Cost (benchmarks/bench_batched.py): four network solutions per step for the
 whole batch (the record's solve is the next step's first RK4 stage), and the
-traces themselves, 17 signals (18 with an exciter ceiling) x 8 B per sample and run
+traces themselves, 17 signals (18 with an exciter ceiling; under vector control the
+outputs I2 and vq_pll and the four of ``VECTOR_SIGNALS`` more) x 8 B per sample and run
 (``signals=`` keeps fewer); a neural run adds its learning trace, (10 + 2 hidden) x 8 B
 per controller sample (benchmarks/bench_batched_neural.py).
 """

@@ -114,11 +114,16 @@ class SimResult:
         actuator's clip), ``fault`` (1 while a fault is on), ``VB`` (the
         infinite-bus voltage, 0 while it is faulted) and ``Pline`` (the active
         power over X3 into the infinite bus), each shape (n,); with an exciter
-        ceiling also ``Efd_limit`` (+1 at Efd_max, -1 at Efd_min, 0 inside).
+        ceiling also ``Efd_limit`` (+1 at Efd_max, -1 at Efd_min, 0 inside); with the
+        inverter's current limit ``I2_limit``; under vector control ``M2`` (the converter's
+        modulation index), ``M2_limit`` (1 while the converter voltage limit moves a current
+        reference), ``chopper`` (the DC chopper's power, pu) and ``P_frt`` (the wind farm's
+        power after its fault ride-through, pu).
     status : str
         ``"ok"``, ``"pole_slip"``, ``"diverged"`` (NaN/inf or |x| > 1e3),
-        ``"unstable"`` (a linear run still growing at its end),
-        ``"controller_fault"`` or ``"cancelled"``. Only valid samples are kept:
+        ``"offshore_voltage_collapse"`` (the offshore power flow lost its solution,
+        docs/model.md "Offshore side"), ``"unstable"`` (a linear run still growing at its
+        end), ``"controller_fault"`` or ``"cancelled"``. Only valid samples are kept:
         the trajectory stops before the first invalid one.
     message : str
     metrics : dict[str, float]
