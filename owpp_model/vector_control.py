@@ -29,7 +29,7 @@ from .params import ModelOptions, ParameterError, SystemParams, VectorControl
 __all__ = ["VectorControl", "VectorGains", "at_current_limit", "at_modulation_limit",
            "chopper_power", "clamp_current", "clamp_modulation", "collapsed", "derivatives", "evaluate_model",
            "frt_factor", "gains", "limit_modulation", "limit_references", "limited_derivatives",
-           "network", "outputs", "protection", "steady_state", "vector_signals",
+           "network", "outputs", "outputs_and_signals", "protection", "steady_state", "vector_signals",
            "VECTOR_SIGNALS"]
 
 
@@ -372,8 +372,20 @@ def vector_signals(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
     converter voltage has), ``M2_limit`` (1.0 while the voltage limit moves a current
     reference, see :func:`at_modulation_limit`), ``chopper`` (the chopper's power, pu) and
     ``P_frt`` (the wind farm's power after its fault ride-through, pu)."""
-    g = gains(p, o)
+    return _signals(x, u, _net(x, u, p, o, fault, xp), p, o, xp)
+
+
+def outputs_and_signals(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
+                        fault: str | None = None, xp: ModuleType = math
+                        ) -> tuple[dict[str, Any], tuple]:
+    """:func:`outputs` and :func:`vector_signals` from one network solve (a sample's record)."""
     n = _net(x, u, p, o, fault, xp)
+    return _outputs(x, n), _signals(x, u, n, p, o, xp)
+
+
+def _signals(x: tuple, u: tuple, n: dict[str, Any], p: SystemParams, o: ModelOptions,
+             xp: ModuleType) -> tuple:
+    g = gains(p, o)
     z = 0.0 * x[0]
     hit = z
     if g.modulation_limit:

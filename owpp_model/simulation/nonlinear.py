@@ -34,7 +34,7 @@ from ..vector_control import (
     clamp_modulation,
     gains,
     limited_derivatives,
-    vector_signals,
+    outputs_and_signals,
 )
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
 from .result import (
@@ -206,8 +206,8 @@ class _Run:
             _n, rates, yv = evaluate_model(self.x, self.u, self.p, self.o, self.fault)
             k1 = rates if self.ceil is None else limit_rates(self.x, rates, *self.ceil)
             self.k1 = (self.x, self.u, self.fault, k1)
-        else:
-            yv = outputs(self.x, self.u, self.p, self.o, self.fault)
+        else:      # vector control: the outputs and its own signals from one network solve
+            yv, vs = outputs_and_signals(self.x, self.u, self.p, self.o, self.fault)
         act = self.act
         row = [self.t, *[yv[k] for k in self.out_names],       # in signal_names' order
                self.x[2], self.x[3], act.u if act else 0.0, act.u_cmd if act else 0.0,
@@ -218,7 +218,7 @@ class _Run:
         if self.I_max is not None:
             row.append(at_current_limit(self.x, self.u, self.p, self.o, self.fault))
         if self.o.vector_control:
-            row.extend(vector_signals(self.x, self.u, self.p, self.o, self.fault))
+            row.extend(vs)
         self.rows[self.n_rec] = row
         self.n_rec += 1
 
