@@ -290,7 +290,7 @@ class ModelOptions:
 
     def inputs(self) -> tuple[str, ...]:
         """Input names present with these options (under vector control without the inert
-        M2 and δ2, with ``id_sup, iq_sup``)."""
+        M2 and δ2, with ``id_sup, iq_sup, Vdc_sup``)."""
         if self.vector_control:
             return tuple(s for s in self.input_vector() if s not in ("M2", "delta2"))
         return INPUTS if self.hvdc else tuple(s for s in INPUTS if s not in HVDC_ONLY_INPUTS)

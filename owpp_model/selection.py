@@ -109,7 +109,7 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
     inputs, outputs : tuple of str, optional
         Subsets to evaluate; default: the model's control inputs (those of
         :data:`~owpp_model.params.CANDIDATE_INPUTS` present: the paper's seven, under vector
-        control without M2, δ2 and with id_sup, iq_sup) and all its outputs.
+        control without M2, δ2 and with id_sup, iq_sup, Vdc_sup) and all its outputs.
 
     Returns
     -------

@@ -8,7 +8,9 @@ reference-frame PLL locked to the PCC voltage, an inner current loop (a
 first-order lag of time constant ``T_i``: the inverter is a controlled current
 source), an outer DC-voltage PI giving the active-current reference and an
 AC-voltage (or Q) PI giving the reactive-current reference; a damping
-controller adds ``id_sup``/``iq_sup`` to the references. docs/model.md,
+controller adds ``id_sup``/``iq_sup`` to the current references or ``Vdc_sup`` to the DC-voltage
+reference; the converter voltage limit, a DC chopper and the wind farm's fault ride-through
+("Fault ride-through") act in faults. docs/model.md,
 section "Vector control", derives the equations.
 
 Like :mod:`owpp_model.dynamics`, everything is written once over a math

@@ -151,3 +151,14 @@ def test_the_current_limit_paragraph() -> None:
                       sc)
     _has(f"drives |I2| to {free.y['I2'].max():.1f} pu without a limit; with I_max = 1.5 it stays "
          f"at 1.5 pu, at the limit for {lim.metrics['time_at_current_limit_s']:.2f} s")
+
+
+def test_the_controllability_sentence() -> None:
+    paper, base = _residues("paper"), _residues("base admittance")
+    order = sorted((i for i in ("Vdc_sup", "Pw", "Upss", "iq_sup", "id_sup")),
+                   key=lambda i: -paper[f"ctrl {i}"])
+    assert order == ["Vdc_sup", "Pw", "Upss", "iq_sup", "id_sup"]
+    _has(f"PBH controllability at light: Vdc_sup {paper['ctrl Vdc_sup']:.3f} "
+         f"({base['ctrl Vdc_sup']:.4f} with the base-admittance Cdc), Pw {paper['ctrl Pw']:.3f}, "
+         f"Upss {paper['ctrl Upss']:.3f}, iq_sup {paper['ctrl iq_sup']:.3f}, "
+         f"id_sup {paper['ctrl id_sup']:.3f}.")
