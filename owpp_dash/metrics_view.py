@@ -26,17 +26,19 @@ from owpp_dash import names
 from owpp_dash.runs import RunRecord
 from owpp_model.metrics import METRIC_LABELS, best_runs
 from owpp_model.simulation.exciter import EXCITER_SIGNAL
-from owpp_model.simulation.result import CURRENT_SIGNAL
+from owpp_model.simulation.result import CHOPPER_SIGNAL, CURRENT_SIGNAL, MODULATION_SIGNAL
 
 __all__ = ["INPUT_ROWS", "LIMIT_ROWS", "METRIC_ROWS", "MetricsData", "metrics_data", "metrics_table",
            "status_words"]
 
 METRIC_ROWS = ("itae_omega", "peak_domega", "peak_ddelta_deg", "overshoot_pct", "settling_time_s",
                "zeta_est", "zeta_em_cl", "zeta_min_cl", "peak_u", "peak_u_cmd", "time_at_limit_pct",
-               "time_at_exciter_limit_s", "time_at_current_limit_s")
+               "time_at_exciter_limit_s", "time_at_current_limit_s", "time_at_modulation_limit_s",
+               "peak_chopper")
 """The metrics the table shows, in order (keys of :data:`owpp_model.metrics.METRIC_LABELS`);
 the response's damping estimate sits beside the closed-loop eigenvalues' one."""
-LIMIT_ROWS = {"time_at_exciter_limit_s": EXCITER_SIGNAL, "time_at_current_limit_s": CURRENT_SIGNAL}
+LIMIT_ROWS = {"time_at_exciter_limit_s": EXCITER_SIGNAL, "time_at_current_limit_s": CURRENT_SIGNAL,
+              "time_at_modulation_limit_s": MODULATION_SIGNAL, "peak_chopper": CHOPPER_SIGNAL}
 """Rows of a limit only some models have -> the flag a run records when it models it."""
 INPUT_ROWS = ("peak_u", "peak_u_cmd")
 """Rows in the unit of each run's input: compared only among runs on the same input."""

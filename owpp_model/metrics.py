@@ -31,6 +31,8 @@ METRIC_LABELS: dict[str, tuple[str, str, str]] = {
     "time_at_limit_pct": ("time at the limit", "% of run", "lower"),
     "time_at_exciter_limit_s": ("time at the exciter ceiling", "s", "lower"),
     "time_at_current_limit_s": ("time at the inverter current limit", "s", "lower"),
+    "time_at_modulation_limit_s": ("time at the converter voltage limit (M2 = M_max)", "s", "lower"),
+    "peak_chopper": ("peak DC chopper power", "pu", "lower"),
 }
 """Metric key -> (human label, unit, ``"lower"`` or ``"higher"`` is better)."""
 

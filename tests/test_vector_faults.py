@@ -222,3 +222,23 @@ def test_fuzz_every_fault_at_every_feasible_corner_ends_with_a_documented_status
     for k in range(0, len(runs), 23):
         one = om.simulate(*runs[k])
         assert (one.status, one.message) == (res.status[k], res.message[k])
+
+
+def test_the_ride_through_is_in_the_metrics_of_single_and_batched_runs(pcc_run) -> None:
+    """``time_at_modulation_limit_s`` and ``peak_chopper``, also when a batch records only a
+    few signals (what the metrics read is recorded with them)."""
+    op, res = pcc_run
+    dt = np.diff(res.t, append=res.t[-1])
+    assert res.metrics["time_at_modulation_limit_s"] == pytest.approx(
+        float(np.sum(dt[res.y["M2_limit"] != 0.0])), abs=1e-12)
+    assert res.metrics["time_at_modulation_limit_s"] > 0.1
+    assert res.metrics["peak_chopper"] == res.y["chopper"].max() > 0.5
+    lim = dataclasses.replace(VECTOR, I_max=1.5)
+    ops = [op, om.solve_operating_point(BASE, om.LIGHT, lim)]
+    sc = S.fault("pcc", 5.0, t=1.0, t_end=3.0)
+    for o_op in ops:
+        one = res if o_op is op else om.simulate(o_op, sc)
+        few = om.simulate_batch([o_op], [sc], signals=["Vdc"])
+        assert few.metrics[0] == one.metrics
+    open_loop = om.solve_operating_point(om.SystemParams(), om.LIGHT)
+    assert "time_at_modulation_limit_s" not in om.simulate(open_loop, sc).metrics

@@ -20,7 +20,17 @@ from ..equilibrium import OperatingPoint
 from ..linear import linearize
 from ..params import ModelOptions
 from ..scenarios import Scenario
-from .result import Learning, SimResult, eigen_damping_many, run_metrics, signal_names
+from .exciter import EXCITER_SIGNAL
+from .result import (
+    CHOPPER_SIGNAL,
+    CURRENT_SIGNAL,
+    MODULATION_SIGNAL,
+    Learning,
+    SimResult,
+    eigen_damping_many,
+    run_metrics,
+    signal_names,
+)
 
 
 class BatchInputError(ValueError):
@@ -170,7 +180,9 @@ def record_signals(o: ModelOptions, signals: Sequence[str] | None, metrics: bool
     unknown = sorted(set(signals) - set(every))
     if unknown:
         raise BatchInputError(f"unknown signal(s) {unknown}: this model records {every}")
-    want = set(signals) | ({"delta", "omega", "u", "u_cmd"} if metrics else set())
+    need = {"delta", "omega", "u", "u_cmd", EXCITER_SIGNAL, CURRENT_SIGNAL, MODULATION_SIGNAL,
+            CHOPPER_SIGNAL}                              # what run_metrics reads, if recorded
+    want = set(signals) | (need if metrics else set())
     return [n for n in every if n in want]
 
 

@@ -330,6 +330,9 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
                          last_event_time(sc, lin.op.params.f0), u_cmd=res.y["u_cmd"])
     m["time_at_exciter_limit_s"] = time_at_limit(res.t, res.y.get(EXCITER_SIGNAL))
     m["time_at_current_limit_s"] = time_at_limit(res.t, res.y.get(CURRENT_SIGNAL))
+    if MODULATION_SIGNAL in res.y:                  # vector control: its fault ride-through
+        m["time_at_modulation_limit_s"] = time_at_limit(res.t, res.y[MODULATION_SIGNAL])
+        m["peak_chopper"] = float(np.max(res.y[CHOPPER_SIGNAL])) if len(res.t) else 0.0
     m.update(eigen_damping(lin, controller) if damping is None else damping)
     return m
 
@@ -337,6 +340,11 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
 CURRENT_SIGNAL = "I2_limit"
 """Name of the recorded signal of a run with the inverter current limit: 1 while the limit
 clips a current reference, 0 otherwise."""
+MODULATION_SIGNAL = "M2_limit"
+"""Name of the recorded signal of a vector-control run: 1 while the converter voltage limit
+moves a current reference, 0 otherwise (:data:`~owpp_model.vector_control.VECTOR_SIGNALS`)."""
+CHOPPER_SIGNAL = "chopper"
+"""Name of the recorded DC chopper power of a vector-control run, pu."""
 
 
 def signal_names(o: ModelOptions) -> list[str]:
@@ -347,7 +355,8 @@ def signal_names(o: ModelOptions) -> list[str]:
     return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline", *extra]
 
 
-__all__ = ["BLOWUP", "CURRENT_SIGNAL", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
+__all__ = ["BLOWUP", "CHOPPER_SIGNAL", "CURRENT_SIGNAL", "MODULATION_SIGNAL", "POLE_SLIP_RAD",
+           "Actuation", "Cancelled", "ControllerFault",
            "DampingController", "Learning", "ProgressFn", "SimResult", "check_controller",
            "controller_name", "drive", "learning_of",
            "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics", "signal_names"]
