@@ -242,3 +242,15 @@ def test_the_ride_through_is_in_the_metrics_of_single_and_batched_runs(pcc_run) 
         assert few.metrics[0] == one.metrics
     open_loop = om.solve_operating_point(om.SystemParams(), om.LIGHT)
     assert "time_at_modulation_limit_s" not in om.simulate(open_loop, sc).metrics
+
+
+def test_a_vector_batch_whose_every_run_stops_at_once_ends_cleanly() -> None:
+    """Every run stopped at a sample (here: each controller's first command not finite) left
+    the vector model's sub-stepping an empty batch (``max`` of nothing: a ValueError)."""
+    op = om.solve_operating_point(om.SystemParams(), om.LIGHT, VECTOR)
+    ll = om.design_lead_lag(om.linearize(op), "Vdc_sup", "omega", zeta=0.1)
+    broken = dataclasses.replace(ll, design={})
+    broken._Dd = math.nan
+    res = om.simulate_batch([op, op], [S.step_Pm(t_end=1.0)] * 2, [broken, broken])
+    assert res.status == ["controller_fault"] * 2
+    assert res.message[0] == om.simulate(op, S.step_Pm(t_end=1.0), broken).message

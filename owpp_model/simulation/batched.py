@@ -275,6 +275,8 @@ class _Batch:
 
     def advance(self, k: int) -> None:
         """Integrate every live scenario to the next grid point, splitting at its own events."""
+        if self.live.size == 0:     # all stopped at this step's sample (controller, collapse)
+            return
         t_next = min((k + 1) * self.dt, self.t_end)
         while True:
             due = self.nxt < t_next - 1e-12
