@@ -254,3 +254,15 @@ def test_a_vector_batch_whose_every_run_stops_at_once_ends_cleanly() -> None:
     res = om.simulate_batch([op, op], [S.step_Pm(t_end=1.0)] * 2, [broken, broken])
     assert res.status == ["controller_fault"] * 2
     assert res.message[0] == om.simulate(op, S.step_Pm(t_end=1.0), broken).message
+
+
+def test_the_dashboards_run_at_the_issue_23_point_ends_with_the_named_status() -> None:
+    """``?pw=0&qw=-0.6&p=0&ctrl=none`` on the dashboard: its default disturbance (the paper's
+    ΔPm step and 7-cycle fault) ends with the collapse's sentence, not "failed unexpectedly"."""
+    from owpp_dash import pipeline as pl
+    for Vt in (1.0, 0.9):
+        a = pl.analyse(pl.DashInputs(Pw=0.0, Qw=-0.6, P=0.0, Vt=Vt))
+        assert isinstance(a, pl.Analysis)
+        res = pl.run_simulation(a, pl.DisturbanceSpec(), None)
+        assert res.status == OFFSHORE_COLLAPSE, res.message
+        assert res.message.startswith("offshore voltage collapse")
