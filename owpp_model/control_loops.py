@@ -5,7 +5,8 @@ DC-voltage loop by pole placement, the current loop as a lag ``T_i``, the AC-vol
 its gains); inside the whole system the loops couple with each other, the network and the
 generator's exciter. This module finds, for each loop, the eigenvalue of the linearised
 model in whose right eigenvector the loop's own states participate most (participation
-factors, Pérez-Arriaga, Verghese & Schweppe 1982; Kundur sec. 12.2.4), and its time
+factors of :func:`owpp_model.eigen.eigen`, Pérez-Arriaga, Verghese & Schweppe 1982; Kundur
+sec. 12.2.4), and its time
 constant ``1 / |Re λ|``. docs/model.md ("Vector control", the loops' table) quotes them
 (tests/test_vector_loops.py).
 """
@@ -17,11 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .eigen import eigen
 from .equilibrium import solve_operating_point
 from .linear import LinearModel, linearize
 from .params import HEAVY, LIGHT, ModelOptions, SystemParams, VectorControl
 
-__all__ = ["LOOP_STATES", "LoopMode", "loop_modes", "loop_table", "participation"]
+__all__ = ["LOOP_STATES", "LoopMode", "loop_modes", "loop_table"]
 
 LOOP_STATES: dict[str, tuple[str, ...]] = {
     "active current": ("i2d",),
@@ -67,15 +69,6 @@ class LoopMode:
         return -self.eigenvalue.real / abs(self.eigenvalue)
 
 
-def participation(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues (n,) and participation factors (n states, n modes) of ``A``, each column
-    normalised to sum 1: ``p_ki = |v_ki w_ik| / Σ_k |v_ki w_ik|``."""
-    lam, V = np.linalg.eig(A)
-    W = np.linalg.inv(V)
-    P = np.abs(V * W.T)
-    return lam, P / P.sum(axis=0)
-
-
 def loop_modes(lin: LinearModel) -> dict[str, LoopMode]:
     """Each vector-control loop's eigenvalue in the linearised model ``lin``.
 
@@ -98,7 +91,8 @@ def loop_modes(lin: LinearModel) -> dict[str, LoopMode]:
     if missing:
         raise ValueError(f"loop_modes needs a model under vector control; {sorted(missing)} are "
                          f"not among its states {lin.states}")
-    lam, P = participation(np.asarray(lin.A))
+    modes = eigen(np.asarray(lin.A), strict=True)
+    lam, P = modes.eigenvalues, modes.participation
     out = {}
     for loop, states in LOOP_STATES.items():
         rows = [lin.states.index(s) for s in states]
