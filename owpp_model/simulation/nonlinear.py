@@ -9,7 +9,13 @@ Cost: four network solutions per step (and one per controller sample: a damping 
 measures before its command is applied): a sample's record solves the network
 once for the outputs and the derivatives, and those are the next step's first
 RK4 stage, as in the batched simulator. A sample is written as one row of a
-(samples, 1 + signals) array.
+(samples, 1 + signals) array. Under vector control: four per RK4 sub-step
+(:func:`substeps`), one more per step and event for the converter voltage limit (three
+where it binds), one per sample for the record.
+
+A run ends ``"ok"``, ``"pole_slip"``, ``"diverged"``, ``"offshore_voltage_collapse"`` (the
+offshore power flow lost its solution: :class:`~owpp_model.circuit.OffshoreVoltageCollapseError`
+raised inside, caught here), ``"controller_fault"`` or ``"cancelled"``.
 """
 
 from __future__ import annotations
