@@ -246,6 +246,7 @@ _FAILED = {
     "diverged": "the simulation of {label} diverged",
     "controller_fault": "{label} returned an unusable command and the run stopped",
     "offshore_voltage_collapse": "with {label} in the loop the offshore grid's voltage collapsed",
+    "dc_voltage_collapse": "with {label} in the loop the DC link's voltage collapsed",
 }
 """What a failed run of a controller means, by status (``{label}`` is the run's label)."""
 

@@ -58,6 +58,7 @@ def status_words(rec: RunRecord) -> str:
         "diverged": f"diverged at t = {t_end:.1f} s",
         "controller_fault": f"controller fault at t = {t_end:.1f} s",
         "offshore_voltage_collapse": f"offshore voltage collapse at t = {t_end:.1f} s",
+        "dc_voltage_collapse": f"DC voltage collapse at t = {t_end:.1f} s",
     }
     z = rec.metrics.get("zeta_est", math.nan) if rec.status == "ok" else math.nan
     if z < 0:    # no pole slip (yet), but a nonlinear run's swing grows: never just "ok"

@@ -17,10 +17,10 @@ from owpp_model import scenarios as S
 from owpp_model.circuit import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError, offshore
 from owpp_model.equilibrium import InfeasibleOperatingPointError
 from owpp_model.params import DC_LINK_PRESETS
-from owpp_model.simulation.nonlinear import dc_protection_time_constant, substeps
+from owpp_model.simulation.nonlinear import DC_COLLAPSE, dc_protection_time_constant, substeps
 from owpp_model.vector_control import clamp_modulation, limit_modulation, network
 
-STATUSES = {"ok", "pole_slip", "diverged", OFFSHORE_COLLAPSE}
+STATUSES = {"ok", "pole_slip", "diverged", OFFSHORE_COLLAPSE, DC_COLLAPSE}
 """Every status a nonlinear run without a controller may end with (docs/model.md, section 5)."""
 BASE = om.SystemParams(Cdc=DC_LINK_PRESETS["base admittance"])
 VECTOR = om.ModelOptions(converter_control="vector")
@@ -266,3 +266,20 @@ def test_the_dashboards_run_at_the_issue_23_point_ends_with_the_named_status() -
         res = pl.run_simulation(a, pl.DisturbanceSpec(), None)
         assert res.status == OFFSHORE_COLLAPSE, res.message
         assert res.message.startswith("offshore voltage collapse")
+
+
+def test_a_dc_link_through_zero_ends_the_run_named_in_both_simulators() -> None:
+    """Pw = 0, Qw = 0.1 (no offshore collapse possible), a long infinite-bus fault: the small
+    link empties after clearing; the run stops at the first state with Vdc <= 0 (it used to
+    go on with a negative DC voltage)."""
+    op = om.solve_operating_point(BASE, om.OperatingConditions(P=0.4, Vt=0.9, Pw=0.0, Qw=0.1),
+                                  VECTOR)
+    sc = S.Scenario((S.Fault(0.2, "infinite_bus", 12.0),), t_end=1.0)
+    one = om.simulate(op, sc)
+    assert one.status == DC_COLLAPSE and one.message.startswith("DC voltage collapse")
+    assert np.all(one.y["Vdc"] > 0.0) and one.t[-1] < 0.5
+    light = om.solve_operating_point(BASE, om.LIGHT, VECTOR)
+    res = om.simulate_batch([op, light], [sc, sc])
+    _same(one, res.run(0))
+    _same(om.simulate(light, sc), res.run(1))
+    assert res.status[1] != DC_COLLAPSE                                  # the other goes on

@@ -56,7 +56,16 @@ from .batched_result import (
     signal_names,
 )
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
-from .nonlinear import check_vector_steps, collapse_message, event_times, rk4, rk4_n, substeps
+from .nonlinear import (
+    DC_COLLAPSE,
+    check_vector_steps,
+    collapse_message,
+    dc_collapse_message,
+    event_times,
+    rk4,
+    rk4_n,
+    substeps,
+)
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
 
 
@@ -316,18 +325,21 @@ class _Batch:
         for v in self.x[1:]:
             ok &= np.abs(v) < B
         d = self.x[0]
+        dcc = ok & ~(self.x[4] > 0.0) if self.o.hvdc else np.zeros_like(ok)   # Vdc <= 0
+        ok &= ~dcc
         slip = ok & ((d > POLE_SLIP_RAD) | (d < -POLE_SLIP_RAD))
         col = slip & collapsed(self.x, tuple(self.U), self.p, self.o, np) if slip.any() else slip
         if slip.any():          # simulate() records the slipped state (its record may collapse)
             rows = np.nonzero(slip & ~col)[0]
             if rows.size:
                 self.record(rows)
-        dead = ~ok | slip
+        dead = ~ok | slip | dcc
         if not dead.any():
             return
         for r in np.nonzero(dead)[0]:
             s, t = self.live[r], self.t[r]
             self.status[s], self.message[s] = (
+                (DC_COLLAPSE, dc_collapse_message(float(self.x[4][r]), float(t))) if dcc[r] else
                 (OFFSHORE_COLLAPSE, collapse_message(float(t))) if col[r] else
                 ("pole_slip", f"loss of synchronism: |delta| passed 180 deg at t = {t:.3f} s")
                 if slip[r] else ("diverged", f"the state became non-finite or > {B:g} at t = {t:.3f} s"))

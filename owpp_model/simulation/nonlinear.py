@@ -13,7 +13,8 @@ RK4 stage, as in the batched simulator. A sample is written as one row of a
 (:func:`substeps`), one more per step and event for the converter voltage limit (three
 where it binds), one per sample for the record.
 
-A run ends ``"ok"``, ``"pole_slip"``, ``"diverged"``, ``"offshore_voltage_collapse"`` (the
+A run ends ``"ok"``, ``"pole_slip"``, ``"diverged"``, ``"dc_voltage_collapse"`` (Vdc fell
+to zero or below, outside the model), ``"offshore_voltage_collapse"`` (the
 offshore power flow lost its solution: :class:`~owpp_model.circuit.OffshoreVoltageCollapseError`
 raised inside, caught here), ``"controller_fault"`` or ``"cancelled"``.
 """
@@ -288,6 +289,8 @@ class _Run:
         if not (-B < d < B and -B < w < B and -B < e < B and -B < fd < B and -B < v < B
                 and all(-B < z < B for z in self.x[5:])):
             return "diverged", f"the state became non-finite or > {B:g} at t = {self.t:.3f} s"
+        if self.o.hvdc and not v > 0.0:
+            return DC_COLLAPSE, dc_collapse_message(v, self.t)
         if d > POLE_SLIP_RAD or d < -POLE_SLIP_RAD:
             self.record()
             return "pole_slip", f"loss of synchronism: |delta| passed 180 deg at t = {self.t:.3f} s"
@@ -321,6 +324,17 @@ class _Run:
                     progress(self.t / self.sc.t_end, *self.views())
         self.record()
         return "ok", "completed"
+
+
+DC_COLLAPSE = "dc_voltage_collapse"
+"""Status of a run whose DC-link voltage fell to zero or below: the model's equations hold for
+Vdc > 0 only (the DC equation divides by it; a real converter's diodes would conduct)."""
+
+
+def dc_collapse_message(Vdc: float, t: float) -> str:
+    """The sentence of a run that ends with status :data:`DC_COLLAPSE`."""
+    return (f"DC voltage collapse: the DC-link voltage fell to {Vdc:.3g} pu, outside the model "
+            f"(Vdc > 0) at t = {t:.3f} s")
 
 
 def collapse_message(t: float) -> str:
@@ -409,5 +423,5 @@ def simulate(*args: Any, controller: DampingController | None = None,
     return res
 
 
-__all__ = ["collapse_message", "dc_protection_time_constant", "event_times", "rk4", "rk4_n",
-           "simulate", "substeps"]
+__all__ = ["DC_COLLAPSE", "collapse_message", "dc_collapse_message", "dc_protection_time_constant",
+           "event_times", "rk4", "rk4_n", "simulate", "substeps"]

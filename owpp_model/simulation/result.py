@@ -122,7 +122,8 @@ class SimResult:
     status : str
         ``"ok"``, ``"pole_slip"``, ``"diverged"`` (NaN/inf or |x| > 1e3),
         ``"offshore_voltage_collapse"`` (the offshore power flow lost its solution,
-        docs/model.md "Offshore side"), ``"unstable"`` (a linear run still growing at its
+        docs/model.md "Offshore side"), ``"dc_voltage_collapse"`` (Vdc fell to zero or below,
+        outside the model), ``"unstable"`` (a linear run still growing at its
         end), ``"controller_fault"`` or ``"cancelled"``. Only valid samples are kept:
         the trajectory stops before the first invalid one.
     message : str
