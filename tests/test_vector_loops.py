@@ -162,3 +162,14 @@ def test_the_controllability_sentence() -> None:
          f"({base['ctrl Vdc_sup']:.4f} with the base-admittance Cdc), Pw {paper['ctrl Pw']:.3f}, "
          f"Upss {paper['ctrl Upss']:.3f}, iq_sup {paper['ctrl iq_sup']:.3f}, "
          f"id_sup {paper['ctrl id_sup']:.3f}.")
+
+
+def test_control_md_names_the_vector_inputs_ranges() -> None:
+    """docs/control.md's actuator table: the ranges :func:`owpp_model.actuator_range` gives."""
+    text = (DOC.parent / "control.md").read_text(encoding="utf-8")
+    op = om.solve_operating_point(om.SystemParams(), om.LIGHT, VECTOR)
+    assert om.actuator_range(op, "id_sup") == om.actuator_range(op, "iq_sup") == (-0.3, 0.3)
+    lo, hi = om.actuator_range(op, "Vdc_sup")
+    assert "| id_sup, iq_sup | ± I_MARGIN = ± 0.3 pu |" in text
+    assert f"| Vdc_sup | ± VDC_MARGIN·Vdc_ref = ± {hi:.1f} pu |" in text and lo == -hi
+    assert f"threshold {om.VectorControl().chopper_on:g} Vdc_ref" in text
