@@ -31,6 +31,7 @@ from ..linear import LinearModel
 from ..metrics import response_metrics
 from ..params import ModelOptions
 from ..scenarios import Fault, Scenario, ScenarioError
+from ..vector_control import VECTOR_SIGNALS
 from .exciter import EXCITER_SIGNAL, time_at_limit
 
 POLE_SLIP_RAD = math.pi
@@ -113,11 +114,17 @@ class SimResult:
         actuator's clip), ``fault`` (1 while a fault is on), ``VB`` (the
         infinite-bus voltage, 0 while it is faulted) and ``Pline`` (the active
         power over X3 into the infinite bus), each shape (n,); with an exciter
-        ceiling also ``Efd_limit`` (+1 at Efd_max, -1 at Efd_min, 0 inside).
+        ceiling also ``Efd_limit`` (+1 at Efd_max, -1 at Efd_min, 0 inside); with the
+        inverter's current limit ``I2_limit``; under vector control ``M2`` (the converter's
+        modulation index), ``M2_limit`` (1 while the converter voltage limit moves a current
+        reference), ``chopper`` (the DC chopper's power, pu) and ``P_frt`` (the wind farm's
+        power after its fault ride-through, pu).
     status : str
         ``"ok"``, ``"pole_slip"``, ``"diverged"`` (NaN/inf or |x| > 1e3),
-        ``"unstable"`` (a linear run still growing at its end),
-        ``"controller_fault"`` or ``"cancelled"``. Only valid samples are kept:
+        ``"offshore_voltage_collapse"`` (the offshore power flow lost its solution,
+        docs/model.md "Offshore side"), ``"dc_voltage_collapse"`` (Vdc fell to zero or below,
+        outside the model), ``"unstable"`` (a linear run still growing at its
+        end), ``"controller_fault"`` or ``"cancelled"``. Only valid samples are kept:
         the trajectory stops before the first invalid one.
     message : str
     metrics : dict[str, float]
@@ -304,6 +311,9 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
                          last_event_time(sc, lin.op.params.f0), u_cmd=res.y["u_cmd"])
     m["time_at_exciter_limit_s"] = time_at_limit(res.t, res.y.get(EXCITER_SIGNAL))
     m["time_at_current_limit_s"] = time_at_limit(res.t, res.y.get(CURRENT_SIGNAL))
+    if MODULATION_SIGNAL in res.y:                  # vector control: its fault ride-through
+        m["time_at_modulation_limit_s"] = time_at_limit(res.t, res.y[MODULATION_SIGNAL])
+        m["peak_chopper"] = float(np.max(res.y[CHOPPER_SIGNAL])) if len(res.t) else 0.0
     m.update(eigen_damping(lin, controller) if damping is None else damping)
     return m
 
@@ -311,16 +321,23 @@ def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
 CURRENT_SIGNAL = "I2_limit"
 """Name of the recorded signal of a run with the inverter current limit: 1 while the limit
 clips a current reference, 0 otherwise."""
+MODULATION_SIGNAL = "M2_limit"
+"""Name of the recorded signal of a vector-control run: 1 while the converter voltage limit
+moves a current reference, 0 otherwise (:data:`~owpp_model.vector_control.VECTOR_SIGNALS`)."""
+CHOPPER_SIGNAL = "chopper"
+"""Name of the recorded DC chopper power of a vector-control run, pu."""
 
 
 def signal_names(o: ModelOptions) -> list[str]:
     """Every signal a nonlinear run records with model options ``o``, in :attr:`SimResult.y` order."""
     extra = ([EXCITER_SIGNAL] if o.exciter_ceiling else []) + (
-        [CURRENT_SIGNAL] if o.current_limit else [])
+        [CURRENT_SIGNAL] if o.current_limit else []) + (
+        list(VECTOR_SIGNALS) if o.vector_control else [])
     return [*o.outputs(), "Eq_prime", "Efd", "u", "u_cmd", "fault", "VB", "Pline", *extra]
 
 
-__all__ = ["BLOWUP", "CURRENT_SIGNAL", "POLE_SLIP_RAD", "Actuation", "Cancelled", "ControllerFault",
+__all__ = ["BLOWUP", "CHOPPER_SIGNAL", "CURRENT_SIGNAL", "MODULATION_SIGNAL", "POLE_SLIP_RAD",
+           "Actuation", "Cancelled", "ControllerFault",
            "DampingController", "Learning", "ProgressFn", "SimResult", "check_controller",
            "controller_name", "drive", "learning_of",
            "eigen_damping", "eigen_damping_many", "last_event_time", "run_metrics", "signal_names"]
