@@ -103,7 +103,10 @@ def margins_text(m: LoopMargins) -> str:
     """Gain, phase and delay margins in one line, with the floors missed."""
     def db(v: float) -> str:
         return "none" if math.isinf(v) else f"{v:+.1f} dB"
-    pm = "no crossover" if math.isinf(m.pm_deg) else f"{m.pm_deg:.0f}°"
+    # the classical margin is negative where the open loop is unstable (the EM mode here): then
+    # it is a phase lead of that size that destabilises the loop
+    pm = ("no crossover" if math.isinf(m.pm_deg)
+          else f"{abs(m.pm_deg):.0f}° of {'lead' if m.pm_deg < 0 else 'lag'}")
     dm = "∞" if math.isinf(m.dm_s) else f"{m.dm_s * 1e3:.0f} ms"
     text = f"gain {db(m.gm_up_db)} / {db(m.gm_down_db)}, phase {pm}, delay {dm}"
     return text + ("; " + "; ".join(m.missed) if m.missed else "; every floor met")

@@ -327,7 +327,8 @@ def test_metric_labels_cover_every_metric_and_mark_the_best(light):
     op, lin = light
     sc = S.paper_linear()
     runs = {"none": om.simulate(op, sc), "lead-lag": om.simulate(op, sc, om.design_lead_lag(lin))}
-    assert set(runs["lead-lag"].metrics) == set(METRIC_LABELS)
+    vector_only = {"time_at_modulation_limit_s", "peak_chopper"}     # the VSC's fault limits
+    assert set(runs["lead-lag"].metrics) == set(METRIC_LABELS) - vector_only
     assert all(better in ("lower", "higher") and unit for _, unit, better in METRIC_LABELS.values())
     best = best_runs({k: r.metrics for k, r in runs.items()})
     assert best["itae_omega"] == "lead-lag" and best["zeta_em_cl"] == "lead-lag"

@@ -40,6 +40,8 @@ from .sampled_loop import (
     default_delay,
     delay_samples,
     follow_branch,
+    held_plant,
+    loop_of,
     s_plane,
     sampled_loop,
     sampled_loop_matrix,
@@ -343,9 +345,11 @@ def compensation(lam: complex, R: complex, Tw: float, n: int = 2) -> tuple[float
 def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float, bool]:
     """Smallest gain reaching EM damping ``zeta`` with every mode of the sampled loop stable,
     else the best (K, False)."""
+    c0 = make(K0)
+    plant = held_plant(lin, c0.input, c0.output, c0.Ts)
 
     def evaluate(K: float) -> tuple[float, float]:
-        loop = sampled_loop(lin, make(K))
+        loop = loop_of(plant, make(K))
         return loop.zeta_em, loop.zeta_min
 
     def good(K: float) -> bool:

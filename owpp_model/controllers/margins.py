@@ -48,7 +48,7 @@ __all__ = ["MARGIN_FLOOR", "LoopMargins", "loop_margins", "open_loop_response"]
 MARGIN_FLOOR = {"gain_db": 6.0, "phase_deg": 30.0, "delay_s": 0.05}
 """The margins a robust damping loop should have (module docstring)."""
 
-GAIN_SCAN = np.logspace(-3, 2, 101)
+GAIN_SCAN = np.logspace(-3, 2, 61)
 """Gain multiples scanned for the gain margins (×0.001 … ×100)."""
 
 
@@ -104,15 +104,23 @@ def open_loop_response(lin: LinearModel, ctrl, w: np.ndarray) -> np.ndarray:
     ndarray, complex
         The positive-feedback loop gain (``-L`` is the negative-feedback convention's).
     """
-    Phi, Gamma, c, d = _plant(lin, ctrl)
+    return _response(_plant(lin, ctrl), ctrl)(np.asarray(w, float))
+
+
+def _response(plant, ctrl):
+    """``w -> L(e^{jωTs})`` for one loop, its matrices computed once."""
+    Phi, Gamma, c, d = plant
     Ad, Bd, Cd, Dd = ctrl.discrete_ss()
     nd = delay_samples(float(getattr(ctrl, "Td", 0.0)), ctrl.Ts)
-    w = np.asarray(w, float)
-    z = np.exp(1j * w.ravel() * ctrl.Ts)
     n, m = Phi.shape[0], Ad.shape[0]
-    G = (c @ np.linalg.solve(z[:, None, None] * np.eye(n) - Phi, Gamma))[:, 0, 0] + d / z
-    H = Dd + (Cd @ np.linalg.solve(z[:, None, None] * np.eye(m) - Ad, Bd[:, None]))[:, 0]
-    return (H * z ** (-nd) * G).reshape(w.shape)
+
+    def L(w: np.ndarray) -> np.ndarray:
+        z = np.exp(1j * w.ravel() * ctrl.Ts)
+        G = (c @ np.linalg.solve(z[:, None, None] * np.eye(n) - Phi, Gamma))[:, 0, 0] + d / z
+        H = Dd + (Cd @ np.linalg.solve(z[:, None, None] * np.eye(m) - Ad, Bd[:, None]))[:, 0]
+        return (H * z ** (-nd) * G).reshape(w.shape)
+
+    return L
 
 
 def _radius(lin: LinearModel, ctrl, g: float, nd: int, parts) -> float:
@@ -123,7 +131,7 @@ def _radius(lin: LinearModel, ctrl, g: float, nd: int, parts) -> float:
 
 def _edge(f, a: float, b: float) -> float:
     """The gain multiple between ``a`` (f True) and ``b`` (f False) where f changes, by bisection."""
-    for _ in range(30):
+    for _ in range(24):
         mid = math.sqrt(a * b) if a > 0 and b > 0 else 0.5 * (a + b)   # geometric: gains in dB
         if f(mid):
             a = mid
@@ -164,8 +172,8 @@ def loop_margins(lin: LinearModel, ctrl) -> LoopMargins:
     ok_nominal = stable(1.0)
     gm_up = gm_down = math.nan
     if ok_nominal:
-        stack = np.stack([sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, g * Cd, g * Dd, nd)
-                          for g in GAIN_SCAN])
+        stack = sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, GAIN_SCAN[:, None] * Cd,
+                                    GAIN_SCAN * Dd, nd)
         ok = np.max(np.abs(np.linalg.eigvals(stack)), axis=-1) < 1.0
         bad_up = np.flatnonzero((GAIN_SCAN > 1.0) & ~ok)
         if bad_up.size:
@@ -184,19 +192,20 @@ def loop_margins(lin: LinearModel, ctrl) -> LoopMargins:
     up_db = 20 * math.log10(gm_up) if gm_up > 0 else math.nan
     down_db = -math.inf if gm_down == 0.0 else (20 * math.log10(gm_down) if gm_down > 0 else math.nan)
 
+    L = _response((Phi, Gamma, c, d), ctrl)
     w = np.logspace(-2, math.log10(0.999 * math.pi / ctrl.Ts), 2000)
-    mag = np.abs(-open_loop_response(lin, ctrl, w)) - 1.0
+    mag = np.abs(L(w)) - 1.0
     pms, dms, wcs = [], [], []
     for k in np.flatnonzero(np.sign(mag[:-1]) != np.sign(mag[1:])):
         a, b = w[k], w[k + 1]
-        for _ in range(30):
+        for _ in range(24):
             mid = math.sqrt(a * b)
-            if np.sign(abs(open_loop_response(lin, ctrl, np.array([mid]))[0]) - 1.0) == np.sign(mag[k]):
+            if np.sign(abs(L(np.array([mid]))[0]) - 1.0) == np.sign(mag[k]):
                 a = mid
             else:
                 b = mid
         wc = math.sqrt(a * b)
-        theta = math.degrees(np.angle(-open_loop_response(lin, ctrl, np.array([wc]))[0]))
+        theta = math.degrees(np.angle(-L(np.array([wc]))[0]))
         pms.append((theta + 360.0) % 360.0 - 180.0)        # 180° + ∠(-L), in [-180°, 180°)
         wcs.append(wc)
         dms.append(math.radians((theta + 180.0) % 360.0) / wc)   # the lag that reaches -1

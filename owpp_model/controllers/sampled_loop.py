@@ -52,7 +52,8 @@ from ..linear import LinearModel
 from ..modal import modal_analysis
 
 __all__ = ["ACTUATOR_SITE", "REMOTE_DELAY_S", "SIGNAL_SITE", "TAYLOR_ORDER", "BranchError",
-           "DelayError", "SampledLoop", "expm_stack", "default_delay", "delay_samples", "follow_branch",
+           "DelayError", "HeldPlant", "SampledLoop", "expm_stack", "held_plant", "loop_of",
+           "default_delay", "delay_samples", "follow_branch",
            "s_plane", "sampled_loop", "sampled_loop_matrix", "tustin", "zoh"]
 
 Z_TINY = 1e-300
@@ -368,14 +369,55 @@ class SampledLoop:
     spectral_radius: float
 
 
-def _pair(lin: LinearModel, input: str, output: str):
+@dataclass(frozen=True)
+class HeldPlant:
+    """One input-output pair of a linear model held over ``Ts``: what every sampled loop on it
+    shares (computed once per design by :func:`held_plant`).
+
+    Attributes
+    ----------
+    Phi (n, n), Gamma (n, 1), c (1, n) : ndarray
+    d : float
+    Ts : float
+    em0 : complex
+        The open loop's EM eigenvalue (upper half plane), 1/s: where the EM branch starts.
+    """
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    c: np.ndarray
+    d: float
+    Ts: float
+    em0: complex
+
+
+def held_plant(lin: LinearModel, input: str, output: str, Ts: float) -> HeldPlant:
+    """The pair ``input → output`` of ``lin`` held over ``Ts`` (:class:`HeldPlant`)."""
     i, j = lin.input_index(input), lin.output_index(output)
-    return lin.A, lin.B[:, [i]], lin.C[[j], :], float(lin.D[j, i])
-
-
-def _em_start(lin: LinearModel) -> complex:
+    Phi, Gamma = zoh(lin.A, lin.B[:, [i]], Ts)
     lam = complex(modal_analysis(lin).em)
-    return lam if lam.imag >= 0 else lam.conjugate()
+    return HeldPlant(Phi, Gamma, lin.C[[j], :], float(lin.D[j, i]), float(Ts),
+                     complex(lam.real, abs(lam.imag)))
+
+
+def loop_of(plant: HeldPlant, ctrl, Td: float | None = None) -> SampledLoop:
+    """:func:`sampled_loop` on a plant already held (the design searches call it many times)."""
+    Td = float(getattr(ctrl, "Td", 0.0)) if Td is None else float(Td)
+    nd = delay_samples(Td, ctrl.Ts)
+    Ad, Bd, Cd, Dd = ctrl.discrete_ss()
+    p = plant
+
+    def at(kappas: np.ndarray) -> np.ndarray:
+        k = np.asarray(kappas, float)
+        return sampled_loop_matrix(p.Phi, p.Gamma, p.c, p.d, Ad, Bd, k[:, None] * Cd, k * Dd, nd)
+
+    mu = np.linalg.eigvals(at(np.array([1.0]))[0])
+    em_mu, crossing = follow_branch(at, complex(np.exp(p.em0 * ctrl.Ts)))
+    lam = s_plane(mu, ctrl.Ts)
+    em = complex(s_plane(em_mu, ctrl.Ts))
+    rho = float(np.max(np.abs(mu)))
+    return SampledLoop(ctrl.Ts, Td, lam, em, float(damping_ratio(em)),
+                       float(damping_ratio(lam).min()), crossing, rho < 1.0, rho)
 
 
 def sampled_loop(lin: LinearModel, ctrl, *, Td: float | None = None) -> SampledLoop:
@@ -402,20 +444,4 @@ def sampled_loop(lin: LinearModel, ctrl, *, Td: float | None = None) -> SampledL
     >>> loop.stable and loop.zeta_em >= 0.149
     True
     """
-    Td = float(getattr(ctrl, "Td", 0.0)) if Td is None else float(Td)
-    nd = delay_samples(Td, ctrl.Ts)
-    A, b, c, d = _pair(lin, ctrl.input, ctrl.output)
-    Phi, Gamma = zoh(A, b, ctrl.Ts)
-    Ad, Bd, Cd, Dd = ctrl.discrete_ss()
-
-    def at(kappas: np.ndarray) -> np.ndarray:
-        return np.stack([sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, k * Cd, k * Dd, nd)
-                         for k in kappas])
-
-    mu = np.linalg.eigvals(at(np.array([1.0]))[0])
-    em_mu, crossing = follow_branch(at, complex(np.exp(_em_start(lin) * ctrl.Ts)))
-    lam = s_plane(mu, ctrl.Ts)
-    em = complex(s_plane(em_mu, ctrl.Ts))
-    rho = float(np.max(np.abs(mu)))
-    return SampledLoop(ctrl.Ts, Td, lam, em, float(damping_ratio(em)),
-                       float(damping_ratio(lam).min()), crossing, rho < 1.0, rho)
+    return loop_of(held_plant(lin, ctrl.input, ctrl.output, ctrl.Ts), ctrl, Td)
