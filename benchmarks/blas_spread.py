@@ -59,7 +59,9 @@ def measure(cores: tuple[str, ...] = CORES) -> dict[str, dict]:
     """:func:`designs` in a fresh process per core type: {core asked for: its result}."""
     res = {}
     for core in cores:
-        env = {**os.environ, "OPENBLAS_CORETYPE": core}
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))   # this checkout's owpp_model
+        path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
+        env = {**os.environ, "OPENBLAS_CORETYPE": core, "PYTHONPATH": path}
         code = "import json, blas_spread; print(json.dumps(blas_spread.designs()))"
         p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                            check=True, timeout=1800, cwd=os.path.dirname(os.path.abspath(__file__)))
