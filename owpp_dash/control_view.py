@@ -135,7 +135,8 @@ def _rows(ctrl: Any, spec: ControllerSpec, lin: om.LinearModel) -> list[tuple[st
                      f"{float(d['continuous_zeta_min']):.3f}"))
     em = complex(d["em_closed_loop"])
     rows.append(("EM mode, sampled closed loop", _fmt_eig(em)))
-    rows.append(("margins (loop broken at the actuator)", margins_text(loop_margins(lin, ctrl))))
+    m = d.get("margins") or loop_margins(lin, ctrl)
+    rows.append(("margins (loop broken at the actuator)", margins_text(m)))
     tol = 1e-9 * max(1.0, abs(em))
     others = [lam for lam in _least_damped(d["closed_loop_eigenvalues"], N_MODES + 1)
               if min(abs(lam - em), abs(lam - em.conjugate())) > tol]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -16,8 +17,11 @@ def json_safe(obj: Any) -> Any:
 
     numpy arrays and scalars become Python lists and numbers, NaN and ±inf
     become ``None`` (JSON has neither), complex numbers become ``[re, im]``,
-    mapping keys become strings; anything else is returned unchanged.
+    mapping keys become strings, a dataclass instance (e.g. a design's margins) its fields;
+    anything else is returned unchanged.
     """
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return json_safe(dataclasses.asdict(obj))
     if isinstance(obj, Mapping):
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

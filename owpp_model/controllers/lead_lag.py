@@ -36,6 +36,7 @@ import numpy as np
 from ..eigen import damping_ratio, eigen, mode_measures
 from ..linear import LinearModel
 from ..modal import ModalAnalysis, modal_analysis
+from .margins import loop_margins
 from .sampled_loop import (
     default_delay,
     delay_samples,
@@ -399,11 +400,14 @@ def describe_loop(lin: LinearModel, ctrl) -> dict:
         (the EM mode's ζ), ``zeta_min`` (every mode's smallest), ``max_closed_loop_real`` (1/s),
         ``stable``, ``em_crossing``, ``Ts``, ``Td`` (s): the sampled loop's;
         ``continuous_em``, ``continuous_achieved_zeta``, ``continuous_zeta_min``: the
-        continuous loop's; ``loop = "sampled"``.
+        continuous loop's; ``margins`` (:class:`~owpp_model.controllers.margins.LoopMargins`)
+        and ``margins_missed`` (its sentences for the floors missed); ``loop = "sampled"``.
     """
     loop = sampled_loop(lin, ctrl)
     em_c, ev_c = continuous_loop(lin, ctrl)
-    return {"loop": "sampled", "Ts": loop.Ts, "Td": loop.Td,
+    m = loop_margins(lin, ctrl)
+    return {"loop": "sampled", "Ts": loop.Ts, "Td": loop.Td, "margins": m,
+            "margins_missed": m.missed,
             "em_closed_loop": loop.em, "closed_loop_eigenvalues": loop.eigenvalues,
             "achieved_zeta": loop.zeta_em, "zeta_min": loop.zeta_min,
             "max_closed_loop_real": float(np.max(loop.eigenvalues.real)),

@@ -302,7 +302,10 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
         (:data:`ROBUST_GAINS`) or extra delay (:data:`ROBUST_DELAY_S`), by
         :data:`ROBUST_WEIGHT` per unit of their negative ζ_min; its result is kept when it
         costs less and the nominal loop stays stable (``design["robust_stage"]``: True
-        kept, False not kept, None not run). Default True.
+        kept, False not kept, None not run; kept means only that the penalised cost went
+        down: ``design["robust_variants_stable"]`` says whether the design survives all
+        three variants at every point, and ``design["margins"]`` gives its margins).
+        Default True.
 
     Every damping ratio is that of the sampled, delayed loop (plant held over ``Ts``,
     the controller's Tustin realisation, ``Td`` of delay:
@@ -366,6 +369,9 @@ def tune_lead_lag(lins: LinearModel | list[LinearModel], input: str, output: str
                    "reached": min(per_point) >= zeta, "peak_gain": peak_gain(K, st, Tw),
                    "gain_max": gmax, "stages": st, "evaluations": prob.n_eval,
                    "at_bounds": at_bounds(K, st, Tw, gmax), "robust_stage": robust_run,
+                   "robust_variants_stable": bool(np.all(
+                       _Problem(lins, input, output, Tw, gmax, Ts=Ts, Td=Td, robust=True)
+                       .zetas(st, np.array([K]))[1:] > 0)),
                    "seconds": time.perf_counter() - t0}
     loop = describe_loop(lins[0], ctrl)
     loop.pop("zeta_min")      # the worst over all points is the design's figure
