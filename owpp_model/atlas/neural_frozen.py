@@ -1,10 +1,11 @@
 """The neural damping controller frozen at its pre-trained weights and linearised: ``neural_frozen``.
 
 What the controller does at one sample ``k`` (:mod:`owpp_model.controllers.neural`)
-with learning off: it reads ``y(k)`` (the deviation of its output from the
-operating value), feeds the network
+with learning off: it receives ``y(k-n_d)`` (the deviation of its output from the
+operating value, ``n_d = Td / Ts`` samples late: its measurement delay, 0 for a
+local signal), feeds the network
 
-``x(k) = [T (y(k), ..., y(k-n_y+1)) / y_scale,  v(k-1), ..., v(k-n_u)]``
+``x(k) = [T (y(k-n_d), ..., y(k-n_d-n_y+1)) / y_scale,  v(k-1), ..., v(k-n_u)]``
 
 (``T`` the difference basis of :func:`~owpp_model.controllers.neural.features.difference_basis`:
 the newest sample and scaled first differences), computes
@@ -24,12 +25,13 @@ other controllers).
 
 **The linear filter.** To first order
 
-``Δv(k) = Σ_j a_j Δy(k-j) + Σ_j b_j Δv(k-1-j)``, ``Δu(k) = u_scale Δv(k)``
+``Δv(k) = Σ_j a_j Δy(k-n_d-j) + Σ_j b_j Δv(k-1-j)``, ``Δu(k) = u_scale Δv(k)``
 
 with ``(a, b)`` from the network's Jacobian at ``x = 0`` (:func:`frozen_neural`).
 Closed with the plant discretised by a zero-order hold at ``Ts`` (one
 ``expm`` of the stacked augmented matrices ``[[A, b], [0, 0]] Ts``), the
-loop is a discrete state space on ``[x(k), y(k-1..), v(k-1..)]``; its
+loop is a discrete state space on ``[x(k), y(k-1..k-n_d-n_y+1), v(k-1..)]``
+(the delay's ``n_d`` samples are states of the ``y`` history); its
 eigenvalues ``z`` map to ``s = ln(z) / Ts`` (principal branch, so
 ``|Im s| <= π / Ts``). The sampled loop is exact at the sample instants,
 including the hold's delay, which the continuous lead-lag maps do not model.
@@ -68,6 +70,8 @@ class FrozenNeural:
     g_rest : float
         The network's own output at zero input, ``g(0)`` (normalised), which the
         controller subtracts; its output at rest is 0.
+    n_delay : int
+        Measurement delay ``Td / Ts`` of the controller, samples.
     state : dict
         The controller's state dict (config, options, weights), to rebuild it.
     """
@@ -79,7 +83,8 @@ class FrozenNeural:
     a: np.ndarray
     b: np.ndarray
     g_rest: float
-    state: dict[str, Any] = field(repr=False, compare=False)
+    n_delay: int = 0
+    state: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def controller(self):
         """A fresh :class:`~owpp_model.controllers.neural.NeuralDampingController` with these
@@ -126,38 +131,46 @@ def frozen_neural(ctrl) -> FrozenNeural:
     Ty = difference_basis(net.n_y, ctrl.Ts, ctrl.f_mode, ctrl.y_features)
     a = grad[:net.n_y] @ Ty / ctrl.y_scale
     return FrozenNeural(float(ctrl.Ts), float(ctrl.u_scale), float(ctrl.u_min), float(ctrl.u_max),
-                        a, grad[net.n_y:].copy(), float(g), ctrl.state_dict())
+                        a, grad[net.n_y:].copy(), float(g), int(ctrl.n_delay), ctrl.state_dict())
 
 
 def discrete_loop(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: np.ndarray,
                   fz: FrozenNeural) -> np.ndarray:
     """Discrete closed-loop matrices of ``N`` sampled plants with the frozen controller.
 
-    State ``[x(k) (n), y(k-1), ..., y(k-n_y+1), v(k-1), ..., v(k-m)]`` with
-    ``m = max(n_u, 1)``. The controller samples ``y(k) = c x(k) + d u(k-1)`` (the
-    simulators measure before the new command is applied).
+    State ``[x(k) (n), y(k-1), ..., y(k-L), v(k-1), ..., v(k-m)]`` with
+    ``L = n_d + n_y - 1`` (``n_d = fz.n_delay``: the controller uses
+    ``y(k-n_d), ..., y(k-n_d-n_y+1)``) and ``m = max(n_u, 1)``. The controller's
+    signal is sampled as ``y(k) = c x(k) + d u(k-1)`` (the simulators measure before
+    the new command is applied) and reaches it ``n_d`` samples later.
 
     Returns
     -------
-    ndarray, shape (N, n + n_y - 1 + m, n + n_y - 1 + m)
+    ndarray, shape (N, n + L + m, n + L + m)
     """
     N, n = Phi.shape[0], Phi.shape[1]
-    ny, nu = fz.a.size, fz.b.size
+    ny, nu, nd = fz.a.size, fz.b.size, int(fz.n_delay)
     m = max(nu, 1)
-    py, pv = n, n + ny - 1                 # first y-history and v-history columns
+    L = nd + ny - 1                        # y-history states
+    py, pv = n, n + L                      # first y-history and v-history columns
     size = pv + m
     ry = np.zeros((N, size))              # y(k) as a row over the state
     ry[:, :n] = c[:, 0, :]
     ry[:, pv] = d * fz.u_scale
-    rv = fz.a[0] * ry                     # v(k)
-    rv[:, py:pv] += fz.a[1:]
+    rv = np.zeros((N, size))              # v(k) = Σ a_j y(k-nd-j) + Σ b_j v(k-1-j)
+    for j in range(ny):
+        lag = nd + j                      # y(k - lag): the row ry, or history column py+lag-1
+        if lag == 0:
+            rv += fz.a[0] * ry
+        else:
+            rv[:, py + lag - 1] += fz.a[j]
     rv[:, pv:pv + nu] += fz.b
     M = np.zeros((N, size, size))
     M[:, :n, :n] = Phi
     M[:, :n, :] += fz.u_scale * Gamma * rv[:, None, :]
-    if ny > 1:
+    if L > 0:
         M[:, py, :] = ry
-        M[:, py + 1:pv, py:pv - 1] = np.eye(ny - 2)
+        M[:, py + 1:pv, py:pv - 1] = np.eye(L - 1)
     M[:, pv, :] = rv
     M[:, pv + 1:, pv:size - 1] = np.eye(m - 1)
     return M

@@ -37,6 +37,7 @@ from owpp_model.controllers.neural.networks import (
 from owpp_model.controllers.neural.state import ConfigState
 from owpp_model.controllers.neural.trace import LearningTrace
 from owpp_model.controllers.neural.updates import AutogradRule, NumpyRule
+from owpp_model.controllers.sampled_loop import delay_samples
 
 __all__ = ["NeuralDampingController"]
 
@@ -154,6 +155,15 @@ class NeuralDampingController(ConfigState):
     warmup : int
         The controller neither acts nor learns for the first ``warmup``
         samples (its output is 0), letting an untrained identifier settle.
+    Td : float
+        Measurement delay, s (a whole number of samples ``Ts``; default 0): the
+        simulators hand :meth:`step` the measurement (``y`` and Δω together)
+        ``Td`` late, as for the lead-lag
+        (:mod:`owpp_model.controllers.sampled_loop`). The controller itself is
+        unchanged by it: both networks learn from what they receive, the
+        delayed samples. Part of :meth:`config` (the weights are trained with
+        the delay they run with; :func:`~owpp_model.controllers.pretrain.pretrained_controller`
+        defaults it to :func:`~owpp_model.controllers.sampled_loop.default_delay`).
 
     Attributes
     ----------
@@ -167,6 +177,15 @@ class NeuralDampingController(ConfigState):
         Empty while ``status == "ok"``.
     fault_step : int or None
         Sample index of the fault; ``fault_time = fault_step * Ts`` in s.
+    n_delay : int
+        ``Td / Ts``, samples.
+
+    Raises
+    ------
+    NeuralConfigError
+        For an out-of-range option.
+    DelayError
+        For a ``Td`` that is negative, not finite or not a whole number of samples.
     """
 
     def __init__(
@@ -206,6 +225,7 @@ class NeuralDampingController(ConfigState):
         warmup: int = 0,
         effort: float = 0.0,
         learn_range: float = 20.0,
+        Td: float = 0.0,
     ) -> None:
         u_min = -float(u_max) if u_min is None else float(u_min)
         if y_features is None:
@@ -216,6 +236,8 @@ class NeuralDampingController(ConfigState):
                 raise NeuralConfigError(f"no default y_scale for output {output!r}; pass y_scale")
             y_scale = OUTPUT_SCALES[output]
         self.input, self.output, self.Ts = input, output, float(Ts)
+        self.n_delay = delay_samples(float(Td), self.Ts)   # DelayError for a bad Td
+        self.Td = float(Td)
         self.u_max, self.u_min = float(u_max), u_min
         self.u_scale = max(self.u_max, -self.u_min)
         self._lo, self._hi = self.u_min / self.u_scale, self.u_max / self.u_scale
@@ -410,6 +432,6 @@ class NeuralDampingController(ConfigState):
         return self._trace.history(self._k)
 
     def __repr__(self) -> str:
-        return (f"NeuralDampingController({self.output}->{self.input}, Ts={self.Ts}, "
+        return (f"NeuralDampingController({self.output}->{self.input}, Ts={self.Ts}, Td={self.Td}, "
                 f"u_min={self.u_min}, u_max={self.u_max}, optimizer={self.optimizer!r}, "
                 f"status={self.status!r})")

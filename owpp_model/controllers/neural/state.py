@@ -28,6 +28,7 @@ class ConfigState:
     identifier: NeuralIdentifier
     controller: NeuralController
     _baseline: tuple[np.ndarray, np.ndarray]
+    Td: float
     reset: Callable[[], None]  # the controller's; load_state_dict calls it
 
     @property
@@ -43,9 +44,10 @@ class ConfigState:
     def config(self) -> dict[str, Any]:
         """Everything the trained weights depend on, as plain JSON-able values.
 
-        ``u_min`` is listed only when the limits are asymmetric, so that the
-        configuration (and the cache key) of symmetric limits is what it was
-        before asymmetric limits existed.
+        ``u_min`` is listed only when the limits are asymmetric, and the
+        measurement delay ``Td`` (s) only when it is not 0, so that the
+        configuration (and the cache key) of symmetric limits without delay is
+        what it was before either existed.
         """
         cfg = {
             "input": self.input, "output": self.output, "Ts": self.Ts, "u_max": self.u_max,
@@ -59,6 +61,8 @@ class ConfigState:
         }
         if self.u_min != -self.u_max:
             cfg["u_min"] = self.u_min
+        if self.Td != 0.0:
+            cfg["Td"] = self.Td
         return cfg
 
     def options(self) -> dict[str, Any]:

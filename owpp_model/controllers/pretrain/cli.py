@@ -2,6 +2,7 @@
 
 Arguments are checked before anything is computed or written: a pair the
 model does not have or that cannot act on the EM mode, ``--n-cascade`` < 1,
+a ``--Td`` that is negative or not a whole number of samples,
 and ``--u-max``, ``--eta-id``, ``--eta-co`` that are not finite and > 0 end
 with exit status 2 and one line naming the argument and its valid range
 (:class:`ArgumentRangeError`); a weights file that cannot be written ends
@@ -24,7 +25,7 @@ from owpp_model.controllers.pretrain.phase import pretrain, summary
 from owpp_model.controllers.pretrain.problems import PretrainProblem, model_problem
 from owpp_model.controllers.pretrain.weights import save_weights
 
-__all__ = ["ArgumentRangeError", "check_args", "check_model_pair", "main"]
+__all__ = ["ArgumentRangeError", "check_args", "check_delay", "check_model_pair", "main"]
 
 PROG = "owpp-pretrain"
 
@@ -45,6 +46,17 @@ def check_args(args: argparse.Namespace) -> None:
                                  f"episodes in cascade), got {args.n_cascade}")
     for name in ("u_max", "eta_id", "eta_co"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
+
+
+def check_delay(Td: float | None, Ts: float) -> None:
+    """``--Td`` (s) against the problem's sample period; raises :class:`ArgumentRangeError`."""
+    from owpp_model.controllers.sampled_loop import DelayError, delay_samples
+
+    if Td is not None:
+        try:
+            delay_samples(Td, Ts)
+        except DelayError as exc:
+            raise ArgumentRangeError(f"argument --Td: {exc}") from exc
 
 
 def check_model_pair(input: str, output: str, condition: str) -> None:  # noqa: A002 - the model's word
@@ -153,6 +165,11 @@ def main(argv: Sequence[str] | None = None, *,
     ap.add_argument("--output", default="delta", help="measured output of the model")
     ap.add_argument("--u-max", type=float, default=0.1,
                     help="output limit of the controller, input unit (finite, > 0)")
+    ap.add_argument("--Td", type=float, default=None,
+                    help="measurement delay of the controller, s (a whole number of samples "
+                         "of the plant's Ts, 10 ms for the model, >= 0); default the pair's: 0 "
+                         "for a signal measured at the actuator, 0.02 otherwise (delta or Vt "
+                         "for M2)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--optimizer", choices=("sgd", "adam"), default="sgd")
     ap.add_argument("--eta-id", type=float, default=0.005,
@@ -173,13 +190,15 @@ def main(argv: Sequence[str] | None = None, *,
         factory = problem_factory if problem_factory is not None else _load_factory(
             args.plant, args.condition)
         problem = factory(input=args.input, output=args.output, u_max=args.u_max)
+        check_delay(args.Td, problem.Ts)
     except ValueError as exc:             # named errors: the arguments do not fit the plant
         return _fail(str(exc), 2)
     try:
         if args.out is not None:
             _check_out(args.out)          # before minutes of training, not after
+        delay = {} if args.Td is None else {"Td": args.Td}   # else the problem's default
         res = pretrain(problem, seed=args.seed, n_cascade=args.n_cascade,
-                       optimizer=args.optimizer, eta_id=args.eta_id, eta_co=args.eta_co)
+                       optimizer=args.optimizer, eta_id=args.eta_id, eta_co=args.eta_co, **delay)
     except ValueError as exc:
         return _fail(f"cannot pre-train with these arguments: {exc}", 2)
     except OSError as exc:

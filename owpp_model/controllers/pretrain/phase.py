@@ -49,12 +49,15 @@ __all__ = [
 ]
 
 #: Bump when the pre-training procedure changes, so that cached weights are retrained.
-PRETRAIN_VERSION = 3
+PRETRAIN_VERSION = 4
 """2: the simulators clip the controller's command to the actuator's headroom
 (protocol v2), so the recorded pre-training data and the weights changed.
 3: the controller's output is its network's minus the network's output at rest
 (zero at the operating point); the closed-loop (cascade) episodes, and so the
-weights, changed."""
+weights, changed.
+4: the controller has a measurement delay ``Td`` (default 20 ms for a remote
+signal, :func:`~owpp_model.controllers.sampled_loop.default_delay`), with which
+every episode (the records for the identifier fit too) runs."""
 
 _log = logging.getLogger(__name__)
 
@@ -99,8 +102,9 @@ def pretrain(
 ) -> PretrainResult:
     """Run the paper's whole pre-control phase on a plant.
 
-    Records one free-response episode plus ``n_record`` randomly excited ones,
-    trains the identifier offline on them, then runs
+    Records one free-response episode plus ``n_record`` randomly excited ones
+    (with the controller's measurement delay ``Td``, so that the records are
+    what the controller will receive), trains the identifier offline on them, then runs
     :func:`train_controller_offline`. ``progress`` hears of every recorded
     episode, about every hundredth identifier epoch and every learning
     episode, with the fraction of the whole done
@@ -148,8 +152,8 @@ def pretrain(
     recs = []
     for i in range(n_rec):
         track.report(0, i / n_rec, f"recording plant episode {i + 1} of {n_rec}")
-        recs.append(record_episode(problem, 0) if i == 0 else
-                    record_episode(problem, i, amplitude=amp, seed=seed + i - 1))
+        recs.append(record_episode(problem, 0, Td=probe.Td) if i == 0 else
+                    record_episode(problem, i, amplitude=amp, seed=seed + i - 1, Td=probe.Td))
     fit = train_identifier_offline(
         [r.omega for r in recs], [r.u for r in recs], Ts=problem.Ts, u_max=probe.u_scale,
         n=probe.n, m=probe.m, hidden=probe.identifier.hidden,
@@ -226,7 +230,8 @@ def _from_cache(key: str, key_params: Mapping[str, Any], cls: type[NeuralDamping
 
 
 def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input: str = "M2",
-                          u_max: float = 0.1, u_min: float | None = None, seed: int = 0,
+                          u_max: float = 0.1, u_min: float | None = None,
+                          Td: float | None = None, seed: int = 0,
                           cls: type[NeuralDampingController] = NeuralDampingController,
                           cache_dir: str | Path | None = None, shipped: bool = True,
                           retrain: bool = False, save: bool = True, linear: bool = True,
@@ -251,6 +256,11 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
         The pair.
     u_max, u_min : float
         Output limits, input unit (``u_min`` default ``-u_max``).
+    Td : float, optional
+        Measurement delay, s (whole samples of Ts; part of the key); default
+        :func:`~owpp_model.controllers.sampled_loop.default_delay` of the pair
+        (0 for a signal measured at the actuator, 20 ms otherwise: δ → M2 and
+        Vt → M2 get 20 ms). The pre-training runs with it.
     seed : int
     cls : type
         Controller class to build (a subclass of :class:`NeuralDampingController`).
@@ -283,7 +293,7 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
         When ``cancel`` is set during pre-training.
     """
     problem = plant_problem(params, op, output=output, input=input, u_max=u_max, linear=linear,
-                            u_min=u_min)
+                            u_min=u_min, Td=Td)
     key, key_params = pretrain_key(problem, seed=seed, **controller_kwargs)
     info: dict[str, Any] = {"key": key, "version": PRETRAIN_VERSION, "linear": bool(linear)}
     # what the weights do not fix (run-time options and switches such as adapt_identifier)

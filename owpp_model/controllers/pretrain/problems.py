@@ -61,8 +61,8 @@ class PretrainProblem:
         operating conditions, model options, scenarios), hashed into the key.
     controller_defaults : Mapping
         Plant-specific :class:`NeuralDampingController` options (e.g.
-        ``f_mode``, the EM mode's frequency); explicit keyword arguments to
-        :func:`pretrain` override them.
+        ``f_mode``, the EM mode's frequency, and ``Td``, the measurement
+        delay); explicit keyword arguments to :func:`pretrain` override them.
     """
 
     episode: Episode
@@ -85,7 +85,8 @@ PLANT_EPISODE_STEPS: tuple[tuple[str, float], ...] = (("Pm", 0.05), ("M2", 0.01)
 
 def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "M2",
                   u_max: float = 0.1, Ts: float = 0.01, t_end: float = 10.0,
-                  linear: bool = True, u_min: float | None = None) -> PretrainProblem:
+                  linear: bool = True, u_min: float | None = None,
+                  Td: float | None = None) -> PretrainProblem:
     """A :class:`PretrainProblem` on the model of :mod:`owpp_model`.
 
     As in the paper, the networks are pre-trained on the model linearised at
@@ -94,7 +95,11 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
     ``Pw`` (cycling; see :data:`PLANT_EPISODE_STEPS`) of 0.5-1.5 times the
     nominal size, random sign, at a random time in [0, 1) s, all drawn from a
     generator seeded by ``i``. The controller's ``f_mode`` defaults to the EM
-    mode's frequency at ``op``.
+    mode's frequency at ``op``, its measurement delay ``Td`` to the pair's
+    :func:`~owpp_model.controllers.sampled_loop.default_delay` (20 ms for a
+    signal measured away from the actuator, as δ or Vt for M2): the episodes
+    run with the delay the controller will run with (the simulators delay the
+    measurement of any controller with a ``Td``).
 
     Parameters
     ----------
@@ -113,11 +118,14 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
         Linearised model (default) or the nonlinear simulator.
     u_min : float, optional
         Controller's lower output limit (default ``-u_max``).
+    Td : float, optional
+        Controller's measurement delay, s (default ``default_delay(input, output)``).
 
     Returns
     -------
     PretrainProblem
     """
+    from owpp_model.controllers.sampled_loop import default_delay
     from owpp_model.linear import linearize
     from owpp_model.modal import modal_analysis
     from owpp_model.scenarios import Scenario, Step
@@ -144,7 +152,8 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
     cache = {"plant": "owpp_model", "params": params, "conditions": op.conditions,
              "options": op.options, "linear": linear, "t_end": t_end, "Ts": Ts,
              "episodes": ("plant_problem-v1", PLANT_EPISODE_STEPS)}
-    defaults: dict[str, Any] = {"f_mode": f_mode}
+    defaults: dict[str, Any] = {"f_mode": f_mode,
+                                "Td": default_delay(input, output) if Td is None else float(Td)}
     if u_min is not None:
         defaults["u_min"] = float(u_min)
     return PretrainProblem(episode, input, output, Ts, u_max, cache, defaults)
@@ -157,7 +166,7 @@ class UnknownConditionError(ValueError):
 
 def model_problem(*, input: str = "M2", output: str = "delta", u_max: float = 0.1,
                   condition: str = "heavy", linear: bool = True,
-                  u_min: float | None = None) -> PretrainProblem:
+                  u_min: float | None = None, Td: float | None = None) -> PretrainProblem:
     """:func:`plant_problem` at the paper's default parameters and a Table 1 condition."""
     from owpp_model.equilibrium import solve_operating_point
     from owpp_model.params import HEAVY, LIGHT, SystemParams
@@ -168,4 +177,4 @@ def model_problem(*, input: str = "M2", output: str = "delta", u_max: float = 0.
     params = SystemParams()
     op = solve_operating_point(params, conds[condition])
     return plant_problem(params, op, output=output, input=input, u_max=u_max, linear=linear,
-                         u_min=u_min)
+                         u_min=u_min, Td=Td)

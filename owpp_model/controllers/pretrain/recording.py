@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from owpp_model.controllers.pretrain.problems import PretrainProblem
+from owpp_model.controllers.sampled_loop import delay_samples
 
 __all__ = ["Recording", "RecordingController", "record_episode"]
 
@@ -18,7 +19,8 @@ class Recording:
     Attributes
     ----------
     y, omega, u : numpy.ndarray, shape (N,)
-        Measured-output deviation (its unit), speed deviation Δω (pu) and the
+        Measured-output deviation (its unit), speed deviation Δω (pu) as
+        received (``Td`` late where the recorder has a delay) and the
         increment applied over each sample (input unit; what reached the
         actuator where the plant reported it through ``applied``).
     Ts : float
@@ -47,11 +49,17 @@ class RecordingController:
         Samples per random level.
     seed : int
         Seed of the excitation.
+    Td : float
+        Measurement delay, s (whole samples): the simulators hand it the
+        measurement ``Td`` late, as they do the controller it records for, so
+        that the record is what that controller will receive.
     """
 
     def __init__(self, input: str, output: str, Ts: float, u_max: float, *,
-                 amplitude: float = 0.0, hold: int = 5, seed: int = 0) -> None:
+                 amplitude: float = 0.0, hold: int = 5, seed: int = 0, Td: float = 0.0) -> None:
         self.input, self.output, self.Ts, self.u_max = input, output, float(Ts), float(u_max)
+        delay_samples(float(Td), self.Ts)   # DelayError for a bad Td
+        self.Td = float(Td)
         self.u_min = -self.u_max
         self.amplitude = min(float(amplitude), self.u_max)
         self.hold = int(hold)
@@ -88,7 +96,7 @@ class RecordingController:
 
 
 def record_episode(problem: PretrainProblem, index: int = 0, *, amplitude: float = 0.0,
-                   hold: int = 5, seed: int = 0) -> Recording:
+                   hold: int = 5, seed: int = 0, Td: float = 0.0) -> Recording:
     """Run one episode with no control (``amplitude=0``) or random excitation.
 
     Parameters
@@ -102,13 +110,16 @@ def record_episode(problem: PretrainProblem, index: int = 0, *, amplitude: float
         Samples per random level.
     seed : int
         Seed of the excitation.
+    Td : float
+        Measurement delay of the recorder, s (that of the controller to be trained).
 
     Returns
     -------
     Recording
+        The samples as received (``Td`` late).
     """
     rec = RecordingController(problem.input, problem.output, problem.Ts, problem.u_max,
-                              amplitude=amplitude, hold=hold, seed=seed)
+                              amplitude=amplitude, hold=hold, seed=seed, Td=Td)
     problem.episode(rec, index)
     out = rec.recording()
     if out.omega.size < 2:

@@ -246,7 +246,8 @@ class ControllerFit:
     cascade_e_co : numpy.ndarray, shape (n_cascade,)
         Mean controller cost ½ Δω̂(k+1)² (pu²) per closed-loop episode.
     cascade_itae : numpy.ndarray, shape (n_cascade,)
-        ITAE of Δω (pu·s²) per closed-loop episode.
+        ITAE of Δω (pu·s²) per closed-loop episode, of the Δω the controller
+        received (``Td`` late where it has a measurement delay).
     faults : list of str
         Guardrail messages of episodes whose weights were discarded.
     """

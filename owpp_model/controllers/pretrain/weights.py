@@ -334,7 +334,7 @@ def load_controller(path: str | Path, expected_key: str | None, *,
                     **overrides: Any) -> NeuralDampingController:
     """Build a :class:`NeuralDampingController` from a weights file.
 
-    Sizes, scales, pair, limits and Ts come from the file, and so do the
+    Sizes, scales, pair, limits, Ts and Td come from the file, and so do the
     run-time options (``eta_id``, ``eta_co``, ``optimizer``, bounds) unless
     given in ``overrides`` (which may also set ``backend``, ``excitation``,
     ...). Raises as :func:`load_weights` does.
@@ -343,9 +343,9 @@ def load_controller(path: str | Path, expected_key: str | None, *,
     return controller_from_state(state, cls=cls, **overrides)
 
 
-#: Configuration entries fixed by the weights (``u_min`` only when stored).
+#: Configuration entries fixed by the weights (``u_min`` and ``Td`` only when stored).
 WEIGHT_FIXED = ("input", "output", "Ts", "u_max", "u_min", "n", "m", "n_y", "n_u", "residual",
-          "omega_scale", "y_scale", "features", "y_features", "f_mode", "seed")
+                "omega_scale", "y_scale", "features", "y_features", "f_mode", "seed", "Td")
 
 
 class WeightsOverrideError(ValueError):
@@ -357,7 +357,7 @@ def controller_from_state(state: Mapping[str, Any], *,
                           **overrides: Any) -> NeuralDampingController:
     """Build a controller from a state dict (:meth:`NeuralDampingController.state_dict`).
 
-    The stored configuration fixes sizes, scales, pair, limits and Ts; the
+    The stored configuration fixes sizes, scales, pair, limits, Ts and Td; the
     stored options are defaults that ``overrides`` may change.
     """
     cfg = dict(state["config"])
