@@ -1,11 +1,12 @@
 """The batched neural controller (issue 14, item 2): every batched run equals its single run.
 
-One batch of twelve runs: the pre-trained δ→M2 controllers of the light and the
-heavy point (shipped weights), faults at both locations and steps, other seeds
-with exploration, Adam, a warm-up, an identification-only run, a guardrail that
-stops adaptation, the actuator limit clipping, a pole slip that leaves the
-batch, other structures and Ts (their own groups), other pairs, and a lead-lag
-and no controller in the same batch. Each run's traces and learning traces
+One batch of thirteen runs: the pre-trained δ→M2 controllers of the light and
+the heavy point (shipped weights, with their default 20 ms measurement delay),
+faults at both locations and steps, other seeds with exploration, Adam, a
+warm-up, an identification-only run, a guardrail that stops adaptation, the
+actuator limit clipping, a pole slip that leaves the batch, other structures
+and Ts (their own groups), other pairs, a lead-lag and no controller in the
+same batch, and a 30 ms delay (its own group). Each run's traces and learning traces
 (``SimResult.learning``) are compared with ``owpp_model.simulate`` of that run
 (max abs difference <= 1e-8; they are equal bit for bit on this machine).
 """
@@ -39,7 +40,7 @@ def case(tmp_path_factory):
         heavy2 = om.solve_operating_point(P0, dataclasses.replace(om.HEAVY, Pw=1.15, Qw=0.35))
         nh = om.pretrained_controller(P0, heavy, save=False)
         nl = om.pretrained_controller(P0, light, save=False)
-    wh = dict(weights=nh.state_dict(), f_mode=nh.f_mode)
+    wh = dict(weights=nh.state_dict(), f_mode=nh.f_mode, Td=nh.Td)   # the weights fix Td
     ll = om.design_lead_lag(om.linearize(heavy), "M2", "delta")
     F, St = om.Fault, om.Step
     cases = [   # (op, events, controller)
@@ -59,6 +60,8 @@ def case(tmp_path_factory):
          NeuralDampingController("M1", "Vt", seed=8, optimizer="adam", u_max=0.05)),
         (heavy2, (St(0.0, "Pm", 0.05), F(4.0, "infinite_bus", 7.0)), ll),
         (light, (F(1.0, "pcc", 5.0),), None),
+        (heavy2, (F(1.0, "infinite_bus", 6.0),),                          # 3 samples late
+         NeuralDampingController(seed=9, excitation=0.01, warmup=5, Td=0.03)),
     ]
     ops = [c[0] for c in cases]
     scs = [S.Scenario(c[1], t_end=T_END, name=f"case{k}") for k, c in enumerate(cases)]
@@ -132,6 +135,17 @@ def test_the_batch_covers_what_it_claims(case):
     assert ln[3].history["co_w_out"].shape[1] == 4 and ln[8].history["co_w_out"].shape[1] == 3
     assert np.any(ln[6].history["u"][:30] != 0.0) and np.all(ln[6].history["in_range"][:30] == 1.0)
     assert ln[10] is None and ln[11] is None
+    # the delays: the pre-trained δ→M2 controllers' default 20 ms, none for the untrained
+    # ones, 30 ms for the last; what the learning saw is the measurement that many samples late
+    assert ctrls[0].Td == ctrls[1].Td == ctrls[2].Td == 0.02 and ctrls[6].Td == 0.0
+    run = res.run(12)
+    k = np.rint(run.t / 0.01).astype(int)
+    at = {kk: i for i, kk in enumerate(k)}
+    w = ln[12].history["omega"]
+    assert ln[12].status == "ok" and np.all(w[:3] == 0.0)
+    late = np.array([run.y["omega"][at[j - 3]] for j in range(3, w.size)])
+    np.testing.assert_array_equal(w[3:], late)
+    assert np.abs(w).max() > 1e-3
 
 
 def test_same_seeds_give_the_same_exploration_and_other_seeds_do_not(case):

@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from owpp_model.controllers import NeuralController, NeuralDampingController, NeuralIdentifier
 from owpp_model.controllers.neural import difference_basis, identifier_regressors
 from owpp_model.controllers.neural.fastpath import FastAdam, FastNet
+from owpp_model.controllers.neural.networks import NeuralConfigError
 from owpp_model.controllers.pretrain import (
     PretrainProblem,
     RecordingController,
@@ -164,9 +165,10 @@ def test_fast_adam_equals_torch_adam():
 
 @pytest.mark.parametrize("optimizer", ["sgd", "adam"])
 @pytest.mark.parametrize("excitation", [0.0, 0.03])
-def test_numpy_backend_reproduces_autograd_backend_over_a_run(optimizer, excitation):
+@pytest.mark.parametrize("Td", [0.0, 0.02])
+def test_numpy_backend_reproduces_autograd_backend_over_a_run(optimizer, excitation, Td):
     kw = dict(optimizer=optimizer, eta_id=0.05, eta_co=0.05, excitation=excitation, seed=3,
-              effort=0.1)
+              effort=0.1, Td=Td)
     a = NeuralDampingController(backend="numpy", **kw)
     b = NeuralDampingController(backend="autograd", **kw)
     ra, rb = _run_toy(a, 300), _run_toy(b, 300)
@@ -713,6 +715,7 @@ def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_fac
     cache = tmp_path_factory.mktemp("weights")
     kw = dict(output="delta", input="M2", cache_dir=cache, shipped=False)
     c = pretrained_controller(params, op, **kw)
+    assert c.Td == 0.02 and c.config()["Td"] == 0.02    # δ is measured away from M2
     files = list(cache.glob("neural_*.pt"))
     assert len(files) == 1
     # a second call loads the same weights from the cache instead of retraining
@@ -731,6 +734,8 @@ def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_fac
     assert pretrain_key(model_problem(output="delta", condition="light"))[0] != key
     assert pretrain_key(plant_problem(params, op, output="Vt"))[0] != key
     assert pretrain_key(plant_problem(params, op, output="delta"), seed=1)[0] != key
+    assert pretrain_key(plant_problem(params, op, output="delta", Td=0.0))[0] != key
+    assert pretrain_key(plant_problem(params, op, output="delta", Td=0.02))[0] == key
 
     lin = om.linearize(params, op)
     for sc in (S.paper_linear(), S.step_Pm(0.05, 20.0)):
@@ -772,3 +777,73 @@ def test_pretraining_with_asymmetric_limits_keys_and_respects_them():
     problem.episode(res.controller, HELD_OUT[0])
     u = res.controller.history["u"]
     assert u.min() >= -0.03 and u.max() <= 0.1
+
+
+# --------------------------------------------------------------------------
+# the measurement delay Td
+# --------------------------------------------------------------------------
+def test_the_delay_is_validated_and_is_part_of_the_configuration():
+    from owpp_model.controllers.sampled_loop import DelayError
+
+    for bad in (0.015, -0.01, math.nan):
+        with pytest.raises(DelayError, match="Td"):
+            NeuralDampingController(Td=bad)
+    local = NeuralDampingController()
+    remote = NeuralDampingController(Td=0.03)
+    assert remote.n_delay == 3 and local.n_delay == 0
+    assert "Td" not in local.config() and remote.config()["Td"] == 0.03   # 0: the old config
+    with pytest.raises(NeuralConfigError, match="Td: stored 0.03"):       # weights fix the delay
+        NeuralDampingController(weights=remote.state_dict())
+    from owpp_model.controllers.pretrain import controller_from_state
+
+    assert controller_from_state(remote.state_dict()).Td == 0.03
+
+
+def test_the_default_delay_is_that_of_the_pair(heavy):
+    params, op = heavy
+    assert plant_problem(params, op, output="delta").controller_defaults["Td"] == 0.02
+    assert plant_problem(params, op, output="Vm").controller_defaults["Td"] == 0.0  # at the PCC
+    assert plant_problem(params, op, output="omega", input="Upss").controller_defaults["Td"] == 0.0
+    assert plant_problem(params, op, output="delta", Td=0.05).controller_defaults["Td"] == 0.05
+
+
+def test_the_learning_pairs_each_measurement_with_the_input_of_its_time_stamp():
+    """With n samples of delay the identifier's regressor holds the inputs applied n samples
+    before: the one-step prediction of the received Δω(k-n+1) depends on them, not on u(k)."""
+    c = NeuralDampingController(Td=0.03, excitation=0.05, seed=2)
+    plant = ToyOscillator(u_limits=(-0.02, 0.02))      # the clip: applied differs from commanded
+    plant.run(c, t_end=1.0)
+    h = c.history
+    n, m = c.n, c.m
+    a = h["u_applied"] / c.u_scale
+    assert np.mean(h["u_applied"] != h["u"]) > 0.1
+    k = h["t"].size - 1
+    want = [a[k - 3 - i] for i in range(m)]           # a(k-3), a(k-4), a(k-5)
+    np.testing.assert_array_equal(c._xid[n:], want)
+    # the received Δω is the plant's 3 samples late
+    free = ToyOscillator(u_limits=(-0.02, 0.02))
+    c.reset()
+    r = free.run(c, t_end=1.0)
+    np.testing.assert_array_equal(c.history["omega"][3:], r["omega"][:-3])
+
+
+def _median_gain(Td: float) -> tuple[float, float]:
+    """Median identifier sensitivity |∂Δω̂/∂u| after pre-training on the toy plant with the
+    delay Td, and the closed-loop ITAE over the open loop's on a held-out episode."""
+    problem = toy_problem(output="delta")
+    c = pretrain(problem, n_cascade=2, identifier_epochs=400, Td=Td).controller
+    ratio = _closed_loop_itae(problem, c, HELD_OUT[0]) / itae(
+        record_episode(problem, HELD_OUT[0], Td=Td).omega, problem.Ts)
+    return float(np.nanmedian(np.abs(c.history["id_gain"]))), ratio
+
+
+def test_a_delayed_controller_still_learns_the_effect_of_its_input():
+    """The paper's one-step identifier, fed Δω(k-n) with u(k), would learn that u(k) has no
+    effect on the next received sample (true for n >= 1) and give the controller no
+    gradient; paired by time stamp it learns the same sensitivity as without delay."""
+    g0, r0 = _median_gain(0.0)
+    g2, r2 = _median_gain(0.02)
+    print(f"median |dΔω̂/du|: {g0:.3g} (no delay), {g2:.3g} (20 ms); ITAE / open loop "
+          f"{r0:.3f}, {r2:.3f}")
+    assert 0.5 < g2 / g0 < 2.0
+    assert r2 < 0.5

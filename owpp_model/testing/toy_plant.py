@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from owpp_model.controllers.pretrain.problems import PretrainProblem
+from owpp_model.controllers.sampled_loop import delay_samples
 from owpp_model.simulate import DampingController
 
 __all__ = ["ToyOscillator", "ToyPlantError", "toy_problem"]
@@ -93,7 +94,8 @@ class ToyOscillator:
 
         The disturbance is a ΔPm pulse of ``pulse`` pu from ``t_on`` lasting
         ``duration`` s (fault-like; 7 cycles at 50 Hz by default) plus a step
-        of ``step`` pu at t = 0.
+        of ``step`` pu at t = 0. A controller with a measurement delay ``Td``
+        receives the sample of ``Td`` before, as in the simulators.
 
         Returns
         -------
@@ -113,9 +115,16 @@ class ToyOscillator:
         meas_delta = self.output == "delta"
         lo, hi = self.u_limits if self.u_limits is not None else (-math.inf, math.inf)
         report = getattr(controller, "applied", None)
+        # a controller's measurement delay, as the simulators apply it (zeros before the start)
+        late = delay_samples(float(getattr(controller, "Td", 0.0)), self.Ts) if controller is not None else 0
+        queue = [(0.0, 0.0)] * late
         for k in range(N):
             p = step + (pulse if k_on <= k < k_off else 0.0)
-            c = controller.step(d if meas_delta else w, w) if controller is not None else 0.0
+            meas = (d if meas_delta else w, w)
+            if late:
+                queue.append(meas)
+                meas = queue.pop(0)
+            c = controller.step(*meas) if controller is not None else 0.0
             u = c if self.u_limits is None else min(hi, max(lo, c))
             if report is not None:
                 report(u)

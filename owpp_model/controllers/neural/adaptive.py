@@ -11,6 +11,21 @@ Without ``applied`` calls the command is taken as applied.
 What happens in one sample is in :mod:`.updates` (numpy fast path or the
 autograd reference), when adaptation stops in :mod:`.guardrails`, and the
 learning traces are kept by :class:`~.trace.LearningTrace`.
+
+**The measurement delay.** A controller with ``Td = n Ts`` (a wide-area
+signal: a PMU and a link) receives at sample ``k`` the measurement of sample
+``j = k - n`` (the simulators delay it, :mod:`owpp_model.controllers.sampled_loop`).
+The measurement is time-stamped and the controller knows its own outputs, so
+its learning pairs each received Δω(j) with the inputs applied at ``j``: the
+identifier's regressor at ``k`` is ``[Δω(j), Δω(j-1), ..., a(j), a(j-1), ...]``
+predicting the next received sample Δω(j+1), and the controller is updated on
+the cost of its output at ``j``, recomputed with the present weights at its
+input of then ``x_co(j)`` (kept ``n`` samples). Fed Δω(j) beside u(k) instead,
+the paper's one-step identifier would learn (correctly) that u(k) does not move
+the next received sample, and the controller would get no gradient
+(``tests/test_neural.py``). With ``n = 0`` this is the paper's loop, unchanged.
+The output at ``k`` is the network's at ``x_co(k)``, which holds the received
+``y(j), y(j-1), ...`` and the controller's own past outputs.
 """
 
 from __future__ import annotations
@@ -284,6 +299,10 @@ class NeuralDampingController(ConfigState):
         self._rng = np.random.default_rng([self.seed, 7])
         self._k = 0
         self._u_cmd = 0.0               # the last commanded increment
+        nd = self.n_delay               # what the delay-aligned learning keeps (module docstring)
+        self._aq = np.zeros(nd)         # normalised applied inputs a(k-1), ..., a(k-nd)
+        self._xcoq = np.zeros((nd, n_y + n_u))  # controller inputs x_co(k-1), ..., x_co(k-nd)
+        self._xiq = np.zeros(nd)        # excitation levels xi(k-1), ..., xi(k-nd)
         self._inrange = False
         self.status = "ok"
         self.fault_message = ""
@@ -363,6 +382,9 @@ class NeuralDampingController(ConfigState):
             return
         if u == self._u_cmd:  # applied as commanded: the regressor already holds it
             return
+        if self.n_delay:      # it enters the regressor n_delay samples from now
+            self._aq[0] = u / self.u_scale
+            return
         n = self.identifier.n
         self._xid[n] = u / self.u_scale
         z, h = self._fid.forward(self._xid)
@@ -387,20 +409,38 @@ class NeuralDampingController(ConfigState):
             wh[0] = w
             yh[1:] = yh[:-1]
             yh[0] = yn
-            xid[n + 1:] = xid[n:-1]  # applied inputs: slot n is refilled with u(k)
+            xid[n + 1:] = xid[n:-1]  # applied inputs: slot n is refilled with u(k - n_delay)
+        if self.n_delay:
+            xid[n] = self._aq[-1]    # a(j), j = k - n_delay: the input applied when Δω(j) was
         np.dot(self._Tw, wh, out=xid[:n])
         np.dot(self._Ty, yh, out=self._xco[: self.controller.n_y])
+
+    def _at_stamp(self, k: int, xi: float) -> tuple[np.ndarray, float, bool]:
+        """The controller input, excitation and "acting or learning" flag of sample
+        ``j = k - n_delay``, the time stamp of the measurement received at ``k``."""
+        nd = self.n_delay
+        if nd == 0:
+            return self._xco, xi, k >= self.warmup
+        return self._xcoq[-1], float(self._xiq[-1]), k - nd >= self.warmup
 
     def _finish(self, v: float, xi: float, acting: bool) -> float:
         """Limit, predict Δω(k+1) for the next identifier update, push v."""
         a = min(self._hi, max(self._lo, (v if acting else 0.0) + xi))
         n, n_y = self.identifier.n, self.controller.n_y
-        self._xid[n] = a
+        xco = self._xco
+        if self.n_delay:       # a(k) enters the regressor n_delay samples later
+            self._aq[1:] = self._aq[:-1]
+            self._aq[0] = a
+            self._xcoq[1:] = self._xcoq[:-1]
+            self._xcoq[0] = xco
+            self._xiq[1:] = self._xiq[:-1]
+            self._xiq[0] = xi
+        else:
+            self._xid[n] = a
         self._prev_yhat = self._yhat
         z, h = self._fid.forward(self._xid)
         self._yhat = z + self._xid[0] if self.identifier.residual else z
         self._hid = h
-        xco = self._xco
         if self.controller.n_u:
             xco[n_y + 1:] = xco[n_y:-1]
             xco[n_y] = v

@@ -14,9 +14,9 @@ in another order), ``tests/test_batched_neural.py`` checks whole simulations
 to 1e-8.
 
 The rows of one batch share their structure (:func:`batch_key`: ``n, m, n_y,
-n_u``, hidden sizes, ``residual``, ``optimizer`` and ``Ts``, so that they are
-all due at the same samples); everything else may differ per row: weights,
-seeds, input/output names, limits, scales, feature bases, learning rates,
+n_u``, hidden sizes, ``residual``, ``optimizer``, ``Ts``, so that they are
+all due at the same samples, and the measurement delay ``Td / Ts``); everything
+else may differ per row: weights, seeds, input/output names, limits, scales, feature bases, learning rates,
 bounds, flags. The simulator groups controllers by that key
 (:mod:`owpp_model.simulation.batched_neural`). The controllers handed in are
 read, never stepped or reset: the batch starts from each one's reset state
@@ -58,9 +58,11 @@ class NeuralBatchError(NeuralConfigError):
 
 
 def batch_key(c: NeuralDampingController) -> tuple:
-    """What the rows of one :class:`NeuralBatch` share: sizes, ``residual``, optimiser, ``Ts``."""
+    """What the rows of one :class:`NeuralBatch` share: sizes, ``residual``, optimiser, ``Ts``
+    and the measurement delay in samples."""
     i, k = c.identifier, c.controller
-    return (i.n, i.m, i.hidden, i.residual, k.n_y, k.n_u, k.hidden, c.optimizer, float(c.Ts))
+    return (i.n, i.m, i.hidden, i.residual, k.n_y, k.n_u, k.hidden, c.optimizer, float(c.Ts),
+            int(c.n_delay))
 
 
 def check_batchable(c: object) -> None:
@@ -122,12 +124,14 @@ class NeuralBatch:
         if len(keys) > 1:
             raise NeuralBatchError(
                 "the controllers of one NeuralBatch must share n, m, n_y, n_u, the hidden sizes, "
-                f"residual, optimizer and Ts; got {sorted(keys, key=str)}; group them by batch_key")
+                f"residual, optimizer, Ts and the delay in samples; got {sorted(keys, key=str)}; "
+                "group them by batch_key")
         c0 = cs[0]
         self.n, self.m = c0.identifier.n, c0.identifier.m
         self.n_y, self.n_u = c0.controller.n_y, c0.controller.n_u
         self.residual, self.adam = bool(c0.identifier.residual), c0.optimizer == "adam"
         self.h_id, self.h_co = c0.identifier.hidden, c0.controller.hidden
+        self.nd = int(c0.n_delay)
         for name in _F:
             setattr(self, name, np.array([float(getattr(c, name)) for c in cs]))
         for name in _B:
@@ -150,6 +154,9 @@ class NeuralBatch:
         self.hid = np.zeros((G, self.h_id))
         self.yhat, self.prev_yhat, self.xi = np.zeros(G), np.zeros(G), np.zeros(G)
         self.u_cmd = np.zeros(G)
+        # the delay-aligned learning's memory (NeuralDampingController.reset's _aq, _xcoq, _xiq)
+        self.aq, self.xiq = np.zeros((G, self.nd)), np.zeros((G, self.nd))
+        self.xcoq = np.zeros((G, self.nd, self.n_y + self.n_u))
         self.inrange = np.zeros(G, dtype=bool)
         self.ok = np.ones(G, dtype=bool)
         self.status, self.message = ["ok"] * G, [""] * G
@@ -168,7 +175,7 @@ class NeuralBatch:
         self.opt_id.keep(rows)
         self.opt_co.keep(rows)
         for name in (*_F, *_B, *_I, "Tw", "Ty", "slot", "wh", "yh", "xid", "xco", "hid", "yhat",
-                     "prev_yhat", "xi", "u_cmd", "inrange", "ok"):
+                     "prev_yhat", "xi", "u_cmd", "inrange", "ok", "aq", "xiq", "xcoq"):
             setattr(self, name, getattr(self, name)[rows])
         self.rng = [self.rng[r] for r in rows]
 
@@ -239,6 +246,9 @@ class NeuralBatch:
         ch = self.ok & (u != self.u_cmd)
         if not ch.any():
             return
+        if self.nd:      # it enters the regressor nd samples from now
+            self.aq[:, 0] = np.where(ch, u / self.u_scale, self.aq[:, 0])
+            return
         n = self.n
         self.xid[:, n] = np.where(ch, u / self.u_scale, self.xid[:, n])
         z, h = self.fid.forward(self.xid)
@@ -260,8 +270,11 @@ class NeuralBatch:
         else:
             err = np.zeros_like(w)
         self._shift_in(k, w, yn)
-        self.inrange = within_rows(self.xid, R) & within_rows(self.xco, R)
         xi = self._excite(k, live)
+        nd = self.nd
+        xco_j, xi_j = (self.xcoq[:, -1], self.xiq[:, -1]) if nd else (self.xco, xi)
+        on_j = k - nd >= self.warmup     # the measurement's time stamp j = k - nd
+        self.inrange = within_rows(self.xid, R) & within_rows(xco_j, R)
         on = k >= self.warmup
         acting = self.act & on
         fwd = on & (self.act | self.adapt_controller)
@@ -272,17 +285,25 @@ class NeuralBatch:
             z0, h0 = fco.rest()
             g, g0 = tanh_scalar(zc), tanh_scalar(z0)
             v = np.where(fwd, g - g0, 0.0)     # the output minus the output at rest
-            upd = fwd & self.adapt_controller & self.inrange & live
+            upd = fwd & self.adapt_controller & self.inrange & live & on_j
             if upd.any():   # the controller through the frozen identifier, straight through the limit
-                self.xid[:, n] = np.where(acting, _pmin(self._hi, _pmax(self._lo, v + xi)), v)
+                if nd:      # the output of sample j, recomputed at x_co(j)
+                    zj, hj = fco.forward(xco_j)
+                    gj = tanh_scalar(zj)
+                    vj = gj - g0
+                else:
+                    hj, gj, vj = hc, g, v
+                a_j = self.xid[:, n].copy()
+                self.xid[:, n] = np.where(self.act, _pmin(self._hi, _pmax(self._lo, vj + xi_j)), vj)
                 z, h = fid.forward(self.xid)
                 if self.residual:
                     z = z + self.xid[:, 0]
                 gu = fid.dz_dx(h, n)
-                dv = z * gu + self.effort * v
-                fco.backward(self.xco, hc, dv * (1.0 - g * g))
+                dv = z * gu + self.effort * vj
+                fco.backward(xco_j, hj, dv * (1.0 - gj * gj))
                 fco.subtract_rest(h0, dv * (1.0 - g0 * g0))
                 self.opt_co.step(upd)
+                self.xid[:, n] = a_j
                 zc, _ = fco.forward(self.xco)
                 z0, _ = fco.rest()                 # the rest output of the new weights
                 v = np.where(upd, tanh_scalar(zc) - tanh_scalar(z0), v)
@@ -303,6 +324,8 @@ class NeuralBatch:
             self.yh[:, 1:] = self.yh[:, :-1].copy()
             self.yh[:, 0] = yn
             self.xid[:, n + 1:] = self.xid[:, n:-1].copy()
+        if self.nd:
+            self.xid[:, n] = self.aq[:, -1]
         self.xid[:, :n] = np.matmul(self.Tw, self.wh[:, :, None])[:, :, 0]
         self.xco[:, :self.n_y] = np.matmul(self.Ty, self.yh[:, :, None])[:, :, 0]
 
@@ -319,7 +342,15 @@ class NeuralBatch:
         """Limit, predict Δω(k+1) for the next identifier update, push ``v``; returns ``a`` (G,)."""
         a = _pmin(self._hi, _pmax(self._lo, np.where(acting, v, 0.0) + xi))
         n, n_y = self.n, self.n_y
-        self.xid[:, n] = a
+        if self.nd:       # a(k) enters the regressor nd samples later
+            self.aq[:, 1:] = self.aq[:, :-1].copy()
+            self.aq[:, 0] = a
+            self.xcoq[:, 1:] = self.xcoq[:, :-1].copy()
+            self.xcoq[:, 0] = self.xco
+            self.xiq[:, 1:] = self.xiq[:, :-1].copy()
+            self.xiq[:, 0] = xi
+        else:
+            self.xid[:, n] = a
         self.prev_yhat = self.yhat
         z, h = self.fid.forward(self.xid)
         self.yhat = z + self.xid[:, 0] if self.residual else z

@@ -17,6 +17,10 @@ zero input, both with the present weights (:class:`~.networks.NeuralController`)
 so it is zero at rest whatever the weights; step 2 back-propagates through
 that difference and step 3 recomputes both terms.
 
+With a measurement delay of ``n`` samples, step 2 is done for the output of
+sample ``j = k - n``, the received measurement's time stamp (the identifier's
+regressor then holds the inputs of ``j``; :mod:`.adaptive`).
+
 Learning is plain gradient descent (the paper's delta rule) or Adam. The
 gradient is truncated at the recurrent inputs: the controller's past outputs
 are treated as given inputs, as in the paper's delta rule (no
@@ -61,8 +65,9 @@ class NumpyRule:
             fid.backward(c._xid, c._hid, err)
             self.opt_id.step()
         c._shift_in(k, w, yn)
-        c._inrange = within(c._xid, R) and within(c._xco, R)
         xi = c._excite(k)
+        xco_j, xi_j, on_j = c._at_stamp(k, xi)
+        c._inrange = within(c._xid, R) and within(xco_j, R)
         n = c.identifier.n
         on = k >= c.warmup
         acting = c.act and on
@@ -73,19 +78,28 @@ class NumpyRule:
             z0, h0 = fco.rest()
             g, g0 = math.tanh(zc), math.tanh(z0)
             v = g - g0                      # the output minus the output at rest
-            if c.adapt_controller and c._inrange:
+            if c.adapt_controller and c._inrange and on_j:
                 # 2. controller through the frozen identifier; straight-through
-                # gradient at the output limit
-                slot = min(c._hi, max(c._lo, v + xi)) if acting else v
+                # gradient at the output limit. With a delay, the output of sample
+                # j = k - n_delay (the measurement's time stamp), recomputed at x_co(j)
+                if c.n_delay:
+                    zj, hj = fco.forward(xco_j)
+                    gj = math.tanh(zj)
+                    vj = gj - g0
+                else:
+                    hj, gj, vj = hc, g, v
+                a_j = c._xid[n]
+                slot = min(c._hi, max(c._lo, vj + xi_j)) if c.act else vj
                 c._xid[n] = slot
                 z, h = fid.forward(c._xid)
                 if c.identifier.residual:
                     z += c._xid[0]
                 gain = fid.dz_dx(h, n)
-                dv = z * gain + c.effort * v
-                fco.backward(c._xco, hc, dv * (1.0 - g * g))
+                dv = z * gain + c.effort * vj
+                fco.backward(xco_j, hj, dv * (1.0 - gj * gj))
                 fco.subtract_rest(h0, dv * (1.0 - g0 * g0))
                 self.opt_co.step()
+                c._xid[n] = a_j             # the applied a(j) (with no delay _finish sets a(k))
                 zc, _ = fco.forward(c._xco)
                 z0, _ = fco.rest()          # the rest output of the new weights
                 v = math.tanh(zc) - math.tanh(z0)
@@ -121,7 +135,8 @@ class AutogradRule:
         return err
 
     def _controller(self, xco: torch.Tensor, xi: float, acting: bool) -> float:
-        """Step 2; returns the identifier's sensitivity ∂ŷ/∂a (NaN if ŷ = 0)."""
+        """Step 2 on the controller input ``xco`` (of the measurement's time stamp); returns
+        the identifier's sensitivity ∂ŷ/∂a (NaN if ŷ = 0)."""
         c = self.c
         n = c.identifier.n
         vt = c.controller(xco)
@@ -146,16 +161,17 @@ class AutogradRule:
         err = self._identifier(k, w)
         c._shift_in(k, w, yn)
         R = c.learn_range
-        c._inrange = within(c._xid, R) and within(c._xco, R)
         xi = c._excite(k)
+        xco_j, xi_j, on_j = c._at_stamp(k, xi)
+        c._inrange = within(c._xid, R) and within(xco_j, R)
         on = k >= c.warmup
         acting = c.act and on
         v = 0.0
         gain = math.nan
         if on and (c.act or c.adapt_controller):
             xco = torch.from_numpy(c._xco.copy())
-            if c.adapt_controller and c._inrange:
-                gain = self._controller(xco, xi, acting)
+            if c.adapt_controller and c._inrange and on_j:
+                gain = self._controller(torch.from_numpy(xco_j.copy()), xi_j, c.act)
             with torch.no_grad():
                 v = float(c.controller(xco))
         a = c._finish(v, xi, acting)

@@ -57,7 +57,9 @@ PRETRAIN_VERSION = 4
 weights, changed.
 4: the controller has a measurement delay ``Td`` (default 20 ms for a remote
 signal, :func:`~owpp_model.controllers.sampled_loop.default_delay`), with which
-every episode (the records for the identifier fit too) runs."""
+every episode (the records for the identifier fit too) runs, and its learning
+pairs each received measurement with the inputs of its time stamp
+(:mod:`owpp_model.controllers.neural.adaptive`)."""
 
 _log = logging.getLogger(__name__)
 
@@ -159,7 +161,7 @@ def pretrain(
         n=probe.n, m=probe.m, hidden=probe.identifier.hidden,
         residual=probe.identifier.residual, omega_scale=probe.omega_scale,
         features=probe.features, f_mode=probe.f_mode, epochs=identifier_epochs,
-        lr=identifier_lr, seed=seed, progress=track.stage(1))
+        lr=identifier_lr, seed=seed, progress=track.stage(1), n_delay=probe.n_delay)
     cfit = train_controller_offline(fit.identifier, problem, n_excite=n_excite,
                                     n_cascade=n_cascade, dither=dither,
                                     first_index=1 + n_record, progress=track.stage(2),

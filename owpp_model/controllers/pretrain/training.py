@@ -106,6 +106,7 @@ def train_identifier_offline(
     seed: int = 0,
     identifier: NeuralIdentifier | None = None,
     progress: ProgressFn | None = None,
+    n_delay: int = 0,
 ) -> IdentifierFit:
     """Fit the identifier to recorded samples (full-batch gradient descent).
 
@@ -144,12 +145,20 @@ def train_identifier_offline(
         ``progress(fraction, message)`` with the fraction of the epochs done,
         about a hundred times during the fit; an exception it raises (e.g.
         :class:`~.progress.PretrainCancelled`) stops the fit.
+    n_delay : int
+        Measurement delay of the records, samples: ``omega_record[k]`` is the
+        Δω of sample ``k - n_delay`` (the controller received it ``Td`` late),
+        so it is paired with the inputs of its own time stamp, ``u_record[k -
+        n_delay]`` (0 before the start), as the online loop pairs them.
 
     Returns
     -------
     IdentifierFit
     """
     omegas, us = _as_records(omega_record), _as_records(u_record)
+    if n_delay:
+        us = [np.concatenate([np.zeros(min(n_delay, u.size)), u[:max(u.size - n_delay, 0)]])
+              for u in us]
     if len(omegas) != len(us):
         raise TrainingDataError("omega_record and u_record hold different numbers of records")
     ident = identifier if identifier is not None else NeuralIdentifier(
