@@ -6,6 +6,7 @@ that docs/atlas.md states about it."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from pathlib import Path
 
@@ -58,24 +59,34 @@ def heavy_map(cache):
 def _by_hand(cond: om.OperatingConditions, fz: atlas.FrozenNeural) -> tuple[float, complex]:
     """ζ_min and the EM eigenvalue of one cell's sampled loop, written out directly.
 
-    State order [x, v(k-1), v(k-2), y(k-1), y(k-2)] (not the library's), the plant
+    State order [x, v(k-1), v(k-2), y(k-1), ..., y(k-L)] (not the library's), L = n_d + 2
+    for the controller's three samples of δ received n_d = Td / Ts samples late, the plant
     discretised by scipy.signal.cont2discrete.
     """
     lin = om.linearize(om.solve_operating_point(P, cond, O))
     b = lin.B[:, [lin.input_index("M2")]]
     c = lin.C[[lin.output_index("delta")], :]
     Phi, Gam, *_ = cont2discrete((lin.A, b, c, np.zeros((1, 1))), fz.Ts, method="zoh")
-    n, us = lin.A.shape[0], fz.u_scale
+    n, us, nd = lin.A.shape[0], fz.u_scale, fz.n_delay
     a, bb = fz.a, fz.b
-    M = np.zeros((n + 4, n + 4))
-    # v(k) = a0 c x + a1 y(k-1) + a2 y(k-2) + b0 v(k-1) + b1 v(k-2)
-    rv = np.concatenate([a[0] * c[0], bb, a[1:]])
+    L = nd + a.size - 1
+    size = n + 2 + L
+    M = np.zeros((size, size))
+    # v(k) = a0 y(k-nd) + a1 y(k-nd-1) + a2 y(k-nd-2) + b0 v(k-1) + b1 v(k-2), y(k) = c x(k)
+    rv = np.zeros(size)
+    rv[n:n + 2] = bb
+    for j, aj in enumerate(a):
+        if nd + j == 0:
+            rv[:n] += aj * c[0]
+        else:
+            rv[n + 1 + nd + j] += aj                # y(k - i) sits at column n + 1 + i
     M[:n, :n] = Phi
     M[:n] += us * Gam @ rv[None, :]
     M[n] = rv                                   # v(k)
     M[n + 1, n] = 1.0                           # v(k-1)
     M[n + 2, :n] = c[0]                         # y(k)
-    M[n + 3, n + 2] = 1.0                       # y(k-1)
+    for i in range(1, L):
+        M[n + 2 + i, n + 1 + i] = 1.0           # y(k-i)
     z, V = np.linalg.eig(M)
     W = np.linalg.inv(V)
     part = np.abs(V * W.T)
@@ -174,15 +185,26 @@ def test_the_em_mode_predicts_the_decay_of_a_frozen_simulation(cache, cond) -> N
     assert abs(got - sigma) <= 0.02, (got, sigma)
     assert abs(got - sigma) < 0.2 * abs(sigma - sigma_open)   # far closer than the open loop's
     assert np.sign(got) == np.sign(sigma)
+    # the controller runs with its 20 ms measurement delay (two samples), which the loop's
+    # delay states carry: without them the prediction would be off by more than 3x the error
+    fz = design.neural
+    assert fz.n_delay == 2 and design.neural.controller().Td == 0.02
+    pp = plant_pairs(P, O, states.x0, states.u0, [("M2", "delta")])
+    blind = frozen_loop_modes(pp.A, *pp.pairs[("M2", "delta")], dataclasses.replace(fz, n_delay=0))
+    sigma_blind = float(blind.em[0].real)
+    print(f"without the delay states {sigma_blind:+.4f} 1/s")
+    assert abs(got - sigma) < 0.3 * abs(sigma - sigma_blind)
     where = "heavy" if cond is om.HEAVY else "light"
+    assert f"{sigma_blind:+.3f} at the {where} point" in _doc()
     assert f"{sigma:+.3f} predicted, {got:+.3f} measured at the {where} point" in _doc()  # atlas.md
 
 
 def test_a_tight_limit_does_not_open_the_loop_at_rest(heavy_map) -> None:
     """The rest command is 0, inside any limits u_min < 0 < u_max: the loop stays closed."""
     _, design, states, _ = heavy_map
-    c = NeuralDampingController("M2", "delta", 0.01, 0.1, u_min=-0.002,
-                                f_mode=design.neural.state["config"]["f_mode"])
+    cfg = design.neural.state["config"]
+    c = NeuralDampingController("M2", "delta", 0.01, 0.1, u_min=-0.002, f_mode=cfg["f_mode"],
+                                Td=cfg.get("Td", 0.0))
     c.controller.load_state_dict(design.neural.state["controller"])   # in place: same storage
     c.adapt_identifier = c.adapt_controller = False
     c.adopt_weights()
@@ -282,10 +304,11 @@ def test_the_atlas_doc_states_the_model_s_neural_numbers(cache) -> None:
         grow = next(r for r in grid_rows if r[0] == name)
         assert [c.replace("−", "-") for c in grow[1:4]] == list(share["neural_frozen"]), name
         assert grow[4].replace("−", "-").startswith(f"{np.median(d):+.3f} ")
-        if cond is om.HEAVY:
-            assert "above at every cell" in grow[4] and np.all(d > 0)
-        else:                  # "below at every cell but one, a tie to 1e-15"
-            assert "below at every cell but one, a tie to 1e-15" in grow[4]
-            assert np.sum(d >= 0) == 1 and d.max() < 1e-15
+        if cond is om.HEAVY:   # "above at every cell but one, a tie to 1e-13"
+            assert "above at every cell but one, a tie to 1e-13" in grow[4]
+            assert np.sum(d <= 1e-13) == 1 and abs(d).min() < 1e-13
+        else:                  # "below at every cell but one, a tie to 1e-13"
+            assert "below at every cell but one, a tie to 1e-13" in grow[4]
+            assert np.sum(d >= 0) == 1 and d.max() < 1e-13
         ll = " / ".join(share["lead_lag_fixed"])
         assert f"{ll} at {name}" in text

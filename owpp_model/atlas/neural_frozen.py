@@ -30,8 +30,9 @@ other controllers).
 with ``(a, b)`` from the network's Jacobian at ``x = 0`` (:func:`frozen_neural`).
 Closed with the plant discretised by a zero-order hold at ``Ts`` (one
 ``expm`` of the stacked augmented matrices ``[[A, b], [0, 0]] Ts``), the
-loop is a discrete state space on ``[x(k), y(k-1..k-n_d-n_y+1), v(k-1..)]``
-(the delay's ``n_d`` samples are states of the ``y`` history); its
+loop is a discrete state space on the plant's state and a minimal realisation
+of that filter (:func:`discrete_loop`; the delay's ``n_d`` samples are
+``n_d`` of its states); its
 eigenvalues ``z`` map to ``s = ln(z) / Ts`` (principal branch, so
 ``|Im s| <= π / Ts``). The sampled loop is exact at the sample instants,
 including the hold's delay, which the continuous lead-lag maps do not model.
@@ -138,41 +139,49 @@ def discrete_loop(Phi: np.ndarray, Gamma: np.ndarray, c: np.ndarray, d: np.ndarr
                   fz: FrozenNeural) -> np.ndarray:
     """Discrete closed-loop matrices of ``N`` sampled plants with the frozen controller.
 
-    State ``[x(k) (n), y(k-1), ..., y(k-L), v(k-1), ..., v(k-m)]`` with
-    ``L = n_d + n_y - 1`` (``n_d = fz.n_delay``: the controller uses
-    ``y(k-n_d), ..., y(k-n_d-n_y+1)``) and ``m = max(n_u, 1)``. The controller's
-    signal is sampled as ``y(k) = c x(k) + d u(k-1)`` (the simulators measure before
-    the new command is applied) and reaches it ``n_d`` samples later.
+    The controller is the filter
+
+    ``V(z) / Y(z) = z^-n_d (a_0 + a_1 z^-1 + ...) / (1 - b_0 z^-1 - b_1 z^-2 - ...)``
+
+    (``n_d = fz.n_delay``), realised minimally in transposed direct form II with
+    ``N_f = max(n_d + n_y - 1, n_u)`` states ``s_1 .. s_N_f``: ``v(k) = β_0 y(k) + s_1(k)``,
+    ``s_i(k+1) = β_i y(k) + α_i v(k) + s_{i+1}(k)`` (``β_i = a_{i-n_d}``, ``α_i = b_{i-1}``,
+    zero outside their ranges). A realisation on the raw sample histories would carry
+    ``n_y - 1 + n_u - N_f`` more states, whose eigenvalues sit at exactly 0 in a Jordan
+    block (numerically defective, so no participation factors, no EM mode). The signal is
+    sampled as ``y(k) = c x(k) + d u(k-1)`` (the simulators measure before the new command
+    is applied), so where any ``d != 0`` the held ``v(k-1)`` is a state too.
 
     Returns
     -------
-    ndarray, shape (N, n + L + m, n + L + m)
+    ndarray, shape (N, n + N_f [+ 1], n + N_f [+ 1])
+        On ``[x(k), s_1(k), ..., s_N_f(k)(, v(k-1))]``.
     """
     N, n = Phi.shape[0], Phi.shape[1]
     ny, nu, nd = fz.a.size, fz.b.size, int(fz.n_delay)
-    m = max(nu, 1)
-    L = nd + ny - 1                        # y-history states
-    py, pv = n, n + L                      # first y-history and v-history columns
-    size = pv + m
+    nf = max(nd + ny - 1, nu)
+    beta, alpha = np.zeros(nf + 1), np.zeros(nf + 1)
+    beta[nd:nd + ny] = fz.a
+    alpha[1:nu + 1] = fz.b
+    held = bool(np.any(np.asarray(d) != 0.0))
+    size = n + nf + int(held)
+    ps, pv = n, n + nf                     # first filter state, the held v(k-1)
     ry = np.zeros((N, size))              # y(k) as a row over the state
     ry[:, :n] = c[:, 0, :]
-    ry[:, pv] = d * fz.u_scale
-    rv = np.zeros((N, size))              # v(k) = Σ a_j y(k-nd-j) + Σ b_j v(k-1-j)
-    for j in range(ny):
-        lag = nd + j                      # y(k - lag): the row ry, or history column py+lag-1
-        if lag == 0:
-            rv += fz.a[0] * ry
-        else:
-            rv[:, py + lag - 1] += fz.a[j]
-    rv[:, pv:pv + nu] += fz.b
+    if held:
+        ry[:, pv] = d * fz.u_scale
+    rv = beta[0] * ry                     # v(k)
+    if nf:
+        rv[:, ps] += 1.0
     M = np.zeros((N, size, size))
     M[:, :n, :n] = Phi
     M[:, :n, :] += fz.u_scale * Gamma * rv[:, None, :]
-    if L > 0:
-        M[:, py, :] = ry
-        M[:, py + 1:pv, py:pv - 1] = np.eye(L - 1)
-    M[:, pv, :] = rv
-    M[:, pv + 1:, pv:size - 1] = np.eye(m - 1)
+    for i in range(1, nf + 1):
+        M[:, ps + i - 1, :] = beta[i] * ry + alpha[i] * rv
+        if i < nf:
+            M[:, ps + i - 1, ps + i] += 1.0
+    if held:
+        M[:, pv, :] = rv
     return M
 
 
