@@ -45,7 +45,7 @@ class Uncorrected:
 
     def __init__(self, c) -> None:
         net = c.controller
-        self.input, self.output, self.Ts = c.input, c.output, c.Ts
+        self.input, self.output, self.Ts, self.Td = c.input, c.output, c.Ts, c.Td   # same delay
         self.u_min, self.u_max, self.u_scale, self.y_scale = c.u_min, c.u_max, c.u_scale, c.y_scale
         self.W1 = net.W1.detach().numpy().copy()
         self.b1 = net.b1.detach().numpy().copy()
