@@ -280,6 +280,11 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
     c1 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
     c2 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
     assert c1 is not c2
+    # the pair's default measurement delay (20 ms: δ is measured away from M2), also on the
+    # copy kept in memory
+    from owpp_model.controllers.sampled_loop import default_delay
+
+    assert c1.Td == c2.Td == default_delay(c1.input, c1.output) == 0.02
     s1, s2 = c1.state_dict(), c2.state_dict()
     for name in ("identifier", "controller"):
         for k, v in s1[name].items():

@@ -30,6 +30,9 @@ BAD = [
     (["--u-max", "inf"], "--u-max", "finite number > 0"),
     (["--plant", "no_such_module:f"], "--plant", "cannot load"),
     (["--plant", "nocolon"], "--plant", "'module:function'"),
+    (["--Td", "0.015"], "--Td", "whole number of sample periods Ts = 10 ms"),
+    (["--Td", "-0.02"], "--Td", "a number ≥ 0 s"),
+    (["--Td", "nan"], "--Td", "a number ≥ 0 s"),
 ]
 
 
@@ -62,3 +65,23 @@ def test_an_unwritable_out_is_one_line_and_exit_1_before_any_training(
     assert str(blocker) in lines[0] and "Traceback" not in cap.err
     assert called == []                               # no minutes of training for nothing
     assert _files(tmp_path) == [blocker]
+
+
+def test_the_delay_defaults_to_the_pair_s_and_is_settable(tmp_path: Path, monkeypatch,
+                                                          capsys) -> None:
+    """``--plant model``: δ → M2 pre-trains with 20 ms unless ``--Td`` says otherwise; the
+    delay reaches the pre-training (its controller and so the key)."""
+    seen: list[float] = []
+
+    class Stop(Exception):
+        pass
+
+    def fake(problem, **kw):
+        seen.append(kw.get("Td", problem.controller_defaults["Td"]))
+        raise Stop
+
+    monkeypatch.setattr(cli, "pretrain", fake)
+    for args in ([], ["--Td", "0"], ["--Td", "0.05"]):
+        with pytest.raises(Stop):
+            cli.main(["--out", str(tmp_path / "w.pt"), *args])
+    assert seen == [0.02, 0.0, 0.05]
