@@ -107,7 +107,8 @@ def neural_pairs(pairs, tmp_path_factory):
         mp.setenv("OWPP_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
         light = om.solve_operating_point(P, om.LIGHT, O)
         nn = om.pretrained_controller(P, light, save=False)
-    adam = om.NeuralDampingController(weights=nn.state_dict(), f_mode=nn.f_mode, optimizer="adam")
+    adam = om.NeuralDampingController(weights=nn.state_dict(), f_mode=nn.f_mode, optimizer="adam",
+                                      Td=nn.Td)           # the weights fix the delay
     ops = [op for op, c in pairs if c is None]            # each feasible point once
     return [(op, nn) for op in ops] + [(op, adam) for op in ops[::3]]
 
