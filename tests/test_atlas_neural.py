@@ -277,6 +277,10 @@ def test_the_atlas_doc_states_the_model_s_neural_numbers(cache) -> None:
     for cond, name in ((om.HEAVY, "heavy"), (om.LIGHT, "light")):
         design = atlas.design_controllers(P, cond, O, neural=True)
         fz = design.neural
+        # "n_d = Td / Ts = 2 samples", "transposed direct form II, n_d + 2 = 4 states"
+        nf = max(fz.n_delay + fz.a.size - 1, fz.b.size)
+        assert fz.n_delay == 2 and nf == fz.n_delay + 2 == 4
+        assert "n_d = Td / Ts = 2 samples" in text and "n_d + 2 = 4 states" in text
         if cond is om.HEAVY:
             a = ", ".join(f"{x:.1f}" for x in fz.a)
             b = ", ".join(f"{x:.3f}" for x in fz.b)

@@ -207,6 +207,21 @@ def test_the_washout_numbers() -> None:
     assert f"({lead[0]:.1f}° at light, {lead[1]:.1f}° at heavy)" in text
 
 
+def test_the_delay_sentences() -> None:
+    """"20 ms for δ → M2 and Vt → M2 ..., 0 for a signal measured where its actuator is", and
+    the shipped controllers of the table run with it."""
+    from owpp_model.controllers.sampled_loop import default_delay
+
+    text = _text()
+    ms = {1e3 * default_delay("M2", y) for y in PAIRS}
+    assert ms == {20.0} and "20 ms for δ → M2 and Vt → M2" in text
+    assert default_delay("M2", "Vm") == 0.0 and default_delay("Upss", "omega") == 0.0
+    assert "0 for a signal measured where its actuator is" in text
+    for point in POINTS:
+        for output in PAIRS:
+            assert design("neural frozen", output, _point(point)).Td == 0.02
+
+
 if __name__ == "__main__":
     print("| " + " | ".join(["point", "pair", "u_scale g(0)", "uncorrected: max |u|/range",
                              "uncorrected: max |Δδ| °", "now online: max |u|/range",
