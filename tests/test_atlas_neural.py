@@ -56,12 +56,12 @@ def heavy_map(cache):
     return grid, design, states, atlas.small_signal_map(P, O, states, design, atlas.KNOWN_CONTROLLERS)
 
 
-def _by_hand(cond: om.OperatingConditions, fz: atlas.FrozenNeural) -> tuple[float, complex]:
-    """ζ_min and the EM eigenvalue of one cell's sampled loop, written out directly.
+def _raw_loop(cond: om.OperatingConditions, fz: atlas.FrozenNeural) -> np.ndarray:
+    """One cell's sampled loop on the raw sample histories, written out directly.
 
-    State order [x, v(k-1), v(k-2), y(k-1), ..., y(k-L)] (not the library's), L = n_d + 2
-    for the controller's three samples of δ received n_d = Td / Ts samples late, the plant
-    discretised by scipy.signal.cont2discrete.
+    State order [x, v(k-1), v(k-2), y(k-1), ..., y(k-L)] (not the library's, which realises
+    the filter minimally), L = n_d + 2 for the controller's three samples of δ received
+    n_d = Td / Ts samples late, the plant discretised by scipy.signal.cont2discrete.
     """
     lin = om.linearize(om.solve_operating_point(P, cond, O))
     b = lin.B[:, [lin.input_index("M2")]]
@@ -87,6 +87,12 @@ def _by_hand(cond: om.OperatingConditions, fz: atlas.FrozenNeural) -> tuple[floa
     M[n + 2, :n] = c[0]                         # y(k)
     for i in range(1, L):
         M[n + 2 + i, n + 1 + i] = 1.0           # y(k-i)
+    return M
+
+
+def _by_hand(cond: om.OperatingConditions, fz: atlas.FrozenNeural) -> tuple[float, complex]:
+    """ζ_min and the EM eigenvalue of one cell's sampled loop (:func:`_raw_loop`)."""
+    M = _raw_loop(cond, fz)
     z, V = np.linalg.eig(M)
     W = np.linalg.inv(V)
     part = np.abs(V * W.T)
@@ -106,6 +112,24 @@ def test_batched_map_equals_the_loop_built_by_hand(heavy_map) -> None:
         assert abs(m.zeta_min[i, k] - zmin) <= 1e-9, k
         assert abs(m.em[i, k] - em) <= 1e-9 * abs(em), k
     assert np.isnan(m.zeta_min[i, ~states.ok]).all()
+
+
+def test_the_raw_history_loop_is_defective_and_the_minimal_one_is_not(cache) -> None:
+    """docs/atlas.md: the raw-history realisation adds two states at z = 0 in a numerically
+    defective Jordan block (no participation factors, no EM mode); the library's does not."""
+    from owpp_model.eigen import eigen
+
+    design = atlas.design_controllers(P, om.LIGHT, O, neural=True)
+    raw = _raw_loop(om.LIGHT, design.neural)
+    states = atlas.solve_cells(P, O, [om.LIGHT])
+    pp = plant_pairs(P, O, states.x0, states.u0, [("M2", "delta")])
+    minimal = frozen_loop_modes(pp.A, *pp.pairs[("M2", "delta")], design.neural)
+    assert eigen(raw[None]).defective[0]
+    assert raw.shape[0] == minimal.eigenvalues.shape[1] + 2
+    z = np.linalg.eigvals(raw)
+    assert np.sum(np.abs(z) < 1e-6) == 2 and not np.any(np.abs(np.exp(
+        minimal.eigenvalues[0] * design.neural.Ts)) < 1e-6)
+    assert np.isfinite(minimal.em[0])
 
 
 def test_the_stacked_exponential_equals_scipy(heavy_map) -> None:
