@@ -45,7 +45,7 @@ class Uncorrected:
 
     def __init__(self, c) -> None:
         net = c.controller
-        self.input, self.output, self.Ts = c.input, c.output, c.Ts
+        self.input, self.output, self.Ts, self.Td = c.input, c.output, c.Ts, c.Td   # same delay
         self.u_min, self.u_max, self.u_scale, self.y_scale = c.u_min, c.u_max, c.u_scale, c.y_scale
         self.W1 = net.W1.detach().numpy().copy()
         self.b1 = net.b1.detach().numpy().copy()
@@ -205,6 +205,21 @@ def test_the_washout_numbers() -> None:
     assert f"{100 * math.exp(-20.0 / 10.0):.1f} % of the offset is still commanded after 20 s" in text
     lead = [math.degrees(math.atan(1.0 / (abs(_open_em(_point(p)).imag) * 10.0))) for p in POINTS]
     assert f"({lead[0]:.1f}° at light, {lead[1]:.1f}° at heavy)" in text
+
+
+def test_the_delay_sentences() -> None:
+    """"20 ms for δ → M2 and Vt → M2 ..., 0 for a signal measured where its actuator is", and
+    the shipped controllers of the table run with it."""
+    from owpp_model.controllers.sampled_loop import default_delay
+
+    text = _text()
+    ms = {1e3 * default_delay("M2", y) for y in PAIRS}
+    assert ms == {20.0} and "20 ms for δ → M2 and Vt → M2" in text
+    assert default_delay("M2", "Vm") == 0.0 and default_delay("Upss", "omega") == 0.0
+    assert "0 for a signal measured where its actuator is" in text
+    for point in POINTS:
+        for output in PAIRS:
+            assert design("neural frozen", output, _point(point)).Td == 0.02
 
 
 if __name__ == "__main__":
