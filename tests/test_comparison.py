@@ -64,7 +64,7 @@ def _decimals(tok: str) -> int:
     return len(tok.split(".")[1]) if "." in tok else 0
 
 
-@pytest.mark.parametrize("key", ["headroom", "a", "b", "c", "d", "e"])
+@pytest.mark.parametrize("key", ["headroom", "a", "b", "c", "d", "e", "f"])
 def test_doc_tables_equal_the_model(tabs, key):
     cols, rows = tabs[key]
     dcols, drows = _doc_table(key)
@@ -75,18 +75,18 @@ def test_doc_tables_equal_the_model(tabs, key):
         assert not bad, f"table {key}, row {mr[:2]}: doc vs model {bad}"
 
 
-DEFINITIONS = {0.05, 7, 10, 20, 0.1, 0.15, 0.2, 0.3, 2, 3, 1, 4}
-"""Numbers of the claim-3 prose that are inputs, not results: the scenario (ΔPm 0.05 pu at
-0 s, 7 cycles at 10 s, 20 s), the controller limits (0.1, −0.05 … is 0.05), the ζ targets,
-'claim 3', 'Table 1', a ratio of 1, the 2 % band and the "within 2 % / 4 %" tolerances
-(asserted in test_verdict_heavy)."""
+DEFINITIONS = {0.05, 7, 10, 20, 0.1, 0.15, 0.2, 0.3, 2, 3, 1, 4, 0.01, 5}
+"""Numbers of the claim-3 prose that are inputs, not results: the scenarios (ΔPm 0.05 pu at
+0 s, 7 cycles at 10 s, 20 s; ΔM2 0.01 at 0 s, ΔPw 0.1 at 5 s), the controller limits (0.1,
+−0.05 … is 0.05), the ζ targets, the 10 ms sample and 20 ms delay, 'claim 3', 'Table 1',
+a ratio of 1, the 2 % band, the doc's section numbers and the pre-training version 4."""
 
 
 def test_every_number_of_the_prose_is_computed(tabs):
     text = _claim3_text()
     prose = text[:text.index("<!-- claim3:")]
     computed = {round(v, 12) for _, rows in tabs.values() for r in rows for c in r for v in _nums(c)}
-    computed |= {round(om.SystemParams().M_max, 4), 128, 1e-17, 0.192}   # tested below
+    computed |= {round(om.SystemParams().M_max, 4)}   # tested below
     missing = [v for v in _nums(prose) if round(v, 12) not in computed and v not in DEFINITIONS
                and -v not in DEFINITIONS]
     assert not missing, f"numbers of the claim-3 prose that the study does not compute: {missing}"
@@ -101,61 +101,122 @@ def _run(runs, point, kind, output="delta", designed_at=None):
 
 
 def test_run_count_and_headroom(study):
-    assert len(study.main) + len(study.zeta) + len(study.off_design) + len(study.no_limits) == 128
+    n_rows = 2 + 2 * 5                          # none, PSS; five M2 kinds on each of two pairs
+    assert len(study.main) == len(study.no_limits) == len(study.linear) == 2 * n_rows
     for name in ("light", "heavy"):
         m2, _, up = study.headroom[name]
         assert up < 0.3 * 0.1 and m2 + up == pytest.approx(om.SystemParams().M_max)
 
 
-def test_verdict_heavy_and_light(study):
-    ok = lambda pt: {(r.kind, r.output): r.itae for r in study.main if r.point == pt and r.status == "ok"}  # noqa: E731
-    heavy = sorted(ok("heavy").items(), key=lambda kv: kv[1])
-    assert {heavy[0][0], heavy[1][0]} == {("PSS", "–"), ("lead-lag optimised", "delta")}
-    assert heavy[1][1] / heavy[0][1] < 1.02                                    # "equal within 2 %"
-    res, nn = ok("heavy")["lead-lag residue", "delta"], ok("heavy")["neural online", "delta"]
-    assert nn < res < 1.02 * nn and heavy[2][1] == nn and heavy[3][1] == res  # "within 2 %"
-    light = sorted(ok("light").items(), key=lambda kv: kv[1])
-    assert [k for k, _ in light[:3]] == [("lead-lag optimised", "delta"), ("PSS", "–"),
-                                         ("lead-lag residue", "delta")]
-    assert not [k for k, _ in ok("light") if k.startswith("neural")]   # no neural run survives at light
-    for pt in ("light", "heavy"):     # the neural controller wins nowhere
-        assert min((v for (k, _), v in ok(pt).items() if k.startswith("neural")),
-                   default=float("inf")) > min(ok(pt).values())
-        for k in ("lead-lag residue", "lead-lag optimised"):
-            assert _run(study.main, pt, k, "Vt").status == "ok"
+def _ok(runs, pt):
+    return {(r.kind, r.output): r.itae for r in runs if r.point == pt and r.status == "ok"}
+
+
+def test_verdict_the_paper_s_linear_test(study):
+    lin = study.linear
+    h = _ok(lin, "heavy")
+    nn = h["neural online", "delta"]
+    assert nn < h["lead-lag residue", "delta"] and nn < h["PSS", "–"]
+    assert h["lead-lag optimised", "delta"] < nn and h["lead-lag robust", "delta"] < nn
+    lt = _ok(lin, "light")
+    nn = lt["neural online", "delta"]
+    assert nn > lt["PSS", "–"]
+    assert all(nn > v for (k, y), v in lt.items() if k.startswith("lead-lag") and y == "delta")
+    for pt in ("light", "heavy"):
+        for k in ("neural online", "neural frozen"):
+            assert _run(lin, pt, k, "Vt").status == "unstable"
+        for k in ("lead-lag residue", "lead-lag robust"):
+            assert _run(lin, pt, k, "Vt").status == "ok"
+        assert _run(lin, pt, "none").status == "unstable"
+    # the optimised Vt → M2 lead-lag grows at heavy once it saturates: it has almost no
+    # gain-reduction margin although its sampled ζ_min is positive
+    grows = _run(lin, "heavy", "lead-lag optimised", "Vt")
+    assert grows.status == "unstable" and grows.limit_pct != grows.limit_pct   # NaN: not ok
+    assert grows.zeta_cl == pytest.approx(0.212, abs=5e-4)
+    c = C.design("lead-lag optimised", "Vt", C.Point.at(1.0))
+    assert -3.0 < c.design["margins"].gm_down_db < 0.0
+    assert _run(lin, "light", "lead-lag optimised", "Vt").status == "ok"
+
+
+def test_verdict_the_paper_s_nonlinear_scenario(study):
+    heavy = sorted(_ok(study.main, "heavy").items(), key=lambda kv: kv[1])
+    assert {k for k, _ in heavy[:3]} == {("PSS", "–"), ("lead-lag optimised", "delta"),
+                                         ("lead-lag robust", "delta")}
+    assert heavy[3][0] == ("neural online", "delta")
+    assert heavy[3][1] < _ok(study.main, "heavy")["lead-lag residue", "delta"]
+    light = sorted(_ok(study.main, "light").items(), key=lambda kv: kv[1])
+    assert light[0][0] == ("lead-lag robust", "delta")
+    nn = _run(study.main, "light", "neural online")
+    assert nn.status == "ok" and 5.5 < nn.itae / light[0][1] < 7      # "six times"
+    assert _run(study.main, "light", "neural frozen").status == "pole_slip"
+    for pt in ("light", "heavy"):
         assert _run(study.main, pt, "none").status == "pole_slip"
-    for k in ("neural online", "neural frozen"):
-        for y in C.OUTPUTS:
-            assert _run(study.main, "light", k, y).status == "pole_slip"
-        assert _run(study.main, "heavy", k, "Vt").status == "pole_slip"
+        for k in C.KINDS[2:]:
+            status = _run(study.main, pt, k, "Vt").status
+            assert (status == "ok") == k.startswith("lead-lag"), (pt, k)
+
+
+def test_verdict_the_robust_fixed_design_beats_the_neural_controller_everywhere(study):
+    runs = study.main + study.off_design
+    points = ("light", "0.25", "0.5", "0.75", "heavy")
+    def robust(pt):
+        return _run(study.main if pt in ("light", "heavy") else study.off_design, pt,
+                    "lead-lag robust", "delta", C.RANGE)
+
+    for pt in points:
+        rob = robust(pt)
+        assert rob.status == "ok"
+        for r in runs:
+            if r.point == pt and r.kind.startswith("neural") and r.output == "delta" and r.status == "ok":
+                assert rob.itae < r.itae, (pt, r.kind, r.designed_at)
+    for pt in ("light", "heavy"):
+        rob = _run(study.linear, pt, "lead-lag robust")
+        assert all(rob.itae < r.itae for r in study.linear if r.point == pt and r.status == "ok"
+                   and r.kind.startswith("neural"))
+    nn = [_run(study.off_design, pt, "neural online", "delta", "heavy").itae for pt in points[:-1]]
+    rb = [robust(pt).itae for pt in points]
+    assert min(rb) == pytest.approx(0.0464, abs=5e-5) and max(rb) == pytest.approx(0.08, abs=5e-4)
+    nn.append(_run(study.main, "heavy", "neural online").itae)
+    assert min(nn) == pytest.approx(0.0518, abs=5e-5) and max(nn) == pytest.approx(0.0864, abs=5e-5)
+
+
+def test_verdict_headroom_and_the_limit(study):
     ll = [r.limit_pct for r in study.main if r.kind.startswith("lead-lag")]
-    assert min(ll) == pytest.approx(8.15, abs=0.01) and max(ll) == pytest.approx(49.2, abs=0.05)
+    assert min(ll) == pytest.approx(9.45, abs=0.005) and max(ll) == pytest.approx(51.4, abs=0.05)
     for pt in ("light", "heavy"):
         assert _run(study.main, pt, "PSS").limit_pct < min(
             r.limit_pct for r in study.main if r.point == pt and r.kind.startswith("lead-lag"))
+    ratios = []
+    for f in study.no_limits:
+        w = _run(study.main, f.point, f.kind, f.output)
+        if f.kind.startswith("lead-lag"):
+            ratios.append(f.itae / w.itae)
+        elif f.kind == "PSS":
+            assert f.itae == w.itae          # Upss's range is the PSS's own limits
+        if w.status != "ok":
+            assert f.status == w.status      # pole slips stay pole slips
+    assert min(ratios) == pytest.approx(0.363, abs=5e-4) and max(ratios) == pytest.approx(0.797, abs=5e-4)
+    nl = {(r.point, r.kind, r.output): r for r in study.no_limits}
+    assert nl["heavy", "lead-lag optimised", "delta"].itae < _run(study.main, "heavy", "PSS").itae
 
 
 def test_verdict_zeta_target(study):
     for pt in ("light", "heavy"):
         d = [r.itae for r in study.zeta if r.point == pt and r.output == "delta"]
         assert d == sorted(d, reverse=True)          # a higher target, a lower ITAE on δ → M2
-    z02 = [r for r in study.zeta if r.point == "heavy" and r.output == "delta" and r.zeta_target == 0.2]
-    assert z02[0].itae < _run(study.main, "heavy", "neural online").itae
-    vt = [r for r in study.zeta if r.point == "light" and r.output == "Vt"]
-    assert [r.itae for r in vt] == sorted(r.itae for r in vt)
-    assert [r.limit_pct for r in vt] == sorted(r.limit_pct for r in vt)
+        vt = [r.zeta_cl for r in study.zeta if r.point == pt and r.output == "Vt"]
+        cap = {"light": 0.185, "heavy": 0.15}[pt]    # what the sampled Vt → M2 loop can reach
+        assert max(vt) == pytest.approx(cap, abs=0.005) and min(vt) >= 0.15 - 0.001
 
 
 def test_verdict_adaptation(study):
     on = lambda pt, y: _run(study.main, pt, "neural online", y)   # noqa: E731
     fr = lambda pt, y: _run(study.main, pt, "neural frozen", y)   # noqa: E731
     assert on("heavy", "delta").itae < fr("heavy", "delta").itae
-    for pt in ("light", "heavy"):
-        for y in C.OUTPUTS:
-            assert not (on(pt, y).status == "ok" and fr(pt, y).status != "ok")
-    od = study.off_design
-    assert _run(od, "light", "neural online", "Vt", "heavy").status == "ok"
-    assert _run(od, "light", "neural frozen", "Vt", "heavy").status == "pole_slip"
+    assert on("light", "delta").status == "ok" and fr("light", "delta").status == "pole_slip"
+    for r in study.main + study.off_design:
+        if r.kind.startswith("neural") and r.output == "Vt":
+            assert r.status == "pole_slip", r
 
 
 def test_verdict_off_design(study):
@@ -168,38 +229,10 @@ def test_verdict_off_design(study):
         ok = [r for r in runs if r.point == pt and r.status == "ok"]
         best = min(ok, key=lambda r: r.itae)
         assert (best.kind, best.designed_at) == ("PSS", "heavy"), pt
-        on = _run(runs, pt, "neural online", "delta", "heavy")
-        assert on.status == "ok" and on.itae < _run(runs, pt, "neural frozen", "delta", "heavy").itae
     pss = _run(study.off_design, "heavy", "PSS", designed_at="light")
     assert pss.status == "pole_slip" and pss.zeta_cl < 0
     vt = _run(study.off_design, "light", "lead-lag residue", "Vt", "heavy")
     assert vt.zeta_cl < 0 and vt.status == "ok"
-    for k in ("neural online", "neural frozen"):
-        for y in C.OUTPUTS:
-            assert _run(study.off_design, "heavy", k, y, "light").status == "pole_slip"
-
-
-def test_verdict_without_the_modulation_limit(study):
-    for f in study.no_limits:
-        w = _run(study.main, f.point, f.kind, f.output)
-        if f.kind.startswith("lead-lag"):
-            assert 0.4 < f.itae / w.itae < 0.8
-        elif f.kind == "PSS":
-            assert f.itae == w.itae          # Upss's range is the PSS's own limits
-        if w.status != "ok":
-            assert f.status == w.status      # pole slips stay pole slips
-    nl = {(r.point, r.kind, r.output): r for r in study.no_limits}
-    assert nl["heavy", "lead-lag optimised", "delta"].itae < nl["heavy", "PSS", "–"].itae
-
-
-def test_the_optimiser_is_sensitive_to_a_rounding_error():
-    """The doc's caution: P of the heavy point moved by one rounding error changes the Vt design."""
-    p = om.SystemParams()
-    cond = om.OperatingConditions(P=0.4 + (0.1 - 0.4), Vt=1.0, Pw=1.2, Qw=0.4)
-    assert cond.P != om.HEAVY.P and abs(cond.P - om.HEAVY.P) < 1e-16
-    pt = C.Point(1.0, (op := om.solve_operating_point(p, cond)), om.linearize(p, op))
-    r = C.run_one(C.design("lead-lag residue", "Vt", pt), "lead-lag residue", "Vt", pt, "heavy")
-    assert r.status == "ok" and r.itae == pytest.approx(0.192, abs=6e-4)
 
 
 def test_actuator_limits_option_drops_only_the_headroom_clip():
