@@ -1149,13 +1149,16 @@ Each is checked in :func:`test_stated_choices_are_the_code_s` where it is a sett
 
 
 def test_every_number_of_the_doc_is_checked():
-    """Outside the tables, every number of the doc is inside a sentence this file checks, or a definition."""
+    """Outside the tables, every number of sections 1–8 is inside a sentence this file checks, or
+    a definition (section 9, the neural controller at rest, is checked number by number by
+    tests/test_neural_rest.py)."""
     import ast
 
     src = Path(__file__).read_text()
     checked = [n.value for n in ast.walk(ast.parse(src))
                if isinstance(n, ast.Constant) and isinstance(n.value, str) and len(n.value) > 12]
-    text = " ".join(ln for ln in _text().splitlines() if not ln.startswith("|"))
+    body = _text().split("\n## 9. ", 1)[0]
+    text = " ".join(ln for ln in body.splitlines() if not ln.startswith("|"))
     text = " ".join(text.split())
     for frag in sorted(checked, key=len, reverse=True):
         text = text.replace(frag, " ")

@@ -1,4 +1,4 @@
-"""docs/control.md section 7, the neural controller at rest, recomputed (issue 21, item 7).
+"""docs/control.md section 9, the neural controller at rest, recomputed (issue 21, item 7).
 
 For every shipped pre-trained pair (δ → M2 and Vt → M2 at both Table 1 points):
 the network's own offset ``u_scale g(0)``, what that offset would do if it were
