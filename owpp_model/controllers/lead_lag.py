@@ -42,7 +42,6 @@ from .sampled_loop import (
     delay_samples,
     follow_branch,
     held_plant,
-    loop_of,
     s_plane,
     sampled_loop,
     sampled_loop_matrix,
@@ -345,31 +344,52 @@ def compensation(lam: complex, R: complex, Tw: float, n: int = 2) -> tuple[float
 
 def _gain_search(lin: LinearModel, make, K0: float, zeta: float) -> tuple[float, bool]:
     """Smallest gain reaching EM damping ``zeta`` with every mode of the sampled loop stable,
-    else the best (K, False)."""
-    c0 = make(K0)
-    plant = held_plant(lin, c0.input, c0.output, c0.Ts)
+    else the best (K, False).
 
-    def evaluate(K: float) -> tuple[float, float]:
-        loop = loop_of(plant, make(K))
-        return loop.zeta_em, loop.zeta_min
+    The gain enters the loop linearly (the Tustin realisation of ``K H`` is ``K`` times that of
+    ``H``'s output matrices), so every loop on the gain grid is one stacked eigenvalue problem,
+    and the EM mode is followed along the grid from the open loop (``K = 0``), then along each
+    bisection step from the last gain where it is known.
+    """
+    c1 = make(1.0)
+    plant = held_plant(lin, c1.input, c1.output, c1.Ts)
+    Ad, Bd, Cd, Dd = c1.discrete_ss()
+    nd = delay_samples(c1.Td, c1.Ts)
+    Ts = c1.Ts
 
-    def good(K: float) -> bool:
-        z_em, z_min = evaluate(K)
-        return z_em >= zeta and z_min > 0
+    def at(Ks: np.ndarray) -> np.ndarray:
+        Ks = np.asarray(Ks, float)
+        return sampled_loop_matrix(plant.Phi, plant.Gamma, plant.c, plant.d, Ad, Bd,
+                                   Ks[:, None] * Cd, Ks * Dd, nd)
+
+    def follow(mu: complex, Ka: float, Kb: float) -> complex:
+        return follow_branch(lambda ks: at(Ka + ks * (Kb - Ka)), mu, steps=2)[0]
+
+    def zeta_of(mu: complex) -> float:
+        return float(damping_ratio(s_plane(mu, Ts)))
 
     grid = K0 * np.logspace(-3, 3, 61)
-    ok = [good(K) for K in grid]
-    if not any(ok):  # best achievable: maximise the smallest damping of the EM mode and all others
-        scores = [min(evaluate(K)) for K in grid]
-        return float(grid[int(np.argmax(scores))]), False
-    k = ok.index(True)
+    z_min = damping_ratio(s_plane(np.linalg.eigvals(at(grid)), Ts)).min(axis=-1)
+    mu, K_prev, em = complex(np.exp(plant.em0 * Ts)), 0.0, []
+    for K in grid:
+        mu = follow(mu, K_prev, K)
+        em.append(mu)
+        K_prev = K
+    z_em = np.array([zeta_of(m) for m in em])
+    ok = (z_em >= zeta) & (z_min > 0)
+    if not ok.any():  # best achievable: maximise the smallest damping of the EM mode and all others
+        return float(grid[int(np.argmax(np.minimum(z_em, z_min)))]), False
+    k = int(np.argmax(ok))
     lo, hi = (grid[k - 1], grid[k]) if k > 0 else (0.0, grid[0])
+    mu_lo = em[k - 1] if k > 0 else complex(np.exp(plant.em0 * Ts))
     for _ in range(40):
         mid = 0.5 * (lo + hi)
-        if good(mid):
+        mu_mid = follow(mu_lo, lo, mid)
+        zm = float(damping_ratio(s_plane(np.linalg.eigvals(at(np.array([mid]))[0]), Ts)).min())
+        if zeta_of(mu_mid) >= zeta and zm > 0:
             hi = mid
         else:
-            lo = mid
+            lo, mu_lo = mid, mu_mid
     return float(hi), True
 
 
