@@ -150,8 +150,8 @@ def controller_summary(a: Analysis, spec: ControllerSpec, ctrl: Any = None) -> s
 
     Lead-lag and PSS: K, the stage time constants, washout, limits, the
     smallest closed-loop damping and whether the target was reached, the EM
-    and the least damped closed-loop eigenvalues (linear model, continuous
-    unlimited controller). The neural controller is not designed here (it is
+    and the least damped closed-loop eigenvalues (the sampled, delayed loop that runs, the
+    continuous figure beside it), the loop's margins. The neural controller is not designed here (it is
     pre-trained when it runs) and has no closed-loop eigenvalues. ``ctrl``:
     ``spec`` already designed at ``a`` (designed here when None).
     """

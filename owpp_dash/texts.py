@@ -176,19 +176,21 @@ that is how the EM mode is recognised.
 TEACH_LOCUS = """\
 **The controller in the loop.** The table lists the chosen controller as
 designed at this operating point, H(s) = K · sTw/(1+sTw) · Π (1+sT1)/(1+sT2)
-from the measured output to the actuator; the simulations also clip its output
-to the limits. The closed-loop eigenvalues are those of the linear model with
-the continuous, unlimited H(s) in the loop: the plant's states plus one for the
-washout and one per stage.
+from the measured output to the actuator, as it runs: sampled every Ts in its
+Tustin form, its command held until the next sample, and the measurement
+delivered Td late (20 ms for a signal measured away from its actuator); the
+simulations also clip its output to the limits. The closed-loop eigenvalues
+are those of that sampled loop: the plant's states, plus one for the washout
+and one per stage, one for the held command and one per sample of delay.
 
 **Root locus in the gain.** Keep the time constants and scale K from 0 to twice
 its design value: at 0× the loop is open and the EM mode is the open loop's; at
 1× it is the design's closed-loop EM mode. Marker colour is the gain, faint
 dots are the other closed-loop modes at every gain, dotted rays are constant ζ.
-At every gain the EM mode is the one with the most δ + Δω participation; where
-another branch takes that over, the EM mode jumps to it: the figure shows the
-path up to the jump and says where it went. At the light point the lead-lag
-M2 → δ jumps from about 1.65×; the PSS on Δω does not jump.
+The EM mode is followed from the open loop gain by gain, so its path never
+jumps; where another mode takes over most of the δ + Δω participation, the
+figure marks it. At the light point that happens for the lead-lag M2 → δ from
+about 1.6×; for the PSS on Δω it does not happen.
 """
 
 TEACH_PARAMS = """\

@@ -19,8 +19,8 @@ import pytest
 import owpp_model as om
 from owpp_dash import pipeline as pl
 from owpp_dash import texts
-from owpp_model.controllers.lead_lag import closed_loop_A
-from owpp_model.controllers.locus import gain_locus
+from owpp_model.controllers.locus import closed_loop_stack, gain_locus
+from owpp_model.controllers.sampled_loop import default_delay
 from owpp_model.eigen import eigen, em_index
 from owpp_model.mode_shape import mode_shape, normalise_shape
 
@@ -96,10 +96,14 @@ def test_participation_does_not_depend_on_units_but_the_lengths_do(light: pl.Ana
 
 
 def test_locus_text_facts(light: pl.Analysis, designs: dict) -> None:
-    assert "plus one for the washout and one per stage" in LOCUS
+    assert ("plus one for the washout and one per stage, one for the held command and one per "
+            "sample of delay") in LOCUS
+    assert "(20 ms for a signal measured away from its actuator)" in LOCUS
     for ctrl in designs.values():
-        n = len(light.lin.states) + 1 + len(ctrl.stage_list)
-        assert closed_loop_A(light.lin, ctrl).shape == (n, n)
+        nd = round(ctrl.Td / ctrl.Ts)
+        assert ctrl.Td == default_delay(ctrl.input, ctrl.output)
+        n = len(light.lin.states) + 1 + len(ctrl.stage_list) + 1 + nd
+        assert closed_loop_stack(light.lin, ctrl, [1.0]).shape == (1, n, n)
         s = 0.3 + 2.0j
         h = ctrl.K * s * ctrl.Tw / (1 + s * ctrl.Tw)
         for t1, t2 in ctrl.stage_list:
@@ -107,11 +111,12 @@ def test_locus_text_facts(light: pl.Analysis, designs: dict) -> None:
         assert ctrl.transfer(s) == pytest.approx(h)                   # the H(s) the text writes
     assert "at 0× the loop is open and the EM mode is the open loop's" in LOCUS
     assert "at 1× it is the design's closed-loop EM mode" in LOCUS   # checked in the locus tests
-    (stated,) = re.search(r"M2 → δ jumps from about ([\d.]+)×", LOCUS).groups()  # type: ignore[union-attr]
+    (stated,) = re.search(r"lead-lag M2 → δ from about ([\d.]+)×", LOCUS).groups()  # type: ignore[union-attr]
     loc = gain_locus(light.lin, designs[LL.label()])
     first = float(loc.gains[np.flatnonzero(loc.switched)[0]])
     assert first == pytest.approx(float(stated), abs=0.05)
-    assert "the PSS on Δω does not jump" in LOCUS
+    assert np.abs(np.diff(loc.em)).max() < 0.5                       # "its path never jumps"
+    assert "for the PSS on Δω it does not happen" in LOCUS
     assert not gain_locus(light.lin, designs[PSS_W.label()]).switched.any()
 
 

@@ -8,9 +8,11 @@ with one to three stages (``stages``; the default is two identical stages
 T1/T2). For the feedback ``u = H(s) y`` the EM eigenvalue moves, to first
 order, by ``Δλ = R H(λ)`` with the residue ``R = (c v)(w b)``.
 :func:`residue_lead_lag` gives H the phase that points ``R H(λ)`` straight to
-the left (180°), flipping the sign of K when that needs less than ±90° of
-compensation, then searches K on the closed-loop eigenvalues of the linear
-model so that the EM mode reaches the target damping ratio.
+the left (180°), with the hold's half sample and the measurement delay counted
+(:func:`loop_lag`), flipping the sign of K when that needs less than ±90° of
+compensation, then searches K on the eigenvalues of the sampled, delayed loop
+that runs (:mod:`owpp_model.controllers.sampled_loop`) so that the EM mode,
+followed from the open loop's, reaches the target damping ratio.
 :func:`owpp_model.controllers.design.design_lead_lag` starts from it and, when
 it misses the target, hands over to the optimiser
 (:func:`owpp_model.controllers.tuning.tune_lead_lag`), which may use lag

@@ -8,8 +8,9 @@ sign fixed per start. Nelder-Mead (scipy.optimize) maximises
 
     min over operating points and over all closed-loop modes of  zeta = -Re λ / |λ|
 
-with the continuous, unlimited controller in the loop of each linear model
-(one point: a local design; several: a robust one), subject to
+with the controller, unlimited, in the sampled, delayed loop of each linear model as it
+runs (:mod:`owpp_model.controllers.sampled_loop`; one point: a local design; several: a
+robust one), subject to
 
 * an effort bound: the peak gain ``max_ω |H(jω)|`` on 0.05–200 rad/s at most
   ``gain_max`` (default :func:`default_gain_max`), as a penalty;
