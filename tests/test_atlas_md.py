@@ -48,6 +48,34 @@ def test_the_default_map_sentences(light) -> None:
     none = m.zeta_min[m.controllers.index("none")]
     assert abs(none[0, 0]) < 1e-9 and m.grid.x[0] == 0.0 and m.grid.y[0] == 0.0   # on the axis
     assert not np.isfinite(m.zeta_min[m.controllers.index("lead_lag_redesigned")][0, 0])
+    fixed = m.zeta_min[m.controllers.index("lead_lag_fixed")][m.feasible]
+    reached = m.redesign_reached[m.feasible]
+    assert (f"reaches ζ ≥ 0.1 at only {_pct(np.mean(fixed >= 0.1))} of the cells; re-designed at "
+            f"every cell it reaches the target at {_pct(np.mean(reached))}") in text
+    assert f"without the delay the re-design reaches the target at {_pct(_reached_without_delay(m))}" \
+        in text
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _reached_without_delay(m) -> float:
+    """Share of the feasible cells where the map's re-design, on the sampled loop without the
+    measurement delay, reaches its target."""
+    from owpp_model.atlas.grid import solve_cells
+    from owpp_model.atlas.loop import loop_modes, plant_pairs
+    from owpp_model.atlas.redesign import redesign_lead_lag
+    from owpp_model.params import ModelOptions
+
+    p, o, d = om.SystemParams(), ModelOptions(), m.design
+    conds = [c for c, ok in zip(m.grid.conditions(), m.feasible.ravel(), strict=True) if ok]
+    st = solve_cells(p, o, conds)
+    plant = plant_pairs(p, o, st.x0, st.u0, [(d.input, d.output)])
+    b, c, dd = plant.pairs[(d.input, d.output)]
+    assert d.lead_lag.Td > 0
+    rd = redesign_lead_lag(plant.A, b, c, dd, loop_modes(plant.A), d.zeta, d.Tw, Ts=d.Ts, Td=0.0)
+    return float(np.mean(rd.reached))
 
 
 def test_the_cct_map_counts_of_the_performance_section() -> None:
