@@ -9,16 +9,14 @@ small-signal question, asked of the closed loop with the controller:
 oscillation, and a long enough window ends it in a pole slip, whatever the
 first swing did (:mod:`owpp_model.atlas.swing`, ``docs/atlas.md``).
 
-:func:`post_fault_zeta_min` is the one place where that ζ_min is computed.
-Today it is the *continuous* closed loop (the plant linearised at the cell,
-the lead-lag or PSS by its continuous state space: the stacked form of
-:func:`owpp_model.controllers.lead_lag.closed_loop_A` /
-:func:`~owpp_model.controllers.lead_lag.describe_loop`, equal to 1e-10,
-``tests/test_atlas.py``), which is what the small-signal map computes. The
-simulated controllers are sampled (Ts = 0.01 s, zero-order hold), so the
-discrete sampled loop is the exact statement; when a sampled-loop module is
-available, this function is where to switch to it (the neural controller's
-frozen linearisation is already the sampled loop, :mod:`.neural_frozen`).
+:func:`post_fault_zeta_min` is the one place where that ζ_min is computed:
+the closed loop as it runs, sampled and delayed (the plant linearised at the cell
+and held over ``Ts``, the lead-lag or PSS in its Tustin realisation with its
+measurement delay, :mod:`owpp_model.controllers.sampled_loop`), which is what the
+small-signal map computes (equal to the one-cell
+:func:`~owpp_model.controllers.sampled_loop.sampled_loop` to 1e-10,
+``tests/test_atlas.py``; the neural controller's frozen linearisation is the
+sampled loop too, :mod:`.neural_frozen`).
 
 Per controller:
 
@@ -41,9 +39,9 @@ from .small_signal import AtlasDesign, SmallSignalMap, small_signal_map
 
 __all__ = ["POST_FAULT_LOOP", "post_fault_zeta_min"]
 
-POST_FAULT_LOOP = "continuous"
-"""Which closed loop :func:`post_fault_zeta_min` solves for the lead-lags and the PSS
-(``"continuous"``: their continuous state spaces; the neural controller's frozen loop is sampled)."""
+POST_FAULT_LOOP = "sampled"
+"""Which closed loop :func:`post_fault_zeta_min` solves: ``"sampled"``, the sampled, delayed
+loop that runs, for every controller."""
 
 
 def post_fault_zeta_min(params: SystemParams, options: ModelOptions, states: CellStates,

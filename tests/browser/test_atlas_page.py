@@ -9,6 +9,8 @@ from typing import Any
 
 import pytest
 
+from owpp_dash.atlas_cct import CCT_UPPER
+
 _spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers_atlas",
                                                Path(__file__).with_name("conftest.py"))
 assert _spec is not None and _spec.loader is not None
@@ -69,7 +71,7 @@ CCT_JS = f"""() => {{
 def test_the_cct_map_is_computed_on_request_with_progress(browser: Any, dash_server: Any) -> None:
     """Compute the CCT map: its progress is written while it runs, then the chosen CCT map is
     drawn: 12 x 12 cells (the feasible ones as squares), the colour bar in seconds up to the
-    search's 1 s bound."""
+    search's bound (CCT_UPPER, 2 s)."""
     page = _helpers.open_dashboard(browser, dash_server.url, width=1600, height=1000)
     page.set_default_timeout(180_000)
     try:
@@ -84,7 +86,7 @@ def test_the_cct_map_is_computed_on_request_with_progress(browser: Any, dash_ser
         d = page.evaluate(CCT_JS)
         assert d["map"] == "CCT with the lead-lag designed at ◆"
         assert 100 < d["drawn"] == d["n"] <= 144
-        assert d["bar"].startswith("CCT (s)") and d["cmax"] == 1.0
+        assert d["bar"].startswith("CCT (s)") and d["cmax"] == CCT_UPPER   # the search's bound
         assert "median CCT" in page.inner_text("body")
         assert "simulations…" not in page.inner_text("body")
         _helpers.assert_no_page_errors(page)
