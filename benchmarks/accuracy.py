@@ -10,8 +10,8 @@ controller. Prints the max |error| on δ (rad) and Δω (pu) per scenario.
 from __future__ import annotations
 
 import owpp_model as om
-from owpp_model import scenarios as S
-from owpp_model.controllers.design import design_lead_lag
+from owpp_model.controllers.lead_lag.design import design_lead_lag
+from owpp_model.simulation import scenarios as S
 from owpp_model.testing.reference import compare
 
 

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 import owpp_model as om
-from owpp_model import scenarios as S
+from owpp_model.simulation import scenarios as S
 
 
 def problem(n: int, seed: int = 0) -> tuple[list, list, om.LeadLagController]:

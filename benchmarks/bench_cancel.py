@@ -8,7 +8,7 @@
 * **Best pair**: ``owpp_model.best_pair(cancel=...)`` at the default point,
   cancelled after a delay spread over the ranking;
 * **export**: the largest possible export (every controller kind for
-  ``T_END_MAX``, random traces) built by ``owpp_dash.export.bundle``: its size,
+  ``T_END_MAX``, random traces) built by ``owpp_dash.export.bundle.bundle``: its size,
   its build time and how soon it stops once cancelled.
 
     python benchmarks/bench_cancel.py [--runs 8]
@@ -91,9 +91,9 @@ def best_pair(runs: int) -> float:
 
 
 def export(runs: int) -> float:
-    from owpp_dash import export as ex
     from owpp_dash import pipeline as pl
-    from owpp_dash.number_field import T_END_MAX
+    from owpp_dash.controls.number_field import T_END_MAX
+    from owpp_dash.export import bundle as ex
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)
     spec = pl.ControllerSpec(kind="lead-lag")

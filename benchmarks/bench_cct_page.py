@@ -1,6 +1,6 @@
 """Benchmark: the Atlas tab's CCT map, as the page computes it (one worker thread, one core).
 
-``owpp_dash.atlas_cct.compute_cct`` at the default point (light, Pw x P): a 12 x 12 grid,
+``owpp_dash.views.atlas_cct.compute_cct`` at the default point (light, Pw x P): a 12 x 12 grid,
 four controllers (none, PSS, fixed and re-designed lead-lag), the study's default fault,
 CCT (the transient one: first and back swing) to 5 ms up to 2 s; the designs of the ζ_min
 map (computed once, outside the timing).
@@ -20,9 +20,9 @@ import time
 
 from timing import times_s
 
-from owpp_dash import atlas_cct as cct
-from owpp_dash import atlas_view as av
-from owpp_dash.analysis import DashInputs
+from owpp_dash.pipeline.analysis import DashInputs
+from owpp_dash.views import atlas_cct as cct
+from owpp_dash.views import atlas_view as av
 from owpp_model.simulation.result import Cancelled
 
 

@@ -9,7 +9,7 @@ all* (none, PSS, lead-lag, neural on the default disturbance), then presses
 (the bundle built, sent in parts over the websocket, reassembled), first once,
 then ``--later`` more times. The first download starts as soon as the page
 says "Finished", while the once-per-process compression of plotly.js that a
-finished simulation starts on a background thread (``owpp_dash.export.warm_up``)
+finished simulation starts on a background thread (``owpp_dash.export.bundle.warm_up``)
 may still run; the child also times that one-off cost alone (afterwards)
 and ``Session.export_bytes()`` alone, and reports the zip's size and its
 members' sizes.
@@ -66,7 +66,7 @@ def child(later: int) -> dict[str, Any]:
         build = time.perf_counter() - t0
         from plotly.offline import get_plotlyjs  # noqa: PLC0415
 
-        from owpp_dash import zipwrite  # noqa: PLC0415
+        from owpp_dash.export import zipwrite  # noqa: PLC0415
 
         t0 = time.perf_counter()
         zipwrite.deflated(get_plotlyjs().encode())     # what the warm-up does, timed alone

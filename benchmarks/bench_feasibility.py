@@ -1,6 +1,6 @@
 """Benchmark: the feasible ranges of the four operating-point sliders, per analysis.
 
-What the dashboard computes after the bars (owpp_dash.input_hints.feasibility:
+What the dashboard computes after the bars (owpp_dash.controls.input_hints.feasibility:
 owpp_model.feasible_box over the slider ranges, 17 grid points each, edges
 bisected to 1e-3 pu), beside one analysis (pl.analyse) measured in the same
 run so that the ratio holds on a loaded machine.
@@ -19,8 +19,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 from timing import median_ms  # noqa: E402
 
 import owpp_model as om  # noqa: E402
-from owpp_dash import input_hints as ih  # noqa: E402
 from owpp_dash import pipeline as pl  # noqa: E402
+from owpp_dash.controls import input_hints as ih  # noqa: E402
 
 
 def main() -> None:

@@ -201,8 +201,8 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
 
     # the real thing: 20 s nonlinear heavy fault scenario, neural δ -> M2 learning online
     import owpp_model as om
-    from owpp_model import scenarios as S
     from owpp_model.controllers.pretrain import pretrained_controller
+    from owpp_model.simulation import scenarios as S
 
     params = om.SystemParams()
     op = om.solve_operating_point(params, om.HEAVY)

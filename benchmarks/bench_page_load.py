@@ -10,14 +10,14 @@ clock (ms since the navigation started):
   carry (``data-y``) equal to the analysis of the defaults (computed here,
   relative tolerance 1e-9), and an animation frame has passed since (the
   frame that shows it). The headline figure. The first such drawing is the
-  page's splash (:mod:`owpp_dash.splash`: the bars in the served HTML).
+  page's splash (:mod:`owpp_dash.views.splash`: the bars in the served HTML).
 * **by viser's client**: the same bars drawn by viser's client (inside its
   ``#root``), at their width: when the splash gives way to the dashboard.
 * **at its width**: the same, for a drawing at the width of its container
   (within 4 px).
 * **page complete**: the frame after the rest of the page (the controls and
   the other view tabs) appeared; the dashboard sends it once the page has
-  painted the bars (:mod:`owpp_dash.first_paint`).
+  painted the bars (:mod:`owpp_dash.page.first_paint`).
 * **plotly.js**: when the page's plotly.js was evaluated (after the bars; the
   Selection bars do not need it);
 * the browser's and the server's CPU seconds from the navigation to the bars,
@@ -36,7 +36,7 @@ apart); the dashboard's own part is the difference.
 single-file page (``owpp-dash --stock-client``) and loads pages from the two
 alternately (A/B interleaved, so that both see the same machine load); the
 budget applies to the dashboard's default (the unpacked client,
-:mod:`owpp_dash.served_client`).
+:mod:`owpp_dash.server.served_client`).
 
 Usage::
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 from timing import median_ms
 
 import owpp_model as om
-from owpp_model import scenarios as S
-from owpp_model.best_pair import best_pair
 from owpp_model.controllers import design_pss, tune_lead_lag
+from owpp_model.controllers.best_pair import best_pair
+from owpp_model.simulation import scenarios as S
 
 
 def main() -> None:

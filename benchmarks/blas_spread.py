@@ -36,9 +36,9 @@ def designs() -> dict:
     import blas_kernels
 
     import owpp_model as om
-    from owpp_model import actuators as act
-    from owpp_model.controllers.lead_lag import em_residue
-    from owpp_model.controllers.tuning import tune_lead_lag
+    from owpp_model.controllers.lead_lag.controller import em_residue
+    from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
+    from owpp_model.model import actuators as act
 
     out: dict = {"core": blas_kernels.numpy_core(), "z": {}}
     for point, cond in (("light", om.LIGHT), ("heavy", om.HEAVY)):

@@ -10,9 +10,9 @@ element with its ``data-meta``, the values its bars carry (``data-y``), when
 it entered the page, and the time of the next animation frame (the frame that
 shows it) with its drawn width and its container's. It also notes when the
 page's plotly.js was evaluated (``plotlyAt``, from
-:data:`owpp_dash.plotly_bundle.LOADER_JS`) and when the whole page was there
+:data:`owpp_dash.page.plotly_bundle.LOADER_JS`) and when the whole page was there
 (``completeAt``: the frame after the four operating-point sliders and the last
-view tab appeared; the bars come first, :mod:`owpp_dash.first_paint`).
+view tab appeared; the bars come first, :mod:`owpp_dash.page.first_paint`).
 
 A drawing counts as *drawn* once that animation frame has passed; the
 benchmarks then compare the drawn ``y`` with the analysis they expect.

@@ -4,7 +4,7 @@ A page load on this shared 2-core machine with software WebGL costs more or
 less from one hour to the next (the same code measured 1.84 s and 2.41 s).
 This server sends a new page nothing but the two Selection bar charts of the
 default setting (the same SVG, :mod:`owpp_dash.figures.svg_bars`), with the
-same unpacked client (:mod:`owpp_dash.served_client`) and no theme, panels or
+same unpacked client (:mod:`owpp_dash.server.served_client`) and no theme, panels or
 controls: the time to its bars is what viser's client itself costs at that
 moment, and the dashboard's own part is the difference.
 
@@ -31,10 +31,10 @@ def serve(port: int) -> None:
 
     from owpp_dash import figures as fg
     from owpp_dash import pipeline as pl
-    from owpp_dash import served_client
-    from owpp_dash.controls import Display
-    from owpp_dash.result_views import bar_figures
-    from owpp_dash.views import BARS_FRAME
+    from owpp_dash.controls.panel import Display
+    from owpp_dash.server import served_client
+    from owpp_dash.views.panel import BARS_FRAME
+    from owpp_dash.views.result_views import bar_figures
 
     a = pl.analyse(pl.DashInputs())
     assert isinstance(a, pl.Analysis)

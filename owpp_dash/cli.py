@@ -51,7 +51,7 @@ def _host(text: str) -> str:
 
 
 def _origin(text: str) -> str:
-    from owpp_dash.origin import normalise_origin
+    from owpp_dash.server.origin import normalise_origin
 
     try:
         return normalise_origin(text)
@@ -89,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "only: by default only pages served by this server may connect)")
     p.add_argument("--stock-client", action="store_true",
                    help="serve viser's own single-file page instead of the unpacked copy in "
-                        "the per-user cache (slower to start; see owpp_dash.served_client)")
+                        "the per-user cache (slower to start; see owpp_dash.server.served_client)")
     p.add_argument("--verbose", action="store_true", help="viser's own log output")
     return p
 
@@ -177,7 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _on_signal)
 
     t0 = time.perf_counter()
-    from owpp_dash.app import DashboardApp
+    from owpp_dash.server.app import DashboardApp
 
     try:
         app = DashboardApp(host=args.host, port=port, verbose=args.verbose,

@@ -4,38 +4,41 @@ Per unit and radians everywhere; see ``docs/model.md`` for the derivation.
 
 The public names are listed in ``__all__``. Building blocks that are not part
 of it stay importable from their modules: the network solution
-(``owpp_model.dynamics.network``), the raw Jacobians
-(``owpp_model.linear.jacobians``), the eigen kernel (``owpp_model.eigen``),
-the named state/input positions (``owpp_model.params.I_DELTA`` ...), and the
+(``owpp_model.model.dynamics.network``), the raw Jacobians
+(``owpp_model.model.linear.jacobians``), the eigen kernel (``owpp_model.analysis.eigen``),
+the named state/input positions (``owpp_model.model.params.I_DELTA`` ...), and the
 test oracles (``owpp_model.testing``).
 
-``owpp_model.sweep``, ``owpp_model.simulate`` and ``owpp_model.best_pair`` are the functions (they
-shadow their modules as attributes): import the modules' other names with
-``from owpp_model.sweep import SweepResult, wind_ramp``.
+``owpp_model.sweep``, ``owpp_model.simulate`` and ``owpp_model.best_pair`` are the functions
+(``owpp_model.simulate`` shadows its module as an attribute): import the modules' other names with
+``from owpp_model.analysis.sweep import SweepResult, wind_ramp``.
 
 The torch-based names (``NeuralDampingController``, ``pretrained_controller``)
 are imported on first use, so ``import owpp_model`` does not load torch.
 """
 
-from . import actuators, scenarios
-from .actuators import actuator_range, headroom, headroom_warning
-from .best_pair import BestPair, best_pair
-from .controllers.design import design_lead_lag
-from .controllers.lead_lag import LeadLagController, NonOscillatoryModeError, PairCannotActError
+from .analysis.eigen import ModalAnalysisError, damping_ratio
+from .analysis.feasibility import FeasibleSet, feasible_box, feasible_interval, feasible_set
+from .analysis.modal import ModalAnalysis, modal_analysis
+from .analysis.selection import PairRanking, PBHMeasures, SelectionError, pbh_measures, rank_pairs
+from .analysis.sweep import SweepResult, fig3_sweep, sweep
+from .analysis.sweep_ranges import SweepRangeError
+from .controllers.best_pair import BestPair, best_pair
+from .controllers.lead_lag.controller import LeadLagController, NonOscillatoryModeError, PairCannotActError
+from .controllers.lead_lag.design import design_lead_lag
+from .controllers.lead_lag.tuning import tune_lead_lag
 from .controllers.pss import PSSController, design_pss
-from .controllers.tuning import tune_lead_lag
-from .dynamics import FAULTS, derivatives, outputs
-from .eigen import ModalAnalysisError, damping_ratio
-from .equilibrium import (
+from .model import actuators
+from .model.actuators import actuator_range, headroom, headroom_warning
+from .model.dynamics import FAULTS, derivatives, outputs
+from .model.equilibrium import (
     InfeasibleOperatingPointError,
     OperatingPoint,
     OperatingPointMismatchError,
     solve_operating_point,
 )
-from .feasibility import FeasibleSet, feasible_box, feasible_interval, feasible_set
-from .linear import LinearModel, UnknownSignalError, linearize
-from .modal import ModalAnalysis, modal_analysis
-from .params import (
+from .model.linear import LinearModel, UnknownSignalError, linearize
+from .model.params import (
     CANDIDATE_INPUTS,
     CONTROL_INPUTS,
     DC_LINK_PRESETS,
@@ -50,14 +53,12 @@ from .params import (
     ParameterError,
     SystemParams,
 )
-from .scenarios import Fault, Scenario, ScenarioError, Step
-from .selection import PairRanking, PBHMeasures, SelectionError, pbh_measures, rank_pairs
+from .model.vector_control import VectorControl
 from .simulate import SimResult, simulate, simulate_linear
+from .simulation import scenarios
 from .simulation.batched import simulate_batch
 from .simulation.batched_result import BatchInputError, BatchResult
-from .sweep import SweepResult, fig3_sweep, sweep
-from .sweep_ranges import SweepRangeError
-from .vector_control import VectorControl
+from .simulation.scenarios import Fault, Scenario, ScenarioError, Step
 
 __all__ = [
     # names and parameters

@@ -1,7 +1,7 @@
 """The per-user cache directory: where new weights and the dashboard's served client go.
 
 Its own module, free of torch, so that a caller that needs only the directory
-(the dashboard's server at start-up, :mod:`owpp_dash.served_client`) does not
+(the dashboard's server at start-up, :mod:`owpp_dash.server.served_client`) does not
 import the pre-training package (whose import loads torch, 1.7 s here).
 """
 

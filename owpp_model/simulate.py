@@ -3,12 +3,12 @@
 Nonlinear: fixed-step classical Runge-Kutta (RK4) on the state equations, the
 network re-solved at every stage, steps split exactly at event times, and the
 damping controller sampled every ``Ts`` with a zero-order hold through its
-actuator's range (:mod:`owpp_model.actuators`). Linear: the linearised plant
+actuator's range (:mod:`owpp_model.model.actuators`). Linear: the linearised plant
 discretised exactly (ZOH) at the integration step, with the same controller loop.
 """
 
-from .equilibrium import OperatingPointMismatchError
-from .params import STATES
+from .model.equilibrium import OperatingPointMismatchError
+from .model.params import STATES
 from .simulation.linear import simulate_linear
 from .simulation.nonlinear import simulate
 from .simulation.result import (

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import sys
 
-from owpp_model.atlas.verdict import atlas_verdict, verdict_tables
-from owpp_model.comparison import to_markdown
+from owpp_model.paper.claim3 import to_markdown
+from owpp_model.paper.claim3_atlas import atlas_verdict, verdict_tables
 
 TITLES = {"ss": "ζ_min over the 40 × 40 map around each Table 1 point",
           "gain": "Re-designing the lead-lag in every cell against the fixed design, and the PSS",

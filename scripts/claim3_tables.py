@@ -9,7 +9,7 @@ import argparse
 import sys
 import time
 
-from owpp_model.comparison import run_study, tables, to_markdown
+from owpp_model.paper.claim3 import run_study, tables, to_markdown
 
 TITLES = {"headroom": "M2's headroom at the points of the study",
           "a": "(a) main: heavy paper scenario, real limits",

@@ -5,8 +5,8 @@
 
 from __future__ import annotations
 
-from owpp_model.comparison import to_markdown
-from owpp_model.converter_models import converter_rows, converter_table
+from owpp_model.paper.claim3 import to_markdown
+from owpp_model.paper.converter_table import converter_rows, converter_table
 
 if __name__ == "__main__":
     print("<!-- converters:table -->\n" + to_markdown(converter_table(converter_rows())))

@@ -1,9 +1,9 @@
 """Drive dashboard sessions in-process: a real viser server, a client without a browser.
 
-:class:`Harness` starts :class:`owpp_dash.app.DashboardApp` on a free port of
+:class:`Harness` starts :class:`owpp_dash.server.app.DashboardApp` on a free port of
 127.0.0.1 in this process. :meth:`Harness.connect` opens a websocket
 connection the way the browser does (viser's ``viser-v<version>`` subprotocol),
-so the server builds a real :class:`owpp_dash.browser_session.Session` for it on
+so the server builds a real :class:`owpp_dash.session.session.Session` for it on
 ``client.gui``. The returned :class:`Client`:
 
 * **sets controls** by sending the browser's own ``GuiUpdateMessage``; viser
@@ -29,11 +29,11 @@ import viser
 import websockets.sync.client
 import zstandard
 
-from owpp_dash import controls as ctl
 from owpp_dash import figures as fg
-from owpp_dash import first_paint
 from owpp_dash import pipeline as pl
-from owpp_dash.app import DashboardApp, Session
+from owpp_dash.controls import panel as ctl
+from owpp_dash.page import first_paint
+from owpp_dash.server.app import DashboardApp, Session
 
 __all__ = ["Harness", "Client", "harness"]
 
@@ -57,7 +57,7 @@ class Client:
 
     Attributes
     ----------
-    session : owpp_dash.browser_session.Session
+    session : owpp_dash.session.session.Session
     types : dict of str to int
         How many messages of each type the server sent to this connection.
     notifications : list of (title, body)
@@ -67,7 +67,7 @@ class Client:
     """
 
     answers_first_paint = True
-    """Say "painted" when the server asks (:mod:`owpp_dash.first_paint`), as a page does."""
+    """Say "painted" when the server asks (:mod:`owpp_dash.page.first_paint`), as a page does."""
 
     def __init__(self, url: str, session_of: Callable[[], Session]) -> None:
         self._ws = websockets.sync.client.connect(

@@ -104,7 +104,7 @@ def test_the_cycle_finder_finds_a_cycle_and_passes_a_dag() -> None:
 
 def test_the_scan_sees_relative_and_lazy_imports() -> None:
     g = import_graph()
-    assert "owpp_model.linear" in g["owpp_model.modal"]          # from .linear import ...
+    assert "owpp_model.model.linear" in g["owpp_model.analysis.modal"]  # from ..model.linear import ...
     assert len(MODULES) > 20 and all(m.startswith(PACKAGES) for m in MODULES)
 
 

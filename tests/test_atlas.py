@@ -11,10 +11,15 @@ import pytest
 
 import owpp_model as om
 from owpp_model import atlas
+from owpp_model.analysis.eigen import damping_ratio, em_mode
 from owpp_model.atlas.loop import lead_lag_ss, loop_matrices
-from owpp_model.controllers.lead_lag import closed_loop_A, compensation, residue_lead_lag, series_ss
+from owpp_model.controllers.lead_lag.controller import (
+    closed_loop_A,
+    compensation,
+    residue_lead_lag,
+    series_ss,
+)
 from owpp_model.controllers.sampled_loop import sampled_loop
-from owpp_model.eigen import damping_ratio, em_mode
 
 P = om.SystemParams()
 O = om.ModelOptions()

@@ -13,11 +13,11 @@ import pytest
 from harness import harness
 
 import owpp_model as om
-from owpp_dash import atlas_cct as cct
-from owpp_dash import atlas_view as av
 from owpp_dash import pipeline as pl
-from owpp_dash import texts
+from owpp_dash.content import texts
 from owpp_dash.figures.base import PrebuiltFigure
+from owpp_dash.views import atlas_cct as cct
+from owpp_dash.views import atlas_view as av
 from owpp_model.atlas import FaultSpec, transient_atlas
 from owpp_model.atlas.transient_map import bisection_steps, cancellable_runs, expected_runs
 from owpp_model.simulation.result import Cancelled

@@ -10,8 +10,8 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model.atlas.verdict import POINTS, ZETA_TOL, atlas_verdict, verdict_tables
-from owpp_model.params import I_EQ
+from owpp_model.model.params import I_EQ
+from owpp_model.paper.claim3_atlas import POINTS, ZETA_TOL, atlas_verdict, verdict_tables
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
 
@@ -47,12 +47,12 @@ def _redesign_without_delay_and_missed_targets(m):
     and without it (both on the sampled loop), and, at each cell where the delayed re-design misses
     its target, the EM mode's ζ and the loop's ζ_min over a grid of gains (81, ±4 e-folds around
     the re-design's gain)."""
+    from owpp_model.analysis.eigen import damping_ratio
     from owpp_model.atlas.grid import solve_cells
     from owpp_model.atlas.loop import lead_lag_ss, loop_modes, plant_pairs, sampled_loops
     from owpp_model.atlas.redesign import redesign_lead_lag
     from owpp_model.controllers.sampled_loop import delay_samples, s_plane, zoh
-    from owpp_model.eigen import damping_ratio
-    from owpp_model.params import ModelOptions
+    from owpp_model.model.params import ModelOptions
 
     p, o, d = om.SystemParams(), ModelOptions(), m.design
     conds = [c for c, ok in zip(m.grid.conditions(), m.feasible.ravel(), strict=True) if ok]

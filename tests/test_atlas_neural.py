@@ -117,7 +117,7 @@ def test_batched_map_equals_the_loop_built_by_hand(heavy_map) -> None:
 def test_the_raw_history_loop_is_defective_and_the_minimal_one_is_not(cache) -> None:
     """docs/atlas.md: the raw-history realisation adds two states at z = 0 in a numerically
     defective Jordan block (no participation factors, no EM mode); the library's does not."""
-    from owpp_model.eigen import eigen
+    from owpp_model.analysis.eigen import eigen
 
     design = atlas.design_controllers(P, om.LIGHT, O, neural=True)
     raw = _raw_loop(om.LIGHT, design.neural)

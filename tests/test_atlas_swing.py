@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import owpp_model as om
+from owpp_model.analysis.eigen import damping_ratio
 from owpp_model.atlas import FaultSpec, atlas_grid, design_controllers, solve_cells
 from owpp_model.atlas.grid import AtlasError
 from owpp_model.atlas.post_fault import post_fault_zeta_min
@@ -16,8 +17,7 @@ from owpp_model.atlas.small_signal import small_signal_map, with_neural
 from owpp_model.atlas.swing import OMEGA_BAND, swing_verdict
 from owpp_model.atlas.transient import CCT_TOL_S
 from owpp_model.atlas.window import window_ccts
-from owpp_model.controllers.lead_lag import describe_loop
-from owpp_model.eigen import damping_ratio
+from owpp_model.controllers.lead_lag.controller import describe_loop
 
 P, O = om.SystemParams(), om.ModelOptions()
 T = np.arange(0.0, 10.0, 0.01)

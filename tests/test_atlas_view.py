@@ -10,12 +10,12 @@ import pytest
 from harness import harness
 
 import owpp_model as om
-from owpp_dash import atlas_view as av
 from owpp_dash import pipeline as pl
-from owpp_dash import texts
+from owpp_dash.content import texts
+from owpp_dash.controls.number_input import NumberInputError
 from owpp_dash.figures.atlas import ATLAS_MAPS, map_values, share_above
 from owpp_dash.figures.base import PrebuiltFigure, to_go
-from owpp_dash.number_input import NumberInputError
+from owpp_dash.views import atlas_view as av
 
 
 @pytest.fixture(scope="module")

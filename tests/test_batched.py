@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import scenarios as S
 from owpp_model.controllers import design_pss
+from owpp_model.simulation import scenarios as S
 from owpp_model.simulation.batched import simulate_batch
 from owpp_model.simulation.batched_controllers import LeadLagBatch, UnsupportedBatchControllerError
 from owpp_model.simulation.batched_result import BatchInputError

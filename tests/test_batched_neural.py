@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import scenarios as S
 from owpp_model.controllers import NeuralDampingController
 from owpp_model.controllers.neural.batched import NeuralBatch, NeuralBatchError
+from owpp_model.simulation import scenarios as S
 from owpp_model.simulation.batched import simulate_batch
 from owpp_model.simulation.batched_controllers import UnsupportedBatchControllerError
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 import owpp_model as om
-from owpp_model import scenarios as S
-from owpp_model.best_pair import NoActingPairError, best_pair
+from owpp_model.controllers.best_pair import NoActingPairError, best_pair
+from owpp_model.simulation import scenarios as S
 
 P0 = om.SystemParams()
 

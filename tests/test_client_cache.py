@@ -1,4 +1,4 @@
-"""The cache of unpacked clients stays bounded (:mod:`owpp_dash.client_cache`)."""
+"""The cache of unpacked clients stays bounded (:mod:`owpp_dash.server.client_cache`)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import os
 import time
 from pathlib import Path
 
-from owpp_dash import client_cache, served_client
+from owpp_dash.server import client_cache, served_client
 
 DAY = 86_400.0
 

@@ -18,8 +18,8 @@ import msgspec
 import pytest
 
 from owpp_dash import pipeline as pl
-from owpp_dash import settings as st
-from owpp_dash.client_input import refusal, shape_refusal, upload_refusal
+from owpp_dash.controls import settings as st
+from owpp_dash.server.client_input import refusal, shape_refusal, upload_refusal
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_ci",
                                                Path(__file__).parent / "harness.py")

@@ -17,8 +17,8 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model import comparison as C
-from owpp_model.actuators import headroom
+from owpp_model.model.actuators import headroom
+from owpp_model.paper import claim3 as C
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
 NUM = re.compile(r"(?<![\w.])[-−]?\d+(?:\.\d+)?(?:e-?\d+)?")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import actuators as act
-from owpp_model import scenarios as S
+from owpp_model.model import actuators as act
+from owpp_model.simulation import scenarios as S
 
 P0 = om.SystemParams()
 
@@ -180,7 +180,7 @@ def test_closed_loop_evaluation_reproduces_the_issue_check(light, heavy):
     computed independently here with python-control's feedback)."""
     import control
 
-    from owpp_model.controllers.lead_lag import closed_loop_A
+    from owpp_model.controllers.lead_lag.controller import closed_loop_A
 
     ll = om.LeadLagController("M2", "Vt", 20.0, 10.0, 0.1, 0.316)
     for (_, lin), expect in ((light, 0.257), (heavy, 0.137)):
@@ -200,7 +200,7 @@ def test_closed_loop_evaluation_reproduces_the_issue_check(light, heavy):
 
 @pytest.mark.parametrize("point", ["light", "heavy"])
 def test_optimiser_damps_vt_m2_and_reports_the_eigenvalues_zeta(point, request):
-    from owpp_model.controllers.tuning import tune_lead_lag
+    from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
 
     _, lin = request.getfixturevalue(point)
     c = tune_lead_lag(lin, "M2", "Vt", zeta=0.15)   # its time: benchmarks/bench_recompute.py
@@ -221,7 +221,7 @@ def test_optimiser_damps_vt_m2_and_reports_the_eigenvalues_zeta(point, request):
 
 
 def test_robust_design_covers_both_points(light, heavy):
-    from owpp_model.controllers.tuning import tune_lead_lag
+    from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
 
     c = tune_lead_lag([light[1], heavy[1]], "M2", "Vt", zeta=0.15)
     per = c.design["zeta_min_per_point"]
@@ -231,7 +231,7 @@ def test_robust_design_covers_both_points(light, heavy):
 
 
 def test_gain_bound_is_respected_and_binds(light):
-    from owpp_model.controllers.tuning import tune_lead_lag
+    from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
 
     _, lin = light
     loose = tune_lead_lag(lin, "M2", "Vt", gain_max=25.0)
@@ -275,7 +275,7 @@ def test_pss_refuses_what_is_not_a_pss(light):
 # ---------------------------------------------------------------- metrics a person can read
 
 def test_settling_time_is_finite_for_a_run_that_plainly_settles():
-    from owpp_model.metrics import metric_notes, response_metrics, settling_time
+    from owpp_model.simulation.metrics import metric_notes, response_metrics, settling_time
 
     t = np.linspace(0, 20, 2001)
     zeta, wn = 0.05, 2.4                      # decays to 9 % of its start by the end, not to 2 %
@@ -307,7 +307,7 @@ def test_growing_linear_run_is_unstable_and_damped_one_ok(light):
 def test_a_run_shorter_than_two_swings_is_not_called_unstable(light):
     """2 s of a 2.5 s swing: the lead-lag's decaying |Δω| peaked late in the run (1.29e-3 in
     its first half, 0.97e-3 in its second) and the quarters' comparison said "unstable"."""
-    from owpp_model.metrics import growing
+    from owpp_model.simulation.metrics import growing
 
     _, lin = light
     ll = om.design_lead_lag(lin, "M2", "delta")
@@ -322,7 +322,7 @@ def test_a_run_shorter_than_two_swings_is_not_called_unstable(light):
 
 
 def test_metric_labels_cover_every_metric_and_mark_the_best(light):
-    from owpp_model.metrics import METRIC_LABELS, best_runs
+    from owpp_model.simulation.metrics import METRIC_LABELS, best_runs
 
     op, lin = light
     sc = S.paper_linear()
@@ -338,7 +338,7 @@ def test_metric_labels_cover_every_metric_and_mark_the_best(light):
 @pytest.mark.parametrize("out", ["delta", "Vt"])
 def test_every_acting_pair_gets_its_best_achievable_damping(light, out):
     """The optimiser never reports less than its own screen, nor other than the eigenvalues say."""
-    from owpp_model.controllers.tuning import screen_lead_lag, tune_lead_lag
+    from owpp_model.controllers.lead_lag.tuning import screen_lead_lag, tune_lead_lag
 
     _, lin = light
     for inp in ("M2", "delta2", "Pw", "Upss"):
@@ -367,7 +367,7 @@ def test_drive_runs_one_v2_sample_outside_the_simulator(light):
 
 
 def test_converter_inputs_are_not_actuators_without_the_hvdc_link():
-    from owpp_model.actuators import UnknownActuatorError, headroom
+    from owpp_model.model.actuators import UnknownActuatorError, headroom
 
     op = om.solve_operating_point(P0, om.LIGHT, om.ModelOptions(hvdc=False))
     for name in ("M2", "delta2", "Pw"):

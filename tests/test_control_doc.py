@@ -22,14 +22,14 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model import actuators as act
-from owpp_model import scenarios as S
-from owpp_model.best_pair import best_pair
 from owpp_model.controllers import design_pss
-from owpp_model.controllers.lead_lag import closed_loop_A, em_residue
+from owpp_model.controllers.best_pair import best_pair
+from owpp_model.controllers.lead_lag.controller import closed_loop_A, em_residue
+from owpp_model.controllers.lead_lag.tuning import ALPHA_MAX, default_gain_max, tune_lead_lag
 from owpp_model.controllers.sampled_loop import sampled_loop
-from owpp_model.controllers.tuning import ALPHA_MAX, default_gain_max, tune_lead_lag
-from owpp_model.metrics import settling_time
+from owpp_model.model import actuators as act
+from owpp_model.simulation import scenarios as S
+from owpp_model.simulation.metrics import settling_time
 from owpp_model.simulation.result import last_event_time
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "control.md"
@@ -268,7 +268,7 @@ def _label(st: Study, point: str, name: str, key) -> str:
 
 
 def _zeta_em_continuous(lin, c) -> float:
-    from owpp_model.controllers.lead_lag import continuous_loop
+    from owpp_model.controllers.lead_lag.controller import continuous_loop
 
     em = continuous_loop(lin, c)[0]
     return -em.real / abs(em)
@@ -444,7 +444,7 @@ def _identified_em(r, near: complex) -> complex:
 
 def table_decay(st: Study, extra: int = 0):
     """Section 2: decay rate of the EM swing after a small Pm step, run against predictions."""
-    from owpp_model.controllers.lead_lag import continuous_loop
+    from owpp_model.controllers.lead_lag.controller import continuous_loop
 
     cols = ["controller", "point", "Td ms", "decay in the nonlinear run 1/s",
             "sampled prediction 1/s", "continuous prediction 1/s"]
@@ -566,9 +566,9 @@ def test_stated_choices_are_the_code_s(st):
     """Choices and definitions the doc states (not model results): the doc and the code agree."""
     import inspect
 
-    from owpp_model.best_pair import neighbours
-    from owpp_model.controllers import tuning as T
-    from owpp_model.metrics import SETTLING_BAND
+    from owpp_model.controllers.best_pair import neighbours
+    from owpp_model.controllers.lead_lag import tuning as T
+    from owpp_model.simulation.metrics import SETTLING_BAND
 
     assert (act.M_MIN, act.I_MARGIN, act.S_WIND, act.NEAR_ZERO) == (0.5, 0.3, 1.5, 0.5)
     assert (act.UPSS_MIN, act.UPSS_MAX) == (-0.05, 0.1)
@@ -590,7 +590,7 @@ def test_stated_choices_are_the_code_s(st):
 # ---------------------------------------------------------------- section 2: the optimiser
 
 def test_optimiser_definitions_and_screen_size(st):
-    from owpp_model.controllers import tuning as T
+    from owpp_model.controllers.lead_lag import tuning as T
 
     _prose("(|ratio| ≤ 20, ±65° per stage)")
     assert ALPHA_MAX == 20 and round(math.degrees(math.asin((ALPHA_MAX - 1) / (ALPHA_MAX + 1)))) == 65
@@ -710,7 +710,7 @@ def test_the_issue_s_figures(st):
 def _instant_feedthrough_zmin(lin, c) -> float:
     """ζ_min of the sampled loop with the feed-through applied in the same sample (y_k = c x_k + d u_k):
     the loop without the sample of lateness (an algebraic loop solved in discrete time)."""
-    from owpp_model.controllers.lead_lag import pair_matrices
+    from owpp_model.controllers.lead_lag.controller import pair_matrices
     from owpp_model.controllers.sampled_loop import zoh
 
     A, b, cc, d = pair_matrices(lin, c.input, c.output)
@@ -776,7 +776,7 @@ def test_small_step_prose(st):
            "designs have one within 0.03, and one fitted mode cannot stand for two)")
     _prose("The run decays as the sampled loop says (to 0.02 1/s), not as the continuous one: the issue's "
            "Vt→M2 controller decays at −0.312 1/s, against −1.070 1/s continuous.")
-    from owpp_model.controllers.lead_lag import continuous_loop
+    from owpp_model.controllers.lead_lag.controller import continuous_loop
 
     for _, point, key in DECAY:
         c, r = _decay_run(st, point, key)
@@ -848,7 +848,7 @@ def test_margins_prose(st):
         assert _close(lo, min(vals)) and _close(hi, max(vals))
     _prose("the robustness stage ran and was kept for both, but within the gain bound no Vt→M2 lead-lag "
            "found by the optimiser survives ×0.5/×2 and 50 ms more")
-    from owpp_model.controllers.tuning import ROBUST_DELAY_S, ROBUST_GAINS, ROBUST_WEIGHT
+    from owpp_model.controllers.lead_lag.tuning import ROBUST_DELAY_S, ROBUST_GAINS, ROBUST_WEIGHT
 
     assert (ROBUST_GAINS, ROBUST_DELAY_S, ROBUST_WEIGHT) == ((0.5, 2.0), 0.05, 0.2)
     _prose("and 50 ms more delay —, 0.2 per unit of its negative ζ_min")
@@ -918,7 +918,7 @@ def test_vt_m2_optimised(st):
 
 def _bounds_recomputed(c) -> str:
     """The bound tags of a design from its parameters (independent of ``at_bounds``)."""
-    from owpp_model.controllers.tuning import T_MAX, T_MIN, W_GRID
+    from owpp_model.controllers.lead_lag.tuning import T_MAX, T_MIN, W_GRID
 
     tags = []
     st_ = c.stage_list
@@ -933,7 +933,7 @@ def _bounds_recomputed(c) -> str:
 
 def test_bounds_prose(st):
     _prose("a stage ratio at 20, a time constant at 0.01 s or 5 s, the peak gain within 2 % of `gain_max`")
-    from owpp_model.controllers.tuning import T_MAX, T_MIN
+    from owpp_model.controllers.lead_lag.tuning import T_MAX, T_MIN
     assert (ALPHA_MAX, T_MIN, T_MAX) == (20.0, 0.01, 5.0)
     _prose("30 of the 72 optimised designs have at least one, most often the peak gain (18), then a "
            "stage ratio (9) and a time constant (7).")
@@ -1105,13 +1105,13 @@ def test_reading_of_the_runs(st):
 # ---------------------------------------------------------------- section 8: best pair
 
 def test_best_pair_prose(st, monkeypatch):
-    from owpp_model.controllers.tuning import _Problem
+    from owpp_model.controllers.lead_lag.tuning import _Problem
 
     _prose("the best ζ_min of 24 closed-loop evaluations")
     calls = []
     monkeypatch.setattr(_Problem, "cost_gains", lambda self, stages, gains, f=_Problem.cost_gains:
                         calls.append(len(gains)) or f(self, stages, gains))
-    from owpp_model.controllers.tuning import screen_lead_lag
+    from owpp_model.controllers.lead_lag.tuning import screen_lead_lag
     screen_lead_lag(st.lin["heavy"], "M2", "delta")
     assert sum(calls) == 24
     monkeypatch.undo()

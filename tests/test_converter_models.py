@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from doc_tables import marked_table
 
-from owpp_model.converter_models import converter_rows, converter_table
-from owpp_model.eigen import damping_ratio, frequency_hz
+from owpp_model.analysis.eigen import damping_ratio, frequency_hz
+from owpp_model.paper.converter_table import converter_rows, converter_table
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
 

@@ -14,12 +14,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import control_view as cv
-from owpp_dash import export, export_html, export_runs, run_info, zipwrite
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
-from owpp_dash.views import SIM_SIGNALS, SIM_UNITS
-from owpp_model import scenarios as oms
+from owpp_dash.export import bundle as export
+from owpp_dash.export import html as export_html
+from owpp_dash.export import runs as export_runs
+from owpp_dash.export import zipwrite
+from owpp_dash.pipeline import run_info
+from owpp_dash.views import control_view as cv
+from owpp_dash.views.panel import SIM_SIGNALS, SIM_UNITS
+from owpp_model.simulation import scenarios as oms
 
 
 @pytest.fixture(scope="module")

@@ -219,8 +219,8 @@ def test_a_growing_swing_without_a_pole_slip_is_never_called_ok() -> None:
     """5 s of the open loop at the light point (ζ = −11 %) ends "ok" (no pole slip yet): the
     page says the swing grows; a damped run (the lead-lag) is "ok"."""
     import owpp_model as om
-    from owpp_dash import control_view as cv
     from owpp_dash import pipeline as pl
+    from owpp_dash.views import control_view as cv
 
     op = om.solve_operating_point(om.SystemParams(), om.LIGHT)
     sc = om.scenarios.step_Pm(0.05, t_end=5.0)

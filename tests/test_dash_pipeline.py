@@ -10,7 +10,7 @@ import pytest
 import owpp_model as om
 from owpp_dash import pipeline as pl
 from owpp_dash.scene import SceneState
-from owpp_model.selection import pbh_measures
+from owpp_model.analysis.selection import pbh_measures
 
 
 def test_analysis_equals_the_model_called_directly() -> None:
@@ -301,7 +301,7 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
 
 
 def test_headroom_text_is_empty_for_an_actuator_the_model_does_not_have() -> None:
-    from owpp_dash import control_view as cv
+    from owpp_dash.views import control_view as cv
 
     a = pl.analyse(pl.DashInputs(hvdc=False))
     assert isinstance(a, pl.Analysis) and "delta2" not in a.lin.inputs

@@ -25,11 +25,11 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import control_view as cv
-from owpp_dash import controls as ctl
-from owpp_dash import names
 from owpp_dash import pipeline as pl
+from owpp_dash.content import names
+from owpp_dash.controls import panel as ctl
 from owpp_dash.figures.svg_bars import read_meta
+from owpp_dash.views import control_view as cv
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness",
                                                Path(__file__).with_name("harness.py"))
@@ -229,7 +229,7 @@ def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> Non
     np.testing.assert_allclose(data[col][-1], np.degrees(rec.y["delta"][-1]), rtol=1e-6)
     md = client.views.metrics_md.content
     for key in ("itae_omega", "settling_time_s", "zeta_est", "zeta_em_cl", "time_at_limit_pct"):
-        assert om.metrics.METRIC_LABELS[key][0] in md, key
+        assert om.simulation.metrics.METRIC_LABELS[key][0] in md, key
     assert "s; lower is better" in md and "| status | ok |" in md
 
 
@@ -400,7 +400,7 @@ def test_compare_all_runs_pss_lead_lag_and_neural_and_shows_applied_and_commande
     assert runs["none"].status == "pole_slip" and runs["PSS"].spec.input == "Upss"
     md = client.views.metrics_md.content
     assert f"pole slip at t = {runs['none'].t[-1]:.1f} s" in md
-    assert md.count("★") >= len(om.metrics.METRIC_LABELS) - 4
+    assert md.count("★") >= len(om.simulation.metrics.METRIC_LABELS) - 4
     # the u chart: applied (solid) and commanded (dashed) per controller, clearly named
     u = client.views.sim_plots["u"]
     names = [s_["label"] for s_ in u.series[1:]]
@@ -618,7 +618,7 @@ def test_typed_1e_minus_3_in_x3_is_read_as_0_001(client: Any) -> None:
 
 def test_ka_zero_is_manual_excitation_and_a_fault_on_the_linear_model_is_a_sentence(
         client: Any) -> None:
-    from owpp_dash import messages as msg
+    from owpp_dash.content import messages as msg
     k = client.controls
     client.set(k.KA, "0")
     r = client.settle()
@@ -642,7 +642,7 @@ def test_ka_zero_is_manual_excitation_and_a_fault_on_the_linear_model_is_a_sente
 def test_the_exciter_ceiling_holds_efd_in_a_fault_run_and_its_chart_draws_the_limits(
         client: Any) -> None:
     k = client.controls
-    lo, hi = om.params.EXCITER_CEILING_EXAMPLE
+    lo, hi = om.model.params.EXCITER_CEILING_EXAMPLE
     client.set(k.ceiling, True)
     client.set(k.ctrl_kind, "lead-lag")
     client.set(k.dist, pl.DISTURBANCES["fault"])
@@ -661,7 +661,7 @@ def test_the_exciter_ceiling_holds_efd_in_a_fault_run_and_its_chart_draws_the_li
     col = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
     assert np.nanmax(h.data[col]) <= hi
     md = client.views.metrics_md.content
-    assert om.metrics.METRIC_LABELS["time_at_exciter_limit_s"][0] in md
+    assert om.simulation.metrics.METRIC_LABELS["time_at_exciter_limit_s"][0] in md
     assert rec.metrics["time_at_exciter_limit_s"] > 0.0
     client.set(k.ceiling, False)
     client.settle()
@@ -669,7 +669,7 @@ def test_the_exciter_ceiling_holds_efd_in_a_fault_run_and_its_chart_draws_the_li
 
 def test_the_feasibility_line_follows_pw_and_the_hints_name_the_dead_inputs(
         client: Any) -> None:
-    from owpp_dash import input_hints as ih
+    from owpp_dash.controls import input_hints as ih
     k = client.controls
     client.wait_for(lambda: "P 0–0.5 ·" in k.feasible_md.content, what="the first line")
     lines = []
@@ -690,7 +690,7 @@ def test_the_feasibility_line_follows_pw_and_the_hints_name_the_dead_inputs(
 
 
 def test_every_message_of_a_random_session_is_a_sentence_for_a_person(server: Any) -> None:
-    from owpp_dash import messages as msg
+    from owpp_dash.content import messages as msg
     rng = random.Random(12)
     c = server.connect()
     try:
@@ -734,7 +734,7 @@ def test_the_diagram_is_drawn_only_where_it_has_room(client: Any) -> None:
     *Large 3D diagram* (or a wide window) gives the 3D viewport room."""
     from types import SimpleNamespace
 
-    from owpp_dash.app import DIAGRAM_MIN_PX
+    from owpp_dash.server.app import DIAGRAM_MIN_PX
 
     s = client.session
     client.wait_for(lambda: s.scene.built, what="the diagram to be built")

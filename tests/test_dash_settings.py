@@ -1,6 +1,6 @@
 """Settings you can save and share: the link and file codecs, their validation, the session.
 
-The codecs are pure (``owpp_dash.settings``): random valid settings go through
+The codecs are pure (``owpp_dash.controls.settings``): random valid settings go through
 the query and the JSON file and come back equal; every kind of bad input gives
 a sentence naming the key, the value and the limit. The share view is driven
 in-process (``tests/harness.py``): the link box gets what the page script sends
@@ -27,11 +27,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hst
 
 import owpp_model as om
-from owpp_dash import controls as ctl
-from owpp_dash import names
 from owpp_dash import pipeline as pl
-from owpp_dash import settings as st
-from owpp_dash import share_view as sv
+from owpp_dash.content import names
+from owpp_dash.controls import panel as ctl
+from owpp_dash.controls import settings as st
+from owpp_dash.views import share_view as sv
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_settings",
                                                Path(__file__).with_name("harness.py"))

@@ -13,11 +13,11 @@ import pytest
 from harness import harness
 
 import owpp_model as om
-from owpp_dash import controls as ct
 from owpp_dash import pipeline as pl
-from owpp_dash import texts
-from owpp_dash.analysis import CURRENT_LIMIT_PU
-from owpp_model.eigen import frequency_hz
+from owpp_dash.content import texts
+from owpp_dash.controls import panel as ct
+from owpp_dash.pipeline.analysis import CURRENT_LIMIT_PU
+from owpp_model.analysis.eigen import frequency_hz
 
 VECTOR = "vector control (PLL, current loop)"
 
@@ -74,7 +74,7 @@ def test_the_page_runs_vector_control_and_shows_the_current_limit(client: Any) -
     arr = pl.scene_run_arrays(a, fault, rec)
     np.testing.assert_array_equal(arr["limit_inverter"] > 0.5, np.asarray(res.y["I2_limit"]) != 0)
     assert inputs.describe().endswith(f"vector control, |I2| ≤ {CURRENT_LIMIT_PU:g}")
-    assert om.params.CURRENT_LIMIT_EXAMPLE == CURRENT_LIMIT_PU
+    assert om.model.params.CURRENT_LIMIT_EXAMPLE == CURRENT_LIMIT_PU
 
 
 def test_a_fault_run_under_vector_control_draws_i2_and_its_limit(client: Any) -> None:
@@ -98,7 +98,8 @@ def test_a_fault_run_under_vector_control_draws_i2_and_its_limit(client: Any) ->
     drawn = np.asarray(h.data[col], dtype=float)
     assert np.nanmax(drawn) <= CURRENT_LIMIT_PU * (1 + 1e-9) and np.nanmax(drawn) > 0.5
     if rec.metrics.get("time_at_current_limit_s", 0.0) > 0:   # metrics of a run that kept step
-        assert om.metrics.METRIC_LABELS["time_at_current_limit_s"][0] in client.views.metrics_md.content
+        assert (om.simulation.metrics.METRIC_LABELS["time_at_current_limit_s"][0]
+                in client.views.metrics_md.content)
     client.set(k.frame, "rotor d-q frame (paper)")             # open loop: no |I2| drawn
     client.settle()
     client.click(k.run_group, "Run")

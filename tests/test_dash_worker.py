@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from owpp_dash.worker import LatestWinsWorker
+from owpp_dash.session.worker import LatestWinsWorker
 from owpp_model.simulate import Cancelled
 
 

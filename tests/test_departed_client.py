@@ -25,10 +25,10 @@ import pytest
 
 import owpp_model.controllers.pretrain as optr
 import owpp_model.controllers.pretrain.phase as phase
-from owpp_dash import controls as ctl
-from owpp_dash import jobs
 from owpp_dash import pipeline as pl
-from owpp_dash.neural_weights import pretraining
+from owpp_dash.controls import panel as ctl
+from owpp_dash.pipeline.neural_weights import pretraining
+from owpp_dash.session import jobs
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_departed",
                                                Path(__file__).with_name("harness.py"))
@@ -36,7 +36,7 @@ assert _spec is not None and _spec.loader is not None
 _harness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_harness)
 
-obp = importlib.import_module("owpp_model.best_pair")   # the module (the package's name is the function)
+obp = importlib.import_module("owpp_model.controllers.best_pair")  # the module; om.best_pair is the function
 
 SMALL = {"identifier_epochs": 60, "n_excite": 1, "n_cascade": 1, "n_record": 1}
 """A short pre-training (every stage, few units of work)."""

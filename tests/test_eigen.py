@@ -1,4 +1,4 @@
-"""The batched eigen kernel (owpp_model.eigen) against per-matrix numpy written here.
+"""The batched eigen kernel (owpp_model.analysis.eigen) against per-matrix numpy written here.
 
 The references below are deliberately naive: one matrix at a time, plain
 ``np.linalg`` calls, the definitions as the docstrings state them. The kernel
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import eigen as E
-from owpp_model.params import I_DELTA, I_OMEGA
+from owpp_model.analysis import eigen as E
+from owpp_model.model.params import I_DELTA, I_OMEGA
 
 P0 = om.SystemParams()
 TOL = 1e-12
@@ -179,7 +179,7 @@ def test_residues_do_not_depend_on_the_eigenvector_scaling():
 def test_a_sweep_marks_a_defective_point_and_keeps_the_others(monkeypatch):
     import importlib
 
-    sweep_module = importlib.import_module("owpp_model.sweep")   # om.sweep is the function
+    sweep_module = importlib.import_module("owpp_model.analysis.sweep")   # om.sweep is the function
 
     pw = np.linspace(0.2, 0.8, 4)
     ref = om.sweep(P0, om.LIGHT, Pw=pw)

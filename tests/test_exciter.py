@@ -10,9 +10,9 @@ import pytest
 
 import owpp_model as om
 from owpp_model.controllers.pretrain.weights import cache_key, canonical
-from owpp_model.dynamics import exciter_limit
-from owpp_model.equilibrium import ExciterCeilingError
-from owpp_model.params import EXCITER_CEILING_EXAMPLE, I_EFD, ExciterSettingError
+from owpp_model.model.dynamics import exciter_limit
+from owpp_model.model.equilibrium import ExciterCeilingError
+from owpp_model.model.params import EXCITER_CEILING_EXAMPLE, I_EFD, ExciterSettingError
 from owpp_model.simulation.batched import simulate_batch
 from owpp_model.simulation.exciter import EXCITER_SIGNAL, time_at_limit
 
@@ -55,7 +55,7 @@ def test_ka_zero_is_manual_excitation_through_the_whole_analysis(cond) -> None:
 
 def test_the_jacobian_at_ka_zero_matches_finite_differences() -> None:
     op = _manual(om.HEAVY)
-    A, B, _, _ = om.linear.jacobians(op)
+    A, B, _, _ = om.model.linear.jacobians(op)
     z0 = np.concatenate([op.x0, op.u0])
     nx, h = len(om.STATES), 1e-6
     for k in range(len(z0)):

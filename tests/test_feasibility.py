@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import controls as ctl
-from owpp_dash import input_hints as ih
 from owpp_dash import pipeline as pl
-from owpp_model.feasibility import SearchStopped, feasible_pieces
+from owpp_dash.controls import input_hints as ih
+from owpp_dash.controls import panel as ctl
+from owpp_model.analysis.feasibility import SearchStopped, feasible_pieces
 
 RANGES = {k: (lo, hi) for k, (_l, lo, hi, _s, _h) in ctl.SLIDERS.items()}
 TOL = 1e-3
@@ -79,7 +79,7 @@ def test_the_search_finds_every_piece_of_a_set_that_is_not_an_interval() -> None
 
 def test_a_feasible_set_of_several_pieces_says_so_and_gives_the_one_holding_the_value(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    import owpp_model.feasibility as fe
+    import owpp_model.analysis.feasibility as fe
 
     def two_pieces(params: Any, cond: Any, o: Any, name: str) -> Any:
         def check(x: np.ndarray) -> tuple[np.ndarray, list[str]]:

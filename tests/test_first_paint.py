@@ -1,8 +1,8 @@
-"""A new page gets its first picture first (:mod:`owpp_dash.first_paint`), checked in-process.
+"""A new page gets its first picture first (:mod:`owpp_dash.page.first_paint`), checked in-process.
 
 The status line and the Selection bars of the defaults are sent, then a
 request to say when they are painted; the controls and the other views follow
-only after the answer (or after :data:`~owpp_dash.first_paint.FIRST_PAINT_TIMEOUT_S`
+only after the answer (or after :data:`~owpp_dash.page.first_paint.FIRST_PAINT_TIMEOUT_S`
 from a page that never answers). plotly.js follows the first picture too.
 The browser's side is ``tests/browser/test_dashboard.py``.
 """
@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import first_paint, splash
 from owpp_dash import pipeline as pl
 from owpp_dash.figures.svg_bars import read_meta
+from owpp_dash.page import first_paint
+from owpp_dash.views import splash
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_first_paint",
                                                Path(__file__).with_name("harness.py"))
@@ -91,7 +92,7 @@ def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any
                       "plotly.js")
     log = c.log
     assert max(status, *bars) < ask < min(slider, plotly)
-    # the page removes its splash once it has painted these bars (owpp_dash.splash),
+    # the page removes its splash once it has painted these bars (owpp_dash.views.splash),
     # unless it was opened with a link: then the session removes it (next test)
     assert splash.AFTER_FIRST_PAINT_JS in log[ask][1]["source"]
     assert not any(_is_removal(m) for _t, m in log)
@@ -110,7 +111,7 @@ def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any
 
 def test_a_page_that_never_answers_is_built_after_the_timeout(
         h: Any, caplog: pytest.LogCaptureFixture) -> None:
-    with caplog.at_level(logging.INFO, logger="owpp_dash.first_paint"):
+    with caplog.at_level(logging.INFO, logger="owpp_dash.page.first_paint"):
         c = h.connect(Silent)
         ask = _arrived(c, _is_ask, "the first-paint question")
         slider = _arrived(c, lambda m: m.get("type") == "GuiSliderMessage", "a slider")

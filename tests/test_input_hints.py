@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import input_hints as ih
 from owpp_dash import pipeline as pl
-from owpp_dash import texts
+from owpp_dash.content import texts
+from owpp_dash.controls import input_hints as ih
 
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
 DEAD = {"constant_power": {"M1", "delta1", "Qw"}, "constant_impedance": {"delta1"}}

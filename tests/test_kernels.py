@@ -16,7 +16,7 @@ from blas_kernels import cpu_has_avx512
 
 SCRIPT = """
 import json, owpp_model as om
-from owpp_model.controllers.tuning import tune_lead_lag
+from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
 op = om.solve_operating_point(om.SystemParams(), om.LIGHT); lin = om.linearize(op)
 out = {}
 for inp, o in [("M2", "delta"), ("M2", "Vt"), ("delta2", "Pe")]:

@@ -3,7 +3,7 @@
 The answers are computed by the lessons' own functions; these tests compute
 them again another way (``owpp_model`` directly, or an independent physical
 argument) and check every claim the texts make. Numbers are read out of the
-lesson texts (``owpp_dash/lessons.py``), so a text edited to say something
+lesson texts (``owpp_dash/content/lessons.py``), so a text edited to say something
 else fails until the model agrees; a number a test does not check fails too.
 """
 
@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import lesson_view as lv
-from owpp_dash import lessons as ls
 from owpp_dash import pipeline as pl
-from owpp_dash import views
+from owpp_dash.content import lessons as ls
+from owpp_dash.views import lesson_view as lv
+from owpp_dash.views import panel as views
 
 P0 = om.SystemParams()
 W0 = 2 * math.pi * P0.f0
@@ -180,7 +180,7 @@ def test_lesson_itae_the_lowest_itae_after_the_papers_fault_at_heavy() -> None:
     sc = om.scenarios.PRESETS[les.setup.disturbance]()
     fault = next(e for e in sc.events if type(e).__name__ == "Fault")
     assert fault.t == float(t_fault) and fault.cycles == float(cycles)
-    assert om.metrics.METRIC_LABELS["itae_omega"][2] == "lower" and "lower ITAE is better" in \
+    assert om.simulation.metrics.METRIC_LABELS["itae_omega"][2] == "lower" and "lower ITAE is better" in \
         _text(les)
     a = _analysis(les.setup.inputs())
     assert a.inputs.Pw == om.HEAVY.Pw
@@ -278,7 +278,7 @@ def test_set_up_puts_the_lesson_into_the_controls_and_the_analysis_follows(clien
 
 
 def test_a_choice_question_shows_no_answer_before_one_is_chosen(client: Any) -> None:
-    from owpp_dash.lesson_view import CHOOSE
+    from owpp_dash.views.lesson_view import CHOOSE
 
     view = client.views.lessons
     choice = [(key, i) for (key, i), h in view.answers.items() if hasattr(h, "options")]

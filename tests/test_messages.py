@@ -9,8 +9,8 @@ import re
 import pytest
 
 import owpp_model as om
-from owpp_dash import messages as msg
 from owpp_dash import pipeline as pl
+from owpp_dash.content import messages as msg
 
 
 def test_ka_zero_is_manual_excitation_not_an_error() -> None:
@@ -40,7 +40,7 @@ def test_with_ka_zero_the_field_voltage_rests_at_its_setpoint_whatever_vref() ->
     lambda: om.solve_operating_point(om.SystemParams(), om.LIGHT, om.ModelOptions(Efd_max=1.0)),
 ])
 def test_a_bad_exciter_setting_is_a_sentence_naming_its_limit(make) -> None:
-    with pytest.raises(om.params.ExciterSettingError) as err:
+    with pytest.raises(om.model.params.ExciterSettingError) as err:
         make()
     shown = msg.user_message(err.value)
     assert msg.is_for_a_person(shown) and "failed unexpectedly" not in shown
@@ -79,7 +79,7 @@ def test_an_unexpected_exception_is_a_generic_sentence_and_a_logged_traceback(
     try:
         raise RuntimeError("index 7 out of range in pbh_measures()")
     except RuntimeError as exc:
-        with caplog.at_level(logging.DEBUG, logger="owpp_dash.messages"):
+        with caplog.at_level(logging.DEBUG, logger="owpp_dash.content.messages"):
             shown = msg.user_message(exc, action="The analysis")
     assert shown == "The analysis failed unexpectedly; the details are in the server log."
     rec = [r for r in caplog.records if r.levelno == logging.ERROR]
@@ -89,7 +89,7 @@ def test_an_unexpected_exception_is_a_generic_sentence_and_a_logged_traceback(
 def test_a_value_error_too_technical_to_show_becomes_generic(
         caplog: pytest.LogCaptureFixture) -> None:
     exc = ValueError("LeadLagController.T1 must be a finite number > 0, got nan")
-    with caplog.at_level(logging.WARNING, logger="owpp_dash.messages"):
+    with caplog.at_level(logging.WARNING, logger="owpp_dash.content.messages"):
         shown = msg.user_message(exc, action="The design")
     assert shown == "The design failed unexpectedly; the details are in the server log."
     assert any("LeadLagController" in r.getMessage() for r in caplog.records)

@@ -1,4 +1,4 @@
-"""The metrics table compares like with like (:mod:`owpp_dash.metrics_view`).
+"""The metrics table compares like with like (:mod:`owpp_dash.views.metrics_view`).
 
 Control effort is marked best only among runs on the same input (its unit is
 the input's); a limit's row is shown only when a run modelled that limit.
@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 import owpp_model as om
-from owpp_dash import metrics_view as mv
-from owpp_dash.runs import ControllerSpec, RunRecord
-from owpp_model import scenarios as S
+from owpp_dash.pipeline.runs import ControllerSpec, RunRecord
+from owpp_dash.views import metrics_view as mv
+from owpp_model.simulation import scenarios as S
 from owpp_model.simulation.exciter import EXCITER_SIGNAL
 from owpp_model.simulation.result import CURRENT_SIGNAL
 

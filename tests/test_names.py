@@ -1,4 +1,4 @@
-"""The display names and the one pair notation (owpp_dash.names) and their use in the texts."""
+"""The display names and the one pair notation (owpp_dash.content.names) and their use in the texts."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import control_view as cv
 from owpp_dash import figures as fg
-from owpp_dash import names
 from owpp_dash import pipeline as pl
+from owpp_dash.content import names
+from owpp_dash.views import control_view as cv
 
 
 @pytest.fixture(scope="module")

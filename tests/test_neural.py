@@ -709,7 +709,7 @@ def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_fac
     import dataclasses as dc
 
     import owpp_model as om
-    from owpp_model import scenarios as S
+    from owpp_model.simulation import scenarios as S
 
     params, op = heavy
     cache = tmp_path_factory.mktemp("weights")
@@ -748,7 +748,7 @@ def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_fac
 
 def test_neural_controller_keeps_synchronism_in_the_nonlinear_heavy_fault(heavy):
     import owpp_model as om
-    from owpp_model import scenarios as S
+    from owpp_model.simulation import scenarios as S
 
     params, op = heavy
     problem = model_problem(output="delta", condition="heavy")

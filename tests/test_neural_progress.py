@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import control_view as cv
 from owpp_dash import pipeline as pl
-from owpp_dash import pretrain_view
-from owpp_dash.views import LEARN_PLOTS
+from owpp_dash.views import control_view as cv
+from owpp_dash.views import pretrain_view
+from owpp_dash.views.panel import LEARN_PLOTS
 from owpp_model.controllers.pretrain import (
     UNIT_COST,
     PretrainCancelled,

@@ -22,11 +22,11 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model.actuators import headroom
 from owpp_model.atlas.neural_frozen import discrete_loop, frozen_neural
-from owpp_model.comparison import Point, design, run_one
 from owpp_model.controllers.neural.features import difference_basis
 from owpp_model.controllers.sampled_loop import s_plane, zoh
+from owpp_model.model.actuators import headroom
+from owpp_model.paper.claim3 import Point, design, run_one
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "control.md"
 REST = 20.0

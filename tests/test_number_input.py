@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import owpp_model as om
-from owpp_dash import controls as ctl
-from owpp_dash.number_input import (
+from owpp_dash.controls import panel as ctl
+from owpp_dash.controls.number_input import (
     NumberInputError,
     NumberSpec,
     format_number,

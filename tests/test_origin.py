@@ -10,8 +10,8 @@ import pytest
 import viser
 import websockets.sync.client
 
-from owpp_dash.app import DashboardApp
-from owpp_dash.origin import normalise_origin, origin_allowed
+from owpp_dash.server.app import DashboardApp
+from owpp_dash.server.origin import normalise_origin, origin_allowed
 
 
 @pytest.mark.parametrize("origin, host, allowed, ok", [

@@ -6,7 +6,7 @@
 * The analysis job sends the bars first and designs the controller (and
   computes the sweep) only once the setting stays put: a burst of slider
   changes designs once, for the final setting.
-* The server reads viser's GUI icons at start (``owpp_dash.warmup``).
+* The server reads viser's GUI icons at start (``owpp_dash.server.warmup``).
 * The bars have fixed margins that hold their slanted labels.
 
 The browser's side (the timings, what is drawn) is measured by
@@ -27,14 +27,15 @@ import numpy as np
 import pytest
 import viser
 
-from owpp_dash import control_view as cv
-from owpp_dash import jobs, warmup
 from owpp_dash import pipeline as pl
 from owpp_dash.figures import measure_bars
 from owpp_dash.figures.bars import bottom_margin
 from owpp_dash.figures.base import INPUT_LABELS, OUTPUT_LABELS
 from owpp_dash.scene import DEFAULT_STATE, SystemScene
 from owpp_dash.scene.diagram import Diagram
+from owpp_dash.server import warmup
+from owpp_dash.session import jobs
+from owpp_dash.views import control_view as cv
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_speed",
                                                Path(__file__).with_name("harness.py"))
@@ -153,8 +154,8 @@ class _Render:
 
 @pytest.mark.parametrize("newer", [True, False])
 def test_the_design_and_the_sweep_wait_for_the_setting_to_stay_put(newer: bool) -> None:
-    from owpp_dash.controls import Display
-    from owpp_dash.session import SessionModel
+    from owpp_dash.controls.panel import Display
+    from owpp_dash.session.state import SessionModel
 
     model = SessionModel()
     cancel = threading.Event()

@@ -12,8 +12,8 @@ import plotly
 import pytest
 import viser
 
-from owpp_dash import plotly_bundle as pb
 from owpp_dash.figures.base import PrebuiltFigure
+from owpp_dash.page import plotly_bundle as pb
 
 
 def test_the_vendored_bundle_is_the_basic_build_of_the_report_s_plotly_js() -> None:

@@ -16,8 +16,8 @@ import pytest
 
 import owpp_model as om
 from owpp_dash import report
-from owpp_model.selection import rescale
-from owpp_model.sweep import sweep, wind_ramp
+from owpp_model.analysis.selection import rescale
+from owpp_model.analysis.sweep import sweep, wind_ramp
 
 P0 = om.SystemParams()
 

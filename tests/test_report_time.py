@@ -9,7 +9,7 @@ import pytest
 
 import owpp_model as om
 from owpp_dash.report import ReportContext, run_report
-from owpp_model import scenarios as S
+from owpp_model.simulation import scenarios as S
 
 DATA = Path(om.__file__).parent / "data"
 
@@ -79,7 +79,7 @@ def test_a_controller_added_to_the_list_is_simulated_and_a_refused_one_reported(
 
 def test_control_panel_draws_applied_and_commanded_and_the_page_the_headroom(summary, tmp_path):
     from owpp_dash.report.time_domain import CONTROLLERS, STUDIES, headroom_html, run_study, time_figure
-    from owpp_model.actuators import headroom
+    from owpp_model.model.actuators import headroom
 
     out, s = summary
     heavy = s["nonlinear_heavy"]["lead-lag residue delta→M2"]["metrics"]

@@ -16,12 +16,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import export, texts
 from owpp_dash import pipeline as pl
-from owpp_dash.export_runs import MAX_SAMPLES
-from owpp_dash.jobs import Jobs
-from owpp_dash.number_field import T_END_MAX
-from owpp_dash.session import SessionModel
+from owpp_dash.content import texts
+from owpp_dash.controls.number_field import T_END_MAX
+from owpp_dash.export import bundle as export
+from owpp_dash.export.runs import MAX_SAMPLES
+from owpp_dash.session.jobs import Jobs
+from owpp_dash.session.state import SessionModel
 from owpp_model.simulate import Cancelled
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_bounds",

@@ -14,7 +14,11 @@ import pytest
 from modal_fit import matrix_pencil
 
 import owpp_model as om
-from owpp_model.controllers.lead_lag import NonOscillatoryModeError, PairCannotActError, pair_matrices
+from owpp_model.controllers.lead_lag.controller import (
+    NonOscillatoryModeError,
+    PairCannotActError,
+    pair_matrices,
+)
 from owpp_model.controllers.margins import loop_margins, open_loop_response
 from owpp_model.controllers.sampled_loop import (
     DelayError,
@@ -27,7 +31,7 @@ from owpp_model.controllers.sampled_loop import (
     tustin,
     zoh,
 )
-from owpp_model.scenarios import Scenario, Step
+from owpp_model.simulation.scenarios import Scenario, Step
 
 SMALL = Scenario((Step(0.0, "Pm", 1e-4),), t_end=20.0, name="small Pm step")
 """A step that touches no limit (the controllers' limits are opened wide as well)."""
@@ -246,8 +250,8 @@ def test_a_dead_beat_loop_state_is_damped_not_nan():
 def test_a_design_is_reached_only_when_no_rival_mode_swings_the_rotor_less_damped():
     """Issue 21: a participation tie must not let a residue design call itself done while a mode
     that swings the rotor as much is weaker than the target (then design_lead_lag optimises)."""
-    from owpp_model.controllers import lead_lag as LL
-    from owpp_model.eigen import eigen
+    from owpp_model.analysis.eigen import eigen
+    from owpp_model.controllers.lead_lag import controller as LL
 
     lin = om.linearize(om.solve_operating_point(om.SystemParams(), om.LIGHT, om.ModelOptions()))
     found = 0

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import viser
 
-from owpp_dash import served_client as scl
+from owpp_dash.server import served_client as scl
 
 
 def _loader_sizes(html: str) -> tuple[int, int]:
@@ -158,7 +158,7 @@ def test_warm_has_the_server_compress_every_file_before_a_page_asks(
 
 def test_the_dashboard_serves_the_plain_page_from_the_user_cache(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from owpp_dash.app import DashboardApp
+    from owpp_dash.server.app import DashboardApp
 
     monkeypatch.setenv("OWPP_CACHE_DIR", str(tmp_path))
     app = DashboardApp(host="127.0.0.1", port=0)

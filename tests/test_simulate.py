@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import scenarios as S
-from owpp_model.controllers.lead_lag import pair_matrices
+from owpp_model.controllers.lead_lag.controller import pair_matrices
 from owpp_model.controllers.sampled_loop import s_plane, sampled_loop_matrix, zoh
+from owpp_model.simulation import scenarios as S
 
 P0 = om.SystemParams()
 
@@ -169,7 +169,7 @@ def test_controller_sample_period_must_fit_the_step(light):
 
 
 def test_metrics_on_a_known_signal():
-    from owpp_model.metrics import damping_from_peaks, response_metrics
+    from owpp_model.simulation.metrics import damping_from_peaks, response_metrics
 
     t = np.linspace(0, 30, 30001)
     zeta, wn = 0.1, 2.0
@@ -186,7 +186,7 @@ def test_metrics_on_a_known_signal():
 
 
 def test_overshoot_is_undefined_when_delta_returns_to_its_start():
-    from owpp_model.metrics import response_metrics
+    from owpp_model.simulation.metrics import response_metrics
 
     t = np.linspace(0, 20, 2001)
     x = np.exp(-0.2 * t) * np.sin(2.0 * t)          # a disturbance that leaves no net change
@@ -213,7 +213,7 @@ def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
 
 
 def test_the_result_records_the_infinite_bus_voltage_and_the_line_power(heavy):
-    from owpp_model.dynamics import network
+    from owpp_model.model.dynamics import network
 
     op, _ = heavy
     res = om.simulate(op, S.fault("infinite_bus", 7.0, t=1.0, t_end=3.0))

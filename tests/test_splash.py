@@ -1,4 +1,4 @@
-"""The splash: the defaults' Selection bars inside the served page (owpp_dash.splash).
+"""The splash: the defaults' Selection bars inside the served page (owpp_dash.views.splash).
 
 What it draws is checked against the model (the analysis of the defaults),
 and where it goes in the page against the page viser serves. Its behaviour in
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from owpp_dash import pipeline as pl
-from owpp_dash import served_client as scl
-from owpp_dash import splash
+from owpp_dash.controls.settings_fields import FIELDS
 from owpp_dash.figures.svg_bars import read_meta
-from owpp_dash.settings_fields import FIELDS
+from owpp_dash.server import served_client as scl
+from owpp_dash.views import splash
 
 _SVG_RE = re.compile(r"<svg\b.*?</svg>", re.S)
 _Y_RE = re.compile(r'data-y="([^"]*)"')

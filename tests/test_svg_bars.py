@@ -10,9 +10,9 @@ import pytest
 
 from owpp_dash import figures as fg
 from owpp_dash import pipeline as pl
-from owpp_dash.controls import Display
+from owpp_dash.controls.panel import Display
 from owpp_dash.figures.svg_bars import VIEW_H, VIEW_W, nice_ticks, read_meta, tick_text
-from owpp_dash.result_views import analysis_figures
+from owpp_dash.views.result_views import analysis_figures
 
 NS = {"s": "http://www.w3.org/2000/svg"}
 

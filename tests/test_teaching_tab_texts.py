@@ -1,7 +1,7 @@
 """The facts the *Mode & controller* tab's texts and the simulation-model text state, checked on the model.
 
 As in tests/test_teaching_texts.py, the claims are read out of
-``owpp_dash/texts.py`` (``TEACH_MODE_SHAPE``, ``TEACH_LOCUS``, ``TEACH_PARAMS``,
+``owpp_dash/content/texts.py`` (``TEACH_MODE_SHAPE``, ``TEACH_LOCUS``, ``TEACH_PARAMS``,
 ``TEACH_SIM_MODEL``), so a text edited to say something else fails until the
 model agrees.
 """
@@ -18,11 +18,11 @@ import pytest
 
 import owpp_model as om
 from owpp_dash import pipeline as pl
-from owpp_dash import texts
+from owpp_dash.content import texts
+from owpp_model.analysis.eigen import eigen, em_index
+from owpp_model.analysis.mode_shape import mode_shape, normalise_shape
 from owpp_model.controllers.locus import closed_loop_stack, gain_locus
 from owpp_model.controllers.sampled_loop import default_delay
-from owpp_model.eigen import eigen, em_index
-from owpp_model.mode_shape import mode_shape, normalise_shape
 
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
 LL = pl.ControllerSpec(kind="lead-lag")

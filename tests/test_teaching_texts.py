@@ -1,6 +1,6 @@
 """The dashboard's teaching texts state facts about the model: every number and claim checked on it.
 
-The numbers are read out of the texts in ``owpp_dash/texts.py`` (not copied
+The numbers are read out of the texts in ``owpp_dash/content/texts.py`` (not copied
 here), so a text edited to say something else fails until the model agrees.
 """
 
@@ -15,7 +15,7 @@ from scipy.optimize import brentq
 
 import owpp_model as om
 from owpp_dash import pipeline as pl
-from owpp_dash import texts
+from owpp_dash.content import texts
 
 P0 = om.SystemParams()
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}

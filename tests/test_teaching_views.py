@@ -20,15 +20,15 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import names
 from owpp_dash import pipeline as pl
-from owpp_dash import teaching_view as tv
+from owpp_dash.content import names
 from owpp_dash.figures import teaching as ft
 from owpp_dash.figures import to_go
-from owpp_model.controllers.lead_lag import describe_loop
+from owpp_dash.views import mode_controller_view as tv
+from owpp_model.analysis.mode_shape import mode_shape, normalise_shape
+from owpp_model.controllers.lead_lag.controller import describe_loop
 from owpp_model.controllers.locus import DEFAULT_GAINS, gain_locus
-from owpp_model.mode_shape import mode_shape, normalise_shape
-from owpp_model.params import PARAM_INFO
+from owpp_model.model.params import PARAM_INFO
 
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
 LL = pl.ControllerSpec(kind="lead-lag")

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import vector_control as vcm
-from owpp_model.dynamics import derivatives
-from owpp_model.linear import jacobians
-from owpp_model.params import (
+from owpp_model.model import vector_control as vcm
+from owpp_model.model.dynamics import derivatives
+from owpp_model.model.linear import jacobians
+from owpp_model.model.params import (
     HEAVY,
     LIGHT,
     STATES,

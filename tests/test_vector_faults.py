@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_model import scenarios as S
-from owpp_model.circuit import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError, offshore
-from owpp_model.equilibrium import InfeasibleOperatingPointError
-from owpp_model.params import DC_LINK_PRESETS
+from owpp_model.model.equilibrium import InfeasibleOperatingPointError
+from owpp_model.model.network_parts import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError, offshore
+from owpp_model.model.params import DC_LINK_PRESETS
+from owpp_model.model.vector_control import clamp_modulation, limit_modulation, network
+from owpp_model.simulation import scenarios as S
 from owpp_model.simulation.nonlinear import DC_COLLAPSE, dc_protection_time_constant, substeps
-from owpp_model.vector_control import clamp_modulation, limit_modulation, network
 
 STATUSES = {"ok", "pole_slip", "diverged", OFFSHORE_COLLAPSE, DC_COLLAPSE}
 """Every status a nonlinear run without a controller may end with (docs/model.md, section 5)."""

@@ -13,9 +13,9 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model import scenarios as S
-from owpp_model.control_loops import LOOP_STATES, loop_modes, loop_table
-from owpp_model.params import DC_LINK_PRESETS
+from owpp_model.analysis.control_loops import LOOP_STATES, loop_modes, loop_table
+from owpp_model.model.params import DC_LINK_PRESETS
+from owpp_model.simulation import scenarios as S
 from owpp_model.simulation.nonlinear import dc_protection_time_constant, substeps
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "model.md"

@@ -1,6 +1,6 @@
 """Websocket fuzz (issue 13, Deliver 6): hostile traffic to a real server on 127.0.0.1.
 
-**Attacked**: a real :class:`owpp_dash.app.DashboardApp` (port 0, in-process,
+**Attacked**: a real :class:`owpp_dash.server.app.DashboardApp` (port 0, in-process,
 tests/harness.py), over viser's own wire protocol (msgpack frames on a
 ``viser-v<version>`` websocket), with ``N_CLOSING + N_DECODED`` seeded
 messages (made by tests/ws_fuzz_messages.py):
@@ -49,9 +49,9 @@ import viser
 import websockets.sync.client
 import ws_fuzz_messages as wm  # noqa: E402
 
-from owpp_dash import client_input
-from owpp_dash import controls as ctl
 from owpp_dash import pipeline as pl
+from owpp_dash.controls import panel as ctl
+from owpp_dash.server import client_input
 
 SEED = 20261220
 N_CLOSING = 150          # undecodable frames, one throw-away connection each
@@ -200,10 +200,10 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
         assert fresh.types.get("GuiSliderMessage", 0) >= len(ctl.SLIDERS)
         assert h.app.server._share_tunnel is None
     elapsed = time.monotonic() - t0
-    refused = sum(r.name == "owpp_dash.client_input" for r in caplog.records)
+    refused = sum(r.name == "owpp_dash.server.client_input" for r in caplog.records)
     with capfd.disabled():
         print(f"\nws fuzz: {sent} messages ({closed} closed their connection, {refused} refused "
-              f"by owpp_dash.client_input) in {elapsed:.1f} s")
+              f"by owpp_dash.server.client_input) in {elapsed:.1f} s")
     assert refused > N_DECODED // 2
     assert sent >= 1000
     assert elapsed < 600, "hang guard"

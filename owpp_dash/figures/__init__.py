@@ -37,7 +37,7 @@ from .base import (
     finite_list,
     to_go,
 )
-from .base import _json_default as _json_default  # used by owpp_dash.app; not public
+from .base import _json_default as _json_default  # used by owpp_dash.server.app; not public
 from .eigen import eigen_map, em_locus
 from .layout import panels
 from .svg_bars import bars_svg

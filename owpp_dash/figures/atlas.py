@@ -2,7 +2,7 @@
 
 Plain arrays in (from :func:`owpp_model.atlas.small_signal_atlas`), a plotly
 spec out; no physics. Drawn as square markers on cartesian axes (the page's
-plotly bundle has no heatmap trace, see :mod:`owpp_dash.plotly_bundle`): one
+plotly bundle has no heatmap trace, see :mod:`owpp_dash.page.plotly_bundle`): one
 marker per feasible cell coloured by its value on a diverging scale centred
 at 0 (red: the closed loop is unstable there), infeasible cells as grey
 crosses named with their limit, the current point as a star and the point the

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from owpp_dash import names
-from owpp_dash.plotly_bundle import require_page_traces
+from owpp_dash.content import names
+from owpp_dash.page.plotly_bundle import require_page_traces
 
 __all__ = [
     "FigureSpec",
@@ -43,7 +43,7 @@ FigureSpec = dict[str, Any]
 INPUT_LABELS: dict[str, str] = {
     k: names.describe(k) for k in ("M1", "delta1", "M2", "delta2", "Pw", "Qw", "Upss", "Pm", "Vref",
                                           "Efd_ref")}
-"""Input key -> bar/legend label, e.g. ``"δ2 (inverter angle)"`` (:mod:`owpp_dash.names`)."""
+"""Input key -> bar/legend label, e.g. ``"δ2 (inverter angle)"`` (:mod:`owpp_dash.content.names`)."""
 OUTPUT_LABELS: dict[str, str] = {
     k: names.describe(k) for k in ("delta", "omega", "Pe", "Vt", "Vm", "V1", "Vdc", "Phvdc", "Qhvdc")}
 """Output key -> bar/legend label, e.g. ``"Vm (PCC voltage)"``, ``"P HVDC"``."""

@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from owpp_dash import names
+from owpp_dash.content import names
 
 __all__ = ["modes_table", "ranking_table", "ranking_order", "RANKING_SORTS", "metrics_table",
            "operating_point_table"]

@@ -1,6 +1,6 @@
 """Figures and tables of the *Mode & controller* tab: mode shape, participation, gain locus, parameters.
 
-Plain numbers in (computed by ``owpp_model``: :mod:`owpp_model.mode_shape`,
+Plain numbers in (computed by ``owpp_model``: :mod:`owpp_model.analysis.mode_shape`,
 :mod:`owpp_model.controllers.locus`), plotly specs or markdown out; no physics.
 
 - :func:`mode_shape_compass`: the EM mode's normalised right eigenvector as
@@ -56,7 +56,7 @@ def mode_shape_compass(labels: Sequence[str], shape: np.ndarray, *, eigenvalue: 
 
     Drawn on cartesian axes of equal scale (``x = |v| cos θ``, ``y = |v| sin θ``)
     with polar grid circles and 45° rays as layout shapes: the page's plotly
-    bundle has the cartesian traces only (see :mod:`owpp_dash.plotly_bundle`).
+    bundle has the cartesian traces only (see :mod:`owpp_dash.page.plotly_bundle`).
 
     Parameters
     ----------

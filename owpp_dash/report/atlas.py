@@ -3,7 +3,7 @@
 Around each Table 1 point (Pw × P, the controllers designed there): the
 small-signal maps of the Atlas tab (ζ_min per controller, re-designed minus
 fixed) and the CCT maps, drawn with the dashboard's figure builders, and the
-tables of :func:`owpp_model.atlas.verdict.verdict_tables`. ``--quick`` uses
+tables of :func:`owpp_model.paper.claim3_atlas.verdict_tables`. ``--quick`` uses
 16 × 16 and 4 × 4 grids instead of 40 × 40 and 12 × 12.
 """
 
@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import html
 
-from owpp_dash.atlas_cct import CCT_MAPS, cct_figure
-from owpp_dash.atlas_view import AXIS_LABELS
 from owpp_dash.figures.atlas import ATLAS_MAPS, atlas_figure, map_values
-from owpp_model.atlas.verdict import POINTS, atlas_verdict, verdict_tables
+from owpp_dash.views.atlas_cct import CCT_MAPS, cct_figure
+from owpp_dash.views.atlas_view import AXIS_LABELS
 from owpp_model.jsonsafe import json_safe
+from owpp_model.paper.claim3_atlas import POINTS, atlas_verdict, verdict_tables
 
 from .claim3 import table_html
 from .context import ReportContext, SectionResult
@@ -51,7 +51,7 @@ def _ss_figures(m, label_point: str) -> list[dict]:
 
 
 def _cct_figures(tm, label_point: str) -> list[dict]:
-    from owpp_dash.analysis import DashInputs
+    from owpp_dash.pipeline.analysis import DashInputs
 
     at = POINTS[label_point]
     now = DashInputs(Pw=at.Pw, Qw=at.Qw, P=at.P, Vt=at.Vt)

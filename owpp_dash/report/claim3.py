@@ -1,4 +1,4 @@
-"""The claim-3 page: tables (a)-(e) of :mod:`owpp_model.comparison` (docs/reproduction.md, claim 3).
+"""The claim-3 page: tables (a)-(e) of :mod:`owpp_model.paper.claim3` (docs/reproduction.md, claim 3).
 
 ``--quick`` computes table (a) (and (c), drawn from it) only; the full report
 runs the whole study (about half a minute).
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import html
 
-from owpp_model.comparison import run_study, tables
+from owpp_model.paper.claim3 import run_study, tables
 
 from .context import ReportContext, SectionResult
 
@@ -25,7 +25,7 @@ TITLES = {"headroom": "M2's headroom at the points of the study",
 
 
 def table_html(table: tuple[tuple[str, ...], list[tuple[str, ...]]]) -> str:
-    """One table of :func:`owpp_model.comparison.tables` as HTML."""
+    """One table of :func:`owpp_model.paper.claim3.tables` as HTML."""
     cols, rows = table
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows)

@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from owpp_model.equilibrium import solve_operating_point
-from owpp_model.linear import LinearModel, linearize
-from owpp_model.modal import ModalAnalysis, modal_analysis
-from owpp_model.params import HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
-from owpp_model.selection import PBHMeasures, pbh_measures
+from owpp_model.analysis.modal import ModalAnalysis, modal_analysis
+from owpp_model.analysis.selection import PBHMeasures, pbh_measures
+from owpp_model.model.equilibrium import solve_operating_point
+from owpp_model.model.linear import LinearModel, linearize
+from owpp_model.model.params import HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
 
 from . import html as page_html
 

@@ -10,11 +10,11 @@ from typing import Any
 import numpy as np
 
 from owpp_dash.figures import PALETTE, line_figure, panels
-from owpp_model.equilibrium import solve_operating_point
-from owpp_model.linear import linearize
-from owpp_model.modal import modal_analysis
-from owpp_model.params import LIGHT
-from owpp_model.selection import pbh_measures, rank_pairs, scaling_demo
+from owpp_model.analysis.modal import modal_analysis
+from owpp_model.analysis.selection import pbh_measures, rank_pairs, scaling_demo
+from owpp_model.model.equilibrium import solve_operating_point
+from owpp_model.model.linear import linearize
+from owpp_model.model.params import LIGHT
 
 from .context import CONDITIONS, ZERO_TOL, ReportContext, SectionResult, opts_text, order
 
@@ -24,7 +24,7 @@ CDC_VALUES: tuple[float, ...] = (1.0, 0.3, 0.1, 0.03, 0.01)
 """DC-link capacitances of the sensitivity section (the paper's is 1)."""
 
 RANKINGS: tuple[str, ...] = ("paper", "geometric", "residue")
-"""The three criteria of :func:`owpp_model.selection.rank_pairs` the ranking section compares."""
+"""The three criteria of :func:`owpp_model.analysis.selection.rank_pairs` the ranking section compares."""
 
 _SCORE = {"paper": "paper", "geometric": "joint", "residue": "residue_abs"}
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from owpp_model.jsonsafe import json_safe
-from owpp_model.params import HEAVY, LIGHT
+from owpp_model.model.params import HEAVY, LIGHT
 
 from . import html as page_html
 from .context import CONDITIONS, ReportContext, Section, SectionResult, check_sections, opts_text

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 
 from owpp_dash.figures import em_locus, panels, sweep_figure
+from owpp_model.analysis.sweep import SweepResult, sweep, wind_ramp
 from owpp_model.jsonsafe import json_safe
-from owpp_model.params import OperatingConditions
-from owpp_model.sweep import SweepResult, sweep, wind_ramp
+from owpp_model.model.params import OperatingConditions
 
 from .context import CONDITIONS, ZERO_TOL, ReportContext, SectionResult, opts_text
 

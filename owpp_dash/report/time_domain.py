@@ -22,16 +22,16 @@ from typing import Any
 import numpy as np
 
 from owpp_dash.figures import PALETTE, panels, time_series_figure
-from owpp_model import scenarios as S
-from owpp_model.actuators import headroom, headroom_warning
-from owpp_model.controllers.design import design_lead_lag
+from owpp_model.controllers.lead_lag.design import design_lead_lag
+from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
 from owpp_model.controllers.pss import design_pss
-from owpp_model.controllers.tuning import tune_lead_lag
-from owpp_model.equilibrium import solve_operating_point
-from owpp_model.linear import LinearModel, linearize
-from owpp_model.params import HEAVY, LIGHT, OperatingConditions
-from owpp_model.scenarios import Scenario
+from owpp_model.model.actuators import headroom, headroom_warning
+from owpp_model.model.equilibrium import solve_operating_point
+from owpp_model.model.linear import LinearModel, linearize
+from owpp_model.model.params import HEAVY, LIGHT, OperatingConditions
 from owpp_model.simulate import SimResult, simulate, simulate_linear
+from owpp_model.simulation import scenarios as S
+from owpp_model.simulation.scenarios import Scenario
 
 from .context import ReportContext, SectionResult
 

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from owpp_dash.page_script import run_script
+from owpp_dash.page.page_script import run_script
 from owpp_dash.scene.geometry import X_MAX, X_MIN
 
 if TYPE_CHECKING:

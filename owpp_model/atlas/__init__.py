@@ -23,6 +23,7 @@ The study runner (chunks, processes, Dask, the result file) is :mod:`owpp_model.
 the definitions are in ``docs/atlas.md``.
 """
 
+from .atlas_map import AtlasMap, small_signal_atlas
 from .grid import (
     ATLAS_AXES,
     LIMITS,
@@ -35,7 +36,6 @@ from .grid import (
     limit_name,
     solve_cells,
 )
-from .maps import AtlasMap, small_signal_atlas
 from .neural_frozen import FrozenNeural, frozen_neural
 from .small_signal import (
     KNOWN_CONTROLLERS,

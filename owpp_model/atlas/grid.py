@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..feasibility import feasible_set
-from ..params import ModelOptions, OperatingConditions, SystemParams
-from ..sweep import _solve_points
+from ..analysis.feasibility import feasible_set
+from ..analysis.sweep import _solve_points
+from ..model.params import ModelOptions, OperatingConditions, SystemParams
 
 __all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "AtlasError", "AtlasGrid", "CellStates",
            "atlas_grid", "axis_range", "limit_name", "solve_cells"]

@@ -1,11 +1,11 @@
 """Batched closed loops: plant pairs, lead-lag state spaces and closed-loop modes over many cells.
 
-The stacked counterparts of :func:`owpp_model.controllers.lead_lag.series_ss`,
-:func:`~owpp_model.controllers.lead_lag.loop_matrix` and
-:func:`owpp_model.eigen.em_mode`, written with the same arithmetic in the same
+The stacked counterparts of :func:`owpp_model.controllers.lead_lag.controller.series_ss`,
+:func:`~owpp_model.controllers.lead_lag.controller.loop_matrix` and
+:func:`owpp_model.analysis.eigen.em_mode`, written with the same arithmetic in the same
 order, so that a cell of the stack equals the one-cell computation to
 round-off (``tests/test_atlas.py`` checks 1e-10). The eigenvalues of a whole
-stack come from one call of the eigen kernel (:func:`owpp_model.eigen.eigen`,
+stack come from one call of the eigen kernel (:func:`owpp_model.analysis.eigen.eigen`,
 ``np.linalg.eig`` on the stack: the EM rule needs the eigenvectors for the
 participation factors, so ``eigvals`` alone would not do).
 """
@@ -17,10 +17,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..analysis.eigen import Modes, damping_ratio, eigen, em_index, participation_factors
 from ..controllers.sampled_loop import sampled_loop_matrix, tustin
-from ..eigen import Modes, damping_ratio, eigen, em_index, participation_factors
-from ..linear import UnknownSignalError, batched_jacobians
-from ..params import ModelOptions, SystemParams
+from ..model.linear import UnknownSignalError, batched_jacobians
+from ..model.params import ModelOptions, SystemParams
 
 __all__ = ["LoopModes", "PlantPairs", "lead_lag_ss", "loop_matrices", "loop_modes", "plant_pairs",
            "sampled_loops"]
@@ -50,7 +50,7 @@ class LoopModes(NamedTuple):
         The EM eigenvalue, 1/s (NaN where the matrix is defective).
     eigenvalues : ndarray, complex, shape (N, n)
     right, left : ndarray, complex, shape (N, n, n)
-        Eigenvectors (columns) and their inverse (rows), as :class:`owpp_model.eigen.Modes`.
+        Eigenvectors (columns) and their inverse (rows), as :class:`owpp_model.analysis.eigen.Modes`.
     em_index : ndarray of int, shape (N,)
     """
 
@@ -114,7 +114,7 @@ def lead_lag_ss(K: np.ndarray, Tw: float, stages: np.ndarray
     Returns
     -------
     Ac (N, 1+s, 1+s), Bc (N, 1+s, 1), Cc (N, 1, 1+s), Dc (N,)
-        As :func:`owpp_model.controllers.lead_lag.series_ss`, cell by cell.
+        As :func:`owpp_model.controllers.lead_lag.controller.series_ss`, cell by cell.
     """
     N, s = stages.shape[:2]
     n = 1 + s
@@ -145,7 +145,7 @@ def loop_matrices(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, Ac
     Returns
     -------
     ndarray, shape (N, n + m, n + m)
-        Plant states first, as :func:`owpp_model.controllers.lead_lag.loop_matrix`.
+        Plant states first, as :func:`owpp_model.controllers.lead_lag.controller.loop_matrix`.
     """
     N, n = A.shape[0], A.shape[1]
     Ac, Bc, Cc = (np.broadcast_to(M, (N,) + M.shape[-2:]) for M in (Ac, Bc, Cc))
@@ -206,7 +206,7 @@ def loop_modes(Acl: np.ndarray, k_delta: int = 0, k_omega: int = 1, *, quick: bo
     Acl : ndarray, shape (N, n, n)
         State matrices, plant states first.
     k_delta, k_omega : int
-        Rows of δ and ω (the EM rule, :func:`owpp_model.eigen.em_index`).
+        Rows of δ and ω (the EM rule, :func:`owpp_model.analysis.eigen.em_index`).
     quick : bool
         Skip the sorting and the test for defective matrices (the gain
         iteration of the re-design; the reported results never use it).

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import ModelOptions, SystemParams
+from ..model.params import ModelOptions, SystemParams
 from .grid import CellStates
 from .small_signal import AtlasDesign, SmallSignalMap, small_signal_map
 

@@ -1,7 +1,7 @@
 """The lead-lag re-designed at every cell, batched: residue compensation and a gain iteration.
 
 The design is the classical one of
-:func:`owpp_model.controllers.lead_lag.residue_lead_lag`, on the sampled, delayed loop that
+:func:`owpp_model.controllers.lead_lag.controller.residue_lead_lag`, on the sampled, delayed loop that
 runs (plants held over ``Ts``, the lead-lag's Tustin realisation, ``Td`` of delay): two identical
 stages give ``R H(λ)`` a phase of 180° (the gain's sign flipped when that
 needs less compensation), and the gain is the one at which the closed-loop
@@ -31,9 +31,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..controllers.lead_lag import OSCILLATORY_MIN_IMAG
+from ..analysis.eigen import damping_ratio
+from ..controllers.lead_lag.controller import OSCILLATORY_MIN_IMAG
 from ..controllers.sampled_loop import delay_samples, s_plane, zoh
-from ..eigen import damping_ratio
 from .loop import LoopModes, lead_lag_ss, loop_modes, sampled_loops
 
 __all__ = ["Redesign", "compensation_batched", "redesign_lead_lag"]
@@ -76,7 +76,8 @@ class Redesign(NamedTuple):
 
 def compensation_batched(lam: np.ndarray, R: np.ndarray, Tw: float, n: int = 2
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`owpp_model.controllers.lead_lag.compensation` on arrays: (sign, T1, T2), each (N,)."""
+    """:func:`owpp_model.controllers.lead_lag.controller.compensation` on arrays: (sign, T1, T2),
+    each (N,)."""
     wash = lam * Tw / (1 + lam * Tw)
     phi = math.pi - np.angle(R) - np.angle(wash)
     phi = (phi + math.pi) % (2 * math.pi) - math.pi
@@ -154,7 +155,7 @@ def redesign_lead_lag(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
     Ts, Td : float
         Sample period and measurement delay, s: the damping ratios are the sampled, delayed
         loop's (:mod:`owpp_model.controllers.sampled_loop`), and the compensated phase includes
-        the hold's half sample and the delay (:func:`~owpp_model.controllers.lead_lag.loop_lag`).
+        the hold's half sample and the delay (:func:`~owpp_model.controllers.lead_lag.controller.loop_lag`).
 
     Returns
     -------

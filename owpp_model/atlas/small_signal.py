@@ -33,12 +33,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers.lead_lag import LeadLagController
+from ..controllers.lead_lag.controller import LeadLagController
 from ..controllers.pss import PSSController, design_pss
 from ..controllers.sampled_loop import default_delay, delay_samples, s_plane, sampled_loop_matrix, zoh
-from ..equilibrium import OperatingPoint, solve_operating_point
-from ..linear import linearize
-from ..params import ModelOptions, OperatingConditions, SystemParams
+from ..model.equilibrium import OperatingPoint, solve_operating_point
+from ..model.linear import linearize
+from ..model.params import ModelOptions, OperatingConditions, SystemParams
 from .grid import AtlasError, CellStates
 from .loop import lead_lag_ss, loop_modes, plant_pairs, sampled_loops
 from .neural_frozen import FrozenNeural, frozen_loop_modes, frozen_neural

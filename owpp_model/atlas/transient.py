@@ -22,7 +22,7 @@ calls, one per group of jobs that can share a batch:
 - a batch records only δ, ω, u and u_cmd, skips the runs' eigenvalue
   metrics (``metrics=False``) and keeps no neural learning traces
   (``learning=False``); a cell's three metrics come from the run's
-  traces through :func:`owpp_model.metrics.response_metrics` with the
+  traces through :func:`owpp_model.simulation.metrics.response_metrics` with the
   arguments ``simulate`` gives it, so they are the same numbers (the batch's
   traces equal ``simulate``'s bit for bit on this machine,
   ``tests/test_batched.py``; the cells, ``tests/test_atlas_batched.py``).
@@ -64,13 +64,13 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ..equilibrium import OperatingPoint
-from ..metrics import response_metrics
-from ..scenarios import Fault, Scenario
+from ..model.equilibrium import OperatingPoint
 from ..simulate import simulate
 from ..simulation.batched import simulate_batch
 from ..simulation.batched_controllers import batch_refusal
+from ..simulation.metrics import response_metrics
 from ..simulation.result import last_event_time
+from ..simulation.scenarios import Fault, Scenario
 from .grid import AtlasError
 from .swing import swing_verdict
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 
-from ..equilibrium import OperatingPoint
+from ..model.equilibrium import OperatingPoint
 from .grid import AtlasError
 from .transient import CCT_TOL_S, FaultSpec, Job, RunMany, critical_clearing_times, run_batched
 

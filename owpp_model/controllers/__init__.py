@@ -5,10 +5,10 @@ controller needs torch and is imported on first use so that ``import
 owpp_model`` stays fast.
 """
 
-from owpp_model.controllers.design import design_lead_lag
-from owpp_model.controllers.lead_lag import LeadLagController, closed_loop_A
+from owpp_model.controllers.lead_lag.controller import LeadLagController, closed_loop_A
+from owpp_model.controllers.lead_lag.design import design_lead_lag
+from owpp_model.controllers.lead_lag.tuning import tune_lead_lag
 from owpp_model.controllers.pss import PSSController, design_pss
-from owpp_model.controllers.tuning import tune_lead_lag
 
 _NEURAL = ("NeuralController", "NeuralDampingController", "NeuralIdentifier")
 

@@ -5,7 +5,7 @@ linear model held over ``Ts``, the controller's Tustin realisation, its measurem
 delay ``Td``); each loop matrix is
 :func:`~owpp_model.controllers.sampled_loop.sampled_loop_matrix` with the
 controller's output matrices scaled by ``g`` (the time constants kept), all of them
-through the batched eigen kernel (:func:`owpp_model.eigen.eigen`) in one call, the
+through the batched eigen kernel (:func:`owpp_model.analysis.eigen.eigen`) in one call, the
 eigenvalues ``μ`` mapped to ``λ = ln μ / Ts`` (1/s).
 
 The EM mode is **followed**, not picked: at ``g = 0`` the loop is open and the EM
@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..eigen import eigen, em_index
-from ..linear import LinearModel
-from ..modal import ModalAnalysis, modal_analysis
-from .lead_lag import pair_matrices
+from ..analysis.eigen import eigen, em_index
+from ..analysis.modal import ModalAnalysis, modal_analysis
+from ..model.linear import LinearModel
+from .lead_lag.controller import pair_matrices
 from .sampled_loop import delay_samples, follow_branch, s_plane, sampled_loop_matrix, zoh
 
 __all__ = ["DEFAULT_GAINS", "GainLocus", "closed_loop_stack", "controller_states", "gain_locus"]
@@ -50,7 +50,7 @@ class GainLocus:
         The EM eigenvalue at each gain, 1/s; NaN where the closed-loop matrix
         is defective (no participation, no EM rule).
     eigenvalues : ndarray, complex, shape (G, N)
-        Every closed-loop eigenvalue, 1/s, sorted as in :func:`owpp_model.eigen.eigen`.
+        Every closed-loop eigenvalue, 1/s, sorted as in :func:`owpp_model.analysis.eigen.eigen`.
     em_index : ndarray of int, shape (G,)
         Column of ``em`` in ``eigenvalues`` (-1 where ``em`` is NaN).
     participation : ndarray, shape (G, N, N)

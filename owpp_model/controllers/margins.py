@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..linear import LinearModel
+from ..model.linear import LinearModel
 from .sampled_loop import delay_samples, sampled_loop_matrix, zoh
 
 __all__ = ["MARGIN_FLOOR", "LoopMargins", "loop_margins", "open_loop_response"]

@@ -7,21 +7,21 @@ Structure (Kundur 1994, sec. 12.5; IEEE Std 421.5 PSS1A without torsional filter
 with ``y`` the speed deviation Δω (pu) or the electrical power deviation ΔPe
 (pu; with the mechanical power constant, -ΔPe is the accelerating power, the
 sign is in K). The output limits are the exciter-side ones of
-:mod:`owpp_model.actuators` (Kundur: +0.1 ... +0.2 pu, -0.05 ... -0.1 pu; here
+:mod:`owpp_model.model.actuators` (Kundur: +0.1 ... +0.2 pu, -0.05 ... -0.1 pu; here
 +0.1 / -0.05). It is a lead-lag on Upss: the same discrete implementation and
-anti-windup (:class:`~owpp_model.controllers.lead_lag.LeadLagController`),
+anti-windup (:class:`~owpp_model.controllers.lead_lag.controller.LeadLagController`),
 designed by the same routine (:func:`design_lead_lag`, residue compensation,
-then :func:`~owpp_model.controllers.tuning.tune_lead_lag` when that misses).
+then :func:`~owpp_model.controllers.lead_lag.tuning.tune_lead_lag` when that misses).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..actuators import UPSS_MAX, UPSS_MIN
-from ..linear import LinearModel
-from .design import design_lead_lag
-from .lead_lag import ControllerParameterError, LeadLagController
+from ..model.actuators import UPSS_MAX, UPSS_MIN
+from ..model.linear import LinearModel
+from .lead_lag.controller import ControllerParameterError, LeadLagController
+from .lead_lag.design import design_lead_lag
 
 PSS_SIGNALS = ("omega", "Pe")
 """Measured signals a conventional PSS uses."""
@@ -55,7 +55,7 @@ def design_pss(lin: LinearModel, signal: str = "omega", zeta: float = 0.15, *, T
     Tw : float
         Washout, s.
     u_min, u_max : float
-        Output limits, pu (default the exciter-side limits of :mod:`owpp_model.actuators`).
+        Output limits, pu (default the exciter-side limits of :mod:`owpp_model.model.actuators`).
     Ts : float
         Sample period, s.
     gain_max : float, optional

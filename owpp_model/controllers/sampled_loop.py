@@ -47,9 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ..eigen import damping_ratio
-from ..linear import LinearModel
-from ..modal import modal_analysis
+from ..analysis.eigen import damping_ratio
+from ..analysis.modal import modal_analysis
+from ..model.linear import LinearModel
 
 __all__ = ["ACTUATOR_SITE", "REMOTE_DELAY_S", "SIGNAL_SITE", "TAYLOR_ORDER", "BranchError",
            "DelayError", "HeldPlant", "SampledLoop", "expm_stack", "held_plant", "loop_of",

@@ -7,7 +7,7 @@
 step shared by ``nonlinear`` and ``linear``.
 """
 
-from ..equilibrium import OperatingPointMismatchError
+from ..model.equilibrium import OperatingPointMismatchError
 from .batched import simulate_batch
 from .batched_result import BatchInputError, BatchResult
 from .linear import simulate_linear

@@ -3,7 +3,7 @@
 The single-run simulator (:mod:`owpp_model.simulation.nonlinear`) vectorised
 over scenarios: the same RK4 step (:func:`~owpp_model.simulation.nonlinear.rk4`)
 on arrays of shape (S,), the same right-hand side
-(:func:`owpp_model.dynamics.derivatives` with ``xp=numpy``), the same event
+(:func:`owpp_model.model.dynamics.derivatives` with ``xp=numpy``), the same event
 splitting, controller sampling, actuator clipping, recording and stopping
 rules, each applied per scenario. A fault is per scenario: every stage is
 evaluated once per fault state present in the batch (no fault, PCC, infinite
@@ -32,13 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from ..actuators import actuator_range
-from ..circuit import OFFSHORE_COLLAPSE
-from ..dynamics import collapsed, evaluate_model, infinite_bus_voltage
-from ..equilibrium import OperatingPoint
-from ..params import INPUTS
-from ..scenarios import Scenario, Step
-from ..vector_control import (
+from ..model.actuators import actuator_range
+from ..model.dynamics import collapsed, evaluate_model, infinite_bus_voltage
+from ..model.equilibrium import OperatingPoint
+from ..model.network_parts import OFFSHORE_COLLAPSE
+from ..model.params import INPUTS
+from ..model.vector_control import (
     at_current_limit,
     clamp_current,
     clamp_modulation,
@@ -67,6 +66,7 @@ from .nonlinear import (
     substeps,
 )
 from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
+from .scenarios import Scenario, Step
 
 
 class _Batch:
@@ -119,7 +119,7 @@ class _Batch:
     def _flagged(self, f: Callable[..., tuple]) -> Callable[..., tuple]:
         """``f`` noting in ``self._bad`` the rows (among ``self._active``) whose offshore power
         flow has no solution at the stage evaluated: where ``simulate`` gets
-        :class:`~owpp_model.circuit.OffshoreVoltageCollapseError` from the same evaluation."""
+        :class:`~owpp_model.model.network_parts.OffshoreVoltageCollapseError` from the same evaluation."""
         def rhs_flagged(x: tuple, u: tuple, p: Any, o: Any, faults: Faults) -> tuple:
             self._bad |= self._active & collapsed(x, u, p, o, np)
             return f(x, u, p, o, faults)
@@ -152,7 +152,7 @@ class _Batch:
         return U
 
     def outputs(self) -> dict[str, np.ndarray]:
-        """:func:`owpp_model.dynamics.outputs` of every live scenario, each with its own fault.
+        """:func:`owpp_model.model.dynamics.outputs` of every live scenario, each with its own fault.
 
         The same network solve gives the derivatives, kept as the next RK4 step's first stage.
         """
@@ -277,7 +277,7 @@ class _Batch:
 
     def _clamp_modulation(self, x: tuple, mask: np.ndarray) -> tuple:
         """``x`` with the current of the runs in ``mask`` moved onto the converter voltage
-        limit (:func:`~owpp_model.vector_control.clamp_modulation`, each with its fault)."""
+        limit (:func:`~owpp_model.model.vector_control.clamp_modulation`, each with its fault)."""
         u, p, o = tuple(self.U), self.p, self.o
         xc = self.faults.over(lambda f: clamp_modulation(x, u, p, o, f, np))
         return tuple(np.where(mask, a, b) for a, b in zip(xc, x, strict=True))

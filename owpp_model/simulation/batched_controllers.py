@@ -2,12 +2,12 @@
 
 :class:`LeadLagBatch` steps S discrete lead-lags (each with its own
 parameters, structure and limits) with one set of array operations, using the
-Tustin matrices each :class:`~owpp_model.controllers.lead_lag.LeadLagController`
+Tustin matrices each :class:`~owpp_model.controllers.lead_lag.controller.LeadLagController`
 computed for itself, the same summation order as its ``step`` and the same
 back-calculation anti-windup as its ``applied``; a PSS is a lead-lag on Upss.
 :class:`BatchActuation` is the batched :class:`~owpp_model.simulation.result.Actuation`:
 the command clipped to the controller's own limits and the actuator's headroom
-(:func:`owpp_model.actuators.increment_range`), recomputed when the input's
+(:func:`owpp_model.model.actuators.increment_range`), recomputed when the input's
 base value changes. Scenarios without a controller carry zeros and are never
 sampled. Neural controllers are stepped by
 :class:`~owpp_model.simulation.batched_neural.NeuralRows` (grouped by
@@ -24,11 +24,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..actuators import increment_range
-from ..controllers.lead_lag import LeadLagController
+from ..controllers.lead_lag.controller import LeadLagController
 from ..controllers.sampled_loop import delay_samples
-from ..equilibrium import OperatingPoint
-from ..params import INPUTS
+from ..model.actuators import increment_range
+from ..model.equilibrium import OperatingPoint
+from ..model.params import INPUTS
 from .batched_neural import NeuralRows, is_neural
 
 
@@ -169,7 +169,7 @@ class BatchActuation:
     u, u_cmd : ndarray, shape (S,)
         Applied and commanded increments (input units), 0 without a controller.
     k_in : ndarray of int, shape (S,)
-        Position of each controller's input in the input vector (:data:`~owpp_model.params.INPUTS`,
+        Position of each controller's input in the input vector (:data:`~owpp_model.model.params.INPUTS`,
         then the vector control's ``id_sup, iq_sup``: ``options.input_vector()``).
     neural : NeuralRows
         The neural controllers (falsy when there are none).

@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics import FAULTS, derivatives
-from ..vector_control import limited_derivatives
+from ..model.dynamics import FAULTS, derivatives
+from ..model.vector_control import limited_derivatives
 
 __all__ = ["FAULT_OF", "Faults", "rhs", "rhs_current_limited"]
 
 FAULT_OF = (None, *FAULTS)
-"""Fault code -> location as :func:`owpp_model.dynamics.network` takes it (0: none)."""
+"""Fault code -> location as :func:`owpp_model.model.dynamics.network` takes it (0: none)."""
 
 
 class Faults:

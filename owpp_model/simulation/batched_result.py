@@ -16,10 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ..equilibrium import OperatingPoint
-from ..linear import linearize
-from ..params import ModelOptions
-from ..scenarios import Scenario
+from ..model.equilibrium import OperatingPoint
+from ..model.linear import linearize
+from ..model.params import ModelOptions
 from .exciter import EXCITER_SIGNAL
 from .result import (
     CHOPPER_SIGNAL,
@@ -31,6 +30,7 @@ from .result import (
     run_metrics,
     signal_names,
 )
+from .scenarios import Scenario
 
 
 class BatchInputError(ValueError):

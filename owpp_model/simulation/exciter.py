@@ -1,8 +1,8 @@
 """The exciter ceiling in the nonlinear simulators (single and batched alike).
 
-The ceiling ``[Efd_min, Efd_max]`` of :class:`~owpp_model.params.ModelOptions`
+The ceiling ``[Efd_min, Efd_max]`` of :class:`~owpp_model.model.params.ModelOptions`
 is a non-windup limit on the exciter's lag (IEEE Std 421.5-2016, Annex E):
-:func:`owpp_model.dynamics.exciter_limit` stops a rate that would push Efd
+:func:`owpp_model.model.dynamics.exciter_limit` stops a rate that would push Efd
 further out at a limit, and the state is clamped to the limit after every
 integration step (an RK4 step can overshoot by a little). Without a ceiling
 nothing here runs, so a run without one is the same, bit for bit, as before
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics import exciter_limit
-from ..params import I_EFD, ModelOptions
+from ..model.dynamics import exciter_limit
+from ..model.params import I_EFD, ModelOptions
 
 __all__ = ["EXCITER_SIGNAL", "at_limit", "ceiling", "clamp_state", "limited", "time_at_limit"]
 
@@ -73,7 +73,7 @@ def at_limit(Efd: Any, lo: float, hi: float) -> Any:
 
 def time_at_limit(t: np.ndarray, flag: np.ndarray | None) -> float:
     """Time spent at either exciter limit, s: the samples' intervals where ``flag`` is not 0
-    (the convention of the actuator's time at limit, :mod:`owpp_model.metrics`). 0 without a
+    (the convention of the actuator's time at limit, :mod:`owpp_model.simulation.metrics`). 0 without a
     flag (no ceiling)."""
     if flag is None or not len(t):
         return 0.0

@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics import line_power
-from ..linear import LinearModel
-from ..metrics import growing
-from ..scenarios import Fault, Scenario, ScenarioError
+from ..model.dynamics import line_power
+from ..model.linear import LinearModel
+from .metrics import growing
 from .result import (
     BLOWUP,
     Actuation,
@@ -28,6 +27,7 @@ from .result import (
     learning_of,
     run_metrics,
 )
+from .scenarios import Fault, Scenario, ScenarioError
 
 
 def _check_scenario(lin: LinearModel, sc: Scenario) -> None:
@@ -120,7 +120,7 @@ def simulate_linear(lin: LinearModel, scenario: Scenario,
     -------
     SimResult
         ``status`` is ``"unstable"`` when |Δω| is still growing at the end
-        (:func:`owpp_model.metrics.growing`); metrics are then computed too.
+        (:func:`owpp_model.simulation.metrics.growing`); metrics are then computed too.
     """
     sc = scenario
     _check_scenario(lin, sc)

@@ -15,7 +15,7 @@ where it binds), one per sample for the record.
 
 A run ends ``"ok"``, ``"pole_slip"``, ``"diverged"``, ``"dc_voltage_collapse"`` (Vdc fell
 to zero or below, outside the model), ``"offshore_voltage_collapse"`` (the
-offshore power flow lost its solution: :class:`~owpp_model.circuit.OffshoreVoltageCollapseError`
+offshore power flow lost its solution: :class:`~owpp_model.model.network_parts.OffshoreVoltageCollapseError`
 raised inside, caught here), ``"controller_fault"`` or ``"cancelled"``.
 """
 
@@ -27,14 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from ..actuators import S_WIND, actuator_range
-from ..circuit import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError
-from ..dynamics import derivatives, evaluate_model, infinite_bus_voltage, line_power, outputs
-from ..equilibrium import OperatingPoint
-from ..linear import linearize
-from ..params import ModelOptions, SystemParams
-from ..scenarios import Fault, Scenario, ScenarioError, Step
-from ..vector_control import (
+from ..model.actuators import S_WIND, actuator_range
+from ..model.dynamics import derivatives, evaluate_model, infinite_bus_voltage, line_power, outputs
+from ..model.equilibrium import OperatingPoint
+from ..model.linear import linearize
+from ..model.network_parts import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError
+from ..model.params import ModelOptions, SystemParams
+from ..model.vector_control import (
     VectorControl,
     at_current_limit,
     clamp_current,
@@ -59,6 +58,7 @@ from .result import (
     run_metrics,
     signal_names,
 )
+from .scenarios import Fault, Scenario, ScenarioError, Step
 
 
 def event_times(sc: Scenario, f0: float) -> list[tuple[float, int, Any]]:
@@ -201,7 +201,7 @@ class _Run:
         u = list(self.base)
         if self.act is not None:
             u[self.k_ctrl] += self.act.u
-        # the modulation indices' range (owpp_model.actuators), even without a controller
+        # the modulation indices' range (owpp_model.model.actuators), even without a controller
         if self.o.hvdc and self.actuator_limits:
             (a, b), (c, d) = self.m_range
             u[0] = min(max(u[0], a), b)
@@ -338,7 +338,8 @@ def dc_collapse_message(Vdc: float, t: float) -> str:
 
 
 def collapse_message(t: float) -> str:
-    """The sentence of a run that ends with status :data:`~owpp_model.circuit.OFFSHORE_COLLAPSE`."""
+    """The sentence of a run that ends with status
+    :data:`~owpp_model.model.network_parts.OFFSHORE_COLLAPSE`."""
     return ("offshore voltage collapse: the rectifier's AC voltage 0.5 M1 Vdc could no longer "
             "carry the wind farm's power through X1 (the offshore power flow has no solution) "
             f"at t = {t:.3f} s")
@@ -392,7 +393,7 @@ def simulate(*args: Any, controller: DampingController | None = None,
         ``"cancelled"``.
     actuator_limits : bool
         True (default): the actuators as they are, the command clipped to the
-        headroom of :mod:`owpp_model.actuators` and M1/M2 kept in
+        headroom of :mod:`owpp_model.model.actuators` and M1/M2 kept in
         ``[M_MIN, M_max]`` even without a controller. False: a study option
         that removes every actuator range (the controller's own ``[u_min,
         u_max]`` stays), e.g. to measure what the modulation limit costs.

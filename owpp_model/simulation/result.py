@@ -10,7 +10,7 @@ The DampingController protocol (v2, docs/control.md)::
     def applied(self, u: float) -> None               # the increment that reached the actuator
 
 The simulator clips the command to ``[max(u_min, -down), min(u_max, up)]``
-(:func:`owpp_model.actuators.increment_range`), records both (``y["u_cmd"]``,
+(:func:`owpp_model.model.actuators.increment_range`), records both (``y["u_cmd"]``,
 ``y["u"]``) and calls ``applied(u)`` right after ``step``.
 """
 
@@ -23,16 +23,16 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..actuators import increment_range
+from ..analysis.eigen import damping_ratio, em_mode
 from ..controllers.sampled_loop import delay_samples, sampled_loop
-from ..eigen import damping_ratio, em_mode
-from ..equilibrium import OperatingPoint
-from ..linear import LinearModel
-from ..metrics import response_metrics
-from ..params import ModelOptions
-from ..scenarios import Fault, Scenario, ScenarioError
-from ..vector_control import VECTOR_SIGNALS
+from ..model.actuators import increment_range
+from ..model.equilibrium import OperatingPoint
+from ..model.linear import LinearModel
+from ..model.params import ModelOptions
+from ..model.vector_control import VECTOR_SIGNALS
 from .exciter import EXCITER_SIGNAL, time_at_limit
+from .metrics import response_metrics
+from .scenarios import Fault, Scenario, ScenarioError
 
 POLE_SLIP_RAD = math.pi
 """|δ| beyond π (180° from the infinite bus) is loss of synchronism."""
@@ -128,7 +128,7 @@ class SimResult:
         the trajectory stops before the first invalid one.
     message : str
     metrics : dict[str, float]
-        :func:`owpp_model.metrics.response_metrics` of a finished run.
+        :func:`owpp_model.simulation.metrics.response_metrics` of a finished run.
     scenario, controller : str
     learning : Learning or None
         The neural controller's learning traces and status over the run
@@ -162,7 +162,7 @@ class Actuation:
     ----------
     controller : DampingController
     op : OperatingPoint
-        Gives the actuator's range (:mod:`owpp_model.actuators`).
+        Gives the actuator's range (:mod:`owpp_model.model.actuators`).
     actuator_limits : bool
         Clip to the actuator's headroom as well as to the controller's own
         limits (default). False keeps only ``[u_min, u_max]``: the
@@ -228,7 +228,7 @@ def drive(controller: DampingController, y: float, omega: float, lo: float = -ma
 
     Steps the controller, clips its command to its own limits and to ``[lo,
     hi]`` (the actuator's increment range, e.g. from
-    :func:`owpp_model.actuators.increment_range`), reports the applied value
+    :func:`owpp_model.model.actuators.increment_range`), reports the applied value
     with ``applied(u)``.
 
     Returns
@@ -302,7 +302,8 @@ def last_event_time(sc: Scenario, f0: float) -> float:
 def run_metrics(res: SimResult, sc: Scenario, lin: LinearModel,
                 controller: DampingController | None,
                 damping: dict[str, float] | None = None) -> dict[str, float]:
-    """Metrics of a finished run (:func:`owpp_model.metrics.response_metrics`) plus eigenvalue damping.
+    """Metrics of a finished run (:func:`owpp_model.simulation.metrics.response_metrics`) plus
+    eigenvalue damping.
 
     ``damping``: the loop's :func:`eigen_damping` when already computed (the batched simulator
     solves them as stacks with :func:`eigen_damping_many`).
@@ -323,7 +324,7 @@ CURRENT_SIGNAL = "I2_limit"
 clips a current reference, 0 otherwise."""
 MODULATION_SIGNAL = "M2_limit"
 """Name of the recorded signal of a vector-control run: 1 while the converter voltage limit
-moves a current reference, 0 otherwise (:data:`~owpp_model.vector_control.VECTOR_SIGNALS`)."""
+moves a current reference, 0 otherwise (:data:`~owpp_model.model.vector_control.VECTOR_SIGNALS`)."""
 CHOPPER_SIGNAL = "chopper"
 """Name of the recorded DC chopper power of a vector-control run, pu."""
 

@@ -21,7 +21,7 @@ from ..atlas.grid import AtlasGrid, solve_cells
 from ..atlas.post_fault import post_fault_zeta_min
 from ..atlas.small_signal import AtlasDesign, SmallSignalMap, small_signal_map
 from ..atlas.transient import TRANSIENT_KEYS, RunMany, critical_clearing_times, run_batched
-from ..equilibrium import solve_operating_point
+from ..model.equilibrium import solve_operating_point
 from .spec import StudySpec
 
 __all__ = ["CELL_VARIABLES", "CONTROLLER_VARIABLES", "ChunkTask", "compute_chunk"]

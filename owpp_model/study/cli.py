@@ -21,8 +21,8 @@ from pathlib import Path
 from ..atlas.grid import ATLAS_AXES, AtlasError
 from ..atlas.small_signal import KNOWN_CONTROLLERS, SMALL_SIGNAL_CONTROLLERS
 from ..atlas.transient import CCT_TOL_S, CCT_UPPER_S, FaultSpec
-from ..dynamics import FAULTS
-from ..params import HEAVY, LIGHT, OperatingConditions
+from ..model.dynamics import FAULTS
+from ..model.params import HEAVY, LIGHT, OperatingConditions
 from .runner import run_study
 from .spec import StudyArgumentError, StudySpec
 from .store import StudyResumeError, parts_dir

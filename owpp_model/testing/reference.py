@@ -2,7 +2,7 @@
 
 Used to check the fixed-step simulator (``tests/test_simulate.py``,
 ``benchmarks/accuracy.py``): the same equations, events, actuator limits
-(:mod:`owpp_model.actuators`, protocol v2 through
+(:mod:`owpp_model.model.actuators`, protocol v2 through
 :func:`owpp_model.simulation.result.drive`) and zero-order-hold controller,
 integrated with DOP853 at rtol 1e-11 segment by segment between every
 controller sample and event, so no discontinuity lies inside a segment. Slow
@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..actuators import increment_range
-from ..dynamics import derivatives, outputs, saturate_modulation
-from ..equilibrium import OperatingPoint
-from ..params import I_DELTA, I_OMEGA, INPUTS, SystemParams
-from ..scenarios import Scenario, Step
+from ..model.actuators import increment_range
+from ..model.dynamics import derivatives, outputs, saturate_modulation
+from ..model.equilibrium import OperatingPoint
+from ..model.params import I_DELTA, I_OMEGA, INPUTS, SystemParams
 from ..simulation.result import drive
+from ..simulation.scenarios import Scenario, Step
 
 __all__ = ["compare", "reference"]
 

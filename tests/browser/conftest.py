@@ -165,7 +165,7 @@ def open_dashboard(browser: Any, url: str, *, width: int = 1680, height: int = 1
                            timeout=timeout * 1000)
     page.wait_for_function(f"() => ({PLOT_DATA_JS})('ctrl_bars') !== null",
                            timeout=timeout * 1000)
-    # the bars are painted before the rest of the page is sent (owpp_dash.first_paint)
+    # the bars are painted before the rest of the page is sent (owpp_dash.page.first_paint)
     page.wait_for_function(PAGE_COMPLETE_JS, timeout=timeout * 1000)
     return page
 
@@ -186,7 +186,7 @@ FIND_PLOT_JS = """(id) => {
 
 BAR_SVG_JS = """(id) => document.querySelector(`#root svg[data-plot-id="${id}"]`)"""
 """JS returning the Selection bar chart (SVG, :mod:`owpp_dash.figures.svg_bars`) of an id, as
-viser's client draws it (not the splash's, :mod:`owpp_dash.splash`, outside viser's ``#root``)."""
+viser's client draws it (not the splash's, :mod:`owpp_dash.views.splash`, outside viser's ``#root``)."""
 
 PLOT_DATA_JS = f"""(id) => {{
   const svg = ({BAR_SVG_JS})(id);

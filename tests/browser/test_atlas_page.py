@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from owpp_dash.atlas_cct import CCT_UPPER
+from owpp_dash.views.atlas_cct import CCT_UPPER
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers_atlas",
                                                Path(__file__).with_name("conftest.py"))

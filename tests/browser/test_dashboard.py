@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from owpp_dash import pipeline as pl
-from owpp_dash.views import LEARN_PLOTS, SIM_SIGNALS
+from owpp_dash.views.panel import LEARN_PLOTS, SIM_SIGNALS
 
 # The helpers live in this directory's conftest.py; load it under its own name so
 # that a tests/conftest.py elsewhere can never shadow it.
@@ -84,7 +84,7 @@ def test_page_loads_and_draws_the_bars_of_the_defaults(page: Any) -> None:
                            for u in g["ticks"][k + 1:]), (plot, t["text"])
     tabs = page.evaluate("() => Array.from(document.querySelectorAll('[role=tab]'))"
                          ".map(t => t.getAttribute('title'))")
-    from owpp_dash.controls import DETAIL_TABS
+    from owpp_dash.controls.panel import DETAIL_TABS
 
     assert tabs == [*DETAIL_TABS, "Selection", "Modes", "Mode & controller", "Ranking", "Sweep",
                     "Atlas", "Simulation", "Neural learning", "Operating point", "Lessons"]
@@ -103,10 +103,10 @@ FIRST_SEEN_JS = """(() => {
 
 def test_a_new_page_paints_the_bars_before_the_controls_and_plotly_after(
         browser: Any, dash_server: Any) -> None:
-    """owpp_dash.first_paint: the bars (SVG) are in the page before any control, the page
+    """owpp_dash.page.first_paint: the bars (SVG) are in the page before any control, the page
     says so at once (the controls follow well inside the server's 3 s wait for a page that
     does not answer) and plotly.js is evaluated only after the bars."""
-    from owpp_dash.first_paint import FIRST_PAINT_TIMEOUT_S
+    from owpp_dash.page.first_paint import FIRST_PAINT_TIMEOUT_S
 
     ctx = browser.new_context(viewport={"width": 1280, "height": 720})
     ctx.add_init_script(FIRST_SEEN_JS)
@@ -176,7 +176,7 @@ def _load_recording_splash(browser: Any, url: str) -> tuple[dict[str, Any], Any,
 
 def test_the_splash_paints_the_defaults_bars_before_viser_and_leaves_for_its_bars(
         browser: Any, dash_server: Any) -> None:
-    """owpp_dash.splash: the served page's own bars are on screen before viser's client has
+    """owpp_dash.views.splash: the served page's own bars are on screen before viser's client has
     drawn anything, they are the analysis of the defaults, and the splash is removed only
     once viser's client has drawn its bars (the two are never both missing)."""
     r, p, ctx = _load_recording_splash(browser, dash_server.url)

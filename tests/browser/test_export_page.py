@@ -11,9 +11,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import export, export_runs, run_info
 from owpp_dash import pipeline as pl
-from owpp_dash.views import SIM_SIGNALS
+from owpp_dash.export import bundle as export
+from owpp_dash.export import runs as export_runs
+from owpp_dash.pipeline import run_info
+from owpp_dash.views.panel import SIM_SIGNALS
 
 pytestmark = pytest.mark.browser
 

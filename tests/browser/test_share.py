@@ -2,7 +2,7 @@
 
 The server never sees the page's address (viser's websocket URL has no
 query); the share view's page script reads it and hands it over, and puts the
-page's settings back into the address bar (owpp_dash/share_view.py). Only a
+page's settings back into the address bar (owpp_dash/views/share_view.py). Only a
 browser can show that this works, so this is checked here; the validation,
 the round trips and the session's handling are tested in-process in
 ``tests/test_dash_settings.py``.

@@ -148,7 +148,7 @@ def test_four_browsers_moving_sliders_raise_no_page_error(browser: Any, dash_ser
                                        rtol=1e-9, atol=1e-15)
             for plot in ("ctrl_bars", "obs_bars"):
                 assert _labels_inside(p, plot), f"{plot}: a label is clipped"
-        # The race itself, on purpose (owpp_dash.plotly_guard), then let every page
+        # The race itself, on purpose (owpp_dash.page.plotly_guard), then let every page
         # finish its frames before reading the errors.
         for p in pages:
             assert p.evaluate(RACE_JS) is True

@@ -17,7 +17,7 @@ import pytest
 
 import owpp_model as om
 from owpp_dash import pipeline as pl
-from owpp_model.mode_shape import mode_shape
+from owpp_model.analysis.mode_shape import mode_shape
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers_teaching",
                                                Path(__file__).with_name("conftest.py"))

@@ -68,10 +68,10 @@ def check_model_pair(input: str, output: str, condition: str) -> None:  # noqa: 
         If the model has no such control input or output, or the pair's
         residue at the EM mode is zero (it cannot act).
     """
-    from owpp_model.controllers.lead_lag import PairCannotActError, em_residue
-    from owpp_model.equilibrium import solve_operating_point
-    from owpp_model.linear import linearize
-    from owpp_model.params import CONTROL_INPUTS, HEAVY, LIGHT, SystemParams
+    from owpp_model.controllers.lead_lag.controller import PairCannotActError, em_residue
+    from owpp_model.model.equilibrium import solve_operating_point
+    from owpp_model.model.linear import linearize
+    from owpp_model.model.params import CONTROL_INPUTS, HEAVY, LIGHT, SystemParams
 
     params = SystemParams()
     lin = linearize(params, solve_operating_point(params, {"heavy": HEAVY, "light": LIGHT}[condition]))
@@ -92,7 +92,7 @@ def check_model_pair(input: str, output: str, condition: str) -> None:  # noqa: 
 
 
 def _acts(lin: object, input: str, output: str) -> bool:  # noqa: A002 - the model's word
-    from owpp_model.controllers.lead_lag import em_residue
+    from owpp_model.controllers.lead_lag.controller import em_residue
     try:
         em_residue(lin, input, output)  # type: ignore[arg-type]
     except ValueError:

@@ -125,11 +125,11 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
     -------
     PretrainProblem
     """
+    from owpp_model.analysis.modal import modal_analysis
     from owpp_model.controllers.sampled_loop import default_delay
-    from owpp_model.linear import linearize
-    from owpp_model.modal import modal_analysis
-    from owpp_model.scenarios import Scenario, Step
+    from owpp_model.model.linear import linearize
     from owpp_model.simulate import simulate, simulate_linear
+    from owpp_model.simulation.scenarios import Scenario, Step
 
     lin = linearize(params, op)
     modes = modal_analysis(lin)
@@ -168,8 +168,8 @@ def model_problem(*, input: str = "M2", output: str = "delta", u_max: float = 0.
                   condition: str = "heavy", linear: bool = True,
                   u_min: float | None = None, Td: float | None = None) -> PretrainProblem:
     """:func:`plant_problem` at the paper's default parameters and a Table 1 condition."""
-    from owpp_model.equilibrium import solve_operating_point
-    from owpp_model.params import HEAVY, LIGHT, SystemParams
+    from owpp_model.model.equilibrium import solve_operating_point
+    from owpp_model.model.params import HEAVY, LIGHT, SystemParams
 
     conds = {"heavy": HEAVY, "light": LIGHT}
     if condition not in conds:

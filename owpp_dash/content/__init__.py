@@ -1,0 +1,3 @@
+"""The dashboard's words: display names and units, teaching texts, error messages and
+the lessons' data.
+"""

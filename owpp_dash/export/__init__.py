@@ -1,0 +1,2 @@
+"""The download: the export bundle, its runs and figures as files, and the zip writer.
+"""
