@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from owpp_model.analysis.eigen import damping_ratio, frequency_hz
+
 from .base import GRID, PALETTE, STALE_COLOR, FigureSpec, base_layout, finite_list
 
 __all__ = ["eigen_map", "em_locus", "DAMPING_LINES"]
@@ -75,8 +77,8 @@ def _mode_traces(lam: np.ndarray, em: complex, hover: list[str], stale: bool) ->
 
 
 def _em_annotation(em: complex) -> dict[str, Any]:
-    zeta = -em.real / abs(em) if abs(em) > 0 else float("nan")
-    return {"text": f"EM mode: {em.real:.3f} ± j{abs(em.imag):.3f}  (f = {abs(em.imag) / (2 * math.pi):.3f}"
+    zeta = float(damping_ratio(em))
+    return {"text": f"EM mode: {em.real:.3f} ± j{abs(em.imag):.3f}  (f = {float(frequency_hz(em)):.3f}"
                     f" Hz, ζ = {zeta * 100:.2f} %)",
             "xref": "paper", "yref": "paper", "x": 0.01, "y": 0.99, "xanchor": "left",
             "yanchor": "top", "showarrow": False, "bgcolor": "rgba(255,255,255,0.85)",

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from owpp_model.analysis.eigen import damping_ratio
+
 from .bars import measure_bars
 from .base import GRID, STALE_COLOR, FigureSpec, base_layout, finite_list
 from .eigen import DAMPING_LINES, _check_damping, _plane_axes, _ray_labels, _rays
@@ -47,7 +49,7 @@ def _deg(angle: float, decimals: int = 0) -> str:
 
 
 def _zeta(lam: complex) -> float:
-    return -lam.real / abs(lam) if abs(lam) > 0 else 0.0
+    return float(damping_ratio(lam))
 
 
 def mode_shape_compass(labels: Sequence[str], shape: np.ndarray, *, eigenvalue: complex,

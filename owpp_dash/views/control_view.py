@@ -38,6 +38,7 @@ from owpp_dash.pipeline.runs import (
     make_controller,
 )
 from owpp_dash.views.metrics_view import METRIC_ROWS, MetricsData, metrics_data, metrics_table, status_words
+from owpp_model.analysis.eigen import EM_IMAG_TOL, damping_ratio
 from owpp_model.controllers.margins import LoopMargins, loop_margins
 
 __all__ = ["ANGLE_SIGNALS", "ERR_SCALE", "ERR_UNIT", "METRIC_ROWS", "MetricsData",
@@ -93,15 +94,14 @@ def headroom_text(a: Analysis, spec: ControllerSpec) -> str:
 
 
 def _fmt_eig(lam: complex) -> str:
-    z = -lam.real / abs(lam) if lam != 0 else 1.0
-    return f"{lam.real:+.3f} ± j{abs(lam.imag):.3f} (ζ {z:.3f})"
+    return f"{lam.real:+.3f} ± j{abs(lam.imag):.3f} (ζ {float(damping_ratio(lam)):.3f})"
 
 
 def _least_damped(ev: np.ndarray, n: int = N_MODES) -> list[complex]:
     """The ``n`` least damped eigenvalues, one of each complex pair."""
     ev = np.asarray(ev)
-    ev = ev[ev.imag >= -1e-12]
-    z = -ev.real / np.maximum(np.abs(ev), 1e-300)
+    ev = ev[ev.imag >= -EM_IMAG_TOL]
+    z = damping_ratio(ev)
     return [complex(v) for v in ev[np.argsort(z)][:n]]
 
 
