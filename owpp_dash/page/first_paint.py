@@ -11,10 +11,11 @@ before this and the SVG bars: first bars 2.23 s against 3.10 s.
 
 :func:`request` adds a hidden text box and sends a page script that, after the
 next paint (an animation frame, then a task), sets that box through the
-client's own message path (``window.__viserMutable.sendMessage``, viser's
-test hook: if it is missing the page sends nothing). :meth:`FirstPaint.wait`
-blocks until the box changes or a timeout passes; a page that does not answer
-(viser changed, or a client that runs no JavaScript) is only slower.
+client's own message path (``sendMessage`` of viser's test hook,
+:data:`owpp_dash.viser_compat.VISER_MUTABLE_JS`: if it is missing the page
+sends nothing). :meth:`FirstPaint.wait` blocks until the box changes or a
+timeout passes; a page that does not answer (viser changed, or a client that
+runs no JavaScript) is only slower.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import re
 import threading
 from typing import Any
 
+from owpp_dash import viser_compat
 from owpp_dash.page.page_script import run_script
 
 __all__ = ["FIRST_PAINT_TIMEOUT_S", "FirstPaint", "PAINTED", "ack_uuid", "request"]
@@ -36,7 +38,7 @@ PAINTED = "painted"
 """The value the page sets the hidden box to."""
 _JS = """/*owpp-first-paint:{uuid}*/ requestAnimationFrame(() => setTimeout(() => {{
   {after_paint}
-  const m = window.__viserMutable;
+  const m = {viser_mutable};
   if (m && typeof m.sendMessage === 'function')
     m.sendMessage({{type: 'GuiUpdateMessage', uuid: '{uuid}', updates: {{value: '{painted}'}}}});
 }}, 0));"""
@@ -88,5 +90,7 @@ def request(client: Any, after_paint: str = "") -> FirstPaint:
     """
     box = client.gui.add_text("first paint", "", visible=False)
     pending = FirstPaint(box)
-    run_script(client, _JS.format(uuid=box._impl.uuid, painted=PAINTED, after_paint=after_paint))
+    run_script(client, _JS.format(uuid=viser_compat.element_uuid(box), painted=PAINTED,
+                                  after_paint=after_paint,
+                                  viser_mutable=viser_compat.VISER_MUTABLE_JS))
     return pending

@@ -1,14 +1,16 @@
-"""Run a script in the page: the one place that sends viser's ``RunJavascriptMessage``.
+"""Run a script in the page: the one place the dashboard's page scripts are sent from.
 
-viser itself uses this message to load plotly.js; the dashboard uses it for
-its page scripts (the plotly bundle and purge guard, the fold keys, the
-camera's key guard, the atlas click). It is viser's private API: if viser
-changes it, this module is the one to follow.
+They go with the message viser itself loads plotly.js with
+(:func:`owpp_dash.viser_compat.run_javascript`): the
+plotly bundle and purge guard, the fold keys, the camera's key guard, the
+atlas click.
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+from owpp_dash import viser_compat
 
 __all__ = ["run_script"]
 
@@ -23,7 +25,4 @@ def run_script(target: Any, source: str) -> None:
     source : str
         The script; it runs once per browser, in order with the other messages.
     """
-    from viser import _messages
-
-    target.gui._websock_interface.queue_message(  # type: ignore[attr-defined]
-        _messages.RunJavascriptMessage(source=source))
+    viser_compat.run_javascript(target, source)

@@ -23,6 +23,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from owpp_dash import viser_compat
 from owpp_dash.page.page_script import run_script
 
 BUNDLE_PATH = Path(__file__).resolve().parents[1] / "vendor" / "plotly-basic.min.js"
@@ -106,18 +107,15 @@ def install(client: Any) -> None:
 
     Raises
     ------
-    RuntimeError
+    owpp_dash.viser_compat.ViserCompatError
         If this viser has no such flag (the way viser loads plotly.js changed):
         the page would get both bundles, so the dashboard refuses to start.
     """
     gui = client.gui
-    if not hasattr(gui, "_setup_plotly_js"):
-        raise RuntimeError("viser no longer has GuiApi._setup_plotly_js; "
-                           "owpp_dash.page.plotly_bundle must follow how it loads plotly.js")
-    if gui._setup_plotly_js:
+    if viser_compat.plotly_js_sent(gui):
         return
     run_script(client, LOADER_JS % json.dumps(bundle_source()))
-    gui._setup_plotly_js = True
+    viser_compat.mark_plotly_js_sent(gui)
 
 
 def release(client: Any) -> None:

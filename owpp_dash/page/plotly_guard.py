@@ -16,9 +16,10 @@ undefined (reading '_redrawFromAutoMarginCount')". A purge one task after the
 :data:`PLOTLY_PURGE_GUARD_JS` wraps ``Plotly.react`` to remember each
 drawing's promise on its plot and ``Plotly.purge`` to wait for it: the plot
 is still purged (its listeners and WebGL contexts freed), only after its last
-drawing has finished. :func:`install` sends the script to one browser with
-viser's ``RunJavascriptMessage`` (the message viser itself loads plotly.js
-with), after the plots it guards were added, so that plotly.js is there.
+drawing has finished. :func:`install` sends the script to one browser
+(:func:`owpp_dash.page.page_script.run_script`, the message viser itself
+loads plotly.js with), after the plots it guards were added, so that
+plotly.js is there.
 """
 
 from __future__ import annotations

@@ -152,8 +152,8 @@ def guard_widget_keys(target: viser.ViserServer | viser.ClientHandle) -> None:
     """Keep the keys of focused GUI widgets from moving the 3D camera (see
     :data:`WIDGET_KEY_GUARD_JS`); the canvas keeps its keyboard navigation.
 
-    Sends the script with viser's ``RunJavascriptMessage`` (the message viser
-    itself uses to load plotly.js) on the target's GUI connection: a server's
-    goes to every client, present and future; a client's to that browser.
+    Sends the script with :func:`owpp_dash.page.page_script.run_script` on the
+    target's GUI connection: a server's goes to every client, present and
+    future; a client's to that browser.
     """
     run_script(target, WIDGET_KEY_GUARD_JS)

@@ -18,7 +18,8 @@ update loop. The real page only ever sends ``{"value": v}``
 Two checks, both pure, both refusing with a reason for the log:
 
 * :func:`shape_refusal`: a message's fields against their annotations in
-  ``viser._messages`` (text where text is declared, finite floats of at most
+  viser's message classes (:data:`owpp_dash.viser_compat.messages`: text
+  where text is declared, finite floats of at most
   :data:`MAX_FLOAT`, ints of at most :data:`MAX_INT`, dicts keyed by text,
   tuples of the declared length, literals among their values; strings of at
   most :data:`MAX_TEXT` characters; camera images of at most
@@ -42,7 +43,8 @@ import math
 import typing
 from typing import Any, Literal, Union
 
-from viser import _messages
+from owpp_dash import viser_compat
+from owpp_dash.viser_compat import messages as wire
 
 __all__ = ["refusal", "shape_refusal", "guard", "guard_server",
            "upload_refusal", "MAX_FLOAT", "MAX_INT", "MAX_TEXT", "MAX_IMAGE_PX", "MAX_UPLOAD_BYTES"]
@@ -139,7 +141,7 @@ def shape_refusal(message: Any) -> str | None:
         why = _type_refusal(getattr(message, name, None), ann)
         if why is not None:
             return f"{cls.__name__}.{name} {why}"
-    if isinstance(message, _messages.ViewerCameraMessage) and not (
+    if isinstance(message, wire.ViewerCameraMessage) and not (
             0 <= message.image_width <= MAX_IMAGE_PX and 0 <= message.image_height <= MAX_IMAGE_PX):
         return f"camera image {message.image_width}×{message.image_height} px is beyond {MAX_IMAGE_PX} px"
     return None
@@ -149,7 +151,7 @@ def _check_dispatch(iface: Any) -> None:
     """Drop a message failing :func:`shape_refusal` before ``iface`` hands it to any handler."""
     if getattr(iface, _CHECKED, False):
         return
-    dispatch = iface._handle_incoming_message     # viser looks it up per message
+    dispatch = viser_compat.incoming_dispatch(iface)
 
     async def checked(client_id: int, message: Any) -> None:
         why = shape_refusal(message)
@@ -158,7 +160,7 @@ def _check_dispatch(iface: Any) -> None:
             return
         await dispatch(client_id, message)
 
-    iface._handle_incoming_message = checked
+    viser_compat.set_incoming_dispatch(iface, checked)
     setattr(iface, _CHECKED, True)
 
 
@@ -168,11 +170,11 @@ def guard_server(server: Any) -> None:
     Idempotent. ``server`` is a ``viser.ViserServer``; a connection is guarded
     as it opens, before its first message.
     """
-    ws = server._websock_server
+    ws = viser_compat.websock_server(server)
     if getattr(ws, _CHECKED, False):
         return
     _check_dispatch(ws)
-    ws._client_connect_cb.insert(0, _check_dispatch)
+    viser_compat.prepend_connect_callback(ws, _check_dispatch)
 
 
 # ---------------------------------------------------------------- GUI values
@@ -201,7 +203,7 @@ def refusal(state: Any, updates: dict[str, Any]) -> str | None:
     Parameters
     ----------
     state : viser handle state
-        ``handle._impl`` of the element: its current ``value``, and
+        The element's state (:func:`owpp_dash.viser_compat.element_state`): its current ``value``, and
         ``options`` / ``min`` / ``max`` in ``state.props`` (or on ``state``).
     updates : dict
         The message's ``updates``.
@@ -235,17 +237,16 @@ def guard(gui: Any) -> None:
     Also checks the shape of every message of ``gui``'s connection and of its
     server (:func:`guard_server`), for a caller that has not done so.
     """
-    iface = gui._websock_interface
+    iface = viser_compat.websock_interface(gui)
     _check_dispatch(iface)
-    server = getattr(gui._owner, "_viser_server", gui._owner)
-    if hasattr(server, "_websock_server"):
+    server = viser_compat.gui_server(gui)
+    if server is not None:
         guard_server(server)
-    original = gui._handle_gui_updates
+    original = viser_compat.gui_update_handler(gui)
 
-    async def checked(client_id: int, message: _messages.GuiUpdateMessage) -> None:
+    async def checked(client_id: int, message: wire.GuiUpdateMessage) -> None:
         uuid = message.uuid
-        handle = gui._gui_input_handle_from_uuid.get(uuid) if isinstance(uuid, str) else None
-        state = None if handle is None else handle._impl
+        state = viser_compat.input_state(gui, uuid) if isinstance(uuid, str) else None
         if state is not None:
             if state.is_button and _prop(state, "options") is None:
                 ok = isinstance(message.updates, dict) and set(message.updates) == {"value"}
@@ -262,8 +263,8 @@ def guard(gui: Any) -> None:
             return
         await original(client_id, message)
 
-    iface.unregister_handler(_messages.GuiUpdateMessage, original)
-    iface.register_handler(_messages.GuiUpdateMessage, checked)
+    iface.unregister_handler(wire.GuiUpdateMessage, original)
+    iface.register_handler(wire.GuiUpdateMessage, checked)
     _guard_uploads(gui)
 
 
@@ -275,26 +276,25 @@ def upload_refusal(gui: Any, message: Any) -> str | None:
     any element's value to the uploaded file) and stay within
     :data:`MAX_UPLOAD_BYTES` in all its parts.
     """
-    if isinstance(message, _messages.FileTransferStartUpload):
-        handle = gui._gui_input_handle_from_uuid.get(message.source_component_uuid)
-        value = getattr(handle._impl, "value", None) if handle is not None else None
-        if handle is None or isinstance(value, (bool, int, float, str, tuple)):
+    if isinstance(message, wire.FileTransferStartUpload):
+        state = viser_compat.input_state(gui, message.source_component_uuid)
+        value = getattr(state, "value", None) if state is not None else None
+        if state is None or isinstance(value, (bool, int, float, str, tuple)):
             return "the transfer does not name an upload button"
         size, parts = message.size_bytes, message.part_count
         if not (0 <= size <= MAX_UPLOAD_BYTES and 0 <= parts <= size):
             return (f"{message.size_bytes} bytes in {message.part_count} parts "
                     f"(at most {MAX_UPLOAD_BYTES} bytes)")
         return None
-    state = gui._current_file_upload_states.get(message.transfer_uuid)
+    state = viser_compat.upload_state(gui, message.transfer_uuid)
     if state is not None and state["transferred_bytes"] + len(message.content) > state["total_bytes"]:
         return "the parts exceed the declared size"
     return None
 
 
 def _guard_uploads(gui: Any) -> None:
-    iface = gui._websock_interface
-    for cls, original in ((_messages.FileTransferStartUpload, gui._handle_file_transfer_start),
-                          (_messages.FileTransferPart, gui._handle_file_transfer_part)):
+    iface = viser_compat.websock_interface(gui)
+    for cls, original in viser_compat.upload_handlers(gui):
         def checked(client_id: int, message: Any, original: Any = original) -> None:
             why = upload_refusal(gui, message)
             if why is not None:

@@ -18,8 +18,8 @@ though the page hides the share button. So:
 
 viser 1.1.1 does not expose the handshake's headers on its ``ClientHandle``;
 :func:`handshake_headers` reads them from the websocket connection viser keeps
-per client (``server._websock_server._live_connections``), a private
-attribute, checked by ``tests/test_origin.py`` on every upgrade.
+per client (:func:`owpp_dash.viser_compat.live_connections`, viser's private
+API, checked by ``tests/test_origin.py`` and ``tests/test_viser_compat.py``).
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ import logging
 from collections.abc import Iterable
 from typing import Any
 from urllib.parse import urlsplit
+
+from owpp_dash import viser_compat
 
 __all__ = ["origin_allowed", "normalise_origin", "handshake_headers", "refuse",
            "disable_share_tunnel"]
@@ -87,7 +89,7 @@ def handshake_headers(server: Any, client_id: int) -> tuple[str | None, str | No
         If viser keeps no connection for the client (it left, or viser's
         internals changed: then every connection must be refused).
     """
-    conns = getattr(getattr(server, "_websock_server", None), "_live_connections", None)
+    conns = viser_compat.live_connections(server)
     if conns is None or client_id not in conns:
         raise LookupError(f"no websocket connection recorded for client {client_id}")
     headers = conns[client_id].request.headers
@@ -96,10 +98,10 @@ def handshake_headers(server: Any, client_id: int) -> tuple[str | None, str | No
 
 def refuse(server: Any, client_id: int, reason: str) -> None:
     """Close the websocket of ``client_id`` with code 1008 (policy violation)."""
-    conn = server._websock_server._live_connections.get(client_id)
+    conn = viser_compat.live_connections(server).get(client_id)  # type: ignore[union-attr]
     if conn is None:
         return
-    loop = server._event_loop
+    loop = viser_compat.event_loop(server)
     coro = conn.close(code=1008, reason=reason[:120])
     try:
         running = asyncio.get_running_loop()

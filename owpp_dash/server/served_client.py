@@ -7,9 +7,10 @@ page's main thread, before the app can start and connect. :func:`prepare`
 does that once, in Python, into the per-user cache
 (``<cache>/viser-client/<viser version>-<hash>/index.html``): the same page
 with the CSS in a ``<style>``, the JavaScript and the decoder as plain text,
-and a small loader that compiles the decoder, publishes it as
-``globalThis.__viserZstdWasm`` (the app decodes its websocket messages with
-it) and runs the app, as viser's loader does, minus the decompression. Still
+and a small loader that compiles the decoder, publishes it where viser's
+loader does (:data:`owpp_dash.viser_compat.ZSTD_WASM_JS`; the app decodes its
+websocket messages with it) and runs the app, as viser's loader does, minus
+the decompression. Still
 one request (3.3 MB, about 0.9 MB gzipped on the wire): files fetched apart
 made the page wait for the server on a loaded machine.
 
@@ -52,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from owpp_dash import viser_compat
 from owpp_dash.server import client_cache
 
 __all__ = ["CLIENT_DIR_NAME", "UnpackError", "plain_page", "prepare", "Serving", "serving",
@@ -158,7 +160,6 @@ frame (16 ms) instead: mouse drags to redrawn bars, median of 30, 66.5 and
 60.4 ms against 98.5 and 87.8 ms for viser's 50 ms, interleaved A/B
 (2026-12-21). The server takes the extra messages in its stride: the analysis
 is latest-wins."""
-_SENDER_RE = re.compile(r"(\.guiActions\.updateGuiProps,[\w$]+=[\w$]+\()50(\)\.send,)")
 
 
 def patch_gui_sender(js: str, interval_ms: int = GUI_SEND_INTERVAL_MS) -> str:
@@ -170,22 +171,21 @@ def patch_gui_sender(js: str, interval_ms: int = GUI_SEND_INTERVAL_MS) -> str:
         If the sender is not found exactly once where viser 1.1.1 has it (the
         GUI context's ``updateGuiProps, n = throttledSender(50).send``).
     """
-    found = _SENDER_RE.findall(js)
-    if len(found) != 1:
-        raise UnpackError(f"viser's GUI message sender (throttled at 50 ms) was found "
-                          f"{len(found)} times, not once")
-    return _SENDER_RE.sub(lambda m: f"{m.group(1)}{int(interval_ms)}{m.group(2)}", js)
+    try:
+        return viser_compat.patch_gui_send_interval(js, interval_ms)
+    except viser_compat.ViserCompatError as exc:
+        raise UnpackError(str(exc)) from None
 
 
 _LOADER = """<script type="module">
       const w = atob(document.getElementById("viser-zstd").textContent.trim());
-      globalThis.__viserZstdWasm = await WebAssembly.compile(
+      {zstd_wasm} = await WebAssembly.compile(
         Uint8Array.from(w, (c) => c.charCodeAt(0)));
       const app = document.createElement("script");
       app.type = "module";
       app.textContent = document.getElementById("viser-app").textContent;
       document.head.appendChild(app);
-    </script>"""
+    </script>""".replace("{zstd_wasm}", viser_compat.ZSTD_WASM_JS)
 """Publishes the zstd decoder (as viser's loader does), then runs the app's module."""
 _UNSAFE = re.compile(r"</script|</style|<!--", re.I)
 

@@ -2,7 +2,7 @@
 
 viser 1.1.1 reads each GUI icon from its ``tabler-icons.zip`` (about 4,300
 files), opening and indexing the whole archive for every icon it has not
-read before (``viser._icons.svg_from_icon``, cached per icon afterwards). The
+read before (:func:`owpp_dash.viser_compat.svg_from_icon`, cached per icon afterwards). The
 dashboard uses about fifteen icons, so the first page after a start paid
 fifteen archive openings inside its session's construction: 0.5 s on a quiet
 machine and, measured with the machine's two cores shared by five agents,
@@ -18,6 +18,8 @@ import threading
 from pathlib import Path
 
 import viser
+
+from owpp_dash import viser_compat
 
 __all__ = ["used_icons", "warm_icons", "start"]
 
@@ -44,11 +46,9 @@ def used_icons(package: Path = _PACKAGE) -> list[viser.Icon]:
 
 def warm_icons(icons: list[viser.Icon] | None = None) -> int:
     """Read ``icons`` (default :func:`used_icons`) into viser's icon cache; how many."""
-    from viser._icons import svg_from_icon
-
     todo = used_icons() if icons is None else icons
     for icon in todo:
-        svg_from_icon(icon)
+        viser_compat.svg_from_icon(icon)
     return len(todo)
 
 

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 
 import viser
 
+from owpp_dash import viser_compat
 from owpp_dash.controls import panel as ct
 from owpp_dash.controls import settings as st
 
@@ -208,7 +209,7 @@ class ShareView:
             q = st.to_query(s)
             if address and q != self.query:
                 self.query = q
-                self.script.content = page_script(self.link._impl.uuid, q, self.keep)
+                self.script.content = page_script(viser_compat.element_uuid(self.link), q, self.keep)
             return s
 
     def load(self, s: st.DashSettings, source: str) -> None:
@@ -290,7 +291,7 @@ def build_share_view(gui: viser.GuiApi) -> ShareView:
     """Build the share section where called (e.g. inside a folder or tab); then :meth:`ShareView.bind`."""
     gui.add_markdown(_HELP)
     link = gui.add_text("Link", "", hint="Copy to share this view; paste a link to load it")
-    script = gui.add_html(page_script(link._impl.uuid))
+    script = gui.add_html(page_script(viser_compat.element_uuid(link)))
     download = gui.add_button("Download settings (JSON)", icon=viser.Icon.DOWNLOAD)
     upload = gui.add_upload_button("Load settings (JSON)", icon=viser.Icon.UPLOAD,
                                    mime_type="application/json,.json")
