@@ -38,10 +38,10 @@ PAINTED = "painted"
 """The value the page sets the hidden box to."""
 _JS = """/*owpp-first-paint:{uuid}*/ requestAnimationFrame(() => setTimeout(() => {{
   {after_paint}
-  const m = {viser_mutable};
+  const m = VISER_MUTABLE;
   if (m && typeof m.sendMessage === 'function')
     m.sendMessage({{type: 'GuiUpdateMessage', uuid: '{uuid}', updates: {{value: '{painted}'}}}});
-}}, 0));"""
+}}, 0));""".replace("VISER_MUTABLE", viser_compat.VISER_MUTABLE_JS)
 _UUID_RE = re.compile(r"/\*owpp-first-paint:([^*]+)\*/")
 
 
@@ -91,6 +91,5 @@ def request(client: Any, after_paint: str = "") -> FirstPaint:
     box = client.gui.add_text("first paint", "", visible=False)
     pending = FirstPaint(box)
     run_script(client, _JS.format(uuid=viser_compat.element_uuid(box), painted=PAINTED,
-                                  after_paint=after_paint,
-                                  viser_mutable=viser_compat.VISER_MUTABLE_JS))
+                                  after_paint=after_paint))
     return pending
