@@ -64,10 +64,10 @@ WAIT_JS = """([pw, since]) => (window.__owppProbe ? window.__owppProbe.drawn : [
 
 
 def _expected(pw: float) -> list[float]:
-    from owpp_dash import pipeline as pl
+    from owpp_dash.pipeline import analysis as pa
 
-    a = pl.analyse(dataclasses.replace(pl.DashInputs(), Pw=pw))
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(dataclasses.replace(pa.DashInputs(), Pw=pw))
+    assert isinstance(a, pa.Analysis)
     return [float(v) for v in a.measures.controllability]
 
 

@@ -91,21 +91,22 @@ def best_pair(runs: int) -> float:
 
 
 def export(runs: int) -> float:
-    from owpp_dash import pipeline as pl
     from owpp_dash.controls.number_field import T_END_MAX
     from owpp_dash.export import bundle as ex
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    spec = pl.ControllerSpec(kind="lead-lag")
-    res = pl.run_simulation(a, dataclasses.replace(pl.DisturbanceSpec(), preset="custom",
-                                                   t_end=2.0), pl.make_controller(spec, a))
+    from owpp_dash.pipeline import analysis as pa
+    from owpp_dash.pipeline import runs as pr
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    spec = pr.ControllerSpec(kind="lead-lag")
+    res = pr.run_simulation(a, dataclasses.replace(pr.DisturbanceSpec(), preset="custom",
+                                                   t_end=2.0), pr.make_controller(spec, a))
     n = int(round(T_END_MAX / 0.01)) + 1
     rng = np.random.default_rng(0)
     t = np.linspace(0.0, T_END_MAX, n)
-    recs: dict[str, Any] = {k: pl.RunRecord(dataclasses.replace(spec, kind=k), t,
+    recs: dict[str, Any] = {k: pr.RunRecord(dataclasses.replace(spec, kind=k), t,
                                             {s: rng.standard_normal(n) for s in res.y}, "ok",
                                             "", dict(res.metrics), {}, {})
-                            for k in pl.CONTROLLER_KINDS}
+                            for k in pr.CONTROLLER_KINDS}
     ex.plotly_part()                      # compressed once per process (warm_up)
     times, size = [], 0
     for _ in range(runs):

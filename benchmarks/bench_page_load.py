@@ -65,10 +65,10 @@ WIDTH, HEIGHT = 1680, 1000
 
 def expected_bars() -> list[float]:
     """Controllability bars of the dashboard's default setting (the model, in this process)."""
-    from owpp_dash import pipeline as pl
+    from owpp_dash.pipeline import analysis as pa
 
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     return [float(v) for v in a.measures.controllability]
 
 

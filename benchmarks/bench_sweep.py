@@ -23,7 +23,8 @@ import numpy as np  # noqa: E402
 from timing import median_ms  # noqa: E402
 
 import owpp_model as om  # noqa: E402
-from owpp_model.analysis.sweep import sweep, wind_ramp  # noqa: E402
+from owpp_model.analysis.sweep import sweep  # noqa: E402
+from owpp_model.analysis.sweep_ranges import wind_ramp  # noqa: E402
 
 BUDGET_MS = 100.0
 

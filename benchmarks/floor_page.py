@@ -30,14 +30,14 @@ def serve(port: int) -> None:
     import viser
 
     from owpp_dash import figures as fg
-    from owpp_dash import pipeline as pl
     from owpp_dash.controls.panel import Display
+    from owpp_dash.pipeline import analysis as pa
     from owpp_dash.server import served_client
     from owpp_dash.views.panel import BARS_FRAME
     from owpp_dash.views.result_views import bar_figures
 
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     figs = bar_figures(a, a, Display())
     with served_client.serving(served_client.prepare()):
         server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)

@@ -2,12 +2,15 @@
 
 Per unit and radians everywhere; see ``docs/model.md`` for the derivation.
 
-The public names are listed in ``__all__``. Building blocks that are not part
-of it stay importable from their modules: the network solution
-(``owpp_model.model.dynamics.network``), the raw Jacobians
-(``owpp_model.model.linear.jacobians``), the eigen kernel (``owpp_model.analysis.eigen``),
-the named state/input positions (``owpp_model.model.params.I_DELTA`` ...), and the
-test oracles (``owpp_model.testing``).
+This package is the library's documented top-level surface (the README's
+``import owpp_model as om; om.solve_operating_point(...)``) and the one intended
+re-export: the names in ``__all__`` are defined in the subpackages and bound here.
+Everywhere else, modules import a name from the module that defines it (no façade
+modules, issue 22). Building blocks that are not part of ``__all__`` are imported
+from their defining modules: the network solution (``owpp_model.model.dynamics.network``),
+the raw Jacobians (``owpp_model.model.linear.jacobians``), the eigen kernel
+(``owpp_model.analysis.eigen``), the named state/input positions
+(``owpp_model.model.variables.I_DELTA`` ...), and the test oracles (``owpp_model.testing``).
 
 ``owpp_model.sweep``, ``owpp_model.simulate`` and ``owpp_model.best_pair`` are the functions
 (``owpp_model.simulate`` shadows its module as an attribute): import the modules' other names with
@@ -38,26 +41,16 @@ from .model.equilibrium import (
     solve_operating_point,
 )
 from .model.linear import LinearModel, UnknownSignalError, linearize
-from .model.params import (
-    CANDIDATE_INPUTS,
-    CONTROL_INPUTS,
-    DC_LINK_PRESETS,
-    HEAVY,
-    INPUTS,
-    LIGHT,
-    OUTPUTS,
-    PARAM_RANGES,
-    STATES,
-    ModelOptions,
-    OperatingConditions,
-    ParameterError,
-    SystemParams,
-)
-from .model.vector_control import VectorControl
-from .simulate import SimResult, simulate, simulate_linear
+from .model.options import ModelOptions, VectorControl
+from .model.param_checks import ParameterError
+from .model.params import DC_LINK_PRESETS, HEAVY, LIGHT, PARAM_RANGES, OperatingConditions, SystemParams
+from .model.variables import CANDIDATE_INPUTS, CONTROL_INPUTS, INPUTS, OUTPUTS, STATES
 from .simulation import scenarios
 from .simulation.batched import simulate_batch
 from .simulation.batched_result import BatchInputError, BatchResult
+from .simulation.linear import simulate_linear
+from .simulation.nonlinear import simulate
+from .simulation.result import SimResult
 from .simulation.scenarios import Fault, Scenario, ScenarioError, Step
 
 __all__ = [

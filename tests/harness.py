@@ -30,10 +30,11 @@ import websockets.sync.client
 import zstandard
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.controls import panel as ctl
 from owpp_dash.page import first_paint
-from owpp_dash.server.app import DashboardApp, Session
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.server.app import DashboardApp
+from owpp_dash.session.session import Session
 
 __all__ = ["Harness", "Client", "harness"]
 
@@ -189,7 +190,7 @@ class Client:
             with self._cond:
                 self._cond.wait(0.005)
 
-    def settle(self, *, simulation: bool = True, timeout: float = 60.0) -> pl.Analysis | pl.Infeasible:
+    def settle(self, *, simulation: bool = True, timeout: float = 60.0) -> pa.Analysis | pa.Infeasible:
         """Wait until the shown analysis is the one of the controls' current values.
 
         First :meth:`sync`; then the condition: viser's callback pool has no

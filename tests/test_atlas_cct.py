@@ -13,9 +13,9 @@ import pytest
 from harness import harness
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
 from owpp_dash.figures.base import PrebuiltFigure
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.views import atlas_cct as cct
 from owpp_dash.views import atlas_view as av
 from owpp_model.atlas import FaultSpec, transient_atlas
@@ -92,7 +92,7 @@ def test_a_bad_search_is_a_named_error() -> None:
 @pytest.fixture(scope="module")
 def default_cct() -> Any:
     """The page's CCT map at the default point (the teaching text's "default map")."""
-    inputs = pl.DashInputs()
+    inputs = pa.DashInputs()
     return cct.compute_cct(inputs, "Pw", "P", av.compute_atlas(inputs, "Pw × P").design)
 
 
@@ -130,7 +130,7 @@ def test_the_cct_teaching_text_is_true_of_the_default_map(default_cct) -> None:
 
 
 def test_every_cct_map_is_a_page_figure_with_units_and_bounds(default_cct) -> None:
-    now = pl.DashInputs()
+    now = pa.DashInputs()
     neural = [label for label in cct.CCT_MAPS if "neural" in cct.CCT_MAPS[label]]
     assert len(neural) == 2 and not any(cct.has_map(default_cct, label) for label in neural)
     for label in (label for label in cct.CCT_MAPS if label not in neural):
@@ -149,10 +149,10 @@ def test_every_cct_map_is_a_page_figure_with_units_and_bounds(default_cct) -> No
             assert sum(cct.GROWS in t for t in cells["text"]) == int(grows.sum())
     summary = cct.cct_summary(default_cct)
     assert "| PSS (fixed) |" in summary and "post-fault ζ_min < 0" in summary
-    moved = pl.DashInputs(Pw=0.5)                # an axis: the map still holds
+    moved = pa.DashInputs(Pw=0.5)                # an axis: the map still holds
     assert not cct.is_stale(now, moved, "Pw", "P")
-    assert cct.is_stale(now, pl.DashInputs(Qw=0.2), "Pw", "P")
-    assert cct.is_stale(now, pl.DashInputs(KA=50.0), "Pw", "P")
+    assert cct.is_stale(now, pa.DashInputs(Qw=0.2), "Pw", "P")
+    assert cct.is_stale(now, pa.DashInputs(KA=50.0), "Pw", "P")
 
 
 @pytest.fixture

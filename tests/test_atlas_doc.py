@@ -10,7 +10,7 @@ import pytest
 from doc_tables import marked_table
 
 import owpp_model as om
-from owpp_model.model.params import I_EQ
+from owpp_model.model.variables import I_EQ
 from owpp_model.paper.claim3_atlas import POINTS, ZETA_TOL, atlas_verdict, verdict_tables
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "reproduction.md"
@@ -52,7 +52,7 @@ def _redesign_without_delay_and_missed_targets(m):
     from owpp_model.atlas.loop import lead_lag_ss, loop_modes, plant_pairs, sampled_loops
     from owpp_model.atlas.redesign import redesign_lead_lag
     from owpp_model.controllers.sampled_loop import delay_samples, s_plane, zoh
-    from owpp_model.model.params import ModelOptions
+    from owpp_model.model.options import ModelOptions
 
     p, o, d = om.SystemParams(), ModelOptions(), m.design
     conds = [c for c, ok in zip(m.grid.conditions(), m.feasible.ravel(), strict=True) if ok]

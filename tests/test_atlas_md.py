@@ -66,7 +66,7 @@ def _reached_without_delay(m) -> float:
     from owpp_model.atlas.grid import solve_cells
     from owpp_model.atlas.loop import loop_modes, plant_pairs
     from owpp_model.atlas.redesign import redesign_lead_lag
-    from owpp_model.model.params import ModelOptions
+    from owpp_model.model.options import ModelOptions
 
     p, o, d = om.SystemParams(), ModelOptions(), m.design
     conds = [c for c, ok in zip(m.grid.conditions(), m.feasible.ravel(), strict=True) if ok]

@@ -10,22 +10,22 @@ import pytest
 from harness import harness
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
 from owpp_dash.controls.number_input import NumberInputError
 from owpp_dash.figures.atlas import ATLAS_MAPS, map_values, share_above
 from owpp_dash.figures.base import PrebuiltFigure, to_go
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.views import atlas_view as av
 
 
 @pytest.fixture(scope="module")
 def light_map() -> Any:
-    return av.compute_atlas(pl.DashInputs(), "Pw × P")
+    return av.compute_atlas(pa.DashInputs(), "Pw × P")
 
 
 def test_every_map_is_a_valid_page_figure_marking_the_point_and_the_limits(light_map) -> None:
     for label in ATLAS_MAPS:
-        spec = av.figure_of(light_map, label, pl.DashInputs())
+        spec = av.figure_of(light_map, label, pa.DashInputs())
         PrebuiltFigure(spec)                                   # the page's plotly bundle draws it
         to_go(spec)
         cells, infeasible, here, _home = spec["data"]
@@ -69,7 +69,7 @@ def client() -> Iterator[Any]:
 
 def test_the_tab_follows_the_point_and_a_cell_moves_the_sliders(client: Any) -> None:
     a = client.settle()
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     view = client.views.atlas
     client.wait_for(lambda: isinstance(view.fig.figure, PrebuiltFigure)
                     and view.fig.figure.spec["layout"].get("meta", {}).get("id") == "atlas",
@@ -81,7 +81,7 @@ def test_the_tab_follows_the_point_and_a_cell_moves_the_sliders(client: Any) -> 
     client.wait_for(lambda: k.sliders["Pw"].value == 0.5 and k.sliders["P"].value == 0.3,
                     what="the sliders moved to the cell")
     a2 = client.settle()
-    assert isinstance(a2, pl.Analysis) and (a2.inputs.Pw, a2.inputs.P) == (0.5, 0.3)
+    assert isinstance(a2, pa.Analysis) and (a2.inputs.Pw, a2.inputs.P) == (0.5, 0.3)
     client.wait_for(lambda: view.fig.figure.spec["data"][2]["x"] == [0.5],
                     timeout=60.0, what="the map re-centred with the star at the new point")
     client.set(view.cell, "9, 0.3")                            # outside the Pw slider

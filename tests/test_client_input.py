@@ -17,8 +17,8 @@ from typing import Any
 import msgspec
 import pytest
 
-from owpp_dash import pipeline as pl
 from owpp_dash.controls import settings as st
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.server.client_input import refusal, shape_refusal, upload_refusal
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_ci",
@@ -140,7 +140,7 @@ def test_hand_crafted_updates_change_nothing_and_the_session_keeps_serving(clien
     # a legitimate change still works afterwards
     client.set(pw, 1.0)
     a = client.settle()
-    assert isinstance(a, pl.Analysis) and a.inputs.Pw == 1.0
+    assert isinstance(a, pa.Analysis) and a.inputs.Pw == 1.0
 
 
 def _upload(client: Any, handle: Any, content: bytes, tid: str) -> None:

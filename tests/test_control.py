@@ -351,7 +351,7 @@ def test_every_acting_pair_gets_its_best_achievable_damping(light, out):
 
 
 def test_drive_runs_one_v2_sample_outside_the_simulator(light):
-    from owpp_model.simulate import drive
+    from owpp_model.simulation.result import drive
 
     _, lin = light
     ll = om.design_lead_lag(lin, "M2", "delta")

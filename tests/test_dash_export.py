@@ -15,42 +15,43 @@ import numpy as np
 import pytest
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.export import bundle as export
 from owpp_dash.export import html as export_html
 from owpp_dash.export import runs as export_runs
 from owpp_dash.export import zipwrite
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.pipeline import run_info
-from owpp_dash.views import control_view as cv
+from owpp_dash.pipeline import runs as pr
+from owpp_dash.views import metrics_view as mv
 from owpp_dash.views.panel import SIM_SIGNALS, SIM_UNITS
 from owpp_model.simulation import scenarios as oms
 
 
 @pytest.fixture(scope="module")
-def analysis() -> pl.Analysis:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+def analysis() -> pa.Analysis:
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     return a
 
 
-def _record(a: pl.Analysis, spec: pl.ControllerSpec, dist: pl.DisturbanceSpec) -> pl.RunRecord:
+def _record(a: pa.Analysis, spec: pr.ControllerSpec, dist: pr.DisturbanceSpec) -> pr.RunRecord:
     """A run as the dashboard's simulation job records it (parameters before the run)."""
-    ctrl = pl.make_controller(spec, a)
+    ctrl = pr.make_controller(spec, a)
     params = run_info.controller_parameters(spec, ctrl)
-    res = pl.run_simulation(a, dist, ctrl)
+    res = pr.run_simulation(a, dist, ctrl)
     hist = dict(ctrl.history) if spec.kind == "neural" else {}
-    return pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics), hist,
+    return pr.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics), hist,
                         params)
 
 
-STEP = pl.DisturbanceSpec(preset="step_Pm")
-LL = pl.ControllerSpec(kind="lead-lag")
-PSS = pl.ControllerSpec(kind="PSS", input="Upss", output="omega")
+STEP = pr.DisturbanceSpec(preset="step_Pm")
+LL = pr.ControllerSpec(kind="lead-lag")
+PSS = pr.ControllerSpec(kind="PSS", input="Upss", output="omega")
 
 
 @pytest.fixture(scope="module")
-def runs(analysis: pl.Analysis) -> dict[str, pl.RunRecord]:
-    return {"none": _record(analysis, pl.ControllerSpec(), STEP),
+def runs(analysis: pa.Analysis) -> dict[str, pr.RunRecord]:
+    return {"none": _record(analysis, pr.ControllerSpec(), STEP),
             "PSS": _record(analysis, PSS, STEP), "lead-lag": _record(analysis, LL, STEP)}
 
 
@@ -66,8 +67,8 @@ def _zip(data: bytes) -> zipfile.ZipFile:
     return z
 
 
-def test_bundle_holds_every_result(analysis: pl.Analysis, runs: dict[str, pl.RunRecord]) -> None:
-    sw = pl.sweep(analysis.inputs, "Pw", np.linspace(0.2, 1.5, 7))
+def test_bundle_holds_every_result(analysis: pa.Analysis, runs: dict[str, pr.RunRecord]) -> None:
+    sw = pa.sweep(analysis.inputs, "Pw", np.linspace(0.2, 1.5, 7))
     spec = fg.measure_bars(analysis.measures.inputs, analysis.measures.controllability,
                            title="c", y_title="σ")
     data = export.bundle(analysis, {"var": "Pw", **sw}, runs, {"controllability": spec},
@@ -103,9 +104,9 @@ def test_bundle_holds_every_result(analysis: pl.Analysis, runs: dict[str, pl.Run
 _LABEL_COLUMNS = {"run", "input", "output", "rank", "infeasible_reason"}
 
 
-def test_every_csv_column_header_carries_its_unit(analysis: pl.Analysis,
-                                                  runs: dict[str, pl.RunRecord]) -> None:
-    sw = pl.sweep(analysis.inputs, "Qw", np.linspace(-0.2, 0.4, 3))
+def test_every_csv_column_header_carries_its_unit(analysis: pa.Analysis,
+                                                  runs: dict[str, pr.RunRecord]) -> None:
+    sw = pa.sweep(analysis.inputs, "Qw", np.linspace(-0.2, 0.4, 3))
     z = _zip(export.bundle(analysis, {"var": "Qw", **sw}, runs, {}))
     csvs = [n for n in z.namelist() if n.endswith(".csv")]
     assert len(csvs) == 6
@@ -115,7 +116,7 @@ def test_every_csv_column_header_carries_its_unit(analysis: pl.Analysis,
         assert not bare, f"{name}: columns without a unit: {bare}"
 
 
-def test_runs_csv_is_in_the_pages_units_rounded_as_it_says(runs: dict[str, pl.RunRecord]) -> None:
+def test_runs_csv_is_in_the_pages_units_rounded_as_it_says(runs: dict[str, pr.RunRecord]) -> None:
     text = export_runs.runs_csv(runs)
     assert f"rounded to {export_runs.SIG_DIGITS} significant digits" in text
     rows = _rows(text)
@@ -134,9 +135,9 @@ def test_runs_csv_is_in_the_pages_units_rounded_as_it_says(runs: dict[str, pl.Ru
     assert f"# {ll.spec.label()}: all {ll.t.size} samples." in text
 
 
-def test_a_long_run_is_decimated_and_the_file_says_so(analysis: pl.Analysis) -> None:
+def test_a_long_run_is_decimated_and_the_file_says_so(analysis: pa.Analysis) -> None:
     # The largest run the page can ask for is bounded by the decimation, not by t_end.
-    long = pl.DisturbanceSpec(preset="custom", dPm=0.05, fault_location="none", t_end=60.0)
+    long = pr.DisturbanceSpec(preset="custom", dPm=0.05, fault_location="none", t_end=60.0)
     rec = _record(analysis, LL, long)
     assert rec.status == "ok" and rec.t.size == 6001
     text = export_runs.runs_csv({"lead-lag": rec})
@@ -158,7 +159,7 @@ def test_a_long_run_is_decimated_and_the_file_says_so(analysis: pl.Analysis) -> 
     huge = dataclasses.replace(rec, t=np.linspace(0.0, 600.0, n),
                                y={k: np.resize(v, n) for k, v in rec.y.items()})
     four = {k: dataclasses.replace(huge, spec=dataclasses.replace(LL, kind=k))
-            for k in pl.CONTROLLER_KINDS}
+            for k in pr.CONTROLLER_KINDS}
     data = export.bundle(analysis, None, four, {})
     assert len(data) < 6_000_000
 
@@ -173,8 +174,8 @@ def test_keep_index_keeps_the_ends_and_at_most_the_bound() -> None:
 
 
 def test_settings_json_holds_the_disturbance_and_every_controllers_parameters(
-        analysis: pl.Analysis, runs: dict[str, pl.RunRecord]) -> None:
-    dist = pl.DisturbanceSpec(preset="custom", dPm=0.03, fault_location="pcc", fault_t=2.0,
+        analysis: pa.Analysis, runs: dict[str, pr.RunRecord]) -> None:
+    dist = pr.DisturbanceSpec(preset="custom", dPm=0.03, fault_location="pcc", fault_t=2.0,
                               fault_cycles=5.0, t_end=12.0)
     data = export.bundle(analysis, None, runs, {}, disturbance=dist,
                          runs_inputs=analysis.inputs)
@@ -184,7 +185,7 @@ def test_settings_json_holds_the_disturbance_and_every_controllers_parameters(
     sims = s["simulations"]
     assert sims["inputs"] == dataclasses.asdict(analysis.inputs)
     d = sims["disturbance"]
-    sc = pl.make_scenario(dist)
+    sc = pr.make_scenario(dist)
     assert (d["model"], d["t_end_s"], d["dt_s"]) == ("nonlinear", 12.0, sc.dt)
     step, fault = d["events"]
     assert step == {"type": "step", "t_s": 0.0, "input": "Pm", "value": 0.03, "unit": "pu"}
@@ -192,7 +193,7 @@ def test_settings_json_holds_the_disturbance_and_every_controllers_parameters(
     assert fault["location"] == "pcc" and fault["t_s"] == 2.0 and fault["cycles"] == 5.0
     assert fault["duration_s"] == pytest.approx(5.0 / f0)
     assert fault["cleared_at_s"] == pytest.approx(2.0 + 5.0 / f0)
-    ll = pl.make_controller(LL, analysis)
+    ll = pr.make_controller(LL, analysis)
     p = sims["controllers"][LL.label()]
     assert p["gain_K"] == pytest.approx(ll.K) and p["gain_unit"] == "pu/rad"
     assert p["stages_T1_T2_s"] == [list(st) for st in ll.stage_list]
@@ -203,19 +204,19 @@ def test_settings_json_holds_the_disturbance_and_every_controllers_parameters(
     assert json.loads(_zip(data).read("runs.json"))[LL.label()]["parameters"] == p
 
 
-def test_a_preset_disturbance_reports_its_own_simulated_time(analysis: pl.Analysis) -> None:
-    d = run_info.disturbance_dict(pl.DisturbanceSpec(t_end=99.0), analysis.params.f0)
+def test_a_preset_disturbance_reports_its_own_simulated_time(analysis: pa.Analysis) -> None:
+    d = run_info.disturbance_dict(pr.DisturbanceSpec(t_end=99.0), analysis.params.f0)
     sc = oms.paper_nonlinear_heavy()
     assert d["t_end_s"] == sc.t_end != 99.0
     assert [e["t_s"] for e in d["events"]] == [e.t for e in sc.events]
 
 
 def test_the_neural_controllers_parameters_name_its_structure_rates_and_weights(
-        analysis: pl.Analysis) -> None:
+        analysis: pa.Analysis) -> None:
     from owpp_model.controllers.pretrain import SHIPPED_DIR, plant_problem, pretrain_key
 
-    spec = pl.ControllerSpec(kind="neural")
-    ctrl = pl.make_controller(spec, analysis)
+    spec = pr.ControllerSpec(kind="neural")
+    ctrl = pr.make_controller(spec, analysis)
     p = run_info.controller_parameters(spec, ctrl)
     cfg, opts = ctrl.config(), ctrl.options()
     st = p["structure"]
@@ -231,13 +232,13 @@ def test_the_neural_controllers_parameters_name_its_structure_rates_and_weights(
     assert pre["source"] == "shipped" and (SHIPPED_DIR / pre["file"]).is_file()
     assert len(p["start_weights_sha256"]) == 64
     # the digest is of the weights it starts from: learning changes them
-    pl.run_simulation(analysis, STEP, ctrl)
+    pr.run_simulation(analysis, STEP, ctrl)
     assert run_info.controller_parameters(spec, ctrl)["start_weights_sha256"] != (
         p["start_weights_sha256"])
 
 
-def test_the_share_link_goes_into_the_json_and_the_page(analysis: pl.Analysis,
-                                                        runs: dict[str, pl.RunRecord]) -> None:
+def test_the_share_link_goes_into_the_json_and_the_page(analysis: pa.Analysis,
+                                                        runs: dict[str, pr.RunRecord]) -> None:
     q = "Pw=0.9&Qw=0.1&ctrl=lead-lag"
     z = _zip(export.bundle(analysis, None, runs, {}, share_query=q,
                            base_url="http://127.0.0.1:8803/"))
@@ -258,7 +259,7 @@ def _cells(page: str, row: str) -> list[str]:
 
 
 def test_figures_html_opens_with_the_settings_and_the_metrics_table(
-        analysis: pl.Analysis, runs: dict[str, pl.RunRecord]) -> None:
+        analysis: pa.Analysis, runs: dict[str, pr.RunRecord]) -> None:
     page = _zip(export.bundle(analysis, None, runs, {}, disturbance=STEP,
                               runs_inputs=analysis.inputs)).read("figures.html").decode()
     body = page[page.index("<body>"):]
@@ -271,7 +272,7 @@ def test_figures_html_opens_with_the_settings_and_the_metrics_table(
     assert _cells(body, "gain_K")[labels.index(LL.label())] == f"{runs['lead-lag'].controller['gain_K']:.6g}"
     assert _cells(body, "washout_Tw_s")[labels.index(PSS.label())] == (
         f"{runs['PSS'].controller['washout_Tw_s']:.6g}")
-    md = cv.metrics_data(runs)
+    md = mv.metrics_data(runs)
     assert md is not None
     assert _cells(body, "status") == [html.escape(s) for s in md.status]
     for name, what, cells, marks in md.rows:
@@ -283,8 +284,8 @@ def test_figures_html_opens_with_the_settings_and_the_metrics_table(
         assert f"<h3>simulation {key}</h3>" in body
 
 
-def test_figures_html_in_the_zip_is_exactly_the_page(analysis: pl.Analysis,
-                                                     runs: dict[str, pl.RunRecord]) -> None:
+def test_figures_html_in_the_zip_is_exactly_the_page(analysis: pa.Analysis,
+                                                     runs: dict[str, pr.RunRecord]) -> None:
     """The zip splices plotly.js compressed once per process; the file is the whole page."""
     specs = {"c": fg.measure_bars(analysis.measures.inputs, analysis.measures.controllability,
                                   title="c", y_title="σ")}
@@ -299,7 +300,7 @@ def test_nothing_to_export_is_an_error() -> None:
         export.bundle(None, None, {}, {})
 
 
-def test_json_is_strict(analysis: pl.Analysis, runs: dict[str, pl.RunRecord]) -> None:
+def test_json_is_strict(analysis: pa.Analysis, runs: dict[str, pr.RunRecord]) -> None:
     # NaN never leaks into the JSON (it is not valid JSON).
     text = json.dumps(export.analysis_dict(analysis), allow_nan=False)
     assert "NaN" not in text
@@ -307,7 +308,7 @@ def test_json_is_strict(analysis: pl.Analysis, runs: dict[str, pl.RunRecord]) ->
     json.dumps(export.settings_dict(analysis, runs, disturbance=STEP), allow_nan=False)
 
 
-def test_measures_csv_rejects_unknown_side(analysis: pl.Analysis) -> None:
+def test_measures_csv_rejects_unknown_side(analysis: pa.Analysis) -> None:
     with pytest.raises(ValueError):
         export.measures_csv(analysis, "both")
 

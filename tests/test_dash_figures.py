@@ -219,20 +219,20 @@ def test_a_growing_swing_without_a_pole_slip_is_never_called_ok() -> None:
     """5 s of the open loop at the light point (ζ = −11 %) ends "ok" (no pole slip yet): the
     page says the swing grows; a damped run (the lead-lag) is "ok"."""
     import owpp_model as om
-    from owpp_dash import pipeline as pl
-    from owpp_dash.views import control_view as cv
+    from owpp_dash.pipeline import runs as pr
+    from owpp_dash.views import metrics_view as mv
 
     op = om.solve_operating_point(om.SystemParams(), om.LIGHT)
     sc = om.scenarios.step_Pm(0.05, t_end=5.0)
 
     def record(ctrl, kind):
         r = om.simulate(op, sc, ctrl)
-        return pl.RunRecord(pl.ControllerSpec(kind=kind), r.t, r.y, r.status, r.message,
+        return pr.RunRecord(pr.ControllerSpec(kind=kind), r.t, r.y, r.status, r.message,
                             r.metrics, {})
 
     none = record(None, "none")
     assert none.status == "ok" and none.metrics["zeta_est"] < 0
-    words = cv.status_words(none)
+    words = mv.status_words(none)
     assert words.startswith("no pole slip by t = 5.0 s") and "grows" in words
     ll = record(om.design_lead_lag(om.linearize(op)), "lead-lag")
-    assert ll.status == "ok" and cv.status_words(ll) == "ok"
+    assert ll.status == "ok" and mv.status_words(ll) == "ok"

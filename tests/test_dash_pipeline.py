@@ -8,15 +8,16 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.scene import SceneState
 from owpp_model.analysis.selection import pbh_measures
 
 
 def test_analysis_equals_the_model_called_directly() -> None:
-    inp = pl.DashInputs(Pw=0.7, Qw=0.2, P=0.5, Vt=1.02)
-    a = pl.analyse(inp)
-    assert isinstance(a, pl.Analysis)
+    inp = pa.DashInputs(Pw=0.7, Qw=0.2, P=0.5, Vt=1.02)
+    a = pa.analyse(inp)
+    assert isinstance(a, pa.Analysis)
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.OperatingConditions(P=0.5, Vt=1.02, Pw=0.7, Qw=0.2),
                                   om.ModelOptions())
@@ -31,21 +32,21 @@ def test_analysis_equals_the_model_called_directly() -> None:
 
 
 def test_parameters_and_options_reach_the_model() -> None:
-    base = pl.analyse(pl.DashInputs())
-    lowka = pl.analyse(pl.DashInputs(KA=20.0, D=2.0))
-    assert isinstance(base, pl.Analysis) and isinstance(lowka, pl.Analysis)
+    base = pa.analyse(pa.DashInputs())
+    lowka = pa.analyse(pa.DashInputs(KA=20.0, D=2.0))
+    assert isinstance(base, pa.Analysis) and isinstance(lowka, pa.Analysis)
     assert lowka.params.KA == 20.0 and lowka.params.D == 2.0
     # A lower exciter gain and some damping move the EM mode to the left.
     assert lowka.em.real < base.em.real
-    nohvdc = pl.analyse(pl.DashInputs(hvdc=False))
-    assert isinstance(nohvdc, pl.Analysis)
+    nohvdc = pa.analyse(pa.DashInputs(hvdc=False))
+    assert isinstance(nohvdc, pa.Analysis)
     assert "Vdc" not in nohvdc.lin.states
     assert set(nohvdc.measures.inputs) == {"Upss"}
 
 
 def test_infeasible_operating_point_names_the_limit() -> None:
-    r = pl.analyse(pl.DashInputs(Pw=1.6, P=1.5))
-    assert isinstance(r, pl.Infeasible)
+    r = pa.analyse(pa.DashInputs(Pw=1.6, P=1.5))
+    assert isinstance(r, pa.Infeasible)
     assert r.stage == "operating point"
     assert "limit" in r.message or "outside" in r.message
     assert "Infeasible" in r.text()
@@ -54,82 +55,82 @@ def test_infeasible_operating_point_names_the_limit() -> None:
 @pytest.mark.parametrize("field,value", [("X3", 0.0), ("X3", -1.0), ("KA", -5.0),
                                          ("D", -1.0), ("KA", float("nan"))])
 def test_invalid_parameters_are_infeasible_not_errors(field: str, value: float) -> None:
-    r = pl.analyse(dataclasses.replace(pl.DashInputs(), **{field: value}))
-    assert isinstance(r, pl.Infeasible)
+    r = pa.analyse(dataclasses.replace(pa.DashInputs(), **{field: value}))
+    assert isinstance(r, pa.Infeasible)
     assert r.stage == "parameters"
     assert field in r.message
 
 
 def test_non_finite_condition_is_infeasible() -> None:
-    r = pl.analyse(pl.DashInputs(Pw=float("nan")))
-    assert isinstance(r, pl.Infeasible)
+    r = pa.analyse(pa.DashInputs(Pw=float("nan")))
+    assert isinstance(r, pa.Infeasible)
 
 
 def test_warm_start_is_kept_only_for_feasible_points() -> None:
-    w = pl.WarmStart()
-    a = pl.analyse(pl.DashInputs(), w)
-    assert isinstance(a, pl.Analysis) and w.op is a.op
-    bad = pl.analyse(pl.DashInputs(Pw=1.6, P=1.5), w)
-    assert isinstance(bad, pl.Infeasible)
+    w = pa.WarmStart()
+    a = pa.analyse(pa.DashInputs(), w)
+    assert isinstance(a, pa.Analysis) and w.op is a.op
+    bad = pa.analyse(pa.DashInputs(Pw=1.6, P=1.5), w)
+    assert isinstance(bad, pa.Infeasible)
     assert w.op is a.op
     # unity_pf uses the warm start (a Newton iteration); results agree with a cold start.
-    uw = pl.analyse(pl.DashInputs(inverter_target="unity_pf"), w)
-    uc = pl.analyse(pl.DashInputs(inverter_target="unity_pf"))
-    assert isinstance(uw, pl.Analysis) and isinstance(uc, pl.Analysis)
+    uw = pa.analyse(pa.DashInputs(inverter_target="unity_pf"), w)
+    uc = pa.analyse(pa.DashInputs(inverter_target="unity_pf"))
+    assert isinstance(uw, pa.Analysis) and isinstance(uc, pa.Analysis)
     np.testing.assert_allclose(uw.modes.eigenvalues, uc.modes.eigenvalues, rtol=1e-9)
 
 
 def test_bar_values_kinds() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    ins, cv, outs, ov, _, _ = pl.bar_values(a, "paper", pair_input="M2", pair_output="delta")
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    ins, cv, outs, ov, _, _ = pa.bar_values(a, "paper", pair_input="M2", pair_output="delta")
     np.testing.assert_array_equal(cv, a.measures.controllability)
     np.testing.assert_array_equal(ov, a.measures.observability)
-    _, cg, _, og, _, _ = pl.bar_values(a, "geometric", pair_input="M2", pair_output="delta")
+    _, cg, _, og, _, _ = pa.bar_values(a, "geometric", pair_input="M2", pair_output="delta")
     assert np.all((cg >= 0) & (cg <= 1 + 1e-12)) and np.all((og >= 0) & (og <= 1 + 1e-12))
-    _, rc, _, ro, t1, t2 = pl.bar_values(a, "residue", pair_input="M2", pair_output="delta")
+    _, rc, _, ro, t1, t2 = pa.bar_values(a, "residue", pair_input="M2", pair_output="delta")
     j, i = outs.index("delta"), ins.index("M2")
     np.testing.assert_allclose(rc, np.abs(a.measures.residues[j, :]))
     np.testing.assert_allclose(ro, np.abs(a.measures.residues[:, i]))
     assert "delta" in t1 and "M2" in t2
     with pytest.raises(ValueError, match="unknown measure kind"):
-        pl.bar_values(a, "bogus", pair_input="M2", pair_output="delta")  # type: ignore[arg-type]
+        pa.bar_values(a, "bogus", pair_input="M2", pair_output="delta")  # type: ignore[arg-type]
 
 
 def test_every_controller_kind_is_built_by_owpp_model_for_its_pair() -> None:
     import owpp_model as om
 
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    assert pl.CONTROLLER_KINDS == ("none", "PSS", "lead-lag", "neural")
-    pss = pl.make_controller(pl.ControllerSpec(kind="PSS", input="Upss", output="Pe"), a)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    assert pr.CONTROLLER_KINDS == ("none", "PSS", "lead-lag", "neural")
+    pss = pr.make_controller(pr.ControllerSpec(kind="PSS", input="Upss", output="Pe"), a)
     want = om.design_pss(a.lin, "Pe", 0.15)
     assert isinstance(pss, om.PSSController) and pss.K == want.K
     assert (pss.u_min, pss.u_max) == (om.actuators.UPSS_MIN, om.actuators.UPSS_MAX)
-    res = pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M2", output="Vt"), a)
+    res = pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="M2", output="Vt"), a)
     assert res.K == om.design_lead_lag(a.lin, "M2", "Vt", 0.15).K
-    opt = pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M2", output="Vt",
+    opt = pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="M2", output="Vt",
                                                design="optimised"), a)
     tuned = om.tune_lead_lag([a.lin], "M2", "Vt", zeta=0.15)
     assert opt.K == tuned.K and opt.stage_list == tuned.stage_list
-    assert pl.ControllerSpec(kind="lead-lag", design="optimised").label() == "lead-lag opt. M2 → δ"
-    assert pl.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS Upss → Δω"
+    assert pr.ControllerSpec(kind="lead-lag", design="optimised").label() == "lead-lag opt. M2 → δ"
+    assert pr.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS Upss → Δω"
     with pytest.raises(ValueError, match="a PSS acts on Upss"):
-        pl.make_controller(pl.ControllerSpec(kind="PSS", input="M2", output="delta"), a)
+        pr.make_controller(pr.ControllerSpec(kind="PSS", input="M2", output="delta"), a)
     with pytest.raises(ValueError, match="unknown lead-lag design"):
-        pl.make_controller(pl.ControllerSpec(kind="lead-lag", design="bogus"), a)
+        pr.make_controller(pr.ControllerSpec(kind="lead-lag", design="bogus"), a)
 
 
 def test_sweep_matches_point_by_point_analysis() -> None:
-    inp = pl.DashInputs()
+    inp = pa.DashInputs()
     x = np.linspace(0.2, 1.5, 9)
-    sw = pl.sweep(inp, "Pw", x)
+    sw = pa.sweep(inp, "Pw", x)
     assert sw["x"].shape == (9,)
     assert sw["feasible"].any() and not sw["feasible"].all()
     for k, v in enumerate(x):
-        r = pl.analyse(dataclasses.replace(inp, Pw=float(v)))
-        assert isinstance(r, pl.Analysis) == bool(sw["feasible"][k])
-        if isinstance(r, pl.Analysis):
+        r = pa.analyse(dataclasses.replace(inp, Pw=float(v)))
+        assert isinstance(r, pa.Analysis) == bool(sw["feasible"][k])
+        if isinstance(r, pa.Analysis):
             np.testing.assert_allclose(sw["em"][k], r.em, rtol=1e-8)
             np.testing.assert_allclose(sw["controllability"]["M2"][k],
                                        r.measures.controllability[r.measures.inputs.index("M2")],
@@ -137,51 +138,51 @@ def test_sweep_matches_point_by_point_analysis() -> None:
         else:
             assert sw["reasons"][k]
     with pytest.raises(ValueError):
-        pl.sweep(inp, "KA", x)
+        pa.sweep(inp, "KA", x)
 
 
 def test_scenarios_from_the_disturbance_controls() -> None:
-    sc = pl.make_scenario(pl.DisturbanceSpec())
+    sc = pr.make_scenario(pr.DisturbanceSpec())
     assert sc.name == "paper_nonlinear_heavy"
-    c = pl.make_scenario(pl.DisturbanceSpec(preset="custom", dPm=0.1, fault_location="pcc",
+    c = pr.make_scenario(pr.DisturbanceSpec(preset="custom", dPm=0.1, fault_location="pcc",
                                             fault_t=2.0, fault_cycles=5, t_end=8.0))
     assert c.t_end == 8.0 and len(c.events) == 2
     with pytest.raises(ValueError, match="empty"):
-        pl.make_scenario(pl.DisturbanceSpec(preset="custom", dPm=0.0, fault_location="none"))
+        pr.make_scenario(pr.DisturbanceSpec(preset="custom", dPm=0.0, fault_location="none"))
     with pytest.raises(ValueError):
-        pl.make_scenario(pl.DisturbanceSpec(preset="custom", fault_cycles=-1))
+        pr.make_scenario(pr.DisturbanceSpec(preset="custom", fault_cycles=-1))
     with pytest.raises(ValueError, match="unknown disturbance"):
-        pl.make_scenario(pl.DisturbanceSpec(preset="nope"))
+        pr.make_scenario(pr.DisturbanceSpec(preset="nope"))
 
 
 def test_controllers_from_the_controller_controls() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    assert pl.make_controller(pl.ControllerSpec(kind="none"), a) is None
-    ll = pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M2", output="delta"), a)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    assert pr.make_controller(pr.ControllerSpec(kind="none"), a) is None
+    ll = pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="M2", output="delta"), a)
     assert ll.input == "M2" and ll.output == "delta"
     with pytest.raises(ValueError):
         # The rectifier index cannot act on the mode: a clear refusal.
-        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M1", output="delta"), a)
+        pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="M1", output="delta"), a)
     with pytest.raises(ValueError, match="does not exist"):
-        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="Pm", output="delta"), a)
+        pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="Pm", output="delta"), a)
     with pytest.raises(ValueError, match="unknown controller"):
-        pl.make_controller(pl.ControllerSpec(kind="fuzzy"), a)
+        pr.make_controller(pr.ControllerSpec(kind="fuzzy"), a)
 
 
 def test_linear_simulation_of_a_fault_is_refused_clearly() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     with pytest.raises(ValueError, match="fault"):
-        pl.run_simulation(a, pl.DisturbanceSpec(model="linear"), None)
+        pr.run_simulation(a, pr.DisturbanceSpec(model="linear"), None)
 
 
 def test_simulation_streams_and_reaches_the_end() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    ctrl = pl.make_controller(pl.ControllerSpec(kind="lead-lag"), a)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    ctrl = pr.make_controller(pr.ControllerSpec(kind="lead-lag"), a)
     calls: list[float] = []
-    res = pl.run_simulation(a, pl.DisturbanceSpec(), ctrl,
+    res = pr.run_simulation(a, pr.DisturbanceSpec(), ctrl,
                             progress=lambda f, t, y: calls.append(f))
     assert res.status == "ok", res.message
     assert len(calls) > 5 and calls[-1] == 1.0
@@ -191,22 +192,22 @@ def test_simulation_streams_and_reaches_the_end() -> None:
 
 def test_scene_state_from_an_analysis_is_valid() -> None:
     for hvdc in (True, False):
-        a = pl.analyse(pl.DashInputs(hvdc=hvdc))
-        assert isinstance(a, pl.Analysis)
-        s = SceneState(**pl.scene_state_kwargs(a))
+        a = pa.analyse(pa.DashInputs(hvdc=hvdc))
+        assert isinstance(a, pa.Analysis)
+        s = SceneState(**pr.scene_state_kwargs(a))
         assert s.hvdc == hvdc
         assert s.delta == pytest.approx(a.op.x["delta"])
 
 
 def test_scene_run_arrays_name_the_faulted_bus() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    dist = pl.DisturbanceSpec()
-    ctrl = pl.make_controller(pl.ControllerSpec(kind="lead-lag"), a)
-    res = pl.run_simulation(a, dist, ctrl)
-    rec = pl.RunRecord(pl.ControllerSpec(kind="lead-lag"), res.t, res.y, res.status,
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    dist = pr.DisturbanceSpec()
+    ctrl = pr.make_controller(pr.ControllerSpec(kind="lead-lag"), a)
+    res = pr.run_simulation(a, dist, ctrl)
+    rec = pr.RunRecord(pr.ControllerSpec(kind="lead-lag"), res.t, res.y, res.status,
                        res.message, res.metrics, {})
-    arr = pl.scene_run_arrays(a, dist, rec)
+    arr = pr.scene_run_arrays(a, dist, rec)
     on = res.y["fault"] > 0.5
     assert on.any()
     assert {arr["fault"][k] for k in np.flatnonzero(on)} == {"infinite_bus"}
@@ -221,13 +222,13 @@ def test_scene_run_arrays_light_the_equipment_whose_limit_acts() -> None:
     from owpp_dash.scene.diagram import label_texts, node_colors
     from owpp_dash.scene.state import COLOR_LIMIT, Run
 
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    dist = pl.DisturbanceSpec()
-    spec = pl.ControllerSpec(kind="lead-lag")
-    res = pl.run_simulation(a, dist, pl.make_controller(spec, a))
-    rec = pl.RunRecord(spec, res.t, res.y, res.status, res.message, res.metrics, {})
-    arr = pl.scene_run_arrays(a, dist, rec)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    dist = pr.DisturbanceSpec()
+    spec = pr.ControllerSpec(kind="lead-lag")
+    res = pr.run_simulation(a, dist, pr.make_controller(spec, a))
+    rec = pr.RunRecord(spec, res.t, res.y, res.status, res.message, res.metrics, {})
+    arr = pr.scene_run_arrays(a, dist, rec)
     clipped = np.abs(res.y["u"] - res.y["u_cmd"]) > 1e-9
     assert clipped.any() and not clipped.all()
     np.testing.assert_array_equal(arr["limit_inverter"] > 0.5, clipped)
@@ -238,13 +239,13 @@ def test_scene_run_arrays_light_the_equipment_whose_limit_acts() -> None:
     assert node_colors(s_on)["inverter"] == COLOR_LIMIT != node_colors(s_off)["inverter"]
     assert "at its limit" in label_texts(s_on)["label_inverter"]
     assert "limit" not in label_texts(s_off)["label_inverter"]
-    ceiling = pl.analyse(pl.DashInputs(exciter_ceiling=True))
-    assert isinstance(ceiling, pl.Analysis)
-    fault = pl.DisturbanceSpec(preset="custom", fault_location="pcc", fault_t=1.0, fault_cycles=5.0)
-    res2 = pl.run_simulation(ceiling, fault, None)
-    rec2 = pl.RunRecord(pl.ControllerSpec(), res2.t, res2.y, res2.status, res2.message,
+    ceiling = pa.analyse(pa.DashInputs(exciter_ceiling=True))
+    assert isinstance(ceiling, pa.Analysis)
+    fault = pr.DisturbanceSpec(preset="custom", fault_location="pcc", fault_t=1.0, fault_cycles=5.0)
+    res2 = pr.run_simulation(ceiling, fault, None)
+    rec2 = pr.RunRecord(pr.ControllerSpec(), res2.t, res2.y, res2.status, res2.message,
                         res2.metrics, {})
-    arr2 = pl.scene_run_arrays(ceiling, fault, rec2)
+    arr2 = pr.scene_run_arrays(ceiling, fault, rec2)
     at = np.asarray(res2.y["Efd_limit"]) != 0
     assert at.any()
     np.testing.assert_array_equal(arr2["limit_generator"] > 0.5, at)
@@ -256,8 +257,8 @@ def test_scene_run_arrays_light_the_equipment_whose_limit_acts() -> None:
 def test_a_set_cancel_event_stops_the_simulation() -> None:
     import threading
 
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     cancel = threading.Event()
     seen: list[float] = []
 
@@ -266,7 +267,7 @@ def test_a_set_cancel_event_stops_the_simulation() -> None:
         if frac > 0.1:
             cancel.set()
 
-    res = pl.run_simulation(a, pl.DisturbanceSpec(), None, progress=progress, cancel=cancel)
+    res = pr.run_simulation(a, pr.DisturbanceSpec(), None, progress=progress, cancel=cancel)
     assert res.status == "cancelled"
     assert res.t[-1] < 0.5 * 20.0
 
@@ -275,10 +276,10 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
     import owpp_model as om
 
     h = om.HEAVY
-    a = pl.analyse(pl.DashInputs(Pw=h.Pw, Qw=h.Qw, P=h.P, Vt=h.Vt))
-    assert isinstance(a, pl.Analysis)
-    c1 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
-    c2 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
+    a = pa.analyse(pa.DashInputs(Pw=h.Pw, Qw=h.Qw, P=h.P, Vt=h.Vt))
+    assert isinstance(a, pa.Analysis)
+    c1 = pr.make_controller(pr.ControllerSpec(kind="neural"), a)
+    c2 = pr.make_controller(pr.ControllerSpec(kind="neural"), a)
     assert c1 is not c2
     # the pair's default measurement delay (20 ms: δ is measured away from M2), also on the
     # copy kept in memory
@@ -289,12 +290,12 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
     for name in ("identifier", "controller"):
         for k, v in s1[name].items():
             np.testing.assert_array_equal(np.asarray(v), np.asarray(s2[name][k]))
-    r1 = pl.run_simulation(a, pl.DisturbanceSpec(), c1)
+    r1 = pr.run_simulation(a, pr.DisturbanceSpec(), c1)
     # c1 learned online during its run; a controller made afterwards must still
     # start from the pre-trained weights (the cache is not mutated by a run).
-    c3 = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
-    r3 = pl.run_simulation(a, pl.DisturbanceSpec(), c3)
-    r2 = pl.run_simulation(a, pl.DisturbanceSpec(), c2)
+    c3 = pr.make_controller(pr.ControllerSpec(kind="neural"), a)
+    r3 = pr.run_simulation(a, pr.DisturbanceSpec(), c3)
+    r2 = pr.run_simulation(a, pr.DisturbanceSpec(), c2)
     np.testing.assert_array_equal(r1.y["delta"], r3.y["delta"])
     np.testing.assert_array_equal(r1.y["delta"], r2.y["delta"])
     assert c1.history["t"].size > 100
@@ -303,8 +304,8 @@ def test_neural_controller_is_pretrained_and_each_run_gets_a_fresh_copy() -> Non
 def test_headroom_text_is_empty_for_an_actuator_the_model_does_not_have() -> None:
     from owpp_dash.views import control_view as cv
 
-    a = pl.analyse(pl.DashInputs(hvdc=False))
-    assert isinstance(a, pl.Analysis) and "delta2" not in a.lin.inputs
-    assert cv.headroom_text(a, pl.ControllerSpec(kind="lead-lag", input="delta2")) == ""
-    assert "Headroom of Upss" in cv.headroom_text(a, pl.ControllerSpec(kind="PSS", input="Upss",
+    a = pa.analyse(pa.DashInputs(hvdc=False))
+    assert isinstance(a, pa.Analysis) and "delta2" not in a.lin.inputs
+    assert cv.headroom_text(a, pr.ControllerSpec(kind="lead-lag", input="delta2")) == ""
+    assert "Headroom of Upss" in cv.headroom_text(a, pr.ControllerSpec(kind="PSS", input="Upss",
                                                                         output="omega"))

@@ -25,10 +25,11 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.controls import panel as ctl
 from owpp_dash.figures.svg_bars import read_meta
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import control_view as cv
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness",
@@ -54,14 +55,14 @@ def client(server: Any) -> Iterator[Any]:
     c.close()
 
 
-def _analysis(**changes: Any) -> pl.Analysis:
-    a = pl.analyse(dataclasses.replace(pl.DashInputs(), **changes))
-    assert isinstance(a, pl.Analysis)
+def _analysis(**changes: Any) -> pa.Analysis:
+    a = pa.analyse(dataclasses.replace(pa.DashInputs(), **changes))
+    assert isinstance(a, pa.Analysis)
     return a
 
 
-def _assert_bars_of(c: Any, a: pl.Analysis, display: ctl.Display) -> None:
-    _, cv, _, ov, _, _ = pl.bar_values(a, display.kind, pair_input=display.pair_input,
+def _assert_bars_of(c: Any, a: pa.Analysis, display: ctl.Display) -> None:
+    _, cv, _, ov, _, _ = pa.bar_values(a, display.kind, pair_input=display.pair_input,
                                        pair_output=display.pair_output)
     _, y1, m1 = c.bars("fig_ctrl")
     _, y2, _ = c.bars("fig_obs")
@@ -88,7 +89,7 @@ def test_first_page_shows_the_analysis_of_the_defaults(client: Any) -> None:
 def test_a_slider_change_redraws_the_bars_for_the_new_inputs(client: Any) -> None:
     client.set(client.controls.sliders["Pw"], 0.8)
     r = client.settle()
-    assert isinstance(r, pl.Analysis) and r.inputs.Pw == pytest.approx(0.8)
+    assert isinstance(r, pa.Analysis) and r.inputs.Pw == pytest.approx(0.8)
     _assert_bars_of(client, _analysis(Pw=0.8), ctl.Display())
     assert client.bars()[2]["inputs"]["Pw"] == pytest.approx(0.8)
 
@@ -96,7 +97,7 @@ def test_a_slider_change_redraws_the_bars_for_the_new_inputs(client: Any) -> Non
 def test_the_dc_link_preset_changes_the_analysis_to_the_fast_link(client: Any) -> None:
     client.set(client.controls.dc_link, "Cdc = 1/ω0 = 3.2 ms (base admittance)")
     r = client.settle()
-    assert isinstance(r, pl.Analysis) and r.op.params.Cdc == pytest.approx(1 / (2 * math.pi * 50))
+    assert isinstance(r, pa.Analysis) and r.op.params.Cdc == pytest.approx(1 / (2 * math.pi * 50))
     fast = dataclasses.replace(om.SystemParams(), Cdc=om.DC_LINK_PRESETS["base admittance"])
     lam = om.modal_analysis(om.linearize(om.solve_operating_point(fast, om.LIGHT))).em
     assert r.em == pytest.approx(lam, rel=1e-9)
@@ -147,13 +148,13 @@ def test_thousand_random_changes_end_with_the_final_inputs(
             assert c.session.jobs.wait_idle(120)
         inputs = ctl.read_inputs(c.controls)
         display = ctl.read_display(c.controls)
-        expected = pl.analyse(inputs)
+        expected = pa.analyse(inputs)
         shown = c.bars()[2]
         for key in ("Pw", "Qw", "P", "Vt", "KA", "D", "X3", "hvdc", "converter_frame",
                     "inverter_target", "wind_model"):
             assert shown["inputs"][key] == getattr(inputs, key), key
         assert type(result) is type(expected)
-        if isinstance(expected, pl.Infeasible):
+        if isinstance(expected, pa.Infeasible):
             assert shown["stale"] is True
             assert "Infeasible setting" in c.controls.status.content
             assert expected.message in c.controls.status.content
@@ -172,13 +173,13 @@ def test_infeasible_setting_keeps_the_last_valid_views_marked_stale(client: Any)
     _, before, _ = client.bars()
     client.set(client.controls.sliders["P"], 1.5)
     r = client.settle()
-    assert isinstance(r, pl.Infeasible) and r.stage == "operating point"
+    assert isinstance(r, pa.Infeasible) and r.stage == "operating point"
     _, after, meta = client.bars()
     assert meta["stale"] is True
     assert "STALE" in client.figure("fig_ctrl")["layout"]["title"]["text"]
     np.testing.assert_allclose(after, before)
     assert meta["inputs"]["P"] == pytest.approx(1.5)
-    assert meta["result_inputs"]["P"] == pytest.approx(pl.DashInputs().P)
+    assert meta["result_inputs"]["P"] == pytest.approx(pa.DashInputs().P)
     status = client.controls.status.content
     assert "Infeasible setting" in status and r.message in status
     # Run on an infeasible setting says why, once.
@@ -186,7 +187,7 @@ def test_infeasible_setting_keeps_the_last_valid_views_marked_stale(client: Any)
     client.wait_sim("Cannot simulate")
     client.set(client.controls.sliders["P"], 0.0)
     back = client.settle()
-    assert isinstance(back, pl.Analysis)
+    assert isinstance(back, pa.Analysis)
     assert client.bars()[2]["stale"] is False
     _assert_bars_of(client, _analysis(P=0.0), ctl.Display())
     assert "Infeasible" not in client.controls.status.content
@@ -195,7 +196,7 @@ def test_infeasible_setting_keeps_the_last_valid_views_marked_stale(client: Any)
 def test_stop_cancels_a_running_simulation(client: Any) -> None:
     k = client.controls
     client.click(k.preset, "heavy")
-    client.set(k.dist, pl.DISTURBANCES["custom"])
+    client.set(k.dist, pr.DISTURBANCES["custom"])
     client.set(k.fault_loc, "no fault")
     client.set(k.t_end, f"{ctl.T_END_MAX:g}")            # the longest run allowed
     client.set(k.ctrl_kind, "lead-lag")
@@ -212,7 +213,7 @@ def test_stop_cancels_a_running_simulation(client: Any) -> None:
 
 def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> None:
     k = client.controls
-    client.set(k.dist, pl.DISTURBANCES["custom"])
+    client.set(k.dist, pr.DISTURBANCES["custom"])
     client.set(k.t_end, "120")
     client.set(k.fault_t, "2")
     client.set(k.ctrl_kind, "lead-lag")
@@ -225,7 +226,7 @@ def test_a_run_streams_into_the_charts_and_ends_with_metrics(client: Any) -> Non
     data = client.views.sim_plots["delta"].data
     assert data[0][-1] == pytest.approx(120.0)
     rec = client.session.model.runs_copy()["lead-lag"]
-    col = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
+    col = 1 + pr.CONTROLLER_KINDS.index("lead-lag")
     np.testing.assert_allclose(data[col][-1], np.degrees(rec.y["delta"][-1]), rtol=1e-6)
     md = client.views.metrics_md.content
     for key in ("itae_omega", "settling_time_s", "zeta_est", "zeta_em_cl", "time_at_limit_pct"):
@@ -240,18 +241,18 @@ def test_best_pair_is_owpp_models_pick_explained_in_one_sentence_and_survives_it
     client.set(k.ctrl_output, "Vm")
     client.set(k.ctrl_kind, "none")
     a = client.settle()
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     client.click(k.best_pair)
     client.wait_for(lambda: "Best pair:" in k.pair_md.content, what="the pick's sentence")
     client.settle()
     bp = client.session.model.best_pair
-    want = om.best_pair(a.op, pl.make_scenario(ctl.read_disturbance(k)), lin=a.lin, zeta=0.15)
+    want = om.best_pair(a.op, pr.make_scenario(ctl.read_disturbance(k)), lin=a.lin, zeta=0.15)
     assert (bp.pick.input, bp.pick.output) == (want.pick.input, want.pick.output)
     assert bp.reason == want.reason and cv.pair_reason(bp.pick) in k.pair_md.content
     assert bp.reason.count(". ") == 0 and bp.reason.endswith(".")      # one sentence
     spec = ctl.read_controller(k)
     assert (spec.input, spec.output) == (bp.pick.input, bp.pick.output)
-    assert spec.kind == ("PSS" if bp.pick.input == "Upss" and bp.pick.output in pl.PSS_SIGNALS
+    assert spec.kind == ("PSS" if bp.pick.input == "Upss" and bp.pick.output in pr.PSS_SIGNALS
                          else "lead-lag")
     assert names.pair(bp.pick.input, bp.pick.output) in client.views.best_md.content
     client.click(k.run_group, "Run")
@@ -276,7 +277,7 @@ def test_stop_cancels_a_best_pair_ranking(client: Any) -> None:
 def test_the_controller_panel_shows_the_design_and_the_headroom_before_a_run(client: Any) -> None:
     k = client.controls
     a = client.settle()
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     md = k.ctrl_md.content
     down, up = om.headroom(a.op, "M2")
     assert f"down {down:.3g} pu, up {up:.3g} pu" in md
@@ -295,7 +296,7 @@ def test_the_controller_panel_shows_the_design_and_the_headroom_before_a_run(cli
     down, up = om.headroom(a.op, "Upss")
     assert f"down {down:.3g} pu, up {up:.3g} pu" in md and "⚠" not in md
     client.set(k.ctrl_kind, "lead-lag")
-    client.set(k.ll_design, pl.LEAD_LAG_DESIGNS["optimised"])
+    client.set(k.ll_design, pr.LEAD_LAG_DESIGNS["optimised"])
     client.set(k.ctrl_output, "Vt")
     client.settle()
     opt = om.tune_lead_lag([a.lin], "M2", "Vt", zeta=0.15)
@@ -307,7 +308,7 @@ def test_a_growing_linear_run_says_unstable_in_words(client: Any) -> None:
     k = client.controls
     client.set(k.ctrl_kind, "none")
     client.set(k.sim_model, "linear (small-signal)")
-    client.set(k.dist, pl.DISTURBANCES["paper_linear"])
+    client.set(k.dist, pr.DISTURBANCES["paper_linear"])
     client.settle()
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
@@ -326,7 +327,7 @@ def test_export_sends_a_zip_of_what_is_shown(client: Any) -> None:
     assert {"analysis.json", "runs.csv", "runs.json", "figures.html", "ranking.csv",
             "sweep.csv"} <= set(z.namelist())
     settings = json.loads(z.read("analysis.json"))["settings"]
-    assert settings == dataclasses.asdict(pl.DashInputs())
+    assert settings == dataclasses.asdict(pa.DashInputs())
     runs = json.loads(z.read("runs.json"))
     assert runs["lead-lag M2 → δ"]["status"] == "ok"
 
@@ -361,8 +362,8 @@ def test_sessions_are_independent(server: Any) -> None:
         b.set(b.controls.sliders["Qw"], 0.13)
         a.click(a.controls.run_group, "Run")
         ra, rb = a.settle(), b.settle()
-        assert isinstance(ra, pl.Analysis) and isinstance(rb, pl.Analysis)
-        assert ra.inputs == pl.DashInputs(Pw=0.85) and rb.inputs == pl.DashInputs(Qw=0.13)
+        assert isinstance(ra, pa.Analysis) and isinstance(rb, pa.Analysis)
+        assert ra.inputs == pa.DashInputs(Pw=0.85) and rb.inputs == pa.DashInputs(Qw=0.13)
         _assert_bars_of(a, _analysis(Pw=0.85), ctl.Display())
         _assert_bars_of(b, _analysis(Qw=0.13), ctl.Display())
         a.wait_sim("Finished")
@@ -383,7 +384,7 @@ def test_a_worker_error_is_a_notification_and_the_session_keeps_serving(client: 
                     what="the error notification in the client")
     client.set(k.sliders["Pw"], 0.91)
     assert client.settle().inputs.Pw == pytest.approx(0.91)
-    client.set(k.dist, pl.DISTURBANCES["paper_linear"])
+    client.set(k.dist, pr.DISTURBANCES["paper_linear"])
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
 
@@ -396,7 +397,7 @@ def test_compare_all_runs_pss_lead_lag_and_neural_and_shows_applied_and_commande
     client.click(k.run_group, "Compare all")
     client.wait_sim("Finished", timeout=120)
     runs = client.session.model.runs_copy()
-    assert tuple(runs) == pl.CONTROLLER_KINDS
+    assert tuple(runs) == pr.CONTROLLER_KINDS
     assert runs["none"].status == "pole_slip" and runs["PSS"].spec.input == "Upss"
     md = client.views.metrics_md.content
     assert f"pole slip at t = {runs['none'].t[-1]:.1f} s" in md
@@ -416,7 +417,7 @@ def test_compare_all_runs_pss_lead_lag_and_neural_and_shows_applied_and_commande
     _check_the_neural_learning_plots(client, runs["neural"])
 
 
-def _check_the_neural_learning_plots(client: Any, run: pl.RunRecord) -> None:
+def _check_the_neural_learning_plots(client: Any, run: pr.RunRecord) -> None:
     h = run.history
     t, err = client.views.learn_plots["e_id"].data
     k0 = int(np.flatnonzero(np.isfinite(h["omega_hat"]))[0])
@@ -488,7 +489,7 @@ def test_the_page_shows_display_names_and_one_pair_notation(client: Any) -> None
 
 def test_the_ranking_lists_every_pair_with_hvdc(client: Any) -> None:
     a = client.settle()
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     md = client.views.ranking_md.content
     pairs = a.ranking.pairs
     assert len(pairs) == 63
@@ -502,7 +503,7 @@ def test_the_ranking_sorts_by_residue_and_by_input_on_request(client: Any) -> No
     from owpp_dash import figures as fg
 
     a = client.settle()
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     r = a.ranking
     label = {v: k for k, v in fg.RANKING_SORTS.items()}
     client.set(client.views.ranking_sort, label["residue"])
@@ -550,7 +551,7 @@ def test_simulation_plots_are_marked_stale_when_the_point_moves_on(client: Any) 
                                           client.views.learn_plots.items()}}
     assert not any("STALE" in (h.title or "") for h in plots.values())
     assert "STALE" not in client.views.metrics_md.content
-    before = pl.DashInputs()
+    before = pa.DashInputs()
     client.set(k.sliders["Pw"], 0.8)
     client.settle()
     for key, h in plots.items():
@@ -607,7 +608,7 @@ def test_typed_1e_minus_3_in_x3_is_read_as_0_001(client: Any) -> None:
     k = client.controls
     client.set(k.X3, "1e-3")
     r = client.settle()
-    assert isinstance(r, pl.Analysis) and r.inputs.X3 == 0.001 and r.params.X3 == 0.001
+    assert isinstance(r, pa.Analysis) and r.inputs.X3 == 0.001 and r.params.X3 == 0.001
     _assert_bars_of(client, _analysis(X3=0.001), ctl.Display())
     assert not k.numbers["X3"].message.visible
     client.set(k.X3, "1,2")
@@ -622,12 +623,12 @@ def test_ka_zero_is_manual_excitation_and_a_fault_on_the_linear_model_is_a_sente
     k = client.controls
     client.set(k.KA, "0")
     r = client.settle()
-    assert isinstance(r, pl.Analysis) and r.params.KA == 0.0
+    assert isinstance(r, pa.Analysis) and r.params.KA == 0.0
     zeta = r.modes.damping[r.modes.em_index]
     assert "EM mode" in k.status.content and f"ζ = {zeta * 100:.2f} %" in k.status.content
     client.set(k.KA, "140")
     client.set(k.sim_model, "linear (small-signal)")
-    client.set(k.dist, pl.DISTURBANCES["fault"])
+    client.set(k.dist, pr.DISTURBANCES["fault"])
     client.settle()
     client.click(k.run_group, "Run")
     client.wait_sim("Simulation failed")
@@ -642,23 +643,23 @@ def test_ka_zero_is_manual_excitation_and_a_fault_on_the_linear_model_is_a_sente
 def test_the_exciter_ceiling_holds_efd_in_a_fault_run_and_its_chart_draws_the_limits(
         client: Any) -> None:
     k = client.controls
-    lo, hi = om.model.params.EXCITER_CEILING_EXAMPLE
+    lo, hi = om.model.options.EXCITER_CEILING_EXAMPLE
     client.set(k.ceiling, True)
     client.set(k.ctrl_kind, "lead-lag")
-    client.set(k.dist, pl.DISTURBANCES["fault"])
+    client.set(k.dist, pr.DISTURBANCES["fault"])
     r = client.settle()
-    assert isinstance(r, pl.Analysis) and (r.options.Efd_min, r.options.Efd_max) == (lo, hi)
+    assert isinstance(r, pa.Analysis) and (r.options.Efd_min, r.options.Efd_max) == (lo, hi)
     client.click(k.run_group, "Run")
     client.wait_sim("Finished")
     rec = client.session.model.runs_copy()["lead-lag"]
     assert rec.status == "ok"
     assert lo <= rec.y["Efd"].min() and rec.y["Efd"].max() == hi        # the fault reaches it
     h = client.views.sim_plots["Efd"]
-    n_kinds = len(pl.CONTROLLER_KINDS)
+    n_kinds = len(pr.CONTROLLER_KINDS)
     assert [s["show"] for s in h.series[1 + n_kinds:]] == [True, True]
     np.testing.assert_array_equal(h.data[1 + n_kinds], hi)
     np.testing.assert_array_equal(h.data[2 + n_kinds], lo)
-    col = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
+    col = 1 + pr.CONTROLLER_KINDS.index("lead-lag")
     assert np.nanmax(h.data[col]) <= hi
     md = client.views.metrics_md.content
     assert om.simulation.metrics.METRIC_LABELS["time_at_exciter_limit_s"][0] in md
@@ -676,7 +677,7 @@ def test_the_feasibility_line_follows_pw_and_the_hints_name_the_dead_inputs(
     for pw in (0.3, 1.2, 0.6):                            # 1.2: no operating point at P = 0.4
         client.set(k.sliders["Pw"], pw)
         r = client.settle()
-        assert isinstance(r, pl.Infeasible) is (pw == 1.2)
+        assert isinstance(r, pa.Infeasible) is (pw == 1.2)
         sets = ih.feasibility(r.inputs)
         assert k.feasible_md.content == ih.feasibility_line(sets)
         assert k.sliders["P"].hint == ih.slider_hints(sets)["P"]
@@ -707,7 +708,7 @@ def test_every_message_of_a_random_session_is_a_sentence_for_a_person(server: An
                 name, (_l, lo, hi, _s, _h) = rng.choice(list(ctl.SLIDERS.items()))
                 c.send(k.sliders[name], float(rng.choice([lo, hi, (lo + hi) / 2])))
             elif what == "dropdown":
-                h, opts = rng.choice([(k.dist, list(pl.DISTURBANCES.values())),
+                h, opts = rng.choice([(k.dist, list(pr.DISTURBANCES.values())),
                                       (k.sim_model, list(ctl.SIM_MODELS)),
                                       (k.ctrl_kind, ["none", "PSS", "lead-lag"]),
                                       (k.ctrl_input, list(k.ctrl_input.options)),
@@ -734,7 +735,7 @@ def test_the_diagram_is_drawn_only_where_it_has_room(client: Any) -> None:
     *Large 3D diagram* (or a wide window) gives the 3D viewport room."""
     from types import SimpleNamespace
 
-    from owpp_dash.server.app import DIAGRAM_MIN_PX
+    from owpp_dash.scene.diagram_layout import DIAGRAM_MIN_PX
 
     s = client.session
     client.wait_for(lambda: s.scene.built, what="the diagram to be built")

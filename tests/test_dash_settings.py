@@ -27,10 +27,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hst
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.controls import panel as ctl
 from owpp_dash.controls import settings as st
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import share_view as sv
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_settings",
@@ -242,8 +243,8 @@ def client(server: Any) -> Iterator[Any]:
     c.close()
 
 
-def _inputs(s: st.DashSettings) -> pl.DashInputs:
-    return pl.DashInputs(Pw=s.Pw, Qw=s.Qw, P=s.P, Vt=s.Vt, hvdc=s.hvdc, converter_frame=s.frame,
+def _inputs(s: st.DashSettings) -> pa.DashInputs:
+    return pa.DashInputs(Pw=s.Pw, Qw=s.Qw, P=s.P, Vt=s.Vt, hvdc=s.hvdc, converter_frame=s.frame,
                          inverter_target=s.target, wind_model=s.wind, KA=s.KA, D=s.D, X3=s.X3,
                          dc_link=s.dc_link, exciter_ceiling=s.ceiling,
                          current_limit=s.current_limit)
@@ -299,11 +300,11 @@ def test_a_session_opened_with_a_link_ends_at_its_values(server: Any) -> None:
         c.send(share.link, f"{base}?darkMode=&{st.to_query(s)}")
         _applied(c, s)
         r = c.settle()
-        assert isinstance(r, pl.Analysis) and r.inputs == _inputs(s)
-        a = pl.analyse(_inputs(s))
-        assert isinstance(a, pl.Analysis) and r.em == pytest.approx(a.em, rel=1e-12)
+        assert isinstance(r, pa.Analysis) and r.inputs == _inputs(s)
+        a = pa.analyse(_inputs(s))
+        assert isinstance(a, pa.Analysis) and r.em == pytest.approx(a.em, rel=1e-12)
         assert all(h.visible for h in c.controls.custom_disturbance)
-        assert ctl.read_disturbance(c.controls) == pl.DisturbanceSpec(
+        assert ctl.read_disturbance(c.controls) == pr.DisturbanceSpec(
             preset="custom", dPm=-0.02, fault_location="pcc", fault_t=2.5, t_end=12.0)
         q = st.to_query(s)
         assert share.link.value == f"{base}?{q}"
@@ -443,14 +444,14 @@ def test_the_readme_links_are_valid_and_each_sets_what_it_says() -> None:
     assert (got[3].measure, got[3].sweep_var) == ("geometric", "Qw")
     assert (got[4].dist, got[4].dPm, got[4].fault_loc, got[4].fault_t, got[4].fault_cycles) == (
         "custom", 0.0, "pcc", 2.0, 5.0)
-    spec = dataclasses.replace(pl.DisturbanceSpec(), preset="custom", dPm=got[4].dPm,
+    spec = dataclasses.replace(pr.DisturbanceSpec(), preset="custom", dPm=got[4].dPm,
                                fault_location="pcc", fault_t=2.0, fault_cycles=5.0,
                                t_end=got[4].t_end)
-    (fault,) = pl.make_scenario(spec).events                 # "only a fault"
+    (fault,) = pr.make_scenario(spec).events                 # "only a fault"
     assert isinstance(fault, om.scenarios.Fault) and fault.location == "pcc"
     for s in got:                                        # each point has an operating point
-        assert isinstance(pl.analyse(pl.DashInputs(Pw=s.Pw, Qw=s.Qw, P=s.P, hvdc=s.hvdc)),
-                          pl.Analysis)
+        assert isinstance(pa.analyse(pa.DashInputs(Pw=s.Pw, Qw=s.Qw, P=s.P, hvdc=s.hvdc)),
+                          pa.Analysis)
     spans = re.findall(r"`([a-z0-9\s]+)`", section.split("The keys are", 1)[1])
     listed = [k for span in spans if all(w in F for w in span.split()) for k in span.split()]
     assert sorted(listed) == sorted(F)                   # every key listed, once

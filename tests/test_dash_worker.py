@@ -8,7 +8,7 @@ import time
 import pytest
 
 from owpp_dash.session.worker import LatestWinsWorker
-from owpp_model.simulate import Cancelled
+from owpp_model.simulation.result import Cancelled
 
 
 def test_latest_wins_drops_waiting_jobs_and_cancels_the_running_one() -> None:

@@ -25,8 +25,8 @@ import pytest
 
 import owpp_model.controllers.pretrain as optr
 import owpp_model.controllers.pretrain.phase as phase
-from owpp_dash import pipeline as pl
 from owpp_dash.controls import panel as ctl
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.pipeline.neural_weights import pretraining
 from owpp_dash.session import jobs
 
@@ -61,7 +61,7 @@ def _leave(server: Any, c: Any) -> None:
 
 
 def test_a_departed_clients_simulation_is_cancelled(server: Any, monkeypatch) -> None:
-    real = pl.run_simulation
+    real = pr.run_simulation
 
     def slowed(a: Any, dist: Any, ctrl: Any, *, progress: Any = None, cancel: Any = None) -> Any:
         def slow_progress(frac: float, t: Any, y: Any) -> None:
@@ -70,10 +70,10 @@ def test_a_departed_clients_simulation_is_cancelled(server: Any, monkeypatch) ->
                 progress(frac, t, y)
         return real(a, dist, ctrl, progress=slow_progress, cancel=cancel)
 
-    monkeypatch.setattr(pl, "run_simulation", slowed)
+    monkeypatch.setattr(pr, "run_simulation", slowed)
     c = server.connect()
     k = c.controls
-    c.set(k.dist, pl.DISTURBANCES["custom"])
+    c.set(k.dist, pr.DISTURBANCES["custom"])
     c.set(k.t_end, f"{ctl.T_END_MAX:g}")
     c.set(k.ctrl_kind, "lead-lag")
     c.settle()

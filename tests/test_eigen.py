@@ -12,7 +12,7 @@ import pytest
 
 import owpp_model as om
 from owpp_model.analysis import eigen as E
-from owpp_model.model.params import I_DELTA, I_OMEGA
+from owpp_model.model.variables import I_DELTA, I_OMEGA
 
 P0 = om.SystemParams()
 TOL = 1e-12

@@ -12,7 +12,9 @@ import owpp_model as om
 from owpp_model.controllers.pretrain.weights import cache_key, canonical
 from owpp_model.model.dynamics import exciter_limit
 from owpp_model.model.equilibrium import ExciterCeilingError
-from owpp_model.model.params import EXCITER_CEILING_EXAMPLE, I_EFD, ExciterSettingError
+from owpp_model.model.options import EXCITER_CEILING_EXAMPLE
+from owpp_model.model.param_checks import ExciterSettingError
+from owpp_model.model.variables import I_EFD
 from owpp_model.simulation.batched import simulate_batch
 from owpp_model.simulation.exciter import EXCITER_SIGNAL, time_at_limit
 

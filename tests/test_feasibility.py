@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.controls import input_hints as ih
 from owpp_dash.controls import panel as ctl
+from owpp_dash.pipeline import analysis as pa
 from owpp_model.analysis.feasibility import SearchStopped, feasible_pieces
 
 RANGES = {k: (lo, hi) for k, (_l, lo, hi, _s, _h) in ctl.SLIDERS.items()}
@@ -120,7 +120,7 @@ def test_a_search_stops_when_asked() -> None:
 
 
 def test_the_line_under_the_sliders_rounds_inwards_so_every_value_shown_is_feasible() -> None:
-    a = pl.analyse(pl.DashInputs())
+    a = pa.analyse(pa.DashInputs())
     sets = ih.feasibility(a.inputs)
     line = ih.feasibility_line(sets)
     assert "Pw 0–1 · Qw −0.6–0.8 · P 0–0.5 · Vt 0.98–1.1 pu" in line
@@ -134,7 +134,7 @@ def test_the_line_under_the_sliders_rounds_inwards_so_every_value_shown_is_feasi
 
 
 def test_without_the_hvdc_link_only_p_and_vt_are_searched() -> None:
-    sets = ih.feasibility(pl.DashInputs(hvdc=False))
+    sets = ih.feasibility(pa.DashInputs(hvdc=False))
     assert list(sets) == ["P", "Vt"]
     assert "Pw" not in ih.feasibility_line(sets)
     hints = ih.slider_hints(sets)

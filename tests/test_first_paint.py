@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
 from owpp_dash.figures.svg_bars import read_meta
 from owpp_dash.page import first_paint
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.views import splash
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_first_paint",
@@ -97,13 +97,13 @@ def test_the_status_and_the_bars_come_first_and_the_rest_after_the_answer(h: Any
     assert splash.AFTER_FIRST_PAINT_JS in log[ask][1]["source"]
     assert not any(_is_removal(m) for _t, m in log)
     # what the first picture shows is the analysis of the defaults the controls start at
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     m = log[bars[0]][1]
     markup = m.get("props", {}).get("content") or m["updates"]["content"]
     drawn = [float(v) for v in _Y_RE.findall(markup)]
     np.testing.assert_allclose(drawn, a.measures.controllability, rtol=1e-12, atol=0)
-    assert read_meta(markup)["inputs"]["Pw"] == pytest.approx(pl.DashInputs().Pw)
+    assert read_meta(markup)["inputs"]["Pw"] == pytest.approx(pa.DashInputs().Pw)
     # and the first job shows the same again
     _, y, _ = c.bars()
     np.testing.assert_allclose(y, drawn, rtol=1e-12, atol=0)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
 from owpp_dash.controls import input_hints as ih
+from owpp_dash.pipeline import analysis as pa
 
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
 DEAD = {"constant_power": {"M1", "delta1", "Qw"}, "constant_impedance": {"delta1"}}
@@ -20,7 +20,7 @@ def _plain(text: str) -> str:
     return " ".join(text.split())
 
 
-def _sigma_rel(a: pl.Analysis, name: str) -> float:
+def _sigma_rel(a: pa.Analysis, name: str) -> float:
     """σ_min([λI − A, b]) / ‖[λI − A, b]‖₂ from an SVD here (not the dashboard's measures)."""
     lam, A = a.modes.em, a.lin.A
     M = np.hstack([lam * np.eye(A.shape[0]) - A, a.lin.B[:, [a.lin.input_index(name)]]])
@@ -33,10 +33,10 @@ def _sigma_rel(a: pl.Analysis, name: str) -> float:
 @pytest.mark.parametrize("frame", ["machine", "network"])
 def test_the_inputs_said_to_have_no_effect_are_the_ones_with_zero_controllability(
         point: str, wind: str, frame: str) -> None:
-    inputs = dataclasses.replace(pl.DashInputs(), wind_model=wind, converter_frame=frame,
+    inputs = dataclasses.replace(pa.DashInputs(), wind_model=wind, converter_frame=frame,
                                  **{k: getattr(POINTS[point], k) for k in ("Pw", "Qw", "P", "Vt")})
-    a = pl.analyse(inputs)
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(inputs)
+    assert isinstance(a, pa.Analysis)
     assert set(ih.dead_inputs(a)) == DEAD[wind]
     for name in a.measures.inputs:
         rel = _sigma_rel(a, name)
@@ -55,8 +55,8 @@ def test_the_reasons_are_the_teaching_texts_words() -> None:
 
 
 def test_the_note_and_the_dropdown_hint_name_the_input_and_say_why() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     note = ih.no_effect_note(a, "M1")
     assert note.startswith("**M1 has no effect on the EM mode here** (its controllability is 0 "
                            "to round-off")
@@ -64,11 +64,11 @@ def test_the_note_and_the_dropdown_hint_name_the_input_and_say_why() -> None:
     assert "δ1 has no effect" in ih.no_effect_note(a, "delta1")
     hint = ih.input_hint(a)
     assert "No effect on the EM mode here: M1, δ1, Qw" in hint
-    b = pl.analyse(pl.DashInputs(wind_model="constant_impedance"))
-    assert isinstance(b, pl.Analysis)
+    b = pa.analyse(pa.DashInputs(wind_model="constant_impedance"))
+    assert isinstance(b, pa.Analysis)
     assert ih.ISLAND_REASON in ih.no_effect_note(b, "delta1")
     assert ih.no_effect_note(b, "M1") == ""
     assert "No effect on the EM mode here: δ1 " in ih.input_hint(b)
-    smib = pl.analyse(pl.DashInputs(hvdc=False))
-    assert isinstance(smib, pl.Analysis)
+    smib = pa.analyse(pa.DashInputs(hvdc=False))
+    assert isinstance(smib, pa.Analysis)
     assert ih.dead_inputs(smib) == () and "No effect" not in ih.input_hint(smib)

@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import lessons as ls
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import lesson_view as lv
 from owpp_dash.views import panel as views
 
@@ -57,9 +58,9 @@ CHECKED = {
 """The numbers each lesson's text may contain: each is checked by that lesson's test below."""
 
 
-def _analysis(inputs: pl.DashInputs) -> pl.Analysis:
-    a = pl.analyse(inputs)
-    assert isinstance(a, pl.Analysis), a
+def _analysis(inputs: pa.DashInputs) -> pa.Analysis:
+    a = pa.analyse(inputs)
+    assert isinstance(a, pa.Analysis), a
     return a
 
 
@@ -112,7 +113,7 @@ def test_bad_answers_are_refused_with_a_sentence() -> None:
 
 # -------------------------------------------------------------------- claims
 def _zero_cols(wind: str) -> set[str]:
-    a = _analysis(pl.DashInputs(wind_model=wind))
+    a = _analysis(pa.DashInputs(wind_model=wind))
     R = np.abs(a.measures.residues)
     return {n for i, n in enumerate(a.measures.inputs) if R[:, i].max() <= 1e-9 * R.max()}
 
@@ -185,10 +186,10 @@ def test_lesson_itae_the_lowest_itae_after_the_papers_fault_at_heavy() -> None:
     a = _analysis(les.setup.inputs())
     assert a.inputs.Pw == om.HEAVY.Pw
     itae, status = {}, {}
-    for kind in pl.CONTROLLER_KINDS:
+    for kind in pr.CONTROLLER_KINDS:
         spec = les.setup.controller(kind)
-        res = pl.run_simulation(a, pl.DisturbanceSpec(preset=les.setup.disturbance),
-                                pl.make_controller(spec, a))
+        res = pr.run_simulation(a, pr.DisturbanceSpec(preset=les.setup.disturbance),
+                                pr.make_controller(spec, a))
         status[kind] = res.status
         itae[kind] = float(np.trapezoid(res.t * np.abs(res.y["omega"]), res.t))
     assert status["none"] == "pole_slip"
@@ -202,7 +203,7 @@ def test_lesson_itae_the_lowest_itae_after_the_papers_fault_at_heavy() -> None:
 def test_lesson_limit_m2_headroom_and_time_at_limit_at_heavy() -> None:
     les = ls.lesson("limit")
     (lim,) = _find(r"its own limit is ±(\d+(?:\.\d+)?)", les)
-    assert pl.actuator_limits(les.setup.controller()) == (-float(lim), float(lim))
+    assert pr.actuator_limits(les.setup.controller()) == (-float(lim), float(lim))
     two, three = _find(r"maximum (\d)/√(\d) at this point", les)
     assert P0.M_max == pytest.approx(float(two) / math.sqrt(float(three)))
     (dec,) = _find(r"\(to (\d) decimals\)", les)
@@ -212,8 +213,8 @@ def test_lesson_limit_m2_headroom_and_time_at_limit_at_heavy() -> None:
     down, up = om.headroom(a.op, "M2")
     assert up < 0.5 * float(lim) < down                       # "close to its maximum"
     assert les.questions[0].answer(les.setup) == pytest.approx(up, abs=1e-12)
-    ctrl = pl.make_controller(les.setup.controller(), a)
-    res = pl.run_simulation(a, pl.DisturbanceSpec(preset=les.setup.disturbance), ctrl)
+    ctrl = pr.make_controller(les.setup.controller(), a)
+    res = pr.run_simulation(a, pr.DisturbanceSpec(preset=les.setup.disturbance), ctrl)
     assert res.status == "ok"
     clipped = np.abs(res.y["u_cmd"] - res.y["u"]) > 1e-9
     assert clipped.any() and float(np.max(res.y["u_cmd"])) > up   # the limit does bind
@@ -262,7 +263,7 @@ def test_set_up_puts_the_lesson_into_the_controls_and_the_analysis_follows(clien
     for name, value in lv.setup_values(les.setup).items():
         h = k.sliders[name.split(":")[1]] if name.startswith("slider:") else getattr(k, name)
         assert h.value == value, name
-    assert isinstance(r, pl.Analysis) and r.inputs == les.setup.inputs()
+    assert isinstance(r, pa.Analysis) and r.inputs == les.setup.inputs()
     assert r.em == pytest.approx(_analysis(les.setup.inputs()).em, rel=1e-9)
     assert f"up {om.headroom(r.op, 'M2')[1]:.3g} pu" in k.ctrl_md.content   # "read the headroom"
     zeta = r.modes.damping[r.modes.em_index]

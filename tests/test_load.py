@@ -27,7 +27,8 @@ import load_harness as _load  # noqa: E402  (tests/ is on the path, as for harne
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 N_SESSIONS = 12
 
@@ -49,21 +50,21 @@ def test_twelve_sessions_compare_at_once_and_a_probe_keeps_getting_fresh_results
     assert len(r.runs) == N_SESSIONS
     for runs, status in zip(r.runs, r.statuses, strict=True):
         assert "Finished" in status
-        assert tuple(runs) == pl.CONTROLLER_KINDS
+        assert tuple(runs) == pr.CONTROLLER_KINDS
         for kind, rec in runs.items():
             assert rec.status in (("ok", "pole_slip") if kind == "none" else ("ok",)), (kind, rec.status)
             assert len(rec.t) > 10 and np.all(np.isfinite(rec.y["omega"])), kind
     # same inputs, same scenario: every session's runs are the same numbers
     for runs in r.runs[1:]:
-        for kind in pl.CONTROLLER_KINDS:
+        for kind in pr.CONTROLLER_KINDS:
             np.testing.assert_allclose(runs[kind].y["delta"], r.runs[0][kind].y["delta"],
                                        rtol=1e-9, atol=1e-12, err_msg=kind)
     # the probe: a fresh, correct result for each move made during the load
     assert len(r.round_trips) >= 3
     for pw, result in r.probe_inputs:
-        assert isinstance(result, pl.Analysis) and result.inputs.Pw == pw
-        expected = pl.analyse(dataclasses.replace(pl.DashInputs(), Pw=pw))
-        assert isinstance(expected, pl.Analysis)
+        assert isinstance(result, pa.Analysis) and result.inputs.Pw == pw
+        expected = pa.analyse(dataclasses.replace(pa.DashInputs(), Pw=pw))
+        assert isinstance(expected, pa.Analysis)
         np.testing.assert_allclose(result.em, expected.em, rtol=1e-9)
         np.testing.assert_allclose(result.modes.damping, expected.modes.damping, rtol=1e-9)
     errors = [rec for rec in caplog.records if rec.levelno >= logging.ERROR]

@@ -25,7 +25,7 @@ from typing import Any
 import harness as _harness  # noqa: E402  (tests/ is on the path)
 import pytest
 
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import runs as pr
 
 N_RUNS = 500
 N_WARM = 50
@@ -67,7 +67,7 @@ def test_five_hundred_runs_from_one_client_keep_rss_within_five_percent(
         c = h.connect()
         c.settle()
         k = c.controls
-        c.set(k.dist, pl.DISTURBANCES["custom"])
+        c.set(k.dist, pr.DISTURBANCES["custom"])
         c.set(k.fault_loc, "no fault")
         c.set(k.t_end, "2")
         c.settle()
@@ -87,7 +87,7 @@ def test_five_hundred_runs_from_one_client_keep_rss_within_five_percent(
     print(f"\nmemory: RSS after {N_WARM} runs {rss[N_WARM] / 1024:.1f} MiB, after {N_RUNS} "
           f"{rss[N_RUNS] / 1024:.1f} MiB ({growth * 100:+.2f} %); statuses {statuses}")
     assert sum(statuses.values()) == N_RUNS and "cancelled" not in statuses
-    assert set(kept) <= set(pl.CONTROLLER_KINDS)
+    assert set(kept) <= set(pr.CONTROLLER_KINDS)
     assert growth < 0.05
     errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
     assert not errors, [r.getMessage() for r in errors[:5]]

@@ -9,13 +9,14 @@ import re
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import messages as msg
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 
 def test_ka_zero_is_manual_excitation_not_an_error() -> None:
-    r = pl.analyse(pl.DashInputs(KA=0.0))
-    assert isinstance(r, pl.Analysis) and r.op.u["Efd_ref"] == r.op.x["Efd"]
+    r = pa.analyse(pa.DashInputs(KA=0.0))
+    assert isinstance(r, pa.Analysis) and r.op.u["Efd_ref"] == r.op.x["Efd"]
     assert "manual excitation" in r.inputs.describe()
 
 
@@ -40,7 +41,7 @@ def test_with_ka_zero_the_field_voltage_rests_at_its_setpoint_whatever_vref() ->
     lambda: om.solve_operating_point(om.SystemParams(), om.LIGHT, om.ModelOptions(Efd_max=1.0)),
 ])
 def test_a_bad_exciter_setting_is_a_sentence_naming_its_limit(make) -> None:
-    with pytest.raises(om.model.params.ExciterSettingError) as err:
+    with pytest.raises(om.model.param_checks.ExciterSettingError) as err:
         make()
     shown = msg.user_message(err.value)
     assert msg.is_for_a_person(shown) and "failed unexpectedly" not in shown
@@ -48,11 +49,11 @@ def test_a_bad_exciter_setting_is_a_sentence_naming_its_limit(make) -> None:
 
 
 def test_a_fault_on_the_linear_model_is_a_sentence_with_the_way_out() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    dist = pl.DisturbanceSpec(preset="fault", model="linear")
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    dist = pr.DisturbanceSpec(preset="fault", model="linear")
     with pytest.raises(ValueError) as err:
-        pl.run_simulation(a, dist, None)
+        pr.run_simulation(a, dist, None)
     assert "simulate_linear" in str(err.value)              # the model's own words ...
     shown = msg.user_message(err.value, action="The simulation")
     assert shown == msg.LINEAR_FAULT                        # ... are not what the page says
@@ -60,15 +61,15 @@ def test_a_fault_on_the_linear_model_is_a_sentence_with_the_way_out() -> None:
 
 
 def test_known_model_messages_are_rewritten_or_passed_as_they_are() -> None:
-    r = pl.analyse(pl.DashInputs(X3=0.0))
-    assert isinstance(r, pl.Infeasible) and r.message == (
+    r = pa.analyse(pa.DashInputs(X3=0.0))
+    assert isinstance(r, pa.Infeasible) and r.message == (
         "X3 = 0.0 is outside its physical range, 0.0001 to 10; choose a value in it.")
-    r = pl.analyse(pl.DashInputs(P=1.5, Pw=1.6))
-    assert isinstance(r, pl.Infeasible) and "exceeds what the line X3 can carry" in r.message
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    r = pa.analyse(pa.DashInputs(P=1.5, Pw=1.6))
+    assert isinstance(r, pa.Infeasible) and "exceeds what the line X3 can carry" in r.message
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     with pytest.raises(ValueError) as err:
-        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="M1", output="delta"), a)
+        pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="M1", output="delta"), a)
     shown = msg.user_message(err.value)
     assert shown.startswith("The pair M1 → δ cannot damp the EM mode: its residue is zero")
     assert msg.is_for_a_person(shown)
@@ -117,24 +118,24 @@ def test_sentences_for_a_person_pass(text: str) -> None:
 
 
 def test_a_ka_as_small_as_a_float_can_be_is_as_good_as_manual_excitation() -> None:
-    r = pl.analyse(pl.DashInputs(KA=5e-324))           # accepted by the box (KA ≥ 0)
-    m = pl.analyse(pl.DashInputs(KA=0.0))
-    assert isinstance(r, pl.Analysis) and isinstance(m, pl.Analysis)
+    r = pa.analyse(pa.DashInputs(KA=5e-324))           # accepted by the box (KA ≥ 0)
+    m = pa.analyse(pa.DashInputs(KA=0.0))
+    assert isinstance(r, pa.Analysis) and isinstance(m, pa.Analysis)
     assert r.em == pytest.approx(m.em, abs=1e-12)
 
 
 @pytest.mark.parametrize("spec,words", [
-    (pl.DisturbanceSpec(preset="custom", fault_t=25.0, t_end=20.0),
+    (pr.DisturbanceSpec(preset="custom", fault_t=25.0, t_end=20.0),
      "The fault at 25.0 s is not before the end of the run (20.0 s)"),
-    (pl.DisturbanceSpec(preset="custom", fault_t=19.9, fault_cycles=50, t_end=20.0),
+    (pr.DisturbanceSpec(preset="custom", fault_t=19.9, fault_cycles=50, t_end=20.0),
      "The fault at 19.9 s lasting 50.0 cycles clears only after the end of the run (20.0 s)"),
-    (pl.DisturbanceSpec(preset="custom", fault_location="none", t_end=0.001),
+    (pr.DisturbanceSpec(preset="custom", fault_location="none", t_end=0.001),
      "The simulated time must be at least the integration step of 0.01 s."),
 ])
 def test_a_custom_disturbance_that_does_not_fit_the_run_says_what_to_change(
-        spec: pl.DisturbanceSpec, words: str) -> None:
+        spec: pr.DisturbanceSpec, words: str) -> None:
     with pytest.raises(ValueError) as err:
-        pl.make_scenario(spec).check_faults(50.0)
+        pr.make_scenario(spec).check_faults(50.0)
     assert not msg.is_for_a_person(str(err.value))        # the model's words name t_end
     shown = msg.user_message(err.value, action="The disturbance")
     assert words in shown and msg.is_for_a_person(shown)

@@ -20,7 +20,7 @@ from scipy.linalg import expm
 import owpp_model as om
 from owpp_model.model.dynamics import derivatives, network, outputs
 from owpp_model.model.linear import jacobians
-from owpp_model.model.params import I_DELTA, I_EFD, I_EQ, I_M1, I_M2, I_OMEGA, I_VDC, I_VREF
+from owpp_model.model.variables import I_DELTA, I_EFD, I_EQ, I_M1, I_M2, I_OMEGA, I_VDC, I_VREF
 
 P0 = om.SystemParams()
 OPTION_SETS = [

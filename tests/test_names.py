@@ -9,15 +9,16 @@ import pytest
 
 import owpp_model as om
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import control_view as cv
 
 
 @pytest.fixture(scope="module")
-def analysis() -> pl.Analysis:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+def analysis() -> pa.Analysis:
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     return a
 
 
@@ -39,10 +40,10 @@ def test_every_state_input_and_output_of_the_model_has_a_display_name_and_unit(a
 def test_the_pair_notation_is_input_then_output() -> None:
     assert names.pair("M2", "delta") == "M2 → δ"
     assert names.pair("delta2", "Phvdc") == "δ2 → P HVDC"
-    spec = pl.ControllerSpec(kind="lead-lag", input="M2", output="delta")
+    spec = pr.ControllerSpec(kind="lead-lag", input="M2", output="delta")
     assert spec.label() == "lead-lag M2 → δ"
-    assert pl.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS Upss → Δω"
-    assert "delta" not in pl.ControllerSpec(kind="neural", input="delta2", output="delta").label()
+    assert pr.ControllerSpec(kind="PSS", input="Upss", output="omega").label() == "PSS Upss → Δω"
+    assert "delta" not in pr.ControllerSpec(kind="neural", input="delta2", output="delta").label()
 
 
 def test_the_ranking_table_shows_every_pair_in_the_notation(analysis) -> None:
@@ -58,7 +59,7 @@ def test_the_ranking_table_shows_every_pair_in_the_notation(analysis) -> None:
 def test_dominant_labels_use_display_names(analysis) -> None:
     m = analysis.modes
     dom = names.dominant_labels(m.states, m.participation)
-    raw = pl.dominant_labels(m)
+    raw = pa.dominant_labels(m)
     assert len(dom) == len(raw)
     for d, r in zip(dom, raw, strict=True):       # "delta 0.48, omega 0.48" -> "δ 0.48, Δω 0.48"
         parts = [p.rsplit(" ", 1) for p in r.split(", ")]
@@ -66,9 +67,9 @@ def test_dominant_labels_use_display_names(analysis) -> None:
     assert any("E'q" in d for d in dom) and not any("Eq_prime" in d for d in dom)
 
 
-def _run(status: str, t_last: float) -> pl.RunRecord:
+def _run(status: str, t_last: float) -> pr.RunRecord:
     t = np.linspace(0.0, t_last, 50)
-    return pl.RunRecord(pl.ControllerSpec(), t, {"omega": np.zeros_like(t)}, status, "", {}, {})
+    return pr.RunRecord(pr.ControllerSpec(), t, {"omega": np.zeros_like(t)}, status, "", {}, {})
 
 
 def test_the_charts_end_where_the_data_ends() -> None:
@@ -82,7 +83,7 @@ def test_the_charts_end_where_the_data_ends() -> None:
 
 
 def test_the_stale_note_names_the_runs_setting_and_what_changed() -> None:
-    a = pl.DashInputs()
+    a = pa.DashInputs()
     assert cv.stale_note(a, a) == "" and cv.stale_note(None, a) == ""
     b = dataclasses.replace(a, Pw=0.8, KA=50.0)
     note = cv.stale_note(a, b)
@@ -93,11 +94,11 @@ def test_the_stale_note_names_the_runs_setting_and_what_changed() -> None:
 
 
 def test_a_refused_pair_is_named_by_display_names() -> None:
-    a = pl.analyse(dataclasses.replace(pl.DashInputs(), hvdc=False))
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(dataclasses.replace(pa.DashInputs(), hvdc=False))
+    assert isinstance(a, pa.Analysis)
     with pytest.raises(ValueError, match="the control input δ2 does not exist") as exc:
-        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="delta2", output="delta"), a)
+        pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="delta2", output="delta"), a)
     assert "delta" not in str(exc.value) and "Upss" in str(exc.value)
     with pytest.raises(ValueError, match="the output P HVDC does not exist") as exc:
-        pl.make_controller(pl.ControllerSpec(kind="lead-lag", input="Upss", output="Phvdc"), a)
+        pr.make_controller(pr.ControllerSpec(kind="lead-lag", input="Upss", output="Phvdc"), a)
     assert "'" not in str(exc.value)

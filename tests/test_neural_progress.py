@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import control_view as cv
+from owpp_dash.views import metrics_view as mv
 from owpp_dash.views import pretrain_view
 from owpp_dash.views.panel import LEARN_PLOTS
 from owpp_model.controllers.pretrain import (
@@ -148,7 +150,7 @@ def test_the_page_shows_pretraining_progress_and_stop_cancels_it(client: Any) ->
     client.set(k.sliders["Pw"], 0.83)        # no shipped weights here
     client.set(k.ctrl_kind, "neural")
     a = client.settle()
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     client.click(k.run_group, "Run")
     pattern = re.compile(r"\*\*(\d+) %\*\*.* elapsed, about (\d+) s left")
     m = client.wait_for(lambda: pattern.search(k.run_status.content), timeout=120.0,
@@ -164,7 +166,7 @@ def test_the_page_shows_pretraining_progress_and_stop_cancels_it(client: Any) ->
 
 
 # ------------------------------------------------------------- the learning summary
-def _synthetic_neural_run(status: str, t_end: float, *, n: int = 400) -> pl.RunRecord:
+def _synthetic_neural_run(status: str, t_end: float, *, n: int = 400) -> pr.RunRecord:
     """A neural run record as the simulator leaves it (history of n samples)."""
     t = np.linspace(0.0, t_end, n)
     omega = 1e-3 * np.sin(2 * np.pi * t) * np.exp(-0.1 * t)
@@ -172,8 +174,8 @@ def _synthetic_neural_run(status: str, t_end: float, *, n: int = 400) -> pl.RunR
     e_id = 0.5 * (omega - omega_hat) ** 2
     hist = {"t": t, "omega": omega, "omega_hat": omega_hat, "e_id": e_id, "u": 0.01 * omega,
             "id_w_out": np.zeros((n, 4)), "co_w_out": np.zeros((n, 4))}
-    spec = pl.ControllerSpec(kind="neural")
-    return pl.RunRecord(spec, t, {"delta": t, "omega": omega}, status, "", {}, hist)
+    spec = pr.ControllerSpec(kind="neural")
+    return pr.RunRecord(spec, t, {"delta": t, "omega": omega}, status, "", {}, hist)
 
 
 def test_a_pole_slip_run_summary_says_so_first_and_never_success() -> None:
@@ -204,12 +206,12 @@ def test_the_summary_and_the_plot_give_the_identifier_error_in_one_unit() -> Non
 
 def test_the_default_points_neural_run_summary_states_its_status() -> None:
     """At the dashboard's default (light) point on the default disturbance, as the page runs it."""
-    a = pl.analyse(pl.DashInputs())
-    spec = pl.ControllerSpec(kind="neural")
-    ctrl = pl.make_controller(spec, a)
-    res = pl.run_simulation(a, pl.DisturbanceSpec(), ctrl)
-    rec = pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
+    a = pa.analyse(pa.DashInputs())
+    spec = pr.ControllerSpec(kind="neural")
+    ctrl = pr.make_controller(spec, a)
+    res = pr.run_simulation(a, pr.DisturbanceSpec(), ctrl)
+    rec = pr.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
                        dict(ctrl.history))
     text = cv.learning_summary(rec)
-    assert text.startswith(f"**Run status: {cv.status_words(rec)}**")
+    assert text.startswith(f"**Run status: {mv.status_words(rec)}**")
     assert ("failed" in text) == (rec.status != "ok")

@@ -27,10 +27,11 @@ import numpy as np
 import pytest
 import viser
 
-from owpp_dash import pipeline as pl
 from owpp_dash.figures import measure_bars
 from owpp_dash.figures.bars import bottom_margin
 from owpp_dash.figures.base import INPUT_LABELS, OUTPUT_LABELS
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.scene import DEFAULT_STATE, SystemScene
 from owpp_dash.scene.diagram import Diagram
 from owpp_dash.server import warmup
@@ -98,7 +99,7 @@ def test_a_burst_of_changes_designs_the_controller_once_for_the_final_setting(
     lock = threading.Lock()
     real = cv.controller_summary
 
-    def counted(a: pl.Analysis, spec: Any, ctrl: Any = None) -> str:
+    def counted(a: pa.Analysis, spec: Any, ctrl: Any = None) -> str:
         with lock:
             calls.append(a.inputs.Pw)
         return real(a, spec, ctrl)
@@ -115,12 +116,12 @@ def test_a_burst_of_changes_designs_the_controller_once_for_the_final_setting(
         for v in values:                       # faster than DESIGN_QUIET apart
             c.send(c.controls.sliders["Pw"], v)
         a = c.settle()
-        assert isinstance(a, pl.Analysis) and a.inputs.Pw == values[-1]
+        assert isinstance(a, pa.Analysis) and a.inputs.Pw == values[-1]
         with lock:
             seen = list(calls)
         assert seen and seen[-1] == values[-1]
         assert len(seen) < len(values), seen
-        spec = pl.ControllerSpec(kind=ctrl_kind)
+        spec = pr.ControllerSpec(kind=ctrl_kind)
         assert c.controls.ctrl_md.content.endswith(real(a, spec))
         c.close()
     finally:
@@ -160,7 +161,7 @@ def test_the_design_and_the_sweep_wait_for_the_setting_to_stay_put(newer: bool) 
     model = SessionModel()
     cancel = threading.Event()
     render = _Render(cancel, newer)
-    req = model.new_request(dataclasses.replace(pl.DashInputs(), Pw=0.85), Display())
+    req = model.new_request(dataclasses.replace(pa.DashInputs(), Pw=0.85), Display())
     jobs.analysis_job(model, render, req, cancel)  # type: ignore[arg-type]
     assert render.shown == (["analysis"] if newer else ["analysis", "controller", "sweep"])
 

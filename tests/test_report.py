@@ -17,7 +17,8 @@ import pytest
 import owpp_model as om
 from owpp_dash import report
 from owpp_model.analysis.selection import rescale
-from owpp_model.analysis.sweep import sweep, wind_ramp
+from owpp_model.analysis.sweep import sweep
+from owpp_model.analysis.sweep_ranges import wind_ramp
 
 P0 = om.SystemParams()
 

@@ -16,14 +16,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
 from owpp_dash.controls.number_field import T_END_MAX
 from owpp_dash.export import bundle as export
 from owpp_dash.export.runs import MAX_SAMPLES
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.session.jobs import Jobs
 from owpp_dash.session.state import SessionModel
-from owpp_model.simulate import Cancelled
+from owpp_model.simulation.result import Cancelled
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_harness_bounds",
                                                Path(__file__).with_name("harness.py"))
@@ -34,7 +35,7 @@ _spec.loader.exec_module(_harness)
 
 def _longest_run_samples() -> int:
     """Samples of the longest run a person can ask for (a custom disturbance of T_END_MAX)."""
-    sc = pl.make_scenario(dataclasses.replace(pl.DisturbanceSpec(), preset="custom",
+    sc = pr.make_scenario(dataclasses.replace(pr.DisturbanceSpec(), preset="custom",
                                               t_end=T_END_MAX))
     return int(round(sc.t_end / sc.dt)) + 1
 
@@ -43,19 +44,19 @@ def _longest_run_samples() -> int:
 def test_the_largest_possible_export_stays_below_its_documented_cap() -> None:
     """Every controller kind run for T_END_MAX, every signal a run has, random values (which
     compress worst): the zip is at most EXPORT_MAX_BYTES and the traces were decimated."""
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
-    spec = pl.ControllerSpec(kind="lead-lag")
-    res = pl.run_simulation(a, dataclasses.replace(pl.DisturbanceSpec(), preset="custom",
-                                                   t_end=2.0), pl.make_controller(spec, a))
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
+    spec = pr.ControllerSpec(kind="lead-lag")
+    res = pr.run_simulation(a, dataclasses.replace(pr.DisturbanceSpec(), preset="custom",
+                                                   t_end=2.0), pr.make_controller(spec, a))
     n = _longest_run_samples()
     rng = np.random.default_rng(0)
     t = np.linspace(0.0, T_END_MAX, n)
-    runs = {k: pl.RunRecord(dataclasses.replace(spec, kind=k), t,
+    runs = {k: pr.RunRecord(dataclasses.replace(spec, kind=k), t,
                             {s: rng.standard_normal(n) for s in res.y}, "ok", "",
                             dict(res.metrics), {}, {})
-            for k in pl.CONTROLLER_KINDS}
-    data = export.bundle(a, None, runs, {}, disturbance=pl.DisturbanceSpec(),
+            for k in pr.CONTROLLER_KINDS}
+    data = export.bundle(a, None, runs, {}, disturbance=pr.DisturbanceSpec(),
                          runs_inputs=a.inputs)
     assert len(data) <= export.EXPORT_MAX_BYTES
     rows = zipfile.ZipFile(io.BytesIO(data)).read("runs.csv").decode().splitlines()

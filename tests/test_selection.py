@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 import owpp_model as om
 from owpp_model.analysis.selection import rescale, scaling_demo, sigma_min_limit
-from owpp_model.analysis.sweep import fig3_sweep, sweep, sweep_conditions, wind_ramp
+from owpp_model.analysis.sweep import fig3_sweep, sweep
+from owpp_model.analysis.sweep_ranges import sweep_conditions, wind_ramp
 
 P0 = om.SystemParams()
 EPS = np.finfo(float).eps

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
 from owpp_dash.controls.settings_fields import FIELDS
 from owpp_dash.figures.svg_bars import read_meta
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.server import served_client as scl
 from owpp_dash.views import splash
 
@@ -33,18 +33,18 @@ def test_the_splash_draws_the_analysis_of_the_defaults() -> None:
     markup = splash.splash_html()
     charts = _charts(markup)
     assert set(charts) == {"ctrl_bars", "obs_bars"}
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     for plot, want in (("ctrl_bars", a.measures.controllability),
                        ("obs_bars", a.measures.observability)):
         drawn = [float(v) for v in _Y_RE.findall(charts[plot])]
         np.testing.assert_allclose(drawn, want, rtol=1e-12, atol=0)
         meta = read_meta(charts[plot])
-        assert meta["stale"] is False and meta["inputs"]["Pw"] == pl.DashInputs().Pw
+        assert meta["stale"] is False and meta["inputs"]["Pw"] == pa.DashInputs().Pw
 
 
 def test_the_caption_names_the_setting_the_bars_are_of() -> None:
-    d = pl.DashInputs()
+    d = pa.DashInputs()
     caption = splash.default_caption(d)
     numbers = dict(re.findall(r"(\w+) = ([-\d.e]+)", caption))
     assert {k: float(v) for k, v in numbers.items()} == {"Pw": d.Pw, "Qw": d.Qw, "P": d.P,
@@ -66,7 +66,7 @@ def test_the_link_check_knows_every_settings_key_and_the_caption_is_escaped() ->
 
 
 def test_infeasible_defaults_give_no_splash(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(pl, "analyse", lambda inputs: pl.Infeasible(
+    monkeypatch.setattr(pa, "analyse", lambda inputs: pa.Infeasible(
         inputs=inputs, stage="operating point", message="no solution"))
     assert splash.splash_html() == ""
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.controls.panel import Display
 from owpp_dash.figures.svg_bars import VIEW_H, VIEW_W, nice_ticks, read_meta, tick_text
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.views.result_views import analysis_figures
 
 NS = {"s": "http://www.w3.org/2000/svg"}
@@ -48,8 +48,8 @@ def test_tick_text_writes_numbers_as_plotly_does() -> None:
 
 
 def test_the_default_bars_are_drawn_to_scale_with_their_values_and_meta() -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     figs = analysis_figures(a, a, Display())
     for key, values in (("ctrl_bars", a.measures.controllability),
                         ("obs_bars", a.measures.observability)):

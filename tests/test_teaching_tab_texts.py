@@ -17,32 +17,33 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_model.analysis.eigen import eigen, em_index
 from owpp_model.analysis.mode_shape import mode_shape, normalise_shape
 from owpp_model.controllers.locus import closed_loop_stack, gain_locus
 from owpp_model.controllers.sampled_loop import default_delay
 
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
-LL = pl.ControllerSpec(kind="lead-lag")
-PSS_W = pl.ControllerSpec(kind="PSS", input="Upss", output="omega")
+LL = pr.ControllerSpec(kind="lead-lag")
+PSS_W = pr.ControllerSpec(kind="PSS", input="Upss", output="omega")
 
 
-def _analysis(cond: om.OperatingConditions = om.LIGHT, **changes: Any) -> pl.Analysis:
-    a = pl.analyse(pl.DashInputs(Pw=cond.Pw, Qw=cond.Qw, P=cond.P, Vt=cond.Vt, **changes))
-    assert isinstance(a, pl.Analysis)
+def _analysis(cond: om.OperatingConditions = om.LIGHT, **changes: Any) -> pa.Analysis:
+    a = pa.analyse(pa.DashInputs(Pw=cond.Pw, Qw=cond.Qw, P=cond.P, Vt=cond.Vt, **changes))
+    assert isinstance(a, pa.Analysis)
     return a
 
 
 @pytest.fixture(scope="module")
-def light() -> pl.Analysis:
+def light() -> pa.Analysis:
     return _analysis(om.LIGHT)
 
 
 @pytest.fixture(scope="module")
-def designs(light: pl.Analysis) -> dict[str, Any]:
-    return {s.label(): pl.make_controller(s, light) for s in (LL, PSS_W)}
+def designs(light: pa.Analysis) -> dict[str, Any]:
+    return {s.label(): pr.make_controller(s, light) for s in (LL, PSS_W)}
 
 
 def _plain(text: str) -> str:
@@ -81,7 +82,7 @@ def test_over_90_degrees_once_the_mode_is_damped() -> None:
     assert ms.eigenvalue.real < 0 and 90.0 < ms.phase_deg[1] < 100.0
 
 
-def test_participation_does_not_depend_on_units_but_the_lengths_do(light: pl.Analysis) -> None:
+def test_participation_does_not_depend_on_units_but_the_lengths_do(light: pa.Analysis) -> None:
     assert "rescaling a state leaves it unchanged" in SHAPE
     assert "lengths compare only within this unit convention" in SHAPE
     T = np.diag([180 / math.pi, light.params.omega0, 1.0, 1.0, 1.0])   # δ in deg, Δω in rad/s
@@ -95,7 +96,7 @@ def test_participation_does_not_depend_on_units_but_the_lengths_do(light: pl.Ana
                                atol=1e-9)                                 # angles are unit-free
 
 
-def test_locus_text_facts(light: pl.Analysis, designs: dict) -> None:
+def test_locus_text_facts(light: pa.Analysis, designs: dict) -> None:
     assert ("plus one for the washout and one per stage, one for the held command and one per "
             "sample of delay") in LOCUS
     assert "(20 ms for a signal measured away from its actuator)" in LOCUS
@@ -124,24 +125,24 @@ def test_params_text_facts() -> None:
     text = _plain(texts.TEACH_PARAMS)
     assert "except f0 = 50 Hz" in text and om.SystemParams().f0 == 50.0
     assert "KA, D, X3 and Cdc follow *Advanced parameters*" in text
-    moved = pl.DashInputs(KA=60.0, D=2.0, X3=0.5, dc_link="base admittance").params()
+    moved = pa.DashInputs(KA=60.0, D=2.0, X3=0.5, dc_link="base admittance").params()
     base = om.SystemParams()
     changed = {f.name for f in dataclasses.fields(base) if getattr(moved, f.name) != getattr(base, f.name)}
     assert changed == {"KA", "D", "X3", "Cdc"}
-    assert pl.DashInputs().params() == base
+    assert pa.DashInputs().params() == base
 
 
-def _runs(a: pl.Analysis, preset: str, spec: pl.ControllerSpec) -> tuple[Any, Any]:
+def _runs(a: pa.Analysis, preset: str, spec: pr.ControllerSpec) -> tuple[Any, Any]:
     out = []
     for model in ("nonlinear", "linear"):
-        ctrl = pl.make_controller(spec, a)
-        out.append(pl.run_simulation(a, pl.DisturbanceSpec(preset=preset, model=model), ctrl))
+        ctrl = pr.make_controller(spec, a)
+        out.append(pr.run_simulation(a, pr.DisturbanceSpec(preset=preset, model=model), ctrl))
     return out[0], out[1]
 
 
-def test_sim_model_text_linear_run_grows_at_the_em_rate(light: pl.Analysis) -> None:
+def test_sim_model_text_linear_run_grows_at_the_em_rate(light: pa.Analysis) -> None:
     assert "grows at the EM mode's rate and frequency" in SIMTXT
-    r = pl.run_simulation(light, pl.DisturbanceSpec(preset="step_Pm", model="linear"), None)
+    r = pr.run_simulation(light, pr.DisturbanceSpec(preset="step_Pm", model="linear"), None)
     t, w = r.t, r.y["omega"]
     k = np.flatnonzero((w[1:-1] > w[:-2]) & (w[1:-1] >= w[2:])) + 1
     k = k[t[k] > 1.0]                                     # successive maxima after the first swing
@@ -152,13 +153,13 @@ def test_sim_model_text_linear_run_grows_at_the_em_rate(light: pl.Analysis) -> N
 
 
 def test_sim_model_text_small_steps_agree_with_a_controller_and_part_without(
-        light: pl.Analysis) -> None:
+        light: pa.Analysis) -> None:
     assert "within a tenth of the swing of each other" in SIMTXT and "the two part" in SIMTXT
     assert "(ΔM2 = 0.01, ΔPw = 0.1)" in SIMTXT
     steps = {e.input: e.value for e in om.scenarios.paper_linear().events}
     assert steps == {"M2": 0.01, "Pw": 0.1}
     d0 = light.op.x["delta"]
-    for spec, agree in ((LL, True), (PSS_W, True), (pl.ControllerSpec(), False)):
+    for spec, agree in ((LL, True), (PSS_W, True), (pr.ControllerSpec(), False)):
         nl, li = _runs(light, "paper_linear", spec)
         n = min(nl.t.size, li.t.size)
         diff = np.max(np.abs(nl.y["delta"][:n] - li.y["delta"][:n]))
@@ -167,24 +168,24 @@ def test_sim_model_text_small_steps_agree_with_a_controller_and_part_without(
 
 
 def test_sim_model_text_only_the_nonlinear_rotor_slips_and_only_it_takes_a_fault(
-        light: pl.Analysis) -> None:
+        light: pa.Analysis) -> None:
     assert "after ΔPm = 0.05 pu without a controller the nonlinear rotor slips within 10 s" in SIMTXT
-    nl, li = _runs(light, "step_Pm", pl.ControllerSpec())
+    nl, li = _runs(light, "step_Pm", pr.ControllerSpec())
     assert nl.status == "pole_slip" and nl.t[-1] < 10.0
     assert li.status == "unstable" and li.t[-1] == pytest.approx(10.0)
     assert "only the nonlinear model takes one" in SIMTXT
     with pytest.raises(ValueError, match="not a small disturbance"):
-        pl.run_simulation(light, pl.DisturbanceSpec(preset="fault", model="linear"), None)
-    assert pl.run_simulation(light, pl.DisturbanceSpec(preset="fault"), None).t.size > 10
+        pr.run_simulation(light, pr.DisturbanceSpec(preset="fault", model="linear"), None)
+    assert pr.run_simulation(light, pr.DisturbanceSpec(preset="fault"), None).t.size > 10
 
 
-def test_sim_model_text_both_clip_to_the_limits_and_the_headroom(light: pl.Analysis) -> None:
+def test_sim_model_text_both_clip_to_the_limits_and_the_headroom(light: pa.Analysis) -> None:
     assert "Both clip the controller's output to its limits and to the actuator's headroom" in SIMTXT
     down, up = om.headroom(light.op, "M2")
     assert up < 0.1                                   # M2 sits near M_max: headroom below the limit
     for model in ("nonlinear", "linear"):
-        ctrl = pl.make_controller(LL, light)
-        r = pl.run_simulation(light, pl.DisturbanceSpec(preset="step_Pm", model=model), ctrl)
+        ctrl = pr.make_controller(LL, light)
+        r = pr.run_simulation(light, pr.DisturbanceSpec(preset="step_Pm", model=model), ctrl)
         assert r.status == "ok"
         assert np.max(r.y["u_cmd"]) > up                            # it asked for more …
         assert np.max(r.y["u"]) <= up + 1e-9                       # … and got the headroom

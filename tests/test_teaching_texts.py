@@ -14,8 +14,9 @@ import pytest
 from scipy.optimize import brentq
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 P0 = om.SystemParams()
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
@@ -102,8 +103,8 @@ def test_selection_tab_inputs_that_cannot_reach_the_generator() -> None:
     text = _plain(texts.TEACH_SELECTION)
     assert "M1, δ1 or Qw" in text and "M1 and Qw come alive; δ1 stays at zero" in text
     for wind, alive in (("constant_power", ()), ("constant_impedance", ("M1", "Qw"))):
-        a = pl.analyse(pl.DashInputs(wind_model=wind))
-        assert isinstance(a, pl.Analysis)
+        a = pa.analyse(pa.DashInputs(wind_model=wind))
+        assert isinstance(a, pa.Analysis)
         R = np.abs(a.measures.residues)
         for name in ("M1", "delta1", "Qw"):
             col = R[:, a.measures.inputs.index(name)]
@@ -136,10 +137,10 @@ def test_neural_identifier_error_is_small_jumps_at_the_fault_and_falls_again() -
     text = _plain(texts.TEACH_NEURAL)
     assert "jumps when a fault suddenly changes the plant, and falls again" in text
     h = om.HEAVY                                   # shipped pre-trained weights
-    a = pl.analyse(pl.DashInputs(Pw=h.Pw, Qw=h.Qw, P=h.P, Vt=h.Vt))
-    assert isinstance(a, pl.Analysis)
-    ctrl = pl.make_controller(pl.ControllerSpec(kind="neural"), a)
-    res = pl.run_simulation(a, pl.DisturbanceSpec(), ctrl)        # fault at 10 s
+    a = pa.analyse(pa.DashInputs(Pw=h.Pw, Qw=h.Qw, P=h.P, Vt=h.Vt))
+    assert isinstance(a, pa.Analysis)
+    ctrl = pr.make_controller(pr.ControllerSpec(kind="neural"), a)
+    res = pr.run_simulation(a, pr.DisturbanceSpec(), ctrl)        # fault at 10 s
     assert res.status == "ok"
     t, hist = ctrl.history["t"], ctrl.history
     err = np.abs(hist["omega"] - hist["omega_hat"])

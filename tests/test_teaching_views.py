@@ -20,10 +20,11 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.figures import teaching as ft
 from owpp_dash.figures import to_go
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import mode_controller_view as tv
 from owpp_model.analysis.mode_shape import mode_shape, normalise_shape
 from owpp_model.controllers.lead_lag.controller import describe_loop
@@ -31,25 +32,25 @@ from owpp_model.controllers.locus import DEFAULT_GAINS, gain_locus
 from owpp_model.model.params import PARAM_INFO
 
 POINTS = {"light": om.LIGHT, "heavy": om.HEAVY}
-LL = pl.ControllerSpec(kind="lead-lag")
-PSS_W = pl.ControllerSpec(kind="PSS", input="Upss", output="omega")
-PSS_PE = pl.ControllerSpec(kind="PSS", input="Upss", output="Pe")
+LL = pr.ControllerSpec(kind="lead-lag")
+PSS_W = pr.ControllerSpec(kind="PSS", input="Upss", output="omega")
+PSS_PE = pr.ControllerSpec(kind="PSS", input="Upss", output="Pe")
 
 
-def _analysis(cond: om.OperatingConditions = om.LIGHT, **changes: Any) -> pl.Analysis:
-    a = pl.analyse(pl.DashInputs(Pw=cond.Pw, Qw=cond.Qw, P=cond.P, Vt=cond.Vt, **changes))
-    assert isinstance(a, pl.Analysis)
+def _analysis(cond: om.OperatingConditions = om.LIGHT, **changes: Any) -> pa.Analysis:
+    a = pa.analyse(pa.DashInputs(Pw=cond.Pw, Qw=cond.Qw, P=cond.P, Vt=cond.Vt, **changes))
+    assert isinstance(a, pa.Analysis)
     return a
 
 
 @pytest.fixture(scope="module")
-def light() -> pl.Analysis:
+def light() -> pa.Analysis:
     return _analysis(om.LIGHT)
 
 
 @pytest.fixture(scope="module")
-def designs(light: pl.Analysis) -> dict[str, Any]:
-    return {s.label(): pl.make_controller(s, light) for s in (LL, PSS_W)}
+def designs(light: pa.Analysis) -> dict[str, Any]:
+    return {s.label(): pr.make_controller(s, light) for s in (LL, PSS_W)}
 
 
 def _plain(text: str) -> str:
@@ -77,7 +78,7 @@ def test_mode_shape_is_the_em_eigenvector_of_modal_analysis_normalised(point: st
     assert np.all(ms.participation >= 0)
 
 
-def test_mode_shape_of_another_mode_and_the_errors(light: pl.Analysis) -> None:
+def test_mode_shape_of_another_mode_and_the_errors(light: pa.Analysis) -> None:
     m = light.modes
     other = next(k for k in range(len(m.eigenvalues)) if k != m.em_index)
     ms = mode_shape(m, other, reference="Vdc")
@@ -92,13 +93,13 @@ def test_mode_shape_of_another_mode_and_the_errors(light: pl.Analysis) -> None:
 
 # ------------------------------------------------------------------ gain locus
 @pytest.mark.parametrize("spec", [LL, PSS_W, PSS_PE,
-                                  pl.ControllerSpec(kind="lead-lag", design="optimised")],
+                                  pr.ControllerSpec(kind="lead-lag", design="optimised")],
                          ids=lambda s: s.label())
 @pytest.mark.parametrize("point", ["light", "heavy"])
 def test_gain_locus_is_the_open_loop_at_0_and_the_design_at_1(point: str,
-                                                              spec: pl.ControllerSpec) -> None:
+                                                              spec: pr.ControllerSpec) -> None:
     a = _analysis(POINTS[point])
-    ctrl = pl.make_controller(spec, a)
+    ctrl = pr.make_controller(spec, a)
     loc = gain_locus(a.lin, ctrl, DEFAULT_GAINS, a.modes)
     assert loc.gains.size == 41 and loc.gains[20] == 1.0 and loc.gains[40] == 2.0
     assert loc.at(0.0) == a.modes.em                                   # open loop
@@ -117,7 +118,7 @@ def test_gain_locus_is_the_open_loop_at_0_and_the_design_at_1(point: str,
         np.concatenate([a.modes.eigenvalues, tustin_poles])), atol=1e-5)
 
 
-def test_the_locus_is_the_design_loop_with_the_gain_really_scaled(light: pl.Analysis,
+def test_the_locus_is_the_design_loop_with_the_gain_really_scaled(light: pa.Analysis,
                                                                   designs: dict) -> None:
     for ctrl in designs.values():
         loc = gain_locus(light.lin, ctrl)
@@ -131,7 +132,7 @@ def test_the_locus_is_the_design_loop_with_the_gain_really_scaled(light: pl.Anal
                               *late)
 
 
-def test_the_em_branch_is_followed_and_a_switch_is_where_the_rule_disagrees(light: pl.Analysis,
+def test_the_em_branch_is_followed_and_a_switch_is_where_the_rule_disagrees(light: pa.Analysis,
                                                                           designs: dict) -> None:
     for ctrl in designs.values():
         loc = gain_locus(light.lin, ctrl)
@@ -145,7 +146,7 @@ def test_the_em_branch_is_followed_and_a_switch_is_where_the_rule_disagrees(ligh
             assert bool(loc.switched[i]) == (not same and not loc.defective[i]), (ctrl.output, i)
 
 
-def test_gain_locus_rejects_bad_gains(light: pl.Analysis, designs: dict) -> None:
+def test_gain_locus_rejects_bad_gains(light: pa.Analysis, designs: dict) -> None:
     ctrl = designs[LL.label()]
     for bad in ([], [-0.5, 1.0], [np.nan]):
         with pytest.raises(ValueError, match="gain multiples"):
@@ -160,7 +161,7 @@ def _axis_title(ax: dict) -> str:
     return t.get("text", "") if isinstance(t, dict) else str(t)
 
 
-def test_every_figure_has_axis_titles_with_units(light: pl.Analysis, designs: dict) -> None:
+def test_every_figure_has_axis_titles_with_units(light: pa.Analysis, designs: dict) -> None:
     up = tv.teaching_updates(light, LL, designs[LL.label()])
     for spec in up.figures.values():
         to_go(spec)                                          # valid plotly
@@ -175,12 +176,12 @@ def test_every_figure_has_axis_titles_with_units(light: pl.Analysis, designs: di
     lay = up.figures["gain_locus"]["layout"]
     assert _axis_title(lay["xaxis"]) == "real part σ (1/s)"
     assert _axis_title(lay["yaxis"]) == "imaginary part ω (rad/s)"
-    none = tv.teaching_updates(light, pl.ControllerSpec(), None, "no loop")
+    none = tv.teaching_updates(light, pr.ControllerSpec(), None, "no loop")
     lay = none.figures["gain_locus"]["layout"]
     assert "(1/s)" in _axis_title(lay["xaxis"]) and "(rad/s)" in _axis_title(lay["yaxis"])
 
 
-def test_the_compass_draws_the_normalised_shape(light: pl.Analysis) -> None:
+def test_the_compass_draws_the_normalised_shape(light: pa.Analysis) -> None:
     ms = mode_shape(light.modes)
     spec = ft.mode_shape_compass([names.display(s) for s in ms.states], ms.shape,
                                  eigenvalue=ms.eigenvalue)
@@ -193,14 +194,14 @@ def test_the_compass_draws_the_normalised_shape(light: pl.Analysis) -> None:
     assert "0.379 ∠ 0°" in spec["data"][0]["name"]           # δ at 0°, no "-0°"
 
 
-def test_the_participation_bars_are_the_em_column(light: pl.Analysis) -> None:
+def test_the_participation_bars_are_the_em_column(light: pa.Analysis) -> None:
     ms = mode_shape(light.modes)
-    up = tv.teaching_updates(light, pl.ControllerSpec())
+    up = tv.teaching_updates(light, pr.ControllerSpec())
     np.testing.assert_allclose(up.figures["participation"]["data"][0]["y"], ms.participation)
     assert "| **sum** | | | 1.000 |" in up.markdown["shape"]
 
 
-def test_the_locus_figure_marks_0_1_and_2_times_the_design(light: pl.Analysis,
+def test_the_locus_figure_marks_0_1_and_2_times_the_design(light: pa.Analysis,
                                                            designs: dict) -> None:
     ctrl = designs[PSS_W.label()]
     loc = gain_locus(light.lin, ctrl)
@@ -216,7 +217,7 @@ def test_the_locus_figure_marks_0_1_and_2_times_the_design(light: pl.Analysis,
     assert x0 < min(loc.em.real) and max(loc.em.real.max(), 0.0) < x1   # no switch: all shown
 
 
-def test_a_switch_breaks_the_path_and_is_said(light: pl.Analysis, designs: dict) -> None:
+def test_a_switch_breaks_the_path_and_is_said(light: pa.Analysis, designs: dict) -> None:
     ctrl = designs[LL.label()]
     loc = gain_locus(light.lin, ctrl)
     spec = ft.gain_locus_figure(loc.gains, loc.em, loc.eigenvalues, loc.switched, K=ctrl.K,
@@ -228,10 +229,10 @@ def test_a_switch_breaks_the_path_and_is_said(light: pl.Analysis, designs: dict)
     assert f"From {loc.gains[i]:g}×" in note and f"{loc.em[-1].real:.2f}" in note
 
 
-def test_an_unstable_other_closed_loop_mode_is_warned(light: pl.Analysis, designs: dict) -> None:
+def test_an_unstable_other_closed_loop_mode_is_warned(light: pa.Analysis, designs: dict) -> None:
     heavy = _analysis(om.HEAVY)
     warned = []
-    for a, ctrl in ((heavy, pl.make_controller(pl.ControllerSpec(kind="lead-lag", output="Vt"), heavy)),
+    for a, ctrl in ((heavy, pr.make_controller(pr.ControllerSpec(kind="lead-lag", output="Vt"), heavy)),
                     (light, designs[LL.label()]), (light, designs[PSS_W.label()])):
         loc = gain_locus(a.lin, ctrl)
         others = [np.delete(ev, [i, int(np.argmin(np.abs(ev - np.conj(ev[i]))))])
@@ -265,7 +266,7 @@ def test_the_parameter_table_lists_every_field_with_its_unit() -> None:
         assert ("✎" in row) is (name in ("KA", "Cdc")), row
 
 
-def test_the_controller_table_has_the_parameters_with_units(light: pl.Analysis,
+def test_the_controller_table_has_the_parameters_with_units(light: pa.Analysis,
                                                             designs: dict) -> None:
     ctrl = designs[LL.label()]
     rows = dict(tv.controller_rows(ctrl, LL, light))
@@ -308,7 +309,7 @@ def _tab(c: Any) -> dict[str, Any]:
 def test_the_tab_is_filled_after_an_analysis_and_follows_the_controller(client: Any) -> None:
     k = client.controls
     a = client.settle()
-    assert isinstance(a, pl.Analysis) and k.ctrl_kind.value == "lead-lag"
+    assert isinstance(a, pa.Analysis) and k.ctrl_kind.value == "lead-lag"
     tab = _tab(client)
     ms = mode_shape(a.modes)
     assert [tr["customdata"][1][0] for tr in tab["shape"]["data"]] == pytest.approx(
@@ -338,9 +339,9 @@ def test_the_tab_is_filled_after_an_analysis_and_follows_the_controller(client: 
 
     client.set(k.sliders["P"], 1.5)                                 # infeasible
     r = client.settle()
-    assert isinstance(r, pl.Infeasible)
+    assert isinstance(r, pa.Infeasible)
     assert "STALE" in client.views.teaching.stale_md.content
-    client.set(k.sliders["P"], pl.DashInputs().P)
+    client.set(k.sliders["P"], pa.DashInputs().P)
     client.set(k.ctrl_kind, "lead-lag")
     client.settle()
     assert client.views.teaching.stale_md.content == ""

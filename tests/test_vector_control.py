@@ -18,15 +18,10 @@ import owpp_model as om
 from owpp_model.model import vector_control as vcm
 from owpp_model.model.dynamics import derivatives
 from owpp_model.model.linear import jacobians
-from owpp_model.model.params import (
-    HEAVY,
-    LIGHT,
-    STATES,
-    VECTOR_INPUTS,
-    VECTOR_STATES,
-    ParameterError,
-    VectorControl,
-)
+from owpp_model.model.options import VectorControl
+from owpp_model.model.param_checks import ParameterError
+from owpp_model.model.params import HEAVY, LIGHT
+from owpp_model.model.variables import STATES, VECTOR_INPUTS, VECTOR_STATES
 
 P0 = om.SystemParams()
 VEC = om.ModelOptions(converter_control="vector")

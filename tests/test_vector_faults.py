@@ -259,11 +259,12 @@ def test_a_vector_batch_whose_every_run_stops_at_once_ends_cleanly() -> None:
 def test_the_dashboards_run_at_the_issue_23_point_ends_with_the_named_status() -> None:
     """``?pw=0&qw=-0.6&p=0&ctrl=none`` on the dashboard: its default disturbance (the paper's
     ΔPm step and 7-cycle fault) ends with the collapse's sentence, not "failed unexpectedly"."""
-    from owpp_dash import pipeline as pl
+    from owpp_dash.pipeline import analysis as pa
+    from owpp_dash.pipeline import runs as pr
     for Vt in (1.0, 0.9):
-        a = pl.analyse(pl.DashInputs(Pw=0.0, Qw=-0.6, P=0.0, Vt=Vt))
-        assert isinstance(a, pl.Analysis)
-        res = pl.run_simulation(a, pl.DisturbanceSpec(), None)
+        a = pa.analyse(pa.DashInputs(Pw=0.0, Qw=-0.6, P=0.0, Vt=Vt))
+        assert isinstance(a, pa.Analysis)
+        res = pr.run_simulation(a, pr.DisturbanceSpec(), None)
         assert res.status == OFFSHORE_COLLAPSE, res.message
         assert res.message.startswith("offshore voltage collapse")
 

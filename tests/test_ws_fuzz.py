@@ -49,8 +49,8 @@ import viser
 import websockets.sync.client
 import ws_fuzz_messages as wm  # noqa: E402
 
-from owpp_dash import pipeline as pl
 from owpp_dash.controls import panel as ctl
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.server import client_input
 
 SEED = 20261220
@@ -153,13 +153,13 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
             victim.set(victim.controls.sliders["Pw"], pw)
             shown = victim.settle(timeout=60)
             inputs = ctl.read_inputs(victim.controls)
-            assert inputs == pl.DashInputs(Pw=pw)
-            expected = pl.analyse(inputs)
-            assert isinstance(shown, pl.Analysis) and isinstance(expected, pl.Analysis)
+            assert inputs == pa.DashInputs(Pw=pw)
+            expected = pa.analyse(inputs)
+            assert isinstance(shown, pa.Analysis) and isinstance(expected, pa.Analysis)
             np.testing.assert_allclose(shown.em, expected.em, rtol=1e-9)
             x, y, meta = victim.bars()
             d = ctl.read_display(victim.controls)
-            _, cv, *_ = pl.bar_values(expected, d.kind, pair_input=d.pair_input,
+            _, cv, *_ = pa.bar_values(expected, d.kind, pair_input=d.pair_input,
                                       pair_output=d.pair_output)
             np.testing.assert_allclose(y, cv, rtol=1e-9, atol=1e-15)
             assert meta["stale"] is False and meta["inputs"]["Pw"] == pytest.approx(pw)
@@ -196,7 +196,7 @@ def test_hostile_websocket_traffic_leaves_the_server_and_other_sessions_intact(
         # a fresh client still connects and gets its GUI and the analysis of the defaults
         fresh = h.connect()
         first = fresh.settle(timeout=60)
-        assert isinstance(first, pl.Analysis) and first.inputs == pl.DashInputs()
+        assert isinstance(first, pa.Analysis) and first.inputs == pa.DashInputs()
         assert fresh.types.get("GuiSliderMessage", 0) >= len(ctl.SLIDERS)
         assert h.app.server._share_tunnel is None
     elapsed = time.monotonic() - t0

@@ -22,7 +22,8 @@ from typing import Literal
 import numpy as np
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 __all__ = ["Setup", "Question", "Lesson", "Verdict", "LESSONS", "LessonError", "check_answer",
            "analysis_of", "zero_inputs", "em_zeta", "itae_by_kind", "limit_run", "lesson"]
@@ -71,23 +72,23 @@ class Setup:
 
     def sliders(self) -> dict[str, float]:
         """Pw, Qw, P, Vt (pu) of this setup."""
-        cond = pl.PRESETS[self.preset]
+        cond = pa.PRESETS[self.preset]
         out = {k: float(getattr(cond, k)) for k in ("Pw", "Qw", "P", "Vt")}
         out.update({k: float(v) for k, v in self.overrides})
         return out
 
-    def inputs(self, **changes: object) -> pl.DashInputs:
+    def inputs(self, **changes: object) -> pa.DashInputs:
         """The analysis inputs of this setup (``changes`` replace fields of DashInputs)."""
-        d = pl.DashInputs(**self.sliders(), hvdc=self.hvdc, converter_frame=self.converter_frame,
+        d = pa.DashInputs(**self.sliders(), hvdc=self.hvdc, converter_frame=self.converter_frame,
                           wind_model=self.wind_model, KA=self.KA, D=self.D, dc_link=self.dc_link)
         return dataclasses.replace(d, **changes)  # type: ignore[arg-type]
 
-    def controller(self, kind: str | None = None) -> pl.ControllerSpec:
+    def controller(self, kind: str | None = None) -> pr.ControllerSpec:
         """The controller spec of this setup (a PSS acts on Upss from Δω)."""
         kind = kind or self.ctrl_kind
         if kind == "PSS":
-            return pl.ControllerSpec(kind="PSS", input="Upss", output="omega")
-        return pl.ControllerSpec(kind=kind, input=self.ctrl_input, output=self.ctrl_output)
+            return pr.ControllerSpec(kind="PSS", input="Upss", output="omega")
+        return pr.ControllerSpec(kind=kind, input=self.ctrl_input, output=self.ctrl_output)
 
 
 Answer = str | float
@@ -141,40 +142,40 @@ class Verdict:
 
 # ---------------------------------------------------------------- model facts
 @functools.lru_cache(maxsize=64)
-def analysis_of(inputs: pl.DashInputs) -> pl.Analysis:
+def analysis_of(inputs: pa.DashInputs) -> pa.Analysis:
     """The dashboard's analysis of ``inputs`` (raises LessonError when infeasible)."""
-    a = pl.analyse(inputs)
-    if not isinstance(a, pl.Analysis):
+    a = pa.analyse(inputs)
+    if not isinstance(a, pa.Analysis):
         raise LessonError(f"the lesson's setting has no analysis: {a.text()}")
     return a
 
 
-def em_zeta(inputs: pl.DashInputs) -> float:
+def em_zeta(inputs: pa.DashInputs) -> float:
     """Damping ratio of the EM mode at ``inputs``."""
     m = analysis_of(inputs).modes
     return float(m.damping[m.em_index])
 
 
-def zero_inputs(inputs: pl.DashInputs, rel: float = 1e-6) -> tuple[str, ...]:
+def zero_inputs(inputs: pa.DashInputs, rel: float = 1e-6) -> tuple[str, ...]:
     """Inputs whose residue with every output is zero (cannot move the EM mode)."""
     m = analysis_of(inputs).measures
     R = np.abs(m.residues)
     return tuple(name for i, name in enumerate(m.inputs) if R[:, i].max() <= rel * R.max())
 
 
-def _obs(inputs: pl.DashInputs, which: str) -> dict[str, float]:
+def _obs(inputs: pa.DashInputs, which: str) -> dict[str, float]:
     m = analysis_of(inputs).measures
     vals = m.obs_geom if which == "geometric" else m.observability
     return dict(zip(m.outputs, (float(v) for v in vals), strict=True))
 
 
 @functools.lru_cache(maxsize=8)
-def _run(setup: Setup, kind: str) -> pl.RunRecord:
+def _run(setup: Setup, kind: str) -> pr.RunRecord:
     a = analysis_of(setup.inputs())
     spec = setup.controller(kind)
-    ctrl = pl.make_controller(spec, a)
-    res = pl.run_simulation(a, pl.DisturbanceSpec(preset=setup.disturbance), ctrl)
-    return pl.RunRecord(spec=spec, t=res.t, y=res.y, status=res.status, message="",
+    ctrl = pr.make_controller(spec, a)
+    res = pr.run_simulation(a, pr.DisturbanceSpec(preset=setup.disturbance), ctrl)
+    return pr.RunRecord(spec=spec, t=res.t, y=res.y, status=res.status, message="",
                         metrics=dict(res.metrics), history={})
 
 
@@ -185,10 +186,10 @@ def itae_by_kind(setup: Setup) -> dict[str, tuple[str, float]]:
     is NaN for a run that slipped a pole (the simulator gives no metrics then).
     """
     return {k: (_run(setup, k).status, float(_run(setup, k).metrics.get("itae_omega", math.nan)))
-            for k in pl.CONTROLLER_KINDS}
+            for k in pr.CONTROLLER_KINDS}
 
 
-def limit_run(setup: Setup) -> pl.RunRecord:
+def limit_run(setup: Setup) -> pr.RunRecord:
     """The setup's controller run on its disturbance (cached)."""
     return _run(setup, setup.ctrl_kind)
 
@@ -333,7 +334,7 @@ LESSONS: tuple[Lesson, ...] = (
             Question("Without a controller…", "choice", _none_status,
                      ("it slips a pole", "it stays in step")),
             Question("Which controller gives the lowest ITAE of Δω?", "choice", _lowest_itae,
-                     (*pl.CONTROLLER_KINDS, "none keeps synchronism")),
+                     (*pr.CONTROLLER_KINDS, "none keeps synchronism")),
         )),
     Lesson(
         key="limit", title="5. What the actuator limit does",

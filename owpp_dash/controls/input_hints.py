@@ -19,9 +19,9 @@ import math
 import numpy as np
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.controls.panel import SLIDERS
+from owpp_dash.pipeline import analysis as pa
 from owpp_model.analysis.feasibility import FeasibleSet, Stop
 
 __all__ = ["FEASIBILITY_REST", "FEASIBILITY_N", "FEASIBILITY_TOL", "ROUND_OFF", "feasibility",
@@ -46,7 +46,7 @@ ISLAND_REASON = ("it only turns the whole island's angle and the farm's power de
 """Why δ1 cannot act with the voltage-dependent wind farm (TEACH_SELECTION's words)."""
 
 
-def feasibility(inputs: pl.DashInputs, stop: Stop = None) -> dict[str, FeasibleSet]:
+def feasibility(inputs: pa.DashInputs, stop: Stop = None) -> dict[str, FeasibleSet]:
     """Where each operating-point slider is feasible, the others held at ``inputs``.
 
     Parameters
@@ -126,7 +126,7 @@ def slider_hints(sets: dict[str, FeasibleSet]) -> dict[str, str]:
     return out
 
 
-def relative_controllability(a: pl.Analysis) -> dict[str, float]:
+def relative_controllability(a: pa.Analysis) -> dict[str, float]:
     """σ_min([λI − A, b_i]) / ‖[λI − A, b_i]‖_F of each control input at the EM mode λ.
 
     Dimensionless: 0 when ``b_i`` cannot move the mode, round-off (~1e-16)
@@ -143,13 +143,13 @@ def relative_controllability(a: pl.Analysis) -> dict[str, float]:
     return out
 
 
-def dead_inputs(a: pl.Analysis) -> tuple[str, ...]:
+def dead_inputs(a: pa.Analysis) -> tuple[str, ...]:
     """The control inputs whose controllability of the EM mode is 0 to round-off."""
     rel = relative_controllability(a)
     return tuple(k for k, v in rel.items() if v < ROUND_OFF)
 
 
-def _reason(a: pl.Analysis, inp: str) -> str:
+def _reason(a: pa.Analysis, inp: str) -> str:
     if a.options.wind_model == "constant_power" and inp in ("M1", "delta1", "Qw"):
         return WIND_REASON
     if inp == "delta1":
@@ -157,7 +157,7 @@ def _reason(a: pl.Analysis, inp: str) -> str:
     return ""
 
 
-def no_effect_note(a: pl.Analysis, inp: str) -> str:
+def no_effect_note(a: pa.Analysis, inp: str) -> str:
     """The Controller tab's sentence when the chosen input cannot act, else ``""``."""
     if inp not in dead_inputs(a):
         return ""
@@ -168,7 +168,7 @@ def no_effect_note(a: pl.Analysis, inp: str) -> str:
             "choose another input.")
 
 
-def input_hint(a: pl.Analysis) -> str:
+def input_hint(a: pa.Analysis) -> str:
     """The Input dropdown's hint, naming the inputs that have no effect here."""
     base = "The actuator the lead-lag or neural controller drives"
     dead = dead_inputs(a)

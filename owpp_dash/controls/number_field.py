@@ -20,8 +20,8 @@ from typing import Any
 import viser
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.controls.number_input import NumberInputError, NumberSpec, format_number, parse_number, refusal
+from owpp_dash.pipeline import runs as pr
 
 __all__ = ["NUMBER_FIELDS", "NUMBER_LABELS", "T_END_MAX", "NumberField", "add_number_field",
            "set_number"]
@@ -31,7 +31,7 @@ T_END_MAX = 300.0
 the slowest mode to settle, short enough that one run does not hold the shared server's worker
 for minutes (a resource cap of its own may replace it)."""
 
-_D0 = pl.DisturbanceSpec()
+_D0 = pr.DisturbanceSpec()
 NUMBER_FIELDS: dict[str, tuple[NumberSpec, float, str]] = {
     # Controls field: (what it accepts, initial value, hint)
     "KA": (NumberSpec("KA exciter gain", "KA", "pu", 0.0, 1000.0,
@@ -50,7 +50,7 @@ NUMBER_FIELDS: dict[str, tuple[NumberSpec, float, str]] = {
     "zeta": (NumberSpec("Design target ζ", "ζ", "", 0.0, 1.0, lo_open=True, hi_open=True,
                         reason="ζ = 0 asks for no damping and ζ ≥ 1 is no longer an "
                                "oscillation"),
-             pl.ControllerSpec().zeta, "Target damping ratio of the lead-lag and PSS designs"),
+             pr.ControllerSpec().zeta, "Target damping ratio of the lead-lag and PSS designs"),
     "dPm": (NumberSpec("ΔPm at 0 s", "ΔPm", "pu", -1.0, 1.0,
                        reason="a step larger than the generator's 1 pu rating is not a "
                               "disturbance of this machine"),

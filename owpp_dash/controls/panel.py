@@ -21,10 +21,11 @@ from typing import Any
 import viser
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names, texts
 from owpp_dash.controls.number_field import NUMBER_FIELDS, T_END_MAX, NumberField, set_number
 from owpp_dash.controls.number_field import add_number_field as _number
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 __all__ = [
     "Controls", "Display", "build_controls", "build_header", "read_inputs", "read_display",
@@ -35,7 +36,7 @@ __all__ = [
     "T_END_MAX",
 ]
 
-MEASURE_CHOICES: dict[str, pl.MeasureKind] = {
+MEASURE_CHOICES: dict[str, pa.MeasureKind] = {
     "PBH σ_min (paper)": "paper",
     "Scale-aware (eigenvector angle)": "geometric",
     "Residue |R| with the chosen pair": "residue",
@@ -55,9 +56,9 @@ SWEEP_TITLES = {v: k + " (pu)" for k, v in SWEEP_CHOICES.items()}
 """Axis title of each swept variable."""
 SIM_MODELS = {"nonlinear (full model)": "nonlinear", "linear (small-signal)": "linear"}
 FAULT_CHOICES = {"infinite bus end of the line": "infinite_bus", "PCC": "pcc", "no fault": "none"}
-DIST_KEYS = {label: key for key, label in pl.DISTURBANCES.items()}
-PSS_CHOICES = {label: key for key, label in pl.PSS_SIGNALS.items()}
-DESIGN_CHOICES = {label: key for key, label in pl.LEAD_LAG_DESIGNS.items()}
+DIST_KEYS = {label: key for key, label in pr.DISTURBANCES.items()}
+PSS_CHOICES = {label: key for key, label in pr.PSS_SIGNALS.items()}
+DESIGN_CHOICES = {label: key for key, label in pr.LEAD_LAG_DESIGNS.items()}
 DETAIL_TABS = ("Controller", "Disturbance", "Model", "Diagram", "Export")
 """The tabs below the main controls, in order (no icons: the five fit one row)."""
 RUN_BUTTONS = ("Run", "Compare all", "Stop")
@@ -146,11 +147,11 @@ class Display:
     """
 
     measure_label: str = next(iter(MEASURE_CHOICES))
-    kind: pl.MeasureKind = "paper"
+    kind: pa.MeasureKind = "paper"
     sweep_var: str = "Pw"
     pair_input: str = "M2"
     pair_output: str = "delta"
-    controller: pl.ControllerSpec = pl.ControllerSpec()
+    controller: pr.ControllerSpec = pr.ControllerSpec()
 
     def sweep_key(self) -> tuple[str, str, str, str]:
         """What the sweep depends on besides the inputs."""
@@ -171,7 +172,7 @@ def _operating_point(gui: viser.GuiApi) -> dict[str, Any]:
         h["preset"] = gui.add_button_group("Table 1 preset", ("light", "heavy"),
                                            hint="Paper Table 1: light Pw=0.9, Qw=0.1; "
                                                 "heavy Pw=1.2, Qw=0.4")
-        d = pl.DashInputs()
+        d = pa.DashInputs()
         h["sliders"] = {name: gui.add_slider(label, lo, hi, step, float(getattr(d, name)),
                                              hint=hint)
                         for name, (label, lo, hi, step, hint) in SLIDERS.items()}
@@ -183,12 +184,12 @@ def _run(gui: viser.GuiApi) -> dict[str, Any]:
     """The controller choice, the disturbance and Run / Compare, always in view."""
     h: dict[str, Any] = {}
     with gui.add_folder("Simulation"):
-        h["ctrl_kind"] = gui.add_dropdown("Controller", pl.CONTROLLER_KINDS,
+        h["ctrl_kind"] = gui.add_dropdown("Controller", pr.CONTROLLER_KINDS,
                                           initial_value="lead-lag",
                                           hint="none, a conventional PSS on Upss, a lead-lag or "
                                                "the neural controller on the pair chosen under "
                                                "the Controller tab below")
-        h["dist"] = gui.add_dropdown("Disturbance", tuple(pl.DISTURBANCES.values()))
+        h["dist"] = gui.add_dropdown("Disturbance", tuple(pr.DISTURBANCES.values()))
         h["run_group"] = gui.add_button_group("Run", RUN_BUTTONS)
         h["diagram_large"] = gui.add_checkbox(
             "Large 3D diagram", False,
@@ -331,10 +332,10 @@ def analysis_handles(c: Controls) -> tuple[Any, ...]:
             c.ctrl_output, c.ctrl_kind, c.pss_signal, c.ll_design, n["zeta"])
 
 
-def read_inputs(c: Controls) -> pl.DashInputs:
+def read_inputs(c: Controls) -> pa.DashInputs:
     """Snapshot of the controls that affect the analysis (the number fields' values in force)."""
     s = c.sliders
-    return pl.DashInputs(
+    return pa.DashInputs(
         Pw=float(s["Pw"].value), Qw=float(s["Qw"].value), P=float(s["P"].value),
         Vt=float(s["Vt"].value), hvdc=bool(c.hvdc.value),
         converter_frame=FRAME_CHOICES[c.frame.value],
@@ -355,17 +356,17 @@ def read_display(c: Controls) -> Display:
                    controller=read_controller(c))
 
 
-def read_disturbance(c: Controls) -> pl.DisturbanceSpec:
+def read_disturbance(c: Controls) -> pr.DisturbanceSpec:
     """Snapshot of the disturbance controls (the number fields' values in force)."""
     n = c.numbers
-    return pl.DisturbanceSpec(
+    return pr.DisturbanceSpec(
         preset=DIST_KEYS[c.dist.value], dPm=n["dPm"].current(),
         fault_location=FAULT_CHOICES[c.fault_loc.value],
         fault_t=n["fault_t"].current(), fault_cycles=n["fault_cycles"].current(),
         t_end=n["t_end"].current(), model=SIM_MODELS[c.sim_model.value])
 
 
-def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
+def read_controller(c: Controls, kind: str | None = None) -> pr.ControllerSpec:
     """Snapshot of the controller controls (``kind`` overrides the dropdown).
 
     A PSS acts on Upss from the chosen PSS input; the lead-lag and the neural
@@ -375,5 +376,5 @@ def read_controller(c: Controls, kind: str | None = None) -> pl.ControllerSpec:
     inp, out = names.key(c.ctrl_input.value), names.key(c.ctrl_output.value)
     if kind == "PSS":
         inp, out = "Upss", PSS_CHOICES[c.pss_signal.value]
-    return pl.ControllerSpec(kind=kind, input=inp, output=out, zeta=c.numbers["zeta"].current(),
+    return pr.ControllerSpec(kind=kind, input=inp, output=out, zeta=c.numbers["zeta"].current(),
                              design=DESIGN_CHOICES[c.ll_design.value])

@@ -37,12 +37,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.controls import panel as ct
 from owpp_dash.controls import settings_fields as sf
 from owpp_dash.controls.number_field import set_number
 from owpp_dash.controls.settings_fields import FIELDS, Field, SettingsError
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 __all__ = ["DashSettings", "SettingsError", "Field", "FIELDS", "FORMAT", "VERSION",
            "settings_from_controls", "apply_settings", "apply_values", "control_values",
@@ -53,9 +54,9 @@ FORMAT = "owpp-dash-settings"
 VERSION = 1
 """The settings file version this dashboard writes and reads."""
 
-_IN = pl.DashInputs()
-_DIST = pl.DisturbanceSpec()
-_CTRL = pl.ControllerSpec()
+_IN = pa.DashInputs()
+_DIST = pr.DisturbanceSpec()
+_CTRL = pr.ControllerSpec()
 
 
 def _first(choices: Mapping[str, str]) -> str:

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.controls import panel as ct
+from owpp_dash.pipeline import runs as pr
 
 __all__ = ["SettingsError", "Field", "FIELDS", "BY_KEY", "BY_ATTR", "options", "num",
            "inverse", "parse_text"]
@@ -154,13 +154,13 @@ def _fields() -> tuple[Field, ...]:
             F("dc", "dc_link", "DC-link capacitance", C, choices=inverse(ct.DC_LINK_CHOICES)),
             F("measure", "measure", "Bar measure", C, choices=inverse(ct.MEASURE_CHOICES)),
             F("sweep", "sweep_var", "Sweep over", C, choices=inverse(ct.SWEEP_CHOICES)),
-            F("ctrl", "ctrl_kind", "Controller", C, choices={k: k for k in pl.CONTROLLER_KINDS}),
+            F("ctrl", "ctrl_kind", "Controller", C, choices={k: k for k in pr.CONTROLLER_KINDS}),
             F("pss", "pss_signal", "PSS input", C, choices=inverse(ct.PSS_CHOICES)),
             F("design", "ll_design", "Lead-lag design", C, choices=inverse(ct.DESIGN_CHOICES)),
             F("in", "ctrl_input", "Input (actuator)", C, choices=_signals(om.CANDIDATE_INPUTS)),
             F("out", "ctrl_output", "Output (measured)", C, choices=_signals(om.OUTPUTS)),
             F("zeta", "zeta", "Design target ζ", "float", 0.01, 0.9),     # the number box's range
-            F("dist", "dist", "Disturbance", C, choices=dict(pl.DISTURBANCES)),
+            F("dist", "dist", "Disturbance", C, choices=dict(pr.DISTURBANCES)),
             F("model", "sim_model", "Model", C, choices=inverse(ct.SIM_MODELS)),
             F("dpm", "dPm", "ΔPm at 0 s (pu)", "float", -1.0, 1.0),
             F("fault", "fault_loc", "Fault location", C, choices=inverse(ct.FAULT_CHOICES)),

@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 
-from owpp_dash import pipeline as pl
 from owpp_dash.export.html import (
     figures_html,
     figures_html_parts,
@@ -49,10 +48,12 @@ from owpp_dash.export.html import (
 )
 from owpp_dash.export.runs import runs_csv, runs_json, simulation_figures
 from owpp_dash.export.zipwrite import ZipWriter
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.pipeline import run_info
-from owpp_dash.views.control_view import metrics_data
+from owpp_dash.pipeline import runs as pr
+from owpp_dash.views.metrics_view import metrics_data
 from owpp_model.jsonsafe import json_safe
-from owpp_model.simulate import Cancelled
+from owpp_model.simulation.result import Cancelled
 
 ZIP_LEVEL = 3
 """zlib level of the members built per export (plotly.js, compressed once, uses 6): on the
@@ -83,7 +84,7 @@ __all__ = [
 ]
 
 
-def analysis_dict(a: pl.Analysis) -> dict[str, Any]:
+def analysis_dict(a: pa.Analysis) -> dict[str, Any]:
     """Everything of one analysis as a JSON-friendly dict.
 
     Parameters
@@ -120,10 +121,10 @@ def _csv(rows: list[list[Any]]) -> str:
     return buf.getvalue()
 
 
-def modes_csv(a: pl.Analysis) -> str:
+def modes_csv(a: pa.Analysis) -> str:
     """One row per eigenvalue: real (1/s), imag (rad/s), f (Hz), ζ, EM flag, dominant states."""
     m = a.modes
-    dom = pl.dominant_labels(m)
+    dom = pa.dominant_labels(m)
     rows: list[list[Any]] = [["real (1/s)", "imag (rad/s)", "f (Hz)", "zeta (-)",
                               "is_em (1 = EM mode)", "dominant states (participation)"]]
     for k, lam in enumerate(m.eigenvalues):
@@ -139,7 +140,7 @@ def _r_unit(output: str | None, input: str | None) -> str:  # noqa: A002 - the m
     return f"{out}/{inp}/s"
 
 
-def measures_csv(a: pl.Analysis, which: str) -> str:
+def measures_csv(a: pa.Analysis, which: str) -> str:
     """Per-input (``which="inputs"``) or per-output measures at the EM mode.
 
     Columns: name, the paper's σ_min, the scale-aware cosine (both
@@ -166,7 +167,7 @@ def measures_csv(a: pl.Analysis, which: str) -> str:
     raise ValueError(f"which must be 'inputs' or 'outputs', got {which!r}")
 
 
-def ranking_csv(a: pl.Analysis) -> str:
+def ranking_csv(a: pa.Analysis) -> str:
     """All pairs best first: rank, input, output, joint, paper product, |R|, ∠R (deg)."""
     r = a.ranking
     rows: list[list[Any]] = [["rank", "input", "output", "joint (-)", "paper_product (-)",
@@ -194,9 +195,9 @@ def sweep_csv(sw: Mapping[str, Any]) -> str:
     return _csv(rows)
 
 
-def settings_dict(a: pl.Analysis | None, runs: Mapping[str, pl.RunRecord], *,
-                  disturbance: pl.DisturbanceSpec | None = None,
-                  runs_inputs: pl.DashInputs | None = None, share_query: str | None = None,
+def settings_dict(a: pa.Analysis | None, runs: Mapping[str, pr.RunRecord], *,
+                  disturbance: pr.DisturbanceSpec | None = None,
+                  runs_inputs: pa.DashInputs | None = None, share_query: str | None = None,
                   base_url: str | None = None) -> dict[str, Any]:
     """How the exported results were made (``settings.json``).
 
@@ -236,7 +237,7 @@ def settings_dict(a: pl.Analysis | None, runs: Mapping[str, pl.RunRecord], *,
                       "simulations": sims})
 
 
-def _html(runs: Mapping[str, pl.RunRecord], specs: Mapping[str, Mapping[str, Any]],
+def _html(runs: Mapping[str, pr.RunRecord], specs: Mapping[str, Mapping[str, Any]],
           settings: Mapping[str, Any]) -> tuple[str, str]:
     """``figures.html`` around plotly.js (:func:`figures_html_parts`)."""
     sims = settings["simulations"] or {}
@@ -254,13 +255,13 @@ def _check(cancel: Any) -> None:
 
 
 def bundle(
-    a: pl.Analysis | None,
+    a: pa.Analysis | None,
     sweep: Mapping[str, Any] | None,
-    runs: Mapping[str, pl.RunRecord],
+    runs: Mapping[str, pr.RunRecord],
     specs: Mapping[str, Mapping[str, Any]],
     *,
-    disturbance: pl.DisturbanceSpec | None = None,
-    runs_inputs: pl.DashInputs | None = None,
+    disturbance: pr.DisturbanceSpec | None = None,
+    runs_inputs: pa.DashInputs | None = None,
     share_query: str | None = None,
     base_url: str | None = None,
     cancel: Any = None,
@@ -302,7 +303,7 @@ def bundle(
     if runs_inputs is not None:
         head.append(f"Computed at {runs_inputs.describe()}.")
     if disturbance is not None:
-        head.append(f"Disturbance: {pl.DISTURBANCES.get(disturbance.preset, disturbance.preset)}"
+        head.append(f"Disturbance: {pr.DISTURBANCES.get(disturbance.preset, disturbance.preset)}"
                     f" ({disturbance.model} model); the whole scenario is in settings.json.")
     z = ZipWriter(ZIP_LEVEL)
     z.add("settings.json", json.dumps(settings, indent=2, allow_nan=False))

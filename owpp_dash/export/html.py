@@ -21,7 +21,7 @@ from typing import Any
 from owpp_dash import figures as fg
 from owpp_dash.content import names
 from owpp_dash.export.zipwrite import Deflated, deflated
-from owpp_dash.views.control_view import MetricsData
+from owpp_dash.views.metrics_view import MetricsData
 
 __all__ = ["figures_html", "figures_html_parts", "header_html", "input_unit", "plotly_js",
            "plotly_part", "share_url", "warm_up"]
@@ -194,7 +194,7 @@ def header_html(*, share: str | None = None, inputs: Mapping[str, Any] | None = 
     controllers : mapping of run label to parameters, optional
         :func:`owpp_dash.pipeline.run_info.controller_parameters` of each run.
     metrics : MetricsData, optional
-        :func:`owpp_dash.views.control_view.metrics_data` of the runs.
+        :func:`owpp_dash.views.metrics_view.metrics_data` of the runs.
     """
     parts = []
     if share:

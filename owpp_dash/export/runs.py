@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
-from owpp_dash.views.control_view import status_words
+from owpp_dash.pipeline import runs as pr
+from owpp_dash.views.metrics_view import status_words
 from owpp_dash.views.panel import KIND_COLORS, SIM_SIGNALS, SIM_UNITS, U_CMD
 from owpp_model.jsonsafe import json_safe
 
@@ -100,7 +100,7 @@ def signal_values(key: str, y: Mapping[str, np.ndarray]) -> np.ndarray:
     return np.asarray(y[key], dtype=float)
 
 
-def _signals(runs: Mapping[str, pl.RunRecord]) -> list[str]:
+def _signals(runs: Mapping[str, pr.RunRecord]) -> list[str]:
     out: list[str] = []
     for r in runs.values():
         out += [k for k in r.y if k not in out]
@@ -114,7 +114,7 @@ def _quote_row(row: Sequence[str]) -> str:
     return buf.getvalue()
 
 
-def _comment(runs: Mapping[str, pl.RunRecord], kept: Mapping[str, tuple[int, int, int]],
+def _comment(runs: Mapping[str, pr.RunRecord], kept: Mapping[str, tuple[int, int, int]],
              header: Sequence[str]) -> list[str]:
     lines = ["# owpp-dash simulation traces: one row per run and sample (long format).",
              "# Units in each column header: the page's (delta in degrees as the Simulation tab "
@@ -133,7 +133,7 @@ def _comment(runs: Mapping[str, pl.RunRecord], kept: Mapping[str, tuple[int, int
     return lines
 
 
-def runs_csv(runs: Mapping[str, pl.RunRecord], *, max_samples: int = MAX_SAMPLES,
+def runs_csv(runs: Mapping[str, pr.RunRecord], *, max_samples: int = MAX_SAMPLES,
              header: Sequence[str] = ()) -> str:
     """Every run's traces in long format: run, ``t (s)``, then every signal with its unit.
 
@@ -173,7 +173,7 @@ def runs_csv(runs: Mapping[str, pl.RunRecord], *, max_samples: int = MAX_SAMPLES
     return "\n".join(lines) + "\n"
 
 
-def runs_json(runs: Mapping[str, pl.RunRecord], *, max_samples: int = MAX_SAMPLES) -> str:
+def runs_json(runs: Mapping[str, pr.RunRecord], *, max_samples: int = MAX_SAMPLES) -> str:
     """Each run's status (also in words), message, metrics and controller parameters.
 
     Keyed by run label; ``parameters`` is the controller as designed or
@@ -208,7 +208,7 @@ def _round(x: np.ndarray, digits: int) -> np.ndarray:
     return out
 
 
-def simulation_figures(runs: Mapping[str, pl.RunRecord], *,
+def simulation_figures(runs: Mapping[str, pr.RunRecord], *,
                        max_samples: int = MAX_SAMPLES) -> dict[str, dict[str, Any]]:
     """The Simulation tab's charts as static line figures (decimated as ``runs.csv``).
 

@@ -20,6 +20,7 @@ from owpp_dash.pipeline.analysis import (
     operating_point_summary,
     sweep,
 )
+from owpp_dash.pipeline.neural_weights import neural_controller
 from owpp_dash.pipeline.runs import (
     CONTROLLER_KINDS,
     DISTURBANCES,
@@ -31,7 +32,6 @@ from owpp_dash.pipeline.runs import (
     actuator_limits,
     make_controller,
     make_scenario,
-    neural_controller,
     run_simulation,
     scene_run_arrays,
     scene_state_kwargs,

@@ -23,9 +23,9 @@ from owpp_dash.content.messages import user_message
 from owpp_model.analysis.selection import PairRanking, PBHMeasures, pbh_measures, rank_pairs
 from owpp_model.analysis.sweep import sweep as om_sweep
 
-CURRENT_LIMIT_PU = om.model.params.CURRENT_LIMIT_EXAMPLE
+CURRENT_LIMIT_PU = om.model.options.CURRENT_LIMIT_EXAMPLE
 """The inverter current limit the page offers, pu (the converter rated like the wind farm,
-``owpp_model.model.params.CURRENT_LIMIT_EXAMPLE``; docs/model.md, "Current limit")."""
+``owpp_model.model.options.CURRENT_LIMIT_EXAMPLE``; docs/model.md, "Current limit")."""
 
 __all__ = [
     "DashInputs", "Analysis", "Infeasible", "WarmStart", "analyse", "PRESETS",
@@ -72,7 +72,7 @@ class DashInputs:
         Exciter gain, pu/pu (0: manual excitation, the field voltage held constant).
     exciter_ceiling : bool
         The exciter's field voltage limited to
-        :data:`owpp_model.model.params.EXCITER_CEILING_EXAMPLE` in the nonlinear
+        :data:`owpp_model.model.options.EXCITER_CEILING_EXAMPLE` in the nonlinear
         simulations (the small-signal analysis is the unlimited one).
     D : float
         SG damping coefficient, pu.
@@ -113,7 +113,7 @@ class DashInputs:
 
     def options(self) -> om.ModelOptions:
         """The model options (raises ``ValueError`` for an unknown choice)."""
-        lo, hi = om.model.params.EXCITER_CEILING_EXAMPLE if self.exciter_ceiling else (None, None)
+        lo, hi = om.model.options.EXCITER_CEILING_EXAMPLE if self.exciter_ceiling else (None, None)
         vector = self.converter_frame == "vector" and bool(self.hvdc)   # no HVDC: no converter
         frame = "machine" if self.converter_frame == "vector" else self.converter_frame
         return om.ModelOptions(hvdc=bool(self.hvdc), converter_frame=frame,

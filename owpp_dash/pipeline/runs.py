@@ -17,14 +17,27 @@ import owpp_model as om
 from owpp_dash.content import names
 from owpp_dash.pipeline.analysis import Analysis
 from owpp_dash.pipeline.neural_weights import neural_controller
-from owpp_model.simulate import SimResult, simulate, simulate_linear
 from owpp_model.simulation import scenarios as oms
+from owpp_model.simulation.linear import simulate_linear
+from owpp_model.simulation.nonlinear import simulate
+from owpp_model.simulation.result import SimResult
 
 __all__ = [
-    "RunRecord", "DisturbanceSpec", "ControllerSpec", "make_scenario", "make_controller",
-    "run_simulation", "neural_controller", "scene_state_kwargs", "scene_run_arrays",
-    "DISTURBANCES", "CONTROLLER_KINDS", "LEAD_LAG_DESIGNS", "PSS_SIGNALS", "actuator_limits",
-    "LIMIT_STATION", "limit_series",
+    "actuator_limits",
+    "CONTROLLER_KINDS",
+    "ControllerSpec",
+    "DISTURBANCES",
+    "DisturbanceSpec",
+    "LEAD_LAG_DESIGNS",
+    "limit_series",
+    "LIMIT_STATION",
+    "make_controller",
+    "make_scenario",
+    "PSS_SIGNALS",
+    "run_simulation",
+    "RunRecord",
+    "scene_run_arrays",
+    "scene_state_kwargs",
 ]
 
 DISTURBANCES: dict[str, str] = {

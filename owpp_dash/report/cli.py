@@ -20,7 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from owpp_model.model.params import ModelOptions
+from owpp_model.model.options import ModelOptions
 
 from .context import ReportContext, Section, check_sections
 from .runner import run_report

@@ -14,7 +14,8 @@ from owpp_model.analysis.modal import ModalAnalysis, modal_analysis
 from owpp_model.analysis.selection import PBHMeasures, pbh_measures
 from owpp_model.model.equilibrium import solve_operating_point
 from owpp_model.model.linear import LinearModel, linearize
-from owpp_model.model.params import HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
+from owpp_model.model.options import ModelOptions
+from owpp_model.model.params import HEAVY, LIGHT, OperatingConditions, SystemParams
 
 from . import html as page_html
 

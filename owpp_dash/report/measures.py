@@ -13,7 +13,8 @@ from owpp_dash.figures import measure_bars, panels
 from owpp_model.analysis.modal import ModalAnalysis
 from owpp_model.analysis.selection import PBHMeasures, pbh_measures, rank_pairs, rescale
 from owpp_model.model.linear import LinearModel
-from owpp_model.model.params import ModelOptions, OperatingConditions
+from owpp_model.model.options import ModelOptions
+from owpp_model.model.params import OperatingConditions
 
 from .context import CONDITIONS, ZERO_TOL, ReportContext, SectionResult, fmt, opts_text, order
 

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from owpp_dash.figures import em_locus, panels, sweep_figure
-from owpp_model.analysis.sweep import SweepResult, sweep, wind_ramp
+from owpp_model.analysis.sweep import SweepResult, sweep
+from owpp_model.analysis.sweep_ranges import wind_ramp
 from owpp_model.jsonsafe import json_safe
 from owpp_model.model.params import OperatingConditions
 

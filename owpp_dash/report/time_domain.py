@@ -29,8 +29,10 @@ from owpp_model.model.actuators import headroom, headroom_warning
 from owpp_model.model.equilibrium import solve_operating_point
 from owpp_model.model.linear import LinearModel, linearize
 from owpp_model.model.params import HEAVY, LIGHT, OperatingConditions
-from owpp_model.simulate import SimResult, simulate, simulate_linear
 from owpp_model.simulation import scenarios as S
+from owpp_model.simulation.linear import simulate_linear
+from owpp_model.simulation.nonlinear import simulate
+from owpp_model.simulation.result import SimResult
 from owpp_model.simulation.scenarios import Scenario
 
 from .context import ReportContext, SectionResult

@@ -61,10 +61,12 @@ from owpp_dash.controls.panel import (  # noqa: F401  (re-exported: the old publ
 )
 from owpp_dash.scene.diagram_layout import DIAGRAM_MIN_PX, DiagramLayout  # noqa: F401  (re-exported)
 from owpp_dash.server import client_input, origin, served_client, warmup
-from owpp_dash.session.session import Note, Session
+from owpp_dash.session.session import Session
 from owpp_dash.views import splash
 
-__all__ = ["DashboardApp", "Session", "Note"]
+__all__ = [
+    "DashboardApp",
+]
 
 log = logging.getLogger(__name__)
 

@@ -25,18 +25,21 @@ from typing import Any
 
 import numpy as np
 
-from owpp_dash import pipeline as pl
 from owpp_dash.content.messages import person_text, user_message
 from owpp_dash.controls import input_hints as ih
 from owpp_dash.export import html as export_html
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.pipeline import run_info
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.session.pair_job import BEST_PAIR_SECONDS, Notify, best_pair_job
 from owpp_dash.session.state import AnalysisRequest, PairRequest, SessionModel, SimRequest
 from owpp_dash.session.worker import LatestWinsWorker
 from owpp_dash.views import control_view as cv
+from owpp_dash.views import metrics_view as mv
 from owpp_dash.views import mode_controller_view as tv
 from owpp_dash.views import pretrain_view
-from owpp_dash.views.render import Renderer, sweep_grid
+from owpp_dash.views.render import Renderer
+from owpp_dash.views.result_views import sweep_grid
 from owpp_model.analysis.feasibility import SearchStopped
 
 __all__ = ["Jobs", "Notify", "analysis_job", "best_pair_job", "simulation_job", "STREAM_PERIOD",
@@ -55,7 +58,7 @@ design and the sweep follow once the drag rests."""
 
 def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
                  cancel: threading.Event, rest: float = 0.0,
-                 on_settled: Callable[[pl.Analysis], None] | None = None) -> None:
+                 on_settled: Callable[[pa.Analysis], None] | None = None) -> None:
     """Analyse ``req.inputs``, show it, then the chosen controller's design, the Mode &
     controller tab, the sweep and where each slider is feasible.
 
@@ -66,12 +69,12 @@ def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
     the controller alone). The feasible ranges come last, after ``rest``
     seconds without a newer request (the inputs are moving when ``rest > 0``).
     """
-    result = pl.analyse(req.inputs, model.warm)
+    result = pa.analyse(req.inputs, model.warm)
     valid = model.record_result(result)
     if cancel.is_set():
         return
     render.show_analysis(result, valid, req.display)
-    if (not cancel.is_set() and isinstance(result, pl.Analysis)
+    if (not cancel.is_set() and isinstance(result, pa.Analysis)
             and not cancel.wait(DESIGN_QUIET)):
         d = req.display
         ctrl, why = tv.designed_controller(result, d.controller)      # designed once, shown twice
@@ -85,12 +88,12 @@ def analysis_job(model: SessionModel, render: Renderer, req: AnalysisRequest,
             _sweep(model, render, result, d, cancel)
         if not cancel.is_set() and on_settled is not None:
             on_settled(result)        # e.g. the atlas, on its own worker
-    if not cancel.is_set() and (isinstance(result, pl.Analysis)
+    if not cancel.is_set() and (isinstance(result, pa.Analysis)
                                 or result.stage == "operating point"):
         _feasibility(render, req.inputs, cancel, rest)
 
 
-def _sweep(model: SessionModel, render: Renderer, result: pl.Analysis, d: Any,
+def _sweep(model: SessionModel, render: Renderer, result: pa.Analysis, d: Any,
            cancel: threading.Event) -> None:
     """The sweep of ``result`` (from the model if it was computed for the same key)."""
     key = (result.inputs, *d.sweep_key())
@@ -100,7 +103,7 @@ def _sweep(model: SessionModel, render: Renderer, result: pl.Analysis, d: Any,
         render.show_sweep(result, sw, d)     # the eigenvalue map again with the EM path
         return
     # The slower sweep only once the quick views are on their way.
-    sw = pl.sweep(result.inputs, d.sweep_var, sweep_grid(result, d.sweep_var), d.kind,
+    sw = pa.sweep(result.inputs, d.sweep_var, sweep_grid(result, d.sweep_var), d.kind,
                   pair_input=d.pair_input, pair_output=d.pair_output)
     if cancel.is_set():
         return
@@ -108,7 +111,7 @@ def _sweep(model: SessionModel, render: Renderer, result: pl.Analysis, d: Any,
     render.show_sweep(result, sw, d)
 
 
-def _feasibility(render: Renderer, inputs: pl.DashInputs, cancel: threading.Event,
+def _feasibility(render: Renderer, inputs: pa.DashInputs, cancel: threading.Event,
                  rest: float) -> None:
     """Where each operating-point slider is feasible here (after ``rest`` s of no change)."""
     render.show_feasibility(None, inputs=inputs)          # mark the line as updating
@@ -128,17 +131,17 @@ def _history(ctrl: Any) -> dict[str, np.ndarray]:
     return dict(hist) if isinstance(hist, dict) else {}
 
 
-def _check(req: SimRequest, a: pl.Analysis | pl.Infeasible | None, render: Renderer,
+def _check(req: SimRequest, a: pa.Analysis | pa.Infeasible | None, render: Renderer,
            notify: Notify) -> Any:
     """The scenario of ``req`` if it can run on ``a``, else None (after saying why)."""
-    if not isinstance(a, pl.Analysis) or a.inputs != req.inputs:
-        msg = (a.text() if isinstance(a, pl.Infeasible)
+    if not isinstance(a, pa.Analysis) or a.inputs != req.inputs:
+        msg = (a.text() if isinstance(a, pa.Infeasible)
                else "the analysis of the current setting is not available yet")
         render.sim_status(f"**Cannot simulate:** {msg}")
         notify("Cannot simulate", msg, color="yellow", auto_close_seconds=8.0)
         return None
     try:
-        scenario = pl.make_scenario(req.disturbance)
+        scenario = pr.make_scenario(req.disturbance)
         scenario.check_faults(a.params.f0)
     except ValueError as exc:
         msg = user_message(exc, action="The disturbance")
@@ -154,12 +157,12 @@ _STOPPED = object()
 """What :func:`_make` returns when Stop (or a newer Run) cancelled the pre-training."""
 
 
-def _make(spec: pl.ControllerSpec, a: pl.Analysis, render: Renderer,
+def _make(spec: pr.ControllerSpec, a: pa.Analysis, render: Renderer,
           cancel: threading.Event) -> Any:
     """The controller of ``spec``; a neural one's pre-training shows its progress and stops
     on ``cancel`` (then :data:`_STOPPED`). Raises ValueError as ``make_controller``."""
     if spec.kind != "neural":
-        return pl.make_controller(spec, a)
+        return pr.make_controller(spec, a)
     render.sim_status("_Preparing the neural controller: loading torch (the first neural run of "
                       "the server only) and the weights for this operating point…_")
     # torch is imported here, with the neural controller (it takes seconds)
@@ -178,14 +181,14 @@ def _make(spec: pl.ControllerSpec, a: pl.Analysis, render: Renderer,
                           progress=100.0 * frac)
 
     try:
-        return pl.make_controller(spec, a, progress=progress, cancel=cancel)
+        return pr.make_controller(spec, a, progress=progress, cancel=cancel)
     except PretrainCancelled:
         return _STOPPED
 
 
-def _run_one(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequest,
-             spec: pl.ControllerSpec, ctrl: Any, t_grid: np.ndarray, n_done: int,
-             cancel: threading.Event) -> pl.RunRecord:
+def _run_one(model: SessionModel, render: Renderer, a: pa.Analysis, req: SimRequest,
+             spec: pr.ControllerSpec, ctrl: Any, t_grid: np.ndarray, n_done: int,
+             cancel: threading.Event) -> pr.RunRecord:
     """Simulate one controller, streaming partial traces into the page."""
     last_push = 0.0
     n_total = len(req.kinds)
@@ -197,14 +200,14 @@ def _run_one(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequ
         if now - last_push < STREAM_PERIOD and frac < 1.0:
             return
         last_push = now
-        partial = pl.RunRecord(spec, t.copy(), {k: v.copy() for k, v in y.items()},
+        partial = pr.RunRecord(spec, t.copy(), {k: v.copy() for k, v in y.items()},
                                "running", "", {}, _history(ctrl), params)
         model.put_run(spec.kind, partial, streaming=True)
         render.sim_status(progress=100.0 * (n_done + frac) / n_total)
         render.show_runs(model.runs_copy(), t_grid, a.inputs)
 
-    res = pl.run_simulation(a, req.disturbance, ctrl, progress=progress, cancel=cancel)
-    return pl.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
+    res = pr.run_simulation(a, req.disturbance, ctrl, progress=progress, cancel=cancel)
+    return pr.RunRecord(spec, res.t, res.y, res.status, res.message, dict(res.metrics),
                         _history(ctrl), params)
 
 
@@ -215,7 +218,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
     scenario = _check(req, a, render, notify)
     if scenario is None:
         return
-    assert isinstance(a, pl.Analysis)
+    assert isinstance(a, pa.Analysis)
     model.start_runs((a.inputs, req.disturbance))
     t_grid = np.linspace(0.0, scenario.t_end, int(min(1501, scenario.t_end / scenario.dt + 1)))
     problems: list[str] = []
@@ -238,7 +241,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
         model.put_run(kind, rec)
         render.show_runs(model.runs_copy(), t_grid, a.inputs)
         if rec.status not in ("ok", "cancelled"):
-            problems.append(f"{spec.label()}: {cv.status_words(rec)} — "
+            problems.append(f"{spec.label()}: {mv.status_words(rec)} — "
                             f"{person_text(rec.message, action='The simulation')}")
     render.sim_status(animated=False)
     export_html.warm_up()        # plotly.js compressed for the download that usually follows
@@ -248,7 +251,7 @@ def simulation_job(model: SessionModel, render: Renderer, req: SimRequest,
     _finish(model, render, a, req, problems)
 
 
-def _finish(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimRequest,
+def _finish(model: SessionModel, render: Renderer, a: pa.Analysis, req: SimRequest,
             problems: list[str]) -> None:
     """Progress 100 %, the chosen run in the 3D diagram, the summary line."""
     render.sim_status(progress=100.0)
@@ -257,9 +260,9 @@ def _finish(model: SessionModel, render: Renderer, a: pl.Analysis, req: SimReque
     pick = req.show_kind if req.show_kind in runs else (done[-1] if done else None)
     if pick is not None and runs[pick].t.size >= 2:
         rec = runs[pick]
-        render.play(rec.t, pl.scene_run_arrays(a, req.disturbance, rec))
+        render.play(rec.t, pr.scene_run_arrays(a, req.disturbance, rec))
     text = (f"**Finished** ({', '.join(runs)}) — {a.inputs.describe()}, "
-            f"{pl.DISTURBANCES[req.disturbance.preset]}")
+            f"{pr.DISTURBANCES[req.disturbance.preset]}")
     if problems:
         text += "\n\n" + "\n".join(f"- {p}" for p in problems)
     render.sim_status(text)
@@ -290,7 +293,7 @@ class Jobs:
                                       on_error=self._error("Atlas failed", "The atlas"))
         self.transient = LatestWinsWorker(f"transient-{name}",
                                           on_error=self._error("CCT map failed", "The CCT map"))
-        self.on_settled: Callable[[pl.Analysis], None] | None = None
+        self.on_settled: Callable[[pa.Analysis], None] | None = None
         self.exporter = LatestWinsWorker(f"export-{name}",
                                          on_error=self._error("Export failed", "The export"))
         self._ranking = threading.Lock()       # held by a running best_pair (jobs._rank)
@@ -321,7 +324,7 @@ class Jobs:
             lambda cancel: analysis_job(self.model, self.render, req, cancel, rest,
                                         self.on_settled))
 
-    def _wait_analysed(self, inputs: pl.DashInputs, timeout: float = 5.0) -> None:
+    def _wait_analysed(self, inputs: pa.DashInputs, timeout: float = 5.0) -> None:
         """Until the analysis of ``inputs`` (read at the press) is stored or the worker is idle.
 
         Not until the worker is idle: the feasible ranges it searches after

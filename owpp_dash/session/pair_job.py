@@ -15,8 +15,9 @@ from collections.abc import Callable
 from typing import Any
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
 from owpp_dash.content.messages import user_message
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.session.state import PairRequest, SessionModel
 from owpp_dash.views.render import Renderer
 from owpp_model.controllers.best_pair import NoActingPairError
@@ -30,20 +31,20 @@ BEST_PAIR_SECONDS = 2.0
 """Typical wall time of ``owpp_model.best_pair`` (the progress bar's scale; docs/control.md)."""
 
 
-def _pair_analysis(model: SessionModel, req: PairRequest) -> tuple[pl.Analysis | None, str]:
+def _pair_analysis(model: SessionModel, req: PairRequest) -> tuple[pa.Analysis | None, str]:
     """The analysis and scenario check of a Best pair press: (analysis, "") or (None, why)."""
     a = model.snapshot().result
-    if not isinstance(a, pl.Analysis) or a.inputs != req.inputs:
-        return None, (a.text() if isinstance(a, pl.Infeasible)
+    if not isinstance(a, pa.Analysis) or a.inputs != req.inputs:
+        return None, (a.text() if isinstance(a, pa.Infeasible)
                       else "the analysis of the current setting is not available yet")
     try:
-        pl.make_scenario(req.disturbance).check_faults(a.params.f0)
+        pr.make_scenario(req.disturbance).check_faults(a.params.f0)
     except ValueError as exc:
         return None, f"invalid disturbance: {user_message(exc, action='The disturbance')}"
     return a, ""
 
 
-def _rank(a: pl.Analysis, req: PairRequest, render: Renderer, cancel: threading.Event,
+def _rank(a: pa.Analysis, req: PairRequest, render: Renderer, cancel: threading.Event,
           busy: threading.Lock) -> om.BestPair | None:
     """``owpp_model.best_pair`` on a helper thread (this one moves the progress bar);
     None when cancelled.
@@ -55,7 +56,7 @@ def _rank(a: pl.Analysis, req: PairRequest, render: Renderer, cancel: threading.
     a session never has two rankings running.
     """
     box: dict[str, Any] = {}
-    scenario = pl.make_scenario(req.disturbance)
+    scenario = pr.make_scenario(req.disturbance)
     while not busy.acquire(timeout=0.05):
         if cancel.is_set():
             return None
@@ -91,7 +92,7 @@ def best_pair_job(model: SessionModel, render: Renderer, req: PairRequest,
         notify("No best pair", why, color="yellow", auto_close_seconds=8.0)
         return
     render.pair_text(f"_Choosing the best pair: a controller for each pair that can act, run on "
-                     f"“{pl.DISTURBANCES[req.disturbance.preset]}”…_")
+                     f"“{pr.DISTURBANCES[req.disturbance.preset]}”…_")
     render.sim_status(progress=0.0, animated=True)
     try:
         bp = _rank(a, req, render, cancel, busy or threading.Lock())

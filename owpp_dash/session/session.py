@@ -18,7 +18,6 @@ import numpy as np
 import viser
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
 from owpp_dash.content.lessons import Lesson
 from owpp_dash.controls.panel import (
@@ -35,14 +34,16 @@ from owpp_dash.controls.panel import (
 )
 from owpp_dash.export import bundle as export
 from owpp_dash.page import first_paint, fold_keys, page_script, plotly_bundle
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.scene.diagram_layout import DiagramLayout
 from owpp_dash.server import client_input
 from owpp_dash.session.jobs import Jobs
 from owpp_dash.session.state import PairRequest, SessionModel, SimRequest
 from owpp_dash.views import atlas_view, splash
 from owpp_dash.views.lesson_view import apply_setup
-from owpp_dash.views.panel import Selection, build_selection
-from owpp_dash.views.render import Renderer, Views, build_views
+from owpp_dash.views.panel import Selection, Views, build_selection, build_views
+from owpp_dash.views.render import Renderer
 from owpp_dash.views.result_views import bar_figures, status_text
 from owpp_dash.views.share_view import ShareView, build_share_view
 
@@ -69,7 +70,7 @@ class Session(DiagramLayout):
     Attributes
     ----------
     controls : owpp_dash.controls.panel.Controls
-    views : owpp_dash.views.render.Views
+    views : owpp_dash.views.panel.Views
     model : owpp_dash.session.state.SessionModel
     jobs : owpp_dash.session.jobs.Jobs
     render : owpp_dash.views.render.Renderer
@@ -133,7 +134,7 @@ class Session(DiagramLayout):
         """
         status = build_header(self.client.gui)
         first = build_selection(self.client.gui)
-        result = pl.analyse(pl.DashInputs(), self.model.warm)
+        result = pa.analyse(pa.DashInputs(), self.model.warm)
         valid = self.model.record_result(result)
         status.content = status_text(result, valid)
         if valid is not None:
@@ -172,7 +173,7 @@ class Session(DiagramLayout):
             elif what == "Run":
                 self.request_simulation((c.ctrl_kind.value,))
             else:
-                self.request_simulation(pl.CONTROLLER_KINDS)
+                self.request_simulation(pr.CONTROLLER_KINDS)
 
         @c.export_button.on_click
         def _(_event: viser.GuiEvent) -> None:
@@ -245,7 +246,7 @@ class Session(DiagramLayout):
 
     def apply_preset(self, name: str) -> None:
         """Set the sliders to a Table 1 preset ("light" or "heavy")."""
-        cond = pl.PRESETS[name]
+        cond = pa.PRESETS[name]
         for k in ("Pw", "Qw", "P", "Vt"):
             sl = self.controls.sliders[k]
             sl.value = float(min(max(getattr(cond, k), sl.min), sl.max))

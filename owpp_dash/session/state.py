@@ -21,8 +21,9 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any
 
-from owpp_dash import pipeline as pl
 from owpp_dash.controls.panel import Display
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 __all__ = ["AnalysisRequest", "PairRequest", "SimRequest", "SessionModel", "Snapshot"]
 
@@ -40,7 +41,7 @@ class AnalysisRequest:
     """
 
     seq: int
-    inputs: pl.DashInputs
+    inputs: pa.DashInputs
     display: Display
 
 
@@ -61,10 +62,10 @@ class SimRequest:
         The kind the 3D diagram plays back when it has a run.
     """
 
-    inputs: pl.DashInputs
+    inputs: pa.DashInputs
     kinds: tuple[str, ...]
-    controllers: dict[str, pl.ControllerSpec]
-    disturbance: pl.DisturbanceSpec
+    controllers: dict[str, pr.ControllerSpec]
+    disturbance: pr.DisturbanceSpec
     show_kind: str
 
 
@@ -82,8 +83,8 @@ class PairRequest:
         The design target damping ratio.
     """
 
-    inputs: pl.DashInputs
-    disturbance: pl.DisturbanceSpec
+    inputs: pa.DashInputs
+    disturbance: pr.DisturbanceSpec
     zeta: float
 
 
@@ -92,8 +93,8 @@ class Snapshot:
     """A consistent copy of the analysis side of the model."""
 
     request: AnalysisRequest | None
-    result: pl.Analysis | pl.Infeasible | None
-    valid: pl.Analysis | None
+    result: pa.Analysis | pa.Infeasible | None
+    valid: pa.Analysis | None
     sweep: dict[str, Any] | None
 
 
@@ -129,12 +130,12 @@ class SessionModel:
 
     lock: threading.RLock = field(default_factory=threading.RLock, repr=False)
     request: AnalysisRequest | None = None
-    result: pl.Analysis | pl.Infeasible | None = None
-    valid: pl.Analysis | None = None
+    result: pa.Analysis | pa.Infeasible | None = None
+    valid: pa.Analysis | None = None
     sweep: dict[str, Any] | None = None
     sweep_key: tuple[Any, ...] | None = None
-    warm: pl.WarmStart = field(default_factory=pl.WarmStart)
-    runs: dict[str, pl.RunRecord] = field(default_factory=dict)
+    warm: pa.WarmStart = field(default_factory=pa.WarmStart)
+    runs: dict[str, pr.RunRecord] = field(default_factory=dict)
     runs_key: tuple[Any, ...] | None = None
     best_pair: Any = None
     analysis_count: int = 0
@@ -142,18 +143,18 @@ class SessionModel:
     stream_updates: int = 0
     _seq: int = 0
 
-    def new_request(self, inputs: pl.DashInputs, display: Display) -> AnalysisRequest:
+    def new_request(self, inputs: pa.DashInputs, display: Display) -> AnalysisRequest:
         """Record and return the latest analysis request (numbered)."""
         with self.lock:
             self._seq += 1
             self.request = AnalysisRequest(self._seq, inputs, display)
             return self.request
 
-    def record_result(self, result: pl.Analysis | pl.Infeasible) -> pl.Analysis | None:
+    def record_result(self, result: pa.Analysis | pa.Infeasible) -> pa.Analysis | None:
         """Store a finished analysis; returns the last valid one."""
         with self.lock:
             self.result = result
-            if isinstance(result, pl.Analysis):
+            if isinstance(result, pa.Analysis):
                 self.valid = result
             self.analysis_count += 1
             return self.valid
@@ -192,14 +193,14 @@ class SessionModel:
                 self.runs_key = key
             self.sim_count += 1
 
-    def put_run(self, kind: str, rec: pl.RunRecord, *, streaming: bool = False) -> None:
+    def put_run(self, kind: str, rec: pr.RunRecord, *, streaming: bool = False) -> None:
         """Store (or replace) the run of one controller kind."""
         with self.lock:
             self.runs[kind] = rec
             if streaming:
                 self.stream_updates += 1
 
-    def runs_copy(self) -> dict[str, pl.RunRecord]:
+    def runs_copy(self) -> dict[str, pr.RunRecord]:
         """A shallow copy of the runs (the records are immutable)."""
         with self.lock:
             return dict(self.runs)

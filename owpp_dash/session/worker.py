@@ -22,7 +22,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from owpp_model.simulate import Cancelled
+from owpp_model.simulation.result import Cancelled
 
 __all__ = ["Job", "LatestWinsWorker", "Cancelled"]
 

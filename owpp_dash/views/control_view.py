@@ -37,13 +37,23 @@ from owpp_dash.pipeline.runs import (
     actuator_limits,
     make_controller,
 )
-from owpp_dash.views.metrics_view import METRIC_ROWS, MetricsData, metrics_data, metrics_table, status_words
+from owpp_dash.views.metrics_view import status_words
 from owpp_model.controllers.margins import LoopMargins, loop_margins
 
-__all__ = ["ANGLE_SIGNALS", "ERR_SCALE", "ERR_UNIT", "METRIC_ROWS", "MetricsData",
-           "best_pair_table", "controller_summary", "data_end", "headroom_text", "learning_data",
-           "learning_summary", "metrics_data", "metrics_table", "pair_reason", "stale_note",
-           "status_words", "unit_of"]
+__all__ = [
+    "ANGLE_SIGNALS",
+    "best_pair_table",
+    "controller_summary",
+    "data_end",
+    "ERR_SCALE",
+    "ERR_UNIT",
+    "headroom_text",
+    "learning_data",
+    "learning_summary",
+    "pair_reason",
+    "stale_note",
+    "unit_of",
+]
 
 ANGLE_SIGNALS = ("delta", "delta1", "delta2")
 """Signals measured in rad (every other input and output is in pu)."""

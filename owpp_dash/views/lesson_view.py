@@ -17,12 +17,13 @@ from typing import Any
 
 import viser
 
-from owpp_dash import pipeline as pl
 from owpp_dash.content import lessons as ls
 from owpp_dash.content import names
 from owpp_dash.controls import panel as ct
 from owpp_dash.controls import settings
 from owpp_dash.controls.number_input import format_number
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 
 __all__ = ["LessonView", "build_lesson_view", "apply_setup", "setup_values"]
 
@@ -53,8 +54,8 @@ def setup_values(setup: ls.Setup) -> dict[str, Any]:
     (X3, inverter target, design target ζ, lead-lag design, PSS input, model),
     so that the page reproduces the lesson's setting whatever was there before.
     """
-    p0 = pl.DashInputs()
-    spec = pl.ControllerSpec()
+    p0 = pa.DashInputs()
+    spec = pr.ControllerSpec()
     vals: dict[str, Any] = {f"slider:{k}": v for k, v in setup.sliders().items()}
     vals.update(
         hvdc=bool(setup.hvdc), frame=_label(ct.FRAME_CHOICES, setup.converter_frame),

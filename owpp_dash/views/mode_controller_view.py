@@ -24,9 +24,10 @@ import viser
 
 import owpp_model as om
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names, texts
 from owpp_dash.figures import teaching as ft
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_model.analysis.mode_shape import mode_shape
 from owpp_model.controllers.locus import DEFAULT_GAINS, GainLocus, gain_locus
 from owpp_model.model.params import PARAM_INFO
@@ -65,7 +66,7 @@ class TeachingUpdate:
     seconds: float
 
 
-def designed_controller(a: pl.Analysis, spec: pl.ControllerSpec) -> tuple[Any, str]:
+def designed_controller(a: pa.Analysis, spec: pr.ControllerSpec) -> tuple[Any, str]:
     """The chosen PSS or lead-lag designed at ``a``, or ``(None, why there is none)``.
 
     The neural controller is not designed here (it is pre-trained when it
@@ -74,7 +75,7 @@ def designed_controller(a: pl.Analysis, spec: pl.ControllerSpec) -> tuple[Any, s
     if spec.kind in NO_LOCUS:
         return None, NO_LOCUS[spec.kind]
     try:
-        return pl.make_controller(spec, a), ""
+        return pr.make_controller(spec, a), ""
     except ValueError as exc:
         return None, f"{spec.label()} cannot be designed here: {exc}"
 
@@ -84,7 +85,7 @@ def _fmt(lam: complex) -> str:
     return f"{lam.real:+.3f} ± j{abs(lam.imag):.3f} 1/s (ζ {z:.3f})"
 
 
-def controller_rows(ctrl: Any, spec: pl.ControllerSpec, a: pl.Analysis) -> list[tuple[str, str]]:
+def controller_rows(ctrl: Any, spec: pr.ControllerSpec, a: pa.Analysis) -> list[tuple[str, str]]:
     """The controller's parameters with units, and its EM mode open vs closed loop (table rows)."""
     u_in, u_out = names.unit(ctrl.input), names.unit(ctrl.output)
     w_em = abs(a.em.imag)
@@ -133,7 +134,7 @@ def _locus_text(loc: GainLocus) -> str:
     return text
 
 
-def _controller_side(a: pl.Analysis, spec: pl.ControllerSpec, ctrl: Any, why: str, stale: bool
+def _controller_side(a: pa.Analysis, spec: pr.ControllerSpec, ctrl: Any, why: str, stale: bool
                      ) -> tuple[dict[str, Any], dict[str, str], GainLocus | None]:
     if ctrl is None:
         fig = fg.empty_figure(LOCUS_TITLE, why or "no controller")
@@ -154,7 +155,7 @@ def _controller_side(a: pl.Analysis, spec: pl.ControllerSpec, ctrl: Any, why: st
     return {"gain_locus": fig}, md, loc
 
 
-def teaching_updates(a: pl.Analysis, spec: pl.ControllerSpec, ctrl: Any = None, why: str = "",
+def teaching_updates(a: pa.Analysis, spec: pr.ControllerSpec, ctrl: Any = None, why: str = "",
                      *, stale: bool = False) -> TeachingUpdate:
     """The tab's figures and tables for analysis ``a`` and the chosen controller.
 

@@ -14,8 +14,8 @@ import numpy as np
 import viser
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.content import texts
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views.atlas_view import build_atlas_tab
 from owpp_dash.views.control_view import ERR_UNIT
 from owpp_dash.views.lesson_view import build_lesson_view
@@ -249,7 +249,7 @@ def run_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any
     zeros and hidden instead.
     """
     out: list[dict[str, Any]] = [{"label": "t (s)"}]
-    for kind in pl.CONTROLLER_KINDS:
+    for kind in pr.CONTROLLER_KINDS:
         out.append({"label": labels.get(kind, kind), "stroke": KIND_COLORS[kind],
                     "width": 1.6 if kind != "none" else 1.2, "show": kind in present})
     return tuple(out)
@@ -275,7 +275,7 @@ def u_series(labels: dict[str, str], present: set[str]) -> tuple[dict[str, Any],
     """uPlot series of the control signal: time, then per controller kind (without
     "none") the applied u (solid) and the commanded u (dashed)."""
     out: list[dict[str, Any]] = [{"label": "t (s)"}]
-    for kind in pl.CONTROLLER_KINDS[1:]:
+    for kind in pr.CONTROLLER_KINDS[1:]:
         lab = labels.get(kind, kind)
         out.append({"label": f"{lab} applied", "stroke": KIND_COLORS[kind], "width": 1.6,
                     "show": kind in present})

@@ -1,10 +1,10 @@
 """Results -> what one browser shows: pure builders and the handle updates.
 
-The figure and text builders (:func:`status_text`, :func:`analysis_figures`,
-:func:`sweep_figures`; :func:`learning_data` and :func:`best_pair_table` from
+The figure and text builders (``status_text``, ``analysis_figures``, ``sweep_figures``
+in :mod:`owpp_dash.views.result_views`; ``learning_data`` and ``best_pair_table`` in
 :mod:`owpp_dash.views.control_view`) are pure functions of results;
 :class:`Renderer` writes their output into the handles that
-:func:`owpp_dash.views.panel.build_views` made (re-exported here). A renderer only
+:func:`owpp_dash.views.panel.build_views` made. A renderer only
 *writes* handles (the pair dropdowns' options included); it never reads a
 control's value, so the workers that call it never see the GUI.
 """
@@ -20,18 +20,19 @@ import viser
 
 import owpp_model as om
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash import scene as sc
 from owpp_dash.content import names
 from owpp_dash.controls.panel import DESIGN_CHOICES, PSS_CHOICES, Display
 from owpp_dash.page import plotly_bundle, plotly_guard
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views import control_view as cv
+from owpp_dash.views import metrics_view as mv
 from owpp_dash.views.control_view import best_pair_table, learning_data
 from owpp_dash.views.panel import (
     LEARN_PLOTS,
     SIM_SIGNALS,
     Views,
-    build_views,
     efd_series,
     limit_series,
     run_series,
@@ -39,9 +40,7 @@ from owpp_dash.views.panel import (
     u_series,
 )
 from owpp_dash.views.result_views import (  # the pure builders, re-exported
-    METRIC_UNITS,
     SCENE_DELAY,
-    analysis_figures,
     bar_figures,
     current_traces,
     efd_traces,
@@ -49,14 +48,11 @@ from owpp_dash.views.result_views import (  # the pure builders, re-exported
     ranking_text,
     status_text,
     sweep_figures,
-    sweep_grid,
     u_traces,
 )
 
 __all__ = [
-    "Views", "build_views", "Renderer", "status_text", "analysis_figures", "sweep_grid",
-    "sweep_figures", "run_series", "learning_data", "SIM_SIGNALS", "LEARN_PLOTS",
-    "METRIC_UNITS", "SCENE_DELAY", "u_traces", "best_pair_table",
+    "Renderer",
 ]
 
 
@@ -90,7 +86,7 @@ class Renderer:
         self.client = client
         self.choice = choice or {}
         self.hints = hints or {}
-        self._feasible: tuple[pl.DashInputs | None, str] = (None, "")   # shown line, its setting
+        self._feasible: tuple[pa.DashInputs | None, str] = (None, "")   # shown line, its setting
         self.views = views
         self.status = status
         self.run_status = run_status
@@ -103,19 +99,19 @@ class Renderer:
         self._scene_pending: sc.SceneState | None = None
         self._scene_timer: threading.Timer | None = None
         self._stale_lock = threading.Lock()
-        self._run_inputs: pl.DashInputs | None = None      # the shown runs' setting
-        self._now_inputs: pl.DashInputs | None = None      # the latest analysis' setting
+        self._run_inputs: pa.DashInputs | None = None      # the shown runs' setting
+        self._now_inputs: pa.DashInputs | None = None      # the latest analysis' setting
         self._metrics = fg.metrics_table({}, {})
-        self._ranking: tuple[pl.Analysis, bool] | None = None   # shown analysis, stale
+        self._ranking: tuple[pa.Analysis, bool] | None = None   # shown analysis, stale
         self._rank_sort = "joint"
         self._plotly_released = False
-        self._when_shown: tuple[pl.DashInputs, Display, Callable[[], None]] | None = None
+        self._when_shown: tuple[pa.DashInputs, Display, Callable[[], None]] | None = None
         self._when_lock = threading.Lock()
         # After the views' plots were added (plotly.js is loaded first): a purge of a
         # plot waits for its last drawing (see owpp_dash.page.plotly_guard).
         plotly_guard.install(client)
 
-    def show_analysis(self, result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None,
+    def show_analysis(self, result: pa.Analysis | pa.Infeasible, valid: pa.Analysis | None,
                       display: Display) -> None:
         """Status line, bars, eigenvalue map and tables (STALE if infeasible).
 
@@ -133,8 +129,8 @@ class Renderer:
             if valid is None:
                 return
             if self.views.teaching is not None:
-                self.views.teaching.set_stale(isinstance(result, pl.Infeasible))
-            if isinstance(result, pl.Analysis):
+                self.views.teaching.set_stale(isinstance(result, pa.Infeasible))
+            if isinstance(result, pa.Analysis):
                 self._pair_options(result)
             f = bar_figures(result, valid, display)
             v.fig_ctrl.show(f["ctrl_bars"])
@@ -148,21 +144,21 @@ class Renderer:
         with self.client.atomic():
             v.fig_eig.figure = fg.PrebuiltFigure(f["eig_map"])  # type: ignore[assignment]
             v.modes_md.content = f["modes_md"]
-            self._ranking = (valid, isinstance(result, pl.Infeasible))
+            self._ranking = (valid, isinstance(result, pa.Infeasible))
             v.ranking_md.content = ranking_text(valid, stale=self._ranking[1],
                                                 sort=self._rank_sort)
             v.op_md.content = f["op_md"]
-        if isinstance(result, pl.Analysis):
-            self.scene_later(sc.SceneState(**pl.scene_state_kwargs(result)))
+        if isinstance(result, pa.Analysis):
+            self.scene_later(sc.SceneState(**pr.scene_state_kwargs(result)))
 
-    def when_shown(self, inputs: pl.DashInputs, display: Display,
+    def when_shown(self, inputs: pa.DashInputs, display: Display,
                    fn: Callable[[], None]) -> None:
         """Call ``fn()`` once the bars of ``inputs`` shown as ``display`` have been sent
         (replaces an earlier wish)."""
         with self._when_lock:
             self._when_shown = (inputs, display, fn)
 
-    def _shown(self, inputs: pl.DashInputs, display: Display) -> None:
+    def _shown(self, inputs: pa.DashInputs, display: Display) -> None:
         with self._when_lock:
             wish = self._when_shown
             if wish is None or (wish[0], wish[1]) != (inputs, display):
@@ -177,7 +173,7 @@ class Renderer:
         if shown is not None and not self.closed:
             self.views.ranking_md.content = ranking_text(shown[0], stale=shown[1], sort=sort)
 
-    def show_sweep(self, a: pl.Analysis, sw: dict[str, Any], display: Display) -> None:
+    def show_sweep(self, a: pa.Analysis, sw: dict[str, Any], display: Display) -> None:
         """The sweep figure and the EM mode's path on the eigenvalue map."""
         if self.closed:
             return
@@ -201,7 +197,7 @@ class Renderer:
             t for t in (note, headroom_md, summary_md) if t)
 
     def show_feasibility(self, line: str | None, slider_hints: dict[str, str] | None = None, *,
-                         inputs: pl.DashInputs | None = None) -> None:
+                         inputs: pa.DashInputs | None = None) -> None:
         """The line under the sliders (and their hints) for the setting ``inputs``.
 
         ``line=None`` marks the line shown as *updating* when it belongs to
@@ -250,7 +246,7 @@ class Renderer:
         self.pair_text(f"**Best pair: {names.pair(p.input, p.output)}.** {cv.pair_reason(p)}")
         self.views.best_md.content = best_pair_table(bp)
 
-    def _pair_options(self, a: pl.Analysis) -> None:
+    def _pair_options(self, a: pa.Analysis) -> None:
         """Offer only the inputs and outputs this model has (display names)."""
         ins = tuple(names.display(i) for i in a.lin.inputs if i in om.CANDIDATE_INPUTS)
         outs = tuple(names.display(o) for o in a.lin.outputs)
@@ -281,8 +277,8 @@ class Renderer:
         if state is not None and not self.closed:
             self.scene.show_state(state)
 
-    def show_runs(self, runs: dict[str, pl.RunRecord], t_grid: np.ndarray,
-                  inputs: pl.DashInputs | None = None) -> None:
+    def show_runs(self, runs: dict[str, pr.RunRecord], t_grid: np.ndarray,
+                  inputs: pa.DashInputs | None = None) -> None:
         """Every run's traces on the common grid, the metrics and the learning plots.
 
         The x axis is static (:func:`~owpp_dash.views.panel.sim_scales`) and ends
@@ -314,7 +310,7 @@ class Renderer:
                 else:
                     traces = {kind: ((runs[kind].t, fn(runs[kind].y)) if kind in present
                                      else (grid, np.zeros_like(grid)))
-                              for kind in pl.CONTROLLER_KINDS}
+                              for kind in pr.CONTROLLER_KINDS}
                     ser = series
                 h = self.views.sim_plots[key]
                 scales = sim_scales(x_end)
@@ -323,7 +319,7 @@ class Renderer:
                 h.data = fg.align_runs(traces, grid)
                 if h.series != ser:
                     h.series = ser  # type: ignore[assignment]
-            self._metrics = cv.metrics_table(runs)
+            self._metrics = mv.metrics_table(runs)
             self._run_inputs = inputs
             self._mark_stale()
             nr = runs.get("neural")
@@ -346,7 +342,7 @@ class Renderer:
             if self.views.metrics_md.content != md:
                 self.views.metrics_md.content = md
 
-    def _show_learning(self, r: pl.RunRecord, x_end: float) -> None:
+    def _show_learning(self, r: pr.RunRecord, x_end: float) -> None:
         """The neural run's learning plots, on the Simulation charts' time axis [0, x_end] s."""
         d = learning_data(r)
         if d is None:

@@ -12,9 +12,10 @@ from typing import Any
 import numpy as np
 
 from owpp_dash import figures as fg
-from owpp_dash import pipeline as pl
 from owpp_dash.content import names
 from owpp_dash.controls.panel import SLIDERS, SWEEP_TITLES, Display
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views.panel import CEILING_SERIES, SIM_SIGNALS, U_CMD
 from owpp_model.simulation.metrics import METRIC_LABELS
 
@@ -32,9 +33,9 @@ SCENE_DELAY = 0.3
 
 
 # ------------------------------------------------------------------ pure builders
-def status_text(result: pl.Analysis | pl.Infeasible, valid: pl.Analysis | None) -> str:
+def status_text(result: pa.Analysis | pa.Infeasible, valid: pa.Analysis | None) -> str:
     """The status line above the controls (markdown)."""
-    if isinstance(result, pl.Infeasible):
+    if isinstance(result, pa.Infeasible):
         return ("### ⚠ Infeasible setting\n"
                 f"**{result.stage}:** {result.message}\n\n"
                 f"_Views show the last valid result"
@@ -53,7 +54,7 @@ _META_KEYS = ("Pw", "Qw", "P", "Vt", "hvdc", "KA", "D", "X3", "dc_link", "conver
               "inverter_target", "wind_model")
 
 
-def _meta(inputs: pl.DashInputs, stale: bool) -> dict[str, Any]:
+def _meta(inputs: pa.DashInputs, stale: bool) -> dict[str, Any]:
     return {"inputs": {k: getattr(inputs, k) for k in _META_KEYS}, "stale": stale}
 
 
@@ -64,21 +65,21 @@ def _shown_title(title: str) -> str:
     return f"{head} {names.display(last)}" if head and last in names.SIGNALS else title
 
 
-def ranking_text(a: pl.Analysis, *, stale: bool = False, sort: str = "joint") -> str:
+def ranking_text(a: pa.Analysis, *, stale: bool = False, sort: str = "joint") -> str:
     """The Ranking tab's table of every pair, in the chosen order (markdown)."""
     r = a.ranking
     return fg.ranking_table(r.pairs, r.joint, r.residue_abs, r.residue_deg, stale=stale,
                             sort=sort)
 
 
-def _request_meta(result: pl.Analysis | pl.Infeasible, a: pl.Analysis) -> dict[str, Any]:
-    stale = isinstance(result, pl.Infeasible)
+def _request_meta(result: pa.Analysis | pa.Infeasible, a: pa.Analysis) -> dict[str, Any]:
+    stale = isinstance(result, pa.Infeasible)
     meta = _meta(result.inputs if stale else a.inputs, stale)
     meta["result_inputs"] = _meta(a.inputs, False)["inputs"]
     return meta
 
 
-def bar_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
+def bar_figures(result: pa.Analysis | pa.Infeasible, a: pa.Analysis,
                 display: Display) -> dict[str, Any]:
     """The Selection bars of the last valid analysis ``a`` (see :func:`analysis_figures`).
 
@@ -87,10 +88,10 @@ def bar_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
     dict
         ``ctrl_bars, obs_bars`` (plotly specs).
     """
-    stale = isinstance(result, pl.Infeasible)
+    stale = isinstance(result, pa.Infeasible)
     meta = _request_meta(result, a)
     kind = display.kind
-    ins, cv, outs, ov, ct, ot = pl.bar_values(a, kind, pair_input=display.pair_input,
+    ins, cv, outs, ov, ct, ot = pa.bar_values(a, kind, pair_input=display.pair_input,
                                              pair_output=display.pair_output)
     ct, ot = (_shown_title(t) for t in (ct, ot))
     f1 = fg.measure_bars(ins, cv, title="Controllability of the EM mode per input",
@@ -104,7 +105,7 @@ def bar_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
     return {"ctrl_bars": f1, "obs_bars": f2}
 
 
-def mode_views(result: pl.Analysis | pl.Infeasible, a: pl.Analysis) -> dict[str, Any]:
+def mode_views(result: pa.Analysis | pa.Infeasible, a: pa.Analysis) -> dict[str, Any]:
     """The eigenvalue map and the tables of ``a`` (see :func:`analysis_figures`).
 
     Returns
@@ -112,12 +113,12 @@ def mode_views(result: pl.Analysis | pl.Infeasible, a: pl.Analysis) -> dict[str,
     dict
         ``eig_map`` (plotly spec) and ``modes_md, op_md`` (markdown).
     """
-    stale = isinstance(result, pl.Infeasible)
+    stale = isinstance(result, pa.Infeasible)
     dom = names.dominant_labels(a.modes.states, a.modes.participation)
     f3 = fg.eigen_map(a.modes.eigenvalues, em_index=a.modes.em_index, state_labels=dom,
                       stale=stale)
     f3["layout"]["meta"] = {**_request_meta(result, a), "id": "eig_map"}
-    vals, units = pl.operating_point_summary(a)
+    vals, units = pa.operating_point_summary(a)
     return {
         "eig_map": f3,
         "modes_md": fg.modes_table(a.modes.eigenvalues, a.modes.damping, a.modes.freq_hz, dom,
@@ -127,7 +128,7 @@ def mode_views(result: pl.Analysis | pl.Infeasible, a: pl.Analysis) -> dict[str,
     }
 
 
-def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
+def analysis_figures(result: pa.Analysis | pa.Infeasible, a: pa.Analysis,
                      display: Display) -> dict[str, Any]:
     """Bars, eigenvalue map and tables of the last valid analysis ``a``.
 
@@ -143,10 +144,10 @@ def analysis_figures(result: pl.Analysis | pl.Infeasible, a: pl.Analysis,
         :func:`ranking_text`.
     """
     return {**bar_figures(result, a, display), **mode_views(result, a),
-            "ranking_md": ranking_text(a, stale=isinstance(result, pl.Infeasible))}
+            "ranking_md": ranking_text(a, stale=isinstance(result, pa.Infeasible))}
 
 
-def sweep_grid(a: pl.Analysis, var: str, n: int = 41) -> np.ndarray:
+def sweep_grid(a: pa.Analysis, var: str, n: int = 41) -> np.ndarray:
     """The swept values around the current point: ±40 % of the slider range, clipped."""
     lo, hi = SLIDERS[var][1], SLIDERS[var][2]
     centre = float(getattr(a.inputs, var))
@@ -154,7 +155,7 @@ def sweep_grid(a: pl.Analysis, var: str, n: int = 41) -> np.ndarray:
     return np.linspace(max(lo, centre - span), min(hi, centre + span), n)
 
 
-def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[str, Any]:
+def sweep_figures(a: pa.Analysis, sw: dict[str, Any], display: Display) -> dict[str, Any]:
     """The Fig. 3 sweep figure and the eigenvalue map with the EM mode's path."""
     var = display.sweep_var
     meta = _meta(a.inputs, False)
@@ -176,13 +177,13 @@ def sweep_figures(a: pl.Analysis, sw: dict[str, Any], display: Display) -> dict[
     return out
 
 
-def efd_traces(runs: dict[str, pl.RunRecord], present: set[str], t_grid: np.ndarray,
-               inputs: pl.DashInputs | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def efd_traces(runs: dict[str, pr.RunRecord], present: set[str], t_grid: np.ndarray,
+               inputs: pa.DashInputs | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The Efd chart's traces in :func:`~owpp_dash.views.panel.efd_series` order: one per controller
     kind, then the exciter ceiling's upper and lower limit (zeros, hidden, when it is off)."""
     zero = (t_grid, np.zeros_like(t_grid))
     out = {kind: (runs[kind].t, SIM_SIGNALS["Efd"][1](runs[kind].y)) if kind in present else zero
-           for kind in pl.CONTROLLER_KINDS}
+           for kind in pr.CONTROLLER_KINDS}
     o = inputs.options() if inputs is not None and inputs.exciter_ceiling else None
     for name in CEILING_SERIES:
         value = getattr(o, name) if o is not None else None
@@ -190,24 +191,24 @@ def efd_traces(runs: dict[str, pl.RunRecord], present: set[str], t_grid: np.ndar
     return out
 
 
-def current_traces(runs: dict[str, pl.RunRecord], present: set[str], t_grid: np.ndarray,
-                   inputs: pl.DashInputs | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def current_traces(runs: dict[str, pr.RunRecord], present: set[str], t_grid: np.ndarray,
+                   inputs: pa.DashInputs | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The |I2| chart's traces: one per controller kind (NaN, not drawn, for a model without
     the vector-controlled inverter), then the current limit (zeros, hidden, when it is off)."""
     zero = (t_grid, np.zeros_like(t_grid))
     out = {kind: (runs[kind].t, SIM_SIGNALS["I2"][1](runs[kind].y)) if kind in present else zero
-           for kind in pl.CONTROLLER_KINDS}
+           for kind in pr.CONTROLLER_KINDS}
     i_max = inputs.options().I_max if inputs is not None else None
     out["I_max"] = zero if i_max is None else (t_grid, np.full_like(t_grid, float(i_max)))
     return out
 
 
-def u_traces(runs: dict[str, pl.RunRecord], present: set[str],
+def u_traces(runs: dict[str, pr.RunRecord], present: set[str],
              t_grid: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The ``u`` chart's traces in :func:`~owpp_dash.views.panel.u_series` order: applied, commanded."""
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     zero = (t_grid, np.zeros_like(t_grid))
-    for kind in pl.CONTROLLER_KINDS[1:]:
+    for kind in pr.CONTROLLER_KINDS[1:]:
         r = runs.get(kind)
         ok = r is not None and kind in present
         out[f"{kind} applied"] = (r.t, SIM_SIGNALS["u"][1](r.y)) if ok else zero  # type: ignore[union-attr]

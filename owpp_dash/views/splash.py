@@ -27,10 +27,10 @@ from __future__ import annotations
 import html
 import json
 
-from owpp_dash import pipeline as pl
 from owpp_dash.controls.panel import Display
 from owpp_dash.controls.settings_fields import FIELDS
 from owpp_dash.figures.svg_bars import bars_svg
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.views.panel import BARS_FRAME
 from owpp_dash.views.result_views import bar_figures
 
@@ -83,7 +83,7 @@ _SCRIPT = """<script>(function () {{
 }})();</script>"""
 
 
-def default_caption(inputs: pl.DashInputs) -> str:
+def default_caption(inputs: pa.DashInputs) -> str:
     """The line above the splash's bars: which setting they are of (plain text)."""
     return (f"Selection bars of the default setting: Pw = {inputs.Pw:g}, Qw = {inputs.Qw:g}, "
             f"P = {inputs.P:g}, Vt = {inputs.Vt:g} pu.")
@@ -127,9 +127,9 @@ def splash_html() -> str:
         :func:`splash_markup` of the defaults' bars, or ``""`` if the defaults are
         infeasible (nothing to show; the page then starts without a splash).
     """
-    inputs = pl.DashInputs()
-    result = pl.analyse(inputs)
-    if not isinstance(result, pl.Analysis):
+    inputs = pa.DashInputs()
+    result = pa.analyse(inputs)
+    if not isinstance(result, pa.Analysis):
         return ""
     figs = bar_figures(result, result, Display())
     return splash_markup(bars_svg(figs["ctrl_bars"]), bars_svg(figs["obs_bars"]),

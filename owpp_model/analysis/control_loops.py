@@ -20,7 +20,8 @@ import numpy as np
 
 from ..model.equilibrium import solve_operating_point
 from ..model.linear import LinearModel, linearize
-from ..model.params import HEAVY, LIGHT, ModelOptions, SystemParams, VectorControl
+from ..model.options import ModelOptions, VectorControl
+from ..model.params import HEAVY, LIGHT, SystemParams
 from .eigen import eigen
 
 __all__ = ["LOOP_STATES", "LoopMode", "loop_modes", "loop_table"]

@@ -34,7 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.equilibrium import InfeasibleOperatingPointError, solve_operating_point
-from ..model.params import ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import OperatingConditions, SystemParams
 from .sweep import _solve_points
 
 __all__ = ["FEASIBLE_NAMES", "FeasibleSet", "SearchStopped", "feasible_set", "feasible_interval",

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.linear import LinearModel, UnknownSignalError
-from ..model.params import CANDIDATE_INPUTS
+from ..model.variables import CANDIDATE_INPUTS
 from .eigen import mode_measures
 from .modal import ModalAnalysis, modal_analysis
 
@@ -108,7 +108,7 @@ def pbh_measures(lin: LinearModel, mode: complex, modes: ModalAnalysis | None = 
         Reused for the eigenvectors when given (saves an eigen-decomposition).
     inputs, outputs : tuple of str, optional
         Subsets to evaluate; default: the model's control inputs (those of
-        :data:`~owpp_model.model.params.CANDIDATE_INPUTS` present: the paper's seven, under vector
+        :data:`~owpp_model.model.variables.CANDIDATE_INPUTS` present: the paper's seven, under vector
         control without M2, δ2 and with id_sup, iq_sup, Vdc_sup) and all its outputs.
 
     Returns

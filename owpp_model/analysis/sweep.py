@@ -26,20 +26,18 @@ import numpy as np
 from ..jsonsafe import json_safe
 from ..model.equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
 from ..model.linear import UnknownSignalError, batched_jacobians
-from ..model.params import (
-    CANDIDATE_INPUTS,
-    I_DELTA2,
-    I_M1,
-    I_M2,
-    ModelOptions,
-    OperatingConditions,
-    SystemParams,
-)
+from ..model.options import ModelOptions
+from ..model.params import OperatingConditions, SystemParams
+from ..model.variables import CANDIDATE_INPUTS, I_DELTA2, I_M1, I_M2
 from .eigen import DEFECTIVE_MESSAGE, damping_ratio, eigen, em_index, frequency_hz, mode_measures
 from .selection import PBHMeasures
-from .sweep_ranges import SWEEP_AXES, sweep_conditions, wind_ramp
+from .sweep_ranges import sweep_conditions, wind_ramp
 
-__all__ = ["SWEEP_AXES", "SweepResult", "fig3_sweep", "sweep", "sweep_conditions", "wind_ramp"]
+__all__ = [
+    "fig3_sweep",
+    "sweep",
+    "SweepResult",
+]
 
 
 @dataclass(frozen=True)

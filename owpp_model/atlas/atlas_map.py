@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis.eigen import damping_ratio
-from ..model.params import ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import OperatingConditions, SystemParams
 from .grid import AtlasGrid, atlas_grid, solve_cells
 from .small_signal import SMALL_SIGNAL_CONTROLLERS, AtlasDesign, design_controllers, small_signal_map
 

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..analysis.feasibility import feasible_set
 from ..analysis.sweep import _solve_points
-from ..model.params import ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import OperatingConditions, SystemParams
 
 __all__ = ["ATLAS_AXES", "LIMITS", "SEARCH_RANGES", "AtlasError", "AtlasGrid", "CellStates",
            "atlas_grid", "axis_range", "limit_name", "solve_cells"]

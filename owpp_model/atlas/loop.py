@@ -20,7 +20,8 @@ import numpy as np
 from ..analysis.eigen import Modes, damping_ratio, eigen, em_index, participation_factors
 from ..controllers.sampled_loop import sampled_loop_matrix, tustin
 from ..model.linear import UnknownSignalError, batched_jacobians
-from ..model.params import ModelOptions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import SystemParams
 
 __all__ = ["LoopModes", "PlantPairs", "lead_lag_ss", "loop_matrices", "loop_modes", "plant_pairs",
            "sampled_loops"]

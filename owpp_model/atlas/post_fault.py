@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.params import ModelOptions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import SystemParams
 from .grid import CellStates
 from .small_signal import AtlasDesign, SmallSignalMap, small_signal_map
 

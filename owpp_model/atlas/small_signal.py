@@ -38,7 +38,8 @@ from ..controllers.pss import PSSController, design_pss
 from ..controllers.sampled_loop import default_delay, delay_samples, s_plane, sampled_loop_matrix, zoh
 from ..model.equilibrium import OperatingPoint, solve_operating_point
 from ..model.linear import linearize
-from ..model.params import ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import OperatingConditions, SystemParams
 from .grid import AtlasError, CellStates
 from .loop import lead_lag_ss, loop_modes, plant_pairs, sampled_loops
 from .neural_frozen import FrozenNeural, frozen_loop_modes, frozen_neural

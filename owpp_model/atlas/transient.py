@@ -65,10 +65,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ..model.equilibrium import OperatingPoint
-from ..simulate import simulate
 from ..simulation.batched import simulate_batch
 from ..simulation.batched_controllers import batch_refusal
 from ..simulation.metrics import response_metrics
+from ..simulation.nonlinear import simulate
 from ..simulation.result import last_event_time
 from ..simulation.scenarios import Fault, Scenario
 from .grid import AtlasError

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.params import ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import OperatingConditions, SystemParams
 from ..simulation.result import Cancelled
 from .grid import AtlasError, AtlasGrid, atlas_grid
 from .small_signal import NEURAL_CONTROLLERS, AtlasDesign, design_controllers, with_neural

@@ -41,7 +41,7 @@ from ..analysis.modal import modal_analysis
 from ..model.actuators import UPSS_MAX, UPSS_MIN
 from ..model.equilibrium import InfeasibleOperatingPointError, OperatingPoint, solve_operating_point
 from ..model.linear import LinearModel, linearize
-from ..model.params import CANDIDATE_INPUTS
+from ..model.variables import CANDIDATE_INPUTS
 from ..simulation.nonlinear import simulate
 from ..simulation.result import Cancelled
 from ..simulation.scenarios import Scenario

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 from .equilibrium import OperatingPoint
-from .params import HVDC_ONLY_INPUTS, VECTOR_INPUTS
+from .variables import HVDC_ONLY_INPUTS, VECTOR_INPUTS
 
 M_MIN = 0.5
 """Floor of a modulation index (pu). Below it the converter's AC voltage is
@@ -84,7 +84,7 @@ def actuator_range(op: OperatingPoint, name: str, base: float | None = None) -> 
     ----------
     op : OperatingPoint
     name : str
-        One of :data:`owpp_model.model.params.INPUTS`.
+        One of :data:`owpp_model.model.variables.INPUTS`.
     base : float, optional
         The input's present value without the controller (the operating value
         plus scenario steps; default ``op.u[name]``). It matters for ``Pw``

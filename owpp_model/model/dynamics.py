@@ -18,10 +18,20 @@ from typing import Any
 
 from . import vector_control as _vc
 from .network_parts import infinite_bus_voltage, line_power, offshore, offshore_collapsed
-from .params import I_M1, I_M2, ModelOptions, SystemParams
+from .options import ModelOptions
+from .params import SystemParams
+from .variables import I_M1, I_M2
 
-__all__ = ["FAULTS", "collapsed", "derivatives", "evaluate_model", "exciter_limit", "infinite_bus_voltage",
-           "line_power", "network", "offshore", "outputs", "saturate_modulation"]
+__all__ = [
+    "collapsed",
+    "derivatives",
+    "evaluate_model",
+    "exciter_limit",
+    "FAULTS",
+    "network",
+    "outputs",
+    "saturate_modulation",
+]
 
 FAULTS: tuple[str, ...] = ("pcc", "infinite_bus")
 """Fault locations: a bolted three-phase fault at the PCC (``Vm = 0``) or at the
@@ -175,7 +185,7 @@ def derivatives(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
 
 def outputs(x: tuple, u: tuple, p: SystemParams, o: ModelOptions,
             fault: str | None = None, xp: ModuleType = math) -> dict[str, Any]:
-    """All outputs named in :data:`owpp_model.model.params.OUTPUTS` (those present).
+    """All outputs named in :data:`owpp_model.model.variables.OUTPUTS` (those present).
 
     Returns
     -------
@@ -255,7 +265,7 @@ def exciter_limit(Efd: Any, dEfd: Any, lo: float, hi: float, xp: ModuleType = ma
 
 
 def saturate_modulation(u: Sequence[float], M_max: float) -> list[float]:
-    """Inputs (in :data:`~owpp_model.model.params.INPUTS` order) with the modulation indices
+    """Inputs (in :data:`~owpp_model.model.variables.INPUTS` order) with the modulation indices
     M1 and M2 saturated to [0, M_max], as the converters do."""
     u = list(u)
     u[I_M1] = min(max(u[I_M1], 0.0), M_max)

@@ -15,7 +15,9 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .dynamics import derivatives, evaluate_model
-from .params import ExciterSettingError, ModelOptions, OperatingConditions, SystemParams
+from .options import ModelOptions
+from .param_checks import ExciterSettingError
+from .params import OperatingConditions, SystemParams
 from .vector_control import steady_state
 
 __all__ = ["RESIDUAL_TOL", "ExciterCeilingError", "InfeasibleOperatingPointError", "OperatingPoint",
@@ -63,7 +65,7 @@ class OperatingPoint:
         What it was solved for.
     x : dict[str, float]
         Steady-state values of all five states (``Vdc`` = ``Vdc_ref``; eleven under vector
-        control, :data:`~owpp_model.model.params.VECTOR_STATES`).
+        control, :data:`~owpp_model.model.variables.VECTOR_STATES`).
     u : dict[str, float]
         Steady-state values of all ten inputs (converter settings, Pm, the exciter's
         setpoints ``Vref`` = the terminal voltage and ``Efd_ref`` = the field voltage);

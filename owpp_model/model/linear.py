@@ -16,7 +16,8 @@ import numpy as np
 
 from .dynamics import evaluate_model
 from .equilibrium import OperatingPoint
-from .params import ModelOptions, SystemParams
+from .options import ModelOptions
+from .params import SystemParams
 
 __all__ = ["H_CS", "LinearModel", "UnknownSignalError", "batched_jacobians", "jacobians",
            "linearize"]

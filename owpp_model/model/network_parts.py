@@ -11,7 +11,8 @@ import math
 from types import ModuleType
 from typing import Any
 
-from .params import ModelOptions, SystemParams
+from .options import ModelOptions
+from .params import SystemParams
 
 __all__ = ["OFFSHORE_COLLAPSE", "OffshoreVoltageCollapseError", "infinite_bus_voltage",
            "line_power", "offshore", "offshore_collapsed"]

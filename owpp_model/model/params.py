@@ -1,15 +1,12 @@
-"""System parameters and operating conditions; the one place to import model names from.
+"""System parameters and operating conditions.
 
 :class:`SystemParams` (machine, network and converter values, their ranges
-and units) and :class:`OperatingConditions` are defined here. The model
-options (:mod:`owpp_model.model.options`), the range check and its errors
-(:mod:`owpp_model.model.param_checks`) and the variable names
-(:mod:`owpp_model.model.variables`) are re-exported, so callers import from here.
-
-Named positions: ``I_DELTA, I_OMEGA, I_EQ, I_EFD, I_VDC`` index the state
-vector in :data:`STATES` order, ``I_M1, ..., I_VREF`` the input vector in
-:data:`INPUTS` order (plain ints, so they cost nothing in the simulator's
-inner loop); use them instead of bare numbers such as ``x[1]``.
+and units), :class:`OperatingConditions` and the named conditions ``HEAVY``/``LIGHT``
+are defined here. Nothing else is re-exported (issue 22): the model options are in
+:mod:`owpp_model.model.options`, the range check and its errors in
+:mod:`owpp_model.model.param_checks`, the variable names and the named positions
+(``I_DELTA ... I_VDC`` index the state vector in ``STATES`` order, ``I_M1 ... I_VREF``
+the input vector in ``INPUTS`` order) in :mod:`owpp_model.model.variables`.
 
 Everything is per unit on the system base, angles in radians and time in
 seconds. The defaults are the paper's Appendix B; where the paper is silent the
@@ -21,61 +18,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from .options import (
-    CURRENT_LIMIT_EXAMPLE,
-    CURRENT_LIMIT_RANGE,
-    EFD_CEILING_RANGE,
-    EXCITER_CEILING_EXAMPLE,
-    VECTOR_RANGES,
-    ConverterControl,
-    ConverterFrame,
-    InverterTarget,
-    ModelOptions,
-    VectorControl,
-    WindModel,
-)
-from .param_checks import KEY_OMIT_DEFAULT, ExciterSettingError, ParameterError, check_range
-from .variables import (
-    CANDIDATE_INPUTS,
-    CONTROL_INPUTS,
-    HVDC_ONLY_INPUTS,
-    HVDC_ONLY_OUTPUTS,
-    HVDC_ONLY_STATES,
-    I_DELTA,
-    I_DELTA1,
-    I_DELTA2,
-    I_EFD,
-    I_EFD_REF,
-    I_EQ,
-    I_M1,
-    I_M2,
-    I_OMEGA,
-    I_PM,
-    I_PW,
-    I_QW,
-    I_UPSS,
-    I_VDC,
-    I_VREF,
-    INPUTS,
-    OUTPUTS,
-    STATES,
-    VECTOR_INPUTS,
-    VECTOR_OUTPUTS,
-    VECTOR_STATES,
-)
+from .param_checks import ParameterError, check_range
 
 __all__ = [
-    "CONTROL_INPUTS", "DC_LINK_PRESETS", "EFD_CEILING_RANGE", "EXCITER_CEILING_EXAMPLE",
-    "KEY_OMIT_DEFAULT", "HEAVY", "HVDC_ONLY_INPUTS", "HVDC_ONLY_OUTPUTS", "HVDC_ONLY_STATES",
-    "I_DELTA", "I_DELTA1", "I_DELTA2", "I_EFD", "I_EFD_REF", "I_EQ", "I_M1", "I_M2", "I_OMEGA",
-    "I_PM", "I_PW", "I_QW", "I_UPSS", "I_VDC", "I_VREF", "INPUTS", "LIGHT", "OUTPUTS", "STATES",
-    "CANDIDATE_INPUTS", "CURRENT_LIMIT_EXAMPLE", "CURRENT_LIMIT_RANGE", "ConverterControl",
-    "ConverterFrame", "ExciterSettingError",
-    "VECTOR_INPUTS", "VECTOR_OUTPUTS", "VECTOR_RANGES", "VECTOR_STATES", "VectorControl",
-    "InverterTarget", "ModelOptions",
+    "DC_LINK_PRESETS",
+    "HEAVY",
+    "LIGHT",
     "OperatingConditions",
-    "PARAM_INFO", "SystemParams",
-    "WindModel", "ParameterError", "PARAM_RANGES", "check_range",
+    "PARAM_INFO",
+    "PARAM_RANGES",
+    "SystemParams",
 ]
 
 

@@ -26,13 +26,33 @@ from types import ModuleType
 from typing import Any
 
 from .network_parts import infinite_bus_voltage, line_power, offshore, offshore_collapsed
-from .params import ModelOptions, ParameterError, SystemParams, VectorControl
+from .options import ModelOptions, VectorControl
+from .param_checks import ParameterError
+from .params import SystemParams
 
-__all__ = ["VectorControl", "VectorGains", "at_current_limit", "at_modulation_limit",
-           "chopper_power", "clamp_current", "clamp_modulation", "collapsed", "derivatives", "evaluate_model",
-           "frt_factor", "gains", "limit_modulation", "limit_references", "limited_derivatives",
-           "network", "outputs", "outputs_and_signals", "protection", "steady_state", "vector_signals",
-           "VECTOR_SIGNALS"]
+__all__ = [
+    "at_current_limit",
+    "at_modulation_limit",
+    "chopper_power",
+    "clamp_current",
+    "clamp_modulation",
+    "collapsed",
+    "derivatives",
+    "evaluate_model",
+    "frt_factor",
+    "gains",
+    "limit_modulation",
+    "limit_references",
+    "limited_derivatives",
+    "network",
+    "outputs",
+    "outputs_and_signals",
+    "protection",
+    "steady_state",
+    "vector_signals",
+    "VECTOR_SIGNALS",
+    "VectorGains",
+]
 
 
 @dataclass(frozen=True)

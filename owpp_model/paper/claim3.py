@@ -45,7 +45,8 @@ from ..model.actuators import headroom
 from ..model.equilibrium import OperatingPoint, solve_operating_point
 from ..model.linear import LinearModel, linearize
 from ..model.params import HEAVY, LIGHT, OperatingConditions, SystemParams
-from ..simulation import simulate, simulate_linear
+from ..simulation.linear import simulate_linear
+from ..simulation.nonlinear import simulate
 from ..simulation.result import eigen_damping
 from ..simulation.scenarios import Scenario, paper_linear, paper_nonlinear_heavy
 

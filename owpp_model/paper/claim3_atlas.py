@@ -25,7 +25,8 @@ from ..atlas.transient import FaultSpec
 from ..atlas.transient_map import TransientMap, transient_atlas
 from ..atlas.window import WINDOWS_S, window_ccts
 from ..model.equilibrium import solve_operating_point
-from ..model.params import HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import HEAVY, LIGHT, OperatingConditions, SystemParams
 
 __all__ = ["CCT_UPPER", "GAIN", "POINTS", "REVIEWED_CELL", "WINDOW_CONTROLLERS", "AtlasVerdict",
            "Table", "WindowRow", "atlas_verdict", "verdict_tables", "window_rows"]

@@ -14,7 +14,8 @@ from ..analysis.modal import modal_analysis
 from ..analysis.selection import pbh_measures, rank_pairs
 from ..model.equilibrium import solve_operating_point
 from ..model.linear import linearize
-from ..model.params import DC_LINK_PRESETS, HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import DC_LINK_PRESETS, HEAVY, LIGHT, OperatingConditions, SystemParams
 
 __all__ = ["CONVERTER_MODELS", "POINTS", "Row", "converter_rows", "converter_table"]
 

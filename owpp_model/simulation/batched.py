@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from ..model.actuators import actuator_range
-from ..model.dynamics import collapsed, evaluate_model, infinite_bus_voltage
+from ..model.dynamics import collapsed, evaluate_model
 from ..model.equilibrium import OperatingPoint
-from ..model.network_parts import OFFSHORE_COLLAPSE
-from ..model.params import INPUTS
+from ..model.network_parts import OFFSHORE_COLLAPSE, infinite_bus_voltage
+from ..model.variables import INPUTS
 from ..model.vector_control import (
     at_current_limit,
     clamp_current,
@@ -46,14 +46,7 @@ from ..model.vector_control import (
 )
 from .batched_controllers import BatchActuation, UnsupportedBatchControllerError, check_controllers
 from .batched_faults import FAULT_OF, Faults, rhs, rhs_current_limited
-from .batched_result import (
-    BatchInputError,
-    BatchResult,
-    add_metrics,
-    check_batch,
-    record_signals,
-    signal_names,
-)
+from .batched_result import BatchInputError, BatchResult, add_metrics, check_batch, record_signals
 from .exciter import at_limit, ceiling, clamp_state, limit_rates, limited
 from .nonlinear import (
     DC_COLLAPSE,
@@ -65,7 +58,15 @@ from .nonlinear import (
     rk4_n,
     substeps,
 )
-from .result import BLOWUP, POLE_SLIP_RAD, Cancelled, SimResult, check_controller, controller_name
+from .result import (
+    BLOWUP,
+    POLE_SLIP_RAD,
+    Cancelled,
+    SimResult,
+    check_controller,
+    controller_name,
+    signal_names,
+)
 from .scenarios import Scenario, Step
 
 

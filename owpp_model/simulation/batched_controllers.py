@@ -28,7 +28,7 @@ from ..controllers.lead_lag.controller import LeadLagController
 from ..controllers.sampled_loop import delay_samples
 from ..model.actuators import increment_range
 from ..model.equilibrium import OperatingPoint
-from ..model.params import INPUTS
+from ..model.variables import INPUTS
 from .batched_neural import NeuralRows, is_neural
 
 
@@ -169,7 +169,7 @@ class BatchActuation:
     u, u_cmd : ndarray, shape (S,)
         Applied and commanded increments (input units), 0 without a controller.
     k_in : ndarray of int, shape (S,)
-        Position of each controller's input in the input vector (:data:`~owpp_model.model.params.INPUTS`,
+        Position of each controller's input in the input vector (:data:`~owpp_model.model.variables.INPUTS`,
         then the vector control's ``id_sup, iq_sup``: ``options.input_vector()``).
     neural : NeuralRows
         The neural controllers (falsy when there are none).

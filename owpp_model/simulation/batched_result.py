@@ -18,7 +18,7 @@ import numpy as np
 
 from ..model.equilibrium import OperatingPoint
 from ..model.linear import linearize
-from ..model.params import ModelOptions
+from ..model.options import ModelOptions
 from .exciter import EXCITER_SIGNAL
 from .result import (
     CHOPPER_SIGNAL,
@@ -199,5 +199,10 @@ def add_metrics(res: BatchResult, ops: list[OperatingPoint], scs: list[Scenario]
         res.metrics[k] = run_metrics(res.run(k, copy=False), scs[k], lin, ctrls[k], d)
 
 
-__all__ = ["BatchInputError", "BatchResult", "add_metrics", "check_batch", "record_signals",
-           "signal_names"]
+__all__ = [
+    "add_metrics",
+    "BatchInputError",
+    "BatchResult",
+    "check_batch",
+    "record_signals",
+]

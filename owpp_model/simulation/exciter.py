@@ -1,6 +1,6 @@
 """The exciter ceiling in the nonlinear simulators (single and batched alike).
 
-The ceiling ``[Efd_min, Efd_max]`` of :class:`~owpp_model.model.params.ModelOptions`
+The ceiling ``[Efd_min, Efd_max]`` of :class:`~owpp_model.model.options.ModelOptions`
 is a non-windup limit on the exciter's lag (IEEE Std 421.5-2016, Annex E):
 :func:`owpp_model.model.dynamics.exciter_limit` stops a rate that would push Efd
 further out at a limit, and the state is clamped to the limit after every
@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from ..model.dynamics import exciter_limit
-from ..model.params import I_EFD, ModelOptions
+from ..model.options import ModelOptions
+from ..model.variables import I_EFD
 
 __all__ = ["EXCITER_SIGNAL", "at_limit", "ceiling", "clamp_state", "limited", "time_at_limit"]
 

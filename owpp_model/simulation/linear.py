@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from ..model.dynamics import line_power
 from ..model.linear import LinearModel
+from ..model.network_parts import line_power
 from .metrics import growing
 from .result import (
     BLOWUP,

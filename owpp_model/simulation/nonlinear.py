@@ -28,13 +28,18 @@ from typing import Any
 import numpy as np
 
 from ..model.actuators import S_WIND, actuator_range
-from ..model.dynamics import derivatives, evaluate_model, infinite_bus_voltage, line_power, outputs
+from ..model.dynamics import derivatives, evaluate_model, outputs
 from ..model.equilibrium import OperatingPoint
 from ..model.linear import linearize
-from ..model.network_parts import OFFSHORE_COLLAPSE, OffshoreVoltageCollapseError
-from ..model.params import ModelOptions, SystemParams
+from ..model.network_parts import (
+    OFFSHORE_COLLAPSE,
+    OffshoreVoltageCollapseError,
+    infinite_bus_voltage,
+    line_power,
+)
+from ..model.options import ModelOptions, VectorControl
+from ..model.params import SystemParams
 from ..model.vector_control import (
-    VectorControl,
     at_current_limit,
     clamp_current,
     clamp_modulation,

@@ -28,7 +28,7 @@ from ..controllers.sampled_loop import delay_samples, sampled_loop
 from ..model.actuators import increment_range
 from ..model.equilibrium import OperatingPoint
 from ..model.linear import LinearModel
-from ..model.params import ModelOptions
+from ..model.options import ModelOptions
 from ..model.vector_control import VECTOR_SIGNALS
 from .exciter import EXCITER_SIGNAL, time_at_limit
 from .metrics import response_metrics

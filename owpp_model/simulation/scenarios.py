@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..model.dynamics import FAULTS
-from ..model.params import INPUTS
+from ..model.variables import INPUTS
 
 
 class ScenarioError(ValueError):

@@ -20,7 +20,8 @@ from ..atlas.grid import ATLAS_AXES
 from ..atlas.small_signal import KNOWN_CONTROLLERS, SMALL_SIGNAL_CONTROLLERS
 from ..atlas.transient import CCT_TOL_S, CCT_UPPER_S, FaultSpec
 from ..model.dynamics import FAULTS
-from ..model.params import LIGHT, ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import LIGHT, OperatingConditions, SystemParams
 
 __all__ = ["FORMAT_VERSION", "StudyArgumentError", "StudySpec"]
 

@@ -20,7 +20,8 @@ from scipy.integrate import solve_ivp
 from ..model.actuators import increment_range
 from ..model.dynamics import derivatives, outputs, saturate_modulation
 from ..model.equilibrium import OperatingPoint
-from ..model.params import I_DELTA, I_OMEGA, INPUTS, SystemParams
+from ..model.params import SystemParams
+from ..model.variables import I_DELTA, I_OMEGA, INPUTS
 from ..simulation.result import drive
 from ..simulation.scenarios import Scenario, Step
 
@@ -120,7 +121,7 @@ def compare(params: SystemParams, op: OperatingPoint, sc: Scenario, controller: 
     status : str
         Status of the fixed-step run (the comparison covers what it returned).
     """
-    from ..simulate import simulate
+    from ..simulation.nonlinear import simulate
 
     r = simulate(params, op, sc, controller=controller)
     tr, dr, wr = reference(params, op, sc, controller)

@@ -15,7 +15,7 @@ import numpy as np
 
 from owpp_model.controllers.pretrain.problems import PretrainProblem
 from owpp_model.controllers.sampled_loop import delay_samples
-from owpp_model.simulate import DampingController
+from owpp_model.simulation.result import DampingController
 
 __all__ = ["ToyOscillator", "ToyPlantError", "toy_problem"]
 

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views.panel import LEARN_PLOTS, SIM_SIGNALS
 
 # The helpers live in this directory's conftest.py; load it under its own name so
@@ -53,8 +54,8 @@ def page(browser: Any, dash_server: Any) -> Any:
 
 
 def _expected_bars(**changes: float) -> list[float]:
-    a = pl.analyse(dataclasses.replace(pl.DashInputs(), **changes))
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(dataclasses.replace(pa.DashInputs(), **changes))
+    assert isinstance(a, pa.Analysis)
     return list(a.measures.controllability)
 
 
@@ -222,7 +223,7 @@ def test_dragging_the_pw_slider_redraws_the_bars(page: Any) -> None:
     np.testing.assert_allclose(after["y"], _expected_bars(Pw=pw), rtol=1e-9, atol=1e-15)
 
 
-_LL = 1 + pl.CONTROLLER_KINDS.index("lead-lag")
+_LL = 1 + pr.CONTROLLER_KINDS.index("lead-lag")
 """Column of the lead-lag run in the simulation charts (after time and the kinds before it)."""
 
 
@@ -239,8 +240,8 @@ def _uplot_js(title: str) -> str:
 def test_a_run_streams_into_the_chart_and_is_drawn_to_the_end(page: Any) -> None:
     record_sent(page)
     click_tab(page, "Simulation")
-    select(page, "Disturbance", pl.DISTURBANCES["custom"])
-    wait_sent(page, pl.DISTURBANCES["custom"])
+    select(page, "Disturbance", pr.DISTURBANCES["custom"])
+    wait_sent(page, pr.DISTURBANCES["custom"])
     page.get_by_role("tab", name="Disturbance", exact=True).click()
     # The server shows the custom fields once it has the preset.
     text_box(page, "Simulated time (s)").fill("120")
@@ -350,8 +351,8 @@ def test_a_typed_number_reaches_the_server_as_typed_and_a_refusal_is_shown(page:
     assert m is not None
     kept = float(m.group(1))             # 140, or 1 if the page sent the "1" typed on the way
     d = wait_plot(page, "ctrl_bars", f"m.inputs.KA === {kept} && !m.stale")
-    a = pl.analyse(pl.DashInputs(**d["meta"]["inputs"]))     # the other controls as the page has them
-    assert isinstance(a, pl.Analysis) and a.inputs.KA == kept
+    a = pa.analyse(pa.DashInputs(**d["meta"]["inputs"]))     # the other controls as the page has them
+    assert isinstance(a, pa.Analysis) and a.inputs.KA == kept
     np.testing.assert_allclose(d["y"], a.measures.controllability, rtol=1e-9, atol=1e-15)
     box.fill("140")
     wait_sent(page, "140")

@@ -30,7 +30,7 @@ import pytest
 import viser
 
 from owpp_dash.scene import CAMERA_LOOK_AT, LABELS, LEGIBLE_EM_PX, SceneState, SystemScene, camera_pose
-from owpp_dash.server.app import DIAGRAM_MIN_PX
+from owpp_dash.scene.diagram_layout import DIAGRAM_MIN_PX
 
 pytestmark = pytest.mark.browser
 

@@ -11,10 +11,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
 from owpp_dash.export import bundle as export
 from owpp_dash.export import runs as export_runs
+from owpp_dash.pipeline import analysis as pa
 from owpp_dash.pipeline import run_info
+from owpp_dash.pipeline import runs as pr
 from owpp_dash.views.panel import SIM_SIGNALS
 
 pytestmark = pytest.mark.browser
@@ -25,24 +26,24 @@ DRAWN_JS = """() => [...document.querySelectorAll('.js-plotly-plot')].map(e => (
     svg: e.querySelectorAll('.main-svg').length}))"""
 
 
-def _runs(a: pl.Analysis) -> dict[str, pl.RunRecord]:
-    dist = pl.DisturbanceSpec(preset="step_Pm")
+def _runs(a: pa.Analysis) -> dict[str, pr.RunRecord]:
+    dist = pr.DisturbanceSpec(preset="step_Pm")
     out = {}
-    for spec in (pl.ControllerSpec(), pl.ControllerSpec(kind="lead-lag")):
-        ctrl = pl.make_controller(spec, a)
+    for spec in (pr.ControllerSpec(), pr.ControllerSpec(kind="lead-lag")):
+        ctrl = pr.make_controller(spec, a)
         params = run_info.controller_parameters(spec, ctrl)
-        res = pl.run_simulation(a, dist, ctrl)
-        out[spec.kind] = pl.RunRecord(spec, res.t, res.y, res.status, res.message,
+        res = pr.run_simulation(a, dist, ctrl)
+        out[spec.kind] = pr.RunRecord(spec, res.t, res.y, res.status, res.message,
                                       dict(res.metrics), {}, params)
     return out
 
 
 def test_the_exported_page_draws_offline_with_settings_and_metrics_first(
         browser: Any, tmp_path: Path) -> None:
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     runs = _runs(a)
-    data = export.bundle(a, None, runs, {}, disturbance=pl.DisturbanceSpec(preset="step_Pm"),
+    data = export.bundle(a, None, runs, {}, disturbance=pr.DisturbanceSpec(preset="step_Pm"),
                          runs_inputs=a.inputs)
     zipfile.ZipFile(io.BytesIO(data)).extractall(tmp_path)
     page = browser.new_page(viewport={"width": 1100, "height": 1400})

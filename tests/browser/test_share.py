@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from playwright.sync_api import expect
 
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers_share",
                                                Path(__file__).with_name("conftest.py"))
@@ -46,8 +46,8 @@ LINK_BOX_JS = """() => {
 
 
 def _em_zeta(**changes: float) -> tuple[float, list[float]]:
-    a = pl.analyse(dataclasses.replace(pl.DashInputs(), **changes))
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(dataclasses.replace(pa.DashInputs(), **changes))
+    assert isinstance(a, pa.Analysis)
     return float(a.modes.damping[a.modes.em_index]), list(a.measures.controllability)
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers",
                                                Path(__file__).with_name("conftest.py"))
@@ -52,8 +52,8 @@ def test_a_burst_of_key_presses_ends_with_the_bars_of_the_final_value(
         qw = slider_value(page, "Qw wind Q (pu)")
         final = wait_plot(page, "ctrl_bars", f"Math.abs(m.inputs.Qw - ({qw})) < 1e-9",
                           timeout=30)
-        expected = pl.analyse(dataclasses.replace(pl.DashInputs(), Qw=qw))
-        if isinstance(expected, pl.Analysis):
+        expected = pa.analyse(dataclasses.replace(pa.DashInputs(), Qw=qw))
+        if isinstance(expected, pa.Analysis):
             assert final["meta"]["stale"] is False
             np.testing.assert_allclose(final["y"], expected.measures.controllability,
                                        rtol=1e-9, atol=1e-15)
@@ -142,8 +142,8 @@ def test_four_browsers_moving_sliders_raise_no_page_error(browser: Any, dash_ser
                                                                  timeout=300_000))
             final = wait_plot(p, "ctrl_bars", f"Math.abs(m.inputs.Pw - ({pw})) < 1e-9",
                               timeout=120)
-            expected = pl.analyse(dataclasses.replace(pl.DashInputs(), Pw=pw))
-            assert isinstance(expected, pl.Analysis)
+            expected = pa.analyse(dataclasses.replace(pa.DashInputs(), Pw=pw))
+            assert isinstance(expected, pa.Analysis)
             np.testing.assert_allclose(final["y"], expected.measures.controllability,
                                        rtol=1e-9, atol=1e-15)
             for plot in ("ctrl_bars", "obs_bars"):

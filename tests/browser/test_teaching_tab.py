@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import owpp_model as om
-from owpp_dash import pipeline as pl
+from owpp_dash.pipeline import analysis as pa
 from owpp_model.analysis.mode_shape import mode_shape
 
 _spec = importlib.util.spec_from_file_location("owpp_dash_browser_helpers_teaching",
@@ -55,8 +55,8 @@ def test_the_tab_draws_the_mode_shape_and_the_design_mark(browser: Any, dash_ser
         _helpers.assert_no_page_errors(page)
     finally:
         page.close()
-    a = pl.analyse(pl.DashInputs())
-    assert isinstance(a, pl.Analysis)
+    a = pa.analyse(pa.DashInputs())
+    assert isinstance(a, pa.Analysis)
     ms = mode_shape(a.modes)
     assert shape["lines"] == len(ms.states)                       # one arrow drawn per state
     assert shape["rings"] >= 4                                    # the compass' grid is drawn

@@ -23,12 +23,8 @@ The reference plant of the tests (``ToyOscillator``, ``toy_problem``) is a
 test oracle and lives in :mod:`owpp_model.testing.toy_plant`.
 """
 
-from owpp_model.controllers.pretrain.cache import (
-    CACHE_ENV,
-    SHIPPED_DIR,
-    default_weights_path,
-    user_cache_dir,
-)
+from owpp_model.cache_dir import CACHE_ENV, user_cache_dir
+from owpp_model.controllers.pretrain.cache import SHIPPED_DIR, default_weights_path
 from owpp_model.controllers.pretrain.cli import main
 from owpp_model.controllers.pretrain.phase import (
     PRETRAIN_VERSION,

@@ -17,14 +17,12 @@ from __future__ import annotations
 from collections.abc import Iterator
 from pathlib import Path
 
-from owpp_model.cache_dir import CACHE_ENV, user_cache_dir
+from owpp_model.cache_dir import user_cache_dir
 
 __all__ = [
-    "CACHE_ENV",
-    "SHIPPED_DIR",
     "candidate_paths",
     "default_weights_path",
-    "user_cache_dir",
+    "SHIPPED_DIR",
     "weights_file_name",
 ]
 

@@ -71,7 +71,8 @@ def check_model_pair(input: str, output: str, condition: str) -> None:  # noqa: 
     from owpp_model.controllers.lead_lag.controller import PairCannotActError, em_residue
     from owpp_model.model.equilibrium import solve_operating_point
     from owpp_model.model.linear import linearize
-    from owpp_model.model.params import CONTROL_INPUTS, HEAVY, LIGHT, SystemParams
+    from owpp_model.model.params import HEAVY, LIGHT, SystemParams
+    from owpp_model.model.variables import CONTROL_INPUTS
 
     params = SystemParams()
     lin = linearize(params, solve_operating_point(params, {"heavy": HEAVY, "light": LIGHT}[condition]))

@@ -268,7 +268,7 @@ def pretrained_controller(params: Any, op: Any, *, output: str = "delta", input:
         Controller class to build (a subclass of :class:`NeuralDampingController`).
     cache_dir : str or Path, optional
         The writable cache directory; default the per-user one
-        (:func:`~.cache.user_cache_dir` ``/ "weights"``).
+        (:func:`owpp_model.cache_dir.user_cache_dir` ``/ "weights"``).
     shipped : bool
         Also look among the package's shipped weights (first).
     retrain, save : bool

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from owpp_model.simulate import DampingController
+from owpp_model.simulation.result import DampingController
 
 __all__ = [
     "PLANT_EPISODE_STEPS",
@@ -128,7 +128,8 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
     from owpp_model.analysis.modal import modal_analysis
     from owpp_model.controllers.sampled_loop import default_delay
     from owpp_model.model.linear import linearize
-    from owpp_model.simulate import simulate, simulate_linear
+    from owpp_model.simulation.linear import simulate_linear
+    from owpp_model.simulation.nonlinear import simulate
     from owpp_model.simulation.scenarios import Scenario, Step
 
     lin = linearize(params, op)

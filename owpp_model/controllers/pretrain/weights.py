@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from owpp_model.controllers.neural import NeuralDampingController
-from owpp_model.model.params import KEY_OMIT_DEFAULT
+from owpp_model.model.param_checks import KEY_OMIT_DEFAULT
 
 __all__ = [
     "KEY_DIGITS",
@@ -86,7 +86,7 @@ def canonical(obj: Any) -> Any:
     """JSON-able canonical form: floats to :data:`KEY_DIGITS` significant digits (repr),
     mappings sorted, arrays as lists.
 
-    A dataclass field marked :data:`owpp_model.model.params.KEY_OMIT_DEFAULT` (added after weights
+    A dataclass field marked :data:`owpp_model.model.param_checks.KEY_OMIT_DEFAULT` (added after weights
     were shipped, changing nothing at its default, e.g. the exciter ceiling) is left out
     while it holds its default, so the keys of the shipped weights stay what they were.
     """
