@@ -26,7 +26,7 @@ def main() -> None:
             sc = S.Scenario(sc.events, sc.t_end, dt, sc.name)
             for out in (None, "delta", "Vt"):
                 ctrl = None if out is None else design_lead_lag(om.linearize(op), "M2", out)
-                ed, ew, status = compare(p, op, sc, ctrl)
+                ed, ew, status = compare(op, sc, ctrl)
                 cases.append((dt, name, out or "none", ed, ew, status))
                 print(f"dt={dt:.3f}  {name:26s} ctrl={out or 'none':5s}  max|err delta|={ed:.2e} rad  "
                       f"max|err omega|={ew:.2e} pu  ({status})", flush=True)

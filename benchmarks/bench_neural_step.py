@@ -211,11 +211,11 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     nl, nl_none, statuses = [], [], set()
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        r = om.simulate(params, op, sc, ctrl)
+        r = om.simulate(op, sc, ctrl)
         nl.append(time.perf_counter() - t0)
         statuses.add((r.status, ctrl.status))
         t0 = time.perf_counter()
-        om.simulate(params, op, sc)
+        om.simulate(op, sc)
         nl_none.append(time.perf_counter() - t0)
     res["model_20s_nonlinear_neural_ms"] = statistics.median(nl) * 1e3
     res["model_20s_nonlinear_none_ms"] = statistics.median(nl_none) * 1e3

@@ -22,7 +22,7 @@ from owpp_model.simulation import scenarios as S
 def main() -> None:
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.HEAVY)
-    lin = om.linearize(p, op)
+    lin = om.linearize(op)
     sc = S.paper_nonlinear_heavy()
     # a stable variant for "none": the network frame is positively damped, so the run lasts 20 s
     opn = om.solve_operating_point(p, om.HEAVY, om.ModelOptions(converter_frame="network"))

@@ -33,11 +33,11 @@ from .controllers.lead_lag.tuning import tune_lead_lag
 from .controllers.pss import PSSController, design_pss
 from .model import actuators
 from .model.actuators import actuator_range, headroom, headroom_warning
+from .model.call_forms import CallFormError
 from .model.dynamics import FAULTS, derivatives, outputs
 from .model.equilibrium import (
     InfeasibleOperatingPointError,
     OperatingPoint,
-    OperatingPointMismatchError,
     solve_operating_point,
 )
 from .model.linear import LinearModel, UnknownSignalError, linearize
@@ -60,7 +60,7 @@ __all__ = [
     "ModelOptions", "OperatingConditions", "SystemParams", "ParameterError", "PARAM_RANGES",
     "VectorControl",
     # steady state, model equations, linearisation
-    "InfeasibleOperatingPointError", "OperatingPoint", "OperatingPointMismatchError",
+    "InfeasibleOperatingPointError", "OperatingPoint", "CallFormError",
     "solve_operating_point", "derivatives", "outputs", "LinearModel", "linearize",
     # modes and input-output selection
     "ModalAnalysis", "ModalAnalysisError", "damping_ratio", "modal_analysis",

@@ -48,7 +48,7 @@ def test_a_pair_that_loses_synchronism_never_ranks_above_one_that_keeps_it(heavy
 
 def test_ranking_is_complete_ordered_and_explained(heavy_run):
     op, r = heavy_run
-    lin = om.linearize(P0, op)
+    lin = om.linearize(op)
     n_pairs = len([i for i in om.CONTROL_INPUTS if i in lin.inputs]) * len(lin.outputs)
     assert len(r.ranking) == n_pairs and [p.place for p in r.ranking] == list(range(1, n_pairs + 1))
     stages = [p.stage for p in r.ranking]

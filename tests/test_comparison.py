@@ -238,7 +238,7 @@ def test_verdict_off_design(study):
 def test_actuator_limits_option_drops_only_the_headroom_clip():
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.HEAVY)
-    lin = om.linearize(p, op)
+    lin = om.linearize(op)
     ll = om.design_lead_lag(lin, "M2", "delta")
     sc = om.scenarios.paper_nonlinear_heavy(t_end=12.0)
     down, up = headroom(op, "M2")

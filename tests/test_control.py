@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 
 import numpy as np
@@ -132,21 +133,26 @@ def test_legacy_controller_without_applied_still_runs(light):
     np.testing.assert_allclose(res.u, -0.001)        # symmetric limit from u_max
 
 
-def test_new_and_legacy_calls_agree_and_mismatch_is_refused(light):
+def test_the_removed_legacy_simulate_forms_raise_a_type_error_naming_the_new_call(light):
+    """Issue 22: ``simulate(params, op, scenario, controller, options)`` is gone; every old
+    form raises CallFormError (a TypeError) that names ``simulate(op, scenario, ...)``."""
     op, _ = light
     sc = S.step_Pm(0.01, t_end=1.0)
-    a, b = om.simulate(op, sc), om.simulate(P0, op, sc)
-    np.testing.assert_array_equal(a.y["delta"], b.y["delta"])
-    with pytest.raises(ValueError, match=r"the params given differ .*\(in M\)"):
-        om.simulate(dataclasses.replace(P0, M=10.0), op, sc)
-    with pytest.raises(ValueError, match="the options given differ"):
-        om.simulate(P0, op, sc, options=om.ModelOptions(converter_frame="network"))
-    with pytest.raises(ValueError, match="the options given differ"):       # positional, as the old signature
-        om.simulate(P0, op, sc, None, om.ModelOptions(converter_frame="network"))
-    c = om.simulate(P0, op, sc, None, op.options)
-    np.testing.assert_array_equal(a.y["delta"], c.y["delta"])
-    with pytest.raises(TypeError, match="positional"):
-        om.simulate(op, sc, None, op.options)
+    new_call = r"simulate\(op, scenario, controller=None"
+    for old in (lambda: om.simulate(P0, op, sc),                          # params first, 3 args
+                lambda: om.simulate(P0, op, sc, None),                    # 4 positional
+                lambda: om.simulate(P0, op, sc, None, op.options),        # 5 positional
+                lambda: om.simulate(op, sc, options=op.options),          # options keyword
+                lambda: om.simulate(op, sc, None, op.options)):           # options positional
+        with pytest.raises(om.CallFormError, match=new_call) as err:
+            old()
+        assert isinstance(err.value, TypeError)
+    with pytest.raises(TypeError, match="the old form with the params first was removed"):
+        om.simulate(P0, op, sc)
+    with pytest.raises(om.CallFormError, match="needs an OperatingPoint .* got Scenario"):
+        om.simulate(sc, op)
+    # the signature is the real one, not *args
+    assert list(inspect.signature(om.simulate).parameters)[:3] == ["op", "scenario", "controller"]
 
 
 # ---------------------------------------------------------------- optimised lead-lag

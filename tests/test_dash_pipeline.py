@@ -21,7 +21,7 @@ def test_analysis_equals_the_model_called_directly() -> None:
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.OperatingConditions(P=0.5, Vt=1.02, Pw=0.7, Qw=0.2),
                                   om.ModelOptions())
-    lin = om.linearize(p, op)
+    lin = om.linearize(op)
     modes = om.modal_analysis(lin)
     m = pbh_measures(lin, modes.em, modes)
     np.testing.assert_allclose(a.lin.A, lin.A, rtol=1e-12, atol=1e-14)

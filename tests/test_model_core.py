@@ -8,6 +8,7 @@ finite differences, and the nonlinear equations themselves.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 
 import numpy as np
@@ -259,26 +260,28 @@ def test_em_mode_is_found_by_participation_not_by_largest_imaginary_part():
     assert set(m.dominant_states(m.em_index)) == {"delta", "omega"}
 
 
-def test_linearize_takes_params_and_options_from_the_point_and_checks_the_old_form():
+def test_linearize_takes_only_the_point_and_the_removed_forms_name_the_new_call():
+    """Issue 22: ``linearize(params, op, options)`` and ``jacobians(params, op)`` are gone;
+    the options come from the point, and an old form raises CallFormError (a TypeError)
+    naming ``linearize(op)`` / ``jacobians(op)``."""
     opts = om.ModelOptions(converter_frame="network")
     op = om.solve_operating_point(P0, om.LIGHT, opts)
-    new = om.linearize(op)
-    for old in (om.linearize(P0, op), om.linearize(P0, op, opts), om.linearize(op, options=opts)):
-        for name in ("A", "B", "C", "D"):
-            np.testing.assert_array_equal(getattr(old, name), getattr(new, name))
-    other = dataclasses.replace(P0, M=10.0)
-    with pytest.raises(om.OperatingPointMismatchError, match=r"params .* \(in M\)"):
-        om.linearize(other, op)
-    with pytest.raises(ValueError, match=r"options .* \(in converter_frame\)"):
-        om.linearize(P0, op, om.ModelOptions())
-    with pytest.raises(ValueError, match="options"):
-        om.linearize(op, options=om.ModelOptions(hvdc=False))
-    with pytest.raises(om.OperatingPointMismatchError, match="must be a SystemParams"):
-        om.linearize(opts, op)
-    with pytest.raises(TypeError, match="OperatingPoint"):
+    lin = om.linearize(op)
+    assert lin.op is op and "Vdc" in lin.states
+    assert om.linearize(om.solve_operating_point(P0, om.LIGHT, om.ModelOptions(hvdc=False))).states \
+        == tuple(s for s in om.STATES if s != "Vdc")        # the options came from the point
+    for old in (lambda: om.linearize(P0, op), lambda: om.linearize(P0, op, opts),
+                lambda: om.linearize(op, options=opts)):
+        with pytest.raises(om.CallFormError, match=r"call linearize\(op\)") as err:
+            old()
+        assert isinstance(err.value, TypeError)
+    with pytest.raises(om.CallFormError, match=r"params first was removed.*call linearize\(op\)"):
         om.linearize(P0)
-    with pytest.raises(ValueError, match="jacobians"):
-        jacobians(other, op)
+    with pytest.raises(om.CallFormError, match="needs an OperatingPoint .* got ModelOptions"):
+        om.linearize(opts)
+    with pytest.raises(om.CallFormError, match=r"call jacobians\(op\)"):
+        jacobians(P0, op)
+    assert list(inspect.signature(om.linearize).parameters) == ["op"]
 
 
 def test_named_indices_match_the_names():

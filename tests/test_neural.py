@@ -737,7 +737,7 @@ def test_pretrained_controller_on_the_model_caches_and_damps(heavy, tmp_path_fac
     assert pretrain_key(plant_problem(params, op, output="delta", Td=0.0))[0] != key
     assert pretrain_key(plant_problem(params, op, output="delta", Td=0.02))[0] == key
 
-    lin = om.linearize(params, op)
+    lin = om.linearize(op)
     for sc in (S.paper_linear(), S.step_Pm(0.05, 20.0)):
         none = om.simulate_linear(lin, sc)
         res = om.simulate_linear(lin, sc, c)
@@ -754,8 +754,8 @@ def test_neural_controller_keeps_synchronism_in_the_nonlinear_heavy_fault(heavy)
     problem = model_problem(output="delta", condition="heavy")
     c = pretrain(problem, seed=0).controller
     sc = S.paper_nonlinear_heavy()
-    assert om.simulate(params, op, sc).status == "pole_slip"  # what it is up against
-    res = om.simulate(params, op, sc, c)
+    assert om.simulate(op, sc).status == "pole_slip"  # what it is up against
+    res = om.simulate(op, sc, c)
     assert res.status == "ok" and c.status == "ok", (res.message, c.fault_message)
     assert np.abs(res.u).max() <= c.u_max
     # the simulator reports what reached the converter (M2 <= M_max clips from above),

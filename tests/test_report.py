@@ -93,7 +93,7 @@ def test_summary_numbers_equal_a_direct_computation(quick_report):
     assert s["quick"] is True and s["failed"] == []
     n = s["n_sweep"]
     for cname, cond in (("light", om.LIGHT), ("heavy", om.HEAVY)):
-        lin = om.linearize(P0, om.solve_operating_point(P0, cond))
+        lin = om.linearize(om.solve_operating_point(P0, cond))
         modes = om.modal_analysis(lin)
         meas = om.pbh_measures(lin, modes.em, modes)
         f9 = s["sections"]["fig9"][cname]
@@ -142,7 +142,7 @@ def test_option_section_shows_the_structural_zeros_and_their_removal(quick_repor
         assert ("M1" in d["ranking_inputs"]) is expect_m1
         assert "delta1" not in d["ranking_inputs"]
     # the degrees variant is the same model with the angle inputs rescaled
-    lin = om.linearize(P0, om.solve_operating_point(P0, om.LIGHT))
+    lin = om.linearize(om.solve_operating_point(P0, om.LIGHT))
     m = om.modal_analysis(lin)
     deg = om.pbh_measures(rescale(lin, inputs={"delta1": np.pi / 180, "delta2": np.pi / 180}), m.em)
     np.testing.assert_allclose(cp["controllability_angles_deg"], deg.controllability, rtol=1e-10,
@@ -158,7 +158,7 @@ def test_dc_link_section_matches_a_model_with_that_capacitance(quick_report):
     assert set(dc) == {f"{c:g}" for c in report.CDC_VALUES}
     for key in ("1", "0.01"):
         p = dataclasses.replace(P0, Cdc=float(key))
-        lin = om.linearize(p, om.solve_operating_point(p, om.LIGHT))
+        lin = om.linearize(om.solve_operating_point(p, om.LIGHT))
         m = om.modal_analysis(lin)
         meas = om.pbh_measures(lin, m.em, m)
         r = np.abs(meas.residues[meas.outputs.index("omega")])
@@ -281,7 +281,7 @@ def test_fig9_draws_the_computed_measures_with_the_dashboard_bar_builder(tmp_pat
     from owpp_dash.report.measures import measure_figure
 
     fig, _ = measure_figure("ctrl", report.ReportContext(out=tmp_path))
-    lin = om.linearize(P0, om.solve_operating_point(P0, om.HEAVY))
+    lin = om.linearize(om.solve_operating_point(P0, om.HEAVY))
     modes = om.modal_analysis(lin)
     meas = om.pbh_measures(lin, modes.em, modes)
     heavy_sigma = next(t for t in fig["data"] if t["name"] == "heavy" and t["yaxis"] == "y")

@@ -38,14 +38,14 @@ def test_numbers_equal_a_direct_simulation(summary):
     _, s = summary
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.HEAVY)
-    lin = om.linearize(p, op)
-    direct = om.simulate(p, op, S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta"))
+    lin = om.linearize(op)
+    direct = om.simulate(op, S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta"))
     rep = s["nonlinear_heavy"]["lead-lag residue delta→M2"]
     assert rep["status"] == direct.status == "ok"
     assert rep["metrics"]["itae_omega"] == pytest.approx(direct.metrics["itae_omega"], rel=1e-12)
     # without a controller the heavy case loses synchronism, and the report says so
     assert s["nonlinear_heavy"]["none"]["status"] == "pole_slip"
-    lres = om.simulate_linear(om.linearize(p, om.solve_operating_point(p, om.LIGHT)), S.paper_linear())
+    lres = om.simulate_linear(om.linearize(om.solve_operating_point(p, om.LIGHT)), S.paper_linear())
     assert s["linear_study"]["none"]["metrics"]["itae_omega"] == pytest.approx(
         lres.metrics["itae_omega"], rel=1e-12)
 
@@ -69,7 +69,7 @@ def test_a_controller_added_to_the_list_is_simulated_and_a_refused_one_reported(
     assert list(s) == ["none", "lead-lag residue Pe→M2", "refused"]
     assert s["refused"] == {"error": "not designed: this pair has no phase margin"}
     p = om.SystemParams()
-    lin = om.linearize(p, om.solve_operating_point(p, om.LIGHT))
+    lin = om.linearize(om.solve_operating_point(p, om.LIGHT))
     direct = om.simulate_linear(lin, S.paper_linear(), om.design_lead_lag(lin, "M2", "Pe"))
     assert s["lead-lag residue Pe→M2"]["metrics"]["itae_omega"] == pytest.approx(
         direct.metrics["itae_omega"], rel=1e-12)
@@ -113,7 +113,7 @@ def test_claim3_page_tables_equal_a_direct_simulation(tmp_path):
     assert set(t) == {"headroom", "a", "c"}
     p = om.SystemParams()
     op = om.solve_operating_point(p, om.HEAVY)
-    direct = om.simulate(op, S.paper_nonlinear_heavy(), design_pss(om.linearize(p, op)))
+    direct = om.simulate(op, S.paper_nonlinear_heavy(), design_pss(om.linearize(op)))
     row = next(r for r in t["a"]["rows"] if r[:2] == ["heavy", "PSS Δω→Upss"])
     assert row[2] == "ok" and float(row[3]) == pytest.approx(direct.metrics["itae_omega"], rel=5e-3)
     assert res.summary["lowest_itae"]["heavy"] == "PSS"

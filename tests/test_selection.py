@@ -29,7 +29,7 @@ CONDS = [om.LIGHT, om.HEAVY, om.OperatingConditions(P=0.25, Pw=0.6, Qw=-0.1)]
 
 def analyse(cond: om.OperatingConditions, opts: om.ModelOptions | None = None,
             params: om.SystemParams = P0):
-    lin = om.linearize(params, om.solve_operating_point(params, cond, opts))
+    lin = om.linearize(om.solve_operating_point(params, cond, opts))
     modes = om.modal_analysis(lin)
     return lin, modes, om.pbh_measures(lin, modes.em, modes)
 
@@ -266,7 +266,7 @@ def pointwise(params, cond, opts):
         op = om.solve_operating_point(params, cond, opts)
     except om.InfeasibleOperatingPointError as e:
         return str(e)
-    lin = om.linearize(params, op)
+    lin = om.linearize(op)
     modes = om.modal_analysis(lin)
     return lin, modes, om.pbh_measures(lin, modes.em, modes)
 

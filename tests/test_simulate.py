@@ -20,7 +20,7 @@ P0 = om.SystemParams()
 def test_small_disturbances_nonlinear_and_linear_agree(light):
     op, lin = light
     sc = S.Scenario((om.Step(0.0, "M2", 1e-4), om.Step(5.0, "Pw", 1e-3)), t_end=10.0)
-    nl = om.simulate(P0, op, sc)
+    nl = om.simulate(op, sc)
     li = om.simulate_linear(lin, sc)
     # the open-loop EM mode is unstable at the light point (Re = +0.28 1/s): the linear run says so
     assert nl.status == "ok" and li.status == "unstable"
@@ -57,8 +57,8 @@ def test_lead_lag_reaches_target_damping_on_the_linear_model(light, out):
 def test_lead_lag_reduces_itae_on_the_nonlinear_model(light):
     op, lin = light
     sc = S.paper_linear()
-    none = om.simulate(P0, op, sc)
-    ll = om.simulate(P0, op, sc, controller=om.design_lead_lag(lin, "M2", "delta"))
+    none = om.simulate(op, sc)
+    ll = om.simulate(op, sc, controller=om.design_lead_lag(lin, "M2", "delta"))
     assert none.status == ll.status == "ok"
     assert ll.metrics["itae_omega"] < 0.5 * none.metrics["itae_omega"]
     assert 0 < ll.metrics["peak_u"] <= 0.1
@@ -77,7 +77,7 @@ def test_pcc_fault_removes_the_voltage_for_exactly_n_cycles(f0, cycles):
     p = dataclasses.replace(P0, f0=f0)
     op = om.solve_operating_point(p, om.LIGHT)
     t_f = 1.003  # deliberately off the integration grid
-    res = om.simulate(p, op, S.Scenario((om.Fault(t_f, "pcc", cycles),), t_end=3.0))
+    res = om.simulate(op, S.Scenario((om.Fault(t_f, "pcc", cycles),), t_end=3.0))
     assert res.status == "ok"
     on = res.y["fault"] == 1.0
     t_on = res.t[on]
@@ -90,7 +90,7 @@ def test_pcc_fault_removes_the_voltage_for_exactly_n_cycles(f0, cycles):
 
 def test_infinite_bus_fault_stops_power_reaching_the_infinite_bus(heavy):
     op, _ = heavy
-    res = om.simulate(P0, op, S.fault("infinite_bus", 7.0, t=1.0, t_end=2.0))
+    res = om.simulate(op, S.fault("infinite_bus", 7.0, t=1.0, t_end=2.0))
     on = res.y["fault"] == 1.0
     assert on.sum() >= 14
     pline = res.y["Pe"] + res.y["Phvdc"]
@@ -100,7 +100,7 @@ def test_infinite_bus_fault_stops_power_reaching_the_infinite_bus(heavy):
 
 def test_pole_slip_is_detected_and_nothing_invalid_is_returned(heavy):
     op, _ = heavy  # negatively damped EM mode without a controller: it grows until it slips
-    res = om.simulate(P0, op, S.paper_nonlinear_heavy())
+    res = om.simulate(op, S.paper_nonlinear_heavy())
     assert res.status == "pole_slip"
     assert abs(res.y["delta"][-1]) > math.pi
     assert np.all(np.abs(res.y["delta"][:-1]) <= math.pi)
@@ -112,7 +112,7 @@ def test_blow_up_is_reported_as_diverged(light):
     op, lin = light
     ll = om.design_lead_lag(lin, "M2", "delta")
     wild = dataclasses.replace(ll, K=-ll.K * 1e4, u_max=1e6)  # wrong sign, huge gain
-    res = om.simulate(P0, op, S.step_Pm(0.01), controller=wild)
+    res = om.simulate(op, S.step_Pm(0.01), controller=wild)
     assert res.status in ("diverged", "pole_slip")
     assert all(np.all(np.isfinite(v)) for v in res.y.values())
 
@@ -125,7 +125,7 @@ def test_progress_streams_and_cancel_stops():
         def is_set(self) -> bool:
             return len(seen) >= 3
 
-    res = om.simulate(P0, op, S.paper_linear(), progress=lambda f, t, y: seen.append((f, len(t))),
+    res = om.simulate(op, S.paper_linear(), progress=lambda f, t, y: seen.append((f, len(t))),
                       cancel=Flag())
     assert res.status == "cancelled"
     fr = [s[0] for s in seen]
@@ -154,9 +154,9 @@ def test_bad_scenarios_are_refused(build, needle):
 def test_faults_that_overlap_or_outlast_the_run_are_refused(light):
     op, lin = light
     with pytest.raises(ValueError, match="overlap"):
-        om.simulate(P0, op, S.Scenario((om.Fault(1.0), om.Fault(1.05)), t_end=5.0))
+        om.simulate(op, S.Scenario((om.Fault(1.0), om.Fault(1.05)), t_end=5.0))
     with pytest.raises(ValueError, match="clears after"):
-        om.simulate(P0, op, S.Scenario((om.Fault(4.99, cycles=7.0),), t_end=5.0))
+        om.simulate(op, S.Scenario((om.Fault(4.99, cycles=7.0),), t_end=5.0))
     with pytest.raises(ValueError, match="not a small disturbance"):
         om.simulate_linear(lin, S.paper_nonlinear_heavy())
 
@@ -165,7 +165,7 @@ def test_controller_sample_period_must_fit_the_step(light):
     op, lin = light
     ll = dataclasses.replace(om.design_lead_lag(lin, "M2", "delta"), Ts=0.015, Td=0.0)
     with pytest.raises(ValueError, match="multiple"):
-        om.simulate(P0, op, S.step_Pm(), controller=ll)
+        om.simulate(op, S.step_Pm(), controller=ll)
 
 
 def test_metrics_on_a_known_signal():
@@ -207,7 +207,7 @@ def test_rk4_matches_a_tight_solve_ivp_reference(case, light, heavy):
         op, lin = heavy
         # protocol v2 on both sides: actuator headroom clip, anti-windup told the applied value
         sc, ctrl = S.paper_nonlinear_heavy(), om.design_lead_lag(lin, "M2", "delta")
-    err_d, err_w, status = compare(P0, op, sc, ctrl)
+    err_d, err_w, status = compare(op, sc, ctrl)
     assert status == "ok"
     assert err_d <= 1e-4 and err_w <= 1e-4
 

@@ -243,7 +243,7 @@ def analyse(inputs: DashInputs, warm: WarmStart | None = None) -> Analysis | Inf
         op = om.solve_operating_point(params, cond, options, warm_start=start)
     except om.InfeasibleOperatingPointError as exc:
         return Infeasible(inputs, "operating point", user_message(exc, action="The analysis"))
-    lin = om.linearize(params, op, options)
+    lin = om.linearize(op)
     try:
         modes = om.modal_analysis(lin)
     except ValueError as exc:

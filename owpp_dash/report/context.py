@@ -86,7 +86,7 @@ class ReportContext:
         o = options or self.options
 
         def make() -> tuple[LinearModel, ModalAnalysis, PBHMeasures]:
-            lin = linearize(self.params, solve_operating_point(self.params, cond, o))
+            lin = linearize(solve_operating_point(self.params, cond, o))
             modes = modal_analysis(lin)
             return lin, modes, pbh_measures(lin, modes.em, modes)
 

@@ -65,7 +65,7 @@ def section_ranking(ctx: ReportContext) -> SectionResult:
 
 def _dc_row(ctx: ReportContext, C: float) -> dict[str, Any]:
     p = dataclasses.replace(ctx.params, Cdc=C)
-    lin = linearize(p, solve_operating_point(p, LIGHT, ctx.options))
+    lin = linearize(solve_operating_point(p, LIGHT, ctx.options))
     modes = modal_analysis(lin)
     meas = pbh_measures(lin, modes.em, modes)
     jw = meas.outputs.index("omega")

@@ -148,7 +148,7 @@ def run_study(ctx: ReportContext, study: Study, controllers: Sequence[Controller
               ) -> dict[str, SimResult | str]:
     """Simulate ``study`` once per controller: name -> result, or the reason it was not designed."""
     op = solve_operating_point(ctx.params, _CONDITIONS[study.cond_name], ctx.options)
-    lin = linearize(ctx.params, op)
+    lin = linearize(op)
     runs: dict[str, SimResult | str] = {}
     for choice in controllers:
         try:
@@ -160,7 +160,7 @@ def run_study(ctx: ReportContext, study: Study, controllers: Sequence[Controller
             ctrl.reset()
         sc = study.scenario()
         runs[choice.name] = simulate_linear(lin, sc, ctrl) if study.linear else simulate(
-            ctx.params, op, sc, ctrl)
+            op, sc, ctrl)
     return runs
 
 

@@ -135,7 +135,7 @@ def neighbours(op: OperatingPoint, dP: float = 0.05, dPw: float = 0.1) -> list[L
             o = solve_operating_point(op.params, dataclasses.replace(c, **ch), op.options)
         except InfeasibleOperatingPointError:
             continue
-        out.append(linearize(op.params, o))
+        out.append(linearize(o))
     return out
 
 
@@ -258,7 +258,7 @@ def best_pair(op: OperatingPoint, scenario: Scenario, *, lin: LinearModel | None
         ``cancel`` was set (nothing is returned).
     """
     t0 = time.perf_counter()
-    lin = lin or linearize(op.params, op)
+    lin = lin or linearize(op)
     inputs = inputs or tuple(i for i in CANDIDATE_INPUTS if i in lin.inputs)
     outputs = outputs or lin.outputs
     require_oscillatory(modal_analysis(lin).em)   # else every pair "fails" for that reason

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import cmath
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,7 +21,7 @@ from .params import OperatingConditions, SystemParams
 from .vector_control import steady_state
 
 __all__ = ["RESIDUAL_TOL", "ExciterCeilingError", "InfeasibleOperatingPointError", "OperatingPoint",
-           "OperatingPointMismatchError", "check_ceiling", "solve_operating_point"]
+           "check_ceiling", "solve_operating_point"]
 
 RESIDUAL_TOL = 1e-10
 
@@ -48,11 +48,6 @@ def check_ceiling(Efd: float, o: ModelOptions) -> None:
             f"this operating point needs a field voltage Efd = {Efd:.3g} pu, below the exciter's "
             f"lower limit Efd_min = {o.Efd_min:g} pu: lower the limit or change the operating "
             "conditions")
-
-
-class OperatingPointMismatchError(ValueError):
-    """Parameters or options passed beside an operating point differ from the
-    ones it was solved with (the old call forms of ``linearize``/``simulate``)."""
 
 
 @dataclass(frozen=True)
@@ -97,29 +92,6 @@ class OperatingPoint:
         """Inputs as an array in ``options.input_vector()`` order: shape (10,)
         (:data:`INPUTS`), (13,) under vector control."""
         return np.array([self.u[s] for s in self.options.input_vector()])
-
-    def check_solved_with(self, params: SystemParams, options: ModelOptions | None = None,
-                          caller: str = "this function") -> None:
-        """Raise if ``params`` (or ``options``, when given) differ from the ones of this point.
-
-        For the old call forms ``f(params, op, ..., options)``, which repeat
-        what the operating point carries.
-
-        Raises
-        ------
-        OperatingPointMismatchError
-            Naming the fields that differ.
-        """
-        for what, given, own in (("params", params, self.params), ("options", options, self.options)):
-            if given is None or given == own:
-                continue
-            if not isinstance(given, type(own)):
-                raise OperatingPointMismatchError(
-                    f"{caller}: {what} must be a {type(own).__name__}, got {type(given).__name__}")
-            diff = [f.name for f in fields(own) if getattr(given, f.name) != getattr(own, f.name)]
-            raise OperatingPointMismatchError(
-                f"{caller}: the {what} given differ from the ones the operating point was solved "
-                f"with (in {', '.join(diff)}); solve a new point with them, or call {caller}(op)")
 
     def residual(self) -> float:
         """Largest |dx/dt| of the present states at this point."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .call_forms import require_operating_point, takes_only
 from .dynamics import evaluate_model
 from .equilibrium import OperatingPoint
 from .options import ModelOptions
@@ -115,29 +116,15 @@ def batched_jacobians(params: SystemParams, options: ModelOptions, z0: np.ndarra
     return J.transpose(1, 0, 2) / H_CS, Y.transpose(1, 0, 2) / H_CS
 
 
-def _operating_point(first: OperatingPoint | SystemParams, op: OperatingPoint | None,
-                     options: ModelOptions | None, caller: str) -> OperatingPoint:
-    """The point of the new call ``f(op)`` or of the old ``f(params, op, options)``, checked."""
-    if op is None:
-        if not isinstance(first, OperatingPoint):
-            raise TypeError(f"{caller}(op) needs an OperatingPoint (from solve_operating_point), "
-                            f"got {type(first).__name__}")
-        if options is not None:
-            first.check_solved_with(first.params, options, caller)
-        return first
-    op.check_solved_with(first, options, caller)
-    return op
-
-
-def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
-              options: ModelOptions | None = None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+@takes_only("jacobians(op)")
+def jacobians(op: OperatingPoint) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Full Jacobians over all 5 states and 10 inputs (11 and 13 under vector control) at
     one point (complex step).
 
-    Call as ``jacobians(op)``; the old form ``jacobians(params, op, options=None)``
-    still works and raises :class:`OperatingPointMismatchError` when ``params`` or
-    ``options`` differ from the point's.
+    Parameters
+    ----------
+    op : OperatingPoint
+        It carries the parameters and options used.
 
     Returns
     -------
@@ -146,14 +133,14 @@ def jacobians(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | Non
         (``options.state_vector()``, ``.input_vector()``, ``.output_vector()``);
         rows of absent outputs (no HVDC) are zero.
     """
-    op = _operating_point(op, legacy_op, options, "jacobians")
+    op = require_operating_point(op, "jacobians(op)")
     nx = len(op.options.state_vector())
     J, Y = batched_jacobians(op.params, op.options, np.concatenate([op.x0, op.u0])[None, :])
     return tuple(np.ascontiguousarray(M) for M in (J[0, :, :nx], J[0, :, nx:], Y[0, :, :nx], Y[0, :, nx:]))
 
 
-def linearize(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | None = None,
-              options: ModelOptions | None = None) -> LinearModel:
+@takes_only("linearize(op)")
+def linearize(op: OperatingPoint) -> LinearModel:
     """Linearise the model at an operating point.
 
     Parameters
@@ -161,10 +148,6 @@ def linearize(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | Non
     op : OperatingPoint
         From :func:`owpp_model.solve_operating_point`; it carries the
         parameters and options used.
-    legacy_op, options
-        Only for the old call form ``linearize(params, op, options=None)``, in
-        which the first argument is the ``SystemParams``: it still works, and
-        raises if ``params`` or ``options`` differ from the point's.
 
     Returns
     -------
@@ -175,12 +158,11 @@ def linearize(op: OperatingPoint | SystemParams, legacy_op: OperatingPoint | Non
 
     Raises
     ------
-    OperatingPointMismatchError
-        (a ValueError) Old form with params/options other than the point's.
-    TypeError
-        ``linearize(x)`` with something that is not an OperatingPoint.
+    CallFormError
+        (a TypeError) ``linearize(x)`` with something that is not an OperatingPoint, or
+        the removed form ``linearize(params, op, options)``.
     """
-    op = _operating_point(op, legacy_op, options, "linearize")
+    op = require_operating_point(op, "linearize(op)")
     A, B, C, D = jacobians(op)
     o = op.options
     s, i, y = o.states(), o.inputs(), o.outputs()

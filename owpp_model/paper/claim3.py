@@ -115,7 +115,7 @@ class Point:
     def at(cls, frac: float, params: SystemParams | None = None) -> Point:
         p = params or SystemParams()
         op = solve_operating_point(p, conditions_at(frac))
-        return cls(float(frac), op, linearize(p, op))
+        return cls(float(frac), op, linearize(op))
 
 
 def design(kind: str, output: str, point: Point, zeta: float = ZETA) -> Any:

@@ -51,7 +51,7 @@ def converter_rows(params: SystemParams | None = None) -> list[Row]:
         for dc, cdc in DC_LINK_PRESETS.items():
             p = dataclasses.replace(base, Cdc=cdc)
             for point, cond in POINTS.items():
-                lin = linearize(p, solve_operating_point(p, cond, o), o)
+                lin = linearize(solve_operating_point(p, cond, o))
                 modes = modal_analysis(lin)
                 meas = pbh_measures(lin, modes.em, modes)
                 order = sorted(zip(meas.inputs, meas.controllability, strict=True),

@@ -192,7 +192,7 @@ def add_metrics(res: BatchResult, ops: list[OperatingPoint], scs: list[Scenario]
     lins: dict[int, Any] = {}
     for k in ok:                       # one linearisation per distinct operating point object
         if id(ops[k]) not in lins:
-            lins[id(ops[k])] = linearize(ops[k].params, ops[k])
+            lins[id(ops[k])] = linearize(ops[k])
     lin_k = [lins[id(ops[k])] for k in ok]
     damping = eigen_damping_many(lin_k, [ctrls[k] for k in ok])
     for k, lin, d in zip(ok, lin_k, damping, strict=True):

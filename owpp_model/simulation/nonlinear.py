@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..model.actuators import S_WIND, actuator_range
+from ..model.call_forms import require_operating_point, takes_only
 from ..model.dynamics import derivatives, evaluate_model, outputs
 from ..model.equilibrium import OperatingPoint
 from ..model.linear import linearize
@@ -350,30 +351,10 @@ def collapse_message(t: float) -> str:
             f"at t = {t:.3f} s")
 
 
-def _resolve(args: tuple, options: ModelOptions | None) -> tuple[OperatingPoint, Scenario, Any]:
-    """``(op, scenario[, controller])`` or legacy ``(params, op, scenario[, controller[, options]])``."""
-    legacy = bool(args) and isinstance(args[0], SystemParams)
-    lo, hi = (3, 5) if legacy else (2, 3)
-    if not lo <= len(args) <= hi:
-        raise TypeError("simulate(op, scenario, controller=None, *, progress=None, cancel=None, "
-                        f"progress_every=0.25) takes 2 or 3 positional arguments, got {len(args)}")
-    if legacy:
-        params, op, sc, *rest = args
-        if len(rest) == 2:
-            if options is not None:
-                raise TypeError("simulate() got options both positionally and by keyword")
-            options = rest[1]
-        op.check_solved_with(params, options, "simulate")
-    else:
-        op, sc, *rest = args
-        if options is not None:
-            op.check_solved_with(op.params, options, "simulate")
-    return op, sc, rest[0] if rest else None
-
-
-def simulate(*args: Any, controller: DampingController | None = None,
-             options: ModelOptions | None = None, progress: ProgressFn | None = None,
-             cancel: Any = None, progress_every: float = 0.25,
+@takes_only("simulate(op, scenario, controller=None, *, progress=None, cancel=None, "
+            "progress_every=0.25, actuator_limits=True)")
+def simulate(op: OperatingPoint, scenario: Scenario, controller: DampingController | None = None, *,
+             progress: ProgressFn | None = None, cancel: Any = None, progress_every: float = 0.25,
              actuator_limits: bool = True) -> SimResult:
     """Simulate the nonlinear model from an operating point: ``simulate(op, scenario, controller)``.
 
@@ -381,10 +362,9 @@ def simulate(*args: Any, controller: DampingController | None = None,
     ----------
     op : OperatingPoint
         Initial steady state (also the reference of the controller's signals);
-        it carries the params and options. The legacy call
-        ``simulate(params, op, scenario, controller, options=...)`` still works
-        and raises :class:`OperatingPointMismatchError` (a ValueError) when
-        ``params``/``options`` differ from ``op.params``/``op.options``.
+        it carries the params and options. The old form ``simulate(params, op,
+        scenario, controller, options)`` was removed: it raises
+        :class:`~owpp_model.model.call_forms.CallFormError` (a TypeError) naming this call.
     scenario : Scenario
     controller : DampingController, optional
         Sampled every ``controller.Ts`` with the deviation of its output from
@@ -407,8 +387,8 @@ def simulate(*args: Any, controller: DampingController | None = None,
     -------
     SimResult
     """
-    op, sc, pos_ctrl = _resolve(args, options)
-    controller = controller if controller is not None else pos_ctrl
+    op = require_operating_point(op, "simulate(op, scenario, controller=None)")
+    sc = scenario
     sc.check_faults(op.params.f0)
     check_vector_steps(sc, op.options)
     run = _Run(op, sc, controller, actuator_limits)
@@ -425,7 +405,7 @@ def simulate(*args: Any, controller: DampingController | None = None,
     if progress is not None and status != "cancelled":
         progress(1.0 if status == "ok" else run.t / sc.t_end, tt, yy)
     if status == "ok":
-        res.metrics = run_metrics(res, sc, linearize(op.params, op), controller)
+        res.metrics = run_metrics(res, sc, linearize(op), controller)
     return res
 
 

@@ -20,7 +20,6 @@ from scipy.integrate import solve_ivp
 from ..model.actuators import increment_range
 from ..model.dynamics import derivatives, outputs, saturate_modulation
 from ..model.equilibrium import OperatingPoint
-from ..model.params import SystemParams
 from ..model.variables import I_DELTA, I_OMEGA, INPUTS
 from ..simulation.result import drive
 from ..simulation.scenarios import Scenario, Step
@@ -52,15 +51,15 @@ def _on_grid(t0: float, h: float, t_end: float) -> bool:
     return abs(t0 - t_end) < 1e-12 or abs(t0 / h - round(t0 / h)) < 1e-9
 
 
-def reference(params: SystemParams, op: OperatingPoint, sc: Scenario, controller: Any = None
+def reference(op: OperatingPoint, sc: Scenario, controller: Any = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """δ and Δω on the simulator's grid, integrated by DOP853 between all breakpoints.
 
     Parameters
     ----------
-    params, op, sc
-        ``SystemParams`` (must be ``op.params``), ``OperatingPoint``,
-        ``Scenario`` as for ``simulate``.
+    op, sc
+        ``OperatingPoint`` (it carries the params and options) and ``Scenario``, as for
+        ``simulate``.
     controller : DampingController, optional
 
     Returns
@@ -68,8 +67,7 @@ def reference(params: SystemParams, op: OperatingPoint, sc: Scenario, controller
     t, delta, omega : ndarray, shape (n,)
         Times (s) of the grid points k·dt (plus t_end), δ (rad), Δω (pu).
     """
-    op.check_solved_with(params, None, "reference")
-    p, o, h = params, op.options, sc.dt
+    p, o, h = op.params, op.options, sc.dt
     grid = np.minimum(np.arange(int(math.ceil(sc.t_end / h - 1e-9)) + 1) * h, sc.t_end)
     grid_end = float(grid[-1])
     acts = _actions(sc, p.f0)
@@ -108,8 +106,7 @@ def reference(params: SystemParams, op: OperatingPoint, sc: Scenario, controller
     return t, d, w
 
 
-def compare(params: SystemParams, op: OperatingPoint, sc: Scenario, controller: Any = None
-            ) -> tuple[float, float, str]:
+def compare(op: OperatingPoint, sc: Scenario, controller: Any = None) -> tuple[float, float, str]:
     """Largest difference between :func:`owpp_model.simulate` and :func:`reference`.
 
     Returns
@@ -123,8 +120,8 @@ def compare(params: SystemParams, op: OperatingPoint, sc: Scenario, controller: 
     """
     from ..simulation.nonlinear import simulate
 
-    r = simulate(params, op, sc, controller=controller)
-    tr, dr, wr = reference(params, op, sc, controller)
+    r = simulate(op, sc, controller=controller)
+    tr, dr, wr = reference(op, sc, controller)
     keep = np.isin(np.round(r.t, 9), np.round(tr, 9))
     t = r.t[keep]
     idx = np.searchsorted(np.round(tr, 9), np.round(t, 9))

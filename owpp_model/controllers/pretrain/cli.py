@@ -75,7 +75,7 @@ def check_model_pair(input: str, output: str, condition: str) -> None:  # noqa: 
     from owpp_model.model.variables import CONTROL_INPUTS
 
     params = SystemParams()
-    lin = linearize(params, solve_operating_point(params, {"heavy": HEAVY, "light": LIGHT}[condition]))
+    lin = linearize(solve_operating_point(params, {"heavy": HEAVY, "light": LIGHT}[condition]))
     inputs = [i for i in CONTROL_INPUTS if i in lin.inputs]
     if input not in inputs:
         raise ArgumentRangeError(f"argument --input: {input!r} is not a control input of the "

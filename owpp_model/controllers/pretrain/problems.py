@@ -132,7 +132,7 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
     from owpp_model.simulation.nonlinear import simulate
     from owpp_model.simulation.scenarios import Scenario, Step
 
-    lin = linearize(params, op)
+    lin = linearize(op)
     modes = modal_analysis(lin)
     if modes.em_index is None:
         raise NoEMModeError("no electromechanical mode at this operating point: nothing to damp")
@@ -148,7 +148,7 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
         sc = Scenario((Step(t0, kind, value),), t_end=t_end, dt=Ts, name=f"pretrain-{index}")
         if linear:
             return simulate_linear(lin, sc, controller)
-        return simulate(params, op, sc, controller, options=op.options)
+        return simulate(op, sc, controller)
 
     cache = {"plant": "owpp_model", "params": params, "conditions": op.conditions,
              "options": op.options, "linear": linear, "t_end": t_end, "Ts": Ts,
