@@ -4,7 +4,7 @@ Each :class:`Lesson` has a title, a one-click :class:`Setup` (values of the
 dashboard's existing controls, as plain keys, not labels), a few steps and
 :class:`Question`\\ s. A question's expected answer is never stored: its
 ``answer`` function computes it from the model at the lesson's setup (through
-:func:`owpp_dash.pipeline.analyse` and :mod:`owpp_model`), so the lesson cannot
+:func:`owpp_dash.pipeline.analysis.analyse` and :mod:`owpp_model`), so the lesson cannot
 go stale when the model changes. :func:`check_answer` compares what a student
 gave with the computed answer. ``tests/test_lessons.py`` runs every setup and
 checks every claim the texts make.
@@ -47,13 +47,13 @@ class Setup:
     overrides : tuple of (str, float)
         Slider values (pu) replacing the preset's, e.g. ``(("Pw", 0.0),)``.
     hvdc, converter_frame, wind_model, KA, D, dc_link
-        As in :class:`owpp_dash.pipeline.DashInputs`.
+        As in :class:`owpp_dash.pipeline.analysis.DashInputs`.
     measure : {"paper", "geometric", "residue"}
         The analysis display's measure.
     ctrl_kind, ctrl_input, ctrl_output : str
         The damping controller and its pair.
     disturbance : str
-        A key of :data:`owpp_dash.pipeline.DISTURBANCES` (not "custom").
+        A key of :data:`owpp_dash.pipeline.runs.DISTURBANCES` (not "custom").
     """
 
     preset: str = "light"

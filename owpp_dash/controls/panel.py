@@ -2,9 +2,9 @@
 
 :func:`build_controls` makes every input element of one browser's side panel
 and returns them as :class:`Controls`. The ``read_*`` functions turn the
-handles into plain, immutable values (:class:`~owpp_dash.pipeline.DashInputs`,
-:class:`Display`, :class:`~owpp_dash.pipeline.DisturbanceSpec`,
-:class:`~owpp_dash.pipeline.ControllerSpec`); nothing outside the session's
+handles into plain, immutable values (:class:`~owpp_dash.pipeline.analysis.DashInputs`,
+:class:`Display`, :class:`~owpp_dash.pipeline.runs.DisturbanceSpec`,
+:class:`~owpp_dash.pipeline.runs.ControllerSpec`); nothing outside the session's
 callbacks reads a handle, and the workers only ever see these values.
 
 Number fields are text boxes read on the server (:class:`NumberField`,

@@ -89,7 +89,7 @@ def analysis_dict(a: pa.Analysis) -> dict[str, Any]:
 
     Parameters
     ----------
-    a : owpp_dash.pipeline.Analysis
+    a : owpp_dash.pipeline.analysis.Analysis
 
     Returns
     -------
@@ -273,7 +273,7 @@ def bundle(
     a : Analysis or None
         The last valid analysis.
     sweep : mapping or None
-        The last sweep (from :func:`owpp_dash.pipeline.sweep`, plus ``var``).
+        The last sweep (from :func:`owpp_dash.pipeline.analysis.sweep`, plus ``var``).
     runs : mapping of kind to RunRecord
     specs : mapping of name to plotly figure spec
         The analysis figures; the simulation figures are drawn from ``runs``

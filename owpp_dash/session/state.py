@@ -36,7 +36,7 @@ class AnalysisRequest:
     ----------
     seq : int
         Increases with every request of a session (latest wins).
-    inputs : owpp_dash.pipeline.DashInputs
+    inputs : owpp_dash.pipeline.analysis.DashInputs
     display : owpp_dash.controls.panel.Display
     """
 
@@ -113,7 +113,7 @@ class SessionModel:
         The last valid analysis (what the views show, STALE if ``result``
         is infeasible).
     sweep : dict or None
-        The last sweep (``owpp_dash.pipeline.sweep`` plus ``var``).
+        The last sweep (``owpp_dash.pipeline.analysis.sweep`` plus ``var``).
     sweep_key : tuple or None
         What the last sweep was computed for (inputs and display's sweep key).
     warm : WarmStart

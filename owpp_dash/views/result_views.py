@@ -59,7 +59,7 @@ def _meta(inputs: pa.DashInputs, stale: bool) -> dict[str, Any]:
 
 
 def _shown_title(title: str) -> str:
-    """An axis title of :func:`~owpp_dash.pipeline.bar_values` with its trailing signal key
+    """An axis title of :func:`~owpp_dash.pipeline.analysis.bar_values` with its trailing signal key
     (``"|R| with output delta"``) shown by its display name."""
     head, _, last = title.rpartition(" ")
     return f"{head} {names.display(last)}" if head and last in names.SIGNALS else title
