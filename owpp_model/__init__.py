@@ -12,9 +12,14 @@ the raw Jacobians (``owpp_model.model.linear.jacobians``), the eigen kernel
 (``owpp_model.analysis.eigen``), the named state/input positions
 (``owpp_model.model.variables.I_DELTA`` ...), and the test oracles (``owpp_model.testing``).
 
-``owpp_model.sweep``, ``owpp_model.simulate`` and ``owpp_model.best_pair`` are the functions
-(``owpp_model.simulate`` shadows its module as an attribute): import the modules' other names with
-``from owpp_model.analysis.sweep import SweepResult, wind_ramp``.
+No function shadows a module (issue 22). The rule: a package never binds a name over
+one of its own submodules, so ``import owpp_model.<package>.<module>`` always gives the
+module, whatever was imported before (``tests/test_module_names.py`` checks every
+package). ``om.sweep``, ``om.simulate`` and ``om.best_pair`` are the functions the README
+calls; they are defined in modules that live in subpackages, ``owpp_model.analysis.sweep``,
+``owpp_model.simulation.nonlinear`` and ``owpp_model.controllers.best_pair``, so there is no
+``owpp_model.sweep`` (or ``.simulate``, ``.best_pair``) module to shadow. Import those
+modules' other names from them, e.g. ``from owpp_model.analysis.sweep import SweepResult``.
 
 The torch-based names (``NeuralDampingController``, ``pretrained_controller``)
 are imported on first use, so ``import owpp_model`` does not load torch.
