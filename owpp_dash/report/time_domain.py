@@ -29,8 +29,10 @@ from owpp_model.model.actuators import headroom, headroom_warning
 from owpp_model.model.equilibrium import solve_operating_point
 from owpp_model.model.linear import LinearModel, linearize
 from owpp_model.model.params import HEAVY, LIGHT, OperatingConditions
-from owpp_model.simulate import SimResult, simulate, simulate_linear
 from owpp_model.simulation import scenarios as S
+from owpp_model.simulation.linear import simulate_linear
+from owpp_model.simulation.nonlinear import simulate
+from owpp_model.simulation.result import SimResult
 from owpp_model.simulation.scenarios import Scenario
 
 from .context import ReportContext, SectionResult
@@ -146,7 +148,7 @@ def run_study(ctx: ReportContext, study: Study, controllers: Sequence[Controller
               ) -> dict[str, SimResult | str]:
     """Simulate ``study`` once per controller: name -> result, or the reason it was not designed."""
     op = solve_operating_point(ctx.params, _CONDITIONS[study.cond_name], ctx.options)
-    lin = linearize(ctx.params, op)
+    lin = linearize(op)
     runs: dict[str, SimResult | str] = {}
     for choice in controllers:
         try:
@@ -158,7 +160,7 @@ def run_study(ctx: ReportContext, study: Study, controllers: Sequence[Controller
             ctrl.reset()
         sc = study.scenario()
         runs[choice.name] = simulate_linear(lin, sc, ctrl) if study.linear else simulate(
-            ctx.params, op, sc, ctrl)
+            op, sc, ctrl)
     return runs
 
 

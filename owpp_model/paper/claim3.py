@@ -45,7 +45,8 @@ from ..model.actuators import headroom
 from ..model.equilibrium import OperatingPoint, solve_operating_point
 from ..model.linear import LinearModel, linearize
 from ..model.params import HEAVY, LIGHT, OperatingConditions, SystemParams
-from ..simulation import simulate, simulate_linear
+from ..simulation.linear import simulate_linear
+from ..simulation.nonlinear import simulate
 from ..simulation.result import eigen_damping
 from ..simulation.scenarios import Scenario, paper_linear, paper_nonlinear_heavy
 
@@ -114,7 +115,7 @@ class Point:
     def at(cls, frac: float, params: SystemParams | None = None) -> Point:
         p = params or SystemParams()
         op = solve_operating_point(p, conditions_at(frac))
-        return cls(float(frac), op, linearize(p, op))
+        return cls(float(frac), op, linearize(op))
 
 
 def design(kind: str, output: str, point: Point, zeta: float = ZETA) -> Any:

@@ -14,7 +14,8 @@ from ..analysis.modal import modal_analysis
 from ..analysis.selection import pbh_measures, rank_pairs
 from ..model.equilibrium import solve_operating_point
 from ..model.linear import linearize
-from ..model.params import DC_LINK_PRESETS, HEAVY, LIGHT, ModelOptions, OperatingConditions, SystemParams
+from ..model.options import ModelOptions
+from ..model.params import DC_LINK_PRESETS, HEAVY, LIGHT, OperatingConditions, SystemParams
 
 __all__ = ["CONVERTER_MODELS", "POINTS", "Row", "converter_rows", "converter_table"]
 
@@ -50,7 +51,7 @@ def converter_rows(params: SystemParams | None = None) -> list[Row]:
         for dc, cdc in DC_LINK_PRESETS.items():
             p = dataclasses.replace(base, Cdc=cdc)
             for point, cond in POINTS.items():
-                lin = linearize(p, solve_operating_point(p, cond, o), o)
+                lin = linearize(solve_operating_point(p, cond, o))
                 modes = modal_analysis(lin)
                 meas = pbh_measures(lin, modes.em, modes)
                 order = sorted(zip(meas.inputs, meas.controllability, strict=True),

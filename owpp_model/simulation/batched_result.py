@@ -18,7 +18,7 @@ import numpy as np
 
 from ..model.equilibrium import OperatingPoint
 from ..model.linear import linearize
-from ..model.params import ModelOptions
+from ..model.options import ModelOptions
 from .exciter import EXCITER_SIGNAL
 from .result import (
     CHOPPER_SIGNAL,
@@ -192,12 +192,17 @@ def add_metrics(res: BatchResult, ops: list[OperatingPoint], scs: list[Scenario]
     lins: dict[int, Any] = {}
     for k in ok:                       # one linearisation per distinct operating point object
         if id(ops[k]) not in lins:
-            lins[id(ops[k])] = linearize(ops[k].params, ops[k])
+            lins[id(ops[k])] = linearize(ops[k])
     lin_k = [lins[id(ops[k])] for k in ok]
     damping = eigen_damping_many(lin_k, [ctrls[k] for k in ok])
     for k, lin, d in zip(ok, lin_k, damping, strict=True):
         res.metrics[k] = run_metrics(res.run(k, copy=False), scs[k], lin, ctrls[k], d)
 
 
-__all__ = ["BatchInputError", "BatchResult", "add_metrics", "check_batch", "record_signals",
-           "signal_names"]
+__all__ = [
+    "add_metrics",
+    "BatchInputError",
+    "BatchResult",
+    "check_batch",
+    "record_signals",
+]

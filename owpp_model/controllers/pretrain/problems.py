@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from owpp_model.simulate import DampingController
+from owpp_model.simulation.result import DampingController
 
 __all__ = [
     "PLANT_EPISODE_STEPS",
@@ -128,10 +128,11 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
     from owpp_model.analysis.modal import modal_analysis
     from owpp_model.controllers.sampled_loop import default_delay
     from owpp_model.model.linear import linearize
-    from owpp_model.simulate import simulate, simulate_linear
+    from owpp_model.simulation.linear import simulate_linear
+    from owpp_model.simulation.nonlinear import simulate
     from owpp_model.simulation.scenarios import Scenario, Step
 
-    lin = linearize(params, op)
+    lin = linearize(op)
     modes = modal_analysis(lin)
     if modes.em_index is None:
         raise NoEMModeError("no electromechanical mode at this operating point: nothing to damp")
@@ -147,7 +148,7 @@ def plant_problem(params: Any, op: Any, *, output: str = "delta", input: str = "
         sc = Scenario((Step(t0, kind, value),), t_end=t_end, dt=Ts, name=f"pretrain-{index}")
         if linear:
             return simulate_linear(lin, sc, controller)
-        return simulate(params, op, sc, controller, options=op.options)
+        return simulate(op, sc, controller)
 
     cache = {"plant": "owpp_model", "params": params, "conditions": op.conditions,
              "options": op.options, "linear": linear, "t_end": t_end, "Ts": Ts,
