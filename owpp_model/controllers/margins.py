@@ -123,7 +123,7 @@ def _response(plant, ctrl):
     return L
 
 
-def _radius(lin: LinearModel, ctrl, g: float, nd: int, parts) -> float:
+def _radius(g: float, nd: int, parts) -> float:
     Phi, Gamma, c, d, Ad, Bd, Cd, Dd = parts
     M = sampled_loop_matrix(Phi, Gamma, c, d, Ad, Bd, g * Cd, g * Dd, nd)
     return float(np.max(np.abs(np.linalg.eigvals(M))))
@@ -167,7 +167,7 @@ def loop_margins(lin: LinearModel, ctrl) -> LoopMargins:
     parts = (Phi, Gamma, c, d, Ad, Bd, Cd, Dd)
 
     def stable(g: float) -> bool:
-        return _radius(lin, ctrl, g, nd, parts) < 1.0
+        return _radius(g, nd, parts) < 1.0
 
     ok_nominal = stable(1.0)
     gm_up = gm_down = math.nan

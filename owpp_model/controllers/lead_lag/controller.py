@@ -502,10 +502,11 @@ def residue_lead_lag(lin: LinearModel, input: str = "M2", output: str = "delta",
     K0 = max(abs(sigma_t - lam.real) / abs(R * make(1.0).transfer(lam)), 1e-12)
     K, reached = _gain_search(lin, make, K0, zeta)
     ctrl = make(K)
-    rivals = rival_modes(lin, ctrl, zeta)
+    loop = describe_loop(lin, ctrl)
+    rivals = rival_modes(lin, ctrl, zeta, em=loop["em_closed_loop"])
     ctrl.design = {"mode": lam, "residue": R, "phase_compensation_deg": math.degrees(phi),
                    "sign": sign, "target_zeta": zeta, "reached": reached and not rivals,
-                   "method": "residue", "rival_modes": rivals, **describe_loop(lin, ctrl)}
+                   "method": "residue", "rival_modes": rivals, **loop}
     return ctrl
 
 
@@ -514,10 +515,11 @@ RIVAL_SHARE = 0.5
 mode's is a rival: it swings the rotor as much, so a design is not done while it is weaker."""
 
 
-def rival_modes(lin: LinearModel, ctrl, zeta: float) -> list[complex]:
+def rival_modes(lin: LinearModel, ctrl, zeta: float, *, em: complex | None = None) -> list[complex]:
     """Oscillatory modes of the sampled loop, other than the followed EM mode, that swing the
     rotor nearly as much (δ + ω participation ≥ :data:`RIVAL_SHARE` of the EM mode's) and
-    are damped less than ``zeta`` (1/s, upper half plane)."""
+    are damped less than ``zeta`` (1/s, upper half plane). ``em``: the followed EM mode when
+    already known (:func:`describe_loop`'s ``em_closed_loop``)."""
     A, b, c, d = pair_matrices(lin, ctrl.input, ctrl.output)
     Phi, Gamma = zoh(A, b, ctrl.Ts)
     M = sampled_loop_matrix(Phi, Gamma, c, d, *ctrl.discrete_ss(), delay_samples(ctrl.Td, ctrl.Ts))
@@ -527,7 +529,7 @@ def rival_modes(lin: LinearModel, ctrl, zeta: float) -> list[complex]:
     lam = s_plane(m.eigenvalues, ctrl.Ts)
     kd, kw = lin.states.index("delta"), lin.states.index("omega")
     share = m.participation[kd] + m.participation[kw]
-    em = sampled_loop(lin, ctrl).em
+    em = sampled_loop(lin, ctrl).em if em is None else em
     k_em = int(np.argmin(np.abs(lam - em)))
     out = []
     for k in np.flatnonzero((lam.imag > OSCILLATORY_MIN_IMAG) & (damping_ratio(lam) < zeta)):
